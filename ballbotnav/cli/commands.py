@@ -1,0 +1,13 @@
+"""The list of subcommands, registered on the root app in pipeline order.
+
+A command module defines plain functions with ``Annotated`` typer options; it
+is listed here once the stage behind it works.
+"""
+
+from __future__ import annotations
+
+import typer
+
+
+def register(app: typer.Typer) -> None:
+    """Attach every working subcommand to ``app``."""
