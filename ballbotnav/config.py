@@ -234,18 +234,22 @@ def override(obj: T, dotted: str, value: Any, *, source: str) -> T:
 
     Used for command-line flags, which take precedence over YAML values.
     """
-    head, _, rest = dotted.partition(".")
-    fields = {f.name: f for f in dataclasses.fields(obj)}  # type: ignore[arg-type]
+    return _override(obj, dotted.split("."), value, source=source, dotted=dotted)
+
+
+def _override(obj: Any, keys: list[str], value: Any, *, source: str, dotted: str) -> Any:
+    head, rest = keys[0], keys[1:]
+    fields = {f.name: f for f in dataclasses.fields(obj)}
     if head not in fields:
         raise ConfigError(f"{source}: unknown key '{dotted}'")
     if rest:
-        inner = override(getattr(obj, head), rest, value, source=source)
-        return dataclasses.replace(obj, **{head: inner})  # type: ignore[type-var]
+        inner = _override(getattr(obj, head), rest, value, source=source, dotted=dotted)
+        return dataclasses.replace(obj, **{head: inner})
     hint = get_type_hints(type(obj))[head]
     coerced = _coerce(hint, value, source=source, path=dotted)
     _check_range(setting_info(fields[head]), coerced, source=source, path=dotted, raw=value)
     try:
-        return dataclasses.replace(obj, **{head: coerced})  # type: ignore[type-var]
+        return dataclasses.replace(obj, **{head: coerced})
     except (TypeError, ValueError) as exc:
         raise ConfigError(f"{source}: {dotted}: {exc}") from None
 

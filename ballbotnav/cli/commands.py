@@ -11,3 +11,7 @@ import typer
 
 def register(app: typer.Typer) -> None:
     """Attach every working subcommand to ``app``."""
+    from ballbotnav.cli import inspection
+
+    app.command("inspect")(inspection.inspect)
+    app.command("check")(inspection.check)

@@ -1,0 +1,5 @@
+"""``python -m ballbotnav`` runs the command line."""
+
+from ballbotnav.cli.app import main
+
+main()

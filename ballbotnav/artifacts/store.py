@@ -1,0 +1,490 @@
+"""Atomic HDF5 writing and validated reading of ballbotnav artifacts.
+
+This package is the only place that imports h5py. Writing goes to a hidden
+temporary file beside the target, which is flushed, synced and renamed over the
+target only when the whole artifact is complete; a failure or an interrupt
+(``KeyboardInterrupt``, ``SIGTERM`` turned into one) removes the temporary file,
+and a ``SIGKILL`` leaves at most a hidden ``.NAME.tmp-*`` file that the next
+write to the same target removes. The file that was at the target before is
+never touched until the rename.
+
+Reading checks, in order, that the file exists, is non-empty, is HDF5, is a
+ballbotnav artifact, is of the expected kind and is not of a newer schema.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import datetime as _dt
+import hashlib
+import json
+import os
+import secrets
+from collections.abc import Iterator, Sequence
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import h5py
+import numpy as np
+
+from ballbotnav import __version__
+from ballbotnav.artifacts.schema import KINDS, SCHEMA_VERSION
+from ballbotnav.errors import (
+    ArtifactError,
+    CorruptArtifactError,
+    MissingDataError,
+    SchemaVersionError,
+    WrongKindError,
+)
+
+_HDF5_SIGNATURE = b"\x89HDF\r\n\x1a\n"
+_HASH_CHUNK = 1 << 20
+
+
+@dataclass(frozen=True)
+class InputRecord:
+    """One upstream artifact an artifact was made from."""
+
+    path: str
+    kind: str
+    sha256: str
+
+    def to_json(self) -> dict[str, str]:
+        """Plain mapping for the ``inputs`` attribute."""
+        return {"path": self.path, "kind": self.kind, "sha256": self.sha256}
+
+
+@dataclass(frozen=True)
+class Provenance:
+    """The root attributes every artifact carries (DESIGN.md §9)."""
+
+    kind: str
+    schema_version: int
+    ballbotnav_version: str
+    created_utc: str
+    config_yaml: str
+    config_sha256: str
+    inputs: tuple[InputRecord, ...]
+
+
+@dataclass(frozen=True)
+class DatasetInfo:
+    """Shape, type and units of one dataset, as ``inspect`` lists them."""
+
+    name: str
+    shape: tuple[int, ...]
+    dtype: str
+    units: str | None
+    columns: tuple[str, ...] | None
+
+
+def file_sha256(path: str | Path) -> str:
+    """Return the hex SHA-256 of a file's bytes."""
+    digest = hashlib.sha256()
+    with open(path, "rb") as handle:
+        for chunk in iter(lambda: handle.read(_HASH_CHUNK), b""):
+            digest.update(chunk)
+    return digest.hexdigest()
+
+
+def text_sha256(text: str) -> str:
+    """Return the hex SHA-256 of a text's UTF-8 bytes."""
+    return hashlib.sha256(text.encode("utf-8")).hexdigest()
+
+
+class ArtifactWriter:
+    """Adds datasets and attributes to an artifact being written.
+
+    Obtain one from :func:`write_artifact`; every dataset must say its units.
+    """
+
+    def __init__(self, handle: h5py.File) -> None:
+        self._file = handle
+
+    def dataset(
+        self,
+        name: str,
+        data: Any,
+        *,
+        units: str,
+        columns: Sequence[str] | None = None,
+        compress: bool = False,
+    ) -> None:
+        """Write one dataset with its ``units`` (and ``columns``) attributes.
+
+        Parameters
+        ----------
+        name
+            Path inside the file, e.g. ``"primitives/rest/t"``.
+        data
+            Array-like; strings are stored as UTF-8 variable-length strings.
+        units
+            SI units, ``"1"`` for dimensionless, ``"index"`` for node indices.
+        columns
+            Names of the last axis' entries, if it has named columns.
+        compress
+            Store gzip-compressed and chunked (for large arrays).
+        """
+        array = np.asarray(data)
+        if array.dtype.kind in ("U", "O"):
+            array = np.asarray(array, dtype=object)
+            dset = self._file.create_dataset(name, data=array, dtype=h5py.string_dtype())
+        elif compress and array.size > 0:
+            dset = self._file.create_dataset(name, data=array, compression="gzip", compression_opts=4, shuffle=True)
+        else:
+            dset = self._file.create_dataset(name, data=array)
+        dset.attrs["units"] = units
+        if columns is not None:
+            columns = tuple(columns)
+            if array.ndim == 0 or array.shape[-1] != len(columns):
+                raise ValueError(f"{name}: {len(columns)} columns for an array of shape {array.shape}")
+            dset.attrs["columns"] = json.dumps(list(columns))
+
+    def attrs(self, group: str = "/", **values: Any) -> None:
+        """Set attributes on a group (created if needed); values are stored natively or as JSON."""
+        target = self._file.require_group(group) if group != "/" else self._file
+        for key, value in values.items():
+            target.attrs[key] = _to_attr(value)
+
+
+def _to_attr(value: Any) -> Any:
+    if isinstance(value, (dict, list, tuple)) and not _is_numeric_sequence(value):
+        return json.dumps(value)
+    if isinstance(value, (list, tuple)):
+        return np.asarray(value, dtype=float)
+    return value
+
+
+def _is_numeric_sequence(value: Any) -> bool:
+    return isinstance(value, (list, tuple)) and all(
+        isinstance(v, (int, float, np.number)) and not isinstance(v, bool) for v in value
+    )
+
+
+def _remove_stale_temporaries(target: Path) -> None:
+    """Delete temporaries of ``target`` left by writers that no longer run."""
+    for candidate in target.parent.glob(f".{target.name}.tmp-*"):
+        try:
+            pid = int(candidate.name.rsplit(".tmp-", 1)[1].split("-", 1)[0])
+        except (IndexError, ValueError):
+            continue
+        if pid == os.getpid() or _process_alive(pid):
+            continue
+        with contextlib.suppress(OSError):
+            candidate.unlink()
+
+
+def _process_alive(pid: int) -> bool:
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return False
+    except PermissionError:
+        return True
+    return True
+
+
+@contextlib.contextmanager
+def write_artifact(
+    path: str | Path,
+    kind: str,
+    *,
+    config_yaml: str,
+    inputs: Sequence[InputRecord] = (),
+) -> Iterator[ArtifactWriter]:
+    """Write an artifact atomically; yields an :class:`ArtifactWriter`.
+
+    The root provenance attributes are written first; the file appears under
+    ``path`` only when the ``with`` block completes without an exception.
+
+    Parameters
+    ----------
+    path
+        Target file. Its folder must exist.
+    kind
+        One of :data:`ballbotnav.artifacts.schema.KINDS`.
+    config_yaml
+        The resolved configuration of the stage, as YAML text.
+    inputs
+        The upstream artifacts read by the stage.
+    """
+    if kind not in KINDS:
+        raise ValueError(f"unknown artifact kind {kind!r}")
+    target = Path(path)
+    if not target.parent.is_dir():
+        raise ArtifactError(f"{target}: folder {target.parent} does not exist")
+    if target.is_dir():
+        raise ArtifactError(f"{target}: is a folder, not a file name")
+    _remove_stale_temporaries(target)
+    temporary = target.with_name(f".{target.name}.tmp-{os.getpid()}-{secrets.token_hex(4)}")
+    try:
+        with h5py.File(temporary, "w", libver="latest") as handle:
+            handle.attrs["kind"] = kind
+            handle.attrs["schema_version"] = SCHEMA_VERSION
+            handle.attrs["ballbotnav_version"] = __version__
+            handle.attrs["created_utc"] = _dt.datetime.now(_dt.UTC).isoformat(timespec="seconds")
+            handle.attrs["config_yaml"] = config_yaml
+            handle.attrs["config_sha256"] = text_sha256(config_yaml)
+            handle.attrs["inputs"] = json.dumps([record.to_json() for record in inputs])
+            yield ArtifactWriter(handle)
+            handle.flush()
+        with open(temporary, "rb") as synced:
+            os.fsync(synced.fileno())
+        os.replace(temporary, target)
+        _fsync_folder(target.parent)
+    except BaseException:
+        with contextlib.suppress(OSError):
+            temporary.unlink()
+        raise
+
+
+def _fsync_folder(folder: Path) -> None:
+    with contextlib.suppress(OSError):
+        descriptor = os.open(folder, os.O_RDONLY)
+        try:
+            os.fsync(descriptor)
+        finally:
+            os.close(descriptor)
+
+
+def input_record(artifact: Artifact, relative_to: str | Path | None = None) -> InputRecord:
+    """The :class:`InputRecord` of an opened artifact, for a downstream artifact's provenance.
+
+    The path is stored relative to ``relative_to`` (the downstream artifact's
+    folder) when possible, so that a folder of artifacts can be moved whole.
+    """
+    path = artifact.path.resolve()
+    stored = str(path)
+    if relative_to is not None:
+        stored = os.path.relpath(path, Path(relative_to).resolve())
+    return InputRecord(path=stored, kind=artifact.kind, sha256=artifact.sha256)
+
+
+class Artifact:
+    """A validated, open artifact. Use :func:`open_artifact`; close it or use ``with``."""
+
+    def __init__(self, path: Path, handle: h5py.File, provenance: Provenance, sha256: str) -> None:
+        self.path = path
+        self._file = handle
+        self.provenance = provenance
+        self.sha256 = sha256
+
+    @property
+    def kind(self) -> str:
+        """The artifact's kind."""
+        return self.provenance.kind
+
+    def __enter__(self) -> Artifact:
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.close()
+
+    def close(self) -> None:
+        """Close the underlying HDF5 file."""
+        self._file.close()
+
+    def has(self, name: str) -> bool:
+        """Whether a dataset or group exists at ``name``."""
+        return name in self._file
+
+    def members(self, group: str) -> list[str]:
+        """Names of the members of a group, in stored order."""
+        node = self._node(group)
+        if not isinstance(node, h5py.Group):
+            raise MissingDataError(f"{self.path}: '{group}' is not a group")
+        return list(node.keys())
+
+    def read(self, name: str) -> np.ndarray:
+        """Read a whole dataset (strings come back as ``str`` arrays)."""
+        node = self._node(name)
+        if not isinstance(node, h5py.Dataset):
+            raise MissingDataError(f"{self.path}: '{name}' is not a dataset")
+        try:
+            if h5py.check_string_dtype(node.dtype) is not None:
+                return np.asarray(node.asstr()[()], dtype=str)
+            return np.asarray(node[()])
+        except (OSError, RuntimeError) as exc:
+            raise CorruptArtifactError(f"{self.path}: cannot read '{name}': {_first_line(exc)}") from None
+
+    def attrs(self, name: str = "/") -> dict[str, Any]:
+        """Attributes of a group or dataset, JSON-encoded ones decoded."""
+        node = self._file if name == "/" else self._node(name)
+        return {key: _from_attr(value) for key, value in node.attrs.items()}
+
+    def attr(self, name: str, key: str) -> Any:
+        """One required attribute; :class:`MissingDataError` if it is absent."""
+        node = self._file if name == "/" else self._node(name)
+        if key not in node.attrs:
+            raise MissingDataError(f"{self.path}: '{name}' has no attribute '{key}'")
+        return _from_attr(node.attrs[key])
+
+    def datasets(self) -> list[DatasetInfo]:
+        """Every dataset in the file with shape, dtype, units and columns."""
+        found: list[DatasetInfo] = []
+
+        def visit(name: str, node: Any) -> None:
+            if isinstance(node, h5py.Dataset):
+                units = node.attrs.get("units")
+                columns = node.attrs.get("columns")
+                found.append(
+                    DatasetInfo(
+                        name=name,
+                        shape=tuple(node.shape),
+                        dtype="str" if h5py.check_string_dtype(node.dtype) else str(node.dtype),
+                        units=None if units is None else str(units),
+                        columns=None if columns is None else tuple(json.loads(columns)),
+                    )
+                )
+
+        try:
+            self._file.visititems(visit)
+        except (OSError, RuntimeError) as exc:
+            raise CorruptArtifactError(f"{self.path}: corrupt structure: {_first_line(exc)}") from None
+        return found
+
+    def read_all(self) -> list[str]:
+        """Read every dataset fully; return one line per dataset that cannot be read."""
+        problems = []
+        for info in self.datasets():
+            try:
+                self.read(info.name)
+            except ArtifactError as exc:
+                problems.append(str(exc))
+        return problems
+
+    def _node(self, name: str) -> Any:
+        try:
+            return self._file[name]
+        except KeyError:
+            raise MissingDataError(f"{self.path}: missing '{name}'") from None
+        except (OSError, RuntimeError) as exc:
+            raise CorruptArtifactError(f"{self.path}: cannot read '{name}': {_first_line(exc)}") from None
+
+
+def _from_attr(value: Any) -> Any:
+    if isinstance(value, bytes):
+        value = value.decode("utf-8")
+    if isinstance(value, str) and value[:1] in ("[", "{"):
+        with contextlib.suppress(ValueError):
+            return json.loads(value)
+    if isinstance(value, np.generic):
+        return value.item()
+    return value
+
+
+def _text(value: Any) -> str:
+    return value.decode("utf-8") if isinstance(value, bytes) else str(value)
+
+
+def _first_line(exc: BaseException) -> str:
+    text = str(exc).strip()
+    return text.splitlines()[0] if text else type(exc).__name__
+
+
+def open_artifact(path: str | Path, kind: str | Sequence[str] | None = None) -> Artifact:
+    """Open and validate an artifact.
+
+    Parameters
+    ----------
+    path
+        The HDF5 file.
+    kind
+        The kind (or kinds) the caller accepts; None accepts any known kind.
+
+    Returns
+    -------
+    Artifact
+        An open artifact; close it when done.
+
+    Raises
+    ------
+    CorruptArtifactError
+        Missing, empty, non-HDF5, truncated, or without provenance.
+    WrongKindError
+        Of another kind than ``kind``.
+    SchemaVersionError
+        Written by a newer schema than this version reads.
+    """
+    path = Path(path)
+    _check_file_signature(path)
+    try:
+        handle = h5py.File(path, "r")
+    except (OSError, RuntimeError) as exc:
+        raise CorruptArtifactError(f"{path}: truncated or corrupt HDF5 file ({_first_line(exc)})") from None
+    try:
+        provenance = _read_provenance(path, handle)
+        _check_kind(path, provenance, kind)
+        sha = file_sha256(path)
+    except BaseException:
+        handle.close()
+        raise
+    return Artifact(path, handle, provenance, sha)
+
+
+def _check_file_signature(path: Path) -> None:
+    if not path.exists():
+        raise CorruptArtifactError(f"{path}: no such file")
+    if path.is_dir():
+        raise CorruptArtifactError(f"{path}: is a folder, not an artifact")
+    size = path.stat().st_size
+    if size == 0:
+        raise CorruptArtifactError(f"{path}: empty file, not an HDF5 artifact")
+    with open(path, "rb") as handle:
+        head = handle.read(len(_HDF5_SIGNATURE))
+    if head != _HDF5_SIGNATURE:
+        raise CorruptArtifactError(f"{path}: not an HDF5 file (no HDF5 signature)")
+
+
+def _read_provenance(path: Path, handle: h5py.File) -> Provenance:
+    try:
+        attrs = dict(handle.attrs.items())
+    except (OSError, RuntimeError) as exc:
+        raise CorruptArtifactError(f"{path}: truncated or corrupt HDF5 file ({_first_line(exc)})") from None
+    if "kind" not in attrs:
+        raise CorruptArtifactError(f"{path}: not a ballbotnav artifact (no 'kind' attribute)")
+    kind = str(_from_attr(attrs["kind"]))
+    if kind not in KINDS:
+        raise CorruptArtifactError(f"{path}: unknown artifact kind '{kind}' (known: {', '.join(KINDS)})")
+    missing = [key for key in ("schema_version", "config_yaml", "config_sha256", "inputs") if key not in attrs]
+    if missing:
+        raise CorruptArtifactError(f"{path}: provenance attribute '{missing[0]}' is missing")
+    try:
+        version = int(attrs["schema_version"])
+    except (TypeError, ValueError):
+        raise CorruptArtifactError(f"{path}: schema_version {attrs['schema_version']!r} is not an integer") from None
+    if version > SCHEMA_VERSION:
+        raise SchemaVersionError(
+            f"{path}: schema version {version} is newer than this ballbotnav reads ({SCHEMA_VERSION}); upgrade ballbotnav"
+        )
+    raw_inputs = _from_attr(attrs["inputs"])
+    try:
+        inputs = tuple(InputRecord(str(r["path"]), str(r["kind"]), str(r["sha256"])) for r in raw_inputs)
+    except (TypeError, KeyError):
+        raise CorruptArtifactError(f"{path}: attribute 'inputs' is not a list of {{path, kind, sha256}}") from None
+    return Provenance(
+        kind=kind,
+        schema_version=version,
+        ballbotnav_version=str(_from_attr(attrs.get("ballbotnav_version", "unknown"))),
+        created_utc=str(_from_attr(attrs.get("created_utc", "unknown"))),
+        config_yaml=_text(attrs["config_yaml"]),
+        config_sha256=_text(attrs["config_sha256"]),
+        inputs=inputs,
+    )
+
+
+def _check_kind(path: Path, provenance: Provenance, kind: str | Sequence[str] | None) -> None:
+    if kind is None:
+        return
+    accepted = (kind,) if isinstance(kind, str) else tuple(kind)
+    if provenance.kind not in accepted:
+        wanted = " or ".join(f"'{k}'" for k in accepted)
+        raise WrongKindError(f"{path}: is a '{provenance.kind}' artifact, expected {wanted}")
+
+
+def resolve_input(artifact_path: Path, record: InputRecord) -> Path:
+    """Where an input recorded as ``record`` is, relative to the artifact's folder."""
+    stored = Path(record.path)
+    return stored if stored.is_absolute() else (artifact_path.parent / stored)
+

@@ -1,0 +1,88 @@
+"""The ``inspect`` and ``check`` stages: describe and audit artifacts.
+
+Both open the artifact through the artifact layer, so an unreadable file (empty,
+random bytes, truncated, not a ballbotnav artifact, of a newer schema) raises an
+:class:`~ballbotnav.errors.ArtifactError` — a user error. A readable artifact
+with problems yields one line per problem from :func:`check_artifact`.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from pathlib import Path
+from typing import Any
+
+from ballbotnav.artifacts import Artifact, open_artifact, provenance_problems, structure_problems
+
+DeepCheck = Callable[[Artifact], list[str]]
+
+
+def _deep_checks() -> dict[str, DeepCheck]:
+    """Kind-specific physics and consistency checks, beyond the schema."""
+    return {}
+
+
+def describe_artifact(path: str | Path, kind: str | None = None) -> dict[str, Any]:
+    """Kind, provenance, inputs and every dataset of an artifact, as plain data.
+
+    Parameters
+    ----------
+    path
+        The artifact.
+    kind
+        Refuse other kinds (``WrongKindError``) if given.
+    """
+    with open_artifact(path, kind) as artifact:
+        provenance = artifact.provenance
+        root_attrs = {
+            key: value
+            for key, value in artifact.attrs("/").items()
+            if key not in ("kind", "schema_version", "ballbotnav_version", "created_utc", "config_yaml", "config_sha256", "inputs")
+        }
+        return {
+            "path": str(artifact.path),
+            "kind": provenance.kind,
+            "sha256": artifact.sha256,
+            "provenance": {
+                "schema_version": provenance.schema_version,
+                "ballbotnav_version": provenance.ballbotnav_version,
+                "created_utc": provenance.created_utc,
+                "config_sha256": provenance.config_sha256,
+                "config_yaml": provenance.config_yaml,
+            },
+            "inputs": [record.to_json() for record in provenance.inputs],
+            "attributes": {key: _plain(value) for key, value in root_attrs.items()},
+            "datasets": [
+                {
+                    "name": info.name,
+                    "shape": list(info.shape),
+                    "dtype": info.dtype,
+                    "units": info.units,
+                    "columns": None if info.columns is None else list(info.columns),
+                }
+                for info in artifact.datasets()
+            ],
+        }
+
+
+def _plain(value: Any) -> Any:
+    if hasattr(value, "tolist"):
+        return value.tolist()
+    return value
+
+
+def check_artifact(path: str | Path, kind: str | None = None) -> list[str]:
+    """Audit one artifact: schema, readability of every dataset, provenance chain, physics.
+
+    Returns
+    -------
+    list of str
+        One line per problem; empty if the artifact is sound.
+    """
+    with open_artifact(path, kind) as artifact:
+        problems = structure_problems(artifact)
+        problems += provenance_problems(artifact)
+        deep = _deep_checks().get(artifact.kind)
+        if deep is not None and not problems:
+            problems += deep(artifact)
+        return problems
