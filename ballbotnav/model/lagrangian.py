@@ -18,6 +18,7 @@ from __future__ import annotations
 import dataclasses
 
 import casadi as ca
+import numpy as np
 
 
 @dataclasses.dataclass(frozen=True)
@@ -62,24 +63,73 @@ def euler_lagrange(q: ca.SX, qd: ca.SX, kinetic: ca.SX, potential: ca.SX) -> Lag
     return LagrangianTerms(mass=mass, bias=bias, gravity=gravity)
 
 
-def angular_velocity_body(rotation: ca.SX, q: ca.SX, qd: ca.SX) -> ca.SX:
-    """Body-frame angular velocity of the rotation matrix ``R(q)``.
+def elementary_rotation(axis: str, angle: ca.SX) -> ca.SX:
+    """Rotation matrix about the body axis ``axis`` ("x", "y" or "z") by ``angle``."""
+    c, s = ca.cos(angle), ca.sin(angle)
+    if axis == "x":
+        return ca.vertcat(ca.horzcat(1, 0, 0), ca.horzcat(0, c, -s), ca.horzcat(0, s, c))
+    if axis == "y":
+        return ca.vertcat(ca.horzcat(c, 0, s), ca.horzcat(0, 1, 0), ca.horzcat(-s, 0, c))
+    if axis == "z":
+        return ca.vertcat(ca.horzcat(c, -s, 0), ca.horzcat(s, c, 0), ca.horzcat(0, 0, 1))
+    raise ValueError(f"axis must be 'x', 'y' or 'z', got {axis!r}")
 
-    Uses ``skew(omega_body) = R^T dR/dt`` with ``dR/dt`` from the Jacobian of
-    ``R`` along ``qd``.
+
+def rotation_chain(
+    axes: tuple[str, ...], angles: list[ca.SX], rates: list[ca.SX]
+) -> tuple[ca.SX, ca.SX]:
+    """Orientation and body-frame angular velocity of a chain of elementary rotations.
+
+    ``R = R_axes[0](angles[0]) R_axes[1](angles[1]) ...``; each rotation turns
+    about an axis of the frame produced by the rotations before it, so the
+    body angular velocity is the sum of each joint axis times its rate,
+    expressed in the body frame through the rotations after it.
+
+    Returns
+    -------
+    rotation : SX (3, 3)
+    omega_body : SX (3, 1)
     """
-    rdot = ca.reshape(ca.jtimes(ca.vec(rotation), q, qd), 3, 3)
-    skew = ca.mtimes(rotation.T, rdot)
-    return ca.vertcat(skew[2, 1], skew[0, 2], skew[1, 0])
+    unit = {"x": ca.DM([1, 0, 0]), "y": ca.DM([0, 1, 0]), "z": ca.DM([0, 0, 1])}
+    mats = [elementary_rotation(a, q) for a, q in zip(axes, angles, strict=True)]
+    rotation = ca.DM.eye(3)
+    for mat in mats:
+        rotation = ca.mtimes(rotation, mat)
+    omega = ca.SX.zeros(3)
+    for i, (axis, rate) in enumerate(zip(axes, rates, strict=True)):
+        contribution = unit[axis] * rate
+        for mat in mats[i + 1 :]:
+            contribution = ca.mtimes(mat.T, contribution)
+        omega = omega + contribution
+    return rotation, omega
 
 
-def rot_x(angle: ca.SX) -> ca.SX:
-    """Rotation matrix about the x axis by ``angle`` (right hand)."""
-    c, s = ca.cos(angle), ca.sin(angle)
-    return ca.vertcat(ca.horzcat(1, 0, 0), ca.horzcat(0, c, -s), ca.horzcat(0, s, c))
+def block_solve(mass: ca.SX, rhs: ca.SX, k: int) -> ca.SX:
+    """Solve ``mass @ acc = rhs`` using a constant leading ``k x k`` block.
+
+    When ``mass[:k, :k]`` does not depend on any symbol (true for the ball
+    coordinates of a ballbot) the solve reduces to the ``(n-k) x (n-k)`` Schur
+    complement, which keeps the symbolic expression small; otherwise a generic
+    symbolic solve is used.
+    """
+    lead = mass[:k, :k]
+    if not lead.is_constant():
+        return ca.solve(mass, rhs)
+    lead_inv = ca.DM(np.linalg.inv(np.array(ca.DM(lead))))
+    upper, lower, corner = mass[:k, k:], mass[k:, :k], mass[k:, k:]
+    schur = corner - ca.mtimes([lower, lead_inv, upper])
+    rhs_top, rhs_bottom = rhs[:k], rhs[k:]
+    acc_bottom = _small_solve(schur, rhs_bottom - ca.mtimes([lower, lead_inv, rhs_top]))
+    acc_top = ca.mtimes(lead_inv, rhs_top - ca.mtimes(upper, acc_bottom))
+    return ca.vertcat(acc_top, acc_bottom)
 
 
-def rot_y(angle: ca.SX) -> ca.SX:
-    """Rotation matrix about the y axis by ``angle`` (right hand)."""
-    c, s = ca.cos(angle), ca.sin(angle)
-    return ca.vertcat(ca.horzcat(c, 0, s), ca.horzcat(0, 1, 0), ca.horzcat(-s, 0, c))
+def _small_solve(matrix: ca.SX, rhs: ca.SX) -> ca.SX:
+    """Explicit solve for a 2x2 system (Cramer's rule), generic solve otherwise."""
+    if matrix.shape != (2, 2):
+        return ca.solve(matrix, rhs)
+    det = matrix[0, 0] * matrix[1, 1] - matrix[0, 1] * matrix[1, 0]
+    return ca.vertcat(
+        matrix[1, 1] * rhs[0] - matrix[0, 1] * rhs[1],
+        matrix[0, 0] * rhs[1] - matrix[1, 0] * rhs[0],
+    ) / det

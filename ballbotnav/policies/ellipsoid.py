@@ -18,7 +18,7 @@ its Lagrangian dual (tight by the S-lemma) is the convex 1D problem
 whose minimiser is the root of the secular equation ``Σ γ_k² / (λ - λ_k)² = 1``
 or, in the hard case (γ vanishes on the top eigenspace), ``λ = λ_max`` itself.
 :func:`containment_batch` finds it for many pairs at once by a vectorised
-bisection, and returns both the dual value (an upper bound of the maximum: a
+Newton iteration, and returns both the dual value (an upper bound of the maximum: a
 certificate when it is <= 1) and a primal maximiser on the inner surface (a
 witness: a point of ``E_in`` where the outer level is largest).
 """
@@ -41,8 +41,14 @@ CONTAINMENT_TOL = 1e-9
 SYMMETRY_RTOL = 1e-9
 """Largest asymmetry ``max|P - P^T|`` accepted, relative to ``max|P|``."""
 
-_BISECTION_STEPS = 100
-"""Halvings of the secular-equation bracket ``[0, |g|]``: far below rounding."""
+_NEWTON_STEPS = 60
+"""Cap on Newton steps for the secular equation (it converges in a handful)."""
+
+_NEWTON_RTOL = 1e-15
+"""Relative Newton step below which a secular-equation root counts as converged."""
+
+_PSI_ATOL = 4.0 * np.finfo(float).eps
+"""``|1/|u| - 1|`` below which the secular equation counts as solved (rounding level)."""
 
 _CHUNK = 32768
 """Pairs handled per vectorised block in :func:`containment_batch` (bounds memory)."""
@@ -263,6 +269,10 @@ class Ellipsoid:
         matrix = np.asarray(matrix, dtype=float)
         if matrix.ndim != 2 or matrix.shape[1] != self.dim or matrix.shape[0] == 0:
             raise ValueError(f"linear map must have shape (k, {self.dim}), got {matrix.shape}")
+        if matrix.shape[0] == self.dim and np.linalg.matrix_rank(matrix) == self.dim:
+            # Square and invertible: transform P directly (exact for signed permutations).
+            inverse_map = np.linalg.inv(matrix)
+            return Ellipsoid(matrix @ self.center, inverse_map.T @ self.shape @ inverse_map)
         inverse = matrix @ self.inverse_shape @ matrix.T
         inverse = 0.5 * (inverse + inverse.T)
         try:
@@ -417,7 +427,7 @@ def containment_batch(
 ) -> ContainmentBatch:
     """Vectorised :func:`containment`: maxima, margins and witnesses for many pairs.
 
-    Uses batched eigen-decompositions and a bisection on the secular equation
+    Uses batched Cholesky and eigen-decompositions and a Newton iteration on the secular equation
     run on all pairs at once; no Python loop per pair.
 
     Raises
@@ -475,6 +485,16 @@ def _check_batch_spd(p: FloatArray, what: str, offset: int) -> FloatArray:
     return 0.5 * (p + np.swapaxes(p, 1, 2))
 
 
+def _cholesky(p: FloatArray, what: str, offset: int) -> FloatArray:
+    """Batched lower Cholesky factors, or ValueError naming the first matrix that is not SPD."""
+    try:
+        return np.linalg.cholesky(p)
+    except np.linalg.LinAlgError:
+        smallest = np.linalg.eigvalsh(p)[:, 0]
+        bad = int(np.argmax(~(smallest > 0.0))) + offset
+        raise ValueError(f"{what} #{bad} is not positive definite") from None
+
+
 def _max_level_block(
     po: FloatArray, co: FloatArray, pi: FloatArray, ci: FloatArray, *, offset: int
 ) -> tuple[FloatArray, FloatArray, FloatArray]:
@@ -483,40 +503,23 @@ def _max_level_block(
     pi = _check_batch_spd(pi, "inner shape matrix", offset)
     if not (np.all(np.isfinite(co)) and np.all(np.isfinite(ci))):
         raise ValueError("ellipsoid centres have non-finite entries")
-    wi, vi = np.linalg.eigh(pi)
-    if np.any(~(wi[:, 0] > 0.0)):
-        bad = int(np.argmax(~(wi[:, 0] > 0.0))) + offset
-        raise ValueError(f"inner shape matrix #{bad} is not positive definite")
-    # s = c_i + A u, |u| <= 1, with A = V diag(w^{-1/2}) so that A A^T = P_i^{-1}.
-    a = vi / np.sqrt(wi)[:, None, :]
-    at = np.swapaxes(a, 1, 2)
-    h = at @ po @ a
+    _cholesky(po, "outer shape matrix", offset)
+    # s = c_i + A u, |u| <= 1, with A = L^{-T} for P_i = L L^T, so that A A^T = P_i^{-1}.
+    linv = np.linalg.inv(_cholesky(pi, "inner shape matrix", offset))
+    a = np.swapaxes(linv, 1, 2)
+    h = linv @ po @ a
     h = 0.5 * (h + np.swapaxes(h, 1, 2))
     d = ci - co
     po_d = np.einsum("mij,mj->mi", po, d)
-    g = np.einsum("mij,mj->mi", at, po_d)
+    g = np.einsum("mij,mj->mi", linv, po_d)
     delta = np.einsum("mi,mi->m", d, po_d)
     lam, q = np.linalg.eigh(h)
-    if np.any(~(lam[:, 0] > 0.0)):
-        bad = int(np.argmax(~(lam[:, 0] > 0.0))) + offset
-        raise ValueError(f"outer shape matrix #{bad} is not positive definite")
     gamma = np.einsum("mji,mj->mi", q, g)
     gamma2 = gamma**2
     lam_max = lam[:, -1]
     gaps = np.maximum(lam_max[:, None] - lam, 0.0)
     gaps[:, -1] = 0.0
-
-    # Secular equation in t = λ - λ_max >= 0: Σ γ_k² / (t + gap_k)² = 1. The sum
-    # falls monotonically in t and is <= |g|² / t², so the root lies in [0, |g|];
-    # the upper end ``hi`` always keeps |u(hi)| <= 1 (a feasible point).
-    lo = np.zeros_like(lam_max)
-    hi = np.linalg.norm(g, axis=1)
-    for _ in range(_BISECTION_STEPS):
-        mid = 0.5 * (lo + hi)
-        outside = np.sum(_safe_ratio(gamma2, (mid[:, None] + gaps) ** 2), axis=1) > 1.0
-        lo = np.where(outside, mid, lo)
-        hi = np.where(outside, hi, mid)
-    t = hi
+    t = _secular_root(gamma, gaps)
     denom = t[:, None] + gaps
     dual = lam_max + t + delta + np.sum(_safe_ratio(gamma2, denom), axis=1)
 
@@ -533,6 +536,36 @@ def _max_level_block(
     # The dual value is an upper bound and the primal one a lower bound of the
     # same maximum; report the larger so rounding never hides a violation.
     return np.maximum(dual, primal), witness, primal
+
+
+def _secular_root(gamma: FloatArray, gaps: FloatArray) -> FloatArray:
+    """Root ``t >= 0`` of ``|u(t)| = 1``, ``u_k(t) = γ_k / (t + gap_k)``, for each row.
+
+    ``|u(t)|`` falls monotonically in ``t``. Where ``|u(0)| <= 1`` (the hard
+    case, including ``γ = 0``) the answer is 0. Elsewhere Newton's method on
+    ``ψ(t) = 1 / |u(t)| - 1``, which is increasing and concave (Moré and
+    Sorensen 1983), started left of the root at ``max_k(|γ_k| - gap_k)`` where
+    ``|u| >= 1``, climbs monotonically to the root, converging quadratically.
+    """
+    gamma2 = gamma**2
+    flat = np.any((gaps == 0.0) & (gamma != 0.0), axis=1)  # |u(0)| infinite
+    hard = ~flat & (np.sum(_safe_ratio(gamma2, gaps**2), axis=1) <= 1.0)
+    t = np.where(hard, 0.0, np.maximum(np.max(np.abs(gamma) - gaps, axis=1), 0.0))
+    active = ~hard
+    for _ in range(_NEWTON_STEPS):
+        if not np.any(active):
+            break
+        ta = t[active]
+        den = ta[:, None] + gaps[active]
+        norm2 = np.sum(_safe_ratio(gamma2[active], den**2), axis=1)
+        slope = np.sum(_safe_ratio(gamma2[active], den**3), axis=1)
+        psi = 1.0 / np.sqrt(norm2) - 1.0
+        step = np.where(slope > 0.0, psi * norm2**1.5 / np.where(slope > 0.0, slope, 1.0), 0.0)
+        t[active] = np.maximum(ta - step, 0.0)
+        done = (np.abs(psi) <= _PSI_ATOL) | (np.abs(step) <= _NEWTON_RTOL * ta)
+        index = np.flatnonzero(active)
+        active[index[done]] = False
+    return t
 
 
 def _safe_ratio(num: FloatArray, den: FloatArray) -> FloatArray:

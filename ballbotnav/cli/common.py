@@ -1,0 +1,101 @@
+"""Pieces every stage command shares: options, config loading, progress, output."""
+
+from __future__ import annotations
+
+import contextlib
+import json as json_module
+from collections.abc import Iterator
+from pathlib import Path
+from typing import Annotated, Any
+
+import typer
+from rich.console import Console
+from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn
+
+from ballbotnav.errors import ArtifactError
+from ballbotnav.stages.settings import Config, load_config
+from ballbotnav.types import ProgressCallback
+
+ConfigOption = Annotated[
+    Path | None,
+    typer.Option("--config", "-c", help="YAML config file (any subset of configs/default.yaml)."),
+]
+JsonOption = Annotated[bool, typer.Option("--json", help="Print the summary as JSON.")]
+ProgressOption = Annotated[bool, typer.Option("--progress/--no-progress", help="Show a progress bar.")]
+
+
+def output_option(default: str) -> Any:
+    """The ``-o/--output`` option of a stage, with its default file name."""
+    return typer.Option("--output", "-o", help=f"Artifact to write (default {default}).")
+
+
+def config_from(path: Path | None) -> Config:
+    """Load the config file given on the command line (defaults if None)."""
+    return load_config(path)
+
+
+def check_output(path: Path) -> Path:
+    """Refuse an output path whose folder does not exist, before any work is done."""
+    if path.is_dir():
+        raise ArtifactError(f"{path}: is a folder; give a file name for the artifact")
+    if not path.parent.exists():
+        raise ArtifactError(f"{path}: folder {path.parent} does not exist")
+    return path
+
+
+@contextlib.contextmanager
+def progress_bar(enabled: bool = True) -> Iterator[ProgressCallback]:
+    """A :data:`ProgressCallback` that drives a rich progress bar on stderr."""
+    console = Console(stderr=True)
+    if not enabled or not console.is_terminal:
+        yield _quiet
+        return
+    with Progress(
+        TextColumn("{task.description:<28}"),
+        BarColumn(),
+        MofNCompleteColumn(),
+        TimeElapsedColumn(),
+        console=console,
+        transient=True,
+    ) as bar:
+        tasks: dict[str, Any] = {}
+
+        def report(task: str, done: int, total: int) -> None:
+            if task not in tasks:
+                tasks[task] = bar.add_task(task, total=total)
+            bar.update(tasks[task], completed=done, total=total)
+
+        yield report
+
+
+def _quiet(task: str, done: int, total: int) -> None:
+    return None
+
+
+def emit(summary: dict[str, Any], *, as_json: bool, text: str) -> None:
+    """Print a stage summary: JSON for scripts, a short text for people."""
+    if as_json:
+        typer.echo(json_module.dumps(summary, indent=2, default=_json_default))
+    else:
+        typer.echo(text)
+
+
+def _json_default(value: Any) -> Any:
+    if hasattr(value, "tolist"):
+        return value.tolist()
+    raise TypeError(f"not JSON serialisable: {type(value).__name__}")
+
+
+def table(headers: list[str], rows: list[list[Any]]) -> str:
+    """A plain aligned text table."""
+    cells = [[str(h) for h in headers]] + [[_cell(v) for v in row] for row in rows]
+    widths = [max(len(r[i]) for r in cells) for i in range(len(headers))]
+    lines = ["  ".join(c.ljust(w) for c, w in zip(row, widths, strict=True)).rstrip() for row in cells]
+    lines.insert(1, "  ".join("-" * w for w in widths))
+    return "\n".join(lines)
+
+
+def _cell(value: Any) -> str:
+    if isinstance(value, float):
+        return f"{value:.4g}"
+    return str(value)

@@ -1,0 +1,302 @@
+"""The palette configuration: which primitives to design and how to plan them.
+
+A palette is a list of :class:`PrimitiveSpec`, each a trim or a maneuver in
+the first quadrant, with a displacement of whole grid steps of the distance
+parameter d. The default palette (:func:`default_primitive_specs`) has 42
+primitives covering every family of DESIGN.md §4: rest and cruise trims along
++x and the diagonal at two speeds, rest-to-rest moves (straight, diagonal,
+knight), starts, stops, speed changes, 90° and 45° turns, U-turns and lane
+changes.
+
+Velocities are given in m/s, so a palette is tied to its distance parameter:
+the checks in :class:`PaletteConfig` reject a moving trim that does not cover
+exactly one grid step and a maneuver that does not start and end at a trim's
+velocity (up to a rotation by a multiple of 90°, since the library places
+every primitive in four orientations).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+import re
+from typing import Literal
+
+import numpy as np
+
+from ballbotnav.config import setting
+from ballbotnav.types import FloatArray
+
+VELOCITY_MATCH_TOL = 1e-6
+"""Two velocities (m/s) or durations (s) closer than this count as equal."""
+
+_NAME = re.compile(r"^[A-Za-z][A-Za-z0-9_]*$")
+
+_ROTATIONS = tuple(
+    np.array([[round(math.cos(k * math.pi / 2)), -round(math.sin(k * math.pi / 2))],
+              [round(math.sin(k * math.pi / 2)), round(math.cos(k * math.pi / 2))]], dtype=float)
+    for k in range(4)
+)
+"""Rotation matrices by 0°, 90°, 180°, 270°."""
+
+
+@dataclasses.dataclass(frozen=True)
+class PrimitiveSpec:
+    """One primitive of the palette.
+
+    A trim has equal start and end velocities; a rest trim has zero velocity
+    and zero steps, a moving trim covers exactly one grid step (its duration
+    follows from the speed unless given). A maneuver needs a duration.
+    """
+
+    name: str = setting("", doc="unique name (letters, digits, '_'), e.g. 'turn_left_fast'")
+    role: Literal["trim", "maneuver"] = setting("maneuver", doc="'trim' (steady state) or 'maneuver'")
+    steps: tuple[int, int] = setting((0, 0), ge=0, doc="net displacement [i, j] in grid steps of d")
+    start_velocity: tuple[float, float] = setting((0.0, 0.0), unit="m/s", doc="[vx, vy] at the start")
+    end_velocity: tuple[float, float] = setting((0.0, 0.0), unit="m/s", doc="[vx, vy] at the end")
+    duration_s: float | None = setting(
+        None, unit="s", gt=0.0, doc="length; required for maneuvers, derived for trims if absent"
+    )
+
+    def __post_init__(self) -> None:
+        if not _NAME.match(self.name):
+            raise ValueError(
+                f"primitive name {self.name!r} must start with a letter and use only letters, digits and '_'"
+            )
+        if self.role == "maneuver" and self.duration_s is None:
+            raise ValueError(f"primitive '{self.name}': a maneuver needs duration_s")
+        if self.role == "trim" and not np.allclose(
+            self.start_velocity, self.end_velocity, atol=VELOCITY_MATCH_TOL, rtol=0.0
+        ):
+            raise ValueError(f"primitive '{self.name}': a trim must have start_velocity == end_velocity")
+
+    @property
+    def speed(self) -> float:
+        """Trim speed |v| (m/s) (start speed for a maneuver)."""
+        return float(np.hypot(*self.start_velocity))
+
+
+@dataclasses.dataclass(frozen=True)
+class PlannerSettings:
+    """Settings of the optimal shape trajectory planner (direct collocation, IPOPT).
+
+    The cost is ``(1/T) ∫ (w_p |p - p_d|² + w_r |lean'|² + w_a |lean''|²) dt``.
+    """
+
+    intervals_per_second: float = setting(
+        8.0, unit="1/s", gt=0.0, doc="collocation mesh intervals per second of primitive"
+    )
+    min_intervals: int = setting(12, ge=4, doc="fewest mesh intervals of a maneuver")
+    interval_multiple: int = setting(
+        4, ge=1, doc="round the mesh size up to a multiple of this, so similar primitives share one NLP"
+    )
+    samples_per_interval: int = setting(
+        16, ge=12, doc="stored samples per mesh interval (>= 4x the 3 collocation points)"
+    )
+    tracking_weight: float = setting(1.0e4, unit="1/m^2", gt=0.0, doc="weight w_p of the position error")
+    lean_rate_weight: float = setting(1.0, unit="s^2/rad^2", ge=0.0, doc="weight w_r of the lean rate")
+    lean_acceleration_weight: float = setting(
+        0.01, unit="s^4/rad^2", ge=0.0, doc="weight w_a of the lean acceleration"
+    )
+    max_iterations: int = setting(300, ge=1, doc="IPOPT iteration limit")
+    tolerance: float = setting(1.0e-9, gt=0.0, lt=1.0, doc="IPOPT convergence tolerance")
+    max_residual_ratio: float = setting(
+        1.0e-3,
+        gt=0.0,
+        doc="largest dynamic residual on the fine grid, as a fraction of m_b g l, before a design fails",
+    )
+    warm_start: bool = setting(True, doc="start each solve from the most similar solved primitive")
+
+    def mesh_intervals(self, duration_s: float) -> int:
+        """Number of mesh intervals for a maneuver of ``duration_s`` seconds."""
+        n = max(self.min_intervals, math.ceil(duration_s * self.intervals_per_second - 1e-9))
+        return int(self.interval_multiple * math.ceil(n / self.interval_multiple))
+
+
+def _rotate(v: tuple[float, ...] | FloatArray, k: int) -> FloatArray:
+    return _ROTATIONS[k % 4] @ np.asarray(v, dtype=float)
+
+
+def _equal(a: FloatArray, b: FloatArray) -> bool:
+    return bool(np.allclose(a, b, atol=VELOCITY_MATCH_TOL, rtol=0.0))
+
+
+def _default_palette() -> tuple[PrimitiveSpec, ...]:
+    slow, fast = 0.25, 0.5
+    d = 0.5
+    r2 = math.sqrt(0.5)
+
+    def x(v: float) -> tuple[float, float]:
+        return (v, 0.0)
+
+    def y(v: float) -> tuple[float, float]:
+        return (0.0, v)
+
+    def diag(v: float) -> tuple[float, float]:
+        return (v * r2, v * r2)
+
+    zero = (0.0, 0.0)
+    m = "maneuver"
+    diag_step = d * math.sqrt(2.0)
+    specs = [
+        # trims
+        PrimitiveSpec("rest", "trim", (0, 0), zero, zero),
+        PrimitiveSpec("cruise_x_slow", "trim", (1, 0), x(slow), x(slow)),
+        PrimitiveSpec("cruise_x_fast", "trim", (1, 0), x(fast), x(fast)),
+        PrimitiveSpec("cruise_diag_slow", "trim", (1, 1), diag(slow), diag(slow)),
+        PrimitiveSpec("cruise_diag_fast", "trim", (1, 1), diag(fast), diag(fast)),
+        # rest-to-rest moves: straight, diagonal, knight
+        PrimitiveSpec("move_x1", m, (1, 0), zero, zero, 2.0),
+        PrimitiveSpec("move_x2", m, (2, 0), zero, zero, 3.0),
+        PrimitiveSpec("move_x3", m, (3, 0), zero, zero, 3.5),
+        PrimitiveSpec("move_diag1", m, (1, 1), zero, zero, 2.5),
+        PrimitiveSpec("move_diag2", m, (2, 2), zero, zero, 3.5),
+        PrimitiveSpec("move_knight_x", m, (2, 1), zero, zero, 3.0),
+        PrimitiveSpec("move_knight_y", m, (1, 2), zero, zero, 3.0),
+        # starts (rest -> moving) and stops (moving -> rest): distance = mean speed x time
+        PrimitiveSpec("start_x_slow", m, (1, 0), zero, x(slow), 2 * d / slow),
+        PrimitiveSpec("start_x_fast", m, (2, 0), zero, x(fast), 4 * d / fast),
+        PrimitiveSpec("start_diag_slow", m, (1, 1), zero, diag(slow), 2 * diag_step / slow),
+        PrimitiveSpec("start_diag_fast", m, (1, 1), zero, diag(fast), 2 * diag_step / fast),
+        PrimitiveSpec("stop_x_slow", m, (1, 0), x(slow), zero, 2 * d / slow),
+        PrimitiveSpec("stop_x_fast", m, (2, 0), x(fast), zero, 4 * d / fast),
+        PrimitiveSpec("stop_diag_slow", m, (1, 1), diag(slow), zero, 2 * diag_step / slow),
+        PrimitiveSpec("stop_diag_fast", m, (1, 1), diag(fast), zero, 2 * diag_step / fast),
+        # speed changes
+        PrimitiveSpec("speed_up_x", m, (1, 0), x(slow), x(fast), 2 * d / (slow + fast)),
+        PrimitiveSpec("slow_down_x", m, (1, 0), x(fast), x(slow), 2 * d / (slow + fast)),
+        PrimitiveSpec("speed_up_diag", m, (1, 1), diag(slow), diag(fast), 2 * diag_step / (slow + fast)),
+        PrimitiveSpec("slow_down_diag", m, (1, 1), diag(fast), diag(slow), 2 * diag_step / (slow + fast)),
+        # 90 degree turns (left: heading +x to +y; right: heading +y to +x)
+        PrimitiveSpec("turn_left_slow", m, (1, 1), x(slow), y(slow), 2 * d / slow),
+        PrimitiveSpec("turn_left_fast", m, (1, 1), x(fast), y(fast), 2 * d / fast),
+        PrimitiveSpec("turn_right_slow", m, (1, 1), y(slow), x(slow), 2 * d / slow),
+        PrimitiveSpec("turn_right_fast", m, (1, 1), y(fast), x(fast), 2 * d / fast),
+        PrimitiveSpec("turn_diag_left_fast", m, (0, 2), diag(fast), (-fast * r2, fast * r2), 4 * d / (fast * r2) / 2),
+        PrimitiveSpec("turn_diag_right_fast", m, (2, 0), diag(fast), (fast * r2, -fast * r2), 4 * d / (fast * r2) / 2),
+        # 45 degree bends between the axis and the diagonal
+        PrimitiveSpec("bend_x_to_diag", m, (2, 1), x(fast), diag(fast), 2.5),
+        PrimitiveSpec("bend_diag_to_x", m, (2, 1), diag(fast), x(fast), 2.5),
+        PrimitiveSpec("bend_y_to_diag", m, (1, 2), y(fast), diag(fast), 2.5),
+        PrimitiveSpec("bend_diag_to_y", m, (1, 2), diag(fast), y(fast), 2.5),
+        # U-turns (left: heading +x, come back along -x one lane to the left)
+        PrimitiveSpec("uturn_left_slow", m, (0, 1), x(slow), x(-slow), 4.0),
+        PrimitiveSpec("uturn_left_fast", m, (0, 2), x(fast), x(-fast), 4.5),
+        PrimitiveSpec("uturn_right_slow", m, (0, 1), x(-slow), x(slow), 4.0),
+        PrimitiveSpec("uturn_right_fast", m, (0, 2), x(-fast), x(fast), 4.5),
+        # lane changes / S-curves at constant forward speed
+        PrimitiveSpec("lane_change_left_slow", m, (1, 1), x(slow), x(slow), d / slow),
+        PrimitiveSpec("lane_change_left_fast", m, (2, 1), x(fast), x(fast), 2 * d / fast),
+        PrimitiveSpec("lane_change_right_slow", m, (1, 1), y(slow), y(slow), d / slow),
+        PrimitiveSpec("lane_change_right_fast", m, (1, 2), y(fast), y(fast), 2 * d / fast),
+    ]
+    return tuple(specs)
+
+
+def default_primitive_specs() -> tuple[PrimitiveSpec, ...]:
+    """The default palette for d = 0.5 m: 42 unique first-quadrant primitives.
+
+    Trims at 0.25 m/s ("slow") and 0.5 m/s ("fast") along +x and the diagonal,
+    and maneuvers of every family of DESIGN.md §4 joining them.
+    """
+    return _default_palette()
+
+
+@dataclasses.dataclass(frozen=True)
+class PaletteConfig:
+    """Configuration of the ``design-primitives`` stage."""
+
+    distance_parameter_m: float = setting(0.5, unit="m", gt=0.0, doc="grid spacing d of the primitive set M(d)")
+    lean_bound_deg: float | None = setting(
+        None, unit="deg", gt=0.0, lt=90.0, doc="largest planned lean; absent: the model's primitive_lean_limit_deg"
+    )
+    rest_duration_s: float = setting(1.0, unit="s", gt=0.0, doc="duration of rest trims without one")
+    friction_in_torque: bool = setting(
+        False, doc="include ball friction in the feed-forward torque (the shape trajectory does not depend on it)"
+    )
+    planner: PlannerSettings = setting(PlannerSettings(), doc="optimal shape trajectory planner settings")
+    primitives: tuple[PrimitiveSpec, ...] = setting(
+        _default_palette(), min_items=1, doc="the primitives to design, trims and maneuvers"
+    )
+
+    def __post_init__(self) -> None:
+        names = [s.name for s in self.primitives]
+        repeated = sorted({n for n in names if names.count(n) > 1})
+        if repeated:
+            raise ValueError(f"primitive names must be unique, repeated: {', '.join(repeated)}")
+        trims = [s for s in self.primitives if s.role == "trim"]
+        if not trims:
+            raise ValueError("the palette needs at least one trim primitive")
+        for spec in trims:
+            self._check_trim(spec)
+        trim_velocities = [np.asarray(s.start_velocity, dtype=float) for s in trims]
+        for spec in self.primitives:
+            if spec.role != "maneuver":
+                continue
+            for end, velocity in (("start", spec.start_velocity), ("end", spec.end_velocity)):
+                if not any(_equal(_rotate(v, k), velocity) for v in trim_velocities for k in range(4)):
+                    raise ValueError(
+                        f"primitive '{spec.name}': {end}_velocity {list(velocity)} is not the velocity of any "
+                        "trim (in any of the four orientations)"
+                    )
+        self._check_unique_up_to_rotation()
+
+    def _check_trim(self, spec: PrimitiveSpec) -> None:
+        velocity = np.asarray(spec.start_velocity, dtype=float)
+        moving = float(np.hypot(*velocity)) > VELOCITY_MATCH_TOL
+        if not moving:
+            if spec.steps != (0, 0):
+                raise ValueError(f"primitive '{spec.name}': a rest trim must have steps [0, 0]")
+            return
+        if spec.steps not in ((1, 0), (0, 1), (1, 1)):
+            raise ValueError(f"primitive '{spec.name}': a moving trim must cover one grid step, got steps {list(spec.steps)}")
+        duration = self.duration_of(spec)
+        displacement = np.asarray(spec.steps, dtype=float) * self.distance_parameter_m
+        if not _equal(velocity * duration, displacement):
+            raise ValueError(
+                f"primitive '{spec.name}': velocity {list(spec.start_velocity)} m/s for {duration:g} s does not "
+                f"cover steps {list(spec.steps)} of d = {self.distance_parameter_m:g} m"
+            )
+
+    def _check_unique_up_to_rotation(self) -> None:
+        keys = []
+        for spec in self.primitives:
+            keys.append(
+                (
+                    spec,
+                    np.asarray(spec.steps, dtype=float),
+                    np.asarray(spec.start_velocity, dtype=float),
+                    np.asarray(spec.end_velocity, dtype=float),
+                    self.duration_of(spec),
+                )
+            )
+        for i, (a, sa, va0, va1, ta) in enumerate(keys):
+            for b, sb, vb0, vb1, tb in keys[i + 1 :]:
+                if abs(ta - tb) > VELOCITY_MATCH_TOL:
+                    continue
+                for k in range(4):
+                    if _equal(_rotate(sa, k), sb) and _equal(_rotate(va0, k), vb0) and _equal(_rotate(va1, k), vb1):
+                        raise ValueError(
+                            f"primitives '{a.name}' and '{b.name}' are the same motion up to a rotation by {90 * k}°"
+                        )
+
+    def duration_of(self, spec: PrimitiveSpec) -> float:
+        """Duration of ``spec`` (s): given, or derived for a trim.
+
+        A rest trim lasts :attr:`rest_duration_s`; a moving trim the time its
+        speed needs to cover its grid step.
+        """
+        if spec.duration_s is not None:
+            return float(spec.duration_s)
+        speed = spec.speed
+        if speed <= VELOCITY_MATCH_TOL:
+            return self.rest_duration_s
+        return float(np.hypot(*spec.steps)) * self.distance_parameter_m / speed
+
+    def displacement_of(self, spec: PrimitiveSpec) -> FloatArray:
+        """(2,) net displacement of ``spec`` in metres."""
+        return np.asarray(spec.steps, dtype=float) * self.distance_parameter_m
+
+    def lean_bound_rad(self, model_limit_deg: float) -> float:
+        """The lean bound (rad): :attr:`lean_bound_deg` or the model's limit."""
+        return math.radians(self.lean_bound_deg if self.lean_bound_deg is not None else model_limit_deg)

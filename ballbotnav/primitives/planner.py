@@ -1,0 +1,333 @@
+"""The optimal shape trajectory planner: direct collocation on the 3D model.
+
+Given a desired (nonic) position trajectory, find the feasible trajectory of
+the 3D ballbot that tracks it best (DESIGN.md §4). The transcription:
+
+* Each configuration variable ``q = [x, y, roll, pitch]`` is a C² piecewise
+  quintic (:mod:`ballbotnav.primitives.hermite`) on a uniform mesh of N
+  intervals; the decision variables are q, q' and q'' at the N + 1 knots.
+* The dynamic constraint of the ballbot — the two unactuated (shape) rows of
+  the 3D equations of motion, :attr:`Ballbot3D.shape_residual` — holds at the
+  3 Radau IIA points of every interval (two inside, one at its right end,
+  so every knot is collocated; the first knot is a trim and satisfies the
+  rows by itself). A C² quintic has 3 free
+  parameters per interval, so the two shape variables are fixed by the
+  constraint and the two position variables carry the optimisation freedom.
+* The ends are hard trim conditions, imposed as fixed variables: position on
+  the grid, the trims' velocities, zero acceleration, zero lean, lean rate and
+  lean acceleration.
+* The lean magnitude ``hypot(roll, pitch)`` stays within the bound at every
+  knot and collocation point.
+* The cost ``(1/T) ∫ w_p |p - p_d|² + w_r |lean'|² + w_a |lean''|² dt`` is
+  integrated by the same Radau rule.
+
+The torques follow from the actuated rows afterwards (inverse dynamics), so
+the NLP has no input variables. One NLP is built per mesh size with the
+duration and the desired trajectory as parameters, and reused for every
+primitive with that mesh.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import time
+
+import casadi as ca
+import numpy as np
+
+from ballbotnav.errors import InfeasibleError
+from ballbotnav.model.dynamics3d import Ballbot3D
+from ballbotnav.primitives import hermite
+from ballbotnav.primitives.nonic import NonicTrajectory
+from ballbotnav.primitives.palette import PlannerSettings
+from ballbotnav.primitives.primitive import SUCCESS_STATUSES
+from ballbotnav.types import FloatArray
+
+COLLOCATION_POINTS = 3
+"""Radau IIA points per mesh interval (= free parameters of a C² quintic)."""
+
+_VARIABLES = 4  # x, y, roll, pitch
+_POS = slice(0, 2)
+_SHAPE = slice(2, 4)
+# Variable scaling of the NLP (value, rate, acceleration) per configuration variable.
+_SCALE_VALUE = np.array([1.0, 1.0, 0.05, 0.05])
+_SCALE_RATE = np.array([0.5, 0.5, 0.1, 0.1])
+_SCALE_ACC = np.array([0.5, 0.5, 0.5, 0.5])
+_GUESS_QUADRATURE = 801  # samples of the desired acceleration in the initial-guess convolution
+
+
+@dataclasses.dataclass(frozen=True, eq=False)
+class KnotTrajectory:
+    """A planned trajectory at the mesh knots: q, q', q'' of [x, y, roll, pitch].
+
+    Attributes
+    ----------
+    t
+        (N + 1,) knot times (s).
+    value, rate, acceleration
+        (N + 1, 4) configuration, its first and second time derivative.
+    """
+
+    t: FloatArray
+    value: FloatArray
+    rate: FloatArray
+    acceleration: FloatArray
+
+    def sample(self, t: FloatArray, derivative: int = 0) -> FloatArray:
+        """(M, 4) the C² quintic (or a derivative) at times ``t``."""
+        return hermite.interpolate(self.t, self.value, self.rate, self.acceleration, t, derivative)
+
+
+@dataclasses.dataclass(frozen=True, eq=False)
+class PlanResult:
+    """Outcome of one planner solve."""
+
+    knots: KnotTrajectory
+    guess: KnotTrajectory
+    status: str
+    iterations: int
+    cost: float
+    solve_time_s: float
+
+    @property
+    def success(self) -> bool:
+        """True if IPOPT converged."""
+        return self.status in SUCCESS_STATUSES
+
+
+@dataclasses.dataclass(frozen=True)
+class Boundary:
+    """Trim conditions at both ends of a maneuver (the start is at the origin)."""
+
+    displacement: FloatArray
+    start_velocity: FloatArray
+    end_velocity: FloatArray
+    duration_s: float
+
+    def nonic(self) -> NonicTrajectory:
+        """The desired position trajectory joining the two trims."""
+        return NonicTrajectory.between(
+            np.zeros(2), self.start_velocity, self.displacement, self.end_velocity, self.duration_s
+        )
+
+
+class _Transcription:
+    """The collocation NLP for one mesh size, built once and solved many times."""
+
+    def __init__(self, model: Ballbot3D, settings: PlannerSettings, lean_bound_rad: float, intervals: int):
+        n = intervals
+        self.intervals = n
+        nodes, weights = hermite.radau_iia()
+        self.nodes = nodes
+        b0, b1, b2 = (hermite.basis(nodes, k) for k in range(3))
+
+        z = ca.SX.sym("z", 3 * _VARIABLES, n + 1)  # scaled [value; rate; acceleration]
+        duration = ca.SX.sym("T")
+        desired = ca.SX.sym("desired", 2, COLLOCATION_POINTS * n)
+        h = duration / n
+        value = ca.diag(ca.DM(_SCALE_VALUE)) @ z[0:4, :]
+        rate = ca.diag(ca.DM(_SCALE_RATE)) @ z[4:8, :]
+        acc = ca.diag(ca.DM(_SCALE_ACC)) @ z[8:12, :]
+        ends = (
+            value[:, :-1], h * rate[:, :-1], h**2 * acc[:, :-1],
+            value[:, 1:], h * rate[:, 1:], h**2 * acc[:, 1:],
+        )
+
+        def at(weights_row: FloatArray) -> ca.SX:
+            return sum(float(weights_row[m]) * ends[m] for m in range(6))
+
+        q = ca.horzcat(*[at(b0[i]) for i in range(COLLOCATION_POINTS)])
+        qd = ca.horzcat(*[at(b1[i]) for i in range(COLLOCATION_POINTS)]) / h
+        qdd = ca.horzcat(*[at(b2[i]) for i in range(COLLOCATION_POINTS)]) / h**2
+        # column order: all intervals at node 0, then node 1, then node 2
+        x_full = ca.vertcat(q[_POS, :], qd[_POS, :], q[_SHAPE, :], qd[_SHAPE, :])
+        xdot_full = ca.vertcat(qd[_POS, :], qdd[_POS, :], qd[_SHAPE, :], qdd[_SHAPE, :])
+        residual = model.shape_residual.map(COLLOCATION_POINTS * n)(x_full, xdot_full)
+        residual = residual / model.gravity_torque_scale
+
+        bound2 = lean_bound_rad**2
+        lean_colloc = (q[2, :] ** 2 + q[3, :] ** 2) / bound2
+
+        w = np.repeat(weights, n)  # matches the column order of q
+        error = q[_POS, :] - desired
+        integrand = (
+            settings.tracking_weight * ca.sum1(error**2)
+            + settings.lean_rate_weight * ca.sum1(qd[_SHAPE, :] ** 2)
+            + settings.lean_acceleration_weight * ca.sum1(qdd[_SHAPE, :] ** 2)
+        )
+        cost = ca.dot(ca.DM(w), integrand.T) / n
+
+        g = ca.vertcat(ca.vec(residual), ca.vec(lean_colloc))
+        self.n_residual = residual.numel()
+        self.lbg = np.concatenate([np.zeros(self.n_residual), np.full(g.numel() - self.n_residual, -np.inf)])
+        self.ubg = np.concatenate([np.zeros(self.n_residual), np.ones(g.numel() - self.n_residual)])
+        nlp = {"x": ca.vec(z), "p": ca.vertcat(duration, ca.vec(desired)), "f": cost, "g": g}
+        options = {
+            "expand": True,
+            "print_time": False,
+            "ipopt.print_level": 0,
+            "ipopt.sb": "yes",
+            "ipopt.max_iter": settings.max_iterations,
+            "ipopt.tol": settings.tolerance,
+            "ipopt.acceptable_tol": 1e3 * settings.tolerance,
+            "ipopt.constr_viol_tol": 1e-2 * settings.tolerance,
+            "ipopt.mu_strategy": "adaptive",
+            "ipopt.linear_solver": "mumps",
+        }
+        self.solver = ca.nlpsol(f"shape_planner_{n}", "ipopt", nlp, options)
+        self.scale = np.concatenate([_SCALE_VALUE, _SCALE_RATE, _SCALE_ACC])
+        self.collocation_times = (np.arange(n)[None, :] + nodes[:, None]).reshape(-1)  # in units of h
+
+    def pack(self, knots: KnotTrajectory) -> FloatArray:
+        """Scaled decision vector of a knot trajectory (column-major)."""
+        z = np.vstack([knots.value.T, knots.rate.T, knots.acceleration.T]) / self.scale[:, None]
+        return z.reshape(-1, order="F")
+
+    def unpack(self, vector: FloatArray, t: FloatArray) -> KnotTrajectory:
+        """Knot trajectory of a scaled decision vector."""
+        z = np.asarray(vector, dtype=float).reshape(3 * _VARIABLES, self.intervals + 1, order="F")
+        z = z * self.scale[:, None]
+        return KnotTrajectory(t=t, value=z[0:4].T.copy(), rate=z[4:8].T.copy(), acceleration=z[8:12].T.copy())
+
+    def bounds(self, boundary: Boundary) -> tuple[FloatArray, FloatArray]:
+        """Bounds of the decision vector: free inside, fixed trim states at the ends."""
+        n = self.intervals
+        lower = np.full((3 * _VARIABLES, n + 1), -np.inf)
+        upper = np.full((3 * _VARIABLES, n + 1), np.inf)
+        for column, position, velocity in (
+            (0, np.zeros(2), boundary.start_velocity),
+            (n, boundary.displacement, boundary.end_velocity),
+        ):
+            fixed = np.zeros(3 * _VARIABLES)
+            fixed[0:2] = position
+            fixed[4:6] = velocity
+            lower[:, column] = upper[:, column] = fixed / self.scale
+        return lower.reshape(-1, order="F"), upper.reshape(-1, order="F")
+
+
+class ShapePlanner:
+    """Plans maneuvers on the 3D model; caches one compiled NLP per mesh size.
+
+    Parameters
+    ----------
+    model
+        The 3D ballbot model whose shape rows are the dynamic constraint.
+    settings
+        Mesh, weights and solver settings.
+    lean_bound_rad
+        Largest allowed lean magnitude ``hypot(roll, pitch)`` (rad).
+    """
+
+    def __init__(self, model: Ballbot3D, settings: PlannerSettings, lean_bound_rad: float) -> None:
+        self.model = model
+        self.settings = settings
+        self.lean_bound_rad = float(lean_bound_rad)
+        self._transcriptions: dict[int, _Transcription] = {}
+        p = model.params
+        # Steady lean -> acceleration gain per axis, b g / (a + b) (DESIGN.md §2).
+        constants = [p.planar_constants(axis) for axis in ("y", "x")]  # roll <- y, pitch <- x
+        g, r = p.gravity_m_s2, p.ball_radius_m
+        # Steady acceleration per lean k = b g / (a + b), zero-dynamics rate w (DESIGN.md §2).
+        self._lean_gain = np.array([b * g / (a + b) for a, b, _ in constants])
+        self._omega = np.sqrt([b * g / (r * (c + b)) for _, b, c in constants])
+
+    def transcription(self, intervals: int) -> _Transcription:
+        """The NLP for ``intervals`` mesh intervals (built on first use)."""
+        if intervals not in self._transcriptions:
+            self._transcriptions[intervals] = _Transcription(
+                self.model, self.settings, self.lean_bound_rad, intervals
+            )
+        return self._transcriptions[intervals]
+
+    def linear_guess(self, boundary: Boundary, intervals: int) -> KnotTrajectory:
+        """Initial guess: the desired nonic and the lean of the linearised inverse.
+
+        Linearised, the shape row of each axis reads
+        ``lean'' - w² lean = -(w² / k) p''`` with ``k = b g / (a + b)`` the
+        steady acceleration per lean and ``w² = b g / (r (c + b))``. Its bounded,
+        non-causal solution ``lean = (w / 2k) ∫ exp(-w |t - s|) p''(s) ds`` leans
+        before the motion starts; the end conditions clip it at the ends.
+        """
+        t = np.linspace(0.0, boundary.duration_s, intervals + 1)
+        nonic = boundary.nonic()
+        tau = np.linspace(0.0, boundary.duration_s, _GUESS_QUADRATURE)
+        weights = np.full(tau.size, tau[1] - tau[0])
+        weights[[0, -1]] *= 0.5
+        acc_fine = nonic.evaluate(tau, 2)[:, [1, 0]]  # roll follows y, pitch follows x
+        lag = t[:, None] - tau[None, :]
+        kernel = np.exp(-self._omega[:, None, None] * np.abs(lag)) * weights  # (2, N+1, M)
+        half = self._omega / (2.0 * self._lean_gain)
+        lean = half[:, None] * np.einsum("anm,ma->an", kernel, acc_fine)
+        lean_rate = -(half * self._omega)[:, None] * np.einsum("anm,ma->an", kernel * np.sign(lag), acc_fine)
+        acc = nonic.evaluate(t, 2)
+        lean_acc = self._omega[:, None] ** 2 * (lean - acc[:, [1, 0]].T / self._lean_gain[:, None])
+        value = np.hstack([nonic.evaluate(t, 0), lean.T])
+        rate = np.hstack([nonic.evaluate(t, 1), lean_rate.T])
+        return KnotTrajectory(t=t, value=value, rate=rate, acceleration=np.hstack([acc, lean_acc.T]))
+
+    def solve(
+        self,
+        name: str,
+        boundary: Boundary,
+        warm_start: PlanResult | None = None,
+    ) -> PlanResult:
+        """Plan one maneuver.
+
+        Parameters
+        ----------
+        name
+            The primitive's name, for error messages.
+        boundary
+            Its trim conditions and duration.
+        warm_start
+            A solved, similar maneuver with the same mesh size: its correction
+            of its own quasi-static guess is added to this maneuver's guess.
+
+        Returns
+        -------
+        PlanResult
+
+        Raises
+        ------
+        InfeasibleError
+            If IPOPT does not converge; the message names the primitive and
+            IPOPT's return status.
+        """
+        intervals = self.settings.mesh_intervals(boundary.duration_s)
+        nlp = self.transcription(intervals)
+        guess = self.linear_guess(boundary, intervals)
+        x0 = nlp.pack(guess)
+        if warm_start is not None and warm_start.knots.t.size == intervals + 1:
+            x0 = x0 + (nlp.pack(warm_start.knots) - nlp.pack(warm_start.guess))
+        lbx, ubx = nlp.bounds(boundary)
+        x0 = np.clip(x0, lbx, ubx)
+        nodes_t = nlp.collocation_times * (boundary.duration_s / intervals)
+        desired = boundary.nonic().evaluate(nodes_t)  # (3N, 2), column order of the NLP
+        parameters = np.concatenate([[boundary.duration_s], desired.reshape(-1)])
+        start = time.perf_counter()
+        solution = nlp.solver(x0=x0, p=parameters, lbx=lbx, ubx=ubx, lbg=nlp.lbg, ubg=nlp.ubg)
+        elapsed = time.perf_counter() - start
+        stats = nlp.solver.stats()
+        status = str(stats.get("return_status", "unknown"))
+        iterations = int(stats.get("iter_count", -1))
+        if status not in SUCCESS_STATUSES:
+            raise InfeasibleError(
+                f"primitive '{name}': IPOPT returned {status} after {iterations} iterations"
+            )
+        knots = nlp.unpack(np.asarray(solution["x"]).reshape(-1), guess.t)
+        # The end knots are fixed variables; restate them exactly.
+        knots.value[0, :2] = 0.0
+        knots.value[-1, :2] = boundary.displacement
+        knots.rate[0, :2] = boundary.start_velocity
+        knots.rate[-1, :2] = boundary.end_velocity
+        for array in (knots.value, knots.rate):
+            array[[0, -1], 2:] = 0.0
+        knots.acceleration[[0, -1], :] = 0.0
+        return PlanResult(
+            knots=knots,
+            guess=guess,
+            status=status,
+            iterations=iterations,
+            cost=float(solution["f"]),
+            solve_time_s=elapsed,
+        )

@@ -1,0 +1,1 @@
+"""Benchmark scripts and generators (run with ``python -m benchmarks.<name>``)."""
