@@ -8,9 +8,7 @@ from typing import Annotated, Any
 
 import typer
 
-from ballbotnav.config import parse_section, read_yaml
-from ballbotnav.control.balancing import BalancingConfig
-from ballbotnav.model.params import BallbotParams
+from ballbotnav.cli.common import config_from
 from ballbotnav.stages.model_report import model_report
 
 
@@ -22,11 +20,8 @@ def model(
     json: Annotated[bool, typer.Option("--json", help="Print machine-readable JSON.")] = False,
 ) -> None:
     """Show the ballbot parameters, both planar linearisations, and the balancing LQR."""
-    data = {} if config is None else read_yaml(config)
-    source = "<defaults>" if config is None else str(config)
-    params = parse_section(BallbotParams, data.get("model"), source=source, path="model")
-    balancing = parse_section(BalancingConfig, data.get("balancing"), source=source, path="balancing")
-    report = model_report(params, balancing)
+    settings = config_from(config)
+    report = model_report(settings.model, settings.balancing)
     if json:
         typer.echo(json_module.dumps(report, indent=2))
         return

@@ -344,11 +344,12 @@ class ClosedLoopSimulator:
             end = (k + 1) % record_stride == 0
             state_rec[:, (k[end] + 1) // record_stride] = states[:, end]
             x = states[:, -1]
-        if lean_reference is not None and n_outer > 0:
-            measured = x if std is None else x + rng.normal(size=(n, 8)) * std
-            ref = _check_reference(lean_reference(n_outer * self.outer_period_s, measured), n)
-        ref_rec[:, -1] = ref
-        torque_rec[:, -1] = self.controller.torque(x, ref, hold_xy)
+        if n_steps % record_stride == 0:  # the last sample is the final state: what would act next
+            if lean_reference is not None and n_outer > 0:
+                measured = x if std is None else x + rng.normal(size=(n, 8)) * std
+                ref = _check_reference(lean_reference(n_outer * self.outer_period_s, measured), n)
+            ref_rec[:, -1] = ref
+            torque_rec[:, -1] = self.controller.torque(x, ref, hold_xy)
         balanced, message = _assess(state_rec, t_rec, self.controller.lean_limit_rad())
         if single:
             state_rec, torque_rec, ref_rec = state_rec[0], torque_rec[0], ref_rec[0]
@@ -361,6 +362,23 @@ class ClosedLoopSimulator:
             success=bool(np.all(balanced)),
             message=message,
         )
+
+
+def inner_loop_ode(model: Ballbot3D, controller: BalancingController) -> ca.Function:
+    """The 3D model closed by the balancing controller in lean-tracking mode.
+
+    Returns
+    -------
+    casadi.Function
+        ``inner_loop_ode(x[8], lean_ref[2]) -> xdot[8]`` (continuous time, no
+        sampling, no noise): the plant the motion-policy tracking law steers
+        through the lean reference. Differentiate it with CasADi to linearise
+        along a primitive.
+    """
+    x = ca.SX.sym("x", 8)
+    ref = ca.SX.sym("lean_ref", 2)
+    xdot = model.ode(x, controller.torque_sx(x, ref))
+    return ca.Function("inner_loop_ode", [x, ref], [xdot], ["x", "lean_ref"], ["xdot"])
 
 
 def _check_reference(value: FloatArray, n: int) -> FloatArray:
@@ -437,7 +455,8 @@ def simulate(
     hold
         (2,) or (n, 2) hold positions for balancing mode.
     record_stride
-        Record every this many inner steps (1: every step).
+        Record every this many inner steps (1: every step). The final state
+        is the last sample only when the stride divides the number of steps.
     jit
         JIT-compile the step (see :class:`ClosedLoopSimulator`); pays off for
         long or batched runs.

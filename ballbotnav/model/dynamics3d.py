@@ -87,6 +87,10 @@ class Ballbot3D:
     com_position : casadi.Function
         ``com_position(x[8]) -> p[3]`` body centre of mass relative to the
         floor point below the ball centre at height r.
+    body_rotation : casadi.Function
+        ``body_rotation(x[8]) -> R[3x3]`` body-to-world rotation.
+    body_angular_velocity : casadi.Function
+        ``body_angular_velocity(x[8]) -> omega[3]`` in the body frame (rad/s).
     jacobians : casadi.Function
         ``jacobians(x[8], u[2]) -> (A[8x8], B[8x2])``.
     gravity_torque_scale : float
@@ -163,6 +167,10 @@ class Ballbot3D:
         self.energy_function = ca.Function("energy", [x], [energy], ["x"], ["E"])
         self.com_position = ca.Function(
             "com_position", [x], [com_x + ca.vertcat(0, 0, r)], ["x"], ["p"]
+        )
+        self.body_rotation = ca.Function("body_rotation", [x], [subst(rotation)], ["x"], ["R"])
+        self.body_angular_velocity = ca.Function(
+            "body_angular_velocity", [x], [subst(omega)], ["x"], ["omega"]
         )
         self.jacobians = ca.Function(
             "jacobians",

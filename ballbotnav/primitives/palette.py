@@ -94,6 +94,9 @@ class PlannerSettings:
         16, ge=12, doc="stored samples per mesh interval (>= 4x the 3 collocation points)"
     )
     tracking_weight: float = setting(1.0e4, unit="1/m^2", gt=0.0, doc="weight w_p of the position error")
+    velocity_tracking_weight: float = setting(
+        0.0, unit="s^2/m^2", ge=0.0, doc="weight w_v of the velocity error"
+    )
     lean_rate_weight: float = setting(1.0, unit="s^2/rad^2", ge=0.0, doc="weight w_r of the lean rate")
     lean_acceleration_weight: float = setting(
         0.01, unit="s^4/rad^2", ge=0.0, doc="weight w_a of the lean acceleration"

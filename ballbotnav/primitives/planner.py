@@ -123,7 +123,7 @@ class _Transcription:
 
         z = ca.SX.sym("z", 3 * _VARIABLES, n + 1)  # scaled [value; rate; acceleration]
         duration = ca.SX.sym("T")
-        desired = ca.SX.sym("desired", 2, COLLOCATION_POINTS * n)
+        desired = ca.SX.sym("desired", 4, COLLOCATION_POINTS * n)  # [x, y, x', y'] at the nodes
         h = duration / n
         value = ca.diag(ca.DM(_SCALE_VALUE)) @ z[0:4, :]
         rate = ca.diag(ca.DM(_SCALE_RATE)) @ z[4:8, :]
@@ -149,9 +149,11 @@ class _Transcription:
         lean_colloc = (q[2, :] ** 2 + q[3, :] ** 2) / bound2
 
         w = np.repeat(weights, n)  # matches the column order of q
-        error = q[_POS, :] - desired
+        error = q[_POS, :] - desired[0:2, :]
+        velocity_error = qd[_POS, :] - desired[2:4, :]
         integrand = (
             settings.tracking_weight * ca.sum1(error**2)
+            + settings.velocity_tracking_weight * ca.sum1(velocity_error**2)
             + settings.lean_rate_weight * ca.sum1(qd[_SHAPE, :] ** 2)
             + settings.lean_acceleration_weight * ca.sum1(qdd[_SHAPE, :] ** 2)
         )
@@ -302,7 +304,8 @@ class ShapePlanner:
         lbx, ubx = nlp.bounds(boundary)
         x0 = np.clip(x0, lbx, ubx)
         nodes_t = nlp.collocation_times * (boundary.duration_s / intervals)
-        desired = boundary.nonic().evaluate(nodes_t)  # (3N, 2), column order of the NLP
+        nonic = boundary.nonic()
+        desired = np.hstack([nonic.evaluate(nodes_t), nonic.evaluate(nodes_t, 1)])  # (3N, 4), NLP column order
         parameters = np.concatenate([[boundary.duration_s], desired.reshape(-1)])
         start = time.perf_counter()
         solution = nlp.solver(x0=x0, p=parameters, lbx=lbx, ubx=ubx, lbg=nlp.lbg, ubg=nlp.ubg)

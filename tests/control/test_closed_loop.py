@@ -164,3 +164,44 @@ def test_argument_checks() -> None:
         sim.run(np.zeros(8), 1.0, lean_reference=lambda t, x: np.zeros(3))
     result = sim.run(np.zeros(8), 0.0)
     assert result.state.shape == (1, 8) and result.success
+
+
+def test_jit_compiled_step_matches_interpreted(simulator: ClosedLoopSimulator) -> None:
+    compiled = ClosedLoopSimulator(simulator.model, simulator.controller, jit=True)
+    if not compiled.jit_compiled:
+        pytest.skip(f"no working C compiler for CasADi JIT: {compiled.jit_error}")
+    x0 = np.zeros((4, 8))
+    x0[:, 5] = np.linspace(-0.08, 0.08, 4)
+    pushes = [Push(0.2, 0.2, (20.0, -10.0))]
+    a = simulator.run(x0, 1.0, pushes=pushes)
+    b = compiled.run(x0, 1.0, pushes=pushes)
+    np.testing.assert_allclose(b.state, a.state, atol=1e-10)
+
+
+def test_inner_loop_ode_is_the_sampled_loop_in_the_limit(simulator: ClosedLoopSimulator) -> None:
+    from ballbotnav.control.closed_loop import inner_loop_ode
+
+    fn = inner_loop_ode(simulator.model, simulator.controller)
+    rng = np.random.default_rng(12)
+    x = rng.normal(size=(10, 8)) * 0.05
+    ref = rng.normal(size=(10, 2)) * 0.03
+    expected = simulator.model.f(x, simulator.controller.torque(x, ref))
+    np.testing.assert_allclose(np.asarray(fn(x.T, ref.T)).T, expected, atol=1e-9)
+    # linearised at rest: the lean follows the reference with the stable lean-loop poles
+    import casadi as ca
+
+    xs, rs = ca.SX.sym("x", 8), ca.SX.sym("r", 2)
+    a = np.asarray(ca.Function("j", [xs, rs], [ca.jacobian(fn(xs, rs), xs)])(np.zeros(8), np.zeros(2)))
+    eig = np.linalg.eigvals(a)
+    assert np.sum(np.abs(eig) < 1e-9) == 4  # position and speed are left to the outer loop
+    assert np.all(eig[np.abs(eig) >= 1e-9].real < 0)
+
+
+def test_record_stride_not_dividing_the_steps(simulator: ClosedLoopSimulator) -> None:
+    x0 = np.zeros(8)
+    x0[5] = 0.05
+    full = simulator.run(x0, 0.1)  # 50 steps
+    coarse = simulator.run(x0, 0.1, record_stride=7)
+    np.testing.assert_allclose(coarse.t, full.t[:50:7], atol=1e-12)
+    np.testing.assert_allclose(coarse.state, full.state[:50:7], atol=0)
+    np.testing.assert_allclose(coarse.torque, full.torque[:50:7], atol=0)

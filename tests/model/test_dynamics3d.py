@@ -189,3 +189,23 @@ def test_push_force_enters_through_the_com(model: Ballbot3D) -> None:
     grad = np.array([(model.energy(x + eps * e) - model.energy(x - eps * e)) / (2 * eps) for e in np.eye(8)])
     power = grad @ model.f(x, np.zeros(2), force)
     assert power == pytest.approx(force @ com_velocity[:2], abs=1e-4)
+
+
+def test_body_kinematics_by_finite_differences(model: Ballbot3D) -> None:
+    """skew(omega_body) = R^T dR/dt, and the lean directions follow the conventions."""
+    rng = np.random.default_rng(13)
+    eps = 1e-6
+    for x in random_states(rng, 10):
+        rates = np.zeros(8)
+        rates[[0, 1, 4, 5]] = x[[2, 3, 6, 7]]
+        rot = lambda s: np.asarray(model.body_rotation(s))  # noqa: E731
+        rdot = (rot(x + eps * rates) - rot(x - eps * rates)) / (2 * eps)
+        skew = rot(x).T @ rdot
+        omega = np.asarray(model.body_angular_velocity(x)).ravel()
+        np.testing.assert_allclose([skew[2, 1], skew[0, 2], skew[1, 0]], omega, atol=1e-7)
+        np.testing.assert_allclose(skew, -skew.T, atol=1e-7)
+    lean = np.zeros(8)
+    lean[5] = 0.1  # pitch leans towards +x
+    assert np.asarray(model.com_position(lean)).ravel()[0] > 0
+    lean[[4, 5]] = [0.1, 0.0]  # roll leans towards +y
+    assert np.asarray(model.com_position(lean)).ravel()[1] > 0

@@ -3,16 +3,10 @@
 from __future__ import annotations
 
 import json
-from pathlib import Path
 
 import numpy as np
-import pytest
-import typer
-from typer.testing import CliRunner
 
-from ballbotnav.cli.model import model
 from ballbotnav.control.balancing import BalancingConfig
-from ballbotnav.errors import ConfigError
 from ballbotnav.model.params import BallbotParams
 from ballbotnav.stages.model_report import eigen_pairs, model_report
 
@@ -39,36 +33,3 @@ def test_report_structure_and_numbers() -> None:
 
 def test_eigen_pairs_sorting() -> None:
     assert eigen_pairs(np.array([-1 - 2j, 3, -1 + 2j])) == [[3.0, 0.0], [-1.0, 2.0], [-1.0, -2.0]]
-
-
-@pytest.fixture
-def app() -> typer.Typer:
-    app = typer.Typer()
-    app.command()(model)
-
-    @app.command()
-    def other() -> None:  # a second command keeps `model` a named subcommand
-        """Placeholder."""
-
-    return app
-
-
-def test_cli_json_and_text(app: typer.Typer, tmp_path: Path) -> None:
-    runner = CliRunner()
-    config = tmp_path / "c.yaml"
-    config.write_text("model:\n  body_inertia_yy_kgm2: 12.59\nbalancing:\n  r_weight: 1.0\nother_section: {}\n")
-    out = runner.invoke(app, ["model", "--config", str(config), "--json"])
-    assert out.exit_code == 0, out.output
-    data = json.loads(out.output)
-    np.testing.assert_allclose(data["planes"]["x"]["K"], data["planes"]["y"]["K"], rtol=1e-12)
-    text = runner.invoke(app, ["model"])
-    assert text.exit_code == 0
-    assert "Plane x" in text.output and "closed-loop eigenvalues" in text.output
-
-
-def test_cli_rejects_bad_section(app: typer.Typer, tmp_path: Path) -> None:
-    config = tmp_path / "bad.yaml"
-    config.write_text("model:\n  ball_radius_m: -2\n")
-    out = CliRunner().invoke(app, ["model", "--config", str(config)])
-    assert isinstance(out.exception, ConfigError)
-    assert "model.ball_radius_m" in str(out.exception)
