@@ -267,9 +267,21 @@ def to_plain(obj: Any) -> Any:
     return obj
 
 
+class _ConfigDumper(yaml.SafeDumper):
+    """Block-style mappings, flow-style lists of scalars (``steps: [1, 0]``)."""
+
+
+def _represent_list(dumper: yaml.SafeDumper, data: list[Any]) -> yaml.Node:
+    scalar_only = all(not isinstance(item, (dict, list)) for item in data)
+    return dumper.represent_sequence("tag:yaml.org,2002:seq", data, flow_style=scalar_only)
+
+
+_ConfigDumper.add_representer(list, _represent_list)
+
+
 def dump_yaml(obj: Any) -> str:
-    """Render a config dataclass as YAML text (keys in declaration order)."""
-    return yaml.safe_dump(to_plain(obj), sort_keys=False, default_flow_style=None)
+    """Render a config dataclass (or plain data) as YAML text, keys in declaration order."""
+    return yaml.dump(to_plain(obj), Dumper=_ConfigDumper, sort_keys=False, default_flow_style=False, width=100)
 
 
 def read_yaml(path: str | Path) -> dict[str, Any]:

@@ -80,13 +80,14 @@ class PrimitiveSpec:
 class PlannerSettings:
     """Settings of the optimal shape trajectory planner (direct collocation, IPOPT).
 
-    The cost is ``(1/T) ∫ (w_p |p - p_d|² + w_r |lean'|² + w_a |lean''|²) dt``.
+    The cost is ``(1/T) ∫ (w_p |p - p_d|² + w_v |p' - p_d'|² + w_l |lean|²
+    + w_r |lean'|² + w_a |lean''|²) dt`` with ``p_d`` the desired nonic.
     """
 
     intervals_per_second: float = setting(
-        8.0, unit="1/s", gt=0.0, doc="collocation mesh intervals per second of primitive"
+        16.0, unit="1/s", gt=0.0, doc="collocation mesh intervals per second of primitive"
     )
-    min_intervals: int = setting(12, ge=4, doc="fewest mesh intervals of a maneuver")
+    min_intervals: int = setting(16, ge=4, doc="fewest mesh intervals of a maneuver")
     interval_multiple: int = setting(
         4, ge=1, doc="round the mesh size up to a multiple of this, so similar primitives share one NLP"
     )
@@ -95,11 +96,12 @@ class PlannerSettings:
     )
     tracking_weight: float = setting(1.0e4, unit="1/m^2", gt=0.0, doc="weight w_p of the position error")
     velocity_tracking_weight: float = setting(
-        0.0, unit="s^2/m^2", ge=0.0, doc="weight w_v of the velocity error"
+        100.0, unit="s^2/m^2", ge=0.0, doc="weight w_v of the velocity error"
     )
+    lean_weight: float = setting(0.0, unit="1/rad^2", ge=0.0, doc="weight w_l of the lean (effort)")
     lean_rate_weight: float = setting(1.0, unit="s^2/rad^2", ge=0.0, doc="weight w_r of the lean rate")
     lean_acceleration_weight: float = setting(
-        0.01, unit="s^4/rad^2", ge=0.0, doc="weight w_a of the lean acceleration"
+        0.1, unit="s^4/rad^2", ge=0.0, doc="weight w_a of the lean acceleration"
     )
     max_iterations: int = setting(300, ge=1, doc="IPOPT iteration limit")
     tolerance: float = setting(1.0e-9, gt=0.0, lt=1.0, doc="IPOPT convergence tolerance")
@@ -108,7 +110,10 @@ class PlannerSettings:
         gt=0.0,
         doc="largest dynamic residual on the fine grid, as a fraction of m_b g l, before a design fails",
     )
-    warm_start: bool = setting(True, doc="start each solve from the most similar solved primitive")
+    expand: bool = setting(False, doc="expand the NLP to SX before solving (slower to build, faster to solve)")
+    warm_start: bool = setting(
+        False, doc="start each solve from the most similar solved primitive of the same mesh size"
+    )
 
     def mesh_intervals(self, duration_s: float) -> int:
         """Number of mesh intervals for a maneuver of ``duration_s`` seconds."""
@@ -149,13 +154,13 @@ def _default_palette() -> tuple[PrimitiveSpec, ...]:
         PrimitiveSpec("cruise_diag_slow", "trim", (1, 1), diag(slow), diag(slow)),
         PrimitiveSpec("cruise_diag_fast", "trim", (1, 1), diag(fast), diag(fast)),
         # rest-to-rest moves: straight, diagonal, knight
-        PrimitiveSpec("move_x1", m, (1, 0), zero, zero, 2.0),
-        PrimitiveSpec("move_x2", m, (2, 0), zero, zero, 3.0),
-        PrimitiveSpec("move_x3", m, (3, 0), zero, zero, 3.5),
-        PrimitiveSpec("move_diag1", m, (1, 1), zero, zero, 2.5),
-        PrimitiveSpec("move_diag2", m, (2, 2), zero, zero, 3.5),
-        PrimitiveSpec("move_knight_x", m, (2, 1), zero, zero, 3.0),
-        PrimitiveSpec("move_knight_y", m, (1, 2), zero, zero, 3.0),
+        PrimitiveSpec("move_x1", m, (1, 0), zero, zero, 2.5),
+        PrimitiveSpec("move_x2", m, (2, 0), zero, zero, 3.5),
+        PrimitiveSpec("move_x3", m, (3, 0), zero, zero, 4.5),
+        PrimitiveSpec("move_diag1", m, (1, 1), zero, zero, 3.0),
+        PrimitiveSpec("move_diag2", m, (2, 2), zero, zero, 4.5),
+        PrimitiveSpec("move_knight_x", m, (2, 1), zero, zero, 3.5),
+        PrimitiveSpec("move_knight_y", m, (1, 2), zero, zero, 3.5),
         # starts (rest -> moving) and stops (moving -> rest): distance = mean speed x time
         PrimitiveSpec("start_x_slow", m, (1, 0), zero, x(slow), 2 * d / slow),
         PrimitiveSpec("start_x_fast", m, (2, 0), zero, x(fast), 4 * d / fast),
@@ -175,8 +180,8 @@ def _default_palette() -> tuple[PrimitiveSpec, ...]:
         PrimitiveSpec("turn_left_fast", m, (1, 1), x(fast), y(fast), 2 * d / fast),
         PrimitiveSpec("turn_right_slow", m, (1, 1), y(slow), x(slow), 2 * d / slow),
         PrimitiveSpec("turn_right_fast", m, (1, 1), y(fast), x(fast), 2 * d / fast),
-        PrimitiveSpec("turn_diag_left_fast", m, (0, 2), diag(fast), (-fast * r2, fast * r2), 4 * d / (fast * r2) / 2),
-        PrimitiveSpec("turn_diag_right_fast", m, (2, 0), diag(fast), (fast * r2, -fast * r2), 4 * d / (fast * r2) / 2),
+        PrimitiveSpec("turn_diag_left_fast", m, (0, 2), diag(fast), (-fast * r2, fast * r2), 2 * d / (fast * r2)),
+        PrimitiveSpec("turn_diag_right_fast", m, (2, 0), diag(fast), (fast * r2, -fast * r2), 2 * d / (fast * r2)),
         # 45 degree bends between the axis and the diagonal
         PrimitiveSpec("bend_x_to_diag", m, (2, 1), x(fast), diag(fast), 2.5),
         PrimitiveSpec("bend_diag_to_x", m, (2, 1), diag(fast), x(fast), 2.5),
@@ -188,10 +193,10 @@ def _default_palette() -> tuple[PrimitiveSpec, ...]:
         PrimitiveSpec("uturn_right_slow", m, (0, 1), x(-slow), x(slow), 4.0),
         PrimitiveSpec("uturn_right_fast", m, (0, 2), x(-fast), x(fast), 4.5),
         # lane changes / S-curves at constant forward speed
-        PrimitiveSpec("lane_change_left_slow", m, (1, 1), x(slow), x(slow), d / slow),
-        PrimitiveSpec("lane_change_left_fast", m, (2, 1), x(fast), x(fast), 2 * d / fast),
-        PrimitiveSpec("lane_change_right_slow", m, (1, 1), y(slow), y(slow), d / slow),
-        PrimitiveSpec("lane_change_right_fast", m, (1, 2), y(fast), y(fast), 2 * d / fast),
+        PrimitiveSpec("lane_change_left_slow", m, (2, 1), x(slow), x(slow), 2 * d / slow),
+        PrimitiveSpec("lane_change_left_fast", m, (3, 1), x(fast), x(fast), 3 * d / fast),
+        PrimitiveSpec("lane_change_right_slow", m, (1, 2), y(slow), y(slow), 2 * d / slow),
+        PrimitiveSpec("lane_change_right_fast", m, (1, 3), y(fast), y(fast), 3 * d / fast),
     ]
     return tuple(specs)
 

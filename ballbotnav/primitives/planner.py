@@ -10,21 +10,27 @@ the 3D ballbot that tracks it best (DESIGN.md §4). The transcription:
   the 3D equations of motion, :attr:`Ballbot3D.shape_residual` — holds at the
   3 Radau IIA points of every interval (two inside, one at its right end,
   so every knot is collocated; the first knot is a trim and satisfies the
-  rows by itself). A C² quintic has 3 free
-  parameters per interval, so the two shape variables are fixed by the
-  constraint and the two position variables carry the optimisation freedom.
+  rows by itself). A C² quintic has 3 free parameters per interval, so the
+  two shape variables are fixed by the constraint and the two position
+  variables carry the optimisation freedom.
 * The ends are hard trim conditions, imposed as fixed variables: position on
   the grid, the trims' velocities, zero acceleration, zero lean, lean rate and
   lean acceleration.
-* The lean magnitude ``hypot(roll, pitch)`` stays within the bound at every
-  knot and collocation point.
-* The cost ``(1/T) ∫ w_p |p - p_d|² + w_r |lean'|² + w_a |lean''|² dt`` is
-  integrated by the same Radau rule.
+* The lean magnitude ``hypot(roll, pitch)`` stays within the bound (less a
+  small margin) at every collocation node, hence at every knot.
+* The cost ``(1/T) ∫ w_p |p - p_d|² + w_v |p' - p_d'|² + w_l |lean|²
+  + w_r |lean'|² + w_a |lean''|² dt`` is integrated by the same Radau rule.
+  Exact tracking is impossible (the zero dynamics are unstable: the ball must
+  move back before the body can lean forward), so the optimum trades position
+  error in the middle for exact trim states at the ends.
 
 The torques follow from the actuated rows afterwards (inverse dynamics), so
-the NLP has no input variables. One NLP is built per mesh size with the
-duration and the desired trajectory as parameters, and reused for every
-primitive with that mesh.
+the NLP has no input variables. One NLP is built per mesh size (in MX, with
+the SX shape rows mapped over the nodes, which builds in ~0.1 s where a fully
+expanded SX NLP takes ~2 s) with the duration and the desired trajectory as
+parameters, and reused for every primitive with that mesh. The initial guess
+is the linearised inverse (:meth:`ShapePlanner.linear_guess`), from which
+IPOPT typically converges in 4-5 iterations.
 """
 
 from __future__ import annotations
@@ -45,6 +51,10 @@ from ballbotnav.types import FloatArray
 
 COLLOCATION_POINTS = 3
 """Radau IIA points per mesh interval (= free parameters of a C² quintic)."""
+
+LEAN_MARGIN = 0.01
+"""The NLP keeps the lean this fraction inside the bound at the nodes, so the
+quintic between nodes stays within the bound itself."""
 
 _VARIABLES = 4  # x, y, roll, pitch
 _POS = slice(0, 2)
@@ -80,7 +90,17 @@ class KnotTrajectory:
 
 @dataclasses.dataclass(frozen=True, eq=False)
 class PlanResult:
-    """Outcome of one planner solve."""
+    """Outcome of one planner solve.
+
+    Attributes
+    ----------
+    knots
+        The optimal trajectory at the mesh knots.
+    guess
+        The initial guess built for this maneuver (before any warm start).
+    status, iterations, cost, solve_time_s
+        IPOPT's return status, iteration count, objective and wall time.
+    """
 
     knots: KnotTrajectory
     guess: KnotTrajectory
@@ -121,9 +141,9 @@ class _Transcription:
         self.nodes = nodes
         b0, b1, b2 = (hermite.basis(nodes, k) for k in range(3))
 
-        z = ca.SX.sym("z", 3 * _VARIABLES, n + 1)  # scaled [value; rate; acceleration]
-        duration = ca.SX.sym("T")
-        desired = ca.SX.sym("desired", 4, COLLOCATION_POINTS * n)  # [x, y, x', y'] at the nodes
+        z = ca.MX.sym("z", 3 * _VARIABLES, n + 1)  # scaled [value; rate; acceleration]
+        duration = ca.MX.sym("T")
+        desired = ca.MX.sym("desired", 4, COLLOCATION_POINTS * n)  # [x, y, x', y'] at the nodes
         h = duration / n
         value = ca.diag(ca.DM(_SCALE_VALUE)) @ z[0:4, :]
         rate = ca.diag(ca.DM(_SCALE_RATE)) @ z[4:8, :]
@@ -133,7 +153,7 @@ class _Transcription:
             value[:, 1:], h * rate[:, 1:], h**2 * acc[:, 1:],
         )
 
-        def at(weights_row: FloatArray) -> ca.SX:
+        def at(weights_row: FloatArray) -> ca.MX:
             return sum(float(weights_row[m]) * ends[m] for m in range(6))
 
         q = ca.horzcat(*[at(b0[i]) for i in range(COLLOCATION_POINTS)])
@@ -142,11 +162,14 @@ class _Transcription:
         # column order: all intervals at node 0, then node 1, then node 2
         x_full = ca.vertcat(q[_POS, :], qd[_POS, :], q[_SHAPE, :], qd[_SHAPE, :])
         xdot_full = ca.vertcat(qd[_POS, :], qdd[_POS, :], qd[_SHAPE, :], qdd[_SHAPE, :])
+        # The last node of the last interval is the final knot, a fixed trim state that
+        # satisfies the shape rows by itself; leave it out (its constraint has no gradient).
+        keep = np.arange(COLLOCATION_POINTS * n) != COLLOCATION_POINTS * n - 1
+        columns = [int(i) for i in np.flatnonzero(keep)]
         residual = model.shape_residual.map(COLLOCATION_POINTS * n)(x_full, xdot_full)
-        residual = residual / model.gravity_torque_scale
-
-        bound2 = lean_bound_rad**2
-        lean_colloc = (q[2, :] ** 2 + q[3, :] ** 2) / bound2
+        residual = residual[:, columns] / model.gravity_torque_scale
+        bound2 = (lean_bound_rad * (1.0 - LEAN_MARGIN)) ** 2
+        lean = (q[2, columns] ** 2 + q[3, columns] ** 2) / bound2
 
         w = np.repeat(weights, n)  # matches the column order of q
         error = q[_POS, :] - desired[0:2, :]
@@ -154,18 +177,19 @@ class _Transcription:
         integrand = (
             settings.tracking_weight * ca.sum1(error**2)
             + settings.velocity_tracking_weight * ca.sum1(velocity_error**2)
+            + settings.lean_weight * ca.sum1(q[_SHAPE, :] ** 2)
             + settings.lean_rate_weight * ca.sum1(qd[_SHAPE, :] ** 2)
             + settings.lean_acceleration_weight * ca.sum1(qdd[_SHAPE, :] ** 2)
         )
         cost = ca.dot(ca.DM(w), integrand.T) / n
 
-        g = ca.vertcat(ca.vec(residual), ca.vec(lean_colloc))
-        self.n_residual = residual.numel()
-        self.lbg = np.concatenate([np.zeros(self.n_residual), np.full(g.numel() - self.n_residual, -np.inf)])
-        self.ubg = np.concatenate([np.zeros(self.n_residual), np.ones(g.numel() - self.n_residual)])
+        g = ca.vertcat(ca.vec(residual), ca.vec(lean))
+        n_residual = residual.numel()
+        self.lbg = np.concatenate([np.zeros(n_residual), np.full(lean.numel(), -np.inf)])
+        self.ubg = np.concatenate([np.zeros(n_residual), np.ones(lean.numel())])
         nlp = {"x": ca.vec(z), "p": ca.vertcat(duration, ca.vec(desired)), "f": cost, "g": g}
         options = {
-            "expand": True,
+            "expand": settings.expand,
             "print_time": False,
             "ipopt.print_level": 0,
             "ipopt.sb": "yes",
@@ -282,8 +306,8 @@ class ShapePlanner:
         boundary
             Its trim conditions and duration.
         warm_start
-            A solved, similar maneuver with the same mesh size: its correction
-            of its own quasi-static guess is added to this maneuver's guess.
+            A solved, similar maneuver. If it has the same mesh size, its
+            correction of its own initial guess is added to this maneuver's guess.
 
         Returns
         -------

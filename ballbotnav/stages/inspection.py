@@ -13,13 +13,26 @@ from pathlib import Path
 from typing import Any
 
 from ballbotnav.artifacts import Artifact, open_artifact, provenance_problems, structure_problems
+from ballbotnav.artifacts.primitives_io import read_primitives
+from ballbotnav.stages import design_primitives
+from ballbotnav.stages.settings import Config, sections_from_yaml
 
 DeepCheck = Callable[[Artifact], list[str]]
 
 
 def _deep_checks() -> dict[str, DeepCheck]:
     """Kind-specific physics and consistency checks, beyond the schema."""
-    return {}
+    return {"primitives": _check_primitives}
+
+
+def _recorded_config(artifact: Artifact) -> Config:
+    return sections_from_yaml(artifact.provenance.config_yaml, source=f"{artifact.path} (recorded config)")
+
+
+def _check_primitives(artifact: Artifact) -> list[str]:
+    """Re-check the palette's invariants and the unactuated rows of the 3D dynamics."""
+    primitives = read_primitives(artifact)
+    return [f"{artifact.path}: {line}" for line in design_primitives.audit(primitives, _recorded_config(artifact))]
 
 
 def describe_artifact(path: str | Path, kind: str | None = None) -> dict[str, Any]:

@@ -11,7 +11,7 @@ from __future__ import annotations
 import dataclasses
 from pathlib import Path
 
-from ballbotnav.config import dump_yaml, parse_section, read_yaml, setting, to_plain
+from ballbotnav.config import describe_fields, dump_yaml, parse_section, read_yaml, setting, setting_info, to_plain
 from ballbotnav.control.balancing import BalancingConfig
 from ballbotnav.model.params import BallbotParams
 from ballbotnav.primitives.palette import PaletteConfig
@@ -51,3 +51,51 @@ def sections_from_yaml(text: str, source: str) -> Config:
     import yaml
 
     return parse_section(Config, yaml.safe_load(text) or {}, source=source)
+
+
+DEFAULT_YAML_HEADER = """\
+# ballbotnav built-in defaults, one section per part of the pipeline.
+# A config file may override any subset of these keys; command-line flags
+# override the file. Units are in the key names or in docs/configuration.md.
+# Regenerate with: python -m ballbotnav.stages.settings > configs/default.yaml
+"""
+
+
+def default_yaml() -> str:
+    """The text of ``configs/default.yaml``: every built-in default, commented header first."""
+    return DEFAULT_YAML_HEADER + dump_yaml(Config())
+
+
+def configuration_markdown() -> str:
+    """The text of ``docs/configuration.md``: every key with type, unit, default and meaning."""
+    lines = [
+        "# Configuration reference",
+        "",
+        "Generated from the code by `python -m ballbotnav.stages.settings --markdown`;",
+        "`configs/default.yaml` holds the same defaults as YAML. Precedence: command-line",
+        "flag > YAML file > built-in default. Unknown keys, wrong types and out-of-range",
+        "values are rejected with the file, the key path and the value.",
+        "",
+    ]
+    for field in dataclasses.fields(Config):
+        section = getattr(Config(), field.name)
+        lines += [f"## `{field.name}`", "", setting_info(field).doc.capitalize() + ".", ""]
+        lines += ["| key | type | unit | default | meaning |", "|---|---|---|---|---|"]
+        for key, type_name, unit, default, doc in describe_fields(type(section)):
+            shown = _short_default(default)
+            lines.append(f"| `{field.name}.{key}` | {type_name} | {unit or ''} | {shown} | {doc} |")
+        lines.append("")
+    return "\n".join(lines)
+
+
+def _short_default(value: object) -> str:
+    if isinstance(value, list) and value and isinstance(value[0], dict):
+        return f"{len(value)} entries (see configs/default.yaml)"
+    text = "null" if value is None else str(value).replace("|", "\\|")
+    return f"`{text}`"
+
+
+if __name__ == "__main__":
+    import sys
+
+    print(configuration_markdown() if "--markdown" in sys.argv[1:] else default_yaml(), end="")

@@ -1,0 +1,400 @@
+"""The motion-policy tracking law: a time-varying LQR on the position state.
+
+The outer loop of DESIGN.md §3 maps the error of the 4D position state
+``s = [x, y, x', y']`` to a lean correction added to the feed-forward lean,
+which the inner balancing loop tracks:
+
+    lean_ref(t) = lean_ff(t) + K(t) (s_ref(t) - s),     lean = [roll, pitch].
+
+Design model
+------------
+The reduced model has the position state as its state and the lean as its
+input. Along a primitive, the unactuated (shape) rows of the 3D dynamics
+(:attr:`Ballbot3D.shape_residual`) tie the ball acceleration ``[x'', y'']`` to
+the lean: holding the planned lean rates and lean accelerations, the implicit
+function theorem gives
+
+    A(t) = [[0, I], [dF/ds]],   B(t) = [[0], [dF/dlean]],
+
+with ``F`` the ball acceleration solved from the shape rows. At a trim (zero
+lean, rate and acceleration) ``dF/ds = 0`` and ``dF/dlean = [[0, k], [k, 0]]``
+with ``k = b g / (a + b) ≈ 8.42 m/s² per rad`` (DESIGN.md §2) for every trim
+velocity, so every trim has the same LQR gain, and that gain commutes with the
+90° turns (:func:`turn_gain`).
+
+Gain schedule
+-------------
+``-P' = A^T P + P A - P B R^{-1} B^T P + Q`` is integrated backwards from the
+end trim's ARE solution, so ``K(t_f)`` is the end trim's gain; over the first
+``start_blend_s`` seconds the gain and the cost matrix are blended smoothly
+(C², quintic smoothstep) into the start trim's ARE gain and matrix, so
+``K(0)`` is the start trim's gain. Consecutive policies therefore join with
+equal gains.
+
+Feed-forward
+------------
+The inner loop tracks a lean reference with a lag (its lean-tracking closed
+loop has a pole near -2.9 rad/s), so asking it for the planned lean leaves the
+ball behind the plan. :func:`feedforward_lean` instead inverts the inner law:
+it returns the lean reference at which the balancing controller, at the
+planned state, produces the planned (inverse-dynamics) torque, so the nominal
+closed loop reproduces the primitive. At trims both are zero.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from typing import Literal
+
+import casadi as ca
+import numpy as np
+import scipy.integrate
+import scipy.linalg
+
+from ballbotnav.config import setting
+from ballbotnav.control.balancing import BalancingController
+from ballbotnav.model.dynamics3d import Ballbot3D
+from ballbotnav.types import FloatArray
+
+POSITION_SIZE = 4
+LEAN_SIZE = 2
+
+_RICCATI_RTOL = 1e-10
+_RICCATI_ATOL = 1e-12
+_INVERSE_STEPS = 30
+_INVERSE_TOL = 1e-14
+
+
+@dataclasses.dataclass(frozen=True)
+class TrackingConfig:
+    """Weights and schedule of the time-varying LQR tracking law (the ``tracking`` config section).
+
+    The weights are the same for x and y, which keeps the law invariant under
+    the 90° turns of the library.
+    """
+
+    position_weight: float = setting(10.0, unit="1/m^2", gt=0.0, doc="Q weight on the x and y errors")
+    velocity_weight: float = setting(5.0, unit="s^2/m^2", ge=0.0, doc="Q weight on the x' and y' errors")
+    lean_weight: float = setting(400.0, unit="1/rad^2", gt=0.0, doc="R weight on the roll and pitch corrections")
+    start_blend_s: float = setting(
+        0.3, unit="s", ge=0.0, doc="time over which the gain blends into the start trim's gain (at most T/2)"
+    )
+    feedforward: Literal["inverse", "plan"] = setting(
+        "inverse",
+        doc="feed-forward lean: 'inverse' inverts the inner loop to reproduce the plan, 'plan' is the planned lean",
+    )
+
+    @property
+    def Q(self) -> FloatArray:
+        """(4, 4) state weight on ``[x, y, x', y']``."""
+        return np.diag([self.position_weight] * 2 + [self.velocity_weight] * 2)
+
+    @property
+    def R(self) -> FloatArray:
+        """(2, 2) input weight on ``[roll, pitch]``."""
+        return self.lean_weight * np.eye(2)
+
+
+# ---------------------------------------------------------------------- reduced model
+def reduced_jacobians_function(model: Ballbot3D) -> ca.Function:
+    """``reduced(x[8], xdot[8]) -> (A[4x4], B[4x2])``: the reduced model's linearisation.
+
+    ``F(s, lean)`` is the ball acceleration that satisfies the shape rows of
+    the 3D dynamics with the lean rates and accelerations of ``(x, xdot)``;
+    ``A = [[0, I], [dF/ds]]``, ``B = [[0], [dF/dlean]]`` at ``(x, xdot)``.
+    """
+    x = ca.SX.sym("x", 8)
+    xdot = ca.SX.sym("xdot", 8)
+    residual = model.shape_residual(x, xdot)
+    jac_acc = ca.jacobian(residual, xdot[[2, 3]])
+    jac_state = ca.jacobian(residual, x[[0, 1, 2, 3]])
+    jac_lean = ca.jacobian(residual, x[[4, 5]])
+    d_state = -ca.solve(jac_acc, jac_state)
+    d_lean = -ca.solve(jac_acc, jac_lean)
+    a = ca.vertcat(ca.horzcat(ca.DM.zeros(2, 2), ca.DM.eye(2)), d_state)
+    b = ca.vertcat(ca.DM.zeros(2, 2), d_lean)
+    return ca.Function("reduced_jacobians", [x, xdot], [a, b], ["x", "xdot"], ["A", "B"])
+
+
+def linearize_reduced(
+    model: Ballbot3D, full_state: FloatArray, full_state_derivative: FloatArray
+) -> tuple[FloatArray, FloatArray]:
+    """Reduced-model linearisation along a trajectory.
+
+    Parameters
+    ----------
+    model
+        The 3D model.
+    full_state, full_state_derivative
+        (N, 8) planned states and their time derivatives.
+
+    Returns
+    -------
+    A : ndarray (N, 4, 4)
+    B : ndarray (N, 4, 2)
+    """
+    x = np.atleast_2d(np.asarray(full_state, dtype=float))
+    xdot = np.atleast_2d(np.asarray(full_state_derivative, dtype=float))
+    if x.shape != xdot.shape or x.shape[1] != 8:
+        raise ValueError(f"states and derivatives must both be (N, 8), got {x.shape} and {xdot.shape}")
+    n = x.shape[0]
+    fn = reduced_jacobians_function(model).map(n)
+    a, b = fn(x.T, xdot.T)
+    # casadi stacks mapped matrix outputs horizontally: (4, 4 N) and (4, 2 N)
+    a = np.asarray(a).reshape(POSITION_SIZE, n, POSITION_SIZE).transpose(1, 0, 2) + 0.0
+    b = np.asarray(b).reshape(POSITION_SIZE, n, LEAN_SIZE).transpose(1, 0, 2) + 0.0
+    return a, b
+
+
+def trim_jacobians(model: Ballbot3D, velocity: FloatArray = (0.0, 0.0)) -> tuple[FloatArray, FloatArray]:
+    """Reduced-model ``(A (4, 4), B (4, 2))`` at the trim moving with ``velocity`` (2,) m/s."""
+    v = np.asarray(velocity, dtype=float).reshape(2)
+    x = np.zeros(8)
+    x[2:4] = v
+    xdot = np.zeros(8)
+    xdot[0:2] = v
+    a, b = linearize_reduced(model, x[None], xdot[None])
+    return a[0], b[0]
+
+
+# ---------------------------------------------------------------------- LQR pieces
+def lqr(a: FloatArray, b: FloatArray, q: FloatArray, r: FloatArray) -> tuple[FloatArray, FloatArray]:
+    """Infinite-horizon LQR: gain ``K`` (u = -K x) and the ARE solution ``P``.
+
+    Parameters
+    ----------
+    a, b, q, r
+        (n, n), (n, m), (n, n), (m, m).
+
+    Returns
+    -------
+    K : ndarray (m, n)
+    P : ndarray (n, n), symmetric
+    """
+    p = scipy.linalg.solve_continuous_are(a, b, q, r)
+    p = 0.5 * (p + p.T)
+    return np.linalg.solve(r, b.T @ p), p
+
+
+def riccati_backward(
+    t: FloatArray,
+    a: FloatArray,
+    b: FloatArray,
+    q: FloatArray,
+    r: FloatArray,
+    p_final: FloatArray,
+    *,
+    rtol: float = _RICCATI_RTOL,
+    atol: float = _RICCATI_ATOL,
+) -> FloatArray:
+    """Integrate the Riccati differential equation backwards from ``P(t_f) = p_final``.
+
+    ``-P' = A^T P + P A - P B R^{-1} B^T P + Q`` with ``A(t)``, ``B(t)``
+    interpolated linearly between the samples; DOP853 with tight tolerances.
+
+    Parameters
+    ----------
+    t
+        (N,) increasing sample times (s).
+    a, b
+        (N, n, n) and (N, n, m) linearisation at the samples.
+    q, r
+        (n, n) and (m, m) weights.
+    p_final
+        (n, n) terminal cost matrix.
+
+    Returns
+    -------
+    ndarray (N, n, n)
+        ``P`` at the sample times, symmetrised.
+    """
+    t = np.asarray(t, dtype=float)
+    a = np.asarray(a, dtype=float)
+    b = np.asarray(b, dtype=float)
+    n = a.shape[-1]
+    if t.ndim != 1 or t.size < 2 or np.any(np.diff(t) <= 0):
+        raise ValueError("riccati_backward needs at least two strictly increasing sample times")
+    if a.shape != (t.size, n, n) or b.shape[:2] != (t.size, n):
+        raise ValueError(f"A must be (N, n, n) and B (N, n, m) with N = {t.size}, got {a.shape}, {b.shape}")
+    r_inv = np.linalg.inv(np.asarray(r, dtype=float))
+    q = np.asarray(q, dtype=float)
+    t_final = float(t[-1])
+
+    def matrices(tau: float) -> tuple[FloatArray, FloatArray]:
+        time = t_final - tau
+        k = int(np.clip(np.searchsorted(t, time, side="right") - 1, 0, t.size - 2))
+        w = (time - t[k]) / (t[k + 1] - t[k])
+        return (1.0 - w) * a[k] + w * a[k + 1], (1.0 - w) * b[k] + w * b[k + 1]
+
+    def rhs(tau: float, flat: FloatArray) -> FloatArray:
+        p = flat.reshape(n, n)
+        p = 0.5 * (p + p.T)
+        ak, bk = matrices(tau)
+        pb = p @ bk
+        # dP/dtau = -dP/dt in reversed time tau = t_f - t
+        return (ak.T @ p + p @ ak - pb @ r_inv @ pb.T + q).reshape(-1)
+
+    tau_eval = t_final - t[::-1]
+    tau_eval[0], tau_eval[-1] = 0.0, t_final - t[0]
+    solution = scipy.integrate.solve_ivp(
+        rhs,
+        (0.0, t_final - t[0]),
+        np.asarray(p_final, dtype=float).reshape(-1),
+        method="DOP853",
+        t_eval=tau_eval,
+        rtol=rtol,
+        atol=atol,
+    )
+    if not solution.success:
+        raise RuntimeError(f"Riccati integration failed: {solution.message}")
+    p = solution.y.T.reshape(-1, n, n)[::-1]
+    return 0.5 * (p + np.swapaxes(p, 1, 2))
+
+
+def smoothstep_down(t: FloatArray, width: float) -> FloatArray:
+    """C² blend weight: 1 at t <= 0, 0 at t >= ``width``, quintic smoothstep between."""
+    t = np.asarray(t, dtype=float)
+    if width <= 0.0:
+        return np.where(t <= 0.0, 1.0, 0.0)
+    u = np.clip(t / width, 0.0, 1.0)
+    return 1.0 - u**3 * (10.0 - 15.0 * u + 6.0 * u**2)
+
+
+@dataclasses.dataclass(frozen=True, eq=False)
+class TrackingLaw:
+    """A designed time-varying tracking law.
+
+    Attributes
+    ----------
+    t : ndarray (N,)
+        Sample times (s).
+    gain : ndarray (N, 2, 4)
+        ``K(t)``: lean correction ``[roll, pitch]`` (rad) per error of
+        ``[x, y, x', y']`` (rad/m, rad s/m).
+    cost : ndarray (N, 4, 4)
+        The (blended) Riccati solution ``P(t)``: symmetric positive definite;
+        ``e^T P e`` is the cost-to-go of the linearised closed loop.
+    riccati : ndarray (N, 4, 4)
+        The unblended backward Riccati solution.
+    """
+
+    t: FloatArray
+    gain: FloatArray
+    cost: FloatArray
+    riccati: FloatArray
+
+
+def design_tracking_law(
+    t: FloatArray,
+    a: FloatArray,
+    b: FloatArray,
+    config: TrackingConfig,
+    start_trim: tuple[FloatArray, FloatArray],
+    end_trim: tuple[FloatArray, FloatArray],
+) -> TrackingLaw:
+    """Time-varying LQR along a linearised trajectory, pinned to the trims' gains.
+
+    Parameters
+    ----------
+    t
+        (N,) sample times, from 0 (s).
+    a, b
+        (N, 4, 4), (N, 4, 2) reduced-model linearisation (:func:`linearize_reduced`).
+    config
+        Weights and blend time.
+    start_trim, end_trim
+        ``(K (2, 4), P (4, 4))`` of the start and end trims (:func:`lqr` on
+        :func:`trim_jacobians`).
+
+    Returns
+    -------
+    TrackingLaw
+        ``gain[-1]`` equals the end trim's gain and ``gain[0]`` the start
+        trim's gain exactly.
+    """
+    t = np.asarray(t, dtype=float)
+    k_start, p_start = (np.asarray(m, dtype=float) for m in start_trim)
+    k_end, p_end = (np.asarray(m, dtype=float) for m in end_trim)
+    r = config.R
+    riccati = riccati_backward(t, a, b, config.Q, r, p_end)
+    gain = np.linalg.solve(r, np.swapaxes(b, 1, 2) @ riccati)
+    width = min(config.start_blend_s, 0.5 * float(t[-1] - t[0]))
+    w = smoothstep_down(t - t[0], width)[:, None, None]
+    gain = w * k_start + (1.0 - w) * gain
+    cost = w * p_start + (1.0 - w) * riccati
+    gain[0] = k_start
+    gain[-1] = k_end
+    cost[0] = p_start
+    cost[-1] = p_end
+    return TrackingLaw(t=t, gain=gain, cost=0.5 * (cost + np.swapaxes(cost, 1, 2)), riccati=riccati)
+
+
+# ---------------------------------------------------------------------- feed-forward
+def plan_torque(model: Ballbot3D, full_state: FloatArray, full_state_derivative: FloatArray) -> FloatArray:
+    """Ball torques (N, 2) that produce the planned accelerations (frictionless inverse dynamics).
+
+    The state derivative is affine in the torque, ``f(x, u) = f(x, 0) + G(x) u``;
+    the torque is the least-squares solution on the four acceleration rows
+    (exact for a feasible trajectory).
+    """
+    x = np.atleast_2d(np.asarray(full_state, dtype=float))
+    xdot = np.atleast_2d(np.asarray(full_state_derivative, dtype=float))
+    rows = [2, 3, 6, 7]
+    zero = np.zeros((x.shape[0], 2))
+    f0 = model.f(x, zero)
+    g = np.stack([model.f(x, zero + e) - f0 for e in np.eye(2)], axis=-1)[:, rows, :]
+    target = (xdot - f0)[:, rows]
+    gram = np.swapaxes(g, 1, 2) @ g
+    return np.linalg.solve(gram, np.einsum("nki,nk->ni", g, target)[..., None])[..., 0]
+
+
+def feedforward_lean(controller: BalancingController, full_state: FloatArray, torque: FloatArray) -> FloatArray:
+    """Lean references (N, 2) ``[roll, pitch]`` at which the lean-tracking law gives ``torque``.
+
+    Per plane the law is ``tau = tau_trim(ref) - k_phi (phi - ref) - k_phi' phi'``;
+    ``tau_trim(ref) + k_phi ref`` is strictly monotone for the balancing
+    gains, and Newton's method solves it to rounding. The controller's
+    friction feed-forward is not part of the inversion: it cancels the plant's
+    friction.
+    """
+    x = np.atleast_2d(np.asarray(full_state, dtype=float))
+    tau = np.atleast_2d(np.asarray(torque, dtype=float))
+    out = np.empty((x.shape[0], 2))
+    # plane x: torque column 0, lean pitch (x[5], rate x[7]) -> reference column 1; plane y: roll.
+    for axis, column, lean, rate, ref_column in (("x", 0, 5, 7, 1), ("y", 1, 4, 6, 0)):
+        k = controller.gains[axis].K
+        target = tau[:, column] + k[1] * x[:, lean] + k[3] * x[:, rate]
+        slope0 = _trim_slope(controller, axis, np.zeros(1))[0] + k[1]
+        ref = target / slope0
+        for _ in range(_INVERSE_STEPS):
+            value = controller.trim_torque(ref, axis) + k[1] * ref - target
+            step = value / (_trim_slope(controller, axis, ref) + k[1])
+            ref = ref - step
+            if np.max(np.abs(step), initial=0.0) <= _INVERSE_TOL:
+                break
+        out[:, ref_column] = ref
+    return out
+
+
+def _trim_slope(controller: BalancingController, axis: str, lean: FloatArray) -> FloatArray:
+    """Derivative of :meth:`BalancingController.trim_torque` with respect to the lean."""
+    p = controller.params
+    a, b, _ = p.planar_constants(axis)
+    lean = np.asarray(lean, dtype=float)
+    cos = np.cos(lean)
+    return a * (b * p.gravity_m_s2 / p.ball_radius_m) * (a * cos + b) / (a + b * cos) ** 2
+
+
+# ---------------------------------------------------------------------- 90° turns
+def lean_quarter_turn(turns: int) -> FloatArray:
+    """(2, 2) map of the lean vector ``[roll, pitch]`` for a turn of ``turns`` × 90°.
+
+    Pitch leans towards +x and roll towards +y, so the lean's direction in the
+    plane is ``[pitch, roll]``, which turns like a position; in the order
+    ``[roll, pitch]`` the map is ``S R2 S`` with the swap ``S``, which equals
+    ``R2^T`` (exact 0/±1 entries).
+    """
+    c, s = ((1, 0), (0, 1), (-1, 0), (0, -1))[int(turns) % 4]
+    rotation = np.array([[c, -s], [s, c]], dtype=float)
+    swap = np.array([[0.0, 1.0], [1.0, 0.0]])
+    return swap @ rotation @ swap

@@ -1,0 +1,403 @@
+"""Motion policies: a primitive, its tracking law and its time-varying domains.
+
+A :class:`Policy` (DESIGN.md §5) is sampled on the time grid of its primitive:
+
+* ``center`` (N, 4): the primitive's position state ``[x, y, x', y']``;
+* ``gain`` (N, 2, 4): the tracking gain ``K(t)``;
+* ``lean`` (N, 2): the feed-forward lean reference ``[roll, pitch]``;
+* ``domain_P`` (N, 4, 4): ``D(t) = {s : (s - c(t))^T P(t) (s - c(t)) <= 1}``
+  with ``D(0) = S`` the start trim's domain and ``D(t_f) = G`` a strictly
+  smaller ellipsoid inside the end trim's domain;
+* ``outer_P`` (N, 4, 4): the larger ``D'(t) ⊇ D(t)``.
+
+Between samples every quantity is interpolated linearly in time (a convex
+combination of positive-definite matrices stays positive definite); outside
+``[0, t_f]`` the end values hold. The tracking law is
+
+    lean_ref(t, s) = lean(t) + K(t) (c(t) - s).
+
+The library places every palette policy translated to a grid point and turned
+by a multiple of 90°: :meth:`Policy.placed` makes that copy, and the array
+functions :func:`turn_states`, :func:`turn_gains`, :func:`turn_shapes`,
+:func:`turn_leans` do the same for stacks of arrays. With ``R`` the turn of
+the position state (:func:`~ballbotnav.policies.trim_domain.quarter_turn`)
+and ``Rl`` that of the lean (:func:`~ballbotnav.control.tracking.lean_quarter_turn`):
+``c' = R c + [o, 0]``, ``K' = Rl K R^T``, ``P' = R P R^T``, ``lean' = Rl lean``.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from collections.abc import Iterator, Sequence
+from typing import Literal
+
+import numpy as np
+from numpy.typing import ArrayLike
+
+from ballbotnav.control.tracking import lean_quarter_turn
+from ballbotnav.policies.composition import JunctionData
+from ballbotnav.policies.ellipsoid import Ellipsoid
+from ballbotnav.policies.trim_domain import quarter_turn
+from ballbotnav.types import FloatArray
+
+Role = Literal["trim", "maneuver"]
+
+
+# ---------------------------------------------------------------------- 90° turns of arrays
+def turn_states(states: ArrayLike, turns: int) -> FloatArray:
+    """Position states (..., 4) ``[x, y, x', y']`` turned by ``turns`` × 90°."""
+    return np.asarray(states, dtype=float) @ quarter_turn(turns).T
+
+
+def turn_leans(leans: ArrayLike, turns: int) -> FloatArray:
+    """Lean vectors (..., 2) ``[roll, pitch]`` (or their rates) turned by ``turns`` × 90°."""
+    return np.asarray(leans, dtype=float) @ lean_quarter_turn(turns).T
+
+
+def turn_shape_states(shapes: ArrayLike, turns: int) -> FloatArray:
+    """Shape states (..., 4) ``[roll, pitch, roll', pitch']`` turned by ``turns`` × 90°."""
+    shapes = np.asarray(shapes, dtype=float)
+    return np.concatenate([turn_leans(shapes[..., :2], turns), turn_leans(shapes[..., 2:], turns)], axis=-1)
+
+
+def turn_accelerations(accelerations: ArrayLike, turns: int) -> FloatArray:
+    """Plane vectors (..., 2) ``[x'', y'']`` turned by ``turns`` × 90°."""
+    return np.asarray(accelerations, dtype=float) @ quarter_turn(turns)[:2, :2].T
+
+
+def turn_gains(gains: ArrayLike, turns: int) -> FloatArray:
+    """Gains (..., 2, 4) of the turned law, ``K' = Rl K R^T``.
+
+    The turned law must answer the turned error ``R e`` with the turned lean
+    ``Rl K e``, so ``K' R = Rl K``.
+    """
+    return lean_quarter_turn(turns) @ np.asarray(gains, dtype=float) @ quarter_turn(turns).T
+
+
+def turn_shapes(shapes: ArrayLike, turns: int) -> FloatArray:
+    """Ellipsoid shape matrices (..., 4, 4) of the turned domains, ``P' = R P R^T``."""
+    rotation = quarter_turn(turns)
+    return rotation @ np.asarray(shapes, dtype=float) @ rotation.T
+
+
+# ---------------------------------------------------------------------- interpolation
+def _bracket(t_grid: FloatArray, t: FloatArray) -> tuple[np.ndarray, FloatArray]:
+    """Left sample index and weight of the right sample for times ``t`` (clamped to the grid)."""
+    t = np.clip(np.asarray(t, dtype=float), t_grid[0], t_grid[-1])
+    index = np.clip(np.searchsorted(t_grid, t, side="right") - 1, 0, t_grid.size - 2)
+    weight = (t - t_grid[index]) / (t_grid[index + 1] - t_grid[index])
+    return index, weight
+
+
+def _lerp(values: FloatArray, index: np.ndarray, weight: FloatArray) -> FloatArray:
+    w = weight.reshape(weight.shape + (1,) * (values.ndim - 1))
+    return (1.0 - w) * values[index] + w * values[index + 1]
+
+
+def _frozen(value: ArrayLike, shape: tuple[int | None, ...], what: str) -> FloatArray:
+    array = np.array(value, dtype=float)
+    if array.ndim != len(shape) or any(want is not None and got != want for got, want in zip(array.shape, shape)):
+        raise ValueError(f"{what} must have shape {shape}, got {array.shape}")
+    if not np.all(np.isfinite(array)):
+        raise ValueError(f"{what} has non-finite entries")
+    array.setflags(write=False)
+    return array
+
+
+@dataclasses.dataclass(frozen=True, eq=False)
+class PolicySample:
+    """A policy's quantities interpolated at M times (see :meth:`Policy.sample`).
+
+    Attributes
+    ----------
+    t : (M,) ; center : (M, 4) ; gain : (M, 2, 4) ; lean : (M, 2) ;
+    domain_P : (M, 4, 4) ; outer_P : (M, 4, 4)
+    """
+
+    t: FloatArray
+    center: FloatArray
+    gain: FloatArray
+    lean: FloatArray
+    domain_P: FloatArray
+    outer_P: FloatArray
+
+
+@dataclasses.dataclass(frozen=True, eq=False)
+class Policy:
+    """A motion policy: primitive, tracking law and time-varying domains, in its own frame.
+
+    Attributes
+    ----------
+    name : str
+        Policy name (the primitive's name in the palette).
+    primitive : str
+        Name of the primitive it executes.
+    role : {"trim", "maneuver"}
+    duration_s : float
+        ``t_f`` (s).
+    t : ndarray (N,)
+        Sample times from 0 to ``t_f`` (s).
+    center : ndarray (N, 4)
+        Primitive position state ``[x, y, x', y']`` (m, m/s): the domains' centres.
+    gain : ndarray (N, 2, 4)
+        Tracking gain ``K(t)`` (rad/m, rad s/m).
+    lean : ndarray (N, 2)
+        Feed-forward lean reference ``[roll, pitch]`` (rad).
+    domain_P : ndarray (N, 4, 4)
+        Shape matrices of ``D(t)`` (1/m², s/m², s²/m²).
+    outer_P : ndarray (N, 4, 4)
+        Shape matrices of the outer bound ``D'(t)``.
+    shape : ndarray (N, 4)
+        Planned shape state ``[roll, pitch, roll', pitch']`` (rad, rad/s).
+    acceleration : ndarray (N, 2)
+        Planned ball acceleration ``[x'', y'']`` (m/s²).
+    """
+
+    name: str
+    primitive: str
+    role: Role
+    duration_s: float
+    t: FloatArray
+    center: FloatArray
+    gain: FloatArray
+    lean: FloatArray
+    domain_P: FloatArray
+    outer_P: FloatArray
+    shape: FloatArray
+    acceleration: FloatArray
+
+    def __post_init__(self) -> None:
+        what = f"policy '{self.name}'"
+        if self.role not in ("trim", "maneuver"):
+            raise ValueError(f"{what}: role must be 'trim' or 'maneuver', got {self.role!r}")
+        t = _frozen(self.t, (None,), f"{what}: t")
+        if t.size < 2 or np.any(np.diff(t) <= 0.0) or t[0] != 0.0:
+            raise ValueError(f"{what}: t must start at 0 and increase strictly (>= 2 samples)")
+        object.__setattr__(self, "t", t)
+        object.__setattr__(self, "duration_s", float(self.duration_s))
+        if abs(self.duration_s - t[-1]) > 1e-9 * max(1.0, self.duration_s):
+            raise ValueError(f"{what}: duration_s = {self.duration_s} but t ends at {t[-1]}")
+        n = t.size
+        for name, shape in (
+            ("center", (n, 4)), ("gain", (n, 2, 4)), ("lean", (n, 2)), ("domain_P", (n, 4, 4)),
+            ("outer_P", (n, 4, 4)), ("shape", (n, 4)), ("acceleration", (n, 2)),
+        ):
+            object.__setattr__(self, name, _frozen(getattr(self, name), shape, f"{what}: {name}"))
+
+    # ------------------------------------------------------------------ basics
+    @property
+    def samples(self) -> int:
+        """Number of time samples N."""
+        return int(self.t.size)
+
+    @property
+    def is_trim(self) -> bool:
+        """True for trim policies."""
+        return self.role == "trim"
+
+    @property
+    def start_state(self) -> FloatArray:
+        """(4,) primitive position state at t = 0."""
+        return self.center[0].copy()
+
+    @property
+    def end_state(self) -> FloatArray:
+        """(4,) primitive position state at t = t_f."""
+        return self.center[-1].copy()
+
+    @property
+    def start_domain(self) -> Ellipsoid:
+        """``S = D(0)``: the start trim's domain."""
+        return Ellipsoid(self.center[0], self.domain_P[0])
+
+    @property
+    def goal_domain(self) -> Ellipsoid:
+        """``G = D(t_f)``, strictly inside the end trim's domain."""
+        return Ellipsoid(self.center[-1], self.domain_P[-1])
+
+    def domain(self, index: int) -> Ellipsoid:
+        """``D(t)`` at sample ``index``."""
+        return Ellipsoid(self.center[index], self.domain_P[index])
+
+    def outer_domain(self, index: int) -> Ellipsoid:
+        """``D'(t)`` at sample ``index``."""
+        return Ellipsoid(self.center[index], self.outer_P[index])
+
+    # ------------------------------------------------------------------ evaluation
+    def sample(self, t: ArrayLike) -> PolicySample:
+        """Every time-varying quantity interpolated at times ``t`` (M,) (clamped to [0, t_f])."""
+        times = np.atleast_1d(np.asarray(t, dtype=float))
+        index, weight = _bracket(self.t, times)
+        return PolicySample(
+            t=times,
+            center=_lerp(self.center, index, weight),
+            gain=_lerp(self.gain, index, weight),
+            lean=_lerp(self.lean, index, weight),
+            domain_P=_lerp(self.domain_P, index, weight),
+            outer_P=_lerp(self.outer_P, index, weight),
+        )
+
+    def lean_reference(self, t: ArrayLike, s: ArrayLike) -> FloatArray:
+        """The tracking law ``lean(t) + K(t) (c(t) - s)``, vectorised.
+
+        Parameters
+        ----------
+        t
+            Scalar time (s), or (n,) one time per state.
+        s
+            (n, 4) or (4,) measured position states.
+
+        Returns
+        -------
+        ndarray (n, 2) or (2,)
+            Lean references ``[roll, pitch]`` (rad).
+        """
+        states = np.asarray(s, dtype=float)
+        single = states.ndim == 1
+        states = np.atleast_2d(states)
+        times = np.broadcast_to(np.asarray(t, dtype=float), states.shape[:1])
+        index, weight = _bracket(self.t, times)
+        error = _lerp(self.center, index, weight) - states
+        out = _lerp(self.lean, index, weight) + np.einsum(
+            "nij,nj->ni", _lerp(self.gain, index, weight), error
+        )
+        return out[0] if single else out
+
+    def levels(self, t: ArrayLike, s: ArrayLike, outer: bool = False) -> FloatArray:
+        """Levels ``(s - c(t))^T P(t) (s - c(t))`` of states (n, 4) at times (n,) or a scalar time.
+
+        ``outer=True`` uses ``D'(t)``. Values <= 1 are inside.
+        """
+        states = np.atleast_2d(np.asarray(s, dtype=float))
+        times = np.broadcast_to(np.asarray(t, dtype=float), states.shape[:1])
+        index, weight = _bracket(self.t, times)
+        matrices = _lerp(self.outer_P if outer else self.domain_P, index, weight)
+        error = states - _lerp(self.center, index, weight)
+        return np.einsum("ni,nij,nj->n", error, matrices, error)
+
+    # ------------------------------------------------------------------ composition
+    def junction_data(self) -> JunctionData:
+        """What this policy contributes to the (gracefully) prepares tests."""
+        return JunctionData(
+            start_state=self.center[0],
+            end_state=self.center[-1],
+            start_acceleration=self.acceleration[0],
+            end_acceleration=self.acceleration[-1],
+            start_shape=self.shape[0],
+            end_shape=self.shape[-1],
+            start_gain=self.gain[0],
+            end_gain=self.gain[-1],
+            start_domain=self.start_domain,
+            goal_domain=self.goal_domain,
+        )
+
+    # ------------------------------------------------------------------ new policies
+    def placed(self, turns: int = 0, origin: ArrayLike = (0.0, 0.0)) -> Policy:
+        """This policy turned by ``turns`` × 90° about its start and moved to ``origin`` (2,) m.
+
+        The trim domains are invariant under the turns, so the start and
+        goal domains of the copy are those of its turned trims.
+        """
+        offset = np.zeros(4)
+        offset[:2] = np.asarray(origin, dtype=float).reshape(2)
+        return dataclasses.replace(
+            self,
+            center=turn_states(self.center, turns) + offset,
+            gain=turn_gains(self.gain, turns),
+            lean=turn_leans(self.lean, turns),
+            domain_P=turn_shapes(self.domain_P, turns),
+            outer_P=turn_shapes(self.outer_P, turns),
+            shape=turn_shape_states(self.shape, turns),
+            acceleration=turn_accelerations(self.acceleration, turns),
+        )
+
+    def scaled(self, factor: float) -> Policy:
+        """Every domain (D(t) and D'(t)) with its semi-axes multiplied by ``factor`` (> 0)."""
+        if not factor > 0.0 or not np.isfinite(factor):
+            raise ValueError(f"policy domain scale factor must be finite and > 0, got {factor}")
+        return dataclasses.replace(self, domain_P=self.domain_P / factor**2, outer_P=self.outer_P / factor**2)
+
+    def with_gain(self, gain: ArrayLike) -> Policy:
+        """The same policy with another gain schedule (N, 2, 4) (e.g. for robustness studies)."""
+        return dataclasses.replace(self, gain=np.asarray(gain, dtype=float))
+
+
+@dataclasses.dataclass(frozen=True, eq=False)
+class PolicySet:
+    """The policy palette: one policy per primitive, with the common trim-domain scale.
+
+    Attributes
+    ----------
+    policies : tuple[Policy, ...]
+        In primitive order (trims first).
+    domain_scale_m : float
+        Position radius of every trim domain (m): a trim domain is
+        ``{e : e^T (trim_shape / domain_scale_m²) e <= 1}``.
+    trim_shape : ndarray (4, 4)
+        Trim-domain shape at scale 1 m: rotation-invariant ``[[aI, cI], [cI, bI]]``
+        whose XY shadow is the unit disc.
+    goal_ratio : float
+        Goal domain = trim domain of the end trim scaled by this (< 1).
+    outer_ratio : float
+        ``D'(t)`` = ``D(t)`` scaled by this (> 1).
+    """
+
+    policies: tuple[Policy, ...]
+    domain_scale_m: float
+    trim_shape: FloatArray
+    goal_ratio: float
+    outer_ratio: float
+
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "policies", tuple(self.policies))
+        names = [p.name for p in self.policies]
+        if len(set(names)) != len(names):
+            repeated = sorted({n for n in names if names.count(n) > 1})
+            raise ValueError(f"policy names must be unique, repeated: {', '.join(repeated)}")
+        object.__setattr__(self, "trim_shape", _frozen(self.trim_shape, (4, 4), "trim_shape"))
+        if not self.domain_scale_m > 0.0:
+            raise ValueError(f"domain_scale_m must be > 0, got {self.domain_scale_m}")
+        if not 0.0 < self.goal_ratio < 1.0:
+            raise ValueError(f"goal_ratio must lie in (0, 1), got {self.goal_ratio}")
+        if not self.outer_ratio >= 1.0:
+            raise ValueError(f"outer_ratio must be >= 1, got {self.outer_ratio}")
+
+    def __len__(self) -> int:
+        return len(self.policies)
+
+    def __iter__(self) -> Iterator[Policy]:
+        return iter(self.policies)
+
+    def __getitem__(self, name: str) -> Policy:
+        for policy in self.policies:
+            if policy.name == name:
+                return policy
+        raise KeyError(f"no policy named {name!r} (have: {', '.join(self.names)})")
+
+    def __contains__(self, name: object) -> bool:
+        return any(p.name == name for p in self.policies)
+
+    @property
+    def names(self) -> tuple[str, ...]:
+        """Policy names in order."""
+        return tuple(p.name for p in self.policies)
+
+    @property
+    def trims(self) -> tuple[Policy, ...]:
+        """The trim policies."""
+        return tuple(p for p in self.policies if p.is_trim)
+
+    def trim_domain(self, trim_state: ArrayLike) -> Ellipsoid:
+        """The canonical trim domain centred on a trim position state (4,)."""
+        return Ellipsoid(np.asarray(trim_state, dtype=float), self.trim_shape / self.domain_scale_m**2)
+
+    def rescaled(self, domain_scale_m: float) -> PolicySet:
+        """All domains resized so that the trim domains have position radius ``domain_scale_m`` (m)."""
+        factor = float(domain_scale_m) / self.domain_scale_m
+        return dataclasses.replace(
+            self, policies=tuple(p.scaled(factor) for p in self.policies), domain_scale_m=float(domain_scale_m)
+        )
+
+    def subset(self, names: Sequence[str]) -> PolicySet:
+        """The policies named ``names`` (in that order), same scale."""
+        return dataclasses.replace(self, policies=tuple(self[n] for n in names))

@@ -1,0 +1,299 @@
+# ballbotnav built-in defaults, one section per part of the pipeline.
+# A config file may override any subset of these keys; command-line flags
+# override the file. Units are in the key names or in docs/configuration.md.
+# Regenerate with: python -m ballbotnav.stages.settings > configs/default.yaml
+model:
+  ball_radius_m: 0.1058
+  ball_mass_kg: 2.44
+  ball_inertia_kgm2: 0.0174
+  body_mass_kg: 51.66
+  body_inertia_xx_kgm2: 12.59
+  body_inertia_yy_kgm2: 12.48
+  body_inertia_zz_kgm2: 0.66
+  com_height_m: 0.69
+  gravity_m_s2: 9.81
+  coulomb_friction_nm: 3.82
+  viscous_friction_nms: 3.68
+  coulomb_smoothing_rad_s: 0.02
+  inner_loop_rate_hz: 500.0
+  balancing_lean_limit_deg: 10.0
+  primitive_lean_limit_deg: 5.0
+  trim_speed_limit_m_s: 0.5
+  footprint_radius_m: 0.25
+balancing:
+  q_diag: [1.0, 1.0, 1.0, 1.0]
+  r_weight: 1.0
+  torque_limit_nm: null
+primitives:
+  distance_parameter_m: 0.5
+  lean_bound_deg: null
+  rest_duration_s: 1.0
+  friction_in_torque: false
+  planner:
+    intervals_per_second: 16.0
+    min_intervals: 16
+    interval_multiple: 4
+    samples_per_interval: 16
+    tracking_weight: 10000.0
+    velocity_tracking_weight: 100.0
+    lean_weight: 0.0
+    lean_rate_weight: 1.0
+    lean_acceleration_weight: 0.1
+    max_iterations: 300
+    tolerance: 1.0e-09
+    max_residual_ratio: 0.001
+    expand: false
+    warm_start: false
+  primitives:
+  - name: rest
+    role: trim
+    steps: [0, 0]
+    start_velocity: [0.0, 0.0]
+    end_velocity: [0.0, 0.0]
+    duration_s: null
+  - name: cruise_x_slow
+    role: trim
+    steps: [1, 0]
+    start_velocity: [0.25, 0.0]
+    end_velocity: [0.25, 0.0]
+    duration_s: null
+  - name: cruise_x_fast
+    role: trim
+    steps: [1, 0]
+    start_velocity: [0.5, 0.0]
+    end_velocity: [0.5, 0.0]
+    duration_s: null
+  - name: cruise_diag_slow
+    role: trim
+    steps: [1, 1]
+    start_velocity: [0.1767766952966369, 0.1767766952966369]
+    end_velocity: [0.1767766952966369, 0.1767766952966369]
+    duration_s: null
+  - name: cruise_diag_fast
+    role: trim
+    steps: [1, 1]
+    start_velocity: [0.3535533905932738, 0.3535533905932738]
+    end_velocity: [0.3535533905932738, 0.3535533905932738]
+    duration_s: null
+  - name: move_x1
+    role: maneuver
+    steps: [1, 0]
+    start_velocity: [0.0, 0.0]
+    end_velocity: [0.0, 0.0]
+    duration_s: 2.5
+  - name: move_x2
+    role: maneuver
+    steps: [2, 0]
+    start_velocity: [0.0, 0.0]
+    end_velocity: [0.0, 0.0]
+    duration_s: 3.5
+  - name: move_x3
+    role: maneuver
+    steps: [3, 0]
+    start_velocity: [0.0, 0.0]
+    end_velocity: [0.0, 0.0]
+    duration_s: 4.5
+  - name: move_diag1
+    role: maneuver
+    steps: [1, 1]
+    start_velocity: [0.0, 0.0]
+    end_velocity: [0.0, 0.0]
+    duration_s: 3.0
+  - name: move_diag2
+    role: maneuver
+    steps: [2, 2]
+    start_velocity: [0.0, 0.0]
+    end_velocity: [0.0, 0.0]
+    duration_s: 4.5
+  - name: move_knight_x
+    role: maneuver
+    steps: [2, 1]
+    start_velocity: [0.0, 0.0]
+    end_velocity: [0.0, 0.0]
+    duration_s: 3.5
+  - name: move_knight_y
+    role: maneuver
+    steps: [1, 2]
+    start_velocity: [0.0, 0.0]
+    end_velocity: [0.0, 0.0]
+    duration_s: 3.5
+  - name: start_x_slow
+    role: maneuver
+    steps: [1, 0]
+    start_velocity: [0.0, 0.0]
+    end_velocity: [0.25, 0.0]
+    duration_s: 4.0
+  - name: start_x_fast
+    role: maneuver
+    steps: [2, 0]
+    start_velocity: [0.0, 0.0]
+    end_velocity: [0.5, 0.0]
+    duration_s: 4.0
+  - name: start_diag_slow
+    role: maneuver
+    steps: [1, 1]
+    start_velocity: [0.0, 0.0]
+    end_velocity: [0.1767766952966369, 0.1767766952966369]
+    duration_s: 5.656854249492381
+  - name: start_diag_fast
+    role: maneuver
+    steps: [1, 1]
+    start_velocity: [0.0, 0.0]
+    end_velocity: [0.3535533905932738, 0.3535533905932738]
+    duration_s: 2.8284271247461903
+  - name: stop_x_slow
+    role: maneuver
+    steps: [1, 0]
+    start_velocity: [0.25, 0.0]
+    end_velocity: [0.0, 0.0]
+    duration_s: 4.0
+  - name: stop_x_fast
+    role: maneuver
+    steps: [2, 0]
+    start_velocity: [0.5, 0.0]
+    end_velocity: [0.0, 0.0]
+    duration_s: 4.0
+  - name: stop_diag_slow
+    role: maneuver
+    steps: [1, 1]
+    start_velocity: [0.1767766952966369, 0.1767766952966369]
+    end_velocity: [0.0, 0.0]
+    duration_s: 5.656854249492381
+  - name: stop_diag_fast
+    role: maneuver
+    steps: [1, 1]
+    start_velocity: [0.3535533905932738, 0.3535533905932738]
+    end_velocity: [0.0, 0.0]
+    duration_s: 2.8284271247461903
+  - name: speed_up_x
+    role: maneuver
+    steps: [1, 0]
+    start_velocity: [0.25, 0.0]
+    end_velocity: [0.5, 0.0]
+    duration_s: 1.3333333333333333
+  - name: slow_down_x
+    role: maneuver
+    steps: [1, 0]
+    start_velocity: [0.5, 0.0]
+    end_velocity: [0.25, 0.0]
+    duration_s: 1.3333333333333333
+  - name: speed_up_diag
+    role: maneuver
+    steps: [1, 1]
+    start_velocity: [0.1767766952966369, 0.1767766952966369]
+    end_velocity: [0.3535533905932738, 0.3535533905932738]
+    duration_s: 1.885618083164127
+  - name: slow_down_diag
+    role: maneuver
+    steps: [1, 1]
+    start_velocity: [0.3535533905932738, 0.3535533905932738]
+    end_velocity: [0.1767766952966369, 0.1767766952966369]
+    duration_s: 1.885618083164127
+  - name: turn_left_slow
+    role: maneuver
+    steps: [1, 1]
+    start_velocity: [0.25, 0.0]
+    end_velocity: [0.0, 0.25]
+    duration_s: 4.0
+  - name: turn_left_fast
+    role: maneuver
+    steps: [1, 1]
+    start_velocity: [0.5, 0.0]
+    end_velocity: [0.0, 0.5]
+    duration_s: 2.0
+  - name: turn_right_slow
+    role: maneuver
+    steps: [1, 1]
+    start_velocity: [0.0, 0.25]
+    end_velocity: [0.25, 0.0]
+    duration_s: 4.0
+  - name: turn_right_fast
+    role: maneuver
+    steps: [1, 1]
+    start_velocity: [0.0, 0.5]
+    end_velocity: [0.5, 0.0]
+    duration_s: 2.0
+  - name: turn_diag_left_fast
+    role: maneuver
+    steps: [0, 2]
+    start_velocity: [0.3535533905932738, 0.3535533905932738]
+    end_velocity: [-0.3535533905932738, 0.3535533905932738]
+    duration_s: 2.82842712474619
+  - name: turn_diag_right_fast
+    role: maneuver
+    steps: [2, 0]
+    start_velocity: [0.3535533905932738, 0.3535533905932738]
+    end_velocity: [0.3535533905932738, -0.3535533905932738]
+    duration_s: 2.82842712474619
+  - name: bend_x_to_diag
+    role: maneuver
+    steps: [2, 1]
+    start_velocity: [0.5, 0.0]
+    end_velocity: [0.3535533905932738, 0.3535533905932738]
+    duration_s: 2.5
+  - name: bend_diag_to_x
+    role: maneuver
+    steps: [2, 1]
+    start_velocity: [0.3535533905932738, 0.3535533905932738]
+    end_velocity: [0.5, 0.0]
+    duration_s: 2.5
+  - name: bend_y_to_diag
+    role: maneuver
+    steps: [1, 2]
+    start_velocity: [0.0, 0.5]
+    end_velocity: [0.3535533905932738, 0.3535533905932738]
+    duration_s: 2.5
+  - name: bend_diag_to_y
+    role: maneuver
+    steps: [1, 2]
+    start_velocity: [0.3535533905932738, 0.3535533905932738]
+    end_velocity: [0.0, 0.5]
+    duration_s: 2.5
+  - name: uturn_left_slow
+    role: maneuver
+    steps: [0, 1]
+    start_velocity: [0.25, 0.0]
+    end_velocity: [-0.25, 0.0]
+    duration_s: 4.0
+  - name: uturn_left_fast
+    role: maneuver
+    steps: [0, 2]
+    start_velocity: [0.5, 0.0]
+    end_velocity: [-0.5, 0.0]
+    duration_s: 4.5
+  - name: uturn_right_slow
+    role: maneuver
+    steps: [0, 1]
+    start_velocity: [-0.25, 0.0]
+    end_velocity: [0.25, 0.0]
+    duration_s: 4.0
+  - name: uturn_right_fast
+    role: maneuver
+    steps: [0, 2]
+    start_velocity: [-0.5, 0.0]
+    end_velocity: [0.5, 0.0]
+    duration_s: 4.5
+  - name: lane_change_left_slow
+    role: maneuver
+    steps: [2, 1]
+    start_velocity: [0.25, 0.0]
+    end_velocity: [0.25, 0.0]
+    duration_s: 4.0
+  - name: lane_change_left_fast
+    role: maneuver
+    steps: [3, 1]
+    start_velocity: [0.5, 0.0]
+    end_velocity: [0.5, 0.0]
+    duration_s: 3.0
+  - name: lane_change_right_slow
+    role: maneuver
+    steps: [1, 2]
+    start_velocity: [0.0, 0.25]
+    end_velocity: [0.0, 0.25]
+    duration_s: 4.0
+  - name: lane_change_right_fast
+    role: maneuver
+    steps: [1, 3]
+    start_velocity: [0.0, 0.5]
+    end_velocity: [0.0, 0.5]
+    duration_s: 3.0
