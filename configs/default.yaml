@@ -30,15 +30,17 @@ primitives:
   rest_duration_s: 1.0
   friction_in_torque: false
   planner:
-    intervals_per_second: 16.0
+    intervals_per_second: 10.0
     min_intervals: 16
     interval_multiple: 4
     samples_per_interval: 16
     tracking_weight: 10000.0
     velocity_tracking_weight: 100.0
+    acceleration_tracking_weight: 0.0
     lean_weight: 0.0
     lean_rate_weight: 1.0
     lean_acceleration_weight: 0.1
+    lean_jerk_weight: 0.01
     max_iterations: 300
     tolerance: 1.0e-09
     max_residual_ratio: 0.001

@@ -35,20 +35,23 @@ Feed-forward
 ------------
 The inner loop tracks a lean reference with a lag (its lean-tracking closed
 loop has a pole near -2.9 rad/s), so asking it for the planned lean leaves the
-ball behind the plan. :func:`feedforward_lean` instead inverts the inner law:
-it returns the lean reference at which the balancing controller, at the
-planned state, produces the planned (inverse-dynamics) torque, so the nominal
-closed loop reproduces the primitive. At trims both are zero.
+ball far behind the plan (measured on the default palette: the nominal run
+leaves D'(t) even from the exact start). :func:`feedforward_lean` instead
+inverts the inner law: it returns the lean reference at which the balancing
+controller, at the planned state, produces the planned (inverse-dynamics)
+torque, so the nominal closed loop reproduces the primitive. The outer loop
+holds its reference over a period, so the synthesis averages this inverse over
+each period (see :mod:`ballbotnav.policies.synthesis`). At trims it is zero.
 """
 
 from __future__ import annotations
 
 import dataclasses
+import math
 from typing import Literal
 
 import casadi as ca
 import numpy as np
-import scipy.integrate
 import scipy.linalg
 
 from ballbotnav.config import setting
@@ -59,8 +62,8 @@ from ballbotnav.types import FloatArray
 POSITION_SIZE = 4
 LEAN_SIZE = 2
 
-_RICCATI_RTOL = 1e-10
-_RICCATI_ATOL = 1e-12
+RICCATI_MAX_STEP_S = 2e-3
+"""Default largest RK4 step of the backward Riccati integration (s)."""
 _INVERSE_STEPS = 30
 _INVERSE_TOL = 1e-14
 
@@ -82,6 +85,10 @@ class TrackingConfig:
     feedforward: Literal["inverse", "plan"] = setting(
         "inverse",
         doc="feed-forward lean: 'inverse' inverts the inner loop to reproduce the plan, 'plan' is the planned lean",
+    )
+    outer_period_s: float = setting(
+        0.01, unit="s", gt=0.0, le=0.01,
+        doc="period of the tracking law (>= 100 Hz); the inverse feed-forward is averaged over it",
     )
 
     @property
@@ -117,7 +124,10 @@ def reduced_jacobians_function(model: Ballbot3D) -> ca.Function:
 
 
 def linearize_reduced(
-    model: Ballbot3D, full_state: FloatArray, full_state_derivative: FloatArray
+    model: Ballbot3D,
+    full_state: FloatArray,
+    full_state_derivative: FloatArray,
+    jacobians: ca.Function | None = None,
 ) -> tuple[FloatArray, FloatArray]:
     """Reduced-model linearisation along a trajectory.
 
@@ -127,6 +137,8 @@ def linearize_reduced(
         The 3D model.
     full_state, full_state_derivative
         (N, 8) planned states and their time derivatives.
+    jacobians
+        :func:`reduced_jacobians_function` of ``model``, if already built.
 
     Returns
     -------
@@ -138,7 +150,7 @@ def linearize_reduced(
     if x.shape != xdot.shape or x.shape[1] != 8:
         raise ValueError(f"states and derivatives must both be (N, 8), got {x.shape} and {xdot.shape}")
     n = x.shape[0]
-    fn = reduced_jacobians_function(model).map(n)
+    fn = (jacobians if jacobians is not None else reduced_jacobians_function(model)).map(n)
     a, b = fn(x.T, xdot.T)
     # casadi stacks mapped matrix outputs horizontally: (4, 4 N) and (4, 2 N)
     a = np.asarray(a).reshape(POSITION_SIZE, n, POSITION_SIZE).transpose(1, 0, 2) + 0.0
@@ -184,13 +196,15 @@ def riccati_backward(
     r: FloatArray,
     p_final: FloatArray,
     *,
-    rtol: float = _RICCATI_RTOL,
-    atol: float = _RICCATI_ATOL,
+    max_step: float = RICCATI_MAX_STEP_S,
 ) -> FloatArray:
     """Integrate the Riccati differential equation backwards from ``P(t_f) = p_final``.
 
-    ``-P' = A^T P + P A - P B R^{-1} B^T P + Q`` with ``A(t)``, ``B(t)``
-    interpolated linearly between the samples; DOP853 with tight tolerances.
+    ``-P' = A^T P + P A - P S P + Q``, ``S = B R^{-1} B^T``, with ``A(t)`` and
+    ``S(t)`` linear between the samples. Classical RK4, backwards over every sample
+    interval in equal sub-steps of at most ``max_step`` seconds, so the
+    kinks of the interpolated ``A``, ``B`` fall on step boundaries; the
+    global error is O(h^4).
 
     Parameters
     ----------
@@ -202,6 +216,8 @@ def riccati_backward(
         (n, n) and (m, m) weights.
     p_final
         (n, n) terminal cost matrix.
+    max_step
+        Largest RK4 step (s).
 
     Returns
     -------
@@ -216,39 +232,37 @@ def riccati_backward(
         raise ValueError("riccati_backward needs at least two strictly increasing sample times")
     if a.shape != (t.size, n, n) or b.shape[:2] != (t.size, n):
         raise ValueError(f"A must be (N, n, n) and B (N, n, m) with N = {t.size}, got {a.shape}, {b.shape}")
+    if not max_step > 0.0:
+        raise ValueError(f"max_step must be > 0, got {max_step}")
     r_inv = np.linalg.inv(np.asarray(r, dtype=float))
     q = np.asarray(q, dtype=float)
-    t_final = float(t[-1])
+    s_mat = b @ r_inv @ np.swapaxes(b, 1, 2)  # B R^{-1} B^T at the samples, (N, n, n)
 
-    def matrices(tau: float) -> tuple[FloatArray, FloatArray]:
-        time = t_final - tau
-        k = int(np.clip(np.searchsorted(t, time, side="right") - 1, 0, t.size - 2))
-        w = (time - t[k]) / (t[k + 1] - t[k])
-        return (1.0 - w) * a[k] + w * a[k + 1], (1.0 - w) * b[k] + w * b[k + 1]
+    def slope(p: FloatArray, ak: FloatArray, sk: FloatArray) -> FloatArray:
+        # dP/dtau in reversed time tau = -t
+        return ak.T @ p + p @ ak - p @ sk @ p + q
 
-    def rhs(tau: float, flat: FloatArray) -> FloatArray:
-        p = flat.reshape(n, n)
-        p = 0.5 * (p + p.T)
-        ak, bk = matrices(tau)
-        pb = p @ bk
-        # dP/dtau = -dP/dt in reversed time tau = t_f - t
-        return (ak.T @ p + p @ ak - pb @ r_inv @ pb.T + q).reshape(-1)
-
-    tau_eval = t_final - t[::-1]
-    tau_eval[0], tau_eval[-1] = 0.0, t_final - t[0]
-    solution = scipy.integrate.solve_ivp(
-        rhs,
-        (0.0, t_final - t[0]),
-        np.asarray(p_final, dtype=float).reshape(-1),
-        method="DOP853",
-        t_eval=tau_eval,
-        rtol=rtol,
-        atol=atol,
-    )
-    if not solution.success:
-        raise RuntimeError(f"Riccati integration failed: {solution.message}")
-    p = solution.y.T.reshape(-1, n, n)[::-1]
-    return 0.5 * (p + np.swapaxes(p, 1, 2))
+    out = np.empty((t.size, n, n))
+    p = 0.5 * (np.asarray(p_final, dtype=float) + np.asarray(p_final, dtype=float).T)
+    out[-1] = p
+    for k in range(t.size - 2, -1, -1):
+        span = t[k + 1] - t[k]
+        steps = max(1, int(math.ceil(span / max_step - 1e-12)))
+        h = span / steps
+        for j in range(steps):
+            # weights of sample k+1 at the step's start, middle and end (moving backwards)
+            w0, w1 = 1.0 - j / steps, 1.0 - (j + 0.5) / steps
+            w2 = 1.0 - (j + 1) / steps
+            a0, a1, a2 = (w * a[k + 1] + (1.0 - w) * a[k] for w in (w0, w1, w2))
+            s0, s1, s2 = (w * s_mat[k + 1] + (1.0 - w) * s_mat[k] for w in (w0, w1, w2))
+            k1 = slope(p, a0, s0)
+            k2 = slope(p + 0.5 * h * k1, a1, s1)
+            k3 = slope(p + 0.5 * h * k2, a1, s1)
+            k4 = slope(p + h * k3, a2, s2)
+            p = p + (h / 6.0) * (k1 + 2.0 * k2 + 2.0 * k3 + k4)
+            p = 0.5 * (p + p.T)
+        out[k] = p
+    return out
 
 
 def smoothstep_down(t: FloatArray, width: float) -> FloatArray:

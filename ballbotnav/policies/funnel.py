@@ -175,16 +175,16 @@ def initial_states(policy: Policy, samples: SampleSet, tracking_lean: bool = Tru
     """(n, 8) initial full states of the samples for ``policy`` at its current scale.
 
     The position state is ``c(0) + P_S^{-1/2} u``. With ``tracking_lean`` the
-    initial lean is the tracking law's lean reference at that state (the lean
-    a robot handed over from a preceding policy with the same gain has),
-    otherwise the planned lean; the lean rate is the planned one. The shape
-    offsets are added on top.
+    initial lean is the planned lean plus the tracking law's correction
+    ``K(0) (c(0) - s)`` at that state (the lean of a robot handed over by a
+    preceding policy with the same gain), otherwise the planned lean; the
+    lean rate is the planned one. The shape offsets are added on top.
     """
     start = policy.start_domain
     position = start.center + samples.unit @ start.sqrt_inverse_shape
     shape = np.broadcast_to(policy.shape[0], (len(samples), 4)).copy()
     if tracking_lean:
-        shape[:, :2] = policy.lean_reference(0.0, position)
+        shape[:, :2] += (policy.center[0] - position) @ policy.gain[0].T
     return np.hstack([position, shape + samples.shape_offset])
 
 

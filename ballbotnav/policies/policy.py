@@ -339,7 +339,10 @@ class PolicySet:
     goal_ratio : float
         Goal domain = trim domain of the end trim scaled by this (< 1).
     outer_ratio : float
-        ``D'(t)`` = ``D(t)`` scaled by this (> 1).
+        ``D'(t)`` = ``D(t)`` scaled by this (>= 1).
+    outer_period_s : float
+        Period of the tracking law the feed-forward was designed for (s): run
+        ``lean_reference`` every this many seconds and hold it in between.
     """
 
     policies: tuple[Policy, ...]
@@ -347,6 +350,7 @@ class PolicySet:
     trim_shape: FloatArray
     goal_ratio: float
     outer_ratio: float
+    outer_period_s: float
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "policies", tuple(self.policies))
@@ -361,6 +365,8 @@ class PolicySet:
             raise ValueError(f"goal_ratio must lie in (0, 1), got {self.goal_ratio}")
         if not self.outer_ratio >= 1.0:
             raise ValueError(f"outer_ratio must be >= 1, got {self.outer_ratio}")
+        if not self.outer_period_s > 0.0:
+            raise ValueError(f"outer_period_s must be > 0, got {self.outer_period_s}")
 
     def __len__(self) -> int:
         return len(self.policies)

@@ -12,6 +12,13 @@ For each primitive of the palette (DESIGN.md §5):
    junction, in every orientation.
 2. **Feed-forward** — the lean reference that makes the inner balancing loop
    reproduce the primitive (or the planned lean, see :class:`TrackingConfig`).
+   The outer loop holds its reference for one period ``h``, so the stored
+   feed-forward at ``t`` is the inverse averaged over ``[t, t + h]``
+   (Gauss-Legendre, on the primitive's exact piecewise-quintic trajectory):
+   the torque impulse of each period then matches the plan's. Measured on the
+   default palette, this cuts the nominal tracking error of the sharpest
+   maneuvers (a ~40 ms torque pulse at their start) about tenfold against
+   sampling the inverse at ``t``.
 3. **Domains** — with ``P(t)`` the blended Riccati solution (``P_trim`` at both
    ends), normalised so that ``P_trim`` has a unit XY shadow,
 
@@ -31,6 +38,7 @@ from __future__ import annotations
 
 import dataclasses
 
+import casadi as ca
 import numpy as np
 
 from ballbotnav.config import setting
@@ -42,17 +50,22 @@ from ballbotnav.control.tracking import (
     linearize_reduced,
     lqr,
     plan_torque,
+    reduced_jacobians_function,
     trim_jacobians,
 )
 from ballbotnav.errors import InfeasibleError
 from ballbotnav.model.dynamics3d import Ballbot3D
 from ballbotnav.model.params import BallbotParams
 from ballbotnav.policies.policy import Policy, PolicySet, turn_gains, turn_shapes
+from ballbotnav.primitives import hermite
 from ballbotnav.primitives.primitive import Primitive, PrimitiveSet
 from ballbotnav.types import FloatArray, ProgressCallback, no_progress
 
 TRIM_MODEL_RTOL = 1e-9
 """Largest relative difference between the linearisations of two trims."""
+
+FEEDFORWARD_NODES = 8
+"""Gauss-Legendre nodes per outer period for the averaged feed-forward."""
 
 
 @dataclasses.dataclass(frozen=True)
@@ -143,6 +156,36 @@ def trim_law(model: Ballbot3D, config: TrackingConfig, velocities: list[FloatArr
     )
 
 
+def plan_state(primitive: Primitive, times: FloatArray) -> tuple[FloatArray, FloatArray]:
+    """Planned full state (M, 8) and its derivative at any times (clamped to [0, T]).
+
+    Uses the exact piecewise-quintic Hermite form of the primitive's samples.
+    """
+    tau = np.clip(np.asarray(times, dtype=float), 0.0, primitive.duration_s)
+    value = np.hstack([primitive.position[:, :2], primitive.shape[:, :2]])
+    rate = np.hstack([primitive.position[:, 2:], primitive.shape[:, 2:]])
+    acc = np.hstack([primitive.acceleration, primitive.shape_acceleration])
+    q, qd, qdd = (hermite.interpolate(primitive.t, value, rate, acc, tau, k) for k in range(3))
+    state = np.hstack([q[:, :2], qd[:, :2], q[:, 2:], qd[:, 2:]])
+    derivative = np.hstack([qd[:, :2], qdd[:, :2], qd[:, 2:], qdd[:, 2:]])
+    return state, derivative
+
+
+def averaged_feedforward(
+    primitive: Primitive, model: Ballbot3D, controller: BalancingController, period_s: float
+) -> FloatArray:
+    """(N, 2) inverse feed-forward lean averaged over ``[t, t + period_s]`` at each sample time.
+
+    Beyond the end the primitive rests in its end trim (zero feed-forward).
+    """
+    nodes, weights = np.polynomial.legendre.leggauss(FEEDFORWARD_NODES)
+    nodes, weights = 0.5 * (nodes + 1.0), 0.5 * weights
+    times = (primitive.t[:, None] + period_s * nodes[None, :]).reshape(-1)
+    state, derivative = plan_state(primitive, times)
+    lean = feedforward_lean(controller, state, plan_torque(model, state, derivative))
+    return np.einsum("k,nkc->nc", weights, lean.reshape(primitive.samples, FEEDFORWARD_NODES, 2))
+
+
 def level_schedule(t: FloatArray, goal_ratio: float) -> FloatArray:
     """ρ(t) = γ^(2 t / t_f): 1 at the start, γ² at the end, geometric in between."""
     t = np.asarray(t, dtype=float)
@@ -155,8 +198,13 @@ def synthesize_policy(
     controller: BalancingController,
     law: TrimLaw,
     config: PolicyConfig,
+    jacobians: ca.Function | None = None,
 ) -> Policy:
-    """Tracking law, feed-forward and domains of one primitive (see the module docstring)."""
+    """Tracking law, feed-forward and domains of one primitive (see the module docstring).
+
+    ``jacobians`` is :func:`~ballbotnav.control.tracking.reduced_jacobians_function`
+    of ``model`` if already built (it is shared by all primitives).
+    """
     x = primitive.full_state
     xdot = primitive.full_state_derivative
     t = primitive.t
@@ -165,7 +213,7 @@ def synthesize_policy(
         gain = np.broadcast_to(law.gain, (n, 2, 4)).copy()
         cost = np.broadcast_to(law.riccati, (n, 4, 4)).copy()
     else:
-        a, b = linearize_reduced(model, x, xdot)
+        a, b = linearize_reduced(model, x, xdot, jacobians)
         designed = design_tracking_law(
             t, a, b, config.tracking, (law.gain, law.riccati), (law.gain, law.riccati)
         )
@@ -173,7 +221,7 @@ def synthesize_policy(
     if not np.all(np.isfinite(gain)) or not np.all(np.linalg.eigvalsh(cost)[:, 0] > 0.0):
         raise InfeasibleError(f"primitive '{primitive.name}': the Riccati solution is not positive definite")
     if config.tracking.feedforward == "inverse" and not primitive.is_trim:
-        lean = feedforward_lean(controller, x, plan_torque(model, x, xdot))
+        lean = averaged_feedforward(primitive, model, controller, config.tracking.outer_period_s)
     else:
         lean = primitive.shape[:, :2].copy()
     domains = config.domains
@@ -236,10 +284,11 @@ def synthesize_policies(
     model = Ballbot3D(params)
     controller = BalancingController(params, balancing)
     law = trim_law(model, config.tracking, [p.start_velocity for p in primitives.trims])
+    jacobians = reduced_jacobians_function(model)
     total = len(primitives)
     policies = []
     for done, primitive in enumerate(primitives, start=1):
-        policies.append(synthesize_policy(primitive, model, controller, law, config))
+        policies.append(synthesize_policy(primitive, model, controller, law, config, jacobians))
         report("synthesize", done, total)
     return PolicySet(
         policies=tuple(policies),
@@ -247,4 +296,5 @@ def synthesize_policies(
         trim_shape=law.unit_shape,
         goal_ratio=config.domains.goal_ratio,
         outer_ratio=config.domains.outer_ratio,
+        outer_period_s=config.tracking.outer_period_s,
     )

@@ -131,6 +131,55 @@ def _rotations(v: FloatArray) -> list[FloatArray]:
     return [np.array(r) for r in ((x, y), (-y, x), (-x, -y), (y, -x))]
 
 
+def _worst(a: FloatArray) -> float:
+    return float(np.abs(a).max()) if np.size(a) else 0.0
+
+
+def _check_ends(p: Primitive, d: float) -> list[str]:
+    """Time span, start at the origin, end on the grid, trim velocities, zero shape at the ends."""
+    where, out = f"primitive '{p.name}'", []
+    if abs(p.t[0]) > END_TOL_M or abs(p.t[-1] - p.duration_s) > 1e-9 * max(1.0, p.duration_s):
+        out.append(f"{where}: t runs from {p.t[0]:g} to {p.t[-1]:g} s, not from 0 to {p.duration_s:g} s")
+    if _worst(p.position[0, :2]) > END_TOL_M:
+        out.append(f"{where}: does not start at the origin (starts at {p.position[0, :2].tolist()})")
+    if _worst(p.position[-1, :2] - p.displacement_m) > END_TOL_M:
+        out.append(
+            f"{where}: ends at {p.position[-1, :2].tolist()}, not at its displacement {p.displacement_m.tolist()}"
+        )
+    steps = p.displacement_m / d
+    if _worst(steps - np.round(steps)) * d > END_TOL_M:
+        out.append(f"{where}: displacement {p.displacement_m.tolist()} m is not a multiple of d = {d:g} m")
+    if (np.round(steps) < 0).any():
+        out.append(f"{where}: displacement {p.displacement_m.tolist()} m is not in the first quadrant")
+    for label, row, recorded in (("start", 0, p.start_velocity), ("end", -1, p.end_velocity)):
+        if _worst(p.position[row, 2:] - recorded) > END_TOL_M:
+            out.append(
+                f"{where}: {label} velocity {p.position[row, 2:].tolist()} != {label}_velocity {recorded.tolist()}"
+            )
+    ends = np.hstack([p.shape, p.acceleration, p.shape_acceleration])[[0, -1]]
+    if _worst(ends) > SHAPE_END_TOL:
+        out.append(f"{where}: lean, lean rate or accelerations not zero at the ends (worst {_worst(ends):.3g})")
+    return out
+
+
+def _check_role(p: Primitive, d: float, trim_velocities: list[FloatArray]) -> list[str]:
+    """Trims are steady and one grid step long; maneuvers join trim velocities."""
+    where, out = f"primitive '{p.name}'", []
+    if p.is_trim:
+        steady = _worst(p.position[:, 2:] - p.start_velocity) <= END_TOL_M and _worst(p.shape) <= SHAPE_END_TOL
+        if not steady or _worst(p.end_velocity - p.start_velocity) > END_TOL_M:
+            out.append(f"{where}: a trim must keep a constant velocity and zero lean")
+        steps = tuple(int(abs(s)) for s in np.round(p.displacement_m / d))
+        if float(np.hypot(*p.start_velocity)) > VELOCITY_MATCH_TOL and steps not in ((1, 0), (0, 1), (1, 1)):
+            out.append(f"{where}: a moving trim must cover exactly one grid step, covers {steps}")
+        return out
+    for label, velocity in (("start", p.start_velocity), ("end", p.end_velocity)):
+        rotated = (r for v in trim_velocities for r in _rotations(v))
+        if not any(_worst(r - velocity) <= VELOCITY_MATCH_TOL for r in rotated):
+            out.append(f"{where}: {label} velocity {velocity.tolist()} is not the velocity of any trim")
+    return out
+
+
 def _check_primitive(
     p: Primitive,
     d: float,
@@ -140,49 +189,20 @@ def _check_primitive(
     refine: int,
     trim_velocities: list[FloatArray],
 ) -> list[str]:
-    problems: list[str] = []
     where = f"primitive '{p.name}'"
     arrays = (p.t, p.position, p.shape, p.acceleration, p.shape_acceleration, p.desired, p.torque)
     if not all(np.isfinite(a).all() for a in arrays):
         return [f"{where}: contains NaN or infinite values"]
     if p.samples < 2 or not np.all(np.diff(p.t) > 0.0):
         return [f"{where}: t must be strictly increasing with at least 2 samples"]
-    if abs(p.t[0]) > END_TOL_M or abs(p.t[-1] - p.duration_s) > 1e-9 * max(1.0, p.duration_s):
-        problems.append(f"{where}: t runs from {p.t[0]:g} to {p.t[-1]:g} s, expected 0 to duration {p.duration_s:g} s")
-    if np.abs(p.position[0, :2]).max() > END_TOL_M:
-        problems.append(f"{where}: does not start at the origin (starts at {p.position[0, :2].tolist()})")
-    if np.abs(p.position[-1, :2] - p.displacement_m).max() > END_TOL_M:
-        problems.append(f"{where}: ends at {p.position[-1, :2].tolist()}, not at its displacement {p.displacement_m.tolist()}")
-    steps = p.displacement_m / d
-    if np.abs(steps - np.round(steps)).max() * d > END_TOL_M:
-        problems.append(f"{where}: displacement {p.displacement_m.tolist()} m is not a multiple of d = {d:g} m")
-    if (np.round(steps) < 0).any():
-        problems.append(f"{where}: displacement {p.displacement_m.tolist()} m is not in the first quadrant")
-    if np.abs(p.position[0, 2:] - p.start_velocity).max() > END_TOL_M:
-        problems.append(f"{where}: start velocity {p.position[0, 2:].tolist()} != start_velocity {p.start_velocity.tolist()}")
-    if np.abs(p.position[-1, 2:] - p.end_velocity).max() > END_TOL_M:
-        problems.append(f"{where}: end velocity {p.position[-1, 2:].tolist()} != end_velocity {p.end_velocity.tolist()}")
-    ends = np.hstack([p.shape, p.acceleration, p.shape_acceleration])[[0, -1]]
-    if np.abs(ends).max() > SHAPE_END_TOL:
-        problems.append(f"{where}: lean, lean rate or accelerations not zero at the ends (worst {np.abs(ends).max():.3g})")
+    problems = _check_ends(p, d) + _check_role(p, d, trim_velocities)
     if p.peak_lean_rad > lean_bound + LEAN_TOL_RAD:
         problems.append(
-            f"{where}: peak lean {math.degrees(p.peak_lean_rad):.3f} deg exceeds the bound {math.degrees(lean_bound):.3f} deg"
+            f"{where}: peak lean {math.degrees(p.peak_lean_rad):.3f} deg exceeds the bound "
+            f"{math.degrees(lean_bound):.3f} deg"
         )
     if not p.report.success:
         problems.append(f"{where}: solver status {p.report.status}")
-    if p.is_trim:
-        speed = float(np.hypot(*p.start_velocity))
-        constant = np.abs(p.position[:, 2:] - p.start_velocity).max() <= END_TOL_M and np.abs(p.shape).max() <= SHAPE_END_TOL
-        if not constant or np.abs(p.end_velocity - p.start_velocity).max() > END_TOL_M:
-            problems.append(f"{where}: a trim must keep a constant velocity and zero lean")
-        rounded = tuple(int(abs(s)) for s in np.round(steps))
-        if speed > VELOCITY_MATCH_TOL and rounded not in ((1, 0), (0, 1), (1, 1)):
-            problems.append(f"{where}: a moving trim must cover exactly one grid step, covers {rounded}")
-    else:
-        for label, velocity in (("start", p.start_velocity), ("end", p.end_velocity)):
-            if not any(np.abs(r - velocity).max() <= VELOCITY_MATCH_TOL for v in trim_velocities for r in _rotations(v)):
-                problems.append(f"{where}: {label} velocity {velocity.tolist()} is not the velocity of any trim")
     dx_error, dv_error = consistency_errors(p)
     if max(dx_error, dv_error) > CONSISTENCY_TOL:
         problems.append(
@@ -191,9 +211,7 @@ def _check_primitive(
         )
     residual = shape_residual(p, model, refine).max_ratio
     if residual > max_residual_ratio:
-        problems.append(
-            f"{where}: shape residual {residual:.3g} of m_b g l exceeds {max_residual_ratio:g}"
-        )
+        problems.append(f"{where}: shape residual {residual:.3g} of m_b g l exceeds {max_residual_ratio:g}")
     return problems
 
 

@@ -30,7 +30,7 @@ from ballbotnav.primitives.inverse_dynamics import InverseDynamics
 from ballbotnav.primitives.palette import PaletteConfig, PrimitiveSpec
 from ballbotnav.primitives.planner import Boundary, PlanResult, ShapePlanner
 from ballbotnav.primitives.primitive import Primitive, PrimitiveSet, SolveReport
-from ballbotnav.types import ProgressCallback
+from ballbotnav.types import ProgressCallback, no_progress
 
 TASK = "design-primitives"
 """Task name reported to the progress callback."""
@@ -157,6 +157,14 @@ def _design_chain(context: _Context, names: tuple[str, ...]) -> list[Primitive]:
     return _Designer(context).chain([specs[n] for n in names])
 
 
+def _usable_cpus() -> int:
+    """CPUs this process may run on (the affinity mask, not the host's count)."""
+    try:
+        return max(1, len(os.sched_getaffinity(0)))
+    except AttributeError:  # not on Linux
+        return max(1, os.cpu_count() or 1)
+
+
 def _check_speeds(config: PaletteConfig, params: BallbotParams) -> None:
     limit = params.trim_speed_limit_m_s
     for spec in config.primitives:
@@ -203,8 +211,8 @@ def design_palette(
     progress
         Called as ``progress("design-primitives", done, total)`` after each chain.
     workers
-        Worker processes for the maneuver chains; None uses every CPU (at most
-        the number of chains), 1 designs everything in this process.
+        Worker processes for the maneuver chains; None uses every usable CPU
+        (at most one per chain), 1 designs everything in this process.
 
     Returns
     -------
@@ -223,14 +231,14 @@ def design_palette(
     context = _Context(config=config, params=params)
     chains = plan_chains(config)
     total = len(config.primitives)
-    report = progress if progress is not None else (lambda task, done, count: None)
+    report = progress if progress is not None else no_progress
     designer = _Designer(context)
     designed: dict[str, Primitive] = {}
     for spec in config.primitives:
         if spec.role == "trim":
             designed[spec.name] = designer.trim(spec)
     report(TASK, len(designed), total)
-    count = min(workers if workers is not None else (os.cpu_count() or 1), len(chains))
+    count = min(workers if workers is not None else _usable_cpus(), len(chains))
     if count <= 1:
         for names in chains:
             for primitive in designer.chain([s for n in names for s in config.primitives if s.name == n]):

@@ -32,12 +32,8 @@ VELOCITY_MATCH_TOL = 1e-6
 
 _NAME = re.compile(r"^[A-Za-z][A-Za-z0-9_]*$")
 
-_ROTATIONS = tuple(
-    np.array([[round(math.cos(k * math.pi / 2)), -round(math.sin(k * math.pi / 2))],
-              [round(math.sin(k * math.pi / 2)), round(math.cos(k * math.pi / 2))]], dtype=float)
-    for k in range(4)
-)
-"""Rotation matrices by 0°, 90°, 180°, 270°."""
+_ROTATIONS = tuple(np.linalg.matrix_power(np.array([[0.0, -1.0], [1.0, 0.0]]), k) for k in range(4))
+"""Rotation matrices by 0°, 90°, 180°, 270° (exact integers)."""
 
 
 @dataclasses.dataclass(frozen=True)
@@ -80,12 +76,19 @@ class PrimitiveSpec:
 class PlannerSettings:
     """Settings of the optimal shape trajectory planner (direct collocation, IPOPT).
 
-    The cost is ``(1/T) ∫ (w_p |p - p_d|² + w_v |p' - p_d'|² + w_l |lean|²
-    + w_r |lean'|² + w_a |lean''|²) dt`` with ``p_d`` the desired nonic.
+    The cost is ``(1/T) ∫ (w_p |p - p_d|² + w_v |v - v_d|² + w_c |a - a_d|²
+    + w_l |lean|² + w_r |lean rate|² + w_a |lean acc.|² + w_j |lean jerk|²) dt``
+    with ``p_d`` the desired nonic (``v``, ``a``: velocity, acceleration).
+
+    The lean-jerk term makes the problem well posed: without it the optimum
+    sets the lean at the ends by ever sharper ball "kicks" as the mesh is
+    refined (10-25 m/s² for a few hundredths of a second on a 2 s move); with
+    it the trajectory converges with the mesh and stays gentle, at the price of
+    somewhat more lean on short, aggressive moves.
     """
 
     intervals_per_second: float = setting(
-        16.0, unit="1/s", gt=0.0, doc="collocation mesh intervals per second of primitive"
+        10.0, unit="1/s", gt=0.0, doc="collocation mesh intervals per second of primitive"
     )
     min_intervals: int = setting(16, ge=4, doc="fewest mesh intervals of a maneuver")
     interval_multiple: int = setting(
@@ -98,10 +101,16 @@ class PlannerSettings:
     velocity_tracking_weight: float = setting(
         100.0, unit="s^2/m^2", ge=0.0, doc="weight w_v of the velocity error"
     )
+    acceleration_tracking_weight: float = setting(
+        0.0, unit="s^4/m^2", ge=0.0, doc="weight w_c of the acceleration error"
+    )
     lean_weight: float = setting(0.0, unit="1/rad^2", ge=0.0, doc="weight w_l of the lean (effort)")
     lean_rate_weight: float = setting(1.0, unit="s^2/rad^2", ge=0.0, doc="weight w_r of the lean rate")
     lean_acceleration_weight: float = setting(
         0.1, unit="s^4/rad^2", ge=0.0, doc="weight w_a of the lean acceleration"
+    )
+    lean_jerk_weight: float = setting(
+        0.01, unit="s^6/rad^2", ge=0.0, doc="weight w_j of the lean jerk (keeps accelerations smooth at the ends)"
     )
     max_iterations: int = setting(300, ge=1, doc="IPOPT iteration limit")
     tolerance: float = setting(1.0e-9, gt=0.0, lt=1.0, doc="IPOPT convergence tolerance")
@@ -187,7 +196,8 @@ def _default_palette() -> tuple[PrimitiveSpec, ...]:
         PrimitiveSpec("bend_diag_to_x", m, (2, 1), diag(fast), x(fast), 2.5),
         PrimitiveSpec("bend_y_to_diag", m, (1, 2), y(fast), diag(fast), 2.5),
         PrimitiveSpec("bend_diag_to_y", m, (1, 2), diag(fast), y(fast), 2.5),
-        # U-turns (left: heading +x, come back along -x one lane to the left)
+        # U-turns (left: heading +x, come back along -x one or two grid steps to the left;
+        # right: heading -x, come back along +x to its right)
         PrimitiveSpec("uturn_left_slow", m, (0, 1), x(slow), x(-slow), 4.0),
         PrimitiveSpec("uturn_left_fast", m, (0, 2), x(fast), x(-fast), 4.5),
         PrimitiveSpec("uturn_right_slow", m, (0, 1), x(-slow), x(slow), 4.0),
@@ -257,7 +267,9 @@ class PaletteConfig:
                 raise ValueError(f"primitive '{spec.name}': a rest trim must have steps [0, 0]")
             return
         if spec.steps not in ((1, 0), (0, 1), (1, 1)):
-            raise ValueError(f"primitive '{spec.name}': a moving trim must cover one grid step, got steps {list(spec.steps)}")
+            raise ValueError(
+                f"primitive '{spec.name}': a moving trim must cover one grid step, got steps {list(spec.steps)}"
+            )
         duration = self.duration_of(spec)
         displacement = np.asarray(spec.steps, dtype=float) * self.distance_parameter_m
         if not _equal(velocity * duration, displacement):
@@ -283,9 +295,11 @@ class PaletteConfig:
                 if abs(ta - tb) > VELOCITY_MATCH_TOL:
                     continue
                 for k in range(4):
-                    if _equal(_rotate(sa, k), sb) and _equal(_rotate(va0, k), vb0) and _equal(_rotate(va1, k), vb1):
+                    pairs = ((sa, sb), (va0, vb0), (va1, vb1))
+                    if all(_equal(_rotate(u, k), v) for u, v in pairs):
                         raise ValueError(
-                            f"primitives '{a.name}' and '{b.name}' are the same motion up to a rotation by {90 * k}°"
+                            f"primitives '{a.name}' and '{b.name}' are the same motion up to a rotation "
+                            f"by {90 * k}°"
                         )
 
     def duration_of(self, spec: PrimitiveSpec) -> float:

@@ -17,9 +17,10 @@ the 3D ballbot that tracks it best (DESIGN.md §4). The transcription:
   the grid, the trims' velocities, zero acceleration, zero lean, lean rate and
   lean acceleration.
 * The lean magnitude ``hypot(roll, pitch)`` stays within the bound (less a
-  small margin) at every collocation node, hence at every knot.
-* The cost ``(1/T) ∫ w_p |p - p_d|² + w_v |p' - p_d'|² + w_l |lean|²
-  + w_r |lean'|² + w_a |lean''|² dt`` is integrated by the same Radau rule.
+  small margin) at 6 evenly spaced points of every interval, knots included.
+* The cost (:class:`PlannerSettings`: position, velocity and acceleration
+  tracking plus lean, lean rate, lean acceleration and lean jerk penalties)
+  is integrated by the same Radau rule (exactly for the lean terms).
   Exact tracking is impossible (the zero dynamics are unstable: the ball must
   move back before the body can lean forward), so the optimum trades position
   error in the middle for exact trim states at the ends.
@@ -52,9 +53,12 @@ from ballbotnav.types import FloatArray
 COLLOCATION_POINTS = 3
 """Radau IIA points per mesh interval (= free parameters of a C² quintic)."""
 
-LEAN_MARGIN = 0.01
-"""The NLP keeps the lean this fraction inside the bound at the nodes, so the
-quintic between nodes stays within the bound itself."""
+LEAN_CHECKS = 6
+"""Points per mesh interval (evenly spaced, the last at the knot) where the lean bound is imposed."""
+
+LEAN_MARGIN = 0.005
+"""The NLP keeps the lean this fraction inside the bound at the check points, so
+the quintic between them stays within the bound itself."""
 
 _VARIABLES = 4  # x, y, roll, pitch
 _POS = slice(0, 2)
@@ -115,7 +119,7 @@ class PlanResult:
         return self.status in SUCCESS_STATUSES
 
 
-@dataclasses.dataclass(frozen=True)
+@dataclasses.dataclass(frozen=True, eq=False)
 class Boundary:
     """Trim conditions at both ends of a maneuver (the start is at the origin)."""
 
@@ -139,11 +143,11 @@ class _Transcription:
         self.intervals = n
         nodes, weights = hermite.radau_iia()
         self.nodes = nodes
-        b0, b1, b2 = (hermite.basis(nodes, k) for k in range(3))
+        b0, b1, b2, b3 = (hermite.basis(nodes, k) for k in range(4))
 
         z = ca.MX.sym("z", 3 * _VARIABLES, n + 1)  # scaled [value; rate; acceleration]
         duration = ca.MX.sym("T")
-        desired = ca.MX.sym("desired", 4, COLLOCATION_POINTS * n)  # [x, y, x', y'] at the nodes
+        desired = ca.MX.sym("desired", 6, COLLOCATION_POINTS * n)  # [x, y, x', y', x'', y''] at the nodes
         h = duration / n
         value = ca.diag(ca.DM(_SCALE_VALUE)) @ z[0:4, :]
         rate = ca.diag(ca.DM(_SCALE_RATE)) @ z[4:8, :]
@@ -159,6 +163,7 @@ class _Transcription:
         q = ca.horzcat(*[at(b0[i]) for i in range(COLLOCATION_POINTS)])
         qd = ca.horzcat(*[at(b1[i]) for i in range(COLLOCATION_POINTS)]) / h
         qdd = ca.horzcat(*[at(b2[i]) for i in range(COLLOCATION_POINTS)]) / h**2
+        qddd = ca.horzcat(*[at(b3[i]) for i in range(COLLOCATION_POINTS)]) / h**3
         # column order: all intervals at node 0, then node 1, then node 2
         x_full = ca.vertcat(q[_POS, :], qd[_POS, :], q[_SHAPE, :], qd[_SHAPE, :])
         xdot_full = ca.vertcat(qd[_POS, :], qdd[_POS, :], qd[_SHAPE, :], qdd[_SHAPE, :])
@@ -168,8 +173,11 @@ class _Transcription:
         columns = [int(i) for i in np.flatnonzero(keep)]
         residual = model.shape_residual.map(COLLOCATION_POINTS * n)(x_full, xdot_full)
         residual = residual[:, columns] / model.gravity_torque_scale
+        # Lean bound on a uniform grid of LEAN_CHECKS points per interval (the last is the knot).
+        checks = hermite.basis(np.arange(1, LEAN_CHECKS + 1) / LEAN_CHECKS, 0)
+        shape = ca.horzcat(*[at(checks[i])[_SHAPE, :] for i in range(LEAN_CHECKS - 1)], value[_SHAPE, 1:-1])
         bound2 = (lean_bound_rad * (1.0 - LEAN_MARGIN)) ** 2
-        lean = (q[2, columns] ** 2 + q[3, columns] ** 2) / bound2
+        lean = (shape[0, :] ** 2 + shape[1, :] ** 2) / bound2
 
         w = np.repeat(weights, n)  # matches the column order of q
         error = q[_POS, :] - desired[0:2, :]
@@ -177,9 +185,11 @@ class _Transcription:
         integrand = (
             settings.tracking_weight * ca.sum1(error**2)
             + settings.velocity_tracking_weight * ca.sum1(velocity_error**2)
+            + settings.acceleration_tracking_weight * ca.sum1((qdd[_POS, :] - desired[4:6, :]) ** 2)
             + settings.lean_weight * ca.sum1(q[_SHAPE, :] ** 2)
             + settings.lean_rate_weight * ca.sum1(qd[_SHAPE, :] ** 2)
             + settings.lean_acceleration_weight * ca.sum1(qdd[_SHAPE, :] ** 2)
+            + settings.lean_jerk_weight * ca.sum1(qddd[_SHAPE, :] ** 2)
         )
         cost = ca.dot(ca.DM(w), integrand.T) / n
 
@@ -250,7 +260,6 @@ class ShapePlanner:
         self.lean_bound_rad = float(lean_bound_rad)
         self._transcriptions: dict[int, _Transcription] = {}
         p = model.params
-        # Steady lean -> acceleration gain per axis, b g / (a + b) (DESIGN.md §2).
         constants = [p.planar_constants(axis) for axis in ("y", "x")]  # roll <- y, pitch <- x
         g, r = p.gravity_m_s2, p.ball_radius_m
         # Steady acceleration per lean k = b g / (a + b), zero-dynamics rate w (DESIGN.md §2).
@@ -329,7 +338,7 @@ class ShapePlanner:
         x0 = np.clip(x0, lbx, ubx)
         nodes_t = nlp.collocation_times * (boundary.duration_s / intervals)
         nonic = boundary.nonic()
-        desired = np.hstack([nonic.evaluate(nodes_t), nonic.evaluate(nodes_t, 1)])  # (3N, 4), NLP column order
+        desired = np.hstack([nonic.evaluate(nodes_t, k) for k in range(3)])  # (3N, 6), NLP column order
         parameters = np.concatenate([[boundary.duration_s], desired.reshape(-1)])
         start = time.perf_counter()
         solution = nlp.solver(x0=x0, p=parameters, lbx=lbx, ubx=ubx, lbg=nlp.lbg, ubg=nlp.ubg)
@@ -342,19 +351,23 @@ class ShapePlanner:
                 f"primitive '{name}': IPOPT returned {status} after {iterations} iterations"
             )
         knots = nlp.unpack(np.asarray(solution["x"]).reshape(-1), guess.t)
-        # The end knots are fixed variables; restate them exactly.
-        knots.value[0, :2] = 0.0
-        knots.value[-1, :2] = boundary.displacement
-        knots.rate[0, :2] = boundary.start_velocity
-        knots.rate[-1, :2] = boundary.end_velocity
-        for array in (knots.value, knots.rate):
-            array[[0, -1], 2:] = 0.0
-        knots.acceleration[[0, -1], :] = 0.0
         return PlanResult(
-            knots=knots,
+            knots=_exact_ends(knots, boundary),
             guess=guess,
             status=status,
             iterations=iterations,
             cost=float(solution["f"]),
             solve_time_s=elapsed,
         )
+
+
+def _exact_ends(knots: KnotTrajectory, boundary: Boundary) -> KnotTrajectory:
+    """The end knots are fixed variables; restate them exactly (unscaled) as the trim states."""
+    value, rate, acceleration = knots.value.copy(), knots.rate.copy(), knots.acceleration.copy()
+    value[[0, -1]] = 0.0
+    value[-1, :2] = boundary.displacement
+    rate[[0, -1]] = 0.0
+    rate[0, :2] = boundary.start_velocity
+    rate[-1, :2] = boundary.end_velocity
+    acceleration[[0, -1]] = 0.0
+    return KnotTrajectory(t=knots.t, value=value, rate=rate, acceleration=acceleration)

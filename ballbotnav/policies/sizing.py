@@ -1,0 +1,143 @@
+"""Domain sizing: the largest common trim-domain scale at which a trial passes.
+
+The search only sees a trial function ``trial(scale, screen) -> passed``; the
+verification stage supplies one that simulates every policy
+(:mod:`ballbotnav.policies.verification`). A *screening* trial
+(``screen=True``) may use fewer samples and stop at the first failure; a
+*full* trial uses every sample. Only a full pass counts.
+
+A scale can fail for being too large (lean limit, nonlinearity) or too small
+(sensor noise and the nominal tracking error do not shrink with the domains),
+so the passing scales form a window. :func:`largest_passing_scale`:
+
+1. screens ``start · f^k`` upwards (up to the maximum) until a scale fails
+   after one passed; if none passes, ``start / f^k`` downwards until one
+   passes;
+2. bisects the bracket between the largest screened pass and the failure
+   above it geometrically, ``steps`` times, down to the ratio
+   ``f^(1 / 2^steps)``;
+3. runs full trials from the result downwards in steps of that ratio until
+   one passes (fewer samples can miss a failure; each failing full trial
+   stops at its first failure, so this is cheap).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+from collections.abc import Callable
+
+Trial = Callable[[float, bool], bool]
+"""``trial(scale_m, screen) -> passed``."""
+
+SCALE_RTOL = 1e-9
+"""Two scales this close (relative) are the same scale."""
+
+
+@dataclasses.dataclass(frozen=True)
+class SizingBounds:
+    """Where and how finely to search.
+
+    Attributes
+    ----------
+    min_scale_m, max_scale_m : float
+        Bounds of the scale (m).
+    factor : float
+        Step between scales while bracketing (> 1).
+    steps : int
+        Bisection steps once bracketed.
+    screening : bool
+        Whether screening trials differ from full ones (if not, a screened
+        pass is final).
+    """
+
+    min_scale_m: float
+    max_scale_m: float
+    factor: float
+    steps: int
+    screening: bool = True
+
+    def __post_init__(self) -> None:
+        if not 0.0 < self.min_scale_m <= self.max_scale_m:
+            raise ValueError(f"need 0 < min_scale_m <= max_scale_m, got {self.min_scale_m}, {self.max_scale_m}")
+        if not self.factor > 1.0:
+            raise ValueError(f"bracketing factor must be > 1, got {self.factor}")
+        if self.steps < 0:
+            raise ValueError(f"bisection steps must be >= 0, got {self.steps}")
+
+    @property
+    def resolution(self) -> float:
+        """Ratio between neighbouring scales after bisection, ``factor^(1 / 2^steps)``."""
+        return self.factor ** (0.5**self.steps)
+
+
+def same_scale(a: float, b: float) -> bool:
+    """Whether two scales are equal up to :data:`SCALE_RTOL`."""
+    return abs(a - b) <= SCALE_RTOL * max(abs(a), abs(b))
+
+
+def largest_passing_scale(trial: Trial, start: float, bounds: SizingBounds) -> float | None:
+    """The largest scale found whose full trial passes, or None if the minimum fails.
+
+    Parameters
+    ----------
+    trial
+        ``trial(scale, screen) -> passed``.
+    start
+        First scale to screen (clipped to the bounds).
+    bounds
+        Scale bounds, bracketing factor, bisection steps.
+
+    Returns
+    -------
+    float or None
+        A scale whose full trial passed (the last full trial run is at this
+        scale), or None if the full trial at the minimum scale failed.
+    """
+    lo = bounds.min_scale_m
+    scale = min(max(float(start), lo), bounds.max_scale_m)
+    found = _screened(lambda s: trial(s, True), scale, bounds)
+    if found is None or same_scale(found, lo):
+        return lo if trial(lo, False) else None
+    if not bounds.screening:
+        return found
+    candidate = found
+    while not same_scale(candidate, lo):
+        if trial(candidate, False):
+            return candidate
+        candidate = max(candidate / bounds.resolution, lo)
+    return lo if trial(lo, False) else None
+
+
+def _screened(screen: Callable[[float], bool], start: float, bounds: SizingBounds) -> float | None:
+    """Largest screened pass, bracketed and bisected; None if nothing passes above the minimum."""
+    lo, hi, factor = bounds.min_scale_m, bounds.max_scale_m, bounds.factor
+    lower: float | None = None
+    upper: float | None = None
+    candidate = start
+    while True:  # upwards
+        if not screen(candidate):
+            upper = candidate
+            break
+        lower = candidate
+        if same_scale(candidate, hi):
+            break
+        candidate = min(candidate * factor, hi)
+    while lower is None:  # downwards
+        if same_scale(candidate, lo):
+            return None
+        candidate = max(candidate / factor, lo)
+        if same_scale(candidate, lo):
+            return lo  # the caller runs the full trial at the minimum
+        if screen(candidate):
+            lower = candidate
+        else:
+            upper = candidate
+    if upper is not None:
+        for _ in range(bounds.steps):
+            middle = math.sqrt(lower * upper)
+            if screen(middle):
+                lower = middle
+            else:
+                upper = middle
+    return lower
