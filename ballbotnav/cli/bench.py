@@ -1,0 +1,51 @@
+"""``ballbotnav bench``: the speed figures of every stage, as medians of several runs."""
+
+from __future__ import annotations
+
+import json as json_module
+import os
+import platform
+from typing import Annotated
+
+import typer
+
+from ballbotnav.bench import suites
+from ballbotnav.errors import ConfigError
+
+
+def bench(
+    suite: Annotated[
+        list[str] | None, typer.Option("--suite", "-s", help="Suite to run (repeatable; default: all).")
+    ] = None,
+    repeat: Annotated[int, typer.Option("--repeat", "-r", min=1, help="Runs per measurement (median).")] = 3,
+    json: Annotated[bool, typer.Option("--json", help="Print machine-readable JSON.")] = False,
+) -> None:
+    """Measure each stage's speed against its target (medians of REPEAT runs)."""
+    available = suites()
+    chosen = list(available) if not suite else suite
+    unknown = [name for name in chosen if name not in available]
+    if unknown:
+        raise ConfigError(f"--suite: unknown suite '{unknown[0]}' (known: {', '.join(available)})")
+    results = {}
+    for name in chosen:
+        if not json:
+            typer.echo(f"running {name} ...", err=True)
+        results[name] = available[name](repeat=repeat)
+    report = {
+        "machine": {"python": platform.python_version(), "processor": platform.machine(), "cpus": _cpus()},
+        "repeat": repeat,
+        "suites": results,
+    }
+    if json:
+        typer.echo(json_module.dumps(report, indent=2, default=float))
+        return
+    for name, figures in results.items():
+        typer.echo(f"\n[{name}]")
+        width = max(len(k) for k in figures)
+        for key, value in figures.items():
+            shown = f"{value:.4g}" if isinstance(value, float) else str(value)
+            typer.echo(f"  {key:<{width}}  {shown}")
+
+
+def _cpus() -> int:
+    return os.cpu_count() or 1
