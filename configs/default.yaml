@@ -299,3 +299,35 @@ primitives:
     start_velocity: [0.0, 0.5]
     end_velocity: [0.0, 0.5]
     duration_s: 3.0
+policies:
+  tracking:
+    position_weight: 10.0
+    velocity_weight: 5.0
+    lean_weight: 400.0
+    start_blend_s: 0.3
+    feedforward: inverse
+    outer_period_s: 0.01
+  domains:
+    scale_m: 0.3
+    goal_ratio: 0.8
+    outer_ratio: 1.3
+verification:
+  surface_samples: 92
+  interior_samples: 20
+  seed: 0
+  noise:
+    position_std: [0.001, 0.001, 0.005, 0.005]
+    shape_std: [0.0005, 0.0005, 0.002, 0.002]
+  lean_offset_deg: 0.2
+  lean_rate_offset_deg_s: 0.5
+  initial_lean: tracking
+  plant_friction: false
+  jit: true
+  min_scale_m: 0.02
+  max_scale_m: 0.5
+  bracket_factor: 2.0
+  bisection_steps: 4
+  screening_samples: 32
+  quarter_turn: true
+  size_domains: true
+  workers: 2

@@ -12,6 +12,12 @@ policy's tracking law sampled every outer period — and measures, per sample,
   ``t_f`` interpolated between the two inner steps around it),
 * the peak lean magnitude ``hypot(roll, pitch)``.
 
+Each sample runs on the policy in a given orientation (quarter turns, see
+:meth:`Policy.placed`): the body's roll and pitch inertias differ, so the
+policy turned by 90° is a slightly different control problem (180° and 270°
+are mirror images of 0° and 90°). All samples of a policy, in every
+orientation, run as one batch.
+
 Every sample has its own noise seed, so a sample's outcome does not depend on
 the batch it was run in: any subset can be re-simulated (:func:`simulate_samples`
 with a subset of a :class:`SampleSet`).
@@ -96,9 +102,13 @@ class SampleSet:
     ----------
     kind : ndarray (n,) int
         :data:`AXIS`, :data:`SURFACE` or :data:`INTERIOR`.
+    turns : ndarray (n,) int
+        Orientation of the policy the sample is run on, in quarter turns
+        (:meth:`Policy.placed`).
     unit : ndarray (n, 4)
         Normalised coordinates ``u``: the initial position state is
-        ``c(0) + A u`` with ``A = P_S^{-1/2}`` (``|u| = 1`` on the surface).
+        ``c(0) + A u`` with ``A = P_S^{-1/2}`` (``|u| = 1`` on the surface), in
+        the turned policy's frame.
     shape_offset : ndarray (n, 4)
         Perturbation of the initial shape state ``[roll, pitch, roll', pitch']`` (rad, rad/s).
     noise_seed : ndarray (n,) int
@@ -106,6 +116,7 @@ class SampleSet:
     """
 
     kind: np.ndarray
+    turns: np.ndarray
     unit: FloatArray
     shape_offset: FloatArray
     noise_seed: np.ndarray
@@ -113,8 +124,8 @@ class SampleSet:
     def __post_init__(self) -> None:
         n = np.asarray(self.kind).shape[0]
         for name, shape, dtype in (
-            ("kind", (n,), np.int64), ("unit", (n, 4), float), ("shape_offset", (n, 4), float),
-            ("noise_seed", (n,), np.int64),
+            ("kind", (n,), np.int64), ("turns", (n,), np.int64), ("unit", (n, 4), float),
+            ("shape_offset", (n, 4), float), ("noise_seed", (n,), np.int64),
         ):
             array = _frozen(getattr(self, name), dtype)
             if array.shape != shape:
@@ -127,7 +138,14 @@ class SampleSet:
     def subset(self, indices: np.ndarray) -> SampleSet:
         """The samples at ``indices``."""
         index = np.asarray(indices, dtype=np.intp)
-        return SampleSet(self.kind[index], self.unit[index], self.shape_offset[index], self.noise_seed[index])
+        return SampleSet(
+            self.kind[index], self.turns[index], self.unit[index], self.shape_offset[index], self.noise_seed[index]
+        )
+
+    def head(self, count: int) -> SampleSet:
+        """The first ``count`` samples of every orientation (for screening)."""
+        index = [np.flatnonzero(self.turns == k)[: int(count)] for k in np.unique(self.turns)]
+        return self.subset(np.sort(np.concatenate(index)) if index else np.zeros(0, dtype=np.intp))
 
 
 def policy_seed(name: str) -> int:
@@ -143,13 +161,16 @@ def make_samples(
     interior: int,
     lean_offset_rad: float,
     lean_rate_offset_rad_s: float,
+    orientations: tuple[int, ...] = (0,),
 ) -> SampleSet:
     """The 8 axis points and ``surface`` uniform points of the start domain's surface, plus ``interior`` points.
 
     Surface points are uniform in direction in the domain's normalised
     coordinates; interior points uniform in volume. Each sample's shape
-    perturbation is uniform in the box ``±[lean, lean, rate, rate]``.
-    Everything is drawn from ``(seed, CRC-32 of the policy name)``.
+    perturbation is uniform in the box ``±[lean, lean, rate, rate]``. The
+    same points are used in every orientation of ``orientations`` (quarter
+    turns), each with its own noise seed. Everything is drawn from
+    ``(seed, CRC-32 of the policy name)``.
     """
     key = policy_seed(policy.name)
     rng = np.random.default_rng([int(seed), key])
@@ -164,15 +185,23 @@ def make_samples(
     kind = np.concatenate([np.full(8, AXIS), np.full(int(surface), SURFACE), np.full(int(interior), INTERIOR)])
     bounds = np.array([lean_offset_rad, lean_offset_rad, lean_rate_offset_rad_s, lean_rate_offset_rad_s])
     offset = rng.uniform(-1.0, 1.0, size=(unit.shape[0], 4)) * bounds
+    count = len(orientations)
+    total = unit.shape[0] * count
     seeds = np.array(
-        [np.random.SeedSequence([int(seed), key, i]).generate_state(1)[0] for i in range(unit.shape[0])],
-        dtype=np.int64,
+        [np.random.SeedSequence([int(seed), key, i]).generate_state(1)[0] for i in range(total)], dtype=np.int64
     )
-    return SampleSet(kind=kind, unit=unit, shape_offset=offset, noise_seed=seeds)
+    turns = np.repeat(np.asarray(orientations, dtype=np.int64), unit.shape[0])
+    return SampleSet(
+        kind=np.tile(kind, count),
+        turns=turns,
+        unit=np.tile(unit, (count, 1)),
+        shape_offset=np.tile(offset, (count, 1)),
+        noise_seed=seeds,
+    )
 
 
 def initial_states(policy: Policy, samples: SampleSet, tracking_lean: bool = True) -> FloatArray:
-    """(n, 8) initial full states of the samples for ``policy`` at its current scale.
+    """(n, 8) initial full states of the samples, each in its orientation of ``policy`` at its current scale.
 
     The position state is ``c(0) + P_S^{-1/2} u``. With ``tracking_lean`` the
     initial lean is the planned lean plus the tracking law's correction
@@ -180,12 +209,17 @@ def initial_states(policy: Policy, samples: SampleSet, tracking_lean: bool = Tru
     preceding policy with the same gain), otherwise the planned lean; the
     lean rate is the planned one. The shape offsets are added on top.
     """
-    start = policy.start_domain
-    position = start.center + samples.unit @ start.sqrt_inverse_shape
-    shape = np.broadcast_to(policy.shape[0], (len(samples), 4)).copy()
-    if tracking_lean:
-        shape[:, :2] += (policy.center[0] - position) @ policy.gain[0].T
-    return np.hstack([position, shape + samples.shape_offset])
+    out = np.empty((len(samples), 8))
+    for turns in np.unique(samples.turns):
+        rows = samples.turns == turns
+        placed = policy.placed(int(turns))
+        start = placed.start_domain
+        position = start.center + samples.unit[rows] @ start.sqrt_inverse_shape
+        shape = np.broadcast_to(placed.shape[0], (position.shape[0], 4)).copy()
+        if tracking_lean:
+            shape[:, :2] += (placed.center[0] - position) @ placed.gain[0].T
+        out[rows] = np.hstack([position, shape + samples.shape_offset[rows]])
+    return out
 
 
 @dataclasses.dataclass(frozen=True, eq=False)
@@ -278,14 +312,17 @@ def simulate_samples(
 ) -> SampleOutcome:
     """Run ``policy`` on the 3D closed loop from the initial states ``x0`` (n, 8).
 
+    All samples run in one batch; each follows its orientation
+    (``samples.turns``) of the policy.
+
     Parameters
     ----------
     policy
-        The policy (at the scale whose domains are checked).
+        The policy (at the scale whose domains are checked), in the palette frame.
     x0
         (n, 8) initial states, e.g. from :func:`initial_states`.
     samples
-        The samples ``x0`` came from (for their noise seeds).
+        The samples ``x0`` came from (orientations and noise seeds).
     plant
         The simulated closed loop.
     noise
@@ -299,24 +336,34 @@ def simulate_samples(
     SampleOutcome
     """
     sim = simulator_for(plant)
-    x = np.array(x0, dtype=float)
+    x = np.array(x0, dtype=float).reshape(-1, 8)
     n = x.shape[0]
     m, dt, period = sim.inner_steps, sim.dt, sim.outer_period_s
     t_final = policy.duration_s
     n_outer = max(1, int(math.ceil(t_final / period - _TIME_TOL)))
     limit = plant.params.balancing_lean_limit_rad
 
+    orientations, group = np.unique(samples.turns, return_inverse=True)
+    placed = [policy.placed(int(k)) for k in orientations]
     t_outer = period * np.arange(n_outer)
-    outer = policy.sample(t_outer)
     t_inner = (t_outer[:, None] + dt * np.arange(1, m + 1)).reshape(-1)
-    inner = policy.sample(t_inner)
+    outer = [p.sample(t_outer) for p in placed]
+    inner = [p.sample(t_inner) for p in placed]
+    # per-orientation arrays, indexed by each sample's group
+    center_outer = np.stack([o.center for o in outer])  # (G, n_outer, 4)
+    gain_outer = np.stack([o.gain for o in outer])
+    lean_outer = np.stack([o.lean for o in outer])
+    center_inner = np.stack([i.center for i in inner])  # (G, n_inner, 4)
+    outer_p_inner = np.stack([i.outer_P for i in inner])  # (G, n_inner, 4, 4)
     active = t_inner <= t_final + _TIME_TOL
     std = None if noise is None else noise.std
     if std is not None and not np.any(std > 0):
         std = None
     noise_all = _noise(samples, n_outer * m, std)
 
-    outer_level = np.asarray(policy.levels(0.0, x[:, :4], outer=True))
+    outer_level = np.empty(n)
+    for g, p in enumerate(placed):
+        outer_level[group == g] = p.levels(0.0, x[group == g, :4], outer=True)
     peak = np.hypot(x[:, 4], x[:, 5])
     completed = True
     block_start = x
@@ -325,11 +372,11 @@ def simulate_samples(
         block = slice(j * m, (j + 1) * m)
         noise_block = None if noise_all is None else noise_all[:, block]
         measured = x if noise_block is None else x + noise_block[:, 0]
-        error = outer.center[j] - measured[:, :4]
-        ref = outer.lean[j] + error @ outer.gain[j].T
+        error = center_outer[group, j] - measured[:, :4]
+        ref = lean_outer[group, j] + np.einsum("nij,nj->ni", gain_outer[group, j], error)
         states, _ = sim.step(x, ref, noise=noise_block)
-        diff = states[:, :, :4] - inner.center[block]
-        level = np.einsum("nki,kij,nkj->nk", diff, inner.outer_P[block], diff)
+        diff = states[:, :, :4] - center_inner[group, block]
+        level = np.einsum("nki,nkij,nkj->nk", diff, outer_p_inner[group, block], diff)
         level = np.where(np.isfinite(level), level, np.inf)
         outer_level = np.maximum(outer_level, np.where(active[block], level, -np.inf).max(axis=1))
         lean = np.hypot(states[:, :, 4], states[:, :, 5])
@@ -341,7 +388,12 @@ def simulate_samples(
             completed = False
             break
     if completed:
-        goal_radius = _goal_radius(policy, block_start, last_states, t_outer[-1], dt)
+        final = _final_state(t_final, block_start, last_states, t_outer[-1], dt)
+        goal_level = np.empty(n)
+        for g, p in enumerate(placed):
+            goal_level[group == g] = p.goal_domain.level(final[group == g])
+        goal_level = np.where(np.isfinite(goal_level), goal_level, np.inf)
+        goal_radius = np.sqrt(np.maximum(goal_level, 0.0))
     else:
         goal_radius = np.full(n, np.nan)
     return SampleOutcome(
@@ -353,15 +405,12 @@ def simulate_samples(
     )
 
 
-def _goal_radius(
-    policy: Policy, block_start: FloatArray, states: FloatArray, t_block: float, dt: float
+def _final_state(
+    t_final: float, block_start: FloatArray, states: FloatArray, t_block: float, dt: float
 ) -> FloatArray:
-    """Normalised radius in G of the state at t_f, interpolated inside the last outer period."""
+    """Position states (n, 4) at t_f, interpolated between the inner steps of the last outer period."""
     trajectory = np.concatenate([block_start[:, None, :4], states[:, :, :4]], axis=1)
-    offset = (policy.duration_s - t_block) / dt
+    offset = (t_final - t_block) / dt
     k = int(np.clip(math.floor(offset), 0, trajectory.shape[1] - 2))
     w = offset - k
-    final = (1.0 - w) * trajectory[:, k] + w * trajectory[:, k + 1]
-    level = policy.goal_domain.level(final)
-    level = np.where(np.isfinite(level), level, np.inf)
-    return np.sqrt(np.maximum(level, 0.0))
+    return (1.0 - w) * trajectory[:, k] + w * trajectory[:, k + 1]

@@ -11,8 +11,8 @@ A scale can fail for being too large (lean limit, nonlinearity) or too small
 so the passing scales form a window. :func:`largest_passing_scale`:
 
 1. screens ``start · f^k`` upwards (up to the maximum) until a scale fails
-   after one passed; if none passes, ``start / f^k`` downwards until one
-   passes;
+   after one passed; if none passes (the start and everything above it
+   fail), ``start / f^k`` downwards until one passes;
 2. bisects the bracket between the largest screened pass and the failure
    above it geometrically, ``steps`` times, down to the ratio
    ``f^(1 / 2^steps)``;
@@ -115,15 +115,19 @@ def _screened(screen: Callable[[float], bool], start: float, bounds: SizingBound
     lower: float | None = None
     upper: float | None = None
     candidate = start
-    while True:  # upwards
-        if not screen(candidate):
+    while True:  # upwards: until a failure after a pass (or the maximum)
+        if screen(candidate):
+            lower = candidate
+        elif lower is not None:
             upper = candidate
             break
-        lower = candidate
         if same_scale(candidate, hi):
             break
         candidate = min(candidate * factor, hi)
-    while lower is None:  # downwards
+    candidate = start
+    if lower is None:
+        upper = start
+    while lower is None:  # nothing passed at or above the start: downwards
         if same_scale(candidate, lo):
             return None
         candidate = max(candidate / factor, lo)

@@ -37,6 +37,7 @@ For each primitive of the palette (DESIGN.md §5):
 from __future__ import annotations
 
 import dataclasses
+from collections.abc import Callable
 
 import casadi as ca
 import numpy as np
@@ -73,7 +74,7 @@ class DomainConfig:
     """Sizes of the policy domains (part of the ``policies`` config section)."""
 
     scale_m: float = setting(
-        0.15, unit="m", gt=0.0, doc="trim-domain position radius before verification sizes it"
+        0.3, unit="m", gt=0.0, doc="trim-domain position radius (verification starts its sizing here)"
     )
     goal_ratio: float = setting(
         0.8, gt=0.0, lt=1.0, doc="goal domain = end trim's domain scaled by this"
@@ -114,7 +115,7 @@ class TrimLaw:
         return self.riccati * np.linalg.inv(self.riccati)[0, 0]
 
 
-def _symmetrised(matrix: FloatArray, turn) -> FloatArray:  # noqa: ANN001
+def _symmetrised(matrix: FloatArray, turn: Callable[[FloatArray, int], FloatArray]) -> FloatArray:
     """Average over the four 90° turns (exactly invariant), tiny entries set to zero."""
     mean = sum(turn(matrix, k) for k in range(4)) / 4.0
     mean[np.abs(mean) <= 1e-14 * np.max(np.abs(mean))] = 0.0

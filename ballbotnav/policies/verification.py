@@ -5,9 +5,10 @@ architecture — the inner balancing loop and the policy's tracking law — from
 seeded states of each policy's start domain: the 8 ends of its principal axes,
 uniform points on its surface and uniform points inside it, each with a
 perturbed initial lean and lean rate and its own sensor-noise stream
-(:mod:`ballbotnav.policies.funnel`). A policy passes only if every sample
-stays inside ``D'(t)`` for all t, ends inside ``G`` at ``t_f`` and keeps its
-lean inside the balancing domain.
+(:mod:`ballbotnav.policies.funnel`), in the palette orientation and (by
+default) turned by 90°. A policy passes only if every sample stays inside
+``D'(t)`` for all t, ends inside ``G`` at ``t_f`` and keeps its lean inside the
+balancing domain.
 
 Domain sizing
 -------------
@@ -17,23 +18,26 @@ configured bounds at which *every* policy passes
 (:func:`~ballbotnav.policies.sizing.largest_passing_scale`): screening trials
 with the first ``screening_samples`` samples of every policy bracket it from
 the policies' scale by ``bracket_factor`` and bisect the bracket
-``bisection_steps`` times; a screening trial stops at the first failure (the
-first failing sample stops its policy, the first failing policy cancels the
-rest). The chosen scale is then verified with every sample, completely, so
-its reports are exact; if that fails the search continues below it. If even
-the minimum scale fails, :class:`InfeasibleError` names the policies that
-failed there.
+``bisection_steps`` times; a trial stops at the first failure (the first
+failing sample stops its policy, the first failing policy cancels the rest).
+The chosen scale is then verified with every sample; a pass there is
+complete, so its reports are exact; if it fails, full trials step down by the
+bisection's resolution. If even the minimum scale fails,
+:class:`~ballbotnav.errors.InfeasibleError` names every policy that failed
+there.
 
 Parallelism
 -----------
-One task per policy and trial: :func:`run_task` on a picklable
-:class:`~ballbotnav.policies.tasks.VerificationTask` (:mod:`ballbotnav.policies.tasks`). Tasks go to a ``concurrent.futures``-style executor
-(only ``submit``, ``result`` and ``cancel`` are used): by default a local
-:class:`~concurrent.futures.ProcessPoolExecutor` with ``workers`` processes,
-each warming its simulator once in an initializer; or any executor the caller
-gives, e.g. ``distributed.Client(address)`` or its ``get_executor()``
-(:func:`dask_executor`). A task's result depends only on the task, so results
-are identical for any number of workers.
+One task per policy and trial (:mod:`ballbotnav.policies.tasks`): a picklable
+:class:`~ballbotnav.policies.tasks.VerificationTask` run by
+:func:`~ballbotnav.policies.tasks.run_task`. Tasks go to a
+``concurrent.futures``-style executor (only ``submit``, ``result`` and
+``cancel`` are used): by default a local process pool with ``workers``
+processes, each building its simulator once in an initializer; or any
+executor the caller gives, e.g. ``distributed.Client(address)`` or its
+``get_executor()`` (:func:`~ballbotnav.policies.tasks.dask_executor`). A
+task's result depends only on the task and results are collected in a fixed
+order, so results are identical for any number of workers.
 """
 
 from __future__ import annotations
@@ -113,7 +117,11 @@ class VerificationConfig:
     bracket_factor: float = setting(2.0, gt=1.0, doc="step between scales while bracketing")
     bisection_steps: int = setting(4, ge=0, doc="bisection steps once the largest scale is bracketed")
     screening_samples: int = setting(
-        32, ge=0, doc="samples per policy (the first ones) in the search's screening trials; 0: all"
+        32, ge=0, doc="samples per policy and orientation (the first ones) in the search's screening trials; 0: all"
+    )
+    quarter_turn: bool = setting(
+        True,
+        doc="also verify every policy turned by 90° (roll and pitch inertias differ; 180° and 270° mirror 0° and 90°)",
     )
     size_domains: bool = setting(True, doc="search the largest scale; false: verify at the policies' scale only")
     workers: int = setting(2, ge=1, doc="local worker processes (1: run in this process)")
@@ -127,9 +135,19 @@ class VerificationConfig:
             raise ValueError("verification needs at least one sample")
 
     @property
-    def samples_per_policy(self) -> int:
-        """Samples per policy: axis points, surface points, interior points."""
+    def orientations(self) -> tuple[int, ...]:
+        """Quarter turns each policy is verified in."""
+        return (0, 1) if self.quarter_turn else (0,)
+
+    @property
+    def samples_per_orientation(self) -> int:
+        """Samples per policy and orientation: axis points, surface points, interior points."""
         return AXIS_SAMPLES + self.surface_samples + self.interior_samples
+
+    @property
+    def samples_per_policy(self) -> int:
+        """Samples per policy over all its orientations."""
+        return self.samples_per_orientation * len(self.orientations)
 
 
 # ====================================================================== results
@@ -247,7 +265,20 @@ def verify_at_scale(
     executor: Executor | None = None,
     progress: ProgressCallback | None = None,
 ) -> tuple[PolicyReport, ...]:
-    """Verify every policy at its current scale, completely (no early stop).
+    """Verify every policy at its current scale, completely (no early stop, no sizing).
+
+    Parameters
+    ----------
+    policies
+        The policies, at the scale to check.
+    config
+        Samples, noise and plant (its sizing settings are not used).
+    params, balancing
+        The simulated robot and its inner balancing loop.
+    executor
+        Where to run the tasks; None: a local process pool of ``config.workers``.
+    progress
+        Called as ``progress(label, done, total)`` per finished policy.
 
     Returns
     -------
@@ -285,6 +316,7 @@ def _sample_sets(policies: PolicySet, config: VerificationConfig) -> dict[str, S
             interior=config.interior_samples,
             lean_offset_rad=math.radians(config.lean_offset_deg),
             lean_rate_offset_rad_s=math.radians(config.lean_rate_offset_deg_s),
+            orientations=config.orientations,
         )
         for policy in policies
     }
@@ -339,8 +371,8 @@ def verify_policies(
     plant = plant_settings(config, params, balancing, policies.outer_period_s)
     samples = _sample_sets(policies, config)
     screen_count = config.screening_samples
-    screening = 0 < screen_count < config.samples_per_policy
-    screen_samples = {name: s.subset(np.arange(screen_count)) for name, s in samples.items()} if screening else samples
+    screening = 0 < screen_count < config.samples_per_orientation
+    screen_samples = {name: s.head(screen_count) for name, s in samples.items()} if screening else samples
     trials: list[ScaleTrial] = []
     failed_recently: list[str] = []
     full: dict[float, tuple[dict[str, PolicyReport], PolicySet]] = {}

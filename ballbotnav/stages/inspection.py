@@ -13,8 +13,9 @@ from pathlib import Path
 from typing import Any
 
 from ballbotnav.artifacts import Artifact, open_artifact, provenance_problems, structure_problems
+from ballbotnav.artifacts.policies_io import read_verification
 from ballbotnav.artifacts.primitives_io import read_primitives
-from ballbotnav.stages import design_primitives
+from ballbotnav.stages import design_primitives, verify
 from ballbotnav.stages.settings import Config, sections_from_yaml
 
 DeepCheck = Callable[[Artifact], list[str]]
@@ -22,7 +23,18 @@ DeepCheck = Callable[[Artifact], list[str]]
 
 def _deep_checks() -> dict[str, DeepCheck]:
     """Kind-specific physics and consistency checks, beyond the schema."""
-    return {"primitives": _check_primitives}
+    return {"primitives": _check_primitives, "verified": _check_verified}
+
+
+def _check_verified(artifact: Artifact) -> list[str]:
+    """Re-simulate a random subset of the stored verification samples and compare outcomes."""
+    config = _recorded_config(artifact)
+    result = read_verification(artifact, config.verification)
+    problems = [f"{artifact.path}: {line}" for line in verify.recheck(result, config)]
+    failed = [r.name for r in result.reports if not r.passed]
+    if failed and artifact.attr("/", "verified"):
+        problems.append(f"{artifact.path}: marked verified but policies failed: {', '.join(failed)}")
+    return problems
 
 
 def _recorded_config(artifact: Artifact) -> Config:

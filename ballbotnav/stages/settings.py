@@ -14,6 +14,8 @@ from pathlib import Path
 from ballbotnav.config import describe_fields, dump_yaml, parse_section, read_yaml, setting, setting_info, to_plain
 from ballbotnav.control.balancing import BalancingConfig
 from ballbotnav.model.params import BallbotParams
+from ballbotnav.policies.synthesis import PolicyConfig
+from ballbotnav.policies.verification import VerificationConfig
 from ballbotnav.primitives.palette import PaletteConfig
 
 DEFAULTS_SOURCE = "<built-in defaults>"
@@ -26,6 +28,10 @@ class Config:
     model: BallbotParams = setting(BallbotParams(), doc="physical parameters and limits of the robot")
     balancing: BalancingConfig = setting(BalancingConfig(), doc="inner balancing LQR")
     primitives: PaletteConfig = setting(PaletteConfig(), doc="design-primitives: the palette and the planner")
+    policies: PolicyConfig = setting(PolicyConfig(), doc="synthesize-policies: tracking laws and domains")
+    verification: VerificationConfig = setting(
+        VerificationConfig(), doc="verify: samples, perturbations, noise and domain sizing"
+    )
 
 
 def load_config(path: str | Path | None) -> Config:

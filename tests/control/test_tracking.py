@@ -34,7 +34,7 @@ LEAN_GAIN_RTOL = 1e-3
 JACOBIAN_ATOL = 1e-12
 ARE_RTOL = 1e-7  # long backward sweep vs the algebraic solution
 FIXED_POINT_RTOL = 1e-10
-ODE_RTOL = 1e-7  # fixed-step RK4 sweep vs an adaptive DOP853 reference
+ODE_RTOL = 5e-6  # sweep on data sampled every 5 ms vs DOP853 on the analytic system (relative to max |P|)
 SYMMETRY_ATOL = 1e-12
 INVERSE_ATOL = 1e-9  # N·m
 TORQUE_ATOL = 1e-8  # N·m
@@ -64,22 +64,24 @@ def test_trim_linearisation_is_the_lean_driven_double_integrator(model: Ballbot3
 
 
 def test_linearisation_along_a_lean_sees_the_cosine(model: Ballbot3D) -> None:
-    """A steady lean weakens dx''/dlean like the planar law: x'' = r b g sin(phi) / ... (finite differences)."""
+    """At a steady lean dx''/dlean follows the planar law x'' = b g sin(phi) / (a + b cos(phi))."""
     lean = math.radians(4.0)
+    a_, b_, _ = PARAMS.planar_constants("x")
+    g = PARAMS.gravity_m_s2
+
+    def steady_acceleration(phi: float) -> float:  # unactuated row with phi' = phi'' = 0
+        return b_ * g * math.sin(phi) / (a_ + b_ * math.cos(phi))
+
     x = np.zeros(8)
     x[5] = lean
     xdot = np.zeros(8)
+    xdot[2] = steady_acceleration(lean)  # a consistent state derivative
     _, b = linearize_reduced(model, x[None], xdot[None])
-    a_, b_, _ = PARAMS.planar_constants("x")
-    g, r = PARAMS.gravity_m_s2, PARAMS.ball_radius_m
-
-    def steady_acceleration(phi: float) -> float:  # unactuated row with phi' = phi'' = 0
-        return r * (b_ * g / r) * math.sin(phi) / (a_ + b_ * math.cos(phi))
 
     step = 1e-6
     slope = (steady_acceleration(lean + step) - steady_acceleration(lean - step)) / (2 * step)
     assert b[0, 2, 1] == pytest.approx(slope, rel=1e-6)
-    assert b[0, 2, 1] < b_ * g / (a_ + b_)
+    assert b[0, 2, 1] > b_ * g / (a_ + b_)  # stronger than at zero lean
 
 
 def test_backward_riccati_converges_to_the_are_solution(trim_model: tuple[np.ndarray, np.ndarray]) -> None:
@@ -116,23 +118,29 @@ def _time_varying_system(t: np.ndarray, b_trim: np.ndarray) -> tuple[np.ndarray,
 
 
 def test_riccati_sweep_matches_an_adaptive_ode_solver(trim_model: tuple[np.ndarray, np.ndarray]) -> None:
+    """Against DOP853 on the analytic A(t), B(t): small error, shrinking as h² (the data interpolation)."""
     _, b_trim = trim_model
     config = TrackingConfig()
-    t = np.linspace(0.0, 4.0, 801)
-    a, b = _time_varying_system(t, b_trim)
     p_final = np.diag([3.0, 2.0, 1.0, 0.5])
-    p = riccati_backward(t, a, b, config.Q, config.R, p_final)
     r_inv = np.linalg.inv(config.R)
+    compare = np.linspace(0.0, 4.0, 9)
 
-    def rhs(time: float, flat: np.ndarray) -> np.ndarray:  # in forward time, analytic A(t), B(t)
+    def rhs(time: float, flat: np.ndarray) -> np.ndarray:  # forward time, analytic A(t), B(t)
         at, bt = (m[0] for m in _time_varying_system(np.array([time]), b_trim))
         pm = flat.reshape(4, 4)
         return -(at.T @ pm + pm @ at - pm @ bt @ r_inv @ bt.T @ pm + config.Q).reshape(-1)
 
     sol = scipy.integrate.solve_ivp(rhs, (4.0, 0.0), p_final.reshape(-1), method="DOP853",
-                                    t_eval=t[::-100], rtol=1e-12, atol=1e-12)
+                                    t_eval=compare[::-1], rtol=1e-12, atol=1e-12)
     reference = sol.y.T.reshape(-1, 4, 4)[::-1]
-    np.testing.assert_allclose(p[::100], reference, rtol=ODE_RTOL, atol=ODE_RTOL * np.abs(reference).max())
+    errors = []
+    for samples in (401, 801):
+        t = np.linspace(0.0, 4.0, samples)
+        p = riccati_backward(t, *_time_varying_system(t, b_trim), config.Q, config.R, p_final)
+        index = np.searchsorted(t, compare - 1e-12)
+        errors.append(np.abs(p[index] - reference).max() / np.abs(reference).max())
+    assert errors[1] < ODE_RTOL
+    assert 3.0 < errors[0] / errors[1] < 5.0
 
 
 def test_riccati_solution_is_symmetric_positive_definite(trim_model: tuple[np.ndarray, np.ndarray]) -> None:
@@ -150,20 +158,24 @@ def test_design_pins_both_ends_and_blends_smoothly(trim_model: tuple[np.ndarray,
     a_trim, b_trim = trim_model
     config = TrackingConfig(start_blend_s=0.4)
     t = np.linspace(0.0, 3.0, 601)
-    a, b = _time_varying_system(t, b_trim)
-    start = lqr(a_trim, b_trim, config.Q, config.R)
-    end = lqr(a_trim, 1.3 * b_trim, config.Q, config.R)  # another "trim" at the end
-    law = design_tracking_law(t, a, b, config, start, end)
-    assert np.array_equal(law.gain[0], start[0])
-    assert np.array_equal(law.gain[-1], end[0])
-    assert np.array_equal(law.cost[0], start[1])
+    # a maneuver-like system: the trim model at both ends, time-varying in between
+    bump = np.sin(np.pi * t / t[-1]) ** 2
+    a = np.broadcast_to(a_trim, (t.size, 4, 4)).copy()
+    a[:, 2, 3] = 0.3 * bump
+    b = b_trim[None] * (1.0 + 0.3 * bump)[:, None, None]
+    trim = lqr(a_trim, b_trim, config.Q, config.R)
+    perturbed = (trim[0] + 0.01, trim[1])  # a start gain the Riccati sweep does not reach by itself
+    law = design_tracking_law(t, a, b, config, perturbed, trim)
+    assert np.array_equal(law.gain[0], perturbed[0])
+    assert np.array_equal(law.gain[-1], trim[0])
+    assert np.array_equal(law.cost[0], trim[1])
     riccati_gain = np.linalg.solve(config.R, np.swapaxes(b, 1, 2) @ law.riccati)
+    np.testing.assert_allclose(riccati_gain[-1], trim[0], rtol=1e-12, atol=1e-15)  # terminal condition
     after = t >= config.start_blend_s
-    np.testing.assert_allclose(law.gain[after][:-1], riccati_gain[after][:-1], rtol=1e-12, atol=1e-15)
-    # the end gain is the Riccati gain there too (terminal condition), up to B(t_f) vs the end trim's B
-    np.testing.assert_allclose(riccati_gain[-1], np.linalg.solve(config.R, b[-1].T @ end[1]), rtol=1e-12)
+    np.testing.assert_allclose(law.gain[after], riccati_gain[after], rtol=1e-12, atol=1e-15)
+    assert np.abs(riccati_gain[0] - trim[0]).max() > 1e-4  # the time variation shows at t = 0
     step = np.abs(np.diff(law.gain, axis=0)).max()
-    assert step < 0.02 * np.abs(law.gain).max()
+    assert step < 0.01 * np.abs(law.gain).max()
     assert np.all(np.linalg.eigvalsh(law.cost)[:, 0] > 0.0)
 
 

@@ -1,0 +1,92 @@
+"""Domain sizing on synthetic trials whose passing window is known."""
+
+from __future__ import annotations
+
+import pytest
+from hypothesis import given
+from hypothesis import strategies as st
+
+from ballbotnav.policies.sizing import SizingBounds, largest_passing_scale, same_scale
+
+BOUNDS = SizingBounds(min_scale_m=0.02, max_scale_m=1.0, factor=2.0, steps=4)
+
+
+class Window:
+    """Trials that pass on [low, high] (full) and on [low, high * screen_slack] (screening)."""
+
+    def __init__(self, low: float, high: float, screen_slack: float = 1.0) -> None:
+        self.low, self.high, self.slack = low, high, screen_slack
+        self.calls: list[tuple[float, bool]] = []
+
+    def __call__(self, scale: float, screen: bool) -> bool:
+        self.calls.append((scale, screen))
+        top = self.high * (self.slack if screen else 1.0)
+        return self.low <= scale <= top
+
+
+@pytest.mark.parametrize("start", [0.05, 0.15, 0.4, 0.9])
+def test_finds_the_top_of_the_window_within_the_resolution(start: float) -> None:
+    trial = Window(0.1, 0.33)
+    scale = largest_passing_scale(trial, start, BOUNDS)
+    assert scale is not None
+    assert 0.33 / BOUNDS.resolution <= scale <= 0.33
+    assert trial.calls[-1] == (scale, False)  # the answer is the last full trial
+    assert len(trial.calls) <= 12
+
+
+def test_a_pass_at_the_maximum_is_final() -> None:
+    trial = Window(0.01, 5.0)
+    assert largest_passing_scale(trial, 0.15, BOUNDS) == pytest.approx(1.0)
+    assert [c for c in trial.calls if not c[1]] == [(1.0, False)]
+
+
+def test_nothing_passes() -> None:
+    trial = Window(2.0, 3.0)
+    assert largest_passing_scale(trial, 0.15, BOUNDS) is None
+    assert trial.calls[-1] == (BOUNDS.min_scale_m, False)
+
+
+def test_only_the_minimum_passes() -> None:
+    trial = Window(0.0, 0.025)
+    assert largest_passing_scale(trial, 0.15, BOUNDS) == pytest.approx(BOUNDS.min_scale_m)
+
+
+def test_optimistic_screening_is_corrected_by_full_trials() -> None:
+    trial = Window(0.05, 0.3, screen_slack=1.15)
+    scale = largest_passing_scale(trial, 0.15, BOUNDS)
+    assert scale is not None and scale <= 0.3
+    assert scale >= 0.3 / BOUNDS.resolution**2
+    full = [c for c in trial.calls if not c[1]]
+    assert all(not trial(s, False) for s, _ in full[:-1])
+
+
+def test_without_screening_a_screened_pass_is_final() -> None:
+    bounds = SizingBounds(min_scale_m=0.02, max_scale_m=1.0, factor=2.0, steps=3, screening=False)
+    trial = Window(0.1, 0.5)
+    scale = largest_passing_scale(trial, 0.15, bounds)
+    assert 0.5 / bounds.resolution <= scale <= 0.5
+    assert all(screen for _, screen in trial.calls)
+
+
+@given(
+    low=st.floats(0.02, 0.2),
+    width=st.floats(1.3, 20.0),
+    start=st.floats(0.01, 2.0),
+)
+def test_any_window_wider_than_the_bracket_is_found(low: float, width: float, start: float) -> None:
+    high = min(low * width, 1.0)
+    trial = Window(low, high)
+    scale = largest_passing_scale(trial, start, BOUNDS)
+    if scale is None:  # the bracket stepped over a narrow window: only possible below one factor
+        assert high / low < BOUNDS.factor
+        return
+    assert low <= scale <= high
+    assert scale >= high / BOUNDS.resolution or same_scale(scale, BOUNDS.max_scale_m) or high / low < BOUNDS.factor
+
+
+def test_bounds_validation() -> None:
+    with pytest.raises(ValueError, match="min_scale_m"):
+        SizingBounds(min_scale_m=1.0, max_scale_m=0.5, factor=2.0, steps=2)
+    with pytest.raises(ValueError, match="factor"):
+        SizingBounds(min_scale_m=0.1, max_scale_m=0.5, factor=1.0, steps=2)
+    assert BOUNDS.resolution == pytest.approx(2.0 ** (1 / 16))
