@@ -331,3 +331,46 @@ verification:
   quarter_turn: true
   size_domains: true
   workers: 2
+sim:
+  outer_period_s: 0.01
+  real_time: false
+  watchdog_s: 0.1
+  plant:
+    initial_state: [0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0]
+    friction: true
+    lean_limit_deg: 8.0
+    noise:
+      position_std: [0.0, 0.0, 0.0, 0.0]
+      shape_std: [0.0, 0.0, 0.0, 0.0]
+    seed: 0
+    forces: []
+    jit: false
+serial:
+  port: ''
+  baud_rate: 230400
+  tick_period_s: 0.01
+  heartbeat_period_s: 0.02
+  connect_timeout_s: 2.0
+emulator:
+  time_scale: 1.0
+  report_period_s: 0.005
+  max_lag_s: 0.05
+  history_limit: 20000
+  plant:
+    initial_state: [0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0]
+    friction: true
+    lean_limit_deg: 8.0
+    noise:
+      position_std: [0.0, 0.0, 0.0, 0.0]
+      shape_std: [0.0, 0.0, 0.0, 0.0]
+    seed: 0
+    forces: []
+    jit: false
+  faults:
+    bit_flip_probability: 0.0
+    drop_probability: 0.0
+    duplicate_probability: 0.0
+    direction: both
+    blackouts: []
+    vanish_after_s: null
+    seed: null

@@ -13,6 +13,9 @@ from pathlib import Path
 
 from ballbotnav.config import describe_fields, dump_yaml, parse_section, read_yaml, setting, setting_info, to_plain
 from ballbotnav.control.balancing import BalancingConfig
+from ballbotnav.drivers.emulator import EmulatorConfig
+from ballbotnav.drivers.serial_driver import SerialDriverConfig
+from ballbotnav.drivers.sim import SimDriverConfig
 from ballbotnav.model.params import BallbotParams
 from ballbotnav.policies.synthesis import PolicyConfig
 from ballbotnav.policies.verification import VerificationConfig
@@ -32,6 +35,9 @@ class Config:
     verification: VerificationConfig = setting(
         VerificationConfig(), doc="verify: samples, perturbations, noise and domain sizing"
     )
+    sim: SimDriverConfig = setting(SimDriverConfig(), doc="the simulated robot driver (simulate, run --driver sim)")
+    serial: SerialDriverConfig = setting(SerialDriverConfig(), doc="the serial robot driver (run --driver serial)")
+    emulator: EmulatorConfig = setting(EmulatorConfig(), doc="robot-emulator: the simulated robot behind a pseudo-terminal")
 
 
 def load_config(path: str | Path | None) -> Config:

@@ -1,0 +1,441 @@
+"""The simulated robot and the ``sim`` driver.
+
+:class:`SimulatedRobot` is the physics of the robot side of the driver
+interface: the 3D ballbot model under its inner balancing loop (500 Hz,
+:class:`~ballbotnav.control.closed_loop.ClosedLoopSimulator`), with the robot's
+modes, scripted external forces (pushes and drags) and seeded sensor noise,
+advanced in fixed steps. :class:`SimDriver` puts the
+:class:`~ballbotnav.navigation.driver.Driver` interface on it, one outer
+period per tick; the robot emulator (:mod:`ballbotnav.drivers.emulator`) runs
+the same physics one inner step at a time behind the serial protocol.
+
+Modes (DESIGN.md §3): NAVIGATE tracks the lean reference with the lean-only
+balancing law; BALANCE holds the position where it was entered with a zero
+lean reference; STOP balances in place too (a real robot would then disable
+its motors). STOP -> NAVIGATE is refused, as on the robot.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+import time
+from typing import Literal
+
+import numpy as np
+
+from ballbotnav.config import setting
+from ballbotnav.control.balancing import BalancingConfig, BalancingController
+from ballbotnav.control.closed_loop import ClosedLoopSimulator, SensorNoise
+from ballbotnav.drivers.protocol import LEAN_COMMAND_MAX_PERIOD_S, ROBOT_WATCHDOG_TIMEOUT_S
+from ballbotnav.errors import DriverError
+from ballbotnav.model.dynamics3d import Ballbot3D
+from ballbotnav.model.params import BallbotParams
+from ballbotnav.navigation.driver import Driver, DriverMode, RobotState, as_lean
+from ballbotnav.types import FloatArray, FullState
+
+__all__ = ["PlantConfig", "ScriptedForce", "SimDriver", "SimDriverConfig", "SimulatedRobot"]
+
+FALLEN_LEAN_RAD = math.radians(45.0)
+"""Beyond this lean the body would be on the floor: the simulation freezes (the model has no floor)."""
+_TIME_TOL = 1e-9
+
+
+@dataclasses.dataclass(frozen=True)
+class ScriptedForce:
+    """A horizontal force on the body centre of mass over an interval: a push or a drag.
+
+    A *push* is short and sharp (a shove); a *drag* is a longer, smooth pull,
+    e.g. a hand pulling the robot sideways and letting go. Both are the same
+    force profile: a trapezoid rising over ``ramp_s``, flat, and falling over
+    ``ramp_s``, lasting ``duration_s`` in all. ``kind`` only labels it.
+    """
+
+    kind: Literal["push", "drag"] = setting("push", doc="'push' (short shove) or 'drag' (longer pull); a label")
+    start_s: float = setting(0.0, unit="s", ge=0.0, doc="when the force starts (robot clock)")
+    duration_s: float = setting(0.2, unit="s", gt=0.0, doc="total duration, ramps included")
+    force_xy: tuple[float, float] = setting((0.0, 0.0), unit="N", doc="[F_x, F_y] at full strength")
+    ramp_s: float = setting(0.0, unit="s", ge=0.0, doc="rise and fall time (0: a step)")
+
+    def __post_init__(self) -> None:
+        if 2.0 * self.ramp_s > self.duration_s:
+            raise ValueError(f"ramp_s = {self.ramp_s:g} must be at most half of duration_s = {self.duration_s:g}")
+
+    @property
+    def impulse_ns(self) -> FloatArray:
+        """(2,) total impulse ``[J_x, J_y]`` (N·s)."""
+        return np.asarray(self.force_xy, dtype=float) * (self.duration_s - self.ramp_s)
+
+    def _integral(self, t: FloatArray) -> FloatArray:
+        """Integral of the unit profile from -inf to ``t`` (s), vectorised."""
+        a, d, r = self.start_s, self.duration_s, self.ramp_s
+        s = np.clip(t - a, 0.0, d)  # the profile is zero outside [a, a + d]
+        if r == 0.0:
+            return s
+        rise = np.minimum(s, r)
+        fall = np.maximum(s - (d - r), 0.0)
+        return 0.5 * rise**2 / r + np.maximum(s - r, 0.0) - 0.5 * fall**2 / r
+
+    def mean_force(self, t0: FloatArray, dt: float) -> FloatArray:
+        """The force averaged over each step ``[t0, t0 + dt]``: t0 (K,) -> (K, 2) (N)."""
+        t0 = np.asarray(t0, dtype=float)
+        fraction = (self._integral(t0 + dt) - self._integral(t0)) / dt
+        return fraction[:, None] * np.asarray(self.force_xy, dtype=float)[None, :]
+
+
+@dataclasses.dataclass(frozen=True)
+class PlantConfig:
+    """The simulated robot: initial state, friction, lean limit, noise, scripted forces."""
+
+    initial_state: tuple[float, float, float, float, float, float, float, float] = setting(
+        (0.0,) * 8, unit="SI", doc="[x, y, x', y', roll, pitch, roll', pitch'] at t = 0"
+    )
+    friction: bool = setting(True, doc="ball-drive friction in the plant, compensated by the balancing loop")
+    lean_limit_deg: float = setting(
+        8.0, unit="deg", gt=0.0, lt=90.0, doc="the robot clips the magnitude of a lean reference to this"
+    )
+    noise: SensorNoise = setting(SensorNoise(), doc="white measurement noise of the robot's sensors")
+    seed: int = setting(0, ge=0, doc="seed of the sensor-noise generator")
+    forces: tuple[ScriptedForce, ...] = setting((), doc="scripted pushes and drags on the body")
+    jit: bool = setting(False, doc="JIT-compile the inner loop with the C compiler (faster, ~1 s to build)")
+
+
+@dataclasses.dataclass(frozen=True)
+class SimDriverConfig:
+    """The ``sim`` driver: outer period, pacing, command watchdog and the plant."""
+
+    outer_period_s: float = setting(
+        0.01,
+        unit="s",
+        gt=0.0,
+        le=LEAN_COMMAND_MAX_PERIOD_S,
+        doc="one tick: simulated time advanced per wait_next_tick (a multiple of the inner period)",
+    )
+    real_time: bool = setting(False, doc="pace ticks to the wall clock instead of running as fast as possible")
+    watchdog_s: float | None = setting(
+        ROBOT_WATCHDOG_TIMEOUT_S,
+        unit="s",
+        gt=0.0,
+        doc="fall back to BALANCE after this much simulated time without a lean reference (null: never)",
+    )
+    plant: PlantConfig = setting(PlantConfig(), doc="the simulated robot")
+
+
+class SimulatedRobot:
+    """The 3D ballbot under its inner balancing loop, with modes, forces and noise.
+
+    Parameters
+    ----------
+    params
+        Physical parameters.
+    balancing
+        Balancing LQR weights.
+    plant
+        Initial state, friction, lean limit, noise and scripted forces.
+    step_s
+        Time advanced by :meth:`advance`, a multiple of the inner period.
+    initial_state
+        (8,) start state; overrides ``plant.initial_state``.
+
+    Notes
+    -----
+    The robot starts in BALANCE, holding its initial position.
+    """
+
+    def __init__(
+        self,
+        params: BallbotParams,
+        balancing: BalancingConfig,
+        plant: PlantConfig,
+        *,
+        step_s: float,
+        initial_state: FullState | None = None,
+    ) -> None:
+        self.params = params
+        self.plant = plant
+        model = Ballbot3D(params, friction=plant.friction)
+        controller = BalancingController(params, balancing, friction=plant.friction)
+        self._sim = ClosedLoopSimulator(
+            model, controller, dt=params.inner_period_s, outer_period_s=step_s, jit=plant.jit
+        )
+        self.step_s = self._sim.outer_period_s
+        x0 = np.array(plant.initial_state if initial_state is None else initial_state, dtype=float)
+        if x0.shape != (8,) or not np.all(np.isfinite(x0)):
+            raise ValueError(f"initial_state must be a finite (8,) full state, got {x0.tolist()}")
+        self._x = x0
+        self._steps = 0
+        self._mode = DriverMode.BALANCE
+        self._hold: FloatArray = x0[:2].copy()
+        self._lean = np.zeros(2)
+        self._lean_limit = math.radians(plant.lean_limit_deg)
+        self._tilt_limit = params.balancing_lean_limit_rad
+        self._rng = np.random.default_rng(plant.seed)
+        std = plant.noise.std
+        self._std: FloatArray | None = std if np.any(std > 0) else None
+        self._fallen = False
+
+    # ---------------------------------------------------------------- state
+    @property
+    def time_s(self) -> float:
+        """Simulated time (s)."""
+        return self._steps * self.step_s
+
+    @property
+    def true_state(self) -> FullState:
+        """(8,) the true full state (a copy)."""
+        return self._x.copy()
+
+    @property
+    def mode(self) -> DriverMode:
+        """The current mode."""
+        return self._mode
+
+    @property
+    def hold_position(self) -> FloatArray | None:
+        """(2,) the position held in BALANCE or STOP, None while navigating."""
+        return None if self._mode is DriverMode.NAVIGATE else self._hold.copy()
+
+    @property
+    def lean_reference(self) -> FloatArray:
+        """(2,) the lean reference in force (zero outside NAVIGATE)."""
+        return self._lean.copy() if self._mode is DriverMode.NAVIGATE else np.zeros(2)
+
+    @property
+    def tilted(self) -> bool:
+        """The body lean is outside the balancing domain."""
+        return bool(np.any(np.abs(self._x[4:6]) > self._tilt_limit))
+
+    @property
+    def fallen(self) -> bool:
+        """The robot fell over; the simulation is frozen in STOP."""
+        return self._fallen
+
+    def measure(self) -> FullState:
+        """(8,) a measurement of the state: the true state plus fresh sensor noise."""
+        if self._std is None:
+            return self._x.copy()
+        return self._x + self._rng.normal(size=8) * self._std
+
+    # -------------------------------------------------------------- control
+    def set_lean_reference(self, lean: FloatArray) -> bool:
+        """Set the lean reference ``[roll, pitch]`` (rad), used in NAVIGATE.
+
+        Its magnitude is clipped to ``plant.lean_limit_deg``.
+
+        Returns
+        -------
+        bool
+            Whether the reference was clipped.
+        """
+        lean = as_lean(lean)
+        norm = float(np.hypot(*lean))
+        clipped = norm > self._lean_limit
+        self._lean = lean * (self._lean_limit / norm) if clipped else lean
+        return clipped
+
+    def set_mode(self, mode: DriverMode) -> bool:
+        """Switch mode; False (nothing changes) if the transition is refused.
+
+        Refused: STOP -> NAVIGATE, and NAVIGATE while the body is outside the
+        balancing domain or the robot has fallen. Asking for the current mode
+        is accepted and changes nothing. Entering BALANCE or STOP holds the
+        current position; entering NAVIGATE starts with a zero lean reference.
+        """
+        if mode is self._mode:
+            return True
+        if mode is DriverMode.NAVIGATE:
+            if self._mode is DriverMode.STOP or self.tilted or self._fallen:
+                return False
+            self._lean = np.zeros(2)
+        elif self._fallen:
+            return False
+        else:
+            self._hold = self._x[:2].copy()
+        self._mode = mode
+        return True
+
+    def advance(self) -> None:
+        """Integrate one step of :attr:`step_s` at the inner rate."""
+        if self._fallen:
+            self._steps += 1
+            return
+        m, dt = self._sim.inner_steps, self._sim.dt
+        t0 = self.time_s + dt * np.arange(m)
+        force = np.zeros((m, 2))
+        for scripted in self.plant.forces:
+            force += scripted.mean_force(t0, dt)
+        noise = None if self._std is None else self._rng.normal(size=(1, m, 8)) * self._std
+        if self._mode is DriverMode.NAVIGATE:
+            states, _ = self._sim.step(self._x[None], self._lean[None], force=force, noise=noise)
+        else:
+            states, _ = self._sim.step(
+                self._x[None], np.zeros((1, 2)), hold=self._hold[None], force=force, noise=noise
+            )
+        x = states[0, -1]
+        self._steps += 1
+        if not np.all(np.isfinite(x)) or np.any(np.abs(x[4:6]) > FALLEN_LEAN_RAD):
+            self._fallen = True
+            self._x[2:4] = 0.0
+            self._x[6:8] = 0.0
+            self._hold = self._x[:2].copy()
+            self._mode = DriverMode.STOP
+            return
+        self._x = x
+
+
+class SimDriver(Driver):
+    """The simulated robot behind the driver interface; one outer period per tick.
+
+    Parameters
+    ----------
+    params
+        Physical parameters (default: the CMU ballbot).
+    balancing
+        Balancing LQR weights (default: the built-in ones).
+    config
+        Outer period, pacing, watchdog and plant.
+    initial_state
+        (8,) start state; overrides ``config.plant.initial_state``.
+
+    Notes
+    -----
+    The robot starts in BALANCE. The lean reference set during a tick is held
+    over the whole next period. With ``config.real_time`` each tick also
+    waits for the wall clock (ticks that overrun are counted in
+    :attr:`overruns`; time is never caught up in a burst). Like the real
+    robot, NAVIGATE falls back to BALANCE (flag ``WATCHDOG``) when no lean
+    reference arrives for ``config.watchdog_s`` of simulated time.
+    """
+
+    def __init__(
+        self,
+        params: BallbotParams | None = None,
+        balancing: BalancingConfig | None = None,
+        config: SimDriverConfig | None = None,
+        *,
+        initial_state: FullState | None = None,
+    ) -> None:
+        self.config = SimDriverConfig() if config is None else config
+        self._robot = SimulatedRobot(
+            BallbotParams() if params is None else params,
+            BalancingConfig() if balancing is None else balancing,
+            self.config.plant,
+            step_s=self.config.outer_period_s,
+            initial_state=initial_state,
+        )
+        self._last_lean_s = 0.0
+        self._watchdog = False
+        self._lean_limited = False
+        self._deadline: float | None = None
+        self._overruns = 0
+        self._closed = False
+        self._state = self._snapshot(self._robot.measure())
+
+    # ------------------------------------------------------------ interface
+    @property
+    def period_s(self) -> float:
+        """Simulated time per tick (s)."""
+        return self._robot.step_s
+
+    def read_state(self) -> RobotState:
+        """The measured state at the current tick (the same until the next tick)."""
+        self._check_open()
+        return self._state
+
+    def send_lean_reference(self, lean: FloatArray) -> None:
+        """Hold ``lean`` ``[roll, pitch]`` (rad) over the next period; ignored outside NAVIGATE."""
+        self._check_open()
+        lean = as_lean(lean)
+        if self._robot.mode is not DriverMode.NAVIGATE:
+            return
+        self._lean_limited = self._robot.set_lean_reference(lean)
+        self._last_lean_s = self._robot.time_s
+        self._state = self._snapshot()
+
+    def set_mode(self, mode: DriverMode) -> bool:
+        """Switch mode at once; False if refused (STOP -> NAVIGATE, tilted or fallen robot)."""
+        self._check_open()
+        previous = self._robot.mode
+        accepted = self._robot.set_mode(mode)
+        if accepted and mode is DriverMode.NAVIGATE and previous is not DriverMode.NAVIGATE:
+            self._watchdog = False
+            self._lean_limited = False
+            self._last_lean_s = self._robot.time_s
+        self._state = self._snapshot()
+        return accepted
+
+    def wait_next_tick(self) -> RobotState:
+        """Advance simulated time by one period (pacing to the wall clock if real-time)."""
+        self._check_open()
+        robot = self._robot
+        watchdog = self.config.watchdog_s
+        if (
+            robot.mode is DriverMode.NAVIGATE
+            and watchdog is not None
+            and robot.time_s - self._last_lean_s >= watchdog - _TIME_TOL
+        ):
+            robot.set_mode(DriverMode.BALANCE)
+            self._watchdog = True
+        robot.advance()
+        if self.config.real_time:
+            self._pace()
+        self._state = self._snapshot(robot.measure())
+        return self._state
+
+    def close(self) -> None:
+        """Mark the driver closed; later calls raise DriverError."""
+        self._closed = True
+
+    # --------------------------------------------------------------- extras
+    @property
+    def true_state(self) -> FullState:
+        """(8,) the true (noise-free) full state now."""
+        return self._robot.true_state
+
+    @property
+    def robot(self) -> SimulatedRobot:
+        """The simulated robot (for logging and tests)."""
+        return self._robot
+
+    @property
+    def overruns(self) -> int:
+        """Real-time ticks that started late by more than one period."""
+        return self._overruns
+
+    # ------------------------------------------------------------- internal
+    def _check_open(self) -> None:
+        if self._closed:
+            raise DriverError("sim driver: used after close()")
+
+    def _pace(self) -> None:
+        now = time.monotonic()
+        period = self.period_s
+        if self._deadline is None:
+            self._deadline = now
+        self._deadline += period
+        delay = self._deadline - now
+        if delay > 0:
+            time.sleep(delay)
+        elif -delay > period:
+            self._overruns += 1
+            self._deadline = now
+
+    def _snapshot(self, measured: FullState | None = None) -> RobotState:
+        robot = self._robot
+        if measured is None:
+            measured = self._state.full_state
+        faults = set()
+        if self._watchdog:
+            faults.add("WATCHDOG")
+        if robot.tilted or robot.fallen:
+            faults.add("TILT_LIMIT")
+        if self._lean_limited and robot.mode is DriverMode.NAVIGATE:
+            faults.add("LEAN_LIMITED")
+        return RobotState(
+            time_s=robot.time_s,
+            position=measured[:4],
+            shape=measured[4:],
+            mode=robot.mode,
+            link_ok=True,
+            faults=frozenset(faults),
+        )
