@@ -308,7 +308,7 @@ policies:
     feedforward: inverse
     outer_period_s: 0.01
   domains:
-    scale_m: 0.3
+    scale_m: 0.15
     goal_ratio: 0.8
     outer_ratio: 1.3
 verification:
@@ -324,13 +324,32 @@ verification:
   plant_friction: false
   jit: true
   min_scale_m: 0.02
-  max_scale_m: 0.5
+  max_scale_m: 0.15
   bracket_factor: 2.0
   bisection_steps: 4
   screening_samples: 32
   quarter_turn: true
   size_domains: true
   workers: 2
+instantiate:
+  grid_spacing_m: null
+  coverage_target: 1.0
+  max_iterations: 3
+  coverage_samples: 20000
+  seed: 0
+  velocity_box_m_s: [0.1, 0.1]
+  collision_domain: outer
+  footprint_radius_m: null
+graph:
+  relation: gracefully_prepares
+  tolerance:
+    position: 1.0e-06
+    velocity: 1.0e-06
+    acceleration: 1.0e-06
+    shape_angle: 1.0e-06
+    shape_rate: 1.0e-06
+    gain: 1.0e-09
+    containment: 1.0e-09
 sim:
   outer_period_s: 0.01
   real_time: false

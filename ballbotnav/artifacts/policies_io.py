@@ -54,21 +54,26 @@ def save_policies(
     """Write a ``policies`` artifact, or a ``verified`` one when ``verification`` is given."""
     kind = "policies" if verification is None else "verified"
     with write_artifact(path, kind, config_yaml=config_yaml, inputs=inputs) as out:
-        out.attrs(
-            domain_scale_m=policies.domain_scale_m,
-            goal_ratio=policies.goal_ratio,
-            outer_ratio=policies.outer_ratio,
-            outer_period_s=policies.outer_period_s,
-            palette_order=list(policies.names),
-        )
-        out.dataset("trim_shape", policies.trim_shape, units="1 (times 1/domain_scale_m^2)")
-        for policy in policies:
-            group = f"policies/{policy.name}"
-            out.attrs(group, primitive=policy.primitive, role=policy.role, duration_s=policy.duration_s)
-            for name, units, columns in _POLICY_DATASETS:
-                out.dataset(f"{group}/{name}", getattr(policy, name), units=units, columns=columns)
+        write_policy_set(out, policies)
         if verification is not None:
             _write_verification(out, verification)
+
+
+def write_policy_set(out: ArtifactWriter, policies: PolicySet) -> None:
+    """Write a policy set (root attributes, ``trim_shape`` and ``/policies/<name>``) into an artifact."""
+    out.attrs(
+        domain_scale_m=policies.domain_scale_m,
+        goal_ratio=policies.goal_ratio,
+        outer_ratio=policies.outer_ratio,
+        outer_period_s=policies.outer_period_s,
+        palette_order=list(policies.names),
+    )
+    out.dataset("trim_shape", policies.trim_shape, units="1 (times 1/domain_scale_m^2)")
+    for policy in policies:
+        group = f"policies/{policy.name}"
+        out.attrs(group, primitive=policy.primitive, role=policy.role, duration_s=policy.duration_s)
+        for name, units, columns in _POLICY_DATASETS:
+            out.dataset(f"{group}/{name}", getattr(policy, name), units=units, columns=columns)
 
 
 def _write_verification(out: ArtifactWriter, result: VerificationResult) -> None:

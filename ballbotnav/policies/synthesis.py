@@ -74,7 +74,7 @@ class DomainConfig:
     """Sizes of the policy domains (part of the ``policies`` config section)."""
 
     scale_m: float = setting(
-        0.3, unit="m", gt=0.0, doc="trim-domain position radius (verification starts its sizing here)"
+        0.15, unit="m", gt=0.0, doc="trim-domain position radius (verification starts its sizing here)"
     )
     goal_ratio: float = setting(
         0.8, gt=0.0, lt=1.0, doc="goal domain = end trim's domain scaled by this"

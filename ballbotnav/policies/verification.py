@@ -113,7 +113,9 @@ class VerificationConfig:
     plant_friction: bool = setting(False, doc="simulate ball friction (compensated by the balancing loop)")
     jit: bool = setting(True, doc="JIT-compile the closed-loop step with the system C compiler if there is one")
     min_scale_m: float = setting(0.02, unit="m", gt=0.0, doc="smallest trim-domain scale tried")
-    max_scale_m: float = setting(0.5, unit="m", gt=0.0, doc="largest trim-domain scale tried")
+    max_scale_m: float = setting(
+        0.15, unit="m", gt=0.0, doc="largest trim-domain scale tried (larger domains leave fewer instances near obstacles)"
+    )
     bracket_factor: float = setting(2.0, gt=1.0, doc="step between scales while bracketing")
     bisection_steps: int = setting(4, ge=0, doc="bisection steps once the largest scale is bracketed")
     screening_samples: int = setting(

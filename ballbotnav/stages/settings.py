@@ -17,6 +17,8 @@ from ballbotnav.drivers.emulator import EmulatorConfig
 from ballbotnav.drivers.serial_driver import SerialDriverConfig
 from ballbotnav.drivers.sim import SimDriverConfig
 from ballbotnav.model.params import BallbotParams
+from ballbotnav.navigation.graph import GraphConfig
+from ballbotnav.navigation.library import InstantiateConfig
 from ballbotnav.policies.synthesis import PolicyConfig
 from ballbotnav.policies.verification import VerificationConfig
 from ballbotnav.primitives.palette import PaletteConfig
@@ -35,6 +37,8 @@ class Config:
     verification: VerificationConfig = setting(
         VerificationConfig(), doc="verify: samples, perturbations, noise and domain sizing"
     )
+    instantiate: InstantiateConfig = setting(InstantiateConfig(), doc="instantiate: the library over a map")
+    graph: GraphConfig = setting(GraphConfig(), doc="graph: the gracefully-prepares relation")
     sim: SimDriverConfig = setting(SimDriverConfig(), doc="the simulated robot driver (simulate, run --driver sim)")
     serial: SerialDriverConfig = setting(SerialDriverConfig(), doc="the serial robot driver (run --driver serial)")
     emulator: EmulatorConfig = setting(EmulatorConfig(), doc="robot-emulator: the simulated robot behind a pseudo-terminal")

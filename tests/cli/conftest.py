@@ -23,7 +23,7 @@ verification:
   screening_samples: 8
   quarter_turn: false
   bisection_steps: 1
-  max_scale_m: 0.4
+  max_scale_m: 0.15
   workers: 1
 """
 
@@ -55,3 +55,16 @@ def small_pipeline(tmp_path_factory: pytest.TempPathFactory) -> SmallPipeline:
     _run("synthesize-policies", pipeline.primitives, "-c", config, "-o", pipeline.policies, "--no-progress")
     _run("verify", pipeline.policies, "-c", config, "-o", pipeline.verified, "--no-progress")
     return pipeline
+
+
+LAB_MAP = Path(__file__).resolve().parents[2] / "maps" / "lab.yaml"
+
+
+@pytest.fixture(scope="session")
+def small_library(small_pipeline: SmallPipeline) -> tuple[Path, Path]:
+    """library.h5 and graph.h5 of the small palette on the bundled lab map."""
+    library = small_pipeline.folder / "library.h5"
+    graph = small_pipeline.folder / "graph.h5"
+    _run("instantiate", small_pipeline.verified, "--map", LAB_MAP, "-o", library, "--no-progress")
+    _run("graph", library, "-o", graph)
+    return library, graph

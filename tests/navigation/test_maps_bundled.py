@@ -53,7 +53,9 @@ def make_maps() -> ModuleType:
 
 @pytest.fixture(scope="module")
 def warehouse() -> ModuleType:
-    return _load_module("benchmarks_warehouse", REPO / "benchmarks" / "warehouse.py")
+    import ballbotnav.bench.warehouse as module
+
+    return module
 
 
 def components(occupancy: OccupancyMap) -> tuple[np.ndarray, int]:

@@ -1,0 +1,126 @@
+"""Reading and writing ``library`` and ``graph`` artifacts (docs/artifacts.md).
+
+A ``library`` artifact is self-contained: besides the instances it holds the
+palette's policy set (same layout as ``verified.h5``), so the graph, the
+planner and the supervisor need nothing else to rebuild every placed policy.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from pathlib import Path
+
+import numpy as np
+
+from ballbotnav.artifacts.policies_io import read_policy_set, write_policy_set
+from ballbotnav.artifacts.store import Artifact, InputRecord, open_artifact, write_artifact
+from ballbotnav.artifacts.validate import require_fresh_inputs
+from ballbotnav.errors import ArtifactError
+from ballbotnav.navigation.graph import PolicyGraph
+from ballbotnav.navigation.library import IterationReport, Library
+from ballbotnav.types import POSITION_COLUMNS
+
+_HISTORY_COLUMNS = ("iteration", "grid_spacing_m", "grid_points", "tested", "instances", "coverage", "seconds")
+
+
+def save_library(
+    path: str | Path, library: Library, *, config_yaml: str, inputs: Sequence[InputRecord] = ()
+) -> None:
+    """Write a :class:`Library` (with its palette) as a ``library`` artifact, atomically."""
+    with write_artifact(path, "library", config_yaml=config_yaml, inputs=inputs) as out:
+        write_policy_set(out, library.policies)
+        out.attrs(
+            map_sha256=library.map_sha256,
+            grid_spacing_m=library.grid_spacing_m,
+            coverage=library.coverage,
+            iterations=library.iterations,
+        )
+        out.dataset("palette", np.array(library.palette, dtype=object), units="1")
+        out.dataset("policy", library.policy, units="index")
+        out.dataset("turns", library.turns, units="quarter turns")
+        out.dataset("origin", library.origin, units="m", columns=("x", "y"))
+        out.dataset("heading", library.heading, units="rad")
+        out.dataset("duration_s", library.duration_s, units="s")
+        out.dataset("start_center", library.start_center, units="m, m, m/s, m/s", columns=POSITION_COLUMNS)
+        out.dataset("goal_center", library.goal_center, units="m, m, m/s, m/s", columns=POSITION_COLUMNS)
+        history = np.array([[getattr(h, c) for c in _HISTORY_COLUMNS] for h in library.history], dtype=float)
+        out.dataset(
+            "history",
+            history.reshape(-1, len(_HISTORY_COLUMNS)),
+            units="1, m, 1, 1, 1, 1, s",
+            columns=_HISTORY_COLUMNS,
+        )
+
+
+def read_library(artifact: Artifact) -> Library:
+    """The :class:`Library` stored in an open ``library`` artifact."""
+    policies = read_policy_set(artifact)
+    palette = tuple(str(name) for name in artifact.read("palette"))
+    if palette != policies.names:
+        raise ArtifactError(f"{artifact.path}: 'palette' does not list the stored policies in order")
+    history = tuple(
+        IterationReport(
+            iteration=int(row[0]),
+            grid_spacing_m=float(row[1]),
+            grid_points=int(row[2]),
+            tested=int(row[3]),
+            instances=int(row[4]),
+            coverage=float(row[5]),
+            seconds=float(row[6]),
+        )
+        for row in artifact.read("history")
+    )
+    try:
+        return Library(
+            policies=policies,
+            policy=artifact.read("policy"),
+            turns=artifact.read("turns"),
+            origin=artifact.read("origin"),
+            grid_spacing_m=float(artifact.attr("/", "grid_spacing_m")),
+            map_sha256=str(artifact.attr("/", "map_sha256")),
+            coverage=float(artifact.attr("/", "coverage")),
+            iterations=int(artifact.attr("/", "iterations")),
+            history=history,
+        )
+    except ValueError as exc:
+        raise ArtifactError(f"{artifact.path}: {exc}") from None
+
+
+def save_graph(
+    path: str | Path, graph: PolicyGraph, *, config_yaml: str, inputs: Sequence[InputRecord] = ()
+) -> None:
+    """Write a :class:`PolicyGraph` as a ``graph`` artifact, atomically."""
+    with write_artifact(path, "graph", config_yaml=config_yaml, inputs=inputs) as out:
+        out.attrs(relation=graph.relation, nodes=graph.nodes, edges=graph.edges)
+        out.dataset("indptr", graph.indptr, units="index", compress=True)
+        out.dataset("indices", graph.indices, units="index", compress=True)
+        out.dataset("node_duration_s", graph.node_duration_s, units="s")
+        out.dataset("node_length_m", graph.node_length_m, units="m")
+
+
+def read_graph(artifact: Artifact) -> PolicyGraph:
+    """The :class:`PolicyGraph` stored in an open ``graph`` artifact."""
+    try:
+        return PolicyGraph(
+            indptr=artifact.read("indptr"),
+            indices=artifact.read("indices"),
+            relation=str(artifact.attr("/", "relation")),  # type: ignore[arg-type]
+            node_duration_s=artifact.read("node_duration_s"),
+            node_length_m=artifact.read("node_length_m"),
+        )
+    except ValueError as exc:
+        raise ArtifactError(f"{artifact.path}: {exc}") from None
+
+
+def load_library(path: str | Path) -> tuple[Library, Artifact]:
+    """Open, validate (kind, freshness) and read a ``library`` artifact."""
+    with open_artifact(path, "library") as artifact:
+        require_fresh_inputs(artifact)
+        return read_library(artifact), artifact
+
+
+def load_graph(path: str | Path) -> tuple[PolicyGraph, Artifact]:
+    """Open, validate (kind, freshness) and read a ``graph`` artifact."""
+    with open_artifact(path, "graph") as artifact:
+        require_fresh_inputs(artifact)
+        return read_graph(artifact), artifact

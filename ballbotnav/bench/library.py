@@ -1,0 +1,186 @@
+"""Benchmark of ``instantiate`` + ``graph`` on the lab map and on a generated 30 m x 30 m warehouse.
+
+The default palette is designed and synthesized once (not timed) and its trim
+domains resized to ``--domain-scale`` (verification sizes them in the real
+pipeline; 0 keeps the synthesized size). Then, medians of several runs:
+
+* lab map (``maps/lab.yaml``): instantiate + graph with a fresh
+  :class:`~ballbotnav.navigation.footprint.Footprints` per run ("cold": every
+  footprint is rasterised, as in a fresh ``ballbotnav instantiate`` process)
+  and with one kept from a previous run ("warm"); target <= 0.25 s (the paper:
+  2.5 s for 4521 policies on the robot's dual-core computer);
+* warehouse (:func:`ballbotnav.bench.warehouse.warehouse_map`, 30 m x 30 m, 0.05 m
+  cells): cold instantiate + graph, target <= 15 s, and the peak memory of one
+  run traced with :mod:`tracemalloc` (numpy reports its buffers to it), target
+  <= 4 GB; the process's peak resident size is reported too.
+
+Run::
+
+    python -m benchmarks.bench_library  (or: ballbotnav bench --suite library) [--repeat 5] [--iterations N] [--domain-scale 0.15] [--json]
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import resource
+import time
+import tracemalloc
+from collections.abc import Callable
+from pathlib import Path
+from typing import Any
+
+from ballbotnav.bench.timing import median_time
+from ballbotnav.control.balancing import BalancingConfig
+from ballbotnav.model.params import BallbotParams
+from ballbotnav.navigation.footprint import Footprints
+from ballbotnav.navigation.graph import PolicyGraph, build_graph
+from ballbotnav.navigation.library import InstantiateConfig, Library, instantiate
+from ballbotnav.navigation.maps import load_map
+from ballbotnav.navigation.occupancy import OccupancyMap
+from ballbotnav.policies.policy import PolicySet
+from ballbotnav.policies.synthesis import PolicyConfig, synthesize_policies
+from ballbotnav.primitives.design import design_palette
+from ballbotnav.primitives.palette import PaletteConfig
+from ballbotnav.bench.warehouse import warehouse_map
+
+LAB_MAP = Path(__file__).resolve().parents[1] / "maps" / "lab.yaml"
+LAB_TARGET_S = 0.25
+WAREHOUSE_TARGET_S = 15.0
+WAREHOUSE_MEMORY_TARGET_GB = 4.0
+
+
+def default_policies(domain_scale_m: float) -> PolicySet:
+    """The default palette, designed and synthesized, with trim domains of ``domain_scale_m`` (0: as synthesized)."""
+    params = BallbotParams()
+    primitives = design_palette(PaletteConfig(), params)
+    policies = synthesize_policies(primitives, PolicyConfig(), params, BalancingConfig())
+    return policies.rescaled(domain_scale_m) if domain_scale_m > 0.0 else policies
+
+
+def _pipeline(
+    policies: PolicySet, occupancy: OccupancyMap, config: InstantiateConfig, footprints: Footprints | None
+) -> tuple[Library, PolicyGraph]:
+    library = instantiate(policies, occupancy, config, footprints=footprints)
+    return library, build_graph(library)
+
+
+def _summary(library: Library, graph: PolicyGraph) -> dict[str, Any]:
+    return {
+        "instances": len(library),
+        "edges": graph.edges,
+        "grid_spacing_m": library.grid_spacing_m,
+        "coverage": library.coverage,
+        "iterations": [
+            {"grid_spacing_m": r.grid_spacing_m, "instances": r.instances, "coverage": r.coverage}
+            for r in library.history
+        ],
+    }
+
+
+def _traced_peak_gb(work: Callable[[], object]) -> float:
+    tracemalloc.start()
+    try:
+        work()
+        _, peak = tracemalloc.get_traced_memory()
+    finally:
+        tracemalloc.stop()
+    return peak / 1e9
+
+
+def run(repeat: int = 5, iterations: int | None = None, domain_scale_m: float = 0.15, warehouse: bool = True) -> dict:
+    """Run every measurement and return the figures."""
+    start = time.perf_counter()
+    policies = default_policies(domain_scale_m)
+    setup_s = time.perf_counter() - start
+    config = InstantiateConfig() if iterations is None else InstantiateConfig(max_iterations=iterations)
+    figures: dict[str, Any] = {
+        "palette_policies": len(policies),
+        "domain_scale_m": policies.domain_scale_m,
+        "max_iterations": config.max_iterations,
+        "palette_setup_s": setup_s,
+        "repeat": repeat,
+    }
+
+    lab = load_map(LAB_MAP)
+    cold_s, (library, graph) = median_time(lambda: _pipeline(policies, lab, config, None), repeat)
+    warm = Footprints(policies, config.collision_domain)
+    _pipeline(policies, lab, config, warm)
+    warm_s, _ = median_time(lambda: _pipeline(policies, lab, config, warm), repeat)
+    instantiate_s, library = median_time(lambda: instantiate(policies, lab, config, footprints=warm), repeat)
+    graph_s, graph = median_time(lambda: build_graph(library), repeat)
+    figures["lab"] = {
+        **_summary(library, graph),
+        "cold_s": cold_s,
+        "warm_s": warm_s,
+        "instantiate_warm_s": instantiate_s,
+        "graph_s": graph_s,
+        "target_s": LAB_TARGET_S,
+        "cold_within_target": cold_s <= LAB_TARGET_S,
+    }
+
+    if warehouse:
+        hall = warehouse_map(30.0, 30.0, 0.05, seed=0)
+        runs = max(1, min(repeat, 3))
+        wh_s, (library, graph) = median_time(lambda: _pipeline(policies, hall, config, None), runs)
+        del library, graph
+        peak_gb = _traced_peak_gb(lambda: _pipeline(policies, hall, config, None))
+        library, graph = _pipeline(policies, hall, config, None)
+        figures["warehouse"] = {
+            **_summary(library, graph),
+            "map_shape": list(hall.shape),
+            "cold_s": wh_s,
+            "target_s": WAREHOUSE_TARGET_S,
+            "within_target": wh_s <= WAREHOUSE_TARGET_S,
+            "traced_peak_gb": peak_gb,
+            "memory_target_gb": WAREHOUSE_MEMORY_TARGET_GB,
+            "memory_within_target": peak_gb <= WAREHOUSE_MEMORY_TARGET_GB,
+            "runs": runs,
+        }
+    figures["process_peak_rss_gb"] = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss * 1024 / 1e9
+    return figures
+
+
+def main(argv: list[str] | None = None) -> None:
+    """Command-line entry point."""
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--repeat", type=int, default=5, help="runs per measurement (median reported)")
+    parser.add_argument("--iterations", type=int, default=None, help="max instantiation grids (default: the config's)")
+    parser.add_argument(
+        "--domain-scale", type=float, default=0.15, help="trim-domain radius (m); 0 keeps the synthesized one"
+    )
+    parser.add_argument("--no-warehouse", action="store_true", help="skip the warehouse map")
+    parser.add_argument("--json", action="store_true", help="print machine-readable JSON")
+    args = parser.parse_args(argv)
+    figures = run(args.repeat, args.iterations, args.domain_scale, not args.no_warehouse)
+    if args.json:
+        print(json.dumps(figures, indent=2))
+        return
+    print(
+        f"palette: {figures['palette_policies']} policies, trim domains {figures['domain_scale_m']:g} m, "
+        f"up to {figures['max_iterations']} grids (setup {figures['palette_setup_s']:.1f} s, not timed)"
+    )
+    for name in ("lab", "warehouse"):
+        if name not in figures:
+            continue
+        f = figures[name]
+        grids = ", ".join(
+            f"{r['grid_spacing_m']:g} m: {r['instances']} ({100 * r['coverage']:.1f} %)" for r in f["iterations"]
+        )
+        print(f"{name}: {f['instances']} instances, {f['edges']} edges; grids {grids}")
+        if name == "lab":
+            print(
+                f"  instantiate + graph: cold {f['cold_s'] * 1e3:.1f} ms, warm {f['warm_s'] * 1e3:.1f} ms "
+                f"(target <= {f['target_s'] * 1e3:.0f} ms); instantiate (warm) {f['instantiate_warm_s'] * 1e3:.1f} ms, "
+                f"graph {f['graph_s'] * 1e3:.1f} ms"
+            )
+        else:
+            print(
+                f"  instantiate + graph: {f['cold_s']:.2f} s (target <= {f['target_s']:g} s); "
+                f"traced peak {f['traced_peak_gb']:.2f} GB (target <= {f['memory_target_gb']:g} GB)"
+            )
+    print(f"process peak resident size: {figures['process_peak_rss_gb']:.2f} GB")
+
+
+if __name__ == "__main__":
+    main()

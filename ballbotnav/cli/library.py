@@ -1,0 +1,120 @@
+"""``ballbotnav instantiate`` and ``ballbotnav graph``."""
+
+from __future__ import annotations
+
+import time
+from pathlib import Path
+from typing import Annotated
+
+import typer
+
+from ballbotnav.artifacts import input_record
+from ballbotnav.artifacts.library_io import load_library, save_graph, save_library
+from ballbotnav.artifacts.policies_io import load_policies
+from ballbotnav.cli.common import (
+    ConfigOption,
+    JsonOption,
+    ProgressOption,
+    check_output,
+    config_from,
+    emit,
+    output_option,
+    progress_bar,
+    table,
+)
+from ballbotnav.navigation.graph import write_graphml
+from ballbotnav.stages import library as library_stage
+from ballbotnav.stages.settings import sections_from_yaml, sections_yaml
+
+
+def instantiate_command(
+    verified: Annotated[Path, typer.Argument(help="verified.h5 from verify.")],
+    map_path: Annotated[Path, typer.Option("--map", "-m", help="ROS map_server YAML, or a bare PGM with --resolution.")],
+    resolution: Annotated[
+        float | None, typer.Option("--resolution", help="m/pixel of a bare image map (not for a YAML map).")
+    ] = None,
+    config: ConfigOption = None,
+    output: Annotated[Path, output_option("library.h5")] = Path("library.h5"),
+    json: JsonOption = False,
+    progress: ProgressOption = True,
+) -> None:
+    """Tile the verified policies over a map into a library, refining the grid for coverage."""
+    settings = config_from(config)
+    check_output(output)
+    policies, source = load_policies(verified, kinds=("verified",))
+    design = sections_from_yaml(source.provenance.config_yaml, source=f"{verified} (recorded config)")
+    occupancy = library_stage.read_map(map_path, resolution)
+    settings = library_stage.with_design_model(settings, design, source=config)
+    started = time.perf_counter()
+    with progress_bar(progress) as report:
+        library = library_stage.run_instantiate(settings, policies, occupancy, report)
+    elapsed = time.perf_counter() - started
+    save_library(
+        output,
+        library,
+        config_yaml=sections_yaml(settings, *library_stage.INSTANTIATE_SECTIONS),
+        inputs=[input_record(source, relative_to=output.parent)],
+    )
+    rows = [[h.iteration, h.grid_spacing_m, h.grid_points, h.tested, h.instances, h.coverage, h.seconds] for h in library.history]
+    text = table(["grid", "spacing [m]", "points", "tested", "instances", "coverage", "time [s]"], rows)
+    text += (
+        f"\n\n{len(library)} instances of {len(library.palette)} policies on {map_path}, "
+        f"coverage {library.coverage:.1%}, {elapsed:.2f} s -> {output}"
+    )
+    summary = {
+        "output": str(output),
+        "map": str(map_path),
+        "map_sha256": library.map_sha256,
+        "instances": len(library),
+        "palette": len(library.palette),
+        "coverage": library.coverage,
+        "iterations": [
+            {"spacing_m": h.grid_spacing_m, "instances": h.instances, "coverage": h.coverage, "seconds": h.seconds}
+            for h in library.history
+        ],
+        "seconds": round(elapsed, 4),
+    }
+    emit(summary, as_json=json, text=text)
+
+
+def graph_command(
+    library_path: Annotated[Path, typer.Argument(metavar="LIBRARY", help="library.h5 from instantiate.")],
+    config: ConfigOption = None,
+    output: Annotated[Path, output_option("graph.h5")] = Path("graph.h5"),
+    graphml: Annotated[Path | None, typer.Option("--graphml", help="Also write the graph as GraphML here.")] = None,
+    json: JsonOption = False,
+) -> None:
+    """Link the library's instances by the gracefully-prepares relation (CSR; GraphML on request)."""
+    settings = config_from(config)
+    check_output(output)
+    if graphml is not None:
+        check_output(graphml)
+    library, source = load_library(library_path)
+    started = time.perf_counter()
+    graph = library_stage.run_graph(settings, library)
+    elapsed = time.perf_counter() - started
+    save_graph(
+        output,
+        graph,
+        config_yaml=sections_yaml(settings, *library_stage.GRAPH_SECTIONS),
+        inputs=[input_record(source, relative_to=output.parent)],
+    )
+    if graphml is not None:
+        write_graphml(graph, library, graphml)
+    sources = int((graph.indptr[1:] > graph.indptr[:-1]).sum())
+    summary = {
+        "output": str(output),
+        "relation": graph.relation,
+        "nodes": graph.nodes,
+        "edges": graph.edges,
+        "nodes_with_successors": sources,
+        "graphml": None if graphml is None else str(graphml),
+        "seconds": round(elapsed, 4),
+    }
+    text = (
+        f"{graph.relation} graph: {graph.nodes} nodes, {graph.edges} edges "
+        f"({sources} nodes with a successor), built in {elapsed:.3f} s -> {output}"
+    )
+    if graphml is not None:
+        text += f" (GraphML: {graphml})"
+    emit(summary, as_json=json, text=text)

@@ -1,0 +1,499 @@
+"""Swept XY footprints of the library templates, rasterised on a map's cell grid.
+
+The footprint of a policy is the XY shadow of the union over time of its
+domains (DESIGN.md §6). The domains are known at the policy's sample times and
+interpolated linearly in between (:class:`~ballbotnav.policies.policy.Policy`).
+For ``t`` between samples ``k`` and ``k + 1`` the shape
+``P(t) = (1 - w) P_k + w P_{k+1}`` gives a level above 1 wherever both ``P_k``
+and ``P_{k+1}`` do, so ``D(t)`` lies in the union of the two sample domains
+re-centred on ``c(t)``, which is at most ``|c_{k+1} - c_k|`` (in XY) from
+either sample centre. Hence the continuous sweep is covered by
+
+    ∪_k  shadow(D(t_k)) ⊕ disc(m_k),   m_k = the larger XY centre step next to sample k,
+
+and that is what is rasterised. Consecutive samples often differ by a
+fraction of a cell, so :func:`swept_shadows` keeps every s-th one and grows its
+margin to cover those it drops (a support-function bound), with the stride
+chosen so that the extra growth stays within :data:`SWEEP_TOLERANCE_M`.
+Orientations that repeat a smaller one of the same policy (the rest trim's)
+are left out.
+
+**Cell semantics.** A cell is *swept* when its closed square, grown by
+``m_k`` on every side (a superset of the square ⊕ disc), meets the closed
+shadow of sample ``k`` for some ``k``. For a row strip of the grid the set of
+columns met is one interval, found in closed form (the x-extent of an ellipse
+over a band of y is attained at the clipped y of its leftmost and rightmost
+points), so a footprint is stored as row *runs* ``(row, col, length)``
+relative to the *anchor cell* (the cell holding the grid point).
+
+The cells a footprint covers depend on where the grid point sits inside its
+cell, its *phase* ``(φx, φy) ∈ [0, 1)²`` in cell units; with grid points on
+multiples of ``d / 2^k`` there are only a few phases, each rasterised once and
+memoised by :class:`Footprints`.
+
+**Collision test.** With ``F[i, j]`` the number of consecutive free cells from
+``(i, j)`` to the right on the (padded) inflated map, a template anchored at
+cell ``(I, J)`` is clear iff ``F[I + row, J + col] >= length`` for all its
+runs: one gather per run and grid point, for every template at once
+(:func:`clear_templates`). Cells outside the map count as obstacles.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+from typing import Literal
+
+import numpy as np
+from numpy.typing import NDArray
+
+from ballbotnav.navigation.templates import TURNS, IntArray, PaletteTemplates
+from ballbotnav.policies.policy import PolicySet
+from ballbotnav.policies.trim_domain import planar_quarter_turn
+from ballbotnav.types import FloatArray
+
+CollisionDomain = Literal["outer", "domain"]
+"""Which domain a footprint sweeps: the verified outer bound ``D'(t)`` or ``D(t)``."""
+
+EDGE_EPS_CELLS = 1e-9
+"""Outward rounding (cells) of every extent before taking a floor: ties count as touching."""
+
+SWEEP_TOLERANCE_M = 0.005
+"""Default extra growth (m) of the swept shadows allowed for dropping near-identical samples."""
+
+PHASE_DECIMALS = 9
+"""Phases are rounded to this many decimals (of a cell) before they are compared."""
+
+_MASK_CELLS = 1 << 22
+"""Most cells of the rasterisation masks built at once (bounds memory)."""
+
+_GATHER_BLOCK = 1 << 22
+"""Most (grid point, run) gathers evaluated at once in :func:`clear_templates`."""
+
+
+@dataclasses.dataclass(frozen=True, eq=False)
+class SweptShadows:
+    """XY shadows of the sampled domains of some templates (E ellipses in all).
+
+    Attributes
+    ----------
+    template_ids : ndarray (T',) int
+        The templates included, in order; "slot" ``i`` is template ``template_ids[i]``.
+    slot : ndarray (E,) int
+        Slot of each ellipse (non-decreasing).
+    center : ndarray (E, 2)
+        Shadow centre relative to the template's grid point (m).
+    inverse : ndarray (E, 2, 2)
+        Inverse shape of the shadow, the XY block of ``P^{-1}`` (m²).
+    margin : ndarray (E,)
+        Growth covering the motion between samples and the dropped samples (m).
+    """
+
+    template_ids: IntArray
+    slot: IntArray
+    center: FloatArray
+    inverse: FloatArray
+    margin: FloatArray
+
+    @property
+    def slots(self) -> int:
+        """Number of templates included T'."""
+        return int(self.template_ids.size)
+
+
+def _max_eigenvalue_2x2(m: FloatArray) -> FloatArray:
+    a, b, d = m[:, 0, 0], m[:, 0, 1], m[:, 1, 1]
+    return 0.5 * (a + d) + np.sqrt(0.25 * (a - d) ** 2 + b * b)
+
+
+def _decimate(
+    center: FloatArray, inverse: FloatArray, margin: FloatArray, tolerance_m: float
+) -> tuple[IntArray, FloatArray]:
+    """Keep every s-th sample, growing the kept ones to cover the dropped ones.
+
+    For a kept sample ``r`` and a dropped one ``j`` of its block,
+    ``shadow_j ⊂ shadow_r ⊕ disc(|c_j - c_r| + sqrt(λ_max⁺(Σ_j - Σ_r)))``
+    (support functions: ``sqrt(a) - sqrt(b) <= sqrt(a - b)``), so the kept
+    sample's margin becomes the largest of those plus ``m_j`` over its block.
+    The stride is the largest power of two whose extra growth stays within
+    ``tolerance_m``.
+    """
+    n = center.shape[0]
+    best = (np.arange(n, dtype=np.int64), margin)
+    if tolerance_m <= 0.0:
+        return best
+    member = np.arange(n)
+    stride = 2
+    while stride < n:
+        rep = (member // stride) * stride
+        gap = np.linalg.norm(center - center[rep], axis=1)
+        widen = np.sqrt(np.maximum(_max_eigenvalue_2x2(inverse - inverse[rep]), 0.0))
+        kept = np.arange(0, n, stride)
+        grown = np.maximum.reduceat(gap + widen + margin, kept)
+        if np.max(grown - np.maximum.reduceat(margin, kept)) > tolerance_m:
+            break
+        best = (kept.astype(np.int64), grown)
+        stride *= 2
+    return best
+
+
+def swept_shadows(
+    policies: PolicySet,
+    domain: CollisionDomain = "outer",
+    template_ids: IntArray | None = None,
+    tolerance_m: float = SWEEP_TOLERANCE_M,
+) -> SweptShadows:
+    """The sampled XY shadows of ``D(t)`` (or ``D'(t)``) of templates of a palette.
+
+    Parameters
+    ----------
+    policies
+        The palette; template ``t`` is policy ``t // 4`` turned by ``t % 4``.
+    domain
+        ``"outer"`` sweeps ``D'(t)``, ``"domain"`` sweeps ``D(t)``.
+    template_ids
+        Increasing template ids to include (all if None).
+    tolerance_m
+        Extra growth (m) allowed for dropping samples (:func:`_decimate`); 0 keeps all.
+    """
+    if domain not in ("outer", "domain"):
+        raise ValueError(f"collision domain must be 'outer' or 'domain', got {domain!r}")
+    count = len(policies) * TURNS
+    ids = np.arange(count, dtype=np.int64) if template_ids is None else np.asarray(template_ids, dtype=np.int64)
+    if ids.size == 0 or np.any(np.diff(ids) <= 0) or ids[0] < 0 or ids[-1] >= count:
+        raise ValueError(f"template ids must be increasing and lie in 0..{count - 1}")
+    wanted = set(ids.tolist())
+    centers, inverses, margins, slots = [], [], [], []
+    slot = 0
+    for index, policy in enumerate(policies.policies):
+        turns_wanted = [k for k in range(TURNS) if index * TURNS + k in wanted]
+        if not turns_wanted:
+            continue
+        shapes = policy.outer_P if domain == "outer" else policy.domain_P
+        inverse = np.linalg.inv(shapes)[:, :2, :2]
+        inverse = 0.5 * (inverse + np.swapaxes(inverse, 1, 2))
+        center = policy.center[:, :2]
+        step = np.linalg.norm(np.diff(center, axis=0), axis=1)
+        margin = np.zeros(center.shape[0])
+        margin[:-1] = step
+        margin[1:] = np.maximum(margin[1:], step)
+        kept, margin = _decimate(center, inverse, margin, tolerance_m)
+        center, inverse = center[kept], inverse[kept]
+        for turns in turns_wanted:
+            rotation = planar_quarter_turn(turns)
+            centers.append(center @ rotation.T)
+            inverses.append(rotation @ inverse @ rotation.T)
+            margins.append(margin)
+            slots.append(np.full(center.shape[0], slot, dtype=np.int64))
+            slot += 1
+    return SweptShadows(
+        template_ids=ids,
+        slot=np.concatenate(slots),
+        center=np.concatenate(centers),
+        inverse=np.concatenate(inverses),
+        margin=np.concatenate(margins),
+    )
+
+
+@dataclasses.dataclass(frozen=True, eq=False)
+class FootprintRuns:
+    """Rasterised footprints of the templates of a :class:`SweptShadows` at one resolution and phase.
+
+    Runs of slot ``i`` (template ``template_ids[i]``) are ``offsets[i]:offsets[i + 1]``;
+    each is the cells ``(row, col) ... (row, col + length - 1)`` relative to
+    the anchor cell.
+
+    Attributes
+    ----------
+    template_ids : ndarray (T',) int
+    row, col, length : ndarray (R,) int
+    offsets : ndarray (T' + 1,) int
+    resolution_m : float
+    phase : tuple[float, float]
+        Position of the grid point in its anchor cell, in cells.
+    """
+
+    template_ids: IntArray
+    row: IntArray
+    col: IntArray
+    length: IntArray
+    offsets: IntArray
+    resolution_m: float
+    phase: tuple[float, float]
+
+    @property
+    def slots(self) -> int:
+        """Number of templates included T'."""
+        return int(self.offsets.size - 1)
+
+    @property
+    def reach(self) -> int:
+        """Largest distance (cells) of a swept cell from the anchor cell, in rows or columns."""
+        return int(max(np.max(np.abs(self.row)), np.max(np.abs(self.col)), np.max(np.abs(self.col + self.length - 1))))
+
+    def cells(self, slot: int) -> IntArray:
+        """(n, 2) ``[row, col]`` offsets of every swept cell of the template in ``slot``."""
+        lo, hi = int(self.offsets[slot]), int(self.offsets[slot + 1])
+        length = self.length[lo:hi]
+        run = np.repeat(np.arange(hi - lo), length)
+        within = np.arange(run.size) - np.repeat(np.cumsum(length) - length, length)
+        return np.stack([self.row[lo:hi][run], self.col[lo:hi][run] + within], axis=1)
+
+
+def _strip_extents(
+    shadows: SweptShadows, resolution_m: float, phase_y: float, select: np.ndarray
+) -> tuple[IntArray, IntArray, FloatArray, FloatArray]:
+    """Per (ellipse, row strip): slot, row, and the grown x-extent (cells, x-phase 0) met in the strip."""
+    res = resolution_m
+    cx = shadows.center[select, 0] / res
+    cy = shadows.center[select, 1] / res + phase_y
+    sxx = shadows.inverse[select, 0, 0] / res**2
+    sxy = shadows.inverse[select, 0, 1] / res**2
+    syy = shadows.inverse[select, 1, 1] / res**2
+    m = shadows.margin[select] / res
+    hy = np.sqrt(syy)
+    row_lo = np.floor(cy - hy - m - EDGE_EPS_CELLS).astype(np.int64)
+    row_hi = np.floor(cy + hy + m + EDGE_EPS_CELLS).astype(np.int64)
+    rows = row_hi - row_lo + 1
+    # per ellipse: the band [a - m, a + 1 + m] of row a, in dv = v - cy, is [a + lo_c, a + hi_c]
+    # clipped to [-hy, hy]; the rightmost point of the ellipse sits at dv = peak, the leftmost at -peak
+    lo_c, hi_c = -m - cy, 1.0 + m - cy
+    peak = sxy / np.sqrt(sxx)
+    slope = sxy / syy
+    half = np.sqrt(np.maximum(sxx - sxy * slope, 0.0))
+    inv_syy = 1.0 / syy
+    e = np.repeat(np.arange(cx.size), rows)
+    a = row_lo[e] + np.arange(e.size) - np.repeat(np.cumsum(rows) - rows, rows)
+    hy_e = hy[e]
+    lo = np.maximum(a + lo_c[e], -hy_e)
+    hi = np.maximum(np.minimum(a + hi_c[e], hy_e), lo)
+    peak_e, slope_e, half_e, inv_e = peak[e], slope[e], half[e], inv_syy[e]
+    dv = np.clip(peak_e, lo, hi)
+    x_right = slope_e * dv + half_e * np.sqrt(np.maximum(1.0 - dv * dv * inv_e, 0.0))
+    dv = np.clip(-peak_e, lo, hi)
+    x_left = slope_e * dv - half_e * np.sqrt(np.maximum(1.0 - dv * dv * inv_e, 0.0))
+    shift = (cx - m)[e]
+    x_left += shift
+    x_right += shift + 2.0 * m[e]
+    return shadows.slot[select][e], a, x_left, x_right
+
+
+def _runs_of(
+    local: IntArray, row: IntArray, col_lo: IntArray, col_hi: IntArray, count: int
+) -> tuple[IntArray, IntArray, IntArray, IntArray]:
+    """Union the column intervals per (local slot, row) into runs: (local slot, row, col, length).
+
+    The union is a difference array over the group's bounding box, summed
+    along the rows of cells; runs come out sorted by slot, row and column.
+    """
+    a0, b0 = int(row.min()), int(col_lo.min())
+    height, width = int(row.max()) - a0 + 1, int(col_hi.max()) - b0 + 2
+    base = (local * height + (row - a0)) * width
+    size = count * height * width
+    diff = np.bincount(base + (col_lo - b0), minlength=size) - np.bincount(base + (col_hi - b0 + 1), minlength=size)
+    mask = np.cumsum(diff.reshape(count, height, width), axis=2, dtype=np.int32) > 0
+    edges = np.diff(mask.view(np.int8), axis=2, prepend=np.int8(0))
+    t_on, r_on, c_on = np.nonzero(edges == 1)
+    c_off = np.nonzero(edges == -1)[2]
+    return t_on, r_on + a0, c_on + b0, c_off - c_on
+
+
+def _reach_m(shadows: SweptShadows) -> float:
+    """Largest |x| or |y| (m) of any point of the grown shadows, relative to the grid point."""
+    half = np.sqrt(np.maximum(shadows.inverse[:, 0, 0], shadows.inverse[:, 1, 1]))
+    return float(np.max(np.max(np.abs(shadows.center), axis=1) + half + shadows.margin))
+
+
+def _check_phase(phase: tuple[float, float]) -> tuple[float, float]:
+    if len(phase) != 2 or not all(0.0 <= float(p) < 1.0 for p in phase):
+        raise ValueError(f"phase must lie in [0, 1)², got {phase}")
+    return float(phase[0]), float(phase[1])
+
+
+StripExtents = tuple[IntArray, IntArray, FloatArray, FloatArray]
+"""Output of :func:`_strip_extents`: (slot, row, x_left, x_right) per (ellipse, row strip)."""
+
+
+def rasterise_phases(
+    shadows: SweptShadows,
+    resolution_m: float,
+    phases: list[tuple[float, float]],
+    strips: dict[float, StripExtents] | None = None,
+) -> list[FootprintRuns]:
+    """Rasterise the swept footprints at several phases (see the module docstring).
+
+    The strip extents depend only on the y-phase, so they are computed once
+    per distinct ``φy`` and shifted for every ``φx``. The masks are built per
+    orientation (templates of one turn share a bounding box) in chunks of
+    bounded size.
+
+    Parameters
+    ----------
+    shadows
+        From :func:`swept_shadows`.
+    resolution_m
+        Cell side of the map (m).
+    phases
+        Positions ``(φx, φy)`` of the grid point inside its anchor cell, in cells, each in [0, 1).
+    strips
+        Strip extents already computed at this resolution, by ``φy``; the
+        ones computed here are added to it.
+
+    Returns
+    -------
+    list[FootprintRuns]
+        One per phase, in the order given.
+    """
+    if not resolution_m > 0.0:
+        raise ValueError(f"resolution_m must be > 0, got {resolution_m}")
+    wanted = [_check_phase(p) for p in phases]
+    strips = {} if strips is None else strips
+    span = int(2 * math.ceil(_reach_m(shadows) / resolution_m) + 4)
+    per_chunk = max(1, _MASK_CELLS // (span * (span + 1)))
+    # chunks of slots with the same turn, as a chunk id per slot
+    turns = shadows.template_ids % TURNS
+    chunk_of_slot = np.empty(shadows.slots, dtype=np.int64)
+    local_of_slot = np.empty(shadows.slots, dtype=np.int64)
+    chunk_slots: list[IntArray] = []
+    for k in range(TURNS):
+        members = np.flatnonzero(turns == k)
+        for first in range(0, members.size, per_chunk):
+            part = members[first : first + per_chunk]
+            chunk_of_slot[part] = len(chunk_slots)
+            local_of_slot[part] = np.arange(part.size)
+            chunk_slots.append(part)
+    select = np.arange(shadows.slot.size)
+    runs: dict[tuple[float, float], list[tuple[IntArray, ...]]] = {p: [] for p in wanted}
+    for phase_y in sorted({p[1] for p in wanted}):
+        if phase_y not in strips:
+            strips[phase_y] = _strip_extents(shadows, resolution_m, phase_y, select)
+        slot, row, x_left, x_right = strips[phase_y]
+        order = np.argsort(chunk_of_slot[slot], kind="stable")
+        bounds = np.searchsorted(chunk_of_slot[slot][order], np.arange(len(chunk_slots) + 1))
+        for phase in (p for p in runs if p[1] == phase_y):
+            col_lo = np.floor(x_left + (phase[0] - EDGE_EPS_CELLS)).astype(np.int64)
+            col_hi = np.floor(x_right + (phase[0] + EDGE_EPS_CELLS)).astype(np.int64)
+            for c, members in enumerate(chunk_slots):
+                rows = order[bounds[c] : bounds[c + 1]]
+                local, r, col, length = _runs_of(
+                    local_of_slot[slot[rows]], row[rows], col_lo[rows], col_hi[rows], members.size
+                )
+                runs[phase].append((members[local], r, col, length))
+    out = []
+    for phase in wanted:
+        slot, row, col, length = (np.concatenate(parts) for parts in zip(*runs[phase]))
+        order = np.argsort(slot, kind="stable")
+        out.append(
+            FootprintRuns(
+                template_ids=shadows.template_ids,
+                row=row[order],
+                col=col[order],
+                length=length[order],
+                offsets=np.searchsorted(slot[order], np.arange(shadows.slots + 1)).astype(np.int64),
+                resolution_m=float(resolution_m),
+                phase=phase,
+            )
+        )
+    return out
+
+
+def rasterise(
+    shadows: SweptShadows, resolution_m: float, phase: tuple[float, float] = (0.0, 0.0)
+) -> FootprintRuns:
+    """Rasterise the swept footprints of all templates at one phase (see :func:`rasterise_phases`)."""
+    return rasterise_phases(shadows, resolution_m, [phase])[0]
+
+
+class Footprints:
+    """The swept shadows of a palette's distinct templates and their rasterisations, memoised.
+
+    Rasterising is the costly part of instantiation and depends only on the
+    palette, the collision domain, the map resolution and the grid phase, so
+    one :class:`Footprints` can serve many maps and grid refinements. Pass it
+    to :func:`~ballbotnav.navigation.library.instantiate` to reuse it.
+
+    Parameters
+    ----------
+    policies
+        The palette.
+    domain
+        ``"outer"`` (``D'(t)``) or ``"domain"`` (``D(t)``).
+    tolerance_m
+        See :func:`swept_shadows`.
+
+    Attributes
+    ----------
+    templates : PaletteTemplates
+        The palette's templates; only the ``distinct`` ones are rasterised.
+    shadows : SweptShadows
+    """
+
+    def __init__(
+        self, policies: PolicySet, domain: CollisionDomain = "outer", tolerance_m: float = SWEEP_TOLERANCE_M
+    ) -> None:
+        self.policies = policies
+        self.domain: CollisionDomain = domain
+        self.templates = PaletteTemplates.from_policies(policies)
+        self.shadows = swept_shadows(policies, domain, np.flatnonzero(self.templates.distinct), tolerance_m)
+        self._runs: dict[tuple[float, float, float], FootprintRuns] = {}
+        self._strips: dict[float, dict[float, StripExtents]] = {}
+
+    def reach_cells(self, resolution_m: float) -> int:
+        """Bound on the row and column offsets (cells) of any swept cell, at any phase."""
+        return int(math.ceil(_reach_m(self.shadows) / resolution_m)) + 2
+
+    def runs(self, resolution_m: float, phase: tuple[float, float] = (0.0, 0.0)) -> FootprintRuns:
+        """The rasterised footprints at a resolution and phase (computed once, then reused)."""
+        return self.runs_many(resolution_m, [phase])[0]
+
+    def runs_many(self, resolution_m: float, phases: list[tuple[float, float]]) -> list[FootprintRuns]:
+        """:meth:`runs` for several phases; the missing ones are rasterised together."""
+        res = round(float(resolution_m), 12)
+        keys = [(res, round(float(p[0]), PHASE_DECIMALS), round(float(p[1]), PHASE_DECIMALS)) for p in phases]
+        missing = sorted({k for k in keys if k not in self._runs})
+        if missing:
+            strips = self._strips.setdefault(res, {})
+            made = rasterise_phases(self.shadows, res, [(k[1], k[2]) for k in missing], strips)
+            self._runs.update(zip(missing, made))
+        return [self._runs[k] for k in keys]
+
+    def matches(self, policies: PolicySet, domain: CollisionDomain) -> bool:
+        """Whether these footprints were made from ``policies`` with ``domain``."""
+        return policies is self.policies and domain == self.domain
+
+
+def free_run_lengths(blocked: NDArray[np.bool_]) -> NDArray[np.int32]:
+    """``F[i, j]``: consecutive free cells from ``(i, j)`` rightwards (0 on an obstacle).
+
+    The row's end counts as an obstacle.
+    """
+    rows, cols = blocked.shape
+    column = np.arange(cols, dtype=np.int32)
+    next_blocked = np.where(blocked, column, np.int32(cols))
+    next_blocked = np.minimum.accumulate(next_blocked[:, ::-1], axis=1)[:, ::-1]
+    return (next_blocked - column).astype(np.int32)
+
+
+def clear_templates(free_run: NDArray[np.int32], anchors: IntArray, runs: FootprintRuns) -> NDArray[np.bool_]:
+    """(G, T') whether the template of slot ``i`` anchored at cell ``anchors[g]`` sweeps only free cells.
+
+    Parameters
+    ----------
+    free_run
+        :func:`free_run_lengths` of the padded inflated map; every anchor
+        plus :attr:`FootprintRuns.reach` must stay inside it.
+    anchors
+        (G, 2) ``[row, col]`` of the anchor cells in the padded grid.
+    runs
+        The footprints at the anchors' phase.
+    """
+    anchors = np.asarray(anchors, dtype=np.int64).reshape(-1, 2)
+    out = np.empty((anchors.shape[0], runs.slots), dtype=bool)
+    runs_total = max(int(runs.row.size), 1)
+    block = max(1, _GATHER_BLOCK // runs_total)
+    starts = runs.offsets[:-1]
+    for first in range(0, anchors.shape[0], block):
+        part = anchors[first : first + block]
+        ok = free_run[part[:, :1] + runs.row, part[:, 1:] + runs.col] >= runs.length
+        out[first : first + block] = np.logical_and.reduceat(ok, starts, axis=1)
+    return out

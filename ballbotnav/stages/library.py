@@ -1,0 +1,51 @@
+"""Stages ``instantiate`` and ``graph``: the library over a map, and its prepares graph."""
+
+from __future__ import annotations
+
+import dataclasses
+from pathlib import Path
+
+from ballbotnav.errors import ConfigError
+from ballbotnav.navigation.graph import PolicyGraph, build_graph
+from ballbotnav.navigation.library import Library, instantiate
+from ballbotnav.navigation.maps import load_map
+from ballbotnav.navigation.occupancy import OccupancyMap
+from ballbotnav.policies.policy import PolicySet
+from ballbotnav.stages.settings import Config
+from ballbotnav.types import ProgressCallback
+
+INSTANTIATE_SECTIONS = ("model", "instantiate")
+GRAPH_SECTIONS = ("graph",)
+
+
+def read_map(path: str | Path, resolution_m: float | None = None) -> OccupancyMap:
+    """A ROS map_server YAML map, or a bare image with its resolution (m/pixel).
+
+    Raises
+    ------
+    MapError
+        On a missing, malformed or unusable map (one line naming the file and the problem).
+    """
+    return load_map(path, resolution_m=resolution_m)
+
+
+def with_design_model(user: Config, design: Config, *, source: Path | None) -> Config:
+    """The user's config with the robot the policies were verified for (the footprint comes from it)."""
+    if source is not None and user.model != design.model:
+        raise ConfigError(
+            f"{source}: section 'model' differs from the one the policies were verified for; "
+            "re-run the pipeline from design-primitives with this config"
+        )
+    return dataclasses.replace(user, model=design.model)
+
+
+def run_instantiate(
+    config: Config, policies: PolicySet, occupancy: OccupancyMap, progress: ProgressCallback | None = None
+) -> Library:
+    """Tile the verified palette over the map: every grid point, four headings, collision-free domains only."""
+    return instantiate(policies, occupancy, config.instantiate, config.model, progress=progress)
+
+
+def run_graph(config: Config, library: Library) -> PolicyGraph:
+    """The gracefully-prepares (or plain prepares) graph over the library's instances."""
+    return build_graph(library, config.graph)

@@ -1,0 +1,58 @@
+"""``instantiate`` and ``graph`` end to end on the lab map, and their bad inputs."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import networkx as nx
+import numpy as np
+
+from ballbotnav.artifacts import open_artifact
+from ballbotnav.artifacts.library_io import read_graph, read_library
+
+EXIT_USER_ERROR = 2
+GRID_TOL_M = 1e-9
+
+
+def test_library_round_trips_with_its_palette(small_pipeline, small_library) -> None:
+    library_path, _ = small_library
+    with open_artifact(library_path, "library") as artifact:
+        library = read_library(artifact)
+        assert artifact.provenance.inputs[0].kind == "verified"
+    assert len(library) > 0 and library.palette == ("rest", "cruise_x", "move_x1", "start_x", "stop_x")
+    rest = library.policy == library.palette.index("rest")
+    assert np.any(np.all(np.abs(library.origin[rest] - [2.0, 2.0]) < GRID_TOL_M, axis=1))
+    np.testing.assert_allclose(library.instance(0).start_state, library.start_center[0], atol=GRID_TOL_M)
+
+
+def test_graph_and_graphml_agree(run_cli, small_library, tmp_path: Path) -> None:
+    library_path, graph_path = small_library
+    graphml = tmp_path / "graph.graphml"
+    result = run_cli("graph", library_path, "-o", tmp_path / "graph.h5", "--graphml", graphml, "--json")
+    assert result.code == 0, result.stderr
+    summary = json.loads(result.stdout)
+    with open_artifact(graph_path, "graph") as artifact:
+        graph = read_graph(artifact)
+    assert summary["edges"] == graph.edges > 0
+    exported = nx.read_graphml(graphml)
+    assert exported.number_of_edges() == graph.edges and exported.number_of_nodes() == graph.nodes
+    assert run_cli("check", graph_path, library_path).code == 0
+
+
+def test_bad_maps_exit_2_and_write_nothing(run_cli, small_pipeline, tmp_path: Path) -> None:
+    output = tmp_path / "library.h5"
+    missing = run_cli("instantiate", small_pipeline.verified, "--map", tmp_path / "nowhere.yaml", "-o", output)
+    assert missing.code == EXIT_USER_ERROR and "nowhere.yaml" in missing.stderr
+    bad = tmp_path / "bad.yaml"
+    bad.write_text("image: bad.pgm\nresolution: -0.05\norigin: [0, 0, 0]\nnegate: 0\noccupied_thresh: 0.65\nfree_thresh: 0.2\n")
+    result = run_cli("instantiate", small_pipeline.verified, "--map", bad, "-o", output)
+    assert result.code == EXIT_USER_ERROR and "resolution" in result.stderr
+    assert result.stderr.count("\n") == 1 and "Traceback" not in result.stderr
+    assert not output.exists()
+
+
+def test_instantiate_needs_verified_policies(run_cli, small_pipeline, tmp_path: Path) -> None:
+    lab = Path(__file__).resolve().parents[2] / "maps" / "lab.yaml"
+    result = run_cli("instantiate", small_pipeline.policies, "--map", lab, "-o", tmp_path / "l.h5")
+    assert result.code == EXIT_USER_ERROR and "expected 'verified'" in result.stderr
