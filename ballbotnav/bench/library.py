@@ -31,6 +31,7 @@ from pathlib import Path
 from typing import Any
 
 from ballbotnav.bench.timing import median_time
+from ballbotnav.resources import bundled_path
 from ballbotnav.control.balancing import BalancingConfig
 from ballbotnav.model.params import BallbotParams
 from ballbotnav.navigation.footprint import Footprints
@@ -44,7 +45,7 @@ from ballbotnav.primitives.design import design_palette
 from ballbotnav.primitives.palette import PaletteConfig
 from ballbotnav.bench.warehouse import warehouse_map
 
-LAB_MAP = Path(__file__).resolve().parents[1] / "maps" / "lab.yaml"
+LAB_MAP = bundled_path("maps", "lab.yaml")
 LAB_TARGET_S = 0.25
 WAREHOUSE_TARGET_S = 15.0
 WAREHOUSE_MEMORY_TARGET_GB = 4.0
