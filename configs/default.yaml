@@ -350,6 +350,10 @@ graph:
     shape_rate: 1.0e-06
     gain: 1.0e-09
     containment: 1.0e-09
+plan:
+  criterion: time
+  goal: null
+  footprint_radius_m: null
 sim:
   outer_period_s: 0.01
   real_time: false

@@ -7,6 +7,7 @@ planner and the supervisor need nothing else to rebuild every placed policy.
 
 from __future__ import annotations
 
+import dataclasses
 from collections.abc import Sequence
 from pathlib import Path
 
@@ -18,17 +19,25 @@ from ballbotnav.artifacts.validate import require_fresh_inputs
 from ballbotnav.errors import ArtifactError
 from ballbotnav.navigation.graph import PolicyGraph
 from ballbotnav.navigation.library import IterationReport, Library
+from ballbotnav.navigation.occupancy import OccupancyMap
 from ballbotnav.types import POSITION_COLUMNS
 
 _HISTORY_COLUMNS = ("iteration", "grid_spacing_m", "grid_points", "tested", "instances", "coverage", "seconds")
 
 
 def save_library(
-    path: str | Path, library: Library, *, config_yaml: str, inputs: Sequence[InputRecord] = ()
+    path: str | Path,
+    library: Library,
+    occupancy: OccupancyMap,
+    *,
+    config_yaml: str,
+    inputs: Sequence[InputRecord] = (),
 ) -> None:
-    """Write a :class:`Library` (with its palette) as a ``library`` artifact, atomically."""
+    """Write a :class:`Library` (with its palette and its map) as a ``library`` artifact, atomically."""
     with write_artifact(path, "library", config_yaml=config_yaml, inputs=inputs) as out:
         write_policy_set(out, library.policies)
+        out.attrs("map", resolution_m=occupancy.resolution_m, origin_xy=list(occupancy.origin_xy), source=occupancy.source, sha256=occupancy.sha256)
+        out.dataset("map/occupied", occupancy.occupied.astype(np.uint8), units="1 (row 0 = lowest y)", compress=True)
         out.attrs(
             map_sha256=library.map_sha256,
             grid_spacing_m=library.grid_spacing_m,
@@ -86,6 +95,21 @@ def read_library(artifact: Artifact) -> Library:
         raise ArtifactError(f"{artifact.path}: {exc}") from None
 
 
+def read_library_map(artifact: Artifact) -> OccupancyMap:
+    """The (uninflated) map a library was instantiated on, as stored in it."""
+    attrs = artifact.attrs("map")
+    try:
+        occupancy = OccupancyMap.from_array(
+            artifact.read("map/occupied").astype(bool),
+            float(attrs["resolution_m"]),
+            tuple(float(v) for v in attrs["origin_xy"]),  # type: ignore[arg-type]
+            source=str(attrs.get("source", "")),
+        )
+    except (KeyError, ValueError) as exc:
+        raise ArtifactError(f"{artifact.path}: stored map is unusable: {exc}") from None
+    return dataclasses.replace(occupancy, sha256=str(attrs.get("sha256", occupancy.sha256)))
+
+
 def save_graph(
     path: str | Path, graph: PolicyGraph, *, config_yaml: str, inputs: Sequence[InputRecord] = ()
 ) -> None:
@@ -112,11 +136,11 @@ def read_graph(artifact: Artifact) -> PolicyGraph:
         raise ArtifactError(f"{artifact.path}: {exc}") from None
 
 
-def load_library(path: str | Path) -> tuple[Library, Artifact]:
-    """Open, validate (kind, freshness) and read a ``library`` artifact."""
+def load_library(path: str | Path) -> tuple[Library, OccupancyMap, Artifact]:
+    """Open, validate (kind, freshness) and read a ``library`` artifact and its map."""
     with open_artifact(path, "library") as artifact:
         require_fresh_inputs(artifact)
-        return read_library(artifact), artifact
+        return read_library(artifact), read_library_map(artifact), artifact
 
 
 def load_graph(path: str | Path) -> tuple[PolicyGraph, Artifact]:

@@ -52,6 +52,7 @@ def instantiate_command(
     save_library(
         output,
         library,
+        occupancy,
         config_yaml=sections_yaml(settings, *library_stage.INSTANTIATE_SECTIONS),
         inputs=[input_record(source, relative_to=output.parent)],
     )
@@ -89,7 +90,7 @@ def graph_command(
     check_output(output)
     if graphml is not None:
         check_output(graphml)
-    library, source = load_library(library_path)
+    library, _, source = load_library(library_path)
     started = time.perf_counter()
     graph = library_stage.run_graph(settings, library)
     elapsed = time.perf_counter() - started

@@ -1,0 +1,82 @@
+"""Reading and writing ``tree`` artifacts: the single-goal optimal tree (docs/artifacts.md)."""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from pathlib import Path
+
+import numpy as np
+
+from ballbotnav.artifacts.store import Artifact, InputRecord, open_artifact, resolve_input, write_artifact
+from ballbotnav.artifacts.validate import require_fresh_inputs
+from ballbotnav.errors import ArtifactError, CorruptArtifactError
+from ballbotnav.navigation.planning import PlanTree
+from ballbotnav.types import POSITION_COLUMNS
+
+
+def save_tree(
+    path: str | Path,
+    tree: PlanTree,
+    *,
+    config_yaml: str,
+    inputs: Sequence[InputRecord] = (),
+    path_nodes: Sequence[int] | None = None,
+    seconds: float | None = None,
+) -> None:
+    """Write a :class:`PlanTree` (and, for ``--start``, the A* path) as a ``tree`` artifact."""
+    with write_artifact(path, "tree", config_yaml=config_yaml, inputs=inputs) as out:
+        out.attrs(
+            goal_node=tree.goal_node,
+            goal_state=tree.goal_state.tolist(),
+            criterion=tree.criterion,
+            relation=tree.relation,
+            reachable=int(tree.reachable.sum()),
+        )
+        if seconds is not None:
+            out.attrs(planning_seconds=seconds)
+        out.dataset("next", tree.next, units="index", compress=True)
+        out.dataset("cost_to_go", tree.cost_to_go, units="s" if tree.criterion == "time" else "m", compress=True)
+        out.dataset("goal", tree.goal_state, units="m, m, m/s, m/s", columns=POSITION_COLUMNS)
+        if path_nodes is not None:
+            out.dataset("path", np.asarray(path_nodes, dtype=np.int64), units="index")
+
+
+def read_tree(artifact: Artifact) -> PlanTree:
+    """The :class:`PlanTree` stored in an open ``tree`` artifact."""
+    try:
+        return PlanTree(
+            goal_node=int(artifact.attr("/", "goal_node")),
+            goal_state=np.asarray(artifact.attr("/", "goal_state"), dtype=float),
+            criterion=str(artifact.attr("/", "criterion")),  # type: ignore[arg-type]
+            next=artifact.read("next"),
+            cost_to_go=artifact.read("cost_to_go"),
+            relation=str(artifact.attrs("/").get("relation", "gracefully_prepares")),
+        )
+    except ValueError as exc:
+        raise ArtifactError(f"{artifact.path}: {exc}") from None
+
+
+def load_tree(path: str | Path) -> tuple[PlanTree, Artifact]:
+    """Open, validate (kind, freshness) and read a ``tree`` artifact."""
+    with open_artifact(path, "tree") as artifact:
+        require_fresh_inputs(artifact)
+        return read_tree(artifact), artifact
+
+
+def upstream_path(artifact: Artifact, kind: str) -> Path:
+    """Where the input of ``kind`` recorded in an artifact's provenance is now.
+
+    Raises
+    ------
+    CorruptArtifactError
+        If the artifact records no such input, or the file is no longer there.
+    """
+    for record in artifact.provenance.inputs:
+        if record.kind == kind:
+            location = resolve_input(artifact.path, record)
+            if not location.exists():
+                raise CorruptArtifactError(
+                    f"{artifact.path}: its input {record.path} ({kind}) is missing; keep the pipeline's artifacts together"
+                )
+            return location
+    raise CorruptArtifactError(f"{artifact.path}: records no '{kind}' input")

@@ -1,0 +1,80 @@
+"""Stage ``plan``: the single-goal optimal tree (Dijkstra), or one path by A*."""
+
+from __future__ import annotations
+
+import dataclasses
+
+import numpy as np
+
+from ballbotnav.errors import GoalError
+from ballbotnav.navigation.graph import PolicyGraph
+from ballbotnav.navigation.library import Library
+from ballbotnav.navigation.occupancy import OccupancyMap
+from ballbotnav.navigation.planning import PlanPath, Planner, PlanTree
+from ballbotnav.stages.settings import Config
+from ballbotnav.types import FloatArray
+
+SECTIONS = ("plan",)
+
+
+def parse_state(text: str, what: str) -> FloatArray:
+    """``"X,Y"`` or ``"X,Y,VX,VY"`` from the command line as a (4,) position state (m, m/s).
+
+    Raises
+    ------
+    GoalError
+        If a field is not a number or the count is not 2 or 4.
+    """
+    fields = [field.strip() for field in text.split(",")]
+    try:
+        values = [float(field) for field in fields]
+    except ValueError:
+        bad = next(field for field in fields if not _is_number(field))
+        raise GoalError(f"{what} '{text}': '{bad}' is not a number (expected X,Y or X,Y,VX,VY)") from None
+    if len(values) not in (2, 4) or not all(np.isfinite(values)):
+        raise GoalError(f"{what} '{text}': expected X,Y or X,Y,VX,VY with finite numbers")
+    return np.array(values + [0.0] * (4 - len(values)))
+
+
+def _is_number(text: str) -> bool:
+    try:
+        float(text)
+    except ValueError:
+        return False
+    return True
+
+
+def planner(config: Config, library: Library, graph: PolicyGraph, occupancy: OccupancyMap | None) -> Planner:
+    """A planner for the configured criterion on a library, its graph and its map."""
+    plan = config.plan
+    if plan.footprint_radius_m is None:
+        plan = dataclasses.replace(plan, footprint_radius_m=config.model.footprint_radius_m)
+    return Planner.from_config(library, graph, plan, occupancy)
+
+
+def run(planner_: Planner, goal: FloatArray) -> PlanTree:
+    """The optimal tree towards ``goal``; raises GoalError for an unusable goal."""
+    return planner_.tree(goal)
+
+
+def run_path(planner_: Planner, start: FloatArray, goal: FloatArray) -> tuple[PlanTree, PlanPath]:
+    """One optimal path by A*, and the tree that follows only that path (other nodes unreachable)."""
+    path = planner_.path(start, goal)
+    count = len(planner_.library)
+    nxt = np.full(count, -1, dtype=np.int64)
+    cost = np.full(count, np.inf)
+    nodes = path.nodes
+    node_cost = planner_.node_cost
+    nxt[nodes[:-1]] = nodes[1:]
+    cost[nodes[-1]] = 0.0
+    for i in range(len(nodes) - 2, -1, -1):  # along one path only: at most a few dozen nodes
+        cost[nodes[i]] = cost[nodes[i + 1]] + node_cost[nodes[i]]
+    tree = PlanTree(
+        goal_node=int(nodes[-1]),
+        goal_state=np.asarray(goal, dtype=float),
+        criterion=planner_.criterion,
+        next=nxt,
+        cost_to_go=cost,
+        relation=planner_.graph.relation,
+    )
+    return tree, path

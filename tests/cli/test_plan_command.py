@@ -1,0 +1,67 @@
+"""``ballbotnav plan`` on the small lab library: the tree, A* paths and bad goals."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from ballbotnav.artifacts import open_artifact
+from ballbotnav.artifacts.tree_io import read_tree
+
+EXIT_USER_ERROR = 2
+COST_TOL = 1e-9
+
+
+@pytest.fixture(scope="module")
+def tree_path(small_library, tmp_path_factory: pytest.TempPathFactory) -> Path:
+    from ballbotnav.cli.app import main
+
+    _, graph = small_library
+    output = graph.parent / "tree.h5"
+    with pytest.raises(SystemExit) as exit_info:
+        main(["plan", str(graph), "--goal", "2,2", "-o", str(output)])
+    assert exit_info.value.code in (0, None)
+    return output
+
+
+def test_tree_is_consistent(tree_path: Path, run_cli) -> None:
+    with open_artifact(tree_path, "tree") as artifact:
+        tree = read_tree(artifact)
+    np.testing.assert_allclose(tree.goal_state, [2.0, 2.0, 0.0, 0.0])
+    reachable = np.flatnonzero(tree.reachable)
+    assert reachable.size > 1
+    for node in reachable[:50]:
+        path = tree.path_from(int(node))
+        assert path[-1] == tree.goal_node
+        assert np.all(np.diff(tree.cost_to_go[path]) < 0)
+    assert run_cli("check", tree_path).code == 0
+
+
+def test_astar_cost_equals_the_tree(run_cli, small_library, tree_path: Path, tmp_path: Path) -> None:
+    _, graph = small_library
+    output = tmp_path / "path.h5"
+    result = run_cli("plan", graph, "--goal", "2,2", "--start", "1,2", "-o", output, "--json")
+    assert result.code == 0, result.stderr
+    nodes = json.loads(result.stdout)["path"]
+    with open_artifact(tree_path, "tree") as artifact:
+        tree = read_tree(artifact)
+    with open_artifact(output, "tree") as artifact:
+        path_tree = read_tree(artifact)
+        np.testing.assert_array_equal(artifact.read("path"), nodes)
+    assert nodes[-1] == tree.goal_node
+    assert abs(path_tree.cost_to_go[nodes[0]] - tree.cost_to_go[nodes[0]]) < COST_TOL
+
+
+@pytest.mark.parametrize(
+    ("goal", "fragment"),
+    [("9,2", "outside"), ("1.25,1.25", "inside an obstacle"), ("2,x", "not a number"), ("2", "expected X,Y")],
+)
+def test_bad_goals_exit_2(run_cli, small_library, tmp_path: Path, goal: str, fragment: str) -> None:
+    _, graph = small_library
+    output = tmp_path / "tree.h5"
+    result = run_cli("plan", graph, "--goal", goal, "-o", output)
+    assert result.code == EXIT_USER_ERROR and fragment in result.stderr
+    assert result.stderr.count("\n") == 1 and not output.exists()
