@@ -9,6 +9,7 @@ import numpy as np
 import pytest
 
 from ballbotnav.artifacts import open_artifact
+from ballbotnav.artifacts.library_io import read_library
 from ballbotnav.artifacts.tree_io import read_tree
 
 EXIT_USER_ERROR = 2
@@ -41,13 +42,19 @@ def test_tree_is_consistent(tree_path: Path, run_cli) -> None:
 
 
 def test_astar_cost_equals_the_tree(run_cli, small_library, tree_path: Path, tmp_path: Path) -> None:
-    _, graph = small_library
-    output = tmp_path / "path.h5"
-    result = run_cli("plan", graph, "--goal", "2,2", "--start", "1,2", "-o", output, "--json")
-    assert result.code == 0, result.stderr
-    nodes = json.loads(result.stdout)["path"]
+    library_path, graph = small_library
     with open_artifact(tree_path, "tree") as artifact:
         tree = read_tree(artifact)
+    with open_artifact(library_path, "library") as artifact:
+        library = read_library(artifact)
+    rest = library.palette.index("rest")
+    candidates = [k for k in np.flatnonzero(tree.reachable) if library.policy[k] == rest and k != tree.goal_node]
+    far = max(candidates, key=lambda k: tree.cost_to_go[k])
+    start = ",".join(f"{v:.6f}" for v in library.start_center[far][:2])
+    output = tmp_path / "path.h5"
+    result = run_cli("plan", graph, "--goal", "2,2", "--start", start, "-o", output, "--json")
+    assert result.code == 0, result.stderr
+    nodes = json.loads(result.stdout)["path"]
     with open_artifact(output, "tree") as artifact:
         path_tree = read_tree(artifact)
         np.testing.assert_array_equal(artifact.read("path"), nodes)
