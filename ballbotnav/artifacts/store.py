@@ -410,7 +410,7 @@ def open_artifact(path: str | Path, kind: str | Sequence[str] | None = None) -> 
     path = Path(path)
     _check_file_signature(path)
     try:
-        handle = h5py.File(path, "r")
+        handle = _open_hdf5(path)
     except (OSError, RuntimeError) as exc:
         raise CorruptArtifactError(f"{path}: truncated or corrupt HDF5 file ({_first_line(exc)})") from None
     try:
@@ -421,6 +421,16 @@ def open_artifact(path: str | Path, kind: str | Sequence[str] | None = None) -> 
         handle.close()
         raise
     return Artifact(path, handle, provenance, sha)
+
+
+def _open_hdf5(path: Path) -> h5py.File:
+    """Open read-only; a streamed run log whose writer died is opened in SWMR-read mode."""
+    try:
+        return h5py.File(path, "r")
+    except OSError as exc:
+        if "already open for write" not in str(exc):
+            raise
+        return h5py.File(path, "r", swmr=True)
 
 
 def _check_file_signature(path: Path) -> None:

@@ -1,0 +1,166 @@
+"""The ``run`` artifact: a supervised run's log, written as it goes.
+
+A run can last minutes on a real robot and may end by the host being killed,
+so unlike the stage artifacts its log is streamed: :class:`RunLogWriter`
+writes ``NAME.partial`` in HDF5 single-writer/multiple-reader (SWMR) mode,
+appending and flushing every few ticks, so the file is readable up to the last
+flush whatever happens to the writer. When the run ends the outcome is
+recorded and the file is renamed to ``NAME`` (atomically: an earlier ``NAME``
+is replaced only by a complete log). A killed run leaves ``NAME.partial``
+with outcome ``running``.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import datetime as _dt
+import json
+import os
+from collections.abc import Sequence
+from pathlib import Path
+from typing import Any
+
+import h5py
+import numpy as np
+
+from ballbotnav import __version__
+from ballbotnav.artifacts.schema import SCHEMA_VERSION
+from ballbotnav.artifacts.store import Artifact, InputRecord, text_sha256
+from ballbotnav.errors import ArtifactError
+from ballbotnav.types import FULL_COLUMNS
+
+PARTIAL_SUFFIX = ".partial"
+RUNNING = "running"
+EVENT_DTYPE = np.dtype([("time_s", "f8"), ("kind", "S24"), ("node", "i8"), ("reason", "S200")])
+_CHUNK = 256
+
+
+class RunLogWriter:
+    """Stream the ticks and events of a run into ``path`` (see the module docstring).
+
+    Parameters
+    ----------
+    path
+        Final name of the log; ``path + ".partial"`` is written until :meth:`finish`.
+    driver
+        ``"sim"`` or ``"serial"``.
+    config_yaml, inputs
+        Provenance, as for every artifact.
+    flush_every
+        Ticks between flushes to disk.
+    """
+
+    def __init__(
+        self,
+        path: str | Path,
+        *,
+        driver: str,
+        config_yaml: str,
+        inputs: Sequence[InputRecord] = (),
+        flush_every: int = 50,
+    ) -> None:
+        self.path = Path(path)
+        if not self.path.parent.is_dir():
+            raise ArtifactError(f"{self.path}: folder {self.path.parent} does not exist")
+        self.partial = self.path.with_name(self.path.name + PARTIAL_SUFFIX)
+        self._flush_every = max(int(flush_every), 1)
+        self._ticks: list[tuple[float, np.ndarray, np.ndarray, int]] = []
+        self._events: list[tuple[float, str, int, str]] = []
+        self._count = 0
+        self._file = h5py.File(self.partial, "w", libver="latest")
+        attrs = self._file.attrs
+        attrs["kind"] = "run"
+        attrs["schema_version"] = SCHEMA_VERSION
+        attrs["ballbotnav_version"] = __version__
+        attrs["created_utc"] = _dt.datetime.now(_dt.UTC).isoformat(timespec="seconds")
+        attrs["config_yaml"] = config_yaml
+        attrs["config_sha256"] = text_sha256(config_yaml)
+        attrs["inputs"] = json.dumps([record.to_json() for record in inputs])
+        attrs["outcome"] = RUNNING
+        attrs["driver"] = driver
+        attrs["message"] = ""
+        self._datasets = {
+            "t": self._create("t", (), "f8", "s", None),
+            "state": self._create("state", (8,), "f8", "SI", FULL_COLUMNS),
+            "lean_ref": self._create("lean_ref", (2,), "f8", "rad", ("roll", "pitch")),
+            "policy": self._create("policy", (), "i8", "index", None),
+        }
+        self._event_set = self._file.create_dataset(
+            "events", shape=(0,), maxshape=(None,), dtype=EVENT_DTYPE, chunks=(64,)
+        )
+        self._event_set.attrs["units"] = "s, 1, index, 1 (fields time_s, kind, node, reason)"
+        self._file.swmr_mode = True
+
+    def _create(self, name: str, tail: tuple[int, ...], dtype: str, units: str, columns: Sequence[str] | None) -> Any:
+        dset = self._file.create_dataset(name, shape=(0, *tail), maxshape=(None, *tail), dtype=dtype, chunks=(_CHUNK, *tail))
+        dset.attrs["units"] = units
+        if columns is not None:
+            dset.attrs["columns"] = json.dumps(list(columns))
+        return dset
+
+    def tick(self, time_s: float, state: np.ndarray, lean_ref: np.ndarray, policy: int) -> None:
+        """Record one tick."""
+        self._ticks.append((float(time_s), np.asarray(state, dtype=float), np.asarray(lean_ref, dtype=float), int(policy)))
+        if len(self._ticks) >= self._flush_every:
+            self.flush()
+
+    def event(self, time_s: float, kind: str, node: int, reason: str) -> None:
+        """Record one supervisor event."""
+        self._events.append((float(time_s), kind, int(node), reason))
+
+    def flush(self) -> None:
+        """Append what is buffered and flush it to disk."""
+        if self._ticks:
+            n = len(self._ticks)
+            start = self._count
+            columns = {
+                "t": np.array([r[0] for r in self._ticks]),
+                "state": np.stack([r[1] for r in self._ticks]),
+                "lean_ref": np.stack([r[2] for r in self._ticks]),
+                "policy": np.array([r[3] for r in self._ticks], dtype=np.int64),
+            }
+            for name, values in columns.items():
+                dset = self._datasets[name]
+                dset.resize(start + n, axis=0)
+                dset[start : start + n] = values
+            self._count += n
+            self._ticks.clear()
+        if self._events:
+            rows = np.array(
+                [(t, k.encode()[:24], n, r.encode("utf-8")[:200]) for t, k, n, r in self._events], dtype=EVENT_DTYPE
+            )
+            start = self._event_set.shape[0]
+            self._event_set.resize(start + rows.size, axis=0)
+            self._event_set[start:] = rows
+            self._events.clear()
+        self._file.flush()
+
+    def finish(self, outcome: str, message: str = "", **attrs: Any) -> Path:
+        """Record the outcome, close the log and rename it to its final name; returns that name."""
+        self.flush()
+        self._file.close()
+        with h5py.File(self.partial, "r+") as handle:
+            handle.attrs["outcome"] = outcome
+            handle.attrs["message"] = message
+            for key, value in attrs.items():
+                handle.attrs[key] = value
+        with open(self.partial, "rb") as synced:
+            os.fsync(synced.fileno())
+        os.replace(self.partial, self.path)
+        return self.path
+
+    def abort(self) -> None:
+        """Flush what there is and close, leaving the ``.partial`` log (outcome ``running``) readable."""
+        with contextlib.suppress(Exception):
+            self.flush()
+        with contextlib.suppress(Exception):
+            self._file.close()
+
+
+def read_events(artifact: Artifact) -> list[tuple[float, str, int, str]]:
+    """The events table of an open ``run`` artifact as (time, kind, node, reason) rows."""
+    table = artifact.read("events")
+    return [
+        (float(row["time_s"]), row["kind"].decode(), int(row["node"]), row["reason"].decode("utf-8", "replace"))
+        for row in table
+    ]
