@@ -354,6 +354,13 @@ plan:
   criterion: time
   goal: null
   footprint_radius_m: null
+supervisor:
+  resume_from_balancing: true
+  goal_wait_s: 2.0
+  schedule_window_s: 0.05
+execution:
+  timeout_s: 120.0
+  balancing_timeout_s: 10.0
 sim:
   outer_period_s: 0.01
   real_time: false

@@ -19,7 +19,9 @@ from ballbotnav.drivers.sim import SimDriverConfig
 from ballbotnav.model.params import BallbotParams
 from ballbotnav.navigation.graph import GraphConfig
 from ballbotnav.navigation.library import InstantiateConfig
+from ballbotnav.navigation.execution import ExecutionConfig
 from ballbotnav.navigation.planning import PlanConfig
+from ballbotnav.navigation.supervisor import SupervisorConfig
 from ballbotnav.policies.synthesis import PolicyConfig
 from ballbotnav.policies.verification import VerificationConfig
 from ballbotnav.primitives.palette import PaletteConfig
@@ -41,6 +43,8 @@ class Config:
     instantiate: InstantiateConfig = setting(InstantiateConfig(), doc="instantiate: the library over a map")
     graph: GraphConfig = setting(GraphConfig(), doc="graph: the gracefully-prepares relation")
     plan: PlanConfig = setting(PlanConfig(), doc="plan: the criterion and the goal")
+    supervisor: SupervisorConfig = setting(SupervisorConfig(), doc="the hybrid supervisor")
+    execution: ExecutionConfig = setting(ExecutionConfig(), doc="simulate/run: timeouts of a supervised run")
     sim: SimDriverConfig = setting(SimDriverConfig(), doc="the simulated robot driver (simulate, run --driver sim)")
     serial: SerialDriverConfig = setting(SerialDriverConfig(), doc="the serial robot driver (run --driver serial)")
     emulator: EmulatorConfig = setting(EmulatorConfig(), doc="robot-emulator: the simulated robot behind a pseudo-terminal")

@@ -1,0 +1,156 @@
+"""``ballbotnav simulate`` and ``ballbotnav run``: execute a planned tree on a robot."""
+
+from __future__ import annotations
+
+import dataclasses
+import time
+from pathlib import Path
+from typing import Annotated, Literal
+
+import numpy as np
+import typer
+
+from ballbotnav.artifacts import input_record
+from ballbotnav.artifacts.library_io import load_library
+from ballbotnav.artifacts.run_io import RunLogWriter
+from ballbotnav.artifacts.store import open_artifact
+from ballbotnav.artifacts.tree_io import load_tree, upstream_path
+from ballbotnav.drivers.sim import ScriptedForce
+from ballbotnav.cli.common import ConfigOption, JsonOption, check_output, config_from, emit, output_option
+from ballbotnav.errors import ConfigError
+from ballbotnav.navigation.driver import Driver
+from ballbotnav.navigation.execution import RunResult, TickRecord
+from ballbotnav.stages import execute as execute_stage
+from ballbotnav.stages import plan as plan_stage
+from ballbotnav.stages.settings import Config, sections_yaml
+
+TreeArgument = Annotated[Path, typer.Argument(metavar="TREE", help="tree.h5 from plan.")]
+StartOption = Annotated[str | None, typer.Option("--start", help="Start position X,Y[,VX,VY] of the simulated robot.")]
+ForceOption = Annotated[
+    list[str] | None, typer.Option("--push", help="A push T:FX,FY:DURATION (s, N, N, s); repeatable.")
+]
+DragOption = Annotated[
+    list[str] | None, typer.Option("--drag", help="A drag T:FX,FY:DURATION (a longer pull); repeatable.")
+]
+
+
+def simulate_command(
+    tree: TreeArgument,
+    start: StartOption = None,
+    push: ForceOption = None,
+    drag: DragOption = None,
+    config: ConfigOption = None,
+    output: Annotated[Path, output_option("run.h5")] = Path("run.h5"),
+    json: JsonOption = False,
+) -> None:
+    """Execute the tree on the simulated robot, as fast as the computer allows."""
+    settings = config_from(config)
+    settings = dataclasses.replace(settings, sim=dataclasses.replace(settings.sim, real_time=False))
+    _execute(settings, tree, "sim", start, push, drag, None, output, json)
+
+
+def run_command(
+    tree: TreeArgument,
+    driver: Annotated[Literal["sim", "serial"], typer.Option("--driver", help="The robot: sim or serial.")] = "sim",
+    port: Annotated[str | None, typer.Option("--port", help="Serial device of the robot (driver serial).")] = None,
+    start: StartOption = None,
+    push: ForceOption = None,
+    drag: DragOption = None,
+    config: ConfigOption = None,
+    output: Annotated[Path, output_option("run.h5")] = Path("run.h5"),
+    json: JsonOption = False,
+) -> None:
+    """Execute the tree in real time on the simulated robot or a serial-connected one."""
+    settings = config_from(config)
+    if driver == "sim":
+        settings = dataclasses.replace(settings, sim=dataclasses.replace(settings.sim, real_time=True))
+    elif start is not None or push or drag:
+        raise ConfigError("--start, --push and --drag apply to the sim driver only; a real robot starts where it is")
+    _execute(settings, tree, driver, start, push, drag, port, output, json)
+
+
+def _execute(
+    settings: Config,
+    tree_path: Path,
+    driver_name: str,
+    start: str | None,
+    push: list[str] | None,
+    drag: list[str] | None,
+    port: str | None,
+    output: Path,
+    as_json: bool,
+) -> None:
+    check_output(output)
+    tree, tree_artifact = load_tree(tree_path)
+    with open_artifact(upstream_path(tree_artifact, "graph"), "graph") as graph_artifact:
+        library_path = upstream_path(graph_artifact, "library")
+    library, _, _ = load_library(library_path)
+    forces = [execute_stage.parse_force(text, "push") for text in push or ()]
+    forces += [execute_stage.parse_force(text, "drag") for text in drag or ()]
+    robot = _driver(settings, driver_name, start, forces, port)
+    sections = execute_stage.SECTIONS if driver_name == "sim" else execute_stage.SERIAL_SECTIONS
+    log = RunLogWriter(
+        output,
+        driver=driver_name,
+        config_yaml=sections_yaml(settings, *sections),
+        inputs=[input_record(tree_artifact, relative_to=output.parent)],
+    )
+
+    def record(tick: TickRecord) -> None:
+        log.tick(tick.time_s, tick.state, tick.lean_reference, tick.policy)
+        for event in tick.events:
+            log.event(event.time_s, event.kind, event.node, event.reason)
+
+    started = time.perf_counter()
+    try:
+        with robot:
+            result = execute_stage.supervise(settings, library, tree, robot, on_tick=record)
+    except BaseException:
+        log.abort()
+        raise
+    elapsed = time.perf_counter() - started
+    log.finish(result.outcome, result.message, goals_reached=result.goals_reached)
+    _summarise(result, output, elapsed, as_json)
+
+
+def _driver(
+    settings: Config, name: str, start: str | None, forces: list[ScriptedForce], port: str | None
+) -> Driver:
+    if name == "serial":
+        from ballbotnav.drivers.serial_driver import SerialDriver
+
+        serial_config = settings.serial if port is None else dataclasses.replace(settings.serial, port=port)
+        return SerialDriver(config=serial_config)
+    if start is None:
+        raise ConfigError("--start X,Y is needed to place the simulated robot")
+    state = plan_stage.parse_state(start, "--start")
+    return execute_stage.sim_driver(settings, state, forces)
+
+
+def _summarise(result: RunResult, output: Path, elapsed: float, as_json: bool) -> None:
+    lean_deg = np.degrees(np.hypot(result.state[:, 4], result.state[:, 5])) if result.ticks else np.zeros(1)
+    jumps = np.degrees(result.lean_jumps()) if result.ticks > 1 else np.zeros(1)
+    handovers = result.jumps_at("handover") if result.ticks > 1 else np.zeros(0)
+    counts = {kind: result.events.count(kind) for kind in sorted(set(result.events.kind))}
+    summary = {
+        "output": str(output),
+        "outcome": result.outcome,
+        "message": result.message,
+        "duration_s": result.duration_s,
+        "ticks": result.ticks,
+        "final_state": result.state[-1].tolist() if result.ticks else None,
+        "peak_lean_deg": float(lean_deg.max()),
+        "max_lean_ref_jump_deg": float(jumps.max()),
+        "max_handover_jump_deg": float(np.degrees(handovers).max()) if handovers.size else 0.0,
+        "events": counts,
+        "wall_s": elapsed,
+    }
+    final = result.state[-1] if result.ticks else np.zeros(8)
+    text = (
+        f"{result.outcome}: {result.message}\n"
+        f"{result.duration_s:.2f} s of robot time in {elapsed:.2f} s; final position ({final[0]:.3f}, {final[1]:.3f}) m, "
+        f"peak lean {summary['peak_lean_deg']:.2f}°, largest lean-reference step at a handover "
+        f"{summary['max_handover_jump_deg']:.4f}°\n"
+        f"events: {', '.join(f'{k} {v}' for k, v in counts.items()) or 'none'} -> {output}"
+    )
+    emit(summary, as_json=as_json, text=text)

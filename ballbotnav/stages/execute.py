@@ -1,0 +1,75 @@
+"""Stages ``simulate`` and ``run``: the hybrid supervisor executing a tree on a robot.
+
+The supervisor only knows the driver interface; this module picks the driver
+(the simulated robot or the serial link) and streams every tick into the run
+log as it goes.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from collections.abc import Callable, Sequence
+
+import numpy as np
+
+from ballbotnav.drivers.sim import ScriptedForce, SimDriver
+from ballbotnav.errors import ConfigError
+from ballbotnav.navigation.driver import Driver
+from ballbotnav.navigation.execution import ExecutionConfig, RunResult, TickRecord, execute
+from ballbotnav.navigation.library import Library
+from ballbotnav.navigation.planning import PlanTree
+from ballbotnav.navigation.supervisor import Supervisor, SupervisorConfig
+from ballbotnav.stages.settings import Config
+from ballbotnav.types import FloatArray
+
+SECTIONS = ("model", "balancing", "supervisor", "execution", "sim")
+SERIAL_SECTIONS = ("supervisor", "execution", "serial")
+
+
+def parse_force(text: str, kind: str = "push") -> ScriptedForce:
+    """``T:FX,FY:DURATION`` (s, N, N, s) from the command line as a scripted force.
+
+    Raises
+    ------
+    ConfigError
+        If the text does not have that form or a value is not a number.
+    """
+    parts = text.split(":")
+    try:
+        if len(parts) != 3:
+            raise ValueError
+        start = float(parts[0])
+        fx, fy = (float(v) for v in parts[1].split(","))
+        duration = float(parts[2])
+        return ScriptedForce(kind=kind, start_s=start, duration_s=duration, force_xy=(fx, fy))  # type: ignore[arg-type]
+    except ValueError:
+        raise ConfigError(f"--{kind} '{text}': expected T:FX,FY:DURATION (s, N, N, s), e.g. 3:0,40:0.3") from None
+
+
+def sim_driver(config: Config, start: FloatArray, forces: Sequence[ScriptedForce] = ()) -> SimDriver:
+    """The simulated robot at rest (zero lean) at a start position state, with scripted forces."""
+    initial = np.zeros(8)
+    initial[:4] = start
+    plant = dataclasses.replace(
+        config.sim.plant,
+        initial_state=tuple(float(v) for v in initial),
+        forces=tuple(config.sim.plant.forces) + tuple(forces),
+    )
+    return SimDriver(config.model, config.balancing, dataclasses.replace(config.sim, plant=plant))
+
+
+def supervise(
+    config: Config,
+    library: Library,
+    tree: PlanTree,
+    driver: Driver,
+    *,
+    on_tick: Callable[[TickRecord], None] | None = None,
+    stop: Callable[[], bool] | None = None,
+) -> RunResult:
+    """Execute a point-point task: the supervisor follows ``tree`` on ``driver`` until the run ends."""
+    supervisor = Supervisor(library, tree, config.supervisor)
+    return execute(driver, supervisor, config=config.execution, on_tick=on_tick, stop=stop)
+
+
+__all__ = ["ExecutionConfig", "SupervisorConfig", "parse_force", "sim_driver", "supervise"]

@@ -1,0 +1,56 @@
+"""``simulate`` and ``run --driver sim`` on the small lab library: the run log and its outcome."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from ballbotnav.artifacts import open_artifact
+from ballbotnav.artifacts.run_io import read_events
+
+EXIT_USER_ERROR = 2
+GOAL_TOL_M = 0.1
+LEAN_LIMIT_DEG = 5.0
+
+
+@pytest.fixture(scope="module")
+def tree(small_library) -> Path:
+    from ballbotnav.cli.app import main
+
+    _, graph = small_library
+    output = graph.parent / "tree_execute.h5"
+    with pytest.raises(SystemExit) as exit_info:
+        main(["plan", str(graph), "--goal", "2,2", "-o", str(output)])
+    assert exit_info.value.code in (0, None)
+    return output
+
+
+def test_simulate_reaches_the_goal_and_logs_it(run_cli, tree: Path, tmp_path: Path) -> None:
+    output = tmp_path / "run.h5"
+    result = run_cli("simulate", tree, "--start", "3,2", "-o", output, "--json")
+    assert result.code == 0, result.stderr
+    summary = json.loads(result.stdout)
+    assert summary["outcome"] == "reached_goal"
+    assert summary["peak_lean_deg"] <= LEAN_LIMIT_DEG
+    with open_artifact(output, "run") as artifact:
+        state = artifact.read("state")
+        assert artifact.attr("/", "outcome") == "reached_goal" and artifact.attr("/", "driver") == "sim"
+        kinds = [kind for _, kind, _, _ in read_events(artifact)]
+    assert np.hypot(*(state[-1, :2] - [2.0, 2.0])) < GOAL_TOL_M
+    assert "goal_reached" in kinds
+    assert run_cli("check", output).code == 0
+
+
+def test_bad_start_and_force_exit_2(run_cli, tree: Path, tmp_path: Path) -> None:
+    for args, fragment in (
+        (("--start", "1,b"), "not a number"),
+        (("--start", "1,2", "--push", "1:0:0"), "T:FX,FY:DURATION"),
+        ((), "--start"),
+    ):
+        output = tmp_path / "run.h5"
+        result = run_cli("simulate", tree, *args, "-o", output)
+        assert result.code == EXIT_USER_ERROR and fragment in result.stderr, result.stderr
+        assert not output.exists()
