@@ -1,0 +1,403 @@
+"""Run the hybrid supervisor against a robot driver (the ``simulate`` and ``run`` stages).
+
+:func:`execute` is the outer loop of DESIGN.md §3 and §8: every tick it reads
+the robot's state, asks the :class:`~ballbotnav.navigation.supervisor.Supervisor`
+for a lean reference and a mode, sends them through the
+:class:`~ballbotnav.navigation.driver.Driver` interface (never a concrete
+driver) and records the tick. It stops when the task's last goal is reached,
+on a timeout, when the supervisor has been balancing too long (or at once, if
+it does not resume), when the caller asks it to stop, or when the robot drops
+out of navigation (link lost, watchdog, tilt limit). The result is a frozen
+:class:`RunResult`; ticks can also be streamed as they happen to a sink
+(``on_tick``), e.g. a run-file writer that flushes as it goes.
+
+A *mission* supplies the trees: :class:`PointToPoint` has one goal;
+:class:`~ballbotnav.navigation.surveillance.SurveillanceMission` replans at each
+goal change. Every plan made during the run is timed (wall clock) and logged
+as a ``replan`` event.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import time
+from collections.abc import Callable
+from typing import Literal, Protocol
+
+import numpy as np
+
+from ballbotnav.config import setting
+from ballbotnav.navigation.driver import Driver, DriverMode, RobotState
+from ballbotnav.navigation.planning import PlanTree
+from ballbotnav.navigation.supervisor import NO_NODE, Event, EventKind, Status, Supervisor, SupervisorOutput
+from ballbotnav.types import FloatArray
+
+Outcome = Literal["reached_goal", "balancing", "stopped", "timeout"]
+
+OUTCOMES: tuple[str, ...] = ("reached_goal", "balancing", "stopped", "timeout")
+
+EVENT_COLUMNS = ("time_s", "kind", "node", "reason")
+"""Columns of the events table."""
+
+
+@dataclasses.dataclass(frozen=True)
+class ExecutionConfig:
+    """Configuration of a supervised run (the ``execution`` config section)."""
+
+    timeout_s: float = setting(120.0, unit="s", gt=0.0, doc="end the run with outcome 'timeout' after this robot time")
+    balancing_timeout_s: float | None = setting(
+        10.0, unit="s", ge=0.0,
+        doc="end the run with outcome 'balancing' after this long without a policy (null: wait until the timeout)",
+    )
+
+
+class Mission(Protocol):
+    """Where the supervisor's trees come from.
+
+    :meth:`first_tree` is called once before the first tick; :meth:`next_tree`
+    each time the current goal is reached, returning the tree of the next goal
+    or None when the task is complete.
+    """
+
+    def first_tree(self) -> PlanTree:
+        """The tree of the first goal."""
+        ...
+
+    def next_tree(self) -> PlanTree | None:
+        """The tree of the next goal, or None if the task is complete."""
+        ...
+
+
+@dataclasses.dataclass
+class PointToPoint:
+    """A mission with a single, fixed goal tree (no replanning)."""
+
+    tree: PlanTree
+
+    def first_tree(self) -> PlanTree:
+        """The tree."""
+        return self.tree
+
+    def next_tree(self) -> PlanTree | None:
+        """None: one goal only."""
+        return None
+
+
+@dataclasses.dataclass(frozen=True, eq=False)
+class TickRecord:
+    """One recorded tick, as streamed to ``on_tick``.
+
+    Attributes
+    ----------
+    index : int
+        Tick number from 0.
+    time_s : float
+        Robot clock (s).
+    state : ndarray (8,)
+        Measured full state ``[x, y, x', y', roll, pitch, roll', pitch']``.
+    lean_reference : ndarray (2,)
+        Lean reference sent ``[roll, pitch]`` (rad); zero while balancing.
+    policy : int
+        Active node, -1 when none (balancing).
+    policy_time_s : float
+        The active node's timer ``τ`` (s), NaN when none.
+    mode : DriverMode
+        The mode the supervisor asked for.
+    events : tuple[Event, ...]
+        Events of this tick.
+    """
+
+    index: int
+    time_s: float
+    state: FloatArray
+    lean_reference: FloatArray
+    policy: int
+    policy_time_s: float
+    mode: DriverMode
+    events: tuple[Event, ...]
+
+
+@dataclasses.dataclass(frozen=True, eq=False)
+class EventTable:
+    """Events of a run as columns.
+
+    Attributes
+    ----------
+    time_s : ndarray (E,) ; kind : tuple[str, ...] ; node : ndarray (E,) int ; reason : tuple[str, ...]
+    """
+
+    time_s: FloatArray
+    kind: tuple[str, ...]
+    node: np.ndarray
+    reason: tuple[str, ...]
+
+    @classmethod
+    def from_events(cls, events: list[Event] | tuple[Event, ...]) -> EventTable:
+        """Columns of a list of events."""
+        time_s = np.array([e.time_s for e in events], dtype=float)
+        node = np.array([e.node for e in events], dtype=np.int64)
+        time_s.setflags(write=False)
+        node.setflags(write=False)
+        return cls(time_s, tuple(e.kind for e in events), node, tuple(e.reason for e in events))
+
+    def __len__(self) -> int:
+        return int(self.time_s.size)
+
+    def rows(self) -> list[Event]:
+        """The events as :class:`~ballbotnav.navigation.supervisor.Event` objects."""
+        return [Event(float(t), k, int(n), r) for t, k, n, r in zip(self.time_s, self.kind, self.node, self.reason)]  # type: ignore[arg-type]
+
+    def of_kind(self, kind: str) -> list[Event]:
+        """The events of one kind, in order."""
+        return [e for e in self.rows() if e.kind == kind]
+
+    def count(self, kind: str) -> int:
+        """How many events of one kind."""
+        return sum(1 for k in self.kind if k == kind)
+
+
+@dataclasses.dataclass(frozen=True, eq=False)
+class RunResult:
+    """What a supervised run recorded.
+
+    Attributes
+    ----------
+    t : ndarray (T,)
+        Robot time of each tick (s).
+    state : ndarray (T, 8)
+        Measured full state at each tick.
+    lean_ref : ndarray (T, 2)
+        Lean reference sent at each tick (rad); zero while balancing.
+    policy : ndarray (T,) int
+        Active node at each tick, -1 while balancing.
+    policy_time : ndarray (T,)
+        The active node's timer ``τ`` at each tick (s), NaN while balancing.
+    events : EventTable
+        Every event, with time, kind, node and reason.
+    outcome : {"reached_goal", "balancing", "stopped", "timeout"}
+    message : str
+        One line on why the run ended.
+    goals_reached : int
+        Goals reached (1 for a successful point-point run; goals × loops for surveillance).
+    replan_time_s : ndarray (R,)
+        Robot time of each plan made by the mission (s).
+    replan_wall_s : ndarray (R,)
+        Wall time each of those plans took (s).
+    goal_nodes : ndarray (R,) int
+        Goal node of each of those plans.
+    """
+
+    t: FloatArray
+    state: FloatArray
+    lean_ref: FloatArray
+    policy: np.ndarray
+    policy_time: FloatArray
+    events: EventTable
+    outcome: Outcome
+    message: str
+    goals_reached: int
+    replan_time_s: FloatArray
+    replan_wall_s: FloatArray
+    goal_nodes: np.ndarray
+
+    def __post_init__(self) -> None:
+        if self.outcome not in OUTCOMES:
+            raise ValueError(f"run outcome must be one of {', '.join(OUTCOMES)}, got {self.outcome!r}")
+        count = np.asarray(self.t).size
+        for name, shape in (("t", (count,)), ("state", (count, 8)), ("lean_ref", (count, 2)), ("policy", (count,)),
+                            ("policy_time", (count,)),
+                            ("replan_time_s", None), ("replan_wall_s", None), ("goal_nodes", None)):
+            value = np.array(getattr(self, name), dtype=np.int64 if name in ("policy", "goal_nodes") else float)
+            if shape is not None and value.shape != shape:
+                raise ValueError(f"run {name} must have shape {shape}, got {value.shape}")
+            value.setflags(write=False)
+            object.__setattr__(self, name, value)
+
+    @property
+    def success(self) -> bool:
+        """The last goal was reached."""
+        return self.outcome == "reached_goal"
+
+    @property
+    def ticks(self) -> int:
+        """Number of recorded ticks T."""
+        return int(self.t.size)
+
+    @property
+    def duration_s(self) -> float:
+        """Robot time from the first to the last tick (s)."""
+        return float(self.t[-1] - self.t[0]) if self.ticks else 0.0
+
+    def lean_jumps(self) -> FloatArray:
+        """(T - 1,) size of the change of the lean reference from each tick to the next (rad)."""
+        return np.linalg.norm(np.diff(self.lean_ref, axis=0), axis=1)
+
+    def jumps_at(self, kind: EventKind) -> FloatArray:
+        """Lean-reference change (rad) into each tick where an event of ``kind`` happened (first tick excluded)."""
+        ticks = np.searchsorted(self.t, np.array([e.time_s for e in self.events.of_kind(kind)]))
+        ticks = np.unique(ticks[(ticks > 0) & (ticks < self.ticks)])
+        return self.lean_jumps()[ticks - 1]
+
+
+def _tree_events(time_s: float, tree: PlanTree, wall_s: float, what: str) -> Event:
+    goal = ", ".join(f"{v:g}" for v in tree.goal_state)
+    return Event(time_s, "replan", tree.goal_node, f"{what} for goal ({goal}) in {1e3 * wall_s:.2f} ms")
+
+
+def execute(
+    driver: Driver,
+    supervisor: Supervisor,
+    mission: Mission | None = None,
+    config: ExecutionConfig | None = None,
+    *,
+    stop: Callable[[], bool] | None = None,
+    on_tick: Callable[[TickRecord], None] | None = None,
+) -> RunResult:
+    """Run a supervised task on a robot until it ends (see the module docstring).
+
+    Parameters
+    ----------
+    driver
+        The robot (any :class:`~ballbotnav.navigation.driver.Driver`); its
+        current state is the start. It is left balancing (or stopped, if the
+        caller asked to stop); it is not closed.
+    supervisor
+        The supervisor; with a mission it is reset to the mission's first tree.
+    mission
+        Where the trees come from; None: :class:`PointToPoint` on the
+        supervisor's tree.
+    config
+        Timeouts (defaults if None).
+    stop
+        Polled once per tick; True ends the run with outcome ``"stopped"``.
+    on_tick
+        Called with each :class:`TickRecord` as soon as the tick is done.
+
+    Returns
+    -------
+    RunResult
+    """
+    cfg = config or ExecutionConfig()
+    plan = mission if mission is not None else PointToPoint(supervisor.tree)
+    log: list[Event] = []
+    times: list[float] = []
+    states: list[FloatArray] = []
+    leans: list[FloatArray] = []
+    policies: list[int] = []
+    taus: list[float] = []
+    replans: list[tuple[float, float, int]] = []
+    state = driver.read_state()
+    t_begin = state.time_s
+    pending: list[Event] = []
+    if mission is not None:
+        wall = time.perf_counter()
+        tree = plan.first_tree()
+        wall = time.perf_counter() - wall
+        replans.append((t_begin, wall, tree.goal_node))
+        pending.append(_tree_events(t_begin, tree, wall, "planned"))
+        supervisor.reset(tree)
+    goals = 0
+    mode: DriverMode | None = None
+    balancing_since: float | None = None
+    outcome: Outcome | None = None
+    message = ""
+    index = 0
+    while outcome is None:
+        t = state.time_s
+        tick_events, pending = pending, []
+        if index > 0 and mode is DriverMode.NAVIGATE and not state.navigating:
+            why = "the link to the robot was lost" if not state.link_ok else (
+                f"the robot left navigation (mode {state.mode.value}, "
+                f"flags {', '.join(sorted(state.faults)) or 'none'})"
+            )
+            outcome, message = "stopped", f"{why} at t = {t - t_begin:.2f} s"
+            tick_events.append(Event(t, "stopped", supervisor.node, message))
+            out_lean, out_node, out_mode, out_tau = np.zeros(2), NO_NODE, state.mode, float("nan")
+        else:
+            out = supervisor.step(t, state)
+            tick_events.extend(out.events)
+            while out.reached_goal:
+                goals += 1
+                wall = time.perf_counter()
+                following = plan.next_tree()
+                wall = time.perf_counter() - wall
+                if following is None:
+                    outcome, message = "reached_goal", f"goal reached at t = {t - t_begin:.2f} s ({goals} goal(s))"
+                    break
+                replans.append((t, wall, following.goal_node))
+                tick_events.append(_tree_events(t, following, wall, "replanned"))
+                out = supervisor.retarget(following, t, state)
+                tick_events.extend(out.events)
+            if outcome is None and out.mode is not mode:
+                if not driver.set_mode(out.mode):
+                    outcome, message = "stopped", f"the robot refused mode {out.mode.value} at t = {t - t_begin:.2f} s"
+                    tick_events.append(Event(t, "stopped", out.node, message))
+                mode = out.mode
+            if outcome is None and out.mode is DriverMode.NAVIGATE:
+                driver.send_lean_reference(out.lean_reference)
+            if out.node == NO_NODE:
+                balancing_since = t if balancing_since is None else balancing_since
+            else:
+                balancing_since = None
+            if outcome is None:
+                outcome, message = _check_end(cfg, supervisor, out, t - t_begin, balancing_since, t, stop)
+                if outcome is not None:
+                    kind: EventKind = "timeout" if outcome == "timeout" else "stopped"
+                    tick_events.append(Event(t, kind, out.node, message))
+            out_lean, out_node, out_mode, out_tau = np.array(out.lean_reference), out.node, out.mode, out.policy_time_s
+        record = TickRecord(index, t, state.full_state, out_lean, out_node, out_tau, out_mode, tuple(tick_events))
+        times.append(t)
+        states.append(record.state)
+        leans.append(out_lean)
+        policies.append(out_node)
+        taus.append(out_tau)
+        log.extend(tick_events)
+        if on_tick is not None:
+            on_tick(record)
+        if outcome is None:
+            state = driver.wait_next_tick()
+            index += 1
+    _leave(driver, outcome)
+    replan = np.array(replans, dtype=float).reshape(-1, 3)
+    return RunResult(
+        t=np.array(times), state=np.array(states).reshape(-1, 8), lean_ref=np.array(leans).reshape(-1, 2),
+        policy=np.array(policies, dtype=np.int64), policy_time=np.array(taus, dtype=float), events=EventTable.from_events(log), outcome=outcome,
+        message=message, goals_reached=goals, replan_time_s=replan[:, 0], replan_wall_s=replan[:, 1],
+        goal_nodes=replan[:, 2].astype(np.int64),
+    )
+
+
+def _check_end(
+    cfg: ExecutionConfig,
+    supervisor: Supervisor,
+    out: SupervisorOutput,
+    elapsed: float,
+    balancing_since: float | None,
+    t: float,
+    stop: Callable[[], bool] | None,
+) -> tuple[Outcome | None, str]:
+    if stop is not None and stop():
+        return "stopped", f"stop requested at t = {elapsed:.2f} s"
+    if out.status is Status.BALANCING and balancing_since is not None:
+        waited = t - balancing_since
+        if not supervisor.config.resume_from_balancing:
+            return "balancing", f"no policy contains the state at t = {elapsed:.2f} s; the robot balances"
+        if cfg.balancing_timeout_s is not None and waited >= cfg.balancing_timeout_s:
+            return "balancing", (
+                f"no policy contained the state for {waited:.2f} s (t = {elapsed:.2f} s); the robot balances"
+            )
+    if elapsed >= cfg.timeout_s:
+        if out.status is Status.BALANCING:
+            return "balancing", f"timeout after {elapsed:.2f} s while balancing"
+        return "timeout", f"goal not reached within {cfg.timeout_s:g} s"
+    return None, ""
+
+
+def _leave(driver: Driver, outcome: Outcome | None) -> None:
+    """Leave the robot balancing (stopped if the run was stopped)."""
+    state = driver.read_state()
+    if not state.link_ok:
+        return
+    target = DriverMode.STOP if outcome == "stopped" else DriverMode.BALANCE
+    if state.mode is not target and state.mode is not DriverMode.STOP:
+        driver.set_mode(target)

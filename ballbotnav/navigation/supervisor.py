@@ -1,0 +1,402 @@
+"""The hybrid supervisor (DESIGN.md §7): a pure state machine over a plan tree.
+
+Each tick the caller hands :meth:`Supervisor.step` the robot's clock and its
+measured state; the supervisor answers with a lean reference, the driver mode
+it wants and the events of the tick. It does no I/O and never sleeps, so it
+runs the same against the simulator, the serial link or a test's scripted
+states (:mod:`ballbotnav.navigation.execution` connects it to a driver).
+
+Rules
+-----
+* **Timer.** The active policy ``k`` started at ``t0`` runs on its own clock
+  ``τ = t - t0``; its lean reference is its tracking law
+  ``lean(τ) + K(τ) (c(τ) - s)`` (the policy holds its end values for ``τ > t_f``).
+* **Start.** A policy starts only when the state is in its start domain ``S``.
+* **Handover.** A policy ends when ``τ >= t_f`` *and* the state is in its goal
+  domain ``G``; the tree's next node then starts (``G ⊂ S`` makes its start
+  condition hold). Its timer starts at the nominal end ``t0 + t_f`` when the
+  handover comes within ``schedule_window_s`` of it, so planned trajectories
+  join without a phase shift; a late handover starts at the current time.
+* **Domain exit.** Every tick checks ``s ∈ D'(τ)``; on an exit (or when the
+  goal domain has not been reached ``goal_wait_s`` after the timer ran out)
+  the supervisor switches, discretely, to the node of lowest cost-to-go whose
+  start domain contains the state — found through the library's start-domain
+  index (:class:`~ballbotnav.navigation.planning_lookup.StartLookup`), not by
+  a scan. The tree already holds that node's path: no replanning.
+* **Balancing.** If no start domain that can reach the goal contains the state,
+  the supervisor asks for BALANCE mode (zero lean reference; the robot holds
+  its position). *Choice:* with ``resume_from_balancing`` (the default) it
+  keeps looking every tick and resumes as soon as some such start domain
+  contains the state again — a robot that was dragged off its funnel and let
+  go picks its task up again once it settles near the library's trims; with
+  it off, balancing ends the task, as in the paper. The execution layer
+  decides how long to wait (:class:`~ballbotnav.navigation.execution.ExecutionConfig`).
+* **Goal.** When the goal node (a trim) ends — timer run out, state in its goal
+  domain — the supervisor reports ``reached_goal`` and asks for BALANCE. A
+  task with moving goals (surveillance) calls :meth:`Supervisor.retarget`
+  with the next tree in the same tick, which hands over from the goal node
+  along the new tree as an ordinary handover.
+
+Every change is an :class:`Event` with time, kind, node and a reason.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import enum
+from typing import Literal
+
+import numpy as np
+from numpy.typing import ArrayLike
+
+from ballbotnav.config import setting
+from ballbotnav.navigation.driver import DriverMode, RobotState
+from ballbotnav.navigation.library import Library
+from ballbotnav.navigation.planning import PlanTree
+from ballbotnav.navigation.planning_lookup import StartLookup
+from ballbotnav.policies.policy import Policy
+from ballbotnav.types import FloatArray, PositionState
+
+EventKind = Literal[
+    "start", "handover", "domain_exit", "switch", "balancing", "resume", "goal_reached",
+    "replan", "stopped", "timeout",
+]
+"""Kinds of logged events; the last three are added by the execution layer."""
+
+EVENT_KINDS: tuple[str, ...] = (
+    "start", "handover", "domain_exit", "switch", "balancing", "resume", "goal_reached",
+    "replan", "stopped", "timeout",
+)
+
+TIME_EPS_S = 1e-9
+"""A timer within this of its duration has run out."""
+
+NO_NODE = -1
+"""Node id meaning "no policy" (balancing, idle or at the goal)."""
+
+
+@dataclasses.dataclass(frozen=True)
+class SupervisorConfig:
+    """Configuration of the hybrid supervisor (the ``supervisor`` config section)."""
+
+    resume_from_balancing: bool = setting(
+        True, doc="keep looking for a start domain while balancing and resume the task (false: balancing ends it)"
+    )
+    goal_wait_s: float = setting(
+        2.0, unit="s", gt=0.0,
+        doc="after the timer ran out, wait this long for the goal domain before switching as on a domain exit",
+    )
+    schedule_window_s: float = setting(
+        0.05, unit="s", ge=0.0,
+        doc="a handover this soon after the timer ran out starts the next timer at the nominal end time",
+    )
+
+
+class Status(enum.Enum):
+    """What the supervisor is doing."""
+
+    IDLE = "idle"
+    """No tick yet."""
+    RUNNING = "running"
+    """A policy is active."""
+    BALANCING = "balancing"
+    """No start domain contains the state; the robot balances."""
+    AT_GOAL = "at_goal"
+    """The goal node has ended inside its goal domain."""
+
+
+@dataclasses.dataclass(frozen=True)
+class Event:
+    """One logged change of the supervisor or the task.
+
+    Attributes
+    ----------
+    time_s : float
+        Robot clock (s).
+    kind : str
+        One of :data:`EVENT_KINDS`.
+    node : int
+        The node concerned (the one started, left or reached); -1 for none.
+    reason : str
+        One line saying why.
+    """
+
+    time_s: float
+    kind: EventKind
+    node: int
+    reason: str
+
+
+@dataclasses.dataclass(frozen=True, eq=False)
+class SupervisorOutput:
+    """What the supervisor answers in one tick.
+
+    Attributes
+    ----------
+    time_s : float
+        The tick's robot time (s).
+    lean_reference : ndarray (2,)
+        ``[roll, pitch]`` (rad) to send while in NAVIGATE; zero otherwise.
+    mode : DriverMode
+        NAVIGATE while a policy runs, BALANCE otherwise.
+    node : int
+        The active node, -1 when none.
+    policy_time_s : float
+        The active node's timer ``τ`` (s), NaN when none.
+    events : tuple[Event, ...]
+        What happened in this tick, in order.
+    reached_goal : bool
+        The goal node ended inside its goal domain in this tick.
+    status : Status
+        The supervisor's status after the tick.
+    """
+
+    time_s: float
+    lean_reference: FloatArray
+    mode: DriverMode
+    node: int
+    policy_time_s: float
+    events: tuple[Event, ...]
+    reached_goal: bool
+    status: Status
+
+
+def _position(state: RobotState | ArrayLike) -> PositionState:
+    if isinstance(state, RobotState):
+        return state.position
+    s = np.asarray(state, dtype=float).reshape(-1)
+    if s.size not in (4, 8):
+        raise ValueError(f"state must be a RobotState, a (4,) position state or an (8,) full state, got {s.size}")
+    return s[:4]
+
+
+class Supervisor:
+    """The hybrid supervisor over one library and plan tree (see the module docstring).
+
+    Parameters
+    ----------
+    library
+        The library the tree's nodes index.
+    tree
+        The plan tree to follow.
+    config
+        Supervisor settings (defaults if None).
+    lookup
+        The library's start-domain index (built here if None; pass one to
+        share it with a :class:`~ballbotnav.navigation.planning.Planner`).
+
+    Notes
+    -----
+    The object holds the state machine's state (it is the one mutable part of
+    the navigation layer); placed policies are built on demand and cached.
+    """
+
+    def __init__(
+        self,
+        library: Library,
+        tree: PlanTree,
+        config: SupervisorConfig | None = None,
+        *,
+        lookup: StartLookup | None = None,
+    ) -> None:
+        if tree.nodes != len(library):
+            raise ValueError(f"tree has {tree.nodes} nodes but the library has {len(library)} instances")
+        self.library = library
+        self.config = config or SupervisorConfig()
+        self.lookup = lookup if lookup is not None else StartLookup.build(library)
+        self._tree = tree
+        self._status = Status.IDLE
+        self._node = NO_NODE
+        self._t0 = 0.0
+        self._policies: dict[int, Policy] = {}
+
+    # ------------------------------------------------------------------ read-only view
+    @property
+    def tree(self) -> PlanTree:
+        """The tree being followed."""
+        return self._tree
+
+    @property
+    def status(self) -> Status:
+        """The current status."""
+        return self._status
+
+    @property
+    def node(self) -> int:
+        """The active node (at the goal: the goal node), -1 when none."""
+        return self._node
+
+    @property
+    def started_at(self) -> float:
+        """Robot time (s) at which the active node's timer started."""
+        return self._t0
+
+    def policy(self, node: int) -> Policy:
+        """The placed policy of ``node`` (cached)."""
+        node = int(node)
+        found = self._policies.get(node)
+        if found is None:
+            found = self.library.instance(node)
+            self._policies[node] = found
+        return found
+
+    def reset(self, tree: PlanTree | None = None) -> None:
+        """Forget the task's progress (back to IDLE), optionally with a new tree."""
+        if tree is not None:
+            if tree.nodes != len(self.library):
+                raise ValueError(f"tree has {tree.nodes} nodes but the library has {len(self.library)} instances")
+            self._tree = tree
+        self._status = Status.IDLE
+        self._node = NO_NODE
+        self._t0 = 0.0
+
+    # ------------------------------------------------------------------ ticks
+    def step(self, time_s: float, state: RobotState | ArrayLike) -> SupervisorOutput:
+        """Advance the state machine by one tick.
+
+        Parameters
+        ----------
+        time_s
+            The robot's clock (s); must not decrease.
+        state
+            The measured state: a :class:`~ballbotnav.navigation.driver.RobotState`,
+            a (4,) position state or an (8,) full state.
+
+        Returns
+        -------
+        SupervisorOutput
+        """
+        t = float(time_s)
+        s = _position(state)
+        events: list[Event] = []
+        reached = False
+        if self._status is Status.IDLE:
+            self._search(t, s, events, "initial state")
+        elif self._status is Status.RUNNING:
+            reached = self._run(t, s, events)
+        elif self._status is Status.BALANCING and self.config.resume_from_balancing:
+            self._search(t, s, events, "state while balancing")
+        return self._output(t, s, events, reached)
+
+    def retarget(self, tree: PlanTree, time_s: float, state: RobotState | ArrayLike) -> SupervisorOutput:
+        """Follow a new tree (a new goal) from now on and re-answer the current tick.
+
+        At the goal of the old tree the goal node hands over along the new
+        tree exactly as in an ordinary handover (nominal schedule). A running
+        policy finishes and then follows the new tree. While balancing, the
+        new tree is searched at once.
+
+        Returns
+        -------
+        SupervisorOutput
+            The answer for this tick (replacing the one :meth:`step` gave).
+        """
+        if tree.nodes != len(self.library):
+            raise ValueError(f"tree has {tree.nodes} nodes but the library has {len(self.library)} instances")
+        t = float(time_s)
+        s = _position(state)
+        self._tree = tree
+        events: list[Event] = []
+        reached = False
+        if self._status is Status.AT_GOAL:
+            node = self._node
+            if node == tree.goal_node:
+                events.append(Event(t, "goal_reached", node, "the new goal node is the node just completed"))
+                reached = True
+            else:
+                self._status = Status.RUNNING
+                reached = self._complete(t, s, events, self._t0 + self.policy(node).duration_s)
+        elif self._status is Status.BALANCING:
+            self._search(t, s, events, "state while balancing")
+        elif self._status is Status.IDLE:
+            self._search(t, s, events, "initial state")
+        return self._output(t, s, events, reached)
+
+    # ------------------------------------------------------------------ internals
+    def _start(self, node: int, start_s: float) -> None:
+        self._status = Status.RUNNING
+        self._node = int(node)
+        self._t0 = float(start_s)
+
+    def _search(self, t: float, s: PositionState, events: list[Event], what: str) -> None:
+        """Start the best node whose start domain contains ``s``, or balance."""
+        candidates = self.lookup.containing(s)
+        best = self._tree.best(candidates)
+        previous = self._status
+        if best >= 0:
+            kind: EventKind = {Status.IDLE: "start", Status.BALANCING: "resume"}.get(previous, "switch")
+            cost = self._tree.cost_to_go[best]
+            events.append(Event(
+                t, kind, best,
+                f"{what} is in the start domain of {len(candidates)} node(s); lowest cost-to-go {cost:.3f} "
+                f"({self._tree.criterion}) is {self._describe(best)}",
+            ))
+            self._start(best, t)
+            return
+        self._node = NO_NODE
+        if previous is not Status.BALANCING:
+            self._status = Status.BALANCING
+            reason = (
+                f"{what} is in no start domain" if candidates.size == 0
+                else f"{what} is only in start domains of {candidates.size} node(s) that cannot reach the goal"
+            )
+            events.append(Event(t, "balancing", NO_NODE, reason))
+
+    def _run(self, t: float, s: PositionState, events: list[Event]) -> bool:
+        node = self._node
+        policy = self.policy(node)
+        tau = t - self._t0
+        ended = tau >= policy.duration_s - TIME_EPS_S
+        if ended and float(policy.levels(policy.duration_s, s)[0]) <= 1.0:
+            return self._complete(t, s, events, self._t0 + policy.duration_s)
+        level = float(policy.levels(min(max(tau, 0.0), policy.duration_s), s, outer=True)[0])
+        if level > 1.0:
+            events.append(Event(t, "domain_exit", node, f"left D'(t) of {self._describe(node)} at tau = {tau:.3f} s "
+                                                        f"(level {level:.3f})"))
+            self._search(t, s, events, "exit state")
+        elif ended and tau - policy.duration_s > self.config.goal_wait_s:
+            events.append(Event(t, "domain_exit", node, f"goal domain of {self._describe(node)} not reached "
+                                                        f"{self.config.goal_wait_s:g} s after its timer ran out"))
+            self._search(t, s, events, "state")
+        return False
+
+    def _complete(self, t: float, s: PositionState, events: list[Event], end_s: float) -> bool:
+        """The active node ended in its goal domain: goal, handover or search."""
+        node = self._node
+        tree = self._tree
+        if node == tree.goal_node:
+            self._status = Status.AT_GOAL
+            self._t0 = end_s - self.policy(node).duration_s
+            events.append(Event(t, "goal_reached", node, f"goal node {self._describe(node)} ended in its goal domain"))
+            return True
+        following = int(tree.next[node])
+        if following < 0:
+            self._search(t, s, events, f"end state of {self._describe(node)} (no next node in the tree)")
+            return False
+        start = self.policy(following)
+        if float(start.levels(0.0, s)[0]) > 1.0:
+            self._search(t, s, events, f"end state of {self._describe(node)} (not in the next node's start domain)")
+            return False
+        start_s = end_s if t - end_s <= self.config.schedule_window_s else t
+        events.append(Event(t, "handover", following, f"{self._describe(node)} ended in its goal domain; "
+                                                     f"next in the tree is {self._describe(following)}"))
+        self._start(following, start_s)
+        return False
+
+    def _output(self, t: float, s: PositionState, events: list[Event], reached: bool) -> SupervisorOutput:
+        if self._status is Status.RUNNING:
+            tau = t - self._t0
+            lean = self.policy(self._node).lean_reference(tau, s)
+            mode, node = DriverMode.NAVIGATE, self._node
+        else:
+            lean, mode, node, tau = np.zeros(2), DriverMode.BALANCE, NO_NODE, float("nan")
+        lean.setflags(write=False)
+        return SupervisorOutput(
+            time_s=t, lean_reference=lean, mode=mode, node=node, policy_time_s=tau, events=tuple(events),
+            reached_goal=reached, status=self._status,
+        )
+
+    def _describe(self, node: int) -> str:
+        lib = self.library
+        x, y = lib.origin[node]
+        return f"node {node} ({lib.palette[int(lib.policy[node])]} at ({x:g}, {y:g}), {90 * int(lib.turns[node])} deg)"
