@@ -381,6 +381,43 @@ serial:
   tick_period_s: 0.01
   heartbeat_period_s: 0.02
   connect_timeout_s: 2.0
+demo:
+  map: lab.yaml
+  surveillance_map: lab_loop.yaml
+  goal: [2.0, 2.0]
+  starts:
+  - x: 0.5
+    y: 0.5
+  - x: 3.0
+    y: 0.5
+  - x: 0.5
+    y: 3.0
+  - x: 3.0
+    y: 3.0
+  drag_start:
+    x: 3.0
+    y: 3.0
+  drag:
+    kind: drag
+    start_s: 4.0
+    duration_s: 0.8
+    force_xy: [0.0, 40.0]
+    ramp_s: 0.1
+  surveillance_start:
+    x: 0.5
+    y: 0.5
+  surveillance:
+    goals:
+    - position: [2.0, 0.5]
+      velocity: [0.5, 0.0]
+    - position: [3.0, 2.0]
+      velocity: [0.0, 0.5]
+    - position: [1.5, 3.0]
+      velocity: [-0.5, 0.0]
+    - position: [0.5, 1.5]
+      velocity: [0.0, -0.5]
+    loops: 5
+  animation: true
 emulator:
   time_scale: 1.0
   report_period_s: 0.005

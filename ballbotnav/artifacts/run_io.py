@@ -13,6 +13,7 @@ with outcome ``running``.
 from __future__ import annotations
 
 import contextlib
+import dataclasses
 import datetime as _dt
 import json
 import os
@@ -164,3 +165,58 @@ def read_events(artifact: Artifact) -> list[tuple[float, str, int, str]]:
         (float(row["time_s"]), row["kind"].decode(), int(row["node"]), row["reason"].decode("utf-8", "replace"))
         for row in table
     ]
+
+
+@dataclasses.dataclass(frozen=True, eq=False)
+class RunLog:
+    """A run read back from a ``run`` artifact (plots accept it like a live run result).
+
+    Attributes
+    ----------
+    t, state, lean_ref, policy
+        As in docs/artifacts.md.
+    events : EventRows
+        Columns ``time_s``, ``kind``, ``node``, ``reason``.
+    outcome, driver, message : str
+    """
+
+    t: np.ndarray
+    state: np.ndarray
+    lean_ref: np.ndarray
+    policy: np.ndarray
+    events: EventRows
+    outcome: str
+    driver: str
+    message: str
+
+
+@dataclasses.dataclass(frozen=True, eq=False)
+class EventRows:
+    """The events table as aligned columns."""
+
+    time_s: np.ndarray
+    kind: tuple[str, ...]
+    node: np.ndarray
+    reason: tuple[str, ...]
+
+
+def read_run(artifact: Artifact) -> RunLog:
+    """The :class:`RunLog` of an open ``run`` artifact (complete or ``.partial``)."""
+    rows = read_events(artifact)
+    events = EventRows(
+        time_s=np.array([r[0] for r in rows], dtype=float),
+        kind=tuple(r[1] for r in rows),
+        node=np.array([r[2] for r in rows], dtype=np.int64),
+        reason=tuple(r[3] for r in rows),
+    )
+    attrs = artifact.attrs("/")
+    return RunLog(
+        t=artifact.read("t"),
+        state=artifact.read("state"),
+        lean_ref=artifact.read("lean_ref"),
+        policy=artifact.read("policy"),
+        events=events,
+        outcome=str(attrs.get("outcome", RUNNING)),
+        driver=str(attrs.get("driver", "")),
+        message=str(attrs.get("message", "")),
+    )

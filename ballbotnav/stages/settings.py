@@ -25,6 +25,7 @@ from ballbotnav.navigation.supervisor import SupervisorConfig
 from ballbotnav.policies.synthesis import PolicyConfig
 from ballbotnav.policies.verification import VerificationConfig
 from ballbotnav.primitives.palette import PaletteConfig
+from ballbotnav.stages.scenario import DemoConfig
 
 DEFAULTS_SOURCE = "<built-in defaults>"
 
@@ -47,6 +48,7 @@ class Config:
     execution: ExecutionConfig = setting(ExecutionConfig(), doc="simulate/run: timeouts of a supervised run")
     sim: SimDriverConfig = setting(SimDriverConfig(), doc="the simulated robot driver (simulate, run --driver sim)")
     serial: SerialDriverConfig = setting(SerialDriverConfig(), doc="the serial robot driver (run --driver serial)")
+    demo: DemoConfig = setting(DemoConfig(), doc="demo: the lab scenario and the paper's three experiments")
     emulator: EmulatorConfig = setting(EmulatorConfig(), doc="robot-emulator: the simulated robot behind a pseudo-terminal")
 
 
