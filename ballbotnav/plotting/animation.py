@@ -1,0 +1,245 @@
+"""An animation of a run: the robot's disc, its active domain and its trail.
+
+:func:`animate_run` builds the animation (a
+:class:`matplotlib.animation.FuncAnimation` on a detached Agg figure);
+:func:`save_animation` writes it as an animated GIF (Pillow) or, when
+``ffmpeg`` is on the PATH, as MP4, atomically. Frames are taken every
+``1 / fps`` seconds of robot time, at most ``max_frames`` of them: a run
+longer than ``max_frames / fps`` seconds plays faster than real time, and the
+title shows the robot time of every frame.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import os
+import shutil
+from collections.abc import Callable
+from pathlib import Path
+
+import numpy as np
+from matplotlib.animation import FFMpegWriter, FuncAnimation, PillowWriter
+from matplotlib.figure import Figure
+from matplotlib.patches import Circle, Polygon
+
+from ballbotnav.errors import ConfigError
+from ballbotnav.model.params import BallbotParams
+from ballbotnav.navigation.library import Library
+from ballbotnav.navigation.occupancy import OccupancyMap
+from ballbotnav.plotting.axes import GOAL_COLOR, label_plane, new_figure
+from ballbotnav.plotting.mapview import draw_map
+from ballbotnav.plotting.run_data import RunArrays, RunLike
+from ballbotnav.plotting.save import check_target, write_atomically
+from ballbotnav.plotting.shadows import OUTLINE_POINTS, policy_shadows
+
+DEFAULT_FPS = 15.0
+"""Frames per second of robot time (and of playback)."""
+
+MAX_FRAMES = 200
+"""Most frames of one animation."""
+
+ANIMATION_FORMATS = (".gif", ".mp4")
+"""Suffixes :func:`save_animation` writes (.mp4 needs ffmpeg)."""
+
+ACTIVE_COLOR = "tab:blue"
+BALANCING_COLOR = "0.55"
+DOMAIN_COLOR = "tab:orange"
+
+
+@dataclasses.dataclass(frozen=True, eq=False)
+class RunAnimation:
+    """A run's animation, ready to save.
+
+    Attributes
+    ----------
+    figure : Figure
+        The figure the frames are drawn on.
+    draw_frame : callable
+        ``draw_frame(i)`` updates the figure's artists to frame ``i``.
+    fps : float
+        Playback frames per second.
+    ticks : ndarray (F,) int
+        Run tick shown in each frame.
+    times : ndarray (F,)
+        Robot time of each frame (s).
+    """
+
+    figure: Figure
+    draw_frame: Callable[[int], tuple]
+    fps: float
+    ticks: np.ndarray
+    times: np.ndarray
+
+    @property
+    def frames(self) -> int:
+        """Number of frames F."""
+        return int(self.ticks.size)
+
+    def func_animation(self) -> FuncAnimation:
+        """A :class:`~matplotlib.animation.FuncAnimation` of the frames, e.g. for ``to_jshtml`` or a GUI canvas."""
+        return FuncAnimation(self.figure, self.draw_frame, frames=self.frames, interval=1000.0 / self.fps,
+                             blit=False, repeat=False, cache_frame_data=False)
+
+
+def frame_ticks(t: np.ndarray, fps: float = DEFAULT_FPS, max_frames: int = MAX_FRAMES) -> np.ndarray:
+    """Tick indices (F,) of the frames: one every ``1 / fps`` s of robot time, at most ``max_frames``, ends included."""
+    if not fps > 0.0:
+        raise ValueError(f"fps must be > 0, got {fps}")
+    if int(max_frames) < 1:
+        raise ValueError(f"max_frames must be >= 1, got {max_frames}")
+    t = np.asarray(t, dtype=float)
+    duration = float(t[-1] - t[0])
+    count = int(min(max(np.floor(duration * fps) + 1, 1), int(max_frames)))
+    wanted = np.linspace(t[0], t[-1], count) if count > 1 else t[:1]
+    ticks = np.minimum(np.searchsorted(t, wanted - 1e-12, side="left"), t.size - 1)
+    return np.unique(ticks)
+
+
+def animate_run(
+    run: RunLike,
+    library: Library | None = None,
+    occupancy: OccupancyMap | None = None,
+    *,
+    fps: float = DEFAULT_FPS,
+    max_frames: int = MAX_FRAMES,
+    footprint_radius_m: float | None = None,
+    trail_s: float | None = None,
+    figsize: tuple[float, float] = (5.0, 5.0),
+    dpi: float = 80.0,
+) -> RunAnimation:
+    """Build the animation of a run.
+
+    Each frame shows the map, the whole path faintly, the trail travelled so
+    far (the last ``trail_s`` seconds, or all of it), the robot as a disc of
+    the footprint radius (blue while a policy runs, grey while balancing) and,
+    on top, the XY shadow of the active policy's domain ``D(t)`` (orange) at
+    the policy's own time.
+
+    Parameters
+    ----------
+    run
+        A run-like object (:class:`~ballbotnav.plotting.run_data.RunLike`).
+    library
+        The library the run's node ids index; None: no active domain.
+    occupancy
+        The map; None: no map.
+    fps
+        Frames per second of robot time, and of playback.
+    max_frames
+        Cap on the number of frames (longer runs are subsampled more).
+    footprint_radius_m
+        Radius of the robot disc and of the margin around obstacles (m);
+        None: the model's footprint radius.
+    trail_s
+        Length of the trail (s); None: from the start.
+    figsize, dpi
+        Size (in) and resolution of the frames.
+
+    Returns
+    -------
+    RunAnimation
+    """
+    data = RunArrays.of(run)
+    ticks = frame_ticks(data.t, fps, max_frames)
+    radius = BallbotParams().footprint_radius_m if footprint_radius_m is None else float(footprint_radius_m)
+    figure = new_figure(figsize, dpi=dpi, layout=None)
+    ax = figure.add_subplot()
+    if occupancy is not None:
+        draw_map(ax, occupancy, footprint_radius_m)
+    xy = data.state[:, :2]
+    ax.plot(xy[:, 0], xy[:, 1], "-", color="0.75", linewidth=0.8, zorder=2)
+    ax.plot(xy[[-1], 0], xy[[-1], 1], "s", color=GOAL_COLOR, markersize=5, zorder=3)
+    (trail,) = ax.plot([], [], "-", color=ACTIVE_COLOR, linewidth=1.6, zorder=4)
+    domains = _frame_domains(data, ticks, library)
+    domain = Polygon(np.zeros((OUTLINE_POINTS, 2)), closed=True, facecolor=DOMAIN_COLOR, edgecolor=DOMAIN_COLOR,
+                     alpha=0.45, linewidth=1.2, zorder=6, visible=False)
+    ax.add_patch(domain)
+    disc = Circle(tuple(xy[0]), radius, facecolor=ACTIVE_COLOR, edgecolor="k", alpha=0.5, zorder=5)
+    ax.add_patch(disc)
+    if occupancy is None:
+        margin = radius + 0.2
+        ax.set_xlim(xy[:, 0].min() - margin, xy[:, 0].max() + margin)
+        ax.set_ylim(xy[:, 1].min() - margin, xy[:, 1].max() + margin)
+    label_plane(ax)
+    title = ax.set_title("t = 0.00 s, balancing", fontsize="small")
+    # Fixed margins and no layout engine: a layout pass would cost a second draw per frame.
+    figure.subplots_adjust(left=0.13, right=0.97, bottom=0.1, top=0.93)
+    if trail_s is None:
+        first = np.zeros_like(ticks)
+    else:
+        first = np.searchsorted(data.t, data.t[ticks] - float(trail_s), side="left")
+
+    def draw(frame: int) -> tuple:
+        tick = int(ticks[frame])
+        trail.set_data(xy[first[frame]: tick + 1, 0], xy[first[frame]: tick + 1, 1])
+        disc.set_center((float(xy[tick, 0]), float(xy[tick, 1])))
+        node = int(data.policy[tick])
+        disc.set_facecolor(ACTIVE_COLOR if node >= 0 else BALANCING_COLOR)
+        outline = domains[frame]
+        domain.set_visible(bool(np.all(np.isfinite(outline))))
+        if domain.get_visible():
+            domain.set_xy(outline)
+        what = f"node {node}" if node >= 0 else "balancing"
+        title.set_text(f"t = {data.t[tick] - data.t[0]:.2f} s, {what}")
+        return trail, disc, domain, title
+
+    return RunAnimation(figure, draw, float(fps), ticks, data.t[ticks].copy())
+
+
+def _frame_domains(data: RunArrays, ticks: np.ndarray, library: Library | None) -> np.ndarray:
+    """(F, points, 2) XY shadow of the active domain in each frame (nan while balancing or without a library)."""
+    out = np.full((ticks.size, OUTLINE_POINTS, 2), np.nan)
+    if library is None:
+        return out
+    nodes = data.policy[ticks]
+    tau = data.timer()[ticks]
+    for node in np.unique(nodes[nodes >= 0]):
+        frames = np.flatnonzero(nodes == node)
+        out[frames] = policy_shadows(library.instance(int(node)), tau[frames])
+    return out
+
+
+def save_animation(animation: RunAnimation, path: str | os.PathLike[str], *, dpi: float | None = None) -> Path:
+    """Write an animation as GIF (Pillow) or MP4 (ffmpeg, if installed), chosen by the suffix, atomically.
+
+    Parameters
+    ----------
+    animation
+        From :func:`animate_run`.
+    path
+        Target file ending in .gif or .mp4. Its folder must exist.
+    dpi
+        Resolution of the frames; None: the figure's.
+
+    Returns
+    -------
+    Path
+        The written file.
+
+    Raises
+    ------
+    ConfigError
+        If the suffix is neither .gif nor .mp4, or .mp4 is asked for and
+        ``ffmpeg`` is not on the PATH.
+    ArtifactError
+        If the folder does not exist or the path is a folder.
+    """
+    target = Path(path)
+    suffix = target.suffix.lower()
+    if suffix not in ANIMATION_FORMATS:
+        shown = f"'{target.suffix}'" if target.suffix else "no suffix"
+        raise ConfigError(f"{target}: unknown animation format {shown} (use {', '.join(ANIMATION_FORMATS)})")
+    if suffix == ".mp4" and shutil.which("ffmpeg") is None:
+        raise ConfigError(f"{target}: writing MP4 needs ffmpeg on the PATH; use a .gif file name instead")
+    target = check_target(target)
+    writer = PillowWriter(fps=animation.fps) if suffix == ".gif" else FFMpegWriter(fps=animation.fps)
+    resolution = animation.figure.dpi if dpi is None else float(dpi)
+
+    def write(temporary: Path) -> None:
+        # The writer's own loop: one draw per frame (FuncAnimation.save draws each frame twice).
+        with writer.saving(animation.figure, str(temporary), resolution):
+            for frame in range(animation.frames):
+                animation.draw_frame(frame)
+                writer.grab_frame()
+
+    return write_atomically(target, write)
