@@ -15,6 +15,12 @@ Suite = Callable[..., dict[str, Any]]
 
 def suites() -> dict[str, Suite]:
     """Every benchmark suite by name, in pipeline order (imported lazily)."""
-    from ballbotnav.bench import library, model, primitives, verify
+    from ballbotnav.bench import library, model, planning, primitives, verify
 
-    return {"model": model.run, "primitives": primitives.run, "verify": verify.run, "library": library.run}
+    return {
+        "model": model.run,
+        "primitives": primitives.run,
+        "verify": verify.run,
+        "library": library.run,
+        "planning": planning.run,
+    }

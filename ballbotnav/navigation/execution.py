@@ -239,7 +239,7 @@ class RunResult:
         return self.lean_jumps()[ticks - 1]
 
 
-def _tree_events(time_s: float, tree: PlanTree, wall_s: float, what: str) -> Event:
+def _plan_event(time_s: float, tree: PlanTree, wall_s: float, what: str) -> Event:
     goal = ", ".join(f"{v:g}" for v in tree.goal_state)
     return Event(time_s, "replan", tree.goal_node, f"{what} for goal ({goal}) in {1e3 * wall_s:.2f} ms")
 
@@ -279,13 +279,7 @@ def execute(
     """
     cfg = config or ExecutionConfig()
     plan = mission if mission is not None else PointToPoint(supervisor.tree)
-    log: list[Event] = []
-    times: list[float] = []
-    states: list[FloatArray] = []
-    leans: list[FloatArray] = []
-    policies: list[int] = []
-    taus: list[float] = []
-    replans: list[tuple[float, float, int]] = []
+    record = _Recorder(on_tick)
     state = driver.read_state()
     t_begin = state.time_s
     pending: list[Event] = []
@@ -293,78 +287,98 @@ def execute(
         wall = time.perf_counter()
         tree = plan.first_tree()
         wall = time.perf_counter() - wall
-        replans.append((t_begin, wall, tree.goal_node))
-        pending.append(_tree_events(t_begin, tree, wall, "planned"))
+        record.replans.append((t_begin, wall, tree.goal_node))
+        pending.append(_plan_event(t_begin, tree, wall, "planned"))
         supervisor.reset(tree)
-    goals = 0
     mode: DriverMode | None = None
     balancing_since: float | None = None
     outcome: Outcome | None = None
     message = ""
-    index = 0
     while outcome is None:
         t = state.time_s
-        tick_events, pending = pending, []
-        if index > 0 and mode is DriverMode.NAVIGATE and not state.navigating:
+        events, pending = pending, []
+        if record.ticks > 0 and mode is DriverMode.NAVIGATE and not state.navigating:
             why = "the link to the robot was lost" if not state.link_ok else (
                 f"the robot left navigation (mode {state.mode.value}, "
                 f"flags {', '.join(sorted(state.faults)) or 'none'})"
             )
             outcome, message = "stopped", f"{why} at t = {t - t_begin:.2f} s"
-            tick_events.append(Event(t, "stopped", supervisor.node, message))
-            out_lean, out_node, out_mode, out_tau = np.zeros(2), NO_NODE, state.mode, float("nan")
-        else:
-            out = supervisor.step(t, state)
-            tick_events.extend(out.events)
-            while out.reached_goal:
-                goals += 1
-                wall = time.perf_counter()
-                following = plan.next_tree()
-                wall = time.perf_counter() - wall
-                if following is None:
-                    outcome, message = "reached_goal", f"goal reached at t = {t - t_begin:.2f} s ({goals} goal(s))"
-                    break
-                replans.append((t, wall, following.goal_node))
-                tick_events.append(_tree_events(t, following, wall, "replanned"))
-                out = supervisor.retarget(following, t, state)
-                tick_events.extend(out.events)
-            if outcome is None and out.mode is not mode:
-                if not driver.set_mode(out.mode):
-                    outcome, message = "stopped", f"the robot refused mode {out.mode.value} at t = {t - t_begin:.2f} s"
-                    tick_events.append(Event(t, "stopped", out.node, message))
-                mode = out.mode
-            if outcome is None and out.mode is DriverMode.NAVIGATE:
-                driver.send_lean_reference(out.lean_reference)
-            if out.node == NO_NODE:
-                balancing_since = t if balancing_since is None else balancing_since
-            else:
-                balancing_since = None
-            if outcome is None:
-                outcome, message = _check_end(cfg, supervisor, out, t - t_begin, balancing_since, t, stop)
-                if outcome is not None:
-                    kind: EventKind = "timeout" if outcome == "timeout" else "stopped"
-                    tick_events.append(Event(t, kind, out.node, message))
-            out_lean, out_node, out_mode, out_tau = np.array(out.lean_reference), out.node, out.mode, out.policy_time_s
-        record = TickRecord(index, t, state.full_state, out_lean, out_node, out_tau, out_mode, tuple(tick_events))
-        times.append(t)
-        states.append(record.state)
-        leans.append(out_lean)
-        policies.append(out_node)
-        taus.append(out_tau)
-        log.extend(tick_events)
-        if on_tick is not None:
-            on_tick(record)
+            events.append(Event(t, "stopped", supervisor.node, message))
+            record.tick(state, np.zeros(2), NO_NODE, float("nan"), state.mode, events)
+            break
+        out = supervisor.step(t, state)
+        events.extend(out.events)
+        while out.reached_goal:
+            record.goals += 1
+            wall = time.perf_counter()
+            following = plan.next_tree()
+            wall = time.perf_counter() - wall
+            if following is None:
+                outcome, message = "reached_goal", f"goal reached at t = {t - t_begin:.2f} s ({record.goals} goal(s))"
+                break
+            record.replans.append((t, wall, following.goal_node))
+            events.append(_plan_event(t, following, wall, "replanned"))
+            out = supervisor.retarget(following, t, state)
+            events.extend(out.events)
+        if outcome is None and out.mode is not mode:
+            mode = out.mode
+            if not driver.set_mode(out.mode):
+                outcome, message = "stopped", f"the robot refused mode {out.mode.value} at t = {t - t_begin:.2f} s"
+                events.append(Event(t, "stopped", out.node, message))
+        if outcome is None and out.mode is DriverMode.NAVIGATE:
+            driver.send_lean_reference(out.lean_reference)
+        balancing_since = None if out.node != NO_NODE else (t if balancing_since is None else balancing_since)
+        if outcome is None:
+            outcome, message = _check_end(cfg, supervisor, out, t - t_begin, balancing_since, t, stop)
+            if outcome is not None:
+                events.append(Event(t, "timeout" if outcome == "timeout" else "stopped", out.node, message))
+        record.tick(state, np.array(out.lean_reference), out.node, out.policy_time_s, out.mode, events)
         if outcome is None:
             state = driver.wait_next_tick()
-            index += 1
     _leave(driver, outcome)
-    replan = np.array(replans, dtype=float).reshape(-1, 3)
-    return RunResult(
-        t=np.array(times), state=np.array(states).reshape(-1, 8), lean_ref=np.array(leans).reshape(-1, 2),
-        policy=np.array(policies, dtype=np.int64), policy_time=np.array(taus, dtype=float), events=EventTable.from_events(log), outcome=outcome,
-        message=message, goals_reached=goals, replan_time_s=replan[:, 0], replan_wall_s=replan[:, 1],
-        goal_nodes=replan[:, 2].astype(np.int64),
-    )
+    return record.result(outcome, message)
+
+
+class _Recorder:
+    """Collects the ticks of a run, streams them, and makes the :class:`RunResult`."""
+
+    def __init__(self, on_tick: Callable[[TickRecord], None] | None) -> None:
+        self.on_tick = on_tick
+        self.times: list[float] = []
+        self.states: list[FloatArray] = []
+        self.leans: list[FloatArray] = []
+        self.policies: list[int] = []
+        self.taus: list[float] = []
+        self.events: list[Event] = []
+        self.replans: list[tuple[float, float, int]] = []
+        self.goals = 0
+
+    @property
+    def ticks(self) -> int:
+        return len(self.times)
+
+    def tick(
+        self, state: RobotState, lean: FloatArray, node: int, tau: float, mode: DriverMode, events: list[Event]
+    ) -> None:
+        record = TickRecord(self.ticks, state.time_s, state.full_state, lean, node, tau, mode, tuple(events))
+        self.times.append(record.time_s)
+        self.states.append(record.state)
+        self.leans.append(lean)
+        self.policies.append(node)
+        self.taus.append(tau)
+        self.events.extend(events)
+        if self.on_tick is not None:
+            self.on_tick(record)
+
+    def result(self, outcome: Outcome, message: str) -> RunResult:
+        replan = np.array(self.replans, dtype=float).reshape(-1, 3)
+        return RunResult(
+            t=np.array(self.times), state=np.array(self.states).reshape(-1, 8),
+            lean_ref=np.array(self.leans).reshape(-1, 2), policy=np.array(self.policies, dtype=np.int64),
+            policy_time=np.array(self.taus, dtype=float), events=EventTable.from_events(self.events),
+            outcome=outcome, message=message, goals_reached=self.goals, replan_time_s=replan[:, 0],
+            replan_wall_s=replan[:, 1], goal_nodes=replan[:, 2].astype(np.int64),
+        )
 
 
 def _check_end(

@@ -31,7 +31,9 @@ from __future__ import annotations
 
 import dataclasses
 import math
+from collections.abc import Mapping
 from functools import cached_property
+from types import MappingProxyType
 from typing import Literal
 
 import numpy as np
@@ -58,7 +60,7 @@ from ballbotnav.types import FloatArray, PositionState
 
 Criterion = Literal["time", "distance"]
 
-GRAPH_CRITERION = {"time": "duration", "distance": "distance"}
+GRAPH_CRITERION: Mapping[str, str] = MappingProxyType({"time": "duration", "distance": "distance"})
 """The graph's edge-weight name of each planning criterion."""
 
 FOOTPRINT_TOL_M = 1e-9

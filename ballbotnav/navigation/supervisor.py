@@ -38,13 +38,23 @@ Rules
   along the new tree as an ordinary handover.
 
 Every change is an :class:`Event` with time, kind, node and a reason.
+
+Comparison mode
+---------------
+To compare graceful with plain sequential composition, plan the tree on the
+graph built with ``GraphConfig(relation="prepares")`` (``G1 ⊂ S2`` only) and
+run the same supervisor on it; nothing else changes. With the default palette
+both graphs are equal (a goal domain lies strictly inside its end trim's
+domain and in no other trim's), so the runs are identical;
+:func:`~ballbotnav.navigation.execution_analysis.handover_jumps` measures the
+difference for palettes where they are not.
 """
 
 from __future__ import annotations
 
 import dataclasses
 import enum
-from typing import Literal
+from typing import Literal, get_args
 
 import numpy as np
 from numpy.typing import ArrayLike
@@ -63,10 +73,8 @@ EventKind = Literal[
 ]
 """Kinds of logged events; the last three are added by the execution layer."""
 
-EVENT_KINDS: tuple[str, ...] = (
-    "start", "handover", "domain_exit", "switch", "balancing", "resume", "goal_reached",
-    "replan", "stopped", "timeout",
-)
+EVENT_KINDS: tuple[str, ...] = get_args(EventKind)
+"""Every event kind, in the order of :data:`EventKind`."""
 
 TIME_EPS_S = 1e-9
 """A timer within this of its duration has run out."""
@@ -366,7 +374,6 @@ class Supervisor:
         tree = self._tree
         if node == tree.goal_node:
             self._status = Status.AT_GOAL
-            self._t0 = end_s - self.policy(node).duration_s
             events.append(Event(t, "goal_reached", node, f"goal node {self._describe(node)} ended in its goal domain"))
             return True
         following = int(tree.next[node])

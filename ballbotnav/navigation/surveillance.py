@@ -73,7 +73,9 @@ class SurveillanceTask:
         gaps = np.linalg.norm(states - np.roll(states, -1, axis=0), axis=1)
         for index in np.flatnonzero(gaps < GOAL_SEPARATION_M).tolist():
             following = (index + 1) % len(self.goals)
-            raise ValueError(f"surveillance goals {index} and {following} are the same state; consecutive goals must differ")
+            raise ValueError(
+                f"surveillance goals {index} and {following} are the same state; consecutive goals must differ"
+            )
 
     @classmethod
     def from_states(cls, states: FloatArray, loops: int = 1) -> SurveillanceTask:

@@ -48,13 +48,14 @@ def plot_run(
     """One or more runs' XY trajectories over the map, with domains and events.
 
     For each run: the ball path (solid; dashed grey where no policy was
-    active, i.e. balancing), its start (circle) and end (square); with a
-    library, the start domain of the first node, the goal domains (of the
-    tree's goal node; without a tree, of every goal the run planned for or
-    reached — all the goals of a surveillance run — else of its last node) and, at every
-    start/switch/resume event, the start domain of the node switched to
-    (dashed) and at every domain exit the outer domain ``D'(t)`` that was
-    left (dotted). Events are marked where the robot was when they happened.
+    active, i.e. balancing), its start (circle) and end (square). With a
+    library also: the start domain of the first node (green); the goal
+    domains (red) — of the tree's goal node, or without a tree of every goal
+    the run planned for or reached (all the goals of a surveillance run),
+    else of its last node; at every switch/resume event the start domain of
+    the node switched to (dashed); and at every domain exit the outer domain
+    ``D'(t)`` that was left (dotted). Events are marked where the robot was
+    when they happened.
 
     Parameters
     ----------
@@ -165,7 +166,10 @@ def _draw_start_goal(
             reached = run.events.node[run.events.mask("goal_reached") & (run.events.node >= 0)]
             planned = [int(k) for k in run.goal_nodes] + [int(k) for k in reached]
             active = run.policy[run.policy >= 0]
-            goals.extend(planned if planned else [int(active[-1])] if active.size else [])
+            if planned:
+                goals.extend(planned)
+            elif active.size:
+                goals.append(int(active[-1]))
     for node in sorted(set(goals)):
         shadow = ellipsoid_shadow(library.goal_domain(node))
         ax.add_patch(Polygon(shadow, closed=True, facecolor=GOAL_COLOR, edgecolor=GOAL_COLOR, alpha=0.35, zorder=2))

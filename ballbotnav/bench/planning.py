@@ -1,0 +1,169 @@
+"""Benchmark of planning and supervision: Dijkstra trees, A* paths, supervisor ticks.
+
+Measures (medians of several runs; designing and synthesizing the default
+palette, instantiating and building graphs are set-up, timed once and
+reported but not targets):
+
+* the single-goal tree (Dijkstra) on the lab library (bundled ``lab.yaml``,
+  default palette at the test scale 0.15 m, one grid of d = 0.5 m) to
+  (2, 2) m at rest (target: at most 5 ms);
+* one supervisor tick (:meth:`Supervisor.step`), replaying the measured
+  states of a simulated point-point run from (0.5, 3) m — the longest of the
+  paper's four — through a fresh supervisor (target: median at most 0.2 ms);
+* A* on a large library: a 30 m × 30 m warehouse (the layout of
+  ``benchmarks/warehouse.py``: shelf racks, aisles of at least 1.5 m) from
+  (1.5, 1.5) to the opposite corner, both at rest, with the abstraction
+  heuristic (target: at most 50 ms) and, for comparison, the Euclidean one;
+  and Dijkstra on the same library.
+
+Run::
+
+    ballbotnav bench --suite planning  (or: python -m ballbotnav.bench.planning) [--repeat 5] [--json]
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import statistics
+import time
+
+import numpy as np
+
+from ballbotnav.bench.timing import median_time
+from ballbotnav.bench.warehouse import warehouse_map
+from ballbotnav.resources import bundled_path
+from ballbotnav.control.balancing import BalancingConfig
+from ballbotnav.drivers.sim import SimDriver
+from ballbotnav.model.params import BallbotParams
+from ballbotnav.navigation.execution import execute
+from ballbotnav.navigation.graph import build_graph
+from ballbotnav.navigation.library import InstantiateConfig, instantiate
+from ballbotnav.navigation.maps import load_map
+from ballbotnav.navigation.planning import Planner
+from ballbotnav.navigation.supervisor import Supervisor
+from ballbotnav.policies.policy import PolicySet
+from ballbotnav.policies.synthesis import PolicyConfig, synthesize_policies
+from ballbotnav.primitives.design import design_palette
+from ballbotnav.primitives.palette import PaletteConfig
+
+TREE_TARGET_MS = 5.0
+TICK_TARGET_MS = 0.2
+ASTAR_TARGET_MS = 50.0
+
+SCALE_M = 0.15
+"""Trim-domain radius of the benchmark libraries (m): verified, and fits the lab's starts."""
+
+LAB_MAP = bundled_path("maps", "lab.yaml")
+LAB_GOAL = (2.0, 2.0)
+LAB_START = (0.5, 3.0)
+
+WAREHOUSE_M = 30.0
+"""Side of the warehouse hall (m)."""
+
+
+def _policies() -> tuple[PolicySet, float]:
+    params = BallbotParams()
+    balancing = BalancingConfig()
+    start = time.perf_counter()
+    primitives = design_palette(PaletteConfig(), params, workers=1)
+    policies = synthesize_policies(primitives, PolicyConfig(), params, balancing).rescaled(SCALE_M)
+    return policies, time.perf_counter() - start
+
+
+def _tick_times_ms(planner: Planner, repeat: int) -> list[float]:
+    tree = planner.tree(LAB_GOAL)
+    initial = np.array([*LAB_START, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0])
+    with SimDriver(initial_state=initial) as driver:
+        run = execute(driver, Supervisor(planner.library, tree, lookup=planner.lookup))
+    ticks: list[float] = []
+    for _ in range(repeat):
+        supervisor = Supervisor(planner.library, tree, lookup=planner.lookup)
+        for t, state in zip(run.t.tolist(), run.state[:, :4]):
+            begin = time.perf_counter()
+            supervisor.step(t, state)
+            ticks.append(1e3 * (time.perf_counter() - begin))
+    return ticks
+
+
+def run(repeat: int = 5) -> dict[str, object]:
+    """Run every measurement and return the figures."""
+    policies, setup_s = _policies()
+    lab = load_map(LAB_MAP)
+    config = InstantiateConfig(max_iterations=1)
+    build_s, library = median_time(lambda: instantiate(policies, lab, config), 1)
+    graph_s, graph = median_time(lambda: build_graph(library), 1)
+    planner = Planner(library, graph, occupancy=lab)
+    planner.tree(LAB_GOAL)  # warm the cached reversed graph
+    tree_s, _ = median_time(lambda: planner.tree(LAB_GOAL), max(repeat, 5))
+    planner.path(LAB_START, LAB_GOAL)
+    lab_astar_s, lab_path = median_time(lambda: planner.path(LAB_START, LAB_GOAL), max(repeat, 5))
+    ticks = _tick_times_ms(planner, max(1, repeat // 2))
+
+    hall = warehouse_map()
+    big_build_s, big = median_time(lambda: instantiate(policies, hall, config), 1)
+    big_graph_s, big_graph = median_time(lambda: build_graph(big), 1)
+    big_planner = Planner(big, big_graph, occupancy=hall)
+    start, goal = (1.5, 1.5), (WAREHOUSE_M - 1.5, WAREHOUSE_M - 1.5)
+    prepare_s, _ = median_time(lambda: (big_planner.lookup, big_planner.abstraction, big_planner.reversed_graph), 1)
+    big_planner.path(start, goal)
+    astar_s, path = median_time(lambda: big_planner.path(start, goal), repeat)
+    euclid_s, euclid_path = median_time(lambda: big_planner.path(start, goal, "euclidean"), 1)
+    big_tree_s, big_tree = median_time(lambda: big_planner.tree(goal), max(1, repeat // 2))
+    tree_cost = float(np.min(big_tree.cost_to_go[big_planner.start_nodes(start)]))
+    return {
+        "policies": len(policies),
+        "scale_m": SCALE_M,
+        "setup_palette_s": setup_s,
+        "lab_instances": len(library),
+        "lab_edges": graph.edges,
+        "lab_instantiate_s": build_s,
+        "lab_graph_s": graph_s,
+        "lab_tree_ms": 1e3 * tree_s,
+        "lab_tree_target_ms": TREE_TARGET_MS,
+        "lab_tree_within_target": 1e3 * tree_s <= TREE_TARGET_MS,
+        "lab_astar_ms": 1e3 * lab_astar_s,
+        "lab_astar_expanded": lab_path.expanded,
+        "tick_median_ms": statistics.median(ticks),
+        "tick_p95_ms": float(np.percentile(ticks, 95)),
+        "tick_max_ms": max(ticks),
+        "tick_count": len(ticks),
+        "tick_target_ms": TICK_TARGET_MS,
+        "tick_within_target": statistics.median(ticks) <= TICK_TARGET_MS,
+        "warehouse_m": WAREHOUSE_M,
+        "warehouse_instances": len(big),
+        "warehouse_edges": big_graph.edges,
+        "warehouse_instantiate_s": big_build_s,
+        "warehouse_graph_s": big_graph_s,
+        "warehouse_planner_prepare_s": prepare_s,
+        "warehouse_astar_ms": 1e3 * astar_s,
+        "warehouse_astar_expanded": path.expanded,
+        "warehouse_astar_target_ms": ASTAR_TARGET_MS,
+        "warehouse_astar_within_target": 1e3 * astar_s <= ASTAR_TARGET_MS,
+        "warehouse_astar_euclidean_ms": 1e3 * euclid_s,
+        "warehouse_astar_euclidean_expanded": euclid_path.expanded,
+        "warehouse_tree_ms": 1e3 * big_tree_s,
+        "warehouse_path_cost_s": path.cost,
+        "warehouse_tree_cost_s": tree_cost,
+        "warehouse_costs_equal": bool(abs(path.cost - tree_cost) <= 1e-9 * max(1.0, tree_cost)),
+    }
+
+
+def main(argv: list[str] | None = None) -> None:
+    """Command-line entry point."""
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--repeat", type=int, default=5, help="runs per measurement (median reported)")
+    parser.add_argument("--json", action="store_true", help="print machine-readable JSON")
+    args = parser.parse_args(argv)
+    figures = run(args.repeat)
+    if args.json:
+        print(json.dumps(figures, indent=2))
+        return
+    width = max(len(k) for k in figures)
+    for key, value in figures.items():
+        shown = f"{value:.4g}" if isinstance(value, float) else str(value)
+        print(f"{key:<{width}}  {shown}")
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,226 @@
+"""Goal selection, Dijkstra trees and A* paths on the lab library.
+
+Trees are checked against the Bellman optimality conditions on every edge and
+against an independent shortest-path computation (networkx on the reversed
+graph); A* paths against the tree's cost.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+
+import networkx as nx
+import numpy as np
+import pytest
+
+from ballbotnav.config import parse_section
+from ballbotnav.errors import ConfigError, GoalError
+from ballbotnav.navigation.graph import PolicyGraph
+from ballbotnav.navigation.library import Library
+from ballbotnav.navigation.occupancy import OccupancyMap
+from ballbotnav.navigation.planning import (
+    PlanConfig,
+    Planner,
+    PlanTree,
+    as_goal_state,
+    footprint_clear,
+    plan_path,
+    plan_tree,
+)
+
+COST_RTOL = 1e-9
+"""Relative tolerance between costs summed in different orders."""
+
+COST_ATOL = 1e-9
+"""Absolute tolerance (s or m) between such costs."""
+
+
+def _bellman(tree: PlanTree, graph: PolicyGraph, weight: np.ndarray) -> None:
+    """cost[i] <= w[i] + cost[j] on every edge, with equality along next pointers."""
+    source, target = graph.sources(), graph.indices
+    cost = tree.cost_to_go
+    finite = np.isfinite(cost[target])
+    assert np.all(cost[source[finite]] <= weight[source[finite]] + cost[target[finite]] + COST_ATOL)
+    nodes = np.flatnonzero(tree.reachable & (np.arange(tree.nodes) != tree.goal_node))
+    nxt = tree.next[nodes]
+    np.testing.assert_allclose(cost[nodes], weight[nodes] + cost[nxt], rtol=COST_RTOL, atol=COST_ATOL)
+    for node, following in zip(nodes[:50], nxt[:50]):
+        assert following in graph.successors(node)
+    assert np.all(tree.next[~tree.reachable] == -1)
+
+
+def test_goal_node_is_nearest_trim_whose_goal_domain_contains_the_goal(
+    lab_planner: Planner, lab_library: Library, lab_goal: tuple[float, float]
+) -> None:
+    node = lab_planner.goal_node(lab_goal)
+    goal = np.array([*lab_goal, 0.0, 0.0])
+    assert lab_library.policies.policies[int(lab_library.policy[node])].is_trim
+    assert lab_library.names[node] == "rest"
+    assert lab_library.goal_domain(node).level(goal) <= 1.0
+    trims = [k for k in range(len(lab_library)) if lab_library.policies.policies[int(lab_library.policy[k])].is_trim]
+    containing = [k for k in trims if lab_library.goal_domain(k).level(goal) <= 1.0]
+    distance = {k: np.linalg.norm(lab_library.goal_center[k] - goal) for k in containing}
+    assert distance[node] == min(distance.values())
+
+
+def test_moving_goal_selects_a_cruise_with_that_velocity(lab_planner: Planner, lab_library: Library) -> None:
+    goal = np.array([2.0, 0.5, 0.5, 0.0])
+    node = lab_planner.goal_node(goal)
+    assert lab_library.names[node] == "cruise_x_fast"
+    np.testing.assert_allclose(lab_library.goal_center[node], goal, atol=COST_ATOL)
+
+
+@pytest.mark.parametrize(
+    ("goal", "match"),
+    [
+        ((5.0, 5.0), r"goal \(5, 5, 0, 0\) is outside .*lab\.yaml"),
+        ((1.25, 1.25), r"goal \(1\.25, 1\.25, 0, 0\) is inside an obstacle of .*lab\.yaml inflated by .*0\.25 m"),
+        ((1.25, 0.85), r"inside an obstacle .* inflated"),  # 0.2 m below the box: within the footprint
+        ((1.75, 0.5), r"goal \(1\.75, 0\.5, 0, 0\) is in no trim policy's goal domain"),
+        ((2.0, 2.0, 0.3, 0.0), r"in no trim policy's goal domain"),
+        ((1.0, 2.0, 3.0), r"must be \[x, y\] or \[x, y, x', y'\], got 3 numbers"),
+        ((float("nan"), 1.0), r"non-finite"),
+    ],
+)
+def test_bad_goals_raise_one_line_goal_errors(lab_planner: Planner, goal: tuple[float, ...], match: str) -> None:
+    with pytest.raises(GoalError, match=match) as info:
+        lab_planner.tree(goal)
+    assert "\n" not in str(info.value)
+
+
+def test_footprint_clear_matches_the_inflated_map(lab_map: OccupancyMap) -> None:
+    inflated = lab_map.inflated(0.25)
+    rng = np.random.default_rng(4)
+    points = rng.uniform(-0.2, 3.7, size=(400, 2))
+    clear = np.array([footprint_clear(lab_map, p, 0.25) for p in points])
+    # the cell-based inflation is conservative by up to one cell diagonal; away from that band both agree
+    free = inflated.is_free(points)
+    assert np.all(clear[free])
+    assert not footprint_clear(lab_map, (0.1, 1.0), 0.25)  # the disc crosses the wall
+    assert footprint_clear(lab_map, (0.5, 0.5), 0.25)
+
+
+def test_tree_satisfies_bellman_and_matches_networkx(
+    lab_tree: PlanTree, lab_graph: PolicyGraph, lab_library: Library
+) -> None:
+    weight = lab_graph.node_duration_s
+    _bellman(lab_tree, lab_graph, weight)
+    reverse = nx.DiGraph()
+    reverse.add_nodes_from(range(lab_graph.nodes))
+    reverse.add_weighted_edges_from(
+        (int(b), int(a), float(weight[a])) for a, b in lab_graph.edge_array()
+    )
+    lengths = nx.single_source_dijkstra_path_length(reverse, lab_tree.goal_node)
+    expected = np.full(lab_graph.nodes, np.inf)
+    expected[list(lengths)] = list(lengths.values())
+    np.testing.assert_allclose(lab_tree.cost_to_go, expected, rtol=COST_RTOL, atol=COST_ATOL)
+    assert lab_tree.criterion == "time" and lab_tree.relation == "gracefully_prepares"
+    assert lab_tree.cost_to_go[lab_tree.goal_node] == 0.0 and lab_tree.next[lab_tree.goal_node] == -1
+
+
+def test_every_lab_start_reaches_the_goal(
+    lab_planner: Planner, lab_tree: PlanTree, lab_library: Library, lab_starts: tuple
+) -> None:
+    for start in lab_starts:
+        best = lab_tree.best(lab_planner.start_nodes(start))
+        assert best >= 0
+        path = lab_tree.path_from(best)
+        assert path[0] == best and path[-1] == lab_tree.goal_node
+        cost = float(np.sum(lab_library.duration_s[path[:-1]]))
+        assert cost == pytest.approx(lab_tree.cost_to_go[best], rel=COST_RTOL)
+        assert lab_library.start_domain(best).level(as_goal_state(start)) <= 1.0
+
+
+def test_distance_criterion_tree(lab_library: Library, lab_graph: PolicyGraph, lab_goal: tuple) -> None:
+    planner = Planner(lab_library, lab_graph, "distance")
+    tree = planner.tree(lab_goal)
+    assert tree.criterion == "distance"
+    _bellman(tree, lab_graph, lab_graph.node_length_m)
+    # rest trims have length 0: those zero-weight edges must still be edges
+    time_tree = Planner(lab_library, lab_graph).tree(lab_goal)
+    np.testing.assert_array_equal(tree.reachable, time_tree.reachable)
+
+
+@pytest.mark.parametrize("criterion", ["time", "distance"])
+@pytest.mark.parametrize("heuristic", ["abstraction", "euclidean"])
+def test_astar_cost_equals_dijkstra(
+    lab_library: Library, lab_graph: PolicyGraph, lab_map: OccupancyMap, lab_goal: tuple, lab_starts: tuple,
+    criterion: str, heuristic: str,
+) -> None:
+    planner = Planner(lab_library, lab_graph, criterion, occupancy=lab_map)  # type: ignore[arg-type]
+    tree = planner.tree(lab_goal)
+    rng = np.random.default_rng(7)
+    reachable = np.flatnonzero(tree.reachable)
+    sampled = [lab_library.start_domain(k).sample_interior(1, rng)[0] for k in rng.choice(reachable, 20)]
+    for start in [as_goal_state(s) for s in lab_starts] + sampled:
+        path = planner.path(start, lab_goal, heuristic)  # type: ignore[arg-type]
+        best = tree.cost_to_go[planner.start_nodes(start)].min()
+        assert path.cost == pytest.approx(best, rel=COST_RTOL, abs=COST_ATOL)
+        weight = planner.node_cost[path.nodes[:-1]]
+        assert float(np.sum(weight)) == pytest.approx(path.cost, rel=COST_RTOL, abs=COST_ATOL)
+        for a, b in zip(path.nodes[:-1], path.nodes[1:]):
+            assert b in lab_graph.successors(a)
+        assert path.goal_node == tree.goal_node
+
+
+def test_heuristics_are_admissible_and_consistent(lab_planner: Planner, lab_tree: PlanTree) -> None:
+    graph, cost = lab_planner.graph, lab_planner.node_cost
+    for kind in ("abstraction", "euclidean"):
+        h = lab_planner.heuristic(lab_tree.goal_node, kind)  # type: ignore[arg-type]
+        reachable = lab_tree.reachable
+        assert np.all(h[reachable] <= lab_tree.cost_to_go[reachable] + COST_ATOL)
+        assert np.all(np.isfinite(h[reachable]))  # inf only where the goal cannot be reached
+        source, target = graph.sources(), graph.indices
+        finite = np.isfinite(h[target])
+        assert np.all(h[source[finite]] <= cost[source[finite]] + h[target[finite]] + COST_ATOL)
+    # on a gracefully-prepares graph the abstraction is exact for the best node of each start state
+    h = lab_planner.heuristic(lab_tree.goal_node)
+    state = lab_planner.abstraction.state
+    best = np.full(state.max() + 1, np.inf)
+    np.minimum.at(best, state, lab_tree.cost_to_go)
+    np.testing.assert_allclose(h, best[state], rtol=COST_RTOL, atol=COST_ATOL)
+
+
+def test_astar_rejects_unreachable_starts(lab_planner: Planner, lab_tree: PlanTree, lab_library: Library) -> None:
+    with pytest.raises(GoalError, match=r"start \(1\.75, 0\.5, 0, 0\) is in no policy's start domain"):
+        lab_planner.path((1.75, 0.5), (2.0, 2.0))
+    stranded = [
+        k for k in np.flatnonzero(~lab_tree.reachable)
+        if not np.any(lab_tree.reachable[lab_planner.start_nodes(lab_library.start_center[k])])
+    ]
+    assert stranded, "the lab library should have nodes that cannot reach the goal"
+    with pytest.raises(GoalError, match="cannot be reached from the start"):
+        lab_planner.path(lab_library.start_center[stranded[0]], (2.0, 2.0))
+    with pytest.raises(GoalError, match="cannot reach the goal node"):
+        lab_tree.path_from(int(stranded[0]))
+
+
+def test_stage_functions_and_config(lab_library: Library, lab_graph: PolicyGraph, lab_map: OccupancyMap) -> None:
+    config = parse_section(PlanConfig, {"criterion": "distance", "goal": [2.0, 2.0]}, source="plan.yaml", path="plan")
+    tree = plan_tree(lab_library, lab_graph, config.goal, config, lab_map)
+    assert tree.criterion == "distance"
+    path = plan_path(lab_library, lab_graph, (3.0, 3.0), config.goal, config, lab_map)
+    assert path.cost == pytest.approx(tree.cost_to_go[path.start_node], rel=COST_RTOL)
+    with pytest.raises(ConfigError, match="plan.criterion"):
+        parse_section(PlanConfig, {"criterion": "energy"}, source="plan.yaml", path="plan")
+    with pytest.raises(ConfigError, match="goal must have 2 items"):
+        parse_section(PlanConfig, {"goal": [1.0, 2.0, 3.0]}, source="plan.yaml", path="plan")
+
+
+def test_plan_tree_validation(lab_tree: PlanTree) -> None:
+    good = dataclasses.asdict(lab_tree) | {"next": lab_tree.next.copy(), "cost_to_go": lab_tree.cost_to_go.copy()}
+    bad_next = good["next"].copy()
+    bad_next[lab_tree.goal_node] = 0
+    with pytest.raises(ValueError, match="goal node must have next = -1"):
+        PlanTree(**good | {"next": bad_next})
+    with pytest.raises(ValueError, match="criterion"):
+        PlanTree(**good | {"criterion": "energy"})
+    with pytest.raises(ValueError, match="out of range"):
+        PlanTree(**good | {"goal_node": lab_tree.nodes})
+    reachable = int(np.flatnonzero(lab_tree.reachable & (np.arange(lab_tree.nodes) != lab_tree.goal_node))[0])
+    orphan = good["next"].copy()
+    orphan[reachable] = -1
+    with pytest.raises(ValueError, match="finite cost-to-go must have a next node"):
+        PlanTree(**good | {"next": orphan})
+    assert not lab_tree.next.flags.writeable and not lab_tree.cost_to_go.flags.writeable
+    assert lab_tree.best([]) == -1
