@@ -11,9 +11,8 @@ import numpy as np
 import typer
 
 from ballbotnav.artifacts import input_record
-from ballbotnav.artifacts.library_io import load_library
+from ballbotnav.artifacts.library_io import load_graph, load_library
 from ballbotnav.artifacts.run_io import RunLogWriter
-from ballbotnav.artifacts.store import open_artifact
 from ballbotnav.artifacts.tree_io import load_tree, upstream_path
 from ballbotnav.drivers.sim import ScriptedForce
 from ballbotnav.cli.common import ConfigOption, JsonOption, check_output, config_from, emit, output_option
@@ -32,6 +31,10 @@ ForceOption = Annotated[
 DragOption = Annotated[
     list[str] | None, typer.Option("--drag", help="A drag T:FX,FY:DURATION (a longer pull); repeatable.")
 ]
+TaskOption = Annotated[
+    Path | None,
+    typer.Option("--task", help="Surveillance task YAML (moving goals, loops): replan at each goal instead of the tree's goal."),
+]
 
 
 def simulate_command(
@@ -39,14 +42,15 @@ def simulate_command(
     start: StartOption = None,
     push: ForceOption = None,
     drag: DragOption = None,
+    task: TaskOption = None,
     config: ConfigOption = None,
     output: Annotated[Path, output_option("run.h5")] = Path("run.h5"),
     json: JsonOption = False,
 ) -> None:
-    """Execute the tree on the simulated robot, as fast as the computer allows."""
+    """Execute the tree (or a surveillance task) on the simulated robot, as fast as the computer allows."""
     settings = config_from(config)
     settings = dataclasses.replace(settings, sim=dataclasses.replace(settings.sim, real_time=False))
-    _execute(settings, tree, "sim", start, push, drag, None, output, json)
+    _execute(settings, tree, "sim", start, push, drag, None, output, json, task)
 
 
 def run_command(
@@ -56,17 +60,18 @@ def run_command(
     start: StartOption = None,
     push: ForceOption = None,
     drag: DragOption = None,
+    task: TaskOption = None,
     config: ConfigOption = None,
     output: Annotated[Path, output_option("run.h5")] = Path("run.h5"),
     json: JsonOption = False,
 ) -> None:
-    """Execute the tree in real time on the simulated robot or a serial-connected one."""
+    """Execute the tree (or a surveillance task) in real time on the simulated or a serial-connected robot."""
     settings = config_from(config)
     if driver == "sim":
         settings = dataclasses.replace(settings, sim=dataclasses.replace(settings.sim, real_time=True))
     elif start is not None or push or drag:
         raise ConfigError("--start, --push and --drag apply to the sim driver only; a real robot starts where it is")
-    _execute(settings, tree, driver, start, push, drag, port, output, json)
+    _execute(settings, tree, driver, start, push, drag, port, output, json, task)
 
 
 def _execute(
@@ -79,12 +84,13 @@ def _execute(
     port: str | None,
     output: Path,
     as_json: bool,
+    task_path: Path | None = None,
 ) -> None:
     check_output(output)
+    task = None if task_path is None else execute_stage.load_task(task_path)
     tree, tree_artifact = load_tree(tree_path)
-    with open_artifact(upstream_path(tree_artifact, "graph"), "graph") as graph_artifact:
-        library_path = upstream_path(graph_artifact, "library")
-    library, _, _ = load_library(library_path)
+    graph, graph_artifact = load_graph(upstream_path(tree_artifact, "graph"))
+    library, occupancy, _ = load_library(upstream_path(graph_artifact, "library"))
     forces = [execute_stage.parse_force(text, "push") for text in push or ()]
     forces += [execute_stage.parse_force(text, "drag") for text in drag or ()]
     robot = _driver(settings, driver_name, start, forces, port)
@@ -104,12 +110,22 @@ def _execute(
     started = time.perf_counter()
     try:
         with robot:
-            result = execute_stage.supervise(settings, library, tree, robot, on_tick=record)
+            if task is None:
+                result = execute_stage.supervise(settings, library, tree, robot, on_tick=record)
+            else:
+                planner = plan_stage.planner(settings, library, graph, occupancy)
+                result = execute_stage.patrol(settings, planner, task, robot, on_tick=record)
     except BaseException:
         log.abort()
         raise
     elapsed = time.perf_counter() - started
-    log.finish(result.outcome, result.message, goals_reached=result.goals_reached)
+    replan_ms = 1e3 * np.asarray(result.replan_wall_s, dtype=float)
+    log.finish(
+        result.outcome,
+        result.message,
+        goals_reached=result.goals_reached,
+        replanning_ms=replan_ms if replan_ms.size else np.zeros(0),
+    )
     _summarise(result, output, elapsed, as_json)
 
 
@@ -143,6 +159,8 @@ def _summarise(result: RunResult, output: Path, elapsed: float, as_json: bool) -
         "max_lean_ref_jump_deg": float(jumps.max()),
         "max_handover_jump_deg": float(np.degrees(handovers).max()) if handovers.size else 0.0,
         "events": counts,
+        "goals_reached": result.goals_reached,
+        "replanning_ms": [1e3 * float(v) for v in result.replan_wall_s],
         "wall_s": elapsed,
     }
     final = result.state[-1] if result.ticks else np.zeros(8)

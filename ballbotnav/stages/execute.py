@@ -9,15 +9,18 @@ from __future__ import annotations
 
 import dataclasses
 from collections.abc import Callable, Sequence
+from pathlib import Path
 
 import numpy as np
 
+from ballbotnav.config import parse_section, read_yaml
 from ballbotnav.drivers.sim import ScriptedForce, SimDriver
 from ballbotnav.errors import ConfigError
 from ballbotnav.navigation.driver import Driver
 from ballbotnav.navigation.execution import ExecutionConfig, RunResult, TickRecord, execute
 from ballbotnav.navigation.library import Library
-from ballbotnav.navigation.planning import PlanTree
+from ballbotnav.navigation.planning import Planner, PlanTree
+from ballbotnav.navigation.surveillance import SurveillanceTask, run_surveillance
 from ballbotnav.navigation.supervisor import Supervisor, SupervisorConfig
 from ballbotnav.stages.settings import Config
 from ballbotnav.types import FloatArray
@@ -58,6 +61,33 @@ def sim_driver(config: Config, start: FloatArray, forces: Sequence[ScriptedForce
     return SimDriver(config.model, config.balancing, dataclasses.replace(config.sim, plant=plant))
 
 
+def load_task(path: Path) -> SurveillanceTask:
+    """A surveillance task file: YAML with a ``surveillance`` section (goals with velocities, loops).
+
+    Raises
+    ------
+    ConfigError
+        If the file is missing or malformed, or the task is invalid.
+    """
+    data = read_yaml(path)
+    unknown = [key for key in data if key != "surveillance"]
+    if unknown or "surveillance" not in data:
+        raise ConfigError(f"{path}: a task file has exactly one section, 'surveillance' (found: {', '.join(data) or 'none'})")
+    return parse_section(SurveillanceTask, data["surveillance"], source=str(path), path="surveillance")
+
+
+def patrol(
+    config: Config,
+    planner: Planner,
+    task: SurveillanceTask,
+    driver: Driver,
+    *,
+    on_tick: Callable[[TickRecord], None] | None = None,
+) -> RunResult:
+    """Execute a surveillance task: replan at every goal change, loop through the goals."""
+    return run_surveillance(driver, planner, task, config.supervisor, config.execution, on_tick=on_tick)
+
+
 def supervise(
     config: Config,
     library: Library,
@@ -72,4 +102,4 @@ def supervise(
     return execute(driver, supervisor, config=config.execution, on_tick=on_tick, stop=stop)
 
 
-__all__ = ["ExecutionConfig", "SupervisorConfig", "parse_force", "sim_driver", "supervise"]
+__all__ = ["ExecutionConfig", "SupervisorConfig", "load_task", "parse_force", "patrol", "sim_driver", "supervise"]

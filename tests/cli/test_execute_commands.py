@@ -54,3 +54,27 @@ def test_bad_start_and_force_exit_2(run_cli, tree: Path, tmp_path: Path) -> None
         result = run_cli("simulate", tree, *args, "-o", output)
         assert result.code == EXIT_USER_ERROR and fragment in result.stderr, result.stderr
         assert not output.exists()
+
+
+def test_surveillance_task_replans_at_every_goal(run_cli, tree: Path, tmp_path: Path) -> None:
+    task = tmp_path / "task.yaml"
+    task.write_text(
+        "surveillance:\n  loops: 2\n  goals:\n"
+        "    - {position: [2.0, 2.0], velocity: [0.0, 0.0]}\n"
+        "    - {position: [3.0, 2.0], velocity: [0.0, 0.0]}\n"
+    )
+    output = tmp_path / "patrol.h5"
+    result = run_cli("simulate", tree, "--start", "3,2", "--task", task, "-o", output, "--json")
+    assert result.code == 0, result.stderr
+    summary = json.loads(result.stdout)
+    assert summary["outcome"] == "reached_goal" and summary["goals_reached"] == 4
+    assert len(summary["replanning_ms"]) == 4 and summary["events"]["replan"] == 4
+    with open_artifact(output, "run") as artifact:
+        assert len(artifact.attr("/", "replanning_ms")) == 4
+
+
+def test_bad_task_file_exits_2(run_cli, tree: Path, tmp_path: Path) -> None:
+    task = tmp_path / "task.yaml"
+    task.write_text("surveillance:\n  loops: 0\n  goals: []\n")
+    result = run_cli("simulate", tree, "--start", "3,2", "--task", task, "-o", tmp_path / "r.h5")
+    assert result.code == EXIT_USER_ERROR and "task.yaml" in result.stderr

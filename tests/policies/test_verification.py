@@ -185,3 +185,12 @@ def test_verification_config_parses_and_rejects() -> None:
                       path="verification")
     with pytest.raises(ConfigError, match="verification.bracket_factor"):
         parse_section(VerificationConfig, {"bracket_factor": 1.0}, source="v.yaml", path="verification")
+
+
+@pytest.mark.slow
+def test_the_whole_default_palette_verifies(default_policies, params, balancing) -> None:
+    """Acceptance: every policy of the default palette passes with the default verification config."""
+    result = verify_policies(default_policies, VerificationConfig(), params, balancing)
+    assert result.verified, result.summary()
+    assert len(result.reports) == len(default_policies)
+    assert all(report.sample_count >= 100 for report in result.reports)
