@@ -1,0 +1,99 @@
+"""The serial path end to end: ``run --driver serial`` against the robot emulator on a pseudo-terminal."""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+import signal
+import subprocess
+import sys
+import time
+from collections.abc import Iterator
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from ballbotnav.artifacts import open_artifact
+from ballbotnav.artifacts.run_io import PARTIAL_SUFFIX, RUNNING
+from ballbotnav.drivers.emulator import EmulatorConfig, RobotEmulator
+from ballbotnav.drivers.messages import Mode
+from ballbotnav.drivers.protocol import ROBOT_WATCHDOG_TIMEOUT_S
+from ballbotnav.drivers.sim import PlantConfig
+
+START = (3.0, 2.0)
+GOAL = (2.0, 2.0)
+GOAL_TOL_M = 0.1
+LEAN_LIMIT_DEG = 5.0
+SCHEDULING_SLACK_S = 0.5
+"""Extra wall time allowed on a loaded machine before the emulator must show its fallback."""
+HOST_START_TIMEOUT_S = 60.0
+
+
+@pytest.fixture(scope="module")
+def tree(small_library) -> Path:
+    from ballbotnav.cli.app import main
+
+    _, graph = small_library
+    output = graph.parent / "tree_serial.h5"
+    with pytest.raises(SystemExit) as exit_info:
+        main(["plan", str(graph), "--goal", ",".join(map(str, GOAL)), "-o", str(output)])
+    assert exit_info.value.code in (0, None)
+    return output
+
+
+@pytest.fixture
+def emulator() -> Iterator[RobotEmulator]:
+    initial = (*START, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0)
+    config = EmulatorConfig(plant=dataclasses.replace(PlantConfig(), initial_state=initial))
+    robot = RobotEmulator(config=config)
+    robot.start()
+    try:
+        yield robot
+    finally:
+        robot.stop()
+
+
+@pytest.mark.slow
+def test_point_point_over_the_serial_link(run_cli, tree: Path, emulator: RobotEmulator, tmp_path: Path) -> None:
+    output = tmp_path / "run.h5"
+    result = run_cli("run", tree, "--driver", "serial", "--port", emulator.device_path, "-o", output, "--json")
+    assert result.code == 0, result.stderr
+    summary = json.loads(result.stdout)
+    assert summary["outcome"] == "reached_goal", summary["message"]
+    assert summary["peak_lean_deg"] <= LEAN_LIMIT_DEG
+    assert np.hypot(*(np.array(summary["final_state"][:2]) - GOAL)) < GOAL_TOL_M
+    with open_artifact(output, "run") as artifact:
+        assert artifact.attr("/", "driver") == "serial"
+
+
+@pytest.mark.slow
+def test_killed_host_leaves_the_robot_balancing_and_the_log_readable(
+    tree: Path, emulator: RobotEmulator, tmp_path: Path
+) -> None:
+    output = tmp_path / "run.h5"
+    partial = tmp_path / ("run.h5" + PARTIAL_SUFFIX)
+    host = subprocess.Popen(
+        [sys.executable, "-m", "ballbotnav", "run", str(tree), "--driver", "serial",
+         "--port", str(emulator.device_path), "-o", str(output)],
+        stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL,
+    )
+    try:
+        deadline = time.monotonic() + HOST_START_TIMEOUT_S
+        while emulator.status().mode != Mode.NAVIGATE:
+            assert time.monotonic() < deadline and host.poll() is None, "the host never started navigating"
+            time.sleep(0.05)
+        time.sleep(1.0)  # mid-run
+        host.send_signal(signal.SIGKILL)
+        host.wait(timeout=HOST_START_TIMEOUT_S)
+        killed_at = time.monotonic()
+        while emulator.status().mode != Mode.BALANCE:
+            assert time.monotonic() - killed_at < ROBOT_WATCHDOG_TIMEOUT_S + SCHEDULING_SLACK_S
+            time.sleep(0.01)
+    finally:
+        if host.poll() is None:
+            host.kill()
+    assert not output.exists() and partial.exists()
+    with open_artifact(partial, "run") as artifact:
+        assert artifact.attr("/", "outcome") == RUNNING
+        assert artifact.read("t").size > 0
