@@ -209,9 +209,7 @@ def parse_section(cls: type[T], data: Any, *, source: str, path: str = "") -> T:
     for key in data:
         if key not in fields:
             known = ", ".join(sorted(fields))
-            raise ConfigError(
-                f"{source}: unknown key '{_join(path, str(key))}' (known keys here: {known})"
-            )
+            raise ConfigError(f"{source}: unknown key {_join(path, str(key))!r} (known keys here: {known})")
     hints = get_type_hints(cls)
     values: dict[str, Any] = {}
     for name, field in fields.items():
@@ -241,7 +239,7 @@ def _override(obj: Any, keys: list[str], value: Any, *, source: str, dotted: str
     head, rest = keys[0], keys[1:]
     fields = {f.name: f for f in dataclasses.fields(obj)}
     if head not in fields:
-        raise ConfigError(f"{source}: unknown key '{dotted}'")
+        raise ConfigError(f"{source}: unknown key {dotted!r}")
     if rest:
         inner = _override(getattr(obj, head), rest, value, source=source, dotted=dotted)
         return dataclasses.replace(obj, **{head: inner})

@@ -8,7 +8,9 @@ code 2 and a single line on stderr (the traceback too with ``--verbose``).
 
 from __future__ import annotations
 
+import signal
 import sys
+import threading
 import traceback
 from typing import Annotated
 
@@ -77,6 +79,14 @@ def main(argv: list[str] | None = None) -> None:
     args = list(sys.argv[1:] if argv is None else argv)
     verbose = _wants_verbose(args)
     _register_commands()
+    interrupted = threading.Event()
+
+    def on_interrupt(signum: int, frame: object) -> None:
+        # Native code (CasADi) may turn the KeyboardInterrupt into another error; the flag remembers why.
+        interrupted.set()
+        raise KeyboardInterrupt
+
+    previous = signal.signal(signal.SIGINT, on_interrupt) if _main_thread() else None
     try:
         code = app(args=args, prog_name="ballbotnav", standalone_mode=False)
     except BallbotnavError as exc:
@@ -96,6 +106,16 @@ def main(argv: list[str] | None = None) -> None:
         if isinstance(exc, click.ClickException):
             exc.show()
             code = exc.exit_code
+        elif interrupted.is_set():
+            typer.echo("ballbotnav: interrupted", err=True)
+            code = EXIT_INTERRUPTED
         else:
             raise
+    finally:
+        if previous is not None:
+            signal.signal(signal.SIGINT, previous)
     sys.exit(code if isinstance(code, int) else 0)
+
+
+def _main_thread() -> bool:
+    return threading.current_thread() is threading.main_thread()
