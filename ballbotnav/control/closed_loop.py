@@ -17,6 +17,8 @@ from __future__ import annotations
 
 import dataclasses
 import math
+import tempfile
+from pathlib import Path
 from collections.abc import Callable, Sequence
 
 import casadi as ca
@@ -191,7 +193,17 @@ class ClosedLoopSimulator:
     def _compile(self) -> None:
         fn = self.step_function
         inputs = fn.sx_in()
-        options = {"jit": True, "compiler": "shell", "jit_temp_suffix": True, "jit_options": {"flags": ["-O2"]}}
+        # The generated C source and the shared object go to one folder under the system's temporary
+        # directory (never the user's working directory); CasADi removes its files when done with them.
+        folder = Path(tempfile.gettempdir()) / "ballbotnav-jit"
+        folder.mkdir(exist_ok=True)
+        options = {
+            "jit": True,
+            "compiler": "shell",
+            "jit_temp_suffix": True,
+            "jit_name": "closed_loop_step",
+            "jit_options": {"flags": ["-O2"], "directory": str(folder)},
+        }
         try:
             self.step_function = ca.Function(
                 fn.name() + "_jit", inputs, fn.call(inputs), fn.name_in(), fn.name_out(), options

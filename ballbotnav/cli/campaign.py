@@ -1,0 +1,67 @@
+"""``ballbotnav campaign``: seeded random pushes during point-point runs on the simulated robot."""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Annotated
+
+import numpy as np
+import typer
+
+from ballbotnav.artifacts.library_io import load_graph, load_library
+from ballbotnav.artifacts.tree_io import load_tree, upstream_path
+from ballbotnav.cli.common import ConfigOption, JsonOption, ProgressOption, config_from, emit, progress_bar, table
+from ballbotnav.errors import ConfigError
+from ballbotnav.stages import campaign as campaign_stage
+from ballbotnav.stages import plan as plan_stage
+
+
+def campaign(
+    tree: Annotated[Path, typer.Argument(metavar="TREE", help="tree.h5 from plan.")],
+    runs: Annotated[int, typer.Option("--runs", "-n", help="Number of pushed runs.")] = 20,
+    seed: Annotated[int, typer.Option("--seed", help="Seed of the random pushes.")] = 0,
+    start: Annotated[
+        list[str] | None,
+        typer.Option("--start", help="A start position X,Y (at rest); repeatable. Default: the demo's lab starts."),
+    ] = None,
+    max_force: Annotated[
+        float, typer.Option("--max-force", help="Largest push magnitude (N); magnitudes are uniform below it.")
+    ] = campaign_stage.DEFAULT_MAX_FORCE_N,
+    config: ConfigOption = None,
+    progress: ProgressOption = True,
+    json: JsonOption = False,
+) -> None:
+    """Push the simulated robot at random during point-point runs and report how often it recovers."""
+    if runs < 1:
+        raise ConfigError(f"--runs {runs}: need at least one run")
+    starts = None if not start else np.array([plan_stage.parse_state(text, "--start")[:2] for text in start])
+    settings = config_from(config)
+    plan_tree, tree_artifact = load_tree(tree)
+    _, graph_artifact = load_graph(upstream_path(tree_artifact, "graph"))
+    library, occupancy, _ = load_library(upstream_path(graph_artifact, "library"))
+    with progress_bar(progress) as report:
+        result = campaign_stage.run_campaign(settings, library, plan_tree, occupancy, runs, seed, starts, max_force,
+                                             report)
+    summary = result.summary()
+    emit(summary, as_json=json, text=_text(result))
+
+
+def _rate(value: float) -> str:
+    return "-" if np.isnan(value) else f"{value:.1%}"
+
+
+def _text(result: campaign_stage.CampaignReport) -> str:
+    rows = []
+    for name, part in (("all", result.overall), ("within reach", result.within_reach),
+                       ("beyond reach", result.beyond_reach)):
+        rows.append([name, part.runs, part.successes, _rate(part.success_rate), part.falls])
+    recovery = result.recovery_s
+    impulse, force = result.largest_recovered()
+    recovery_text = (f"recovery {float(np.median(recovery)):.2f} s median, {float(recovery.max()):.2f} s max"
+                     if recovery.size else "no run recovered")
+    return (
+        f"{len(result.rows)} pushes up to {result.max_force_n:g} N (seed {result.seed}) from "
+        f"{len(result.starts)} start(s); fall = lean beyond {result.lean_limit_deg:g}°\n"
+        + table(["runs", "n", "reached goal", "success", "falls"], rows)
+        + f"\n{recovery_text}; largest push recovered {impulse:.2f} N·s, {force:.1f} N peak"
+    )
