@@ -97,3 +97,27 @@ def test_killed_host_leaves_the_robot_balancing_and_the_log_readable(
     with open_artifact(partial, "run") as artifact:
         assert artifact.attr("/", "outcome") == RUNNING
         assert artifact.read("t").size > 0
+
+
+@pytest.mark.slow
+def test_port_vanishing_mid_run_exits_2_and_keeps_the_log(run_cli, tree: Path, tmp_path: Path) -> None:
+    from ballbotnav.drivers.link_faults import LinkFaults
+
+    initial = (*START, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0)
+    config = EmulatorConfig(
+        plant=dataclasses.replace(PlantConfig(), initial_state=initial),
+        faults=LinkFaults(vanish_after_s=1.5, bit_flip_probability=1e-4, drop_probability=0.01),
+    )
+    robot = RobotEmulator(config=config)
+    robot.start()
+    try:
+        output = tmp_path / "run.h5"
+        result = run_cli("run", tree, "--driver", "serial", "--port", robot.device_path, "-o", output)
+    finally:
+        robot.stop()
+    assert result.code == 2, (result.stdout, result.stderr)
+    assert result.stderr.count("\n") == 1 and "Traceback" not in result.stderr
+    partial = tmp_path / ("run.h5" + PARTIAL_SUFFIX)
+    assert not output.exists() and partial.exists()
+    with open_artifact(partial, "run") as artifact:
+        assert artifact.attr("/", "outcome") == RUNNING and artifact.read("t").size > 0
