@@ -19,13 +19,15 @@ planar state (4,)
 
 from __future__ import annotations
 
-from collections.abc import Callable
-from typing import TypeAlias
+from collections.abc import Callable, Iterator
+from typing import ClassVar, Generic, TypeAlias, TypeVar
 
 import numpy as np
 from numpy.typing import NDArray
 
 FloatArray: TypeAlias = NDArray[np.float64]
+
+ItemT = TypeVar("ItemT")
 
 PositionState: TypeAlias = FloatArray
 """(4,) ``[x, y, x', y']`` in m and m/s (or (..., 4) for batches)."""
@@ -60,3 +62,45 @@ callback that drives a progress bar. ``done == total`` marks the end of a task.
 
 def no_progress(task: str, done: int, total: int) -> None:
     """A :data:`ProgressCallback` that ignores every report."""
+
+
+class NamedCollection(Generic[ItemT]):
+    """Mixin for a frozen collection of items that have a unique ``name``, kept in order.
+
+    A subclass says which attribute holds the items (``_items_field``) and what
+    they are called in messages (``_item_word``); it gets ``len``, iteration,
+    lookup by name, ``in`` and :attr:`names`, and :meth:`_check_unique_names`
+    for its ``__post_init__``.
+    """
+
+    _items_field: ClassVar[str]
+    _item_word: ClassVar[str]
+
+    def _items(self) -> tuple[ItemT, ...]:
+        return getattr(self, self._items_field)
+
+    def _check_unique_names(self) -> None:
+        names = [item.name for item in self._items()]  # type: ignore[attr-defined]
+        if len(set(names)) != len(names):
+            repeated = sorted({n for n in names if names.count(n) > 1})
+            raise ValueError(f"{self._item_word} names must be unique, repeated: {', '.join(repeated)}")
+
+    def __len__(self) -> int:
+        return len(self._items())
+
+    def __iter__(self) -> Iterator[ItemT]:
+        return iter(self._items())
+
+    def __getitem__(self, name: str) -> ItemT:
+        for item in self._items():
+            if item.name == name:  # type: ignore[attr-defined]
+                return item
+        raise KeyError(f"no {self._item_word} named {name!r} (have: {', '.join(self.names)})")
+
+    def __contains__(self, name: object) -> bool:
+        return any(item.name == name for item in self._items())  # type: ignore[attr-defined]
+
+    @property
+    def names(self) -> tuple[str, ...]:
+        """Item names in order."""
+        return tuple(item.name for item in self._items())  # type: ignore[attr-defined]

@@ -28,8 +28,8 @@ and ``Rl`` that of the lean (:func:`~ballbotnav.control.tracking.lean_quarter_tu
 from __future__ import annotations
 
 import dataclasses
-from collections.abc import Iterator, Sequence
-from typing import Literal
+from collections.abc import Sequence
+from typing import ClassVar, Literal
 
 import numpy as np
 from numpy.typing import ArrayLike
@@ -38,7 +38,7 @@ from ballbotnav.control.tracking import lean_quarter_turn
 from ballbotnav.policies.composition import JunctionData
 from ballbotnav.policies.ellipsoid import Ellipsoid
 from ballbotnav.policies.trim_domain import quarter_turn
-from ballbotnav.types import FloatArray
+from ballbotnav.types import FloatArray, NamedCollection
 
 Role = Literal["trim", "maneuver"]
 
@@ -323,7 +323,7 @@ class Policy:
 
 
 @dataclasses.dataclass(frozen=True, eq=False)
-class PolicySet:
+class PolicySet(NamedCollection[Policy]):
     """The policy palette: one policy per primitive, with the common trim-domain scale.
 
     Attributes
@@ -345,6 +345,9 @@ class PolicySet:
         ``lean_reference`` every this many seconds and hold it in between.
     """
 
+    _items_field: ClassVar[str] = "policies"
+    _item_word: ClassVar[str] = "policy"
+
     policies: tuple[Policy, ...]
     domain_scale_m: float
     trim_shape: FloatArray
@@ -354,10 +357,7 @@ class PolicySet:
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "policies", tuple(self.policies))
-        names = [p.name for p in self.policies]
-        if len(set(names)) != len(names):
-            repeated = sorted({n for n in names if names.count(n) > 1})
-            raise ValueError(f"policy names must be unique, repeated: {', '.join(repeated)}")
+        self._check_unique_names()
         object.__setattr__(self, "trim_shape", _frozen(self.trim_shape, (4, 4), "trim_shape"))
         if not self.domain_scale_m > 0.0:
             raise ValueError(f"domain_scale_m must be > 0, got {self.domain_scale_m}")
@@ -367,26 +367,6 @@ class PolicySet:
             raise ValueError(f"outer_ratio must be >= 1, got {self.outer_ratio}")
         if not self.outer_period_s > 0.0:
             raise ValueError(f"outer_period_s must be > 0, got {self.outer_period_s}")
-
-    def __len__(self) -> int:
-        return len(self.policies)
-
-    def __iter__(self) -> Iterator[Policy]:
-        return iter(self.policies)
-
-    def __getitem__(self, name: str) -> Policy:
-        for policy in self.policies:
-            if policy.name == name:
-                return policy
-        raise KeyError(f"no policy named {name!r} (have: {', '.join(self.names)})")
-
-    def __contains__(self, name: object) -> bool:
-        return any(p.name == name for p in self.policies)
-
-    @property
-    def names(self) -> tuple[str, ...]:
-        """Policy names in order."""
-        return tuple(p.name for p in self.policies)
 
     @property
     def trims(self) -> tuple[Policy, ...]:

@@ -12,12 +12,11 @@ acceleration) reproduces the planned trajectory exactly between samples.
 from __future__ import annotations
 
 import dataclasses
-from collections.abc import Iterator
-from typing import Literal
+from typing import ClassVar, Literal
 
 import numpy as np
 
-from ballbotnav.types import FloatArray, FullState, PositionState
+from ballbotnav.types import FloatArray, FullState, NamedCollection, PositionState
 
 Role = Literal["trim", "maneuver"]
 
@@ -245,7 +244,7 @@ class Primitive:
 
 
 @dataclasses.dataclass(frozen=True, eq=False)
-class PrimitiveSet:
+class PrimitiveSet(NamedCollection[Primitive]):
     """The primitive set M(d): first-quadrant primitives with grid displacements.
 
     Attributes
@@ -256,35 +255,15 @@ class PrimitiveSet:
         The primitives, trims first, in palette order.
     """
 
+    _items_field: ClassVar[str] = "primitives"
+    _item_word: ClassVar[str] = "primitive"
+
     distance_parameter_m: float
     primitives: tuple[Primitive, ...]
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "primitives", tuple(self.primitives))
-        names = [p.name for p in self.primitives]
-        if len(set(names)) != len(names):
-            duplicates = sorted({n for n in names if names.count(n) > 1})
-            raise ValueError(f"primitive names must be unique, repeated: {', '.join(duplicates)}")
-
-    def __len__(self) -> int:
-        return len(self.primitives)
-
-    def __iter__(self) -> Iterator[Primitive]:
-        return iter(self.primitives)
-
-    def __getitem__(self, name: str) -> Primitive:
-        for primitive in self.primitives:
-            if primitive.name == name:
-                return primitive
-        raise KeyError(f"no primitive named {name!r} (have: {', '.join(self.names)})")
-
-    def __contains__(self, name: object) -> bool:
-        return any(p.name == name for p in self.primitives)
-
-    @property
-    def names(self) -> tuple[str, ...]:
-        """Primitive names in order."""
-        return tuple(p.name for p in self.primitives)
+        self._check_unique_names()
 
     @property
     def trims(self) -> tuple[Primitive, ...]:
