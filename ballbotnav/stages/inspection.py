@@ -12,8 +12,14 @@ from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
+import numpy as np
+import scipy.sparse
+
 from ballbotnav.artifacts import Artifact, open_artifact, provenance_problems, structure_problems
+from ballbotnav.artifacts.library_io import read_graph
 from ballbotnav.artifacts.policies_io import read_verification
+from ballbotnav.artifacts.tree_io import read_tree, upstream_path
+from ballbotnav.errors import ArtifactError
 from ballbotnav.artifacts.primitives_io import read_primitives
 from ballbotnav.stages import design_primitives, verify
 from ballbotnav.stages.settings import Config, sections_from_yaml
@@ -23,7 +29,55 @@ DeepCheck = Callable[[Artifact], list[str]]
 
 def _deep_checks() -> dict[str, DeepCheck]:
     """Kind-specific physics and consistency checks, beyond the schema."""
-    return {"primitives": _check_primitives, "verified": _check_verified}
+    return {
+        "primitives": _check_primitives,
+        "verified": _check_verified,
+        "graph": _check_graph,
+        "tree": _check_tree,
+    }
+
+
+def _check_graph(artifact: Artifact) -> list[str]:
+    """The graph has one node per instance of the library it was built from."""
+    graph = read_graph(artifact)
+    try:
+        library_path = upstream_path(artifact, "library")
+    except ArtifactError as exc:
+        return [str(exc)]
+    with open_artifact(library_path, "library") as library:
+        instances = library.read("policy").size
+    if graph.nodes != instances:
+        return [f"{artifact.path}: {graph.nodes} nodes but its library {library_path} has {instances} instances"]
+    return []
+
+
+def _check_tree(artifact: Artifact) -> list[str]:
+    """Every reachable node's next node is an edge of the graph and is strictly closer to the goal."""
+    tree = read_tree(artifact)
+    try:
+        graph_path = upstream_path(artifact, "graph")
+    except ArtifactError as exc:
+        return [str(exc)]
+    with open_artifact(graph_path, "graph") as source:
+        graph = read_graph(source)
+    if graph.nodes != tree.nodes:
+        return [f"{artifact.path}: {tree.nodes} nodes but its graph {graph_path} has {graph.nodes}"]
+    nodes = np.flatnonzero((tree.next >= 0) & tree.reachable)
+    successors = tree.next[nodes]
+    pattern = scipy.sparse.csr_matrix(
+        (np.ones(graph.indices.size, dtype=np.int8), graph.indices, graph.indptr), shape=(graph.nodes, graph.nodes)
+    )
+    on_graph = np.asarray(pattern[nodes, successors]).ravel() > 0
+    problems = [
+        f"{artifact.path}: node {int(n)} points to {int(m)}, which is not one of its graph successors"
+        for n, m in zip(nodes[~on_graph][:5], successors[~on_graph][:5], strict=True)
+    ]
+    closer = tree.cost_to_go[successors] < tree.cost_to_go[nodes]
+    problems += [
+        f"{artifact.path}: node {int(n)} points to {int(m)}, which is not closer to the goal"
+        for n, m in zip(nodes[~closer][:5], successors[~closer][:5], strict=True)
+    ]
+    return problems
 
 
 def _check_verified(artifact: Artifact) -> list[str]:

@@ -72,3 +72,22 @@ def test_bad_goals_exit_2(run_cli, small_library, tmp_path: Path, goal: str, fra
     result = run_cli("plan", graph, "--goal", goal, "-o", output)
     assert result.code == EXIT_USER_ERROR and fragment in result.stderr
     assert result.stderr.count("\n") == 1 and not output.exists()
+
+
+def test_check_finds_a_broken_tree(run_cli, tree_path: Path, tmp_path: Path) -> None:
+    import shutil
+
+    import h5py
+
+    broken = tmp_path / "tree.h5"
+    shutil.copy(tree_path, broken)
+    for name in ("graph.h5", "library.h5", "verified.h5", "policies.h5", "primitives.h5"):
+        shutil.copy(tree_path.parent / name, tmp_path / name)
+    with h5py.File(broken, "a") as handle:
+        nxt = handle["next"][()]
+        cost = handle["cost_to_go"][()]
+        node = int(np.flatnonzero((nxt >= 0) & np.isfinite(cost))[0])
+        nxt[node] = int(np.argmax(np.where(np.isfinite(cost), cost, -1.0)))  # jump to the farthest node
+        handle["next"][...] = nxt
+    result = run_cli("check", broken)
+    assert result.code == 1 and f"node {node} points to" in result.stdout
