@@ -52,32 +52,33 @@ def _check_graph(artifact: Artifact) -> list[str]:
 
 
 def _check_tree(artifact: Artifact) -> list[str]:
-    """Every reachable node's next node is an edge of the graph and is strictly closer to the goal."""
+    """Every reachable node's next node is strictly closer to the goal (and, given the graph, one of its edges)."""
     tree = read_tree(artifact)
-    try:
-        graph_path = upstream_path(artifact, "graph")
-    except ArtifactError as exc:
-        return [str(exc)]
-    with open_artifact(graph_path, "graph") as source:
-        graph = read_graph(source)
-    if graph.nodes != tree.nodes:
-        return [f"{artifact.path}: {tree.nodes} nodes but its graph {graph_path} has {graph.nodes}"]
     nodes = np.flatnonzero((tree.next >= 0) & tree.reachable)
     successors = tree.next[nodes]
-    pattern = scipy.sparse.csr_matrix(
-        (np.ones(graph.indices.size, dtype=np.int8), graph.indices, graph.indptr), shape=(graph.nodes, graph.nodes)
-    )
-    on_graph = np.asarray(pattern[nodes, successors]).ravel() > 0
-    problems = [
-        f"{artifact.path}: node {int(n)} points to {int(m)}, which is not one of its graph successors"
-        for n, m in zip(nodes[~on_graph][:5], successors[~on_graph][:5], strict=True)
-    ]
     closer = tree.cost_to_go[successors] < tree.cost_to_go[nodes]
-    problems += [
+    problems = [
         f"{artifact.path}: node {int(n)} points to {int(m)}, which is not closer to the goal"
         for n, m in zip(nodes[~closer][:5], successors[~closer][:5], strict=True)
     ]
-    return problems
+    if not any(record.kind == "graph" for record in artifact.provenance.inputs):
+        return problems
+    try:
+        graph_path = upstream_path(artifact, "graph")
+    except ArtifactError:
+        return problems  # a missing input is reported by the provenance check
+    with open_artifact(graph_path, "graph") as source:
+        graph = read_graph(source)
+    if graph.nodes != tree.nodes:
+        return problems + [f"{artifact.path}: {tree.nodes} nodes but its graph {graph_path} has {graph.nodes}"]
+    pattern = scipy.sparse.csr_matrix(
+        (np.ones(graph.indices.size, dtype=np.int8), graph.indices, graph.indptr), shape=(graph.nodes, graph.nodes)
+    )
+    on_graph = np.asarray(pattern[nodes, successors]).ravel() > 0 if nodes.size else np.ones(0, dtype=bool)
+    return problems + [
+        f"{artifact.path}: node {int(n)} points to {int(m)}, which is not one of its graph successors"
+        for n, m in zip(nodes[~on_graph][:5], successors[~on_graph][:5], strict=True)
+    ]
 
 
 def _check_verified(artifact: Artifact) -> list[str]:
