@@ -282,6 +282,14 @@ def dump_yaml(obj: Any) -> str:
     return yaml.dump(to_plain(obj), Dumper=_ConfigDumper, sort_keys=False, default_flow_style=False, width=100)
 
 
+def describe_yaml_error(exc: yaml.YAMLError) -> str:
+    """One line on a YAML syntax error: ``malformed YAML at line L, column C: problem``."""
+    mark = getattr(exc, "problem_mark", None)
+    where = f" at line {mark.line + 1}, column {mark.column + 1}" if mark is not None else ""
+    problem = getattr(exc, "problem", None) or (str(exc).splitlines() or [type(exc).__name__])[0]
+    return f"malformed YAML{where}: {' '.join(str(problem).split())}"
+
+
 def read_yaml(path: str | Path) -> dict[str, Any]:
     """Read a YAML file whose top level is a mapping.
 
@@ -300,10 +308,7 @@ def read_yaml(path: str | Path) -> dict[str, Any]:
     try:
         data = yaml.safe_load(text)
     except yaml.YAMLError as exc:
-        mark = getattr(exc, "problem_mark", None)
-        where = f" at line {mark.line + 1}, column {mark.column + 1}" if mark else ""
-        problem = getattr(exc, "problem", None) or str(exc).splitlines()[0]
-        raise ConfigError(f"{path}: malformed YAML{where}: {problem}") from None
+        raise ConfigError(f"{path}: {describe_yaml_error(exc)}") from None
     if data is None:
         return {}
     if not isinstance(data, dict):

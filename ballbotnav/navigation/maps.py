@@ -49,6 +49,7 @@ import numpy as np
 import yaml
 from numpy.typing import NDArray
 
+from ballbotnav.config import describe_yaml_error
 from ballbotnav.errors import MapError
 from ballbotnav.navigation.map_image import Raster, decode_image, encode_pgm
 from ballbotnav.navigation.occupancy import BoolGrid, OccupancyMap
@@ -224,10 +225,7 @@ def _parse_yaml(data: bytes, source: Path) -> Any:
     try:
         return yaml.safe_load(text)
     except yaml.YAMLError as exc:
-        mark = getattr(exc, "problem_mark", None)
-        where = f" at line {mark.line + 1}, column {mark.column + 1}" if mark is not None else ""
-        problem = getattr(exc, "problem", None) or (str(exc).splitlines() or [type(exc).__name__])[0]
-        raise MapError(f"{source}: malformed YAML{where}: {' '.join(str(problem).split())}") from None
+        raise MapError(f"{source}: {describe_yaml_error(exc)}") from None
     except Exception as exc:  # noqa: BLE001 - PyYAML constructors leak ValueError, RecursionError, ...
         reason = " ".join(str(exc).split())[:200] or type(exc).__name__
         raise MapError(f"{source}: malformed YAML: {reason}") from None
