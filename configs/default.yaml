@@ -41,6 +41,8 @@ primitives:
     lean_rate_weight: 1.0
     lean_acceleration_weight: 0.1
     lean_jerk_weight: 0.01
+    end_conditions: smooth
+    snap_weight: 0.0001
     max_iterations: 300
     tolerance: 1.0e-09
     max_residual_ratio: 0.001

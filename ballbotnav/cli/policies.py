@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import contextlib
+import math
 import time
 from pathlib import Path
 from typing import Annotated
@@ -53,15 +54,20 @@ def synthesize_policies_command(
         inputs=[input_record(source, relative_to=output.parent)],
     )
     rows = synthesize_policies.summary_rows(policies)
+    step_rad, first, second, turns = synthesize_policies.worst_junction_step(settings, policies)
     text = table(["policy", "role", "T [s]", "min |K|", "max |K|", "samples"], rows)
     text += (
         f"\n\n{len(policies)} policies, trim-domain scale {policies.domain_scale_m:g} m, "
-        f"synthesised in {elapsed:.1f} s -> {output}"
+        f"synthesised in {elapsed:.1f} s -> {output}\n"
+        f"largest feed-forward lean step at a junction: {math.degrees(step_rad):.4f}° "
+        f"({first} -> {second}, turned {90 * turns}°)"
     )
     summary = {
         "output": str(output),
         "policies": len(policies),
         "domain_scale_m": policies.domain_scale_m,
+        "max_junction_step_deg": math.degrees(step_rad),
+        "max_junction_step_at": [first, second, 90 * turns],
         "seconds": round(elapsed, 3),
     }
     emit(summary, as_json=json, text=text)

@@ -162,6 +162,13 @@ class BalancingController:
         lean = np.asarray(lean, dtype=float)
         return a * (b * p.gravity_m_s2 / p.ball_radius_m) * np.sin(lean) / (a + b * np.cos(lean))
 
+    def trim_torque_slope(self, lean: FloatArray, axis: str) -> FloatArray:
+        """Derivative of :meth:`trim_torque` with respect to the lean (N·m/rad, vectorised)."""
+        a, b = self._trim[axis]
+        p = self.params
+        cos = np.cos(np.asarray(lean, dtype=float))
+        return a * (b * p.gravity_m_s2 / p.ball_radius_m) * (a * cos + b) / (a + b * cos) ** 2
+
     def torque_sx(
         self, x: ca.SX, lean_ref: ca.SX, hold: ca.SX | None = None, hold_weight: ca.SX | float = 0.0
     ) -> ca.SX:

@@ -378,25 +378,16 @@ def feedforward_lean(controller: BalancingController, full_state: FloatArray, to
     for axis, column, lean, rate, ref_column in (("x", 0, 5, 7, 1), ("y", 1, 4, 6, 0)):
         k = controller.gains[axis].K
         target = tau[:, column] + k[1] * x[:, lean] + k[3] * x[:, rate]
-        slope0 = _trim_slope(controller, axis, np.zeros(1))[0] + k[1]
+        slope0 = float(controller.trim_torque_slope(0.0, axis)) + k[1]
         ref = target / slope0
         for _ in range(_INVERSE_STEPS):
             value = controller.trim_torque(ref, axis) + k[1] * ref - target
-            step = value / (_trim_slope(controller, axis, ref) + k[1])
+            step = value / (controller.trim_torque_slope(ref, axis) + k[1])
             ref = ref - step
             if np.max(np.abs(step), initial=0.0) <= _INVERSE_TOL:
                 break
         out[:, ref_column] = ref
     return out
-
-
-def _trim_slope(controller: BalancingController, axis: str, lean: FloatArray) -> FloatArray:
-    """Derivative of :meth:`BalancingController.trim_torque` with respect to the lean."""
-    p = controller.params
-    a, b, _ = p.planar_constants(axis)
-    lean = np.asarray(lean, dtype=float)
-    cos = np.cos(lean)
-    return a * (b * p.gravity_m_s2 / p.ball_radius_m) * (a * cos + b) / (a + b * cos) ** 2
 
 
 # ---------------------------------------------------------------------- 90° turns

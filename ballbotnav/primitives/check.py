@@ -135,8 +135,8 @@ def _worst(a: FloatArray) -> float:
     return float(np.abs(a).max()) if np.size(a) else 0.0
 
 
-def _check_ends(p: Primitive, d: float) -> list[str]:
-    """Time span, start at the origin, end on the grid, trim velocities, zero shape at the ends."""
+def _check_ends(p: Primitive, d: float, trim_ends: bool) -> list[str]:
+    """Time span, start at the origin, end on the grid, trim velocities, zero shape at the ends (if ``trim_ends``)."""
     where, out = f"primitive '{p.name}'", []
     if abs(p.t[0]) > END_TOL_M or abs(p.t[-1] - p.duration_s) > 1e-9 * max(1.0, p.duration_s):
         out.append(f"{where}: t runs from {p.t[0]:g} to {p.t[-1]:g} s, not from 0 to {p.duration_s:g} s")
@@ -157,7 +157,7 @@ def _check_ends(p: Primitive, d: float) -> list[str]:
                 f"{where}: {label} velocity {p.position[row, 2:].tolist()} != {label}_velocity {recorded.tolist()}"
             )
     ends = np.hstack([p.shape, p.acceleration, p.shape_acceleration])[[0, -1]]
-    if _worst(ends) > SHAPE_END_TOL:
+    if (trim_ends or p.is_trim) and _worst(ends) > SHAPE_END_TOL:
         out.append(f"{where}: lean, lean rate or accelerations not zero at the ends (worst {_worst(ends):.3g})")
     return out
 
@@ -188,6 +188,7 @@ def _check_primitive(
     model: Ballbot3D,
     refine: int,
     trim_velocities: list[FloatArray],
+    trim_ends: bool,
 ) -> list[str]:
     where = f"primitive '{p.name}'"
     arrays = (p.t, p.position, p.shape, p.acceleration, p.shape_acceleration, p.desired, p.torque)
@@ -195,7 +196,7 @@ def _check_primitive(
         return [f"{where}: contains NaN or infinite values"]
     if p.samples < 2 or not np.all(np.diff(p.t) > 0.0):
         return [f"{where}: t must be strictly increasing with at least 2 samples"]
-    problems = _check_ends(p, d) + _check_role(p, d, trim_velocities)
+    problems = _check_ends(p, d, trim_ends) + _check_role(p, d, trim_velocities)
     if p.peak_lean_rad > lean_bound + LEAN_TOL_RAD:
         problems.append(
             f"{where}: peak lean {math.degrees(p.peak_lean_rad):.3f} deg exceeds the bound "
@@ -223,6 +224,7 @@ def validate_primitive_set(
     max_residual_ratio: float = 1e-3,
     refine: int = DEFAULT_REFINE,
     model: Ballbot3D | None = None,
+    trim_ends: bool = True,
 ) -> list[str]:
     """Check every invariant of a primitive set; return one line per problem found.
 
@@ -248,6 +250,9 @@ def validate_primitive_set(
         Residual evaluation points per stored sample interval.
     model
         A prebuilt 3D model to reuse (built from ``params`` if None).
+    trim_ends
+        Whether maneuvers must end in trim states (zero lean, lean rate and
+        accelerations); False for a set designed with ``end_conditions: free``.
 
     Returns
     -------
@@ -264,5 +269,7 @@ def validate_primitive_set(
     model = Ballbot3D(params) if model is None else model
     trim_velocities = [p.start_velocity for p in primitive_set.trims]
     for primitive in primitive_set:
-        problems.extend(_check_primitive(primitive, d, bound, max_residual_ratio, model, refine, trim_velocities))
+        problems.extend(
+            _check_primitive(primitive, d, bound, max_residual_ratio, model, refine, trim_velocities, trim_ends)
+        )
     return problems

@@ -72,12 +72,17 @@ class PrimitiveSpec:
         return float(np.hypot(*self.start_velocity))
 
 
+EndConditions = Literal["smooth", "trim", "free"]
+"""How a maneuver's ends are pinned (:attr:`PlannerSettings.end_conditions`)."""
+
+
 @dataclasses.dataclass(frozen=True)
 class PlannerSettings:
     """Settings of the optimal shape trajectory planner (direct collocation, IPOPT).
 
     The cost is ``(1/T) ∫ (w_p |p - p_d|² + w_v |v - v_d|² + w_c |a - a_d|²
-    + w_l |lean|² + w_r |lean rate|² + w_a |lean acc.|² + w_j |lean jerk|²) dt``
+    + w_l |lean|² + w_r |lean rate|² + w_a |lean acc.|² + w_j |lean jerk|²
+    + w_s |p⁽⁴⁾|²) dt``
     with ``p_d`` the desired nonic (``v``, ``a``: velocity, acceleration).
 
     The lean-jerk term makes the problem well posed: without it the optimum
@@ -85,6 +90,23 @@ class PlannerSettings:
     refined (10-25 m/s² for a few hundredths of a second on a 2 s move); with
     it the trajectory converges with the mesh and stays gentle, at the price of
     somewhat more lean on short, aggressive moves.
+
+    End conditions. A trim end (zero lean, lean rate and accelerations) makes
+    position, velocity and acceleration continuous at every junction, which is
+    what the gracefully-prepares relation asks. It leaves the ball's jerk free,
+    and the optimum starts a sharp maneuver with a ball "kick" whose jerk is
+    largest right at the junction; the lean reference that reproduces the plan
+    (the inverse feed-forward, which follows the torque and so the jerk) then
+    changes by up to 0.4° in the first 10 ms outer period, and a junction of two
+    maneuvers adds both ends (0.78° on the default palette). ``'smooth'`` (the
+    default) makes the ball trajectory C³ (continuous jerk) with zero jerk at
+    both ends, like the desired nonic, and the snap term ``w_s |p⁽⁴⁾|²`` sets
+    how fast the jerk may build up, independently of the mesh: the largest
+    lean-reference step at any junction of the default palette is then 0.03°,
+    for ~20 % more peak lean on the fastest move (4.1° instead of 3.5°).
+    ``'free'`` pins only the positions and velocities, so the primitives do not
+    join gracefully; it exists to measure what graceful composition buys (with
+    ``graph.relation: prepares``).
     """
 
     intervals_per_second: float = setting(
@@ -111,6 +133,17 @@ class PlannerSettings:
     )
     lean_jerk_weight: float = setting(
         0.01, unit="s^6/rad^2", ge=0.0, doc="weight w_j of the lean jerk (keeps accelerations smooth at the ends)"
+    )
+    end_conditions: EndConditions = setting(
+        "smooth",
+        doc=(
+            "ends of a maneuver: 'smooth' (trim states, and a C3 ball trajectory with zero jerk at the ends), "
+            "'trim' (trim states: zero lean, lean rate and accelerations) or 'free' (only position "
+            "and velocity fixed; not graceful, for the plain-prepares comparison)"
+        ),
+    )
+    snap_weight: float = setting(
+        1.0e-4, unit="s^8/m^2", ge=0.0, doc="weight w_s of the ball (position) snap; sets how gently 'smooth' ends start"
     )
     max_iterations: int = setting(300, ge=1, doc="IPOPT iteration limit")
     tolerance: float = setting(1.0e-9, gt=0.0, lt=1.0, doc="IPOPT convergence tolerance")

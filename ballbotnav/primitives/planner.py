@@ -15,7 +15,17 @@ the 3D ballbot that tracks it best (DESIGN.md §4). The transcription:
   variables carry the optimisation freedom.
 * The ends are hard trim conditions, imposed as fixed variables: position on
   the grid, the trims' velocities, zero acceleration, zero lean, lean rate and
-  lean acceleration.
+  lean acceleration. By default (``end_conditions: smooth``) linear
+  constraints also make the ball trajectory C³ — its jerk is continuous at
+  the knots and zero at both ends, as the desired nonic's is — and the cost
+  has a ball-snap term, so the jerk builds up over a time set by the weights,
+  not by the mesh. The inverse feed-forward lean, which follows the torque and
+  hence the jerk, then starts and ends flat: at a junction the lean reference
+  changes by ~0.01° in an outer period instead of ~0.4°. Those solves start
+  from the optimum with plain trim ends (IPOPT converges far more reliably
+  from there). ``free`` ends fix only positions and velocities (both end knots
+  are then collocated), which breaks graceful junctions on purpose (the
+  plain-prepares comparison).
 * The lean magnitude ``hypot(roll, pitch)`` stays within the bound (less a
   small margin) at 6 evenly spaced points of every interval, knots included.
 * The cost (:class:`PlannerSettings`: position, velocity and acceleration
@@ -61,6 +71,10 @@ LEAN_MARGIN = 0.005
 the quintic between them stays within the bound itself."""
 
 _VARIABLES = 4  # x, y, roll, pitch
+_TRIM_ROWS = np.arange(3 * _VARIABLES)
+"""Decision rows fixed at a trim end: every value, rate and acceleration."""
+_POSITION_STATE_ROWS = np.array([0, 1, 4, 5])
+"""Decision rows fixed at a free end: the position and the velocity."""
 _POS = slice(0, 2)
 _SHAPE = slice(2, 4)
 # Variable scaling of the NLP (value, rate, acceleration) per configuration variable.
@@ -143,7 +157,7 @@ class _Transcription:
         self.intervals = n
         nodes, weights = hermite.radau_iia()
         self.nodes = nodes
-        b0, b1, b2, b3 = (hermite.basis(nodes, k) for k in range(4))
+        b0, b1, b2, b3, b4 = (hermite.basis(nodes, k) for k in range(5))
 
         z = ca.MX.sym("z", 3 * _VARIABLES, n + 1)  # scaled [value; rate; acceleration]
         duration = ca.MX.sym("T")
@@ -175,7 +189,8 @@ class _Transcription:
         residual = residual[:, columns] / model.gravity_torque_scale
         # Lean bound on a uniform grid of LEAN_CHECKS points per interval (the last is the knot).
         checks = hermite.basis(np.arange(1, LEAN_CHECKS + 1) / LEAN_CHECKS, 0)
-        shape = ca.horzcat(*[at(checks[i])[_SHAPE, :] for i in range(LEAN_CHECKS - 1)], value[_SHAPE, 1:-1])
+        knot_shape = value[_SHAPE, :] if settings.end_conditions == "free" else value[_SHAPE, 1:-1]
+        shape = ca.horzcat(*[at(checks[i])[_SHAPE, :] for i in range(LEAN_CHECKS - 1)], knot_shape)
         bound2 = (lean_bound_rad * (1.0 - LEAN_MARGIN)) ** 2
         lean = (shape[0, :] ** 2 + shape[1, :] ** 2) / bound2
 
@@ -191,12 +206,31 @@ class _Transcription:
             + settings.lean_acceleration_weight * ca.sum1(qdd[_SHAPE, :] ** 2)
             + settings.lean_jerk_weight * ca.sum1(qddd[_SHAPE, :] ** 2)
         )
+        if settings.snap_weight > 0.0:
+            snap = ca.horzcat(*[at(b4[i])[_POS, :] for i in range(COLLOCATION_POINTS)]) / h**4
+            integrand = integrand + settings.snap_weight * ca.sum1(snap**2)
         cost = ca.dot(ca.DM(w), integrand.T) / n
 
-        g = ca.vertcat(ca.vec(residual), ca.vec(lean))
-        n_residual = residual.numel()
-        self.lbg = np.concatenate([np.zeros(n_residual), np.full(lean.numel(), -np.inf)])
-        self.ubg = np.concatenate([np.zeros(n_residual), np.ones(lean.numel())])
+        inequalities = [ca.vec(lean)]
+        equalities = [ca.vec(residual)]
+        if settings.end_conditions == "smooth":
+            # C³ ball trajectory: its jerk is continuous at the interior knots and zero at both ends.
+            jerk_left = at(hermite.basis(np.zeros(1), 3)[0])  # (4, n) h³ × jerk at each interval's start
+            jerk_right = at(hermite.basis(np.ones(1), 3)[0])  # (4, n) h³ × jerk at each interval's end
+            equalities.append(ca.vec(jerk_right[_POS, :-1] - jerk_left[_POS, 1:]))
+            equalities.append(jerk_left[_POS, 0])
+            equalities.append(jerk_right[_POS, n - 1])
+        elif settings.end_conditions == "free":
+            # The end knots are not trims: collocate the first one too (the last is a Radau point).
+            first = ca.vertcat(value[_POS, 0], rate[_POS, 0], value[_SHAPE, 0], rate[_SHAPE, 0])
+            first_dot = ca.vertcat(rate[_POS, 0], acc[_POS, 0], rate[_SHAPE, 0], acc[_SHAPE, 0])
+            last = COLLOCATION_POINTS * n - 1
+            equalities.append(model.shape_residual(first, first_dot) / model.gravity_torque_scale)
+            equalities.append(model.shape_residual(x_full[:, last], xdot_full[:, last]) / model.gravity_torque_scale)
+        equality, inequality = ca.vertcat(*equalities), ca.vertcat(*inequalities)
+        g = ca.vertcat(equality, inequality)
+        self.lbg = np.concatenate([np.zeros(equality.numel()), np.full(inequality.numel(), -np.inf)])
+        self.ubg = np.concatenate([np.zeros(equality.numel()), np.ones(inequality.numel())])
         nlp = {"x": ca.vec(z), "p": ca.vertcat(duration, ca.vec(desired)), "f": cost, "g": g}
         options = {
             "expand": settings.expand,
@@ -211,6 +245,7 @@ class _Transcription:
             "ipopt.linear_solver": "mumps",
         }
         self.solver = ca.nlpsol(f"shape_planner_{n}", "ipopt", nlp, options)
+        self.end_conditions = settings.end_conditions
         self.scale = np.concatenate([_SCALE_VALUE, _SCALE_RATE, _SCALE_ACC])
         self.collocation_times = (np.arange(n)[None, :] + nodes[:, None]).reshape(-1)  # in units of h
 
@@ -237,7 +272,8 @@ class _Transcription:
             fixed = np.zeros(3 * _VARIABLES)
             fixed[0:2] = position
             fixed[4:6] = velocity
-            lower[:, column] = upper[:, column] = fixed / self.scale
+            pinned = _TRIM_ROWS if self.end_conditions != "free" else _POSITION_STATE_ROWS
+            lower[pinned, column] = upper[pinned, column] = fixed[pinned] / self.scale[pinned]
         return lower.reshape(-1, order="F"), upper.reshape(-1, order="F")
 
 
@@ -258,6 +294,7 @@ class ShapePlanner:
         self.model = model
         self.settings = settings
         self.lean_bound_rad = float(lean_bound_rad)
+        self._trim_planner: ShapePlanner | None = None
         self._transcriptions: dict[int, _Transcription] = {}
         p = model.params
         constants = [p.planar_constants(axis) for axis in ("y", "x")]  # roll <- y, pitch <- x
@@ -273,6 +310,16 @@ class ShapePlanner:
                 self.model, self.settings, self.lean_bound_rad, intervals
             )
         return self._transcriptions[intervals]
+
+    def _trim_solution(self, intervals: int, x0: FloatArray, parameters: FloatArray, boundary: Boundary) -> FloatArray:
+        """The optimum with plain trim ends from ``x0``: the start point of a ``smooth`` solve."""
+        if self._trim_planner is None:
+            settings = dataclasses.replace(self.settings, end_conditions="trim", snap_weight=0.0)
+            self._trim_planner = ShapePlanner(self.model, settings, self.lean_bound_rad)
+        nlp = self._trim_planner.transcription(intervals)
+        lbx, ubx = nlp.bounds(boundary)
+        solution = nlp.solver(x0=x0, p=parameters, lbx=lbx, ubx=ubx, lbg=nlp.lbg, ubg=nlp.ubg)
+        return np.asarray(solution["x"]).reshape(-1)
 
     def linear_guess(self, boundary: Boundary, intervals: int) -> KnotTrajectory:
         """Initial guess: the desired nonic and the lean of the linearised inverse.
@@ -341,6 +388,8 @@ class ShapePlanner:
         desired = np.hstack([nonic.evaluate(nodes_t, k) for k in range(3)])  # (3N, 6), NLP column order
         parameters = np.concatenate([[boundary.duration_s], desired.reshape(-1)])
         start = time.perf_counter()
+        if self.settings.end_conditions == "smooth":
+            x0 = self._trim_solution(intervals, x0, parameters, boundary)
         solution = nlp.solver(x0=x0, p=parameters, lbx=lbx, ubx=ubx, lbg=nlp.lbg, ubg=nlp.ubg)
         elapsed = time.perf_counter() - start
         stats = nlp.solver.stats()
@@ -352,7 +401,7 @@ class ShapePlanner:
             )
         knots = nlp.unpack(np.asarray(solution["x"]).reshape(-1), guess.t)
         return PlanResult(
-            knots=_exact_ends(knots, boundary),
+            knots=_exact_ends(knots, boundary, trim=self.settings.end_conditions != "free"),
             guess=guess,
             status=status,
             iterations=iterations,
@@ -361,13 +410,16 @@ class ShapePlanner:
         )
 
 
-def _exact_ends(knots: KnotTrajectory, boundary: Boundary) -> KnotTrajectory:
-    """The end knots are fixed variables; restate them exactly (unscaled) as the trim states."""
+def _exact_ends(knots: KnotTrajectory, boundary: Boundary, *, trim: bool) -> KnotTrajectory:
+    """The end knots' fixed variables restated exactly (unscaled): the trim states, or only
+    the positions and velocities for free ends."""
     value, rate, acceleration = knots.value.copy(), knots.rate.copy(), knots.acceleration.copy()
-    value[[0, -1]] = 0.0
+    if trim:
+        value[[0, -1]] = 0.0
+        rate[[0, -1]] = 0.0
+        acceleration[[0, -1]] = 0.0
+    value[0, :2] = 0.0
     value[-1, :2] = boundary.displacement
-    rate[[0, -1]] = 0.0
     rate[0, :2] = boundary.start_velocity
     rate[-1, :2] = boundary.end_velocity
-    acceleration[[0, -1]] = 0.0
     return KnotTrajectory(t=knots.t, value=value, rate=rate, acceleration=acceleration)

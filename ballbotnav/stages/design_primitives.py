@@ -28,7 +28,8 @@ def run(config: Config, progress: ProgressCallback | None = None, *, workers: in
 def audit(primitives: PrimitiveSet, config: Config) -> list[str]:
     """Every invariant of a designed set, including the physics re-check; one line per problem."""
     lean_bound = config.primitives.lean_bound_rad(config.model.primitive_lean_limit_deg)
-    return validate_primitive_set(primitives, config.model, lean_bound_rad=lean_bound)
+    trim_ends = config.primitives.planner.end_conditions != "free"
+    return validate_primitive_set(primitives, config.model, lean_bound_rad=lean_bound, trim_ends=trim_ends)
 
 
 def summary_rows(primitives: PrimitiveSet) -> list[list[object]]:

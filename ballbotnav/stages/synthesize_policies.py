@@ -6,6 +6,7 @@ import dataclasses
 from pathlib import Path
 
 from ballbotnav.errors import ConfigError
+from ballbotnav.policies.junction_steps import junction_lean_steps
 from ballbotnav.policies.policy import PolicySet
 from ballbotnav.policies.synthesis import synthesize_policies
 from ballbotnav.primitives.primitive import PrimitiveSet
@@ -35,6 +36,14 @@ def design_config(user: Config, design: Config, *, source: Path | None) -> Confi
 def run(config: Config, primitives: PrimitiveSet, progress: ProgressCallback | None = None) -> PolicySet:
     """Time-varying LQR tracking laws and trim-aligned domains for every primitive."""
     return synthesize_policies(primitives, config.policies, config.model, config.balancing, progress=progress)
+
+
+def worst_junction_step(config: Config, policies: PolicySet) -> tuple[float, str, str, int]:
+    """Largest feed-forward lean step (rad) at a trim junction of the palette, with the junction.
+
+    See :mod:`ballbotnav.policies.junction_steps`; returns ``(step, first, second, quarter turns)``.
+    """
+    return junction_lean_steps(policies, config.policies.tracking.outer_period_s).worst
 
 
 def summary_rows(policies: PolicySet) -> list[list[object]]:

@@ -96,3 +96,30 @@ def test_bad_palette_config_exits_2(run_cli, tmp_path: Path) -> None:
     result = run_cli("design-primitives", "--config", config, "-o", tmp_path / "p.h5")
     assert result.code == EXIT_USER_ERROR and "colour" in result.stderr
     assert not (tmp_path / "p.h5").exists()
+
+
+FREE_ENDS = "\n  planner:\n    end_conditions: free\n"
+"""Appended to the small palette's ``primitives`` section: the comparison mode's free ends."""
+
+FREE_START_LEAN_RAD = 1e-3
+"""A free-end maneuver already leans by more than this when it starts."""
+
+
+def test_free_end_palette_checks_clean_and_reports_its_junction_steps(
+    run_cli, small_palette: tuple[Path, Path], tmp_path: Path
+) -> None:
+    config = tmp_path / "free.yaml"
+    config.write_text(SMALL_PALETTE + FREE_ENDS)
+    primitives, policies = tmp_path / "primitives.h5", tmp_path / "policies.h5"
+    assert run_cli("design-primitives", "-c", config, "-o", primitives, "-j", "1", "--no-progress").code == 0
+    with open_artifact(primitives, "primitives") as artifact:
+        move = read_primitives(artifact)["move_x1"]
+    assert np.hypot(*move.shape[0, :2]) > FREE_START_LEAN_RAD  # not a trim state
+    # the recorded config says the ends are free, so check does not demand trim ends
+    result = run_cli("check", primitives)
+    assert result.code == 0, result.stdout + result.stderr
+    result = run_cli("synthesize-policies", primitives, "-c", config, "-o", policies, "--json", "--no-progress")
+    assert result.code == 0, result.stderr
+    summary = json.loads(result.stdout)
+    assert summary["max_junction_step_deg"] > 0.1
+    assert summary["max_junction_step_at"][0] in ("move_x1", "start_x")

@@ -14,6 +14,11 @@ policies the lab runs use. On the lab map the D'(t) footprint (1.3 × 0.15 m)
 plus the 0.25 m inflation still fits beside the walls at the four starts
 0.5 m from them; at 0.17 m and above the boxes cut the starts off the goal.
 
+The comparison mode of DESIGN.md §5 composes by the plain prepares relation:
+:func:`free_policies` is the same palette designed with ``end_conditions:
+free`` (only positions and velocities pinned at the ends, so its junctions are
+not graceful), tiled over the lab the same way.
+
 One instantiation grid (spacing d = 0.5 m) is used: halved grids add
 instances on offset sub-lattices that can never reach a goal on the d
 lattice, so they change no plan and only slow the tests.
@@ -22,6 +27,8 @@ lattice, so they change no plan and only slow the tests.
 from __future__ import annotations
 
 from pathlib import Path
+
+import dataclasses
 
 import pytest
 
@@ -35,7 +42,7 @@ from ballbotnav.navigation.planning import Planner, PlanTree
 from ballbotnav.policies.policy import PolicySet
 from ballbotnav.policies.synthesis import PolicyConfig, synthesize_policies
 from ballbotnav.primitives.design import design_palette
-from ballbotnav.primitives.palette import PaletteConfig
+from ballbotnav.primitives.palette import PaletteConfig, PlannerSettings
 
 MAPS = Path(__file__).resolve().parents[2] / "maps"
 """The bundled maps."""
@@ -68,6 +75,19 @@ def lab_policies(nav_params: BallbotParams, nav_balancing: BalancingConfig) -> P
     """The default palette's policies at the lab scale."""
     primitives = design_palette(PaletteConfig(), nav_params, workers=1)
     return synthesize_policies(primitives, PolicyConfig(), nav_params, nav_balancing).rescaled(LAB_SCALE_M)
+
+
+@pytest.fixture(scope="session")
+def free_policies(nav_params: BallbotParams, nav_balancing: BalancingConfig) -> PolicySet:
+    """The default palette designed with free ends (not graceful), at the lab scale."""
+    config = dataclasses.replace(PaletteConfig(), planner=PlannerSettings(end_conditions="free"))
+    primitives = design_palette(config, nav_params, workers=1)
+    return synthesize_policies(primitives, PolicyConfig(), nav_params, nav_balancing).rescaled(LAB_SCALE_M)
+
+
+@pytest.fixture(scope="session")
+def free_library(free_policies: PolicySet, lab_map: OccupancyMap) -> Library:
+    return instantiate(free_policies, lab_map, LAB_INSTANTIATE)
 
 
 @pytest.fixture(scope="session")

@@ -21,17 +21,25 @@ from ballbotnav.model.params import BallbotParams
 from ballbotnav.navigation.driver import Driver, DriverMode, RobotState
 from ballbotnav.navigation.execution import ExecutionConfig, RunResult, TickRecord, execute
 from ballbotnav.navigation.execution_analysis import handover_jumps
-from ballbotnav.navigation.graph import PolicyGraph
+from ballbotnav.navigation.graph import GraphConfig, PolicyGraph, build_graph
 from ballbotnav.navigation.library import Library
+from ballbotnav.navigation.occupancy import OccupancyMap
 from ballbotnav.navigation.planning import Planner, PlanTree
 from ballbotnav.navigation.supervisor import Supervisor, SupervisorConfig
+from ballbotnav.policies.policy import PolicySet
 from ballbotnav.policies.verification import VerificationConfig, verify_at_scale
 
 LEAN_LIMIT_RAD = math.radians(5.0)
 """Largest body lean allowed in a run (the primitives' lean bound)."""
 
-FEEDBACK_JUMP_RAD = math.radians(0.05)
+FEEDBACK_JUMP_RAD = math.radians(0.005)
 """Largest change of the feedback part of the lean reference across a graceful handover."""
+
+HANDOVER_STEP_LIMIT_RAD = math.radians(0.05)
+"""Issue #7: across every handover of an undisturbed run the lean reference changes by at most 0.05°."""
+
+COMPARISON_FACTOR = 10.0
+"""The plain-prepares comparison's largest handover step exceeds the graceful runs' by this factor at least."""
 
 JUMP_SLACK_RAD = math.radians(0.01)
 """Slack when comparing a handover's change of the lean reference with the plan's own changes."""
@@ -106,8 +114,9 @@ def test_lean_reference_is_continuous_across_handovers(point_runs: list[RunResul
         assert len(jumps) == result.events.count("handover")
         # the feedback correction K (c - s) does not jump: junction states and gains agree
         assert np.all(jumps.feedback <= FEEDBACK_JUMP_RAD)
-        # what changes is the planned feed-forward, by no more than the plan changes inside a policy
         assert np.all(jumps.raw <= jumps.feedforward + jumps.feedback + SPLIT_ATOL)
+        # nor does the feed-forward: the smooth trim ends start and end every maneuver flat
+        assert np.all(jumps.raw <= HANDOVER_STEP_LIMIT_RAD)
         assert np.all(jumps.raw <= jumps.within_raw_max + JUMP_SLACK_RAD)
     assert count >= 8
 
@@ -126,6 +135,41 @@ def test_comparison_mode_plans_on_the_plain_prepares_graph(
         _check_reached(result, lab_library, tree)
         if plain == graceful:  # the default palette: goal domains sit inside the end trim's domain only
             np.testing.assert_array_equal(result.policy, reference.policy)
+
+
+@pytest.fixture(scope="module")
+def free_prepares_planner(free_library: Library, lab_map: OccupancyMap) -> Planner:
+    return Planner(free_library, build_graph(free_library, GraphConfig(relation="prepares")), occupancy=lab_map)
+
+
+def test_graceful_relation_rejects_the_ungraceful_palettes_junctions(
+    free_library: Library, free_policies: PolicySet, free_prepares_planner: Planner
+) -> None:
+    graceful = set(map(tuple, build_graph(free_library).edge_array().tolist()))
+    plain = set(map(tuple, free_prepares_planner.graph.edge_array().tolist()))
+    assert graceful < plain and len(graceful) < len(plain) // 10
+    # only trims still join gracefully: a maneuver leans at its ends, a trim does not
+    names = free_library.names
+    trims = {p.name for p in free_policies.trims}
+    assert {names[i] for i, _ in graceful} | {names[j] for _, j in graceful} <= trims
+
+
+def test_comparison_mode_shows_larger_handover_jumps(
+    free_library: Library, free_prepares_planner: Planner, point_runs: list[RunResult],
+    lab_library: Library, lab_goal: tuple, lab_starts: tuple,
+) -> None:
+    tree = free_prepares_planner.tree(lab_goal)
+    graceful = max(float(handover_jumps(r, lab_library).raw.max()) for r in point_runs)
+    plain = []
+    for start in lab_starts:
+        result = _run(free_library, tree, free_prepares_planner, start)
+        _check_reached(result, free_library, tree)
+        jumps = handover_jumps(result, free_library)
+        plain.append(float(jumps.raw.max()))
+        # the jump is the feed-forward's: the lean the maneuver plans at its start against the trim's zero
+        assert np.all(jumps.feedforward >= jumps.raw - jumps.feedback - SPLIT_ATOL)
+    assert graceful <= HANDOVER_STEP_LIMIT_RAD < min(plain)
+    assert max(plain) >= COMPARISON_FACTOR * graceful
 
 
 def test_sideways_drag_exits_switches_and_still_reaches_the_goal(

@@ -19,8 +19,11 @@ from ballbotnav.navigation.surveillance import SurveillanceMission, Surveillance
 LEAN_LIMIT_RAD = math.radians(5.0)
 """Largest body lean allowed in a run."""
 
-FEEDBACK_JUMP_RAD = math.radians(0.05)
+FEEDBACK_JUMP_RAD = math.radians(0.005)
 """Largest change of the feedback part of the lean reference across a handover."""
+
+HANDOVER_STEP_LIMIT_RAD = math.radians(0.05)
+"""Issue #7: across every handover of an undisturbed run the lean reference changes by at most 0.05°."""
 
 CENTER_ATOL = 1e-9
 """Tolerance (m, m/s) between a goal node's goal-domain centre and the goal state on the grid."""
@@ -114,5 +117,6 @@ def test_five_loops_through_four_moving_goals(loop_run: RunResult, loop_planner:
     # the robot keeps moving through the goals: handovers at goal changes are graceful too
     jumps = handover_jumps(result, library)
     assert np.all(jumps.feedback <= FEEDBACK_JUMP_RAD)
+    assert np.all(jumps.raw <= HANDOVER_STEP_LIMIT_RAD)
     at_goal = np.searchsorted(result.t, [e.time_s for e in reached[:-1]])
     assert np.all(np.hypot(result.state[at_goal, 2], result.state[at_goal, 3]) > PASSING_SPEED_M_S)

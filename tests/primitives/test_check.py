@@ -180,3 +180,18 @@ def test_value_types_are_immutable_and_checked(small_set: PrimitiveSet) -> None:
     assert not SolveReport("Infeasible_Problem_Detected", 3, 1.0, 0.1, 1e-5).success
     np.testing.assert_allclose(p.end_state, [1.0, 0.0, 0.5, 0.0], atol=EXACT_TOL)
     assert p.full_state.shape == (p.samples, 8)
+
+
+def test_free_end_sets_skip_only_the_maneuvers_end_shape_check(
+    small_set: PrimitiveSet, params: BallbotParams, model: Ballbot3D
+) -> None:
+    # a lean shape-consistent with a free end is accepted, a leaning trim is not
+    maneuver = _replace(small_set, "start_x_fast", **_lean_at_end(small_set["start_x_fast"]))
+    lines = validate_primitive_set(maneuver, params, model=model, trim_ends=False)
+    assert not any("not zero at the ends" in line for line in lines), lines
+    trim = small_set.trims[0]
+    leaning = trim.shape.copy()
+    leaning[:, 1] = 1e-3
+    broken = _replace(small_set, trim.name, shape=leaning)
+    lines = validate_primitive_set(broken, params, model=model, trim_ends=False)
+    assert any("not zero at the ends" in line and f"'{trim.name}'" in line for line in lines), lines

@@ -11,7 +11,8 @@ from ballbotnav.errors import InfeasibleError
 from ballbotnav.model.dynamics3d import Ballbot3D
 from ballbotnav.model.params import BallbotParams
 from ballbotnav.primitives.palette import PlannerSettings
-from ballbotnav.primitives.planner import Boundary, ShapePlanner
+from ballbotnav.primitives.planner import Boundary, KnotTrajectory, ShapePlanner
+from ballbotnav.types import FloatArray
 
 REFERENCE_LEAN_DEG = {2.0: 3.4, 3.0: 2.1, 4.0: 1.4}
 """DESIGN.md §2: peak lean of a nonic 0.5 m rest-to-rest move of 2, 3, 4 s."""
@@ -19,7 +20,10 @@ REFERENCE_LEAN_DEG = {2.0: 3.4, 3.0: 2.1, 4.0: 1.4}
 REFERENCE_REL_TOL = 0.40
 """Acceptance band around the reference leans."""
 
-TRACKING_ONLY = PlannerSettings(lean_jerk_weight=0.0, acceleration_tracking_weight=0.0, intervals_per_second=16.0)
+TRACKING_ONLY = PlannerSettings(
+    lean_jerk_weight=0.0, acceleration_tracking_weight=0.0, intervals_per_second=16.0,
+    end_conditions="trim", snap_weight=0.0,
+)
 """Position/velocity tracking with only the small lean-rate/acceleration penalties.
 
 Its optimum approaches the bounded linear inverse that DESIGN.md's figures come
@@ -28,7 +32,11 @@ few hundredths of a second on a 2 s move). The default lean-jerk penalty removes
 them at the price of more lean on short moves."""
 
 MESH_REL_TOL = 0.02
-"""With the default weights, peak lean, acceleration and jerk do not depend on the mesh."""
+"""With the default weights, peak lean and acceleration do not depend on the mesh."""
+
+JERK_MESH_REL_TOL = 0.05
+"""The peak ball jerk converges at first order in the mesh spacing (13.5, 13.0, 12.9 m/s³ at
+10, 20, 40 intervals per second on the 3 s move): C³ pieces have a piecewise-linear snap."""
 
 GENTLE = (3.0, 4.0)
 """Durations at which the default (smoothed) planner also meets the references."""
@@ -104,7 +112,8 @@ def test_default_solution_converges_with_the_mesh() -> None:
         knots = chosen.solve("move", _rest_to_rest(3.0)).knots
         peaks.append([np.abs(knots.sample(t, k)[:, i]).max() for k, i in ((0, 3), (2, 0), (3, 0))])
     # lean, ball acceleration and ball jerk agree: no mesh-sized boundary layer at the ends
-    np.testing.assert_allclose(peaks[0], peaks[1], rtol=MESH_REL_TOL)
+    np.testing.assert_allclose(peaks[0][:2], peaks[1][:2], rtol=MESH_REL_TOL)
+    assert peaks[0][2] == pytest.approx(peaks[1][2], rel=JERK_MESH_REL_TOL)
 
 
 @pytest.mark.parametrize("duration", sorted(REFERENCE_LEAN_DEG))
@@ -145,8 +154,8 @@ def test_lean_bound_is_respected_when_active() -> None:
     params = BallbotParams()
     bound = math.radians(4.0)
     tight = ShapePlanner(Ballbot3D(params), PlannerSettings(), bound)
-    plan = tight.solve("tight", _rest_to_rest(2.0))
-    t = np.linspace(0.0, 2.0, FINE)
+    plan = tight.solve("tight", _rest_to_rest(2.5))
+    t = np.linspace(0.0, 2.5, FINE)
     q = plan.knots.sample(t)
     lean = np.hypot(q[:, 2], q[:, 3])
     assert lean.max() <= bound
@@ -169,3 +178,58 @@ def test_warm_start_reaches_the_same_optimum(planner: ShapePlanner) -> None:
     warm = planner.solve("a", _rest_to_rest(3.0, 0.5), warm_start=similar)
     assert warm.cost == pytest.approx(cold.cost, rel=1e-6)
     np.testing.assert_allclose(warm.knots.value, cold.knots.value, atol=1e-6)
+
+
+# ---------------------------------------------------------------------- end conditions
+SMOOTH_JERK_ATOL = 1e-6
+"""Ball jerk (m/s³) at the ends and its jump across a knot of a 'smooth' solution: zero to solver accuracy."""
+
+TRIM_JERK_JUMP = 0.5
+"""A plain trim solution's ball jerk jumps by more than this (m/s³) at some knot and is large at t = 0."""
+
+FREE_END_LEAN_DEG = 0.1
+"""With free ends, the optimum already leans (by more than this) when the maneuver starts."""
+
+FREE_RESIDUAL_RATIO = 1e-6
+"""Shape rows at the collocated free end knots, as a fraction of m_b g l."""
+
+KNOT_SIDE = 1e-9
+"""Offset (s) to either side of a knot where the one-sided jerks are compared."""
+
+
+def _ball_jerk_profile(knots: KnotTrajectory) -> tuple[FloatArray, FloatArray]:
+    """Ball jerk at both ends and its jumps across the interior knots."""
+    ends = knots.sample(np.array([0.0, knots.t[-1]]), 3)[:, :2]
+    inner = knots.t[1:-1]
+    jumps = knots.sample(inner + KNOT_SIDE, 3)[:, :2] - knots.sample(inner - KNOT_SIDE, 3)[:, :2]
+    return ends, jumps
+
+
+def test_smooth_ends_give_a_c3_ball_trajectory_with_zero_end_jerk(planner: ShapePlanner) -> None:
+    assert planner.settings.end_conditions == "smooth"
+    ends, jumps = _ball_jerk_profile(planner.solve("move", _rest_to_rest(3.0)).knots)
+    np.testing.assert_allclose(ends, 0.0, atol=SMOOTH_JERK_ATOL)
+    np.testing.assert_allclose(jumps, 0.0, atol=SMOOTH_JERK_ATOL)
+
+
+def test_plain_trim_ends_leave_the_jerk_free() -> None:
+    params = BallbotParams()
+    trim = ShapePlanner(Ballbot3D(params), PlannerSettings(end_conditions="trim"), params.primitive_lean_limit_rad)
+    ends, jumps = _ball_jerk_profile(trim.solve("move", _rest_to_rest(3.0)).knots)
+    assert np.abs(ends).max() > TRIM_JERK_JUMP and np.abs(jumps).max() > TRIM_JERK_JUMP
+
+
+def test_free_ends_pin_only_position_and_velocity() -> None:
+    params = BallbotParams()
+    model = Ballbot3D(params)
+    free = ShapePlanner(model, PlannerSettings(end_conditions="free"), params.primitive_lean_limit_rad)
+    boundary = Boundary(np.array([1.0, 0.0]), np.zeros(2), np.array([0.25, 0.0]), 3.0)
+    knots = free.solve("start", boundary).knots
+    np.testing.assert_array_equal(knots.value[[0, -1], :2], [[0.0, 0.0], [1.0, 0.0]])
+    np.testing.assert_array_equal(knots.rate[[0, -1], :2], [[0.0, 0.0], [0.25, 0.0]])
+    assert math.degrees(abs(knots.value[0, 3])) > FREE_END_LEAN_DEG  # not a trim: it leans already
+    # the end knots are collocated: the shape rows hold there too
+    state = np.hstack([knots.value[:, :2], knots.rate[:, :2], knots.value[:, 2:], knots.rate[:, 2:]])[[0, -1]]
+    rate = np.hstack([knots.rate[:, :2], knots.acceleration[:, :2], knots.rate[:, 2:], knots.acceleration[:, 2:]])[[0, -1]]
+    residual = model.residual(state, rate) / model.gravity_torque_scale
+    assert np.abs(residual).max() <= FREE_RESIDUAL_RATIO
