@@ -45,7 +45,8 @@ from ballbotnav.primitives.design import design_palette
 from ballbotnav.primitives.palette import PaletteConfig
 from ballbotnav.bench.warehouse import warehouse_map
 
-LAB_MAP = bundled_path("maps", "lab.yaml")
+LAB_MAP = ("maps", "lab.yaml")
+"""The bundled lab map (resolved when a suite runs, see :func:`ballbotnav.resources.bundled_path`)."""
 LAB_TARGET_S = 0.25
 WAREHOUSE_TARGET_S = 15.0
 WAREHOUSE_MEMORY_TARGET_GB = 4.0
@@ -103,7 +104,7 @@ def run(repeat: int = 5, iterations: int | None = None, domain_scale_m: float = 
         "repeat": repeat,
     }
 
-    lab = load_map(LAB_MAP)
+    lab = load_map(bundled_path(*LAB_MAP))
     cold_s, (library, graph) = median_time(lambda: _pipeline(policies, lab, config, None), repeat)
     warm = Footprints(policies, config.collision_domain)
     _pipeline(policies, lab, config, warm)

@@ -54,7 +54,8 @@ ASTAR_TARGET_MS = 50.0
 SCALE_M = 0.15
 """Trim-domain radius of the benchmark libraries (m): verified, and fits the lab's starts."""
 
-LAB_MAP = bundled_path("maps", "lab.yaml")
+LAB_MAP = ("maps", "lab.yaml")
+"""The bundled lab map (resolved when a suite runs, see :func:`ballbotnav.resources.bundled_path`)."""
 LAB_GOAL = (2.0, 2.0)
 LAB_START = (0.5, 3.0)
 
@@ -89,7 +90,7 @@ def _tick_times_ms(planner: Planner, repeat: int) -> list[float]:
 def run(repeat: int = 5) -> dict[str, object]:
     """Run every measurement and return the figures."""
     policies, setup_s = _policies()
-    lab = load_map(LAB_MAP)
+    lab = load_map(bundled_path(*LAB_MAP))
     config = InstantiateConfig(max_iterations=1)
     build_s, library = median_time(lambda: instantiate(policies, lab, config), 1)
     graph_s, graph = median_time(lambda: build_graph(library), 1)

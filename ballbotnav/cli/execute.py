@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import contextlib
 import dataclasses
 import time
 from pathlib import Path
@@ -18,7 +19,7 @@ from ballbotnav.drivers.sim import ScriptedForce
 from ballbotnav.cli.common import ConfigOption, JsonOption, check_output, config_from, emit, output_option
 from ballbotnav.errors import ConfigError
 from ballbotnav.navigation.driver import Driver
-from ballbotnav.navigation.execution import RunResult, TickRecord
+from ballbotnav.navigation.execution import RunResult, TickRecord, frozen_heap
 from ballbotnav.stages import execute as execute_stage
 from ballbotnav.stages import plan as plan_stage
 from ballbotnav.stages.settings import Config, sections_yaml
@@ -108,8 +109,9 @@ def _execute(
             log.event(event.time_s, event.kind, event.node, event.reason)
 
     started = time.perf_counter()
+    real_time = driver_name == "serial" or settings.sim.real_time
     try:
-        with robot:
+        with frozen_heap() if real_time else contextlib.nullcontext(), robot:
             if task is None:
                 result = execute_stage.supervise(settings, library, tree, robot, on_tick=record)
             else:

@@ -19,9 +19,11 @@ as a ``replan`` event.
 
 from __future__ import annotations
 
+import contextlib
 import dataclasses
+import gc
 import time
-from collections.abc import Callable
+from collections.abc import Callable, Iterator
 from typing import Literal, Protocol
 
 import numpy as np
@@ -242,6 +244,25 @@ class RunResult:
 def _plan_event(time_s: float, tree: PlanTree, wall_s: float, what: str) -> Event:
     goal = ", ".join(f"{v:g}" for v in tree.goal_state)
     return Event(time_s, "replan", tree.goal_node, f"{what} for goal ({goal}) in {1e3 * wall_s:.2f} ms")
+
+
+@contextlib.contextmanager
+def frozen_heap() -> Iterator[None]:
+    """Keep the garbage collector's full passes off the set-up objects while a real-time loop runs.
+
+    A full (generation-2) collection walks every tracked object: with CasADi, a
+    library and a tree loaded that is ~75 000 objects and 16-22 ms on an idle
+    core, several times that on a loaded one, which a 10 ms loop feeding a
+    robot with a 100 ms command watchdog cannot afford. This collects once,
+    then :func:`gc.freeze` moves everything alive to a permanent generation
+    that later collections skip; :func:`gc.unfreeze` restores it at the end.
+    """
+    gc.collect()
+    gc.freeze()
+    try:
+        yield
+    finally:
+        gc.unfreeze()
 
 
 def execute(

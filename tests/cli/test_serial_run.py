@@ -73,17 +73,21 @@ def test_killed_host_leaves_the_robot_balancing_and_the_log_readable(
 ) -> None:
     output = tmp_path / "run.h5"
     partial = tmp_path / ("run.h5" + PARTIAL_SUFFIX)
-    host = subprocess.Popen(
-        [sys.executable, "-m", "ballbotnav", "run", str(tree), "--driver", "serial",
-         "--port", str(emulator.device_path), "-o", str(output)],
-        stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL,
-    )
+    host_log = tmp_path / "host.log"
+    with host_log.open("w") as log:
+        host = subprocess.Popen(
+            [sys.executable, "-m", "ballbotnav", "run", str(tree), "--driver", "serial",
+             "--port", str(emulator.device_path), "-o", str(output)],
+            stdout=log, stderr=subprocess.STDOUT,
+        )
     try:
         deadline = time.monotonic() + HOST_START_TIMEOUT_S
         while emulator.status().mode != Mode.NAVIGATE:
             assert time.monotonic() < deadline and host.poll() is None, "the host never started navigating"
             time.sleep(0.05)
         time.sleep(1.0)  # mid-run
+        # the run takes ~5 s: a host that is done already ended it itself (its summary says why)
+        assert host.poll() is None, f"host ended early: {host_log.read_text()!r}, {emulator.history().watchdog_trips}"
         host.send_signal(signal.SIGKILL)
         host.wait(timeout=HOST_START_TIMEOUT_S)
         killed_at = time.monotonic()

@@ -292,3 +292,15 @@ def test_lab_scale_verifies(point_runs: list[RunResult], lab_library: Library) -
     reports = verify_at_scale(policies, VerificationConfig(workers=1), BallbotParams(), BalancingConfig())
     failing = [r.summary() for r in reports if not r.passed]
     assert not failing, failing
+
+
+def test_frozen_heap_keeps_set_up_objects_out_of_collections_and_restores() -> None:
+    import gc
+
+    from ballbotnav.navigation.execution import frozen_heap
+
+    before = gc.get_freeze_count()
+    with pytest.raises(RuntimeError), frozen_heap():
+        assert gc.get_freeze_count() > before  # what was alive is now in the permanent generation
+        raise RuntimeError("the loop failed")
+    assert gc.get_freeze_count() == 0
