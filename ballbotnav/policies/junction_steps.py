@@ -86,10 +86,10 @@ def junction_lean_steps(policies: PolicySet, period_s: float) -> JunctionSteps:
     members = tuple(policies)
     names = tuple(p.name for p in members)
     end_velocity = np.array([p.end_state[2:] for p in members])  # (P, 2)
-    start_velocity = np.array([p.start_state for p in members])  # (P, 4), turned below
+    start_state = np.array([p.start_state for p in members])  # (P, 4), turned below
     last = np.array([p.sample(max(p.duration_s - period_s, 0.0)).lean[0] for p in members])  # (P, 2)
     first = np.array([p.lean[0] for p in members])  # averaged over [0, Δ] by synthesis
-    turned_velocity = np.stack([turn_states(start_velocity, k)[:, 2:] for k in range(_TURNS)])  # (4, P, 2)
+    turned_velocity = np.stack([turn_states(start_state, k)[:, 2:] for k in range(_TURNS)])  # (4, P, 2)
     turned_first = np.stack([turn_leans(first, k) for k in range(_TURNS)])  # (4, P, 2)
     # match[k, i, j]: policy i ends with the velocity policy j starts with when turned by k
     gap = np.abs(end_velocity[None, :, None, :] - turned_velocity[:, None, :, :]).max(axis=-1)

@@ -143,7 +143,10 @@ class PlannerSettings:
         ),
     )
     snap_weight: float = setting(
-        1.0e-4, unit="s^8/m^2", ge=0.0, doc="weight w_s of the ball (position) snap; sets how gently 'smooth' ends start"
+        1.0e-4,
+        unit="s^8/m^2",
+        ge=0.0,
+        doc="weight w_s of the ball (position) snap; sets how gently 'smooth' ends start",
     )
     max_iterations: int = setting(300, ge=1, doc="IPOPT iteration limit")
     tolerance: float = setting(1.0e-9, gt=0.0, lt=1.0, doc="IPOPT convergence tolerance")

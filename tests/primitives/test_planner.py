@@ -229,7 +229,8 @@ def test_free_ends_pin_only_position_and_velocity() -> None:
     np.testing.assert_array_equal(knots.rate[[0, -1], :2], [[0.0, 0.0], [0.25, 0.0]])
     assert math.degrees(abs(knots.value[0, 3])) > FREE_END_LEAN_DEG  # not a trim: it leans already
     # the end knots are collocated: the shape rows hold there too
-    state = np.hstack([knots.value[:, :2], knots.rate[:, :2], knots.value[:, 2:], knots.rate[:, 2:]])[[0, -1]]
-    rate = np.hstack([knots.rate[:, :2], knots.acceleration[:, :2], knots.rate[:, 2:], knots.acceleration[:, 2:]])[[0, -1]]
+    value, rate, acc = (a[[0, -1]] for a in (knots.value, knots.rate, knots.acceleration))
+    state = np.hstack([value[:, :2], rate[:, :2], value[:, 2:], rate[:, 2:]])
+    rate = np.hstack([rate[:, :2], acc[:, :2], rate[:, 2:], acc[:, 2:]])
     residual = model.residual(state, rate) / model.gravity_torque_scale
     assert np.abs(residual).max() <= FREE_RESIDUAL_RATIO
