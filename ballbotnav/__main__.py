@@ -1,5 +1,5 @@
 """``python -m ballbotnav`` runs the command line."""
 
-from ballbotnav.cli.app import main
+from ballbotnav.cli.entry import main
 
 main()

@@ -55,3 +55,21 @@ class InfeasibleError(BallbotnavError, RuntimeError):
 
 class DriverError(BallbotnavError, OSError):
     """A robot driver failed: port missing, link lost or protocol violated."""
+
+
+class Interrupted(BaseException):
+    """The process received SIGINT, SIGTERM or SIGHUP.
+
+    A ``BaseException`` (like ``KeyboardInterrupt``) so that no ``except
+    Exception`` swallows it; every writer cleans up on the way out, and the
+    command line exits with ``128 + signum``.
+
+    Parameters
+    ----------
+    signum
+        The signal that was received.
+    """
+
+    def __init__(self, signum: int) -> None:
+        super().__init__(signum)
+        self.signum = signum

@@ -10,14 +10,14 @@ from __future__ import annotations
 
 import signal
 import sys
-import threading
 import traceback
 from typing import Annotated
 
 import typer
 
 from ballbotnav import __version__
-from ballbotnav.errors import BallbotnavError
+from ballbotnav.cli.signals import InterruptFlag, interrupt_policy, report_interrupt
+from ballbotnav.errors import BallbotnavError, Interrupted
 
 app = typer.Typer(
     name="ballbotnav",
@@ -29,7 +29,6 @@ app = typer.Typer(
 )
 
 EXIT_USER_ERROR = 2
-EXIT_INTERRUPTED = 130
 
 
 def _print_version(value: bool) -> None:
@@ -58,64 +57,98 @@ def _register_commands() -> None:
 
 
 def _wants_verbose(args: list[str]) -> bool:
-    for arg in args:
-        if arg in ("--verbose", "-v"):
-            return True
-        if not arg.startswith("-"):
-            return False
-    return False
+    return any(arg in _VERBOSE_FLAGS for arg in _options_part(args))
+
+
+_VERBOSE_FLAGS = ("--verbose", "-v")
+
+
+def _options_part(args: list[str]) -> list[str]:
+    """The arguments before a ``--`` (after it everything is a value)."""
+    return args[: args.index("--")] if "--" in args else args
+
+
+def _verbose_first(args: list[str]) -> list[str]:
+    """Move ``-v/--verbose`` to the root, wherever it was typed (``ballbotnav plan -v ...``)."""
+    options = _options_part(args)
+    if not any(arg in _VERBOSE_FLAGS for arg in options):
+        return args
+    rest = [arg for arg in options if arg not in _VERBOSE_FLAGS] + args[len(options) :]
+    return ["--verbose", *rest]
 
 
 def _one_line(message: str) -> str:
     return " ".join(str(message).split())
 
 
+def _click_exception_type() -> type[Exception]:
+    """The ClickException class of the click that typer uses (typer >= 0.29 bundles its own)."""
+    for cls in typer.BadParameter.__mro__:
+        if cls.__name__ == "ClickException":
+            return cls
+    return typer.BadParameter  # pragma: no cover - every click has the base class
+
+
+def _usage_line(exc: Exception) -> str:
+    """One line for a usage error: what was wrong, and where to find help."""
+    context = getattr(exc, "ctx", None)
+    command = getattr(context, "command_path", None) or "ballbotnav"
+    message = exc.format_message() if hasattr(exc, "format_message") else str(exc)
+    return f"ballbotnav: error: {_one_line(message)} (see '{command} --help')"
+
+
 def main(argv: list[str] | None = None) -> None:
     """Run the command line and exit with its status code.
 
     Exit codes: 0 success, 1 a ``check`` found problems, 2 bad user input
-    (config, artifact, map, goal, usage), 130 interrupted.
+    (config, artifact, map, goal, usage), 3 a run that did not reach its goal,
+    128 + the signal number when interrupted (130 SIGINT, 143 SIGTERM, 129 SIGHUP).
     """
-    args = list(sys.argv[1:] if argv is None else argv)
-    verbose = _wants_verbose(args)
-    _register_commands()
-    interrupted = threading.Event()
+    with interrupt_policy() as interrupted:
+        try:
+            args = _verbose_first(list(sys.argv[1:] if argv is None else argv))
+            verbose = _wants_verbose(args)
+            if not args:
+                _print_root_help()  # like click's no_args_is_help: the help, and the usage-error code
+                sys.exit(EXIT_USER_ERROR)
+            _register_commands()
+            code = _run(args, verbose, interrupted)
+        except Interrupted as exc:
+            code = report_interrupt(exc.signum)
+    sys.exit(code)
 
-    def on_interrupt(signum: int, frame: object) -> None:
-        # Native code (CasADi) may turn the KeyboardInterrupt into another error; the flag remembers why.
-        interrupted.set()
-        raise KeyboardInterrupt
 
-    previous = signal.signal(signal.SIGINT, on_interrupt) if _main_thread() else None
+def _run(args: list[str], verbose: bool, interrupted: InterruptFlag) -> int:
+    click_exception = _click_exception_type()
     try:
         code = app(args=args, prog_name="ballbotnav", standalone_mode=False)
     except BallbotnavError as exc:
         if verbose:
             traceback.print_exc()
         typer.echo(f"ballbotnav: error: {_one_line(str(exc))}", err=True)
-        code = EXIT_USER_ERROR
-    except typer.Abort:
-        typer.echo("ballbotnav: interrupted", err=True)
-        code = EXIT_INTERRUPTED
-    except KeyboardInterrupt:
-        typer.echo("ballbotnav: interrupted", err=True)
-        code = EXIT_INTERRUPTED
-    except Exception as exc:  # click usage errors and the like
-        import click
-
-        if isinstance(exc, click.ClickException):
-            exc.show()
-            code = exc.exit_code
-        elif interrupted.is_set():
-            typer.echo("ballbotnav: interrupted", err=True)
-            code = EXIT_INTERRUPTED
-        else:
-            raise
-    finally:
-        if previous is not None:
-            signal.signal(signal.SIGINT, previous)
-    sys.exit(code if isinstance(code, int) else 0)
+        return EXIT_USER_ERROR
+    except Interrupted as exc:
+        if verbose:
+            traceback.print_exc()
+        return report_interrupt(exc.signum)
+    except (typer.Abort, KeyboardInterrupt):
+        return report_interrupt(interrupted.signum or signal.SIGINT)
+    except Exception as exc:
+        if isinstance(exc, click_exception):
+            if verbose:
+                traceback.print_exc()
+            typer.echo(_usage_line(exc), err=True)
+            return EXIT_USER_ERROR
+        if interrupted.signum is not None:  # native code turned the interrupt into another error
+            return report_interrupt(interrupted.signum)
+        raise
+    if interrupted.signum is not None:
+        return report_interrupt(interrupted.signum)
+    return code if isinstance(code, int) else 0
 
 
-def _main_thread() -> bool:
-    return threading.current_thread() is threading.main_thread()
+def _print_root_help() -> None:
+    _register_commands()
+    app(args=["--help"], prog_name="ballbotnav", standalone_mode=False)
+
+

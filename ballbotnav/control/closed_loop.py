@@ -17,8 +17,6 @@ from __future__ import annotations
 
 import dataclasses
 import math
-import tempfile
-from pathlib import Path
 from collections.abc import Callable, Sequence
 
 import casadi as ca
@@ -26,6 +24,7 @@ import numpy as np
 
 from ballbotnav.config import setting
 from ballbotnav.control.balancing import BalancingController
+from ballbotnav.control.native import NativeCompileError, compile_native
 from ballbotnav.model.dynamics3d import Ballbot3D
 from ballbotnav.model.integrate import rk4_step
 from ballbotnav.types import FloatArray
@@ -147,9 +146,9 @@ class ClosedLoopSimulator:
         Period at which the lean reference is sampled; an integer multiple of ``dt``.
     jit
         Compile the outer-period step to machine code with the system C
-        compiler through CasADi's JIT (about 0.5 s once, then roughly 4x
-        faster). If compilation fails the interpreted function is used and
-        :attr:`jit_error` says why.
+        compiler (:mod:`ballbotnav.control.native`: about 0.5 s once per
+        machine, cached, then roughly 4x faster). If compilation fails the
+        interpreted function is used and :attr:`jit_error` says why.
 
     Attributes
     ----------
@@ -191,25 +190,10 @@ class ClosedLoopSimulator:
         self._maps: dict[int, ca.Function] = {}
 
     def _compile(self) -> None:
-        fn = self.step_function
-        inputs = fn.sx_in()
-        # The generated C source and the shared object go to one folder under the system's temporary
-        # directory (never the user's working directory); CasADi removes its files when done with them.
-        folder = Path(tempfile.gettempdir()) / "ballbotnav-jit"
-        folder.mkdir(exist_ok=True)
-        options = {
-            "jit": True,
-            "compiler": "shell",
-            "jit_temp_suffix": True,
-            "jit_name": "closed_loop_step",
-            "jit_options": {"flags": ["-O2"], "directory": str(folder)},
-        }
         try:
-            self.step_function = ca.Function(
-                fn.name() + "_jit", inputs, fn.call(inputs), fn.name_in(), fn.name_out(), options
-            )
-        except RuntimeError as exc:
-            self.jit_error = " ".join(str(exc).split())[:300]
+            self.step_function = compile_native(self.step_function)
+        except NativeCompileError as exc:
+            self.jit_error = str(exc)
             return
         self.jit_compiled = True
 

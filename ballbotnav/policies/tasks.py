@@ -15,7 +15,6 @@ import concurrent.futures
 import contextlib
 import dataclasses
 import math
-import multiprocessing
 from collections.abc import Callable, Iterator, Sequence
 from typing import Any, Protocol
 
@@ -33,6 +32,7 @@ from ballbotnav.policies.funnel import (
 )
 from ballbotnav.policies.policy import Policy
 from ballbotnav.types import FloatArray, ProgressCallback
+from ballbotnav.workers import process_pool
 
 
 @dataclasses.dataclass(frozen=True, eq=False)
@@ -147,16 +147,8 @@ def local_executor(workers: int, plant: PlantSettings) -> Iterator[concurrent.fu
     if workers <= 1:
         yield None
         return
-    pool = concurrent.futures.ProcessPoolExecutor(
-        max_workers=workers,
-        mp_context=multiprocessing.get_context("spawn"),
-        initializer=warm_worker,
-        initargs=(plant,),
-    )
-    try:
+    with process_pool(workers, warm_worker, (plant,)) as pool:
         yield pool
-    finally:
-        pool.shutdown(wait=True, cancel_futures=True)
 
 
 def dask_executor(address: str, timeout_s: float = 10.0) -> Any:

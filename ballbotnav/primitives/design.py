@@ -16,7 +16,6 @@ from __future__ import annotations
 import concurrent.futures
 import dataclasses
 import math
-import multiprocessing
 import os
 from collections.abc import Sequence
 
@@ -31,6 +30,7 @@ from ballbotnav.primitives.palette import PaletteConfig, PrimitiveSpec
 from ballbotnav.primitives.planner import Boundary, PlanResult, ShapePlanner
 from ballbotnav.primitives.primitive import Primitive, PrimitiveSet, SolveReport
 from ballbotnav.types import ProgressCallback, no_progress
+from ballbotnav.workers import process_pool
 
 TASK = "design-primitives"
 """Task name reported to the progress callback."""
@@ -245,18 +245,12 @@ def design_palette(
                 designed[primitive.name] = primitive
             report(TASK, len(designed), total)
     else:
-        ctx = multiprocessing.get_context("spawn")
-        with concurrent.futures.ProcessPoolExecutor(max_workers=count, mp_context=ctx) as pool:
+        with process_pool(count) as pool:
             futures = [pool.submit(_design_chain, context, names) for names in chains]
-            try:
-                for future in concurrent.futures.as_completed(futures):
-                    for primitive in future.result():
-                        designed[primitive.name] = primitive
-                    report(TASK, len(designed), total)
-            except BaseException:
-                for future in futures:
-                    future.cancel()
-                raise
+            for future in concurrent.futures.as_completed(futures):
+                for primitive in future.result():
+                    designed[primitive.name] = primitive
+                report(TASK, len(designed), total)
     ordered = [designed[s.name] for s in config.primitives if s.role == "trim"]
     ordered += [designed[s.name] for s in config.primitives if s.role == "maneuver"]
     return PrimitiveSet(distance_parameter_m=config.distance_parameter_m, primitives=tuple(ordered))

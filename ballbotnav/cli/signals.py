@@ -1,0 +1,79 @@
+"""The command line's signal policy: SIGINT, SIGTERM and SIGHUP end a command cleanly.
+
+The first signal raises :class:`~ballbotnav.errors.Interrupted` in the main
+thread; every artifact writer, run log and worker pool cleans up on its way
+out, and the command prints one line and exits ``128 + signum``. A second
+signal while that clean-up runs ends the process at once with the same code.
+This module imports nothing heavy, so the policy is in force before the rest
+of the command line is imported.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import os
+import signal
+import sys
+import threading
+from collections.abc import Iterator
+from types import FrameType
+
+from ballbotnav.errors import Interrupted
+
+HANDLED_SIGNALS: tuple[signal.Signals, ...] = (signal.SIGINT, signal.SIGTERM, signal.SIGHUP)
+"""The signals that end a command cleanly."""
+
+
+class InterruptFlag:
+    """Remembers the first signal received, for errors that native code raised in its place."""
+
+    def __init__(self) -> None:
+        self.signum: int | None = None
+
+
+def exit_code_for(signum: int) -> int:
+    """The shell's convention: ``128 + signum`` (130 for SIGINT, 143 for SIGTERM)."""
+    return 128 + int(signum)
+
+
+def report_interrupt(signum: int) -> int:
+    """Print the one line an interrupted command prints, and return its exit code."""
+    sys.stderr.write(f"ballbotnav: interrupted by {signal_name(signum)}\n")
+    sys.stderr.flush()
+    return exit_code_for(signum)
+
+
+def signal_name(signum: int) -> str:
+    """``SIGINT`` for 2, and so on."""
+    try:
+        return signal.Signals(signum).name
+    except ValueError:
+        return f"signal {signum}"
+
+
+@contextlib.contextmanager
+def interrupt_policy() -> Iterator[InterruptFlag]:
+    """Install the policy for the duration of a command (main thread only; elsewhere a no-op)."""
+    flag = InterruptFlag()
+    if threading.current_thread() is not threading.main_thread():
+        yield flag
+        return
+
+    def on_signal(signum: int, frame: FrameType | None) -> None:
+        if flag.signum is not None:  # a second signal during clean-up: stop now
+            os._exit(exit_code_for(flag.signum))
+        flag.signum = signum
+        raise Interrupted(signum)
+
+    # SIGHUP ignored by the parent (nohup) stays ignored. SIGINT is always handled: a shell that
+    # starts a background job ignores it there, yet `kill -INT` must still stop the command cleanly.
+    previous = {
+        sig: signal.signal(sig, on_signal)
+        for sig in HANDLED_SIGNALS
+        if sig == signal.SIGINT or signal.getsignal(sig) is not signal.SIG_IGN
+    }
+    try:
+        yield flag
+    finally:
+        for sig, handler in previous.items():
+            signal.signal(sig, handler)
