@@ -15,10 +15,13 @@ import numpy as np
 
 from ballbotnav.artifacts.store import Artifact, ArtifactWriter, InputRecord, open_artifact, write_artifact
 from ballbotnav.artifacts.validate import require_fresh_inputs
-from ballbotnav.errors import ArtifactError
+from ballbotnav.config import dump_yaml, parse_section, to_plain
+from ballbotnav.errors import ArtifactError, ConfigError
+from ballbotnav.model.params import BallbotParams
 from ballbotnav.policies.funnel import SampleOutcome, SampleSet
 from ballbotnav.policies.policy import Policy, PolicySet
-from ballbotnav.policies.tasks import PolicyReport
+from ballbotnav.policies.robustness import SweepResult
+from ballbotnav.policies.tasks import CONFIDENCE, PolicyReport
 from ballbotnav.policies.verification import ScaleTrial, VerificationConfig, VerificationResult
 from ballbotnav.types import FULL_COLUMNS, POSITION_COLUMNS, SHAPE_COLUMNS
 
@@ -50,13 +53,29 @@ def save_policies(
     config_yaml: str,
     inputs: Sequence[InputRecord] = (),
     verification: VerificationResult | None = None,
+    robustness: SweepResult | None = None,
 ) -> None:
-    """Write a ``policies`` artifact, or a ``verified`` one when ``verification`` is given."""
+    """Write a ``policies`` artifact, or a ``verified`` one when ``verification`` is given.
+
+    ``robustness``, with a verification, adds the plant sweep's per-policy results under ``robustness/``.
+    """
     kind = "policies" if verification is None else "verified"
     with write_artifact(path, kind, config_yaml=config_yaml, inputs=inputs) as out:
         write_policy_set(out, policies)
         if verification is not None:
             _write_verification(out, verification)
+            if robustness is not None:
+                _write_robustness(out, robustness)
+
+
+def _write_robustness(out: ArtifactWriter, sweep: SweepResult) -> None:
+    for index, (variation, reports) in enumerate(zip(sweep.variations, sweep.reports, strict=True)):
+        group = f"robustness/{index:03d}"
+        out.attrs(group, label=variation.label, parameter=variation.key, value=variation.value)
+        out.dataset(f"{group}/policy", np.array([r.name for r in reports], dtype=object), units="1")
+        out.dataset(f"{group}/passed", np.array([r.passed for r in reports], dtype=np.int8), units="1")
+        out.dataset(f"{group}/failures", np.array([r.failures for r in reports], dtype=np.int64), units="1")
+        out.dataset(f"{group}/worst_margin", np.array([r.worst_margin for r in reports], dtype=float), units="1")
 
 
 def write_policy_set(out: ArtifactWriter, policies: PolicySet) -> None:
@@ -76,8 +95,19 @@ def write_policy_set(out: ArtifactWriter, policies: PolicySet) -> None:
             out.dataset(f"{group}/{name}", getattr(policy, name), units=units, columns=columns)
 
 
+DESIGN_PLANT = "design"
+"""The ``plant`` attribute of a verification run on the robot the policies were designed for."""
+
+
 def _write_verification(out: ArtifactWriter, result: VerificationResult) -> None:
-    out.attrs(domain_scale=result.scale_m, verified=bool(result.verified))
+    out.attrs(
+        domain_scale=result.scale_m,
+        verified=bool(result.verified),
+        samples=result.samples,
+        confidence=CONFIDENCE,
+        failure_bound=result.failure_bound,
+        plant=DESIGN_PLANT if result.plant is None else dump_yaml({"model": to_plain(result.plant)}),
+    )
     trials = np.array(
         [[t.scale_m, float(t.passed), float(t.samples_per_policy), float(t.screening)] for t in result.trials],
         dtype=float,
@@ -92,6 +122,7 @@ def _write_verification(out: ArtifactWriter, result: VerificationResult) -> None
             samples=report.sample_count,
             failures=report.failures,
             worst_margin=report.worst_margin,
+            failure_bound=report.failure_bound,
             failing_sample=-1 if failing is None else failing,
             lean_limit_rad=report.outcome.lean_limit_rad,
             completed=bool(report.outcome.completed),
@@ -163,7 +194,22 @@ def read_verification(artifact: Artifact, config: VerificationConfig) -> Verific
         reports=tuple(reports),
         trials=trials,
         config=config,
+        plant=_read_plant(artifact),
     )
+
+
+def _read_plant(artifact: Artifact) -> BallbotParams | None:
+    """The simulated robot recorded by ``verify --plant`` (None: the design; also for older files)."""
+    text = artifact.attrs("/").get("plant", DESIGN_PLANT)
+    if text == DESIGN_PLANT:
+        return None
+    import yaml
+
+    try:
+        section = (yaml.safe_load(str(text)) or {}).get("model", {})
+        return parse_section(BallbotParams, section, source=f"{artifact.path} (plant)")
+    except (yaml.YAMLError, AttributeError, ConfigError) as exc:
+        raise ArtifactError(f"{artifact.path}: unreadable plant record ({' '.join(str(exc).split())[:200]})") from None
 
 
 def load_policies(path: str | Path, kinds: tuple[str, ...] = ("policies", "verified")) -> tuple[PolicySet, Artifact]:

@@ -24,10 +24,14 @@ from ballbotnav.cli.common import (
     progress_bar,
     table,
 )
-from ballbotnav.config import override
-from ballbotnav.policies.tasks import dask_executor
+from ballbotnav.config import override, to_plain
+from ballbotnav.errors import ConfigError
+from ballbotnav.policies import robustness
+from ballbotnav.policies.robustness import SweepResult
+from ballbotnav.policies.tasks import CONFIDENCE, dask_executor
+from ballbotnav.policies.verification import AXIS_SAMPLES, VerificationResult
 from ballbotnav.stages import synthesize_policies, verify
-from ballbotnav.stages.settings import sections_from_yaml, sections_yaml
+from ballbotnav.stages.settings import Config, sections_from_yaml, sections_yaml
 
 
 def synthesize_policies_command(
@@ -84,6 +88,21 @@ def verify_command(
         str | None,
         typer.Option("--scheduler", help="Run on the Dask distributed cluster at this address, e.g. tcp://host:8786."),
     ] = None,
+    samples: Annotated[
+        int | None,
+        typer.Option("--samples", "-n", min=1, help="Samples per policy over all orientations (sets surface_samples)."),
+    ] = None,
+    plant: Annotated[
+        Path | None,
+        typer.Option("--plant", help="YAML with a 'model' section: verify on this robot instead of the design."),
+    ] = None,
+    plant_sweep: Annotated[
+        list[str] | None,
+        typer.Option(
+            "--plant-sweep",
+            help="KEY=V1,V2 (e.g. body_mass_kg=-10%,+10%): after verifying, check every policy on each such plant.",
+        ),
+    ] = None,
     json: JsonOption = False,
     progress: ProgressOption = True,
 ) -> None:
@@ -91,18 +110,29 @@ def verify_command(
     settings = config_from(config)
     if workers is not None:
         settings = override(settings, "verification.workers", workers, source="--workers")
+    if samples is not None:
+        settings = override(
+            settings, "verification.surface_samples", surface_samples_for(settings, samples), source="--samples"
+        )
     check_output(output)
     policy_set, source = load_policies(policies, kinds=("policies",))
     design = sections_from_yaml(source.provenance.config_yaml, source=f"{policies} (recorded config)")
-    settings = verify.plant_config(settings, design)
+    settings = verify.plant_config(
+        settings, design, source=str(config) if config else "the config", design_source=str(policies)
+    )
+    robot = None if plant is None else verify.plant_from_file(plant, settings.model)
+    variations = robustness.parse_sweep(list(plant_sweep or ()), settings.model)
     started = time.perf_counter()
+    swept = None
     with contextlib.ExitStack() as stack:
         executor = None
         if scheduler is not None:
             executor = dask_executor(scheduler)
             stack.callback(executor.shutdown)
         report = stack.enter_context(progress_bar(progress))
-        result = verify.run(settings, policy_set, report, executor=executor)
+        result = verify.run(settings, policy_set, report, executor=executor, plant=robot)
+        if variations:
+            swept = verify.sweep(settings, result, variations, report, executor=executor)
     elapsed = time.perf_counter() - started
     save_policies(
         output,
@@ -110,25 +140,81 @@ def verify_command(
         config_yaml=sections_yaml(settings, *verify.SECTIONS),
         inputs=[input_record(source, relative_to=output.parent)],
         verification=result,
+        robustness=swept,
     )
-    rows = [[r.name, r.sample_count, r.failures, r.worst_margin, "pass" if r.passed else "FAIL"] for r in result.reports]
-    text = table(["policy", "samples", "failures", "worst margin", "result"], rows)
+    rows = [
+        [r.name, r.sample_count, r.failures, r.worst_margin, r.failure_bound, "pass" if r.passed else "FAIL"]
+        for r in result.reports
+    ]
+    text = table(["policy", "samples", "failures", "worst margin", "P(fail) <= (95 %)", "result"], rows)
     trials = ", ".join(
         f"{t.scale_m:.3f} m {'screen' if t.screening else 'full'} {'pass' if t.passed else 'fail'}" for t in result.trials
     )
     text += (
         f"\n\ntrim-domain scale {result.scale_m:.4f} m (trials: {trials}); "
-        f"{sum(r.sample_count for r in result.reports)} samples, verified in {elapsed:.1f} s -> {output}"
+        f"{result.samples} samples, verified in {elapsed:.1f} s -> {output}\n"
+        f"{coverage_statement(result)}"
     )
+    if swept is not None:
+        text += "\n\n" + sweep_table(swept)
     summary = {
         "output": str(output),
         "verified": result.verified,
         "domain_scale_m": result.scale_m,
         "trials": [{"scale_m": t.scale_m, "passed": t.passed, "screening": t.screening} for t in result.trials],
+        "samples": result.samples,
+        "confidence": CONFIDENCE,
+        "failure_bound": result.failure_bound,
+        "plant": "design" if result.plant is None else to_plain(result.plant),
         "policies": [
-            {"name": r.name, "samples": r.sample_count, "failures": r.failures, "worst_margin": r.worst_margin}
+            {
+                "name": r.name, "samples": r.sample_count, "failures": r.failures,
+                "worst_margin": r.worst_margin, "failure_bound": r.failure_bound,
+            }
             for r in result.reports
+        ],
+        "robustness": [] if swept is None else [
+            {
+                "plant": v.label, "parameter": v.key, "value": v.value, "failing": swept.failing(i),
+                "worst_margin": min(r.worst_margin for r in swept.reports[i]),
+            }
+            for i, v in enumerate(swept.variations)
         ],
         "seconds": round(elapsed, 3),
     }
     emit(summary, as_json=json, text=text)
+
+
+def surface_samples_for(settings: Config, samples: int) -> int:
+    """Surface samples per orientation that give ``samples`` per policy (axis and interior points kept)."""
+    verification = settings.verification
+    per_orientation = -(-samples // len(verification.orientations))
+    fixed = AXIS_SAMPLES + verification.interior_samples
+    if per_orientation < fixed:
+        raise ConfigError(
+            f"--samples {samples}: at least {fixed * len(verification.orientations)} per policy "
+            f"({AXIS_SAMPLES} axis and {verification.interior_samples} interior points per orientation)"
+        )
+    return per_orientation - fixed
+
+
+def coverage_statement(result: VerificationResult) -> str:
+    """What the verification covers, in one sentence: states, plant, samples, failure bound."""
+    plant = "the design model" if result.plant is None else "a plant that differs from the design"
+    return (
+        f"covers: position states in each start domain at {result.scale_m:.4f} m x the sampled lean offsets, "
+        f"on {plant} (3D, inner loop at its rate, sensor noise); 0 failures in {min(r.sample_count for r in result.reports)} "
+        f"samples per policy bound the failure probability by {result.failure_bound:.3g} (one-sided {CONFIDENCE:.0%})"
+        if result.verified
+        else f"NOT verified on {plant}: {sum(not r.passed for r in result.reports)} policies failed"
+    )
+
+
+def sweep_table(swept: SweepResult) -> str:
+    """One row per plant: failing policies and the worst margin over all policies."""
+    rows = []
+    for index, variation in enumerate(swept.variations):
+        failing = swept.failing(index)
+        worst = min(r.worst_margin for r in swept.reports[index])
+        rows.append([variation.label, f"{variation.value:g}", len(failing), worst, ", ".join(failing[:6]) or "-"])
+    return table(["plant", "value", "failing", "worst margin", "failing policies"], rows)

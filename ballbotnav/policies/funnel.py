@@ -55,6 +55,7 @@ class PlantSettings:
     Attributes
     ----------
     params : BallbotParams
+        The simulated robot (the plant).
     balancing : BalancingConfig
     friction : bool
         Joint friction in the plant (and its compensation in the controller).
@@ -62,6 +63,9 @@ class PlantSettings:
         Period of the tracking law (s).
     jit : bool
         JIT-compile the closed-loop step (falls back to the interpreter).
+    design_params : BallbotParams or None
+        The parameters the inner balancing controller was designed with, when
+        the simulated robot differs from the design (None: the plant's own).
     """
 
     params: BallbotParams
@@ -69,6 +73,17 @@ class PlantSettings:
     friction: bool = False
     outer_period_s: float = 0.01
     jit: bool = False
+    design_params: BallbotParams | None = None
+
+    @property
+    def controller_params(self) -> BallbotParams:
+        """The parameters the balancing controller is built from."""
+        return self.design_params if self.design_params is not None else self.params
+
+    @property
+    def mismatched(self) -> bool:
+        """Whether the simulated robot differs from the one the controller was designed for."""
+        return self.design_params is not None and self.design_params != self.params
 
 
 @functools.lru_cache(maxsize=4)
@@ -79,7 +94,7 @@ def simulator_for(plant: PlantSettings) -> ClosedLoopSimulator:
     initializer warms up; it holds no results.
     """
     model = Ballbot3D(plant.params, friction=plant.friction)
-    controller = BalancingController(plant.params, plant.balancing, friction=plant.friction)
+    controller = BalancingController(plant.controller_params, plant.balancing, friction=plant.friction)
     return ClosedLoopSimulator(model, controller, outer_period_s=plant.outer_period_s, jit=plant.jit)
 
 

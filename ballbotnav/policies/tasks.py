@@ -35,6 +35,41 @@ from ballbotnav.types import FloatArray, ProgressCallback
 from ballbotnav.workers import process_pool
 
 
+CONFIDENCE = 0.95
+"""Confidence level of the failure-probability bounds verification reports."""
+
+
+def failure_bound(failures: int, samples: int, confidence: float = CONFIDENCE) -> float:
+    """One-sided upper confidence bound on a policy's failure probability (Clopper-Pearson).
+
+    The samples are independent draws from the verified region (axis points
+    aside), so ``failures`` out of ``samples`` bounds the probability that a
+    state drawn the same way fails. With no failure the bound is
+    ``1 - (1 - confidence)^(1/samples)``, about ``3 / samples`` at 95 %.
+
+    Parameters
+    ----------
+    failures, samples
+        Failed and simulated samples (``0 <= failures <= samples``).
+    confidence
+        One-sided confidence level in (0, 1).
+
+    Returns
+    -------
+    float
+        The bound in [0, 1]; 1 for no samples.
+    """
+    if not 0.0 < confidence < 1.0:
+        raise ValueError(f"confidence must lie in (0, 1), got {confidence}")
+    if samples <= 0 or failures >= samples:
+        return 1.0
+    if failures == 0:
+        return 1.0 - (1.0 - confidence) ** (1.0 / samples)
+    from scipy.stats import beta
+
+    return float(beta.ppf(confidence, failures + 1, samples - failures))
+
+
 @dataclasses.dataclass(frozen=True, eq=False)
 class PolicyReport:
     """Verification of one policy at one scale.
@@ -72,6 +107,11 @@ class PolicyReport:
         return self.failures == 0
 
     @property
+    def failure_bound(self) -> float:
+        """One-sided 95 % upper bound on the failure probability these samples give."""
+        return failure_bound(self.failures, self.sample_count)
+
+    @property
     def worst_margin(self) -> float:
         """Smallest sample margin (>= 0 when the policy passes)."""
         return float(np.min(self.outcome.margin))
@@ -86,7 +126,10 @@ class PolicyReport:
 
     def summary(self) -> str:
         """One line: name, samples, failures, worst margin, failing sample."""
-        text = f"{self.name}: {self.sample_count} samples, {self.failures} failed, worst margin {self.worst_margin:.3f}"
+        text = (
+            f"{self.name}: {self.sample_count} samples, {self.failures} failed, worst margin {self.worst_margin:.3f}, "
+            f"failure probability <= {self.failure_bound:.3g} (95 %)"
+        )
         index = self.failing_sample
         if index is not None:
             o = self.outcome

@@ -63,6 +63,7 @@ from ballbotnav.policies.tasks import (
     PolicyReport,
     VerificationTask,
     dask_executor,
+    failure_bound,
     local_executor,
     run_tasks,
 )
@@ -75,6 +76,7 @@ __all__ = [
     "VerificationConfig",
     "VerificationResult",
     "dask_executor",
+    "failure_bound",
     "local_executor",
     "plant_settings",
     "resimulate",
@@ -192,6 +194,8 @@ class VerificationResult:
         Every scale tried, in order.
     config : VerificationConfig
         The configuration used (samples, noise, plant): what :func:`resimulate` needs.
+    plant : BallbotParams or None
+        The simulated robot when it differed from the design (None: the design itself).
     """
 
     policies: PolicySet
@@ -199,6 +203,17 @@ class VerificationResult:
     reports: tuple[PolicyReport, ...]
     trials: tuple[ScaleTrial, ...]
     config: VerificationConfig
+    plant: BallbotParams | None = None
+
+    @property
+    def samples(self) -> int:
+        """Samples simulated at the chosen scale, over every policy."""
+        return sum(r.sample_count for r in self.reports)
+
+    @property
+    def failure_bound(self) -> float:
+        """The largest per-policy 95 % upper bound on the failure probability."""
+        return max((r.failure_bound for r in self.reports), default=1.0)
 
     @property
     def verified(self) -> bool:
@@ -226,15 +241,24 @@ class VerificationResult:
 
 
 def plant_settings(
-    config: VerificationConfig, params: BallbotParams, balancing: BalancingConfig, outer_period_s: float
+    config: VerificationConfig,
+    params: BallbotParams,
+    balancing: BalancingConfig,
+    outer_period_s: float,
+    plant: BallbotParams | None = None,
 ) -> PlantSettings:
-    """The simulated closed loop: the verification config's plant, the policies' outer period."""
+    """The simulated closed loop: the verification config's plant, the policies' outer period.
+
+    ``params`` is the design (the balancing controller is built from it);
+    ``plant``, if given, is the robot actually simulated.
+    """
     return PlantSettings(
-        params=params,
+        params=params if plant is None else plant,
         balancing=balancing,
         friction=config.plant_friction,
         outer_period_s=outer_period_s,
         jit=config.jit,
+        design_params=None if plant is None or plant == params else params,
     )
 
 
@@ -266,6 +290,7 @@ def verify_at_scale(
     *,
     executor: Executor | None = None,
     progress: ProgressCallback | None = None,
+    plant: BallbotParams | None = None,
 ) -> tuple[PolicyReport, ...]:
     """Verify every policy at its current scale, completely (no early stop, no sizing).
 
@@ -281,16 +306,19 @@ def verify_at_scale(
         Where to run the tasks; None: a local process pool of ``config.workers``.
     progress
         Called as ``progress(label, done, total)`` per finished policy.
+    plant
+        The simulated robot when it differs from the design ``params`` (the
+        balancing controller stays the design's).
 
     Returns
     -------
     tuple[PolicyReport, ...]
         In palette order.
     """
-    plant = plant_settings(config, params, balancing, policies.outer_period_s)
+    settings = plant_settings(config, params, balancing, policies.outer_period_s, plant)
     samples = _sample_sets(policies, config)
-    tasks = _tasks(policies, samples, plant, config, stop_on_failure=False)
-    with _executor(executor, config, plant) as pool:
+    tasks = _tasks(policies, samples, settings, config, stop_on_failure=False)
+    with _executor(executor, config, settings) as pool:
         _, reports = run_tasks(
             tasks, _cost_order(policies), pool, stop_early=False,
             label=f"verify at {policies.domain_scale_m:.4f} m", progress=progress or no_progress,
@@ -340,6 +368,7 @@ def verify_policies(
     balancing: BalancingConfig,
     progress: ProgressCallback | None = None,
     executor: Executor | None = None,
+    plant: BallbotParams | None = None,
 ) -> VerificationResult:
     """Stage function of ``verify``: size the domains and verify every policy.
 
@@ -357,6 +386,10 @@ def verify_policies(
         Called as ``progress(label, done, total)`` per finished task of each trial.
     executor
         Where to run the tasks; None: a local process pool of ``config.workers``.
+    plant
+        The simulated robot when it differs from the design ``params``: the
+        policies and the balancing controller stay the design's, the 3D model
+        is this robot.
 
     Returns
     -------
@@ -370,7 +403,7 @@ def verify_policies(
         ``size_domains`` false, at the given scale); the message names it.
     """
     report_progress = progress or no_progress
-    plant = plant_settings(config, params, balancing, policies.outer_period_s)
+    settings = plant_settings(config, params, balancing, policies.outer_period_s, plant)
     samples = _sample_sets(policies, config)
     screen_count = config.screening_samples
     screening = 0 < screen_count < config.samples_per_orientation
@@ -378,13 +411,13 @@ def verify_policies(
     trials: list[ScaleTrial] = []
     failed_recently: list[str] = []
     full: dict[float, tuple[dict[str, PolicyReport], PolicySet]] = {}
-    with _executor(executor, config, plant) as pool:
+    with _executor(executor, config, settings) as pool:
 
         def trial(scale: float, screen: bool) -> bool:
             # stop at the first failure, except where a failure is final (to name every failing policy)
             stop = screen or (config.size_domains and not same_scale(scale, config.min_scale_m))
             scaled = policies.rescaled(scale)
-            tasks = _tasks(scaled, screen_samples if screen else samples, plant, config, stop_on_failure=stop)
+            tasks = _tasks(scaled, screen_samples if screen else samples, settings, config, stop_on_failure=stop)
             kind = "screen" if screen else "verify"
             ok, reports = run_tasks(
                 tasks, _cost_order(scaled, failed_recently), pool, stop_early=stop,
@@ -416,7 +449,7 @@ def verify_policies(
             if scale is None:
                 raise _infeasible(*full[config.min_scale_m], config.min_scale_m, "the minimum")
     reports, scaled = full[scale]
-    return _result(scaled, reports, trials, config)
+    return _result(scaled, reports, trials, config, plant if settings.mismatched else None)
 
 
 def _infeasible(reports: dict[str, PolicyReport], policies: PolicySet, scale: float, which: str) -> InfeasibleError:
@@ -430,7 +463,11 @@ def _infeasible(reports: dict[str, PolicyReport], policies: PolicySet, scale: fl
 
 
 def _result(
-    policies: PolicySet, reports: dict[str, PolicyReport], trials: list[ScaleTrial], config: VerificationConfig
+    policies: PolicySet,
+    reports: dict[str, PolicyReport],
+    trials: list[ScaleTrial],
+    config: VerificationConfig,
+    plant: BallbotParams | None,
 ) -> VerificationResult:
     return VerificationResult(
         policies=policies,
@@ -438,6 +475,7 @@ def _result(
         reports=tuple(reports[name] for name in policies.names),
         trials=tuple(trials),
         config=config,
+        plant=plant,
     )
 
 
@@ -450,6 +488,7 @@ def resimulate(
     balancing: BalancingConfig,
     outer_period_s: float,
     indices: Sequence[int] | np.ndarray | None = None,
+    plant: BallbotParams | None = None,
 ) -> SampleOutcome:
     """Re-simulate stored samples of a verified policy, for the ``check`` command.
 
@@ -465,6 +504,8 @@ def resimulate(
         The policy set's tracking period (:attr:`PolicySet.outer_period_s`).
     indices
         Which samples (default: all).
+    plant
+        The simulated robot of the verification, if it differed from the design.
 
     Returns
     -------
@@ -474,5 +515,5 @@ def resimulate(
     index = np.arange(report.sample_count) if indices is None else np.asarray(indices, dtype=np.intp)
     samples = report.samples.subset(index)
     x0 = np.asarray(report.initial_state)[index]
-    plant = plant_settings(config, params, balancing, outer_period_s)
-    return simulate_samples(policy, x0, samples, plant, config.noise)
+    settings = plant_settings(config, params, balancing, outer_period_s, plant)
+    return simulate_samples(policy, x0, samples, settings, config.noise)

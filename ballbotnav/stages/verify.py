@@ -1,19 +1,29 @@
 """Stage ``verify``: size and verify every policy's domains by simulating the 3D model.
 
-The plant (model and balancing sections) is the one the policies were
-synthesised for — it is read from the input artifact's recorded config, so a
-verification can never silently use another robot than the design; only the
-``verification`` section comes from the user's config.
+The design (model and balancing sections) is the one the policies were
+synthesised for — it is read from the input artifact's recorded config. A
+user config whose ``model`` or ``balancing`` section differs from that design
+is refused rather than silently ignored. To ask whether the policies hold on
+another robot, give a *plant* (:func:`plant_from_file`): the policies and the
+balancing controller stay the design's, the simulated 3D model is the plant.
+:func:`sweep` verifies one plant per parameter variation at the chosen scale
+and reports, per policy and plant, pass/fail and the worst margin.
 """
 
 from __future__ import annotations
 
 import dataclasses
 from concurrent.futures import Executor
+from pathlib import Path
 
 import numpy as np
 
+from ballbotnav.config import parse_section, read_yaml, to_plain
+from ballbotnav.errors import ConfigError
+from ballbotnav.model.params import BallbotParams
 from ballbotnav.policies.policy import PolicySet
+from ballbotnav.policies import robustness
+from ballbotnav.policies.robustness import PlantVariation, SweepResult
 from ballbotnav.policies.verification import VerificationResult, resimulate, verify_policies
 from ballbotnav.stages.settings import Config
 from ballbotnav.types import ProgressCallback
@@ -25,9 +35,53 @@ RESIMULATE_POLICIES = 3
 RESIMULATE_SAMPLES = 6
 
 
-def plant_config(user: Config, design: Config) -> Config:
-    """The config of a verification: the design's plant with the user's verification settings."""
+DESIGN_SECTIONS = ("model", "balancing")
+"""Sections a verification takes from the design, never from the user's config."""
+
+
+def plant_config(user: Config, design: Config, *, source: str = "the config", design_source: str = "the input") -> Config:
+    """The config of a verification: the design's plant with the user's verification settings.
+
+    Raises
+    ------
+    ConfigError
+        If the user's config sets a ``model`` or ``balancing`` value that
+        differs from the design (use a plant file to verify another robot).
+    """
+    defaults = Config()
+    for section in DESIGN_SECTIONS:
+        mine, theirs = to_plain(getattr(user, section)), to_plain(getattr(design, section))
+        default = to_plain(getattr(defaults, section))
+        changed = [key for key in mine if mine[key] != default[key] and mine[key] != theirs[key]]
+        if changed:
+            key = changed[0]
+            raise ConfigError(
+                f"{source}: {section}.{key} = {mine[key]!r} differs from the design recorded in {design_source} "
+                f"({theirs[key]!r}); verify checks the designed policies — give another robot with --plant"
+            )
     return dataclasses.replace(design, verification=user.verification)
+
+
+PLANT_SECTIONS = ("model",)
+"""Top-level sections a plant file may have."""
+
+
+def plant_from_file(path: str | Path, design: BallbotParams) -> BallbotParams:
+    """The simulated robot of a plant file: its ``model`` section over the design's parameters.
+
+    Raises
+    ------
+    ConfigError
+        If the file is unreadable, has other sections, or a value is bad.
+    """
+    raw = read_yaml(path)
+    unknown = sorted(set(raw) - set(PLANT_SECTIONS))
+    if unknown:
+        raise ConfigError(f"{path}: unknown section {unknown[0]!r} in a plant file (known: {', '.join(PLANT_SECTIONS)})")
+    section = raw.get("model") or {}
+    if not isinstance(section, dict):
+        raise ConfigError(f"{path}: model must be a mapping of parameters")
+    return parse_section(BallbotParams, {**to_plain(design), **section}, source=str(path), path="model")
 
 
 def run(
@@ -35,8 +89,11 @@ def run(
     policies: PolicySet,
     progress: ProgressCallback | None = None,
     executor: Executor | None = None,
+    plant: BallbotParams | None = None,
 ) -> VerificationResult:
     """Find the largest common trim-domain scale at which every policy verifies.
+
+    ``plant`` is the simulated robot when it differs from the design ``config.model``.
 
     Raises
     ------
@@ -44,7 +101,22 @@ def run(
         If some policy fails even at the smallest configured scale (named in the message).
     """
     return verify_policies(
-        policies, config.verification, config.model, config.balancing, progress=progress, executor=executor
+        policies, config.verification, config.model, config.balancing,
+        progress=progress, executor=executor, plant=plant,
+    )
+
+
+def sweep(
+    config: Config,
+    result: VerificationResult,
+    variations: list[PlantVariation],
+    progress: ProgressCallback | None = None,
+    executor: Executor | None = None,
+) -> SweepResult:
+    """Verify the verified policies, at their verified scale, on every plant of a sweep (no sizing)."""
+    return robustness.sweep(
+        result.policies, config.verification, config.model, config.balancing, variations,
+        progress=progress, executor=executor,
     )
 
 
@@ -65,6 +137,7 @@ def recheck(result: VerificationResult, config: Config, *, seed: int = 0) -> lis
             config.balancing,
             result.policies.outer_period_s,
             indices=samples,
+            plant=result.plant,
         )
         if not report.outcome.subset(samples).matches(again):
             problems.append(
