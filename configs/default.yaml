@@ -323,6 +323,10 @@ verification:
   lean_offset_deg: 0.2
   lean_rate_offset_deg_s: 0.5
   initial_lean: tracking
+  switch_samples: 48
+  switch_ratio: 0.3
+  switch_lean_deg: 0.25
+  switch_lean_rate_deg_s: 1.0
   plant_friction: false
   jit: true
   min_scale_m: 0.02
@@ -360,6 +364,13 @@ supervisor:
   resume_from_balancing: true
   goal_wait_s: 2.0
   schedule_window_s: 0.05
+  switch_gate: region
+  approach:
+    enabled: true
+    speed_m_s: 0.1
+    max_distance_m: 3.0
+    settle_s: 3.0
+    candidates: 16
 execution:
   timeout_s: 120.0
   balancing_timeout_s: 10.0

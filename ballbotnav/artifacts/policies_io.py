@@ -19,7 +19,7 @@ from ballbotnav.config import dump_yaml, parse_section, to_plain
 from ballbotnav.errors import ArtifactError, ConfigError
 from ballbotnav.model.params import BallbotParams
 from ballbotnav.policies.funnel import SampleOutcome, SampleSet
-from ballbotnav.policies.policy import Policy, PolicySet
+from ballbotnav.policies.policy import Policy, PolicySet, SwitchRegion
 from ballbotnav.policies.robustness import SweepResult
 from ballbotnav.policies.tasks import CONFIDENCE, PolicyReport
 from ballbotnav.policies.verification import ScaleTrial, VerificationConfig, VerificationResult
@@ -88,6 +88,11 @@ def write_policy_set(out: ArtifactWriter, policies: PolicySet) -> None:
         palette_order=list(policies.names),
     )
     out.dataset("trim_shape", policies.trim_shape, units="1 (times 1/domain_scale_m^2)")
+    region = policies.switch_region
+    if region is not None:
+        out.attrs(
+            "switch_region", ratio=region.ratio, lean_rad=region.lean_rad, lean_rate_rad_s=region.lean_rate_rad_s
+        )
     for policy in policies:
         group = f"policies/{policy.name}"
         out.attrs(group, primitive=policy.primitive, role=policy.role, duration_s=policy.duration_s)
@@ -159,9 +164,22 @@ def read_policy_set(artifact: Artifact) -> PolicySet:
             goal_ratio=float(artifact.attr("/", "goal_ratio")),
             outer_ratio=float(artifact.attr("/", "outer_ratio")),
             outer_period_s=float(artifact.attr("/", "outer_period_s")),
+            switch_region=_read_switch_region(artifact),
         )
     except ValueError as exc:
         raise ArtifactError(f"{artifact.path}: {exc}") from None
+
+
+def _read_switch_region(artifact: Artifact) -> SwitchRegion | None:
+    if "switch_region" not in artifact.members("/"):
+        return None
+    attrs = artifact.attrs("switch_region")
+    try:
+        return SwitchRegion(
+            ratio=float(attrs["ratio"]), lean_rad=float(attrs["lean_rad"]), lean_rate_rad_s=float(attrs["lean_rate_rad_s"])
+        )
+    except KeyError as exc:
+        raise ArtifactError(f"{artifact.path}: 'switch_region' has no attribute {exc}") from None
 
 
 def read_verification(artifact: Artifact, config: VerificationConfig) -> VerificationResult:

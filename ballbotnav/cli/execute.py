@@ -113,7 +113,7 @@ def _execute(
     try:
         with frozen_heap() if real_time else contextlib.nullcontext(), robot:
             if task is None:
-                result = execute_stage.supervise(settings, library, tree, robot, on_tick=record)
+                result = execute_stage.supervise(settings, library, tree, robot, occupancy=occupancy, on_tick=record)
             else:
                 planner = plan_stage.planner(settings, library, graph, occupancy)
                 result = execute_stage.patrol(settings, planner, task, robot, on_tick=record)

@@ -90,7 +90,11 @@ def verify_command(
     ] = None,
     samples: Annotated[
         int | None,
-        typer.Option("--samples", "-n", min=1, help="Samples per policy over all orientations (sets surface_samples)."),
+        typer.Option(
+            "--samples", "-n", min=1,
+            help="Handover samples per policy over all orientations (sets surface_samples; the switch family "
+            "adds verification.switch_samples).",
+        ),
     ] = None,
     plant: Annotated[
         Path | None,
@@ -143,10 +147,15 @@ def verify_command(
         robustness=swept,
     )
     rows = [
-        [r.name, r.sample_count, r.failures, r.worst_margin, r.failure_bound, "pass" if r.passed else "FAIL"]
+        [
+            r.name, r.sample_count, r.failures, r.switch_failures, r.worst_margin, r.failure_bound,
+            "pass" if r.passed else "FAIL",
+        ]
         for r in result.reports
     ]
-    text = table(["policy", "samples", "failures", "worst margin", "P(fail) <= (95 %)", "result"], rows)
+    text = table(
+        ["policy", "samples", "failures", "of which switch", "worst margin", "P(fail) <= (95 %)", "result"], rows
+    )
     trials = ", ".join(
         f"{t.scale_m:.3f} m {'screen' if t.screening else 'full'} {'pass' if t.passed else 'fail'}" for t in result.trials
     )
@@ -201,8 +210,16 @@ def surface_samples_for(settings: Config, samples: int) -> int:
 def coverage_statement(result: VerificationResult) -> str:
     """What the verification covers, in one sentence: states, plant, samples, failure bound."""
     plant = "the design model" if result.plant is None else "a plant that differs from the design"
+    region = result.policies.switch_region
+    switch = (
+        "" if region is None else
+        f" and, for discrete switches, the start domain shrunk to {region.ratio:g} x lean within "
+        f"±{math.degrees(region.lean_rad):g}° and lean rate within ±{math.degrees(region.lean_rate_rad_s):g}°/s "
+        "of the plan's"
+    )
     return (
-        f"covers: position states in each start domain at {result.scale_m:.4f} m x the sampled lean offsets, "
+        f"covers: position states in each start domain at {result.scale_m:.4f} m x the sampled lean offsets "
+        f"around the tracking law's lean{switch}, "
         f"on {plant} (3D, inner loop at its rate, sensor noise); 0 failures in {min(r.sample_count for r in result.reports)} "
         f"samples per policy bound the failure probability by {result.failure_bound:.3g} (one-sided {CONFIDENCE:.0%})"
         if result.verified

@@ -60,6 +60,7 @@ import numpy as np
 from numpy.typing import ArrayLike
 
 from ballbotnav.config import setting
+from ballbotnav.navigation.approach import Approach, ApproachConfig, ApproachMove
 from ballbotnav.navigation.driver import DriverMode, RobotState
 from ballbotnav.navigation.library import Library
 from ballbotnav.navigation.planning import PlanTree
@@ -69,7 +70,7 @@ from ballbotnav.types import FloatArray, PositionState
 
 EventKind = Literal[
     "start", "handover", "domain_exit", "switch", "balancing", "resume", "goal_reached",
-    "replan", "stopped", "timeout",
+    "replan", "stopped", "timeout", "approach",
 ]
 """Kinds of logged events; the last three are added by the execution layer."""
 
@@ -98,6 +99,12 @@ class SupervisorConfig:
         0.05, unit="s", ge=0.0,
         doc="a handover this soon after the timer ran out starts the next timer at the nominal end time",
     )
+    switch_gate: Literal["region", "start_domain"] = setting(
+        "region",
+        doc="discrete switches only from states in the verified switch region (position and shape), or "
+        "from anywhere in the start domain ('start_domain': the position alone, unverified for the shape)",
+    )
+    approach: ApproachConfig = setting(ApproachConfig(), doc="approach moves when no switch region holds the state")
 
 
 class Status(enum.Enum):
@@ -111,6 +118,8 @@ class Status(enum.Enum):
     """No start domain contains the state; the robot balances."""
     AT_GOAL = "at_goal"
     """The goal node has ended inside its goal domain."""
+    APPROACHING = "approaching"
+    """No switch region holds the state; an approach move takes the robot to one."""
 
 
 @dataclasses.dataclass(frozen=True)
@@ -178,6 +187,14 @@ def _position(state: RobotState | ArrayLike) -> PositionState:
     return s[:4]
 
 
+def _shape(state: RobotState | ArrayLike) -> FloatArray | None:
+    """The measured shape state, or None when only a position state was given."""
+    if isinstance(state, RobotState):
+        return np.asarray(state.shape, dtype=float)
+    s = np.asarray(state, dtype=float).reshape(-1)
+    return s[4:] if s.size == 8 else None
+
+
 class Supervisor:
     """The hybrid supervisor over one library and plan tree (see the module docstring).
 
@@ -192,6 +209,9 @@ class Supervisor:
     lookup
         The library's start-domain index (built here if None; pass one to
         share it with a :class:`~ballbotnav.navigation.planning.Planner`).
+    approach
+        Approach moves on the task's map (None: balance in place when no
+        switch region holds the state).
 
     Notes
     -----
@@ -206,16 +226,21 @@ class Supervisor:
         config: SupervisorConfig | None = None,
         *,
         lookup: StartLookup | None = None,
+        approach: Approach | None = None,
     ) -> None:
         if tree.nodes != len(library):
             raise ValueError(f"tree has {tree.nodes} nodes but the library has {len(library)} instances")
         self.library = library
         self.config = config or SupervisorConfig()
         self.lookup = lookup if lookup is not None else StartLookup.build(library)
+        self.approach = approach if self.config.approach.enabled else None
+        self._region = library.policies.switch_region if self.config.switch_gate == "region" else None
         self._tree = tree
         self._status = Status.IDLE
         self._node = NO_NODE
         self._t0 = 0.0
+        self._move: ApproachMove | None = None
+        self._shape: FloatArray | None = None
         self._policies: dict[int, Policy] = {}
 
     # ------------------------------------------------------------------ read-only view
@@ -257,6 +282,7 @@ class Supervisor:
         self._status = Status.IDLE
         self._node = NO_NODE
         self._t0 = 0.0
+        self._move = None
 
     # ------------------------------------------------------------------ ticks
     def step(self, time_s: float, state: RobotState | ArrayLike) -> SupervisorOutput:
@@ -276,12 +302,15 @@ class Supervisor:
         """
         t = float(time_s)
         s = _position(state)
+        self._shape = _shape(state)
         events: list[Event] = []
         reached = False
         if self._status is Status.IDLE:
             self._search(t, s, events, "initial state")
         elif self._status is Status.RUNNING:
             reached = self._run(t, s, events)
+        elif self._status is Status.APPROACHING:
+            self._approach_tick(t, s, events)
         elif self._status is Status.BALANCING and self.config.resume_from_balancing:
             self._search(t, s, events, "state while balancing")
         return self._output(t, s, events, reached)
@@ -303,6 +332,7 @@ class Supervisor:
             raise ValueError(f"tree has {tree.nodes} nodes but the library has {len(self.library)} instances")
         t = float(time_s)
         s = _position(state)
+        self._shape = _shape(state)
         self._tree = tree
         events: list[Event] = []
         reached = False
@@ -314,7 +344,7 @@ class Supervisor:
             else:
                 self._status = Status.RUNNING
                 reached = self._complete(t, s, events, self._t0 + self.policy(node).duration_s)
-        elif self._status is Status.BALANCING:
+        elif self._status in (Status.BALANCING, Status.APPROACHING):
             self._search(t, s, events, "state while balancing")
         elif self._status is Status.IDLE:
             self._search(t, s, events, "initial state")
@@ -327,28 +357,75 @@ class Supervisor:
         self._t0 = float(start_s)
 
     def _search(self, t: float, s: PositionState, events: list[Event], what: str) -> None:
-        """Start the best node whose start domain contains ``s``, or balance."""
+        """Start the best node whose switch region holds the state; else approach one, or balance."""
         candidates = self.lookup.containing(s)
-        best = self._tree.best(candidates)
+        enterable = self._enterable(candidates, s)
+        best = self._tree.best(enterable)
         previous = self._status
         if best >= 0:
-            kind: EventKind = {Status.IDLE: "start", Status.BALANCING: "resume"}.get(previous, "switch")
+            kind: EventKind = {Status.IDLE: "start", Status.BALANCING: "resume", Status.APPROACHING: "resume"}.get(
+                previous, "switch"
+            )
             cost = self._tree.cost_to_go[best]
             events.append(Event(
                 t, kind, best,
-                f"{what} is in the start domain of {len(candidates)} node(s); lowest cost-to-go {cost:.3f} "
-                f"({self._tree.criterion}) is {self._describe(best)}",
+                f"{what} is in the {'switch region' if self._region is not None else 'start domain'} of "
+                f"{len(enterable)} node(s); lowest cost-to-go {cost:.3f} ({self._tree.criterion}) is "
+                f"{self._describe(best)}",
             ))
+            self._move = None
             self._start(best, t)
             return
         self._node = NO_NODE
+        move = self.approach.move(self._tree, t, s) if self.approach is not None else None
+        if move is not None:
+            if self._move is None or move.node != self._move.node:
+                events.append(Event(
+                    t, "approach", move.node,
+                    f"{what} is in no reaching node's {'switch region' if self._region is not None else 'start domain'};"
+                    f" moving {float(np.hypot(*(move.target - move.start))):.2f} m in {move.duration_s:.1f} s "
+                    f"to {self._describe(move.node)}",
+                ))
+            self._move = move
+            self._status = Status.APPROACHING
+            return
+        self._move = None
         if previous is not Status.BALANCING:
             self._status = Status.BALANCING
-            reason = (
-                f"{what} is in no start domain" if candidates.size == 0
-                else f"{what} is only in start domains of {candidates.size} node(s) that cannot reach the goal"
-            )
+            if candidates.size == 0:
+                reason = f"{what} is in no start domain"
+            elif enterable.size == 0:
+                reason = (
+                    f"{what} is in start domains of {candidates.size} node(s) but in none of their switch regions "
+                    "(position near the centre, lean near the plan's)"
+                )
+            else:
+                reason = f"{what} is only in start domains of {enterable.size} node(s) that cannot reach the goal"
             events.append(Event(t, "balancing", NO_NODE, reason))
+
+    def _enterable(self, candidates: np.ndarray, s: PositionState) -> np.ndarray:
+        """The candidates whose switch region holds the state (all of them without a verified region)."""
+        region = self._region
+        if region is None or candidates.size == 0:
+            return candidates
+        keep = np.zeros(candidates.size, dtype=bool)
+        for index, node in enumerate(candidates):
+            policy = self.policy(int(node))
+            inside = float(policy.levels(0.0, s)[0]) <= region.ratio**2
+            if inside and self._shape is not None:
+                inside = bool(region.shape_holds(policy.shape[0], self._shape)[0])
+            keep[index] = inside
+        return candidates[keep]
+
+    def _approach_tick(self, t: float, s: PositionState, events: list[Event]) -> None:
+        move = self._move
+        assert move is not None
+        enterable = self._enterable(self.lookup.containing(s), s)
+        if self._tree.best(enterable) >= 0:
+            self._search(t, s, events, "state while approaching")
+        elif move.over(t, self.config.approach.settle_s):
+            self._move = None
+            self._search(t, s, events, "state after an approach move")
 
     def _run(self, t: float, s: PositionState, events: list[Event]) -> bool:
         node = self._node
@@ -395,6 +472,9 @@ class Supervisor:
             tau = t - self._t0
             lean = self.policy(self._node).lean_reference(tau, s)
             mode, node = DriverMode.NAVIGATE, self._node
+        elif self._status is Status.APPROACHING and self._move is not None:
+            lean = self._move.lean_reference(t, s)
+            mode, node, tau = DriverMode.NAVIGATE, NO_NODE, t - self._move.start_s
         else:
             lean, mode, node, tau = np.zeros(2), DriverMode.BALANCE, NO_NODE, float("nan")
         lean.setflags(write=False)

@@ -26,6 +26,7 @@ from ballbotnav.errors import GoalError
 from ballbotnav.navigation.driver import Driver
 from ballbotnav.navigation.execution import ExecutionConfig, RunResult, TickRecord, execute
 from ballbotnav.navigation.planning import PlanTree, Planner
+from ballbotnav.navigation.approach import Approach
 from ballbotnav.navigation.supervisor import Supervisor, SupervisorConfig
 from ballbotnav.types import FloatArray, PositionState
 
@@ -173,8 +174,10 @@ def run_surveillance(
     *,
     stop: Callable[[], bool] | None = None,
     on_tick: Callable[[TickRecord], None] | None = None,
+    approach: Approach | None = None,
 ) -> RunResult:
-    """Run a surveillance task on a robot (``stop`` and ``on_tick`` as for :func:`execute`).
+    """Run a surveillance task on a robot (``stop`` and ``on_tick`` as for :func:`execute`; ``approach`` as for
+    :class:`~ballbotnav.navigation.supervisor.Supervisor`).
 
     Returns
     -------
@@ -183,5 +186,7 @@ def run_surveillance(
         goals passed, ``replan_wall_s`` the time of every plan.
     """
     mission = SurveillanceMission(planner, task)
-    supervisor = Supervisor(planner.library, mission.first_tree(), supervisor_config, lookup=planner.lookup)
+    supervisor = Supervisor(
+        planner.library, mission.first_tree(), supervisor_config, lookup=planner.lookup, approach=approach
+    )
     return execute(driver, supervisor, mission, execution_config, stop=stop, on_tick=on_tick)

@@ -42,8 +42,11 @@ from ballbotnav.model.params import BallbotParams
 from ballbotnav.policies.policy import Policy
 from ballbotnav.types import FloatArray
 
-AXIS, SURFACE, INTERIOR = 0, 1, 2
-"""Values of :attr:`SampleSet.kind`."""
+AXIS, SURFACE, INTERIOR, SWITCH = 0, 1, 2, 3
+"""Values of :attr:`SampleSet.kind`: the handover family (axis, surface, interior points) and switch samples."""
+
+SWITCH_CORNERS = 16
+"""The first switch samples of each orientation take the 16 corners of the shape box."""
 
 _TIME_TOL = 1e-9
 
@@ -116,7 +119,9 @@ class SampleSet:
     Attributes
     ----------
     kind : ndarray (n,) int
-        :data:`AXIS`, :data:`SURFACE` or :data:`INTERIOR`.
+        :data:`AXIS`, :data:`SURFACE` or :data:`INTERIOR` (handover samples,
+        whose lean starts at the tracking law's) or :data:`SWITCH` (switch
+        samples, whose lean starts at the plan's).
     turns : ndarray (n,) int
         Orientation of the policy the sample is run on, in quarter turns
         (:meth:`Policy.placed`).
@@ -158,14 +163,40 @@ class SampleSet:
         )
 
     def head(self, count: int) -> SampleSet:
-        """The first ``count`` samples of every orientation (for screening)."""
-        index = [np.flatnonzero(self.turns == k)[: int(count)] for k in np.unique(self.turns)]
+        """The first ``count`` handover and the first ``count`` switch samples of every orientation (for screening)."""
+        switch = self.kind == SWITCH
+        index = [
+            np.flatnonzero((self.turns == k) & (switch == family))[: int(count)]
+            for k in np.unique(self.turns)
+            for family in (False, True)
+        ]
         return self.subset(np.sort(np.concatenate(index)) if index else np.zeros(0, dtype=np.intp))
 
 
 def policy_seed(name: str) -> int:
     """A stable 32-bit number for a policy name (CRC-32), so seeds do not depend on palette order."""
     return zlib.crc32(name.encode("utf-8"))
+
+
+@dataclasses.dataclass(frozen=True)
+class SwitchSampling:
+    """The switch family of a sample set: where the robot may be when a policy takes over discretely.
+
+    Attributes
+    ----------
+    count : int
+        Switch samples per orientation besides the 8 axis points of the switch region (0: no family).
+    ratio : float
+        The switch region's position part is the start domain shrunk by this ratio (0, 1].
+    lean_rad, lean_rate_rad_s : float
+        Half-widths of the shape box: roll and pitch within ``±lean_rad`` of the
+        plan's initial lean, their rates within ``±lean_rate_rad_s``.
+    """
+
+    count: int = 0
+    ratio: float = 1.0
+    lean_rad: float = 0.0
+    lean_rate_rad_s: float = 0.0
 
 
 def make_samples(
@@ -177,14 +208,21 @@ def make_samples(
     lean_offset_rad: float,
     lean_rate_offset_rad_s: float,
     orientations: tuple[int, ...] = (0,),
+    switch: SwitchSampling = SwitchSampling(),
 ) -> SampleSet:
-    """The 8 axis points and ``surface`` uniform points of the start domain's surface, plus ``interior`` points.
+    """Handover samples of the start domain, then switch samples of the switch region, per orientation.
 
-    Surface points are uniform in direction in the domain's normalised
-    coordinates; interior points uniform in volume. Each sample's shape
-    perturbation is uniform in the box ``±[lean, lean, rate, rate]``. The
-    same points are used in every orientation of ``orientations`` (quarter
-    turns), each with its own noise seed. Everything is drawn from
+    Handover family: the 8 axis points and ``surface`` uniform points of the
+    start domain's surface, plus ``interior`` points; surface points are
+    uniform in direction in the domain's normalised coordinates, interior
+    points uniform in volume; each sample's shape perturbation is uniform in
+    the box ``±[lean, lean, rate, rate]`` (added to the tracking law's lean).
+    Switch family (``switch.count > 0``): the 8 axis points of the start domain
+    shrunk by ``switch.ratio`` and ``switch.count`` points of it, half on its
+    surface and half inside; shape perturbations (added to the plan's lean)
+    at the 16 corners of the switch box first, then uniform in it. The same
+    points are used in every orientation of ``orientations`` (quarter turns),
+    each with its own noise seed. Everything is drawn from
     ``(seed, CRC-32 of the policy name)``.
     """
     key = policy_seed(policy.name)
@@ -200,6 +238,11 @@ def make_samples(
     kind = np.concatenate([np.full(8, AXIS), np.full(int(surface), SURFACE), np.full(int(interior), INTERIOR)])
     bounds = np.array([lean_offset_rad, lean_offset_rad, lean_rate_offset_rad_s, lean_rate_offset_rad_s])
     offset = rng.uniform(-1.0, 1.0, size=(unit.shape[0], 4)) * bounds
+    if switch.count > 0:
+        switch_unit, switch_offset = _switch_samples(rng, axes, switch)
+        unit = np.concatenate([unit, switch_unit])
+        offset = np.concatenate([offset, switch_offset])
+        kind = np.concatenate([kind, np.full(switch_unit.shape[0], SWITCH)])
     count = len(orientations)
     total = unit.shape[0] * count
     seeds = np.array(
@@ -215,14 +258,32 @@ def make_samples(
     )
 
 
+def _switch_samples(rng: np.random.Generator, axes: FloatArray, switch: SwitchSampling) -> tuple[FloatArray, FloatArray]:
+    """Unit coordinates (inside the ratio-shrunk ball) and shape offsets (box corners first) of the switch family."""
+    n = int(switch.count)
+    directions = rng.standard_normal((n, 4))
+    directions /= np.linalg.norm(directions, axis=1, keepdims=True)
+    radii = np.ones(n)
+    radii[n // 2 :] = rng.random(n - n // 2) ** 0.25
+    unit = np.concatenate([axes, -axes, directions * radii[:, None]]) * switch.ratio
+    bounds = np.array([switch.lean_rad, switch.lean_rad, switch.lean_rate_rad_s, switch.lean_rate_rad_s])
+    signs = rng.uniform(-1.0, 1.0, size=(unit.shape[0], 4))
+    corners = np.array(np.meshgrid(*[[-1.0, 1.0]] * 4, indexing="ij")).reshape(4, -1).T
+    head = min(SWITCH_CORNERS, unit.shape[0])
+    signs[:head] = corners[:head]
+    return unit, signs * bounds
+
+
 def initial_states(policy: Policy, samples: SampleSet, tracking_lean: bool = True) -> FloatArray:
     """(n, 8) initial full states of the samples, each in its orientation of ``policy`` at its current scale.
 
     The position state is ``c(0) + P_S^{-1/2} u``. With ``tracking_lean`` the
-    initial lean is the planned lean plus the tracking law's correction
-    ``K(0) (c(0) - s)`` at that state (the lean of a robot handed over by a
-    preceding policy with the same gain), otherwise the planned lean; the
-    lean rate is the planned one. The shape offsets are added on top.
+    initial lean of a handover sample is the planned lean plus the tracking
+    law's correction ``K(0) (c(0) - s)`` at that state (the lean of a robot
+    handed over by a preceding policy with the same gain), otherwise the
+    planned lean; a switch sample (:data:`SWITCH`) always starts at the
+    planned lean (a robot that was balancing, not tracking). The lean rate is
+    the planned one. The shape offsets are added on top.
     """
     out = np.empty((len(samples), 8))
     for turns in np.unique(samples.turns):
@@ -232,7 +293,9 @@ def initial_states(policy: Policy, samples: SampleSet, tracking_lean: bool = Tru
         position = start.center + samples.unit[rows] @ start.sqrt_inverse_shape
         shape = np.broadcast_to(placed.shape[0], (position.shape[0], 4)).copy()
         if tracking_lean:
-            shape[:, :2] += (placed.center[0] - position) @ placed.gain[0].T
+            handover = samples.kind[rows] != SWITCH
+            correction = (placed.center[0] - position) @ placed.gain[0].T
+            shape[handover, :2] += correction[handover]
         out[rows] = np.hstack([position, shape + samples.shape_offset[rows]])
     return out
 

@@ -322,6 +322,47 @@ class Policy:
         return dataclasses.replace(self, gain=np.asarray(gain, dtype=float))
 
 
+@dataclasses.dataclass(frozen=True)
+class SwitchRegion:
+    """Where a policy may be entered discretely (a switch, not a graceful handover).
+
+    The states of a policy's switch region are those whose position state lies
+    in its start domain shrunk by ``ratio`` and whose shape state lies in the
+    box ``±[lean_rad, lean_rad, lean_rate_rad_s, lean_rate_rad_s]`` around the
+    plan's initial shape. Verification samples this region as its own family;
+    the supervisor switches into a policy only from states inside it.
+
+    Attributes
+    ----------
+    ratio : float
+        Position part: the start domain scaled by this, in (0, 1].
+    lean_rad : float
+        Half-width of the roll and pitch box (rad).
+    lean_rate_rad_s : float
+        Half-width of the roll- and pitch-rate box (rad/s).
+    """
+
+    ratio: float
+    lean_rad: float
+    lean_rate_rad_s: float
+
+    def __post_init__(self) -> None:
+        if not 0.0 < self.ratio <= 1.0:
+            raise ValueError(f"switch ratio must lie in (0, 1], got {self.ratio}")
+        if not (self.lean_rad >= 0.0 and self.lean_rate_rad_s >= 0.0):
+            raise ValueError("switch box half-widths must be >= 0")
+
+    @property
+    def box(self) -> FloatArray:
+        """(4,) half-widths of the shape box ``[roll, pitch, roll rate, pitch rate]``."""
+        return np.array([self.lean_rad, self.lean_rad, self.lean_rate_rad_s, self.lean_rate_rad_s])
+
+    def shape_holds(self, planned_shape: ArrayLike, shape: ArrayLike) -> FloatArray:
+        """Whether measured shape states (n, 4) lie in the box around planned shapes (n, 4) or (4,)."""
+        deviation = np.abs(np.atleast_2d(np.asarray(shape, dtype=float)) - np.asarray(planned_shape, dtype=float))
+        return np.all(deviation <= self.box, axis=-1)
+
+
 @dataclasses.dataclass(frozen=True, eq=False)
 class PolicySet(NamedCollection[Policy]):
     """The policy palette: one policy per primitive, with the common trim-domain scale.
@@ -343,6 +384,9 @@ class PolicySet(NamedCollection[Policy]):
     outer_period_s : float
         Period of the tracking law the feed-forward was designed for (s): run
         ``lean_reference`` every this many seconds and hold it in between.
+    switch_region : SwitchRegion or None
+        The verified switch region of every policy (None: not verified for
+        discrete switches; the supervisor then switches on position alone).
     """
 
     _items_field: ClassVar[str] = "policies"
@@ -354,6 +398,7 @@ class PolicySet(NamedCollection[Policy]):
     goal_ratio: float
     outer_ratio: float
     outer_period_s: float
+    switch_region: SwitchRegion | None = None
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "policies", tuple(self.policies))

@@ -23,6 +23,7 @@ import numpy as np
 from ballbotnav.control.closed_loop import SensorNoise
 from ballbotnav.errors import InfeasibleError
 from ballbotnav.policies.funnel import (
+    SWITCH,
     PlantSettings,
     SampleOutcome,
     SampleSet,
@@ -105,6 +106,11 @@ class PolicyReport:
     def passed(self) -> bool:
         """Every sample passed (and the run was complete)."""
         return self.failures == 0
+
+    @property
+    def switch_failures(self) -> int:
+        """Failed samples of the switch family (:data:`~ballbotnav.policies.funnel.SWITCH`)."""
+        return int(np.count_nonzero(~self.outcome.passed & (self.samples.kind == SWITCH)))
 
     @property
     def failure_bound(self) -> float:

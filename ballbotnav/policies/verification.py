@@ -55,8 +55,15 @@ from ballbotnav.control.balancing import BalancingConfig
 from ballbotnav.control.closed_loop import SensorNoise
 from ballbotnav.errors import InfeasibleError
 from ballbotnav.model.params import BallbotParams
-from ballbotnav.policies.funnel import PlantSettings, SampleOutcome, SampleSet, make_samples, simulate_samples
-from ballbotnav.policies.policy import Policy, PolicySet
+from ballbotnav.policies.funnel import (
+    PlantSettings,
+    SampleOutcome,
+    SampleSet,
+    SwitchSampling,
+    make_samples,
+    simulate_samples,
+)
+from ballbotnav.policies.policy import Policy, PolicySet, SwitchRegion
 from ballbotnav.policies.sizing import SizingBounds, largest_passing_scale, same_scale
 from ballbotnav.policies.tasks import (
     Executor,
@@ -112,6 +119,21 @@ class VerificationConfig:
         doc="initial lean: the planned lean plus the tracking law's correction at the sample ('tracking', "
         "as after a graceful handover) or the planned lean alone",
     )
+    switch_samples: int = setting(
+        48, ge=0,
+        doc="switch samples per policy and orientation besides their 8 axis points: states a policy can be "
+        "switched into discretely (after balancing or a push) — position in the start domain shrunk by "
+        "switch_ratio, lean at the plan's within the switch box; 0: no switch family",
+    )
+    switch_ratio: float = setting(
+        0.3, gt=0.0, le=1.0, doc="position part of the switch region: the start domain shrunk by this ratio"
+    )
+    switch_lean_deg: float = setting(
+        0.25, unit="deg", ge=0.0, doc="switch box: roll and pitch within ± this of the plan's initial lean"
+    )
+    switch_lean_rate_deg_s: float = setting(
+        1.0, unit="deg/s", ge=0.0, doc="switch box: roll and pitch rates within ± this of the plan's"
+    )
     plant_friction: bool = setting(False, doc="simulate ball friction (compensated by the balancing loop)")
     jit: bool = setting(True, doc="JIT-compile the closed-loop step with the system C compiler if there is one")
     min_scale_m: float = setting(0.02, unit="m", gt=0.0, doc="smallest trim-domain scale tried")
@@ -145,8 +167,30 @@ class VerificationConfig:
 
     @property
     def samples_per_orientation(self) -> int:
-        """Samples per policy and orientation: axis points, surface points, interior points."""
-        return AXIS_SAMPLES + self.surface_samples + self.interior_samples
+        """Samples per policy and orientation: axis, surface and interior points; switch axis and other points."""
+        switch = AXIS_SAMPLES + self.switch_samples if self.switch_samples > 0 else 0
+        return AXIS_SAMPLES + self.surface_samples + self.interior_samples + switch
+
+    @property
+    def switch_region(self) -> SwitchRegion | None:
+        """The switch region a passing verification certifies (None without a switch family)."""
+        if self.switch_samples <= 0:
+            return None
+        return SwitchRegion(
+            ratio=self.switch_ratio,
+            lean_rad=math.radians(self.switch_lean_deg),
+            lean_rate_rad_s=math.radians(self.switch_lean_rate_deg_s),
+        )
+
+    @property
+    def switch_sampling(self) -> SwitchSampling:
+        """The switch family of every policy's samples."""
+        return SwitchSampling(
+            count=self.switch_samples,
+            ratio=self.switch_ratio,
+            lean_rad=math.radians(self.switch_lean_deg),
+            lean_rate_rad_s=math.radians(self.switch_lean_rate_deg_s),
+        )
 
     @property
     def samples_per_policy(self) -> int:
@@ -347,6 +391,7 @@ def _sample_sets(policies: PolicySet, config: VerificationConfig) -> dict[str, S
             lean_offset_rad=math.radians(config.lean_offset_deg),
             lean_rate_offset_rad_s=math.radians(config.lean_rate_offset_deg_s),
             orientations=config.orientations,
+            switch=config.switch_sampling,
         )
         for policy in policies
     }
@@ -470,7 +515,7 @@ def _result(
     plant: BallbotParams | None,
 ) -> VerificationResult:
     return VerificationResult(
-        policies=policies,
+        policies=dataclasses.replace(policies, switch_region=config.switch_region),
         scale_m=policies.domain_scale_m,
         reports=tuple(reports[name] for name in policies.names),
         trials=tuple(trials),

@@ -347,10 +347,10 @@ def _classify(config: Config, result: RunResult, push: ScriptedForce, index: Sta
 
 
 def _run(config: Config, library: Library, tree: PlanTree, start: FloatArray,
-         forces: Sequence[ScriptedForce]) -> RunResult:
+         forces: Sequence[ScriptedForce], occupancy: OccupancyMap) -> RunResult:
     driver = execute.sim_driver(config, start, forces)
     with driver:
-        return execute.supervise(config, library, tree, driver)
+        return execute.supervise(config, library, tree, driver, occupancy=occupancy)
 
 
 def run_campaign(
@@ -410,14 +410,14 @@ def run_campaign(
     total = chosen.shape[0] + runs
     nominal: list[RunResult] = []
     for s, start in enumerate(chosen):
-        nominal.append(_run(config, library, tree, start, ()))
+        nominal.append(_run(config, library, tree, start, (), occupancy))
         report(TASK, s + 1, total)
     nominal_s = np.array([r.duration_s for r in nominal])
     start_of_run = np.arange(runs) % chosen.shape[0]
     pushes = draw_pushes(np.random.default_rng(seed), runs, float(max_force), nominal_s, start_of_run)
     rows: list[PushRun] = []
     for i, (s, push) in enumerate(zip(start_of_run, pushes, strict=True)):
-        result = _run(config, library, tree, chosen[s], (push,))
+        result = _run(config, library, tree, chosen[s], (push,), occupancy)
         fell, peak, recovery, in_reach = _classify(config, result, push, index)
         rows.append(PushRun(
             index=i, start_xy=(float(chosen[s, 0]), float(chosen[s, 1])), push=push, outcome=result.outcome,

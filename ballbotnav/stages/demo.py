@@ -182,7 +182,7 @@ def run_demo(config: Config, out: Path, progress: ProgressCallback | None = None
             driver = execute.sim_driver(config, np.array([*start.xy, 0.0, 0.0]))
             runs[f"point_point_{index + 1}"] = _logged_run(
                 out / f"point_point_{index + 1}.h5", config, tree_path,
-                lambda tick, d=driver: execute.supervise(config, library, tree, d, on_tick=tick), driver,
+                lambda tick, d=driver: execute.supervise(config, library, tree, d, occupancy=occupancy, on_tick=tick), driver,
             )
         reached = sum(r.success for k, r in runs.items() if k.startswith("point_point"))
         return f"{reached} of {len(demo.starts)} runs reached the goal"
@@ -193,7 +193,7 @@ def run_demo(config: Config, out: Path, progress: ProgressCallback | None = None
         driver = execute.sim_driver(config, np.array([*demo.drag_start.xy, 0.0, 0.0]), [demo.drag])
         runs["drag"] = result = _logged_run(
             out / "drag.h5", config, tree_path,
-            lambda tick: execute.supervise(config, library, tree, driver, on_tick=tick), driver,
+            lambda tick: execute.supervise(config, library, tree, driver, occupancy=occupancy, on_tick=tick), driver,
         )
         return f"{result.outcome}; {result.events.count('domain_exit')} domain exits, {result.events.count('switch')} switches"
 
@@ -209,6 +209,7 @@ def run_demo(config: Config, out: Path, progress: ProgressCallback | None = None
         runs["surveillance"] = result = _logged_run(
             out / "surveillance.h5", config, loop_graph_path,
             lambda tick: run_surveillance(driver, loop_planner, demo.surveillance, config.supervisor, config.execution,
+                                          approach=execute.approach_for(config, loop_library, loop_occupancy),
                                           on_tick=tick),
             driver,
         )

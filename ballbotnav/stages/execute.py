@@ -18,7 +18,9 @@ from ballbotnav.drivers.sim import ScriptedForce, SimDriver
 from ballbotnav.errors import ConfigError
 from ballbotnav.navigation.driver import Driver
 from ballbotnav.navigation.execution import ExecutionConfig, RunResult, TickRecord, execute
+from ballbotnav.navigation.approach import Approach
 from ballbotnav.navigation.library import Library
+from ballbotnav.navigation.occupancy import OccupancyMap
 from ballbotnav.navigation.planning import Planner, PlanTree
 from ballbotnav.navigation.surveillance import SurveillanceTask, run_surveillance
 from ballbotnav.navigation.supervisor import Supervisor, SupervisorConfig
@@ -85,7 +87,19 @@ def patrol(
     on_tick: Callable[[TickRecord], None] | None = None,
 ) -> RunResult:
     """Execute a surveillance task: replan at every goal change, loop through the goals."""
-    return run_surveillance(driver, planner, task, config.supervisor, config.execution, on_tick=on_tick)
+    approach = approach_for(config, planner.library, planner.occupancy)
+    return run_surveillance(
+        driver, planner, task, config.supervisor, config.execution, on_tick=on_tick, approach=approach
+    )
+
+
+def approach_for(config: Config, library: Library, occupancy: OccupancyMap | None) -> Approach | None:
+    """Approach moves on the library's map, inflated by the footprint (None without a map or when disabled)."""
+    if occupancy is None or not config.supervisor.approach.enabled:
+        return None
+    radius = config.instantiate.footprint_radius_m
+    radius = config.model.footprint_radius_m if radius is None else radius
+    return Approach(library, occupancy.inflated(radius), config.supervisor.approach)
 
 
 def supervise(
@@ -94,11 +108,17 @@ def supervise(
     tree: PlanTree,
     driver: Driver,
     *,
+    occupancy: OccupancyMap | None = None,
     on_tick: Callable[[TickRecord], None] | None = None,
     stop: Callable[[], bool] | None = None,
 ) -> RunResult:
-    """Execute a point-point task: the supervisor follows ``tree`` on ``driver`` until the run ends."""
-    supervisor = Supervisor(library, tree, config.supervisor)
+    """Execute a point-point task: the supervisor follows ``tree`` on ``driver`` until the run ends.
+
+    With the library's ``occupancy`` the supervisor may make approach moves
+    (:mod:`ballbotnav.navigation.approach`); without it, it balances in place
+    when no switch region holds the state.
+    """
+    supervisor = Supervisor(library, tree, config.supervisor, approach=approach_for(config, library, occupancy))
     return execute(driver, supervisor, config=config.execution, on_tick=on_tick, stop=stop)
 
 

@@ -30,7 +30,7 @@ def _fast(folder: Path) -> Path:
     config = folder / "fast.yaml"
     config.write_text(
         "verification:\n  surface_samples: 12\n  interior_samples: 4\n  screening_samples: 8\n"
-        "  quarter_turn: false\n  bisection_steps: 1\n  size_domains: false\n  workers: 1\n"
+        "  quarter_turn: false\n  bisection_steps: 1\n  size_domains: false\n  workers: 1\n  switch_samples: 0\n"
     )
     return config
 

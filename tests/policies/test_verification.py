@@ -25,7 +25,9 @@ SCALE_M = 0.2
 LEVEL_TOL = 1e-9
 RESIM_ATOL = 1e-9
 
-FAST = VerificationConfig(surface_samples=8, interior_samples=4, workers=1, jit=False, screening_samples=0)
+FAST = VerificationConfig(
+    surface_samples=8, interior_samples=4, workers=1, jit=False, screening_samples=0, switch_samples=0
+)
 """Few samples, in this process: 20 per orientation, both orientations."""
 
 
@@ -177,7 +179,7 @@ def test_runs_on_a_dask_cluster(pair: PolicySet, pair_reports, params, balancing
 def test_verification_config_parses_and_rejects() -> None:
     config = parse_section(VerificationConfig, {"surface_samples": 50, "noise": {"position_std": [0, 0, 0.01, 0.01]}},
                            source="v.yaml", path="verification")
-    assert config.samples_per_orientation == 8 + 50 + 20
+    assert config.samples_per_orientation == 8 + 50 + 20 + 8 + config.switch_samples
     assert config.samples_per_policy == 2 * config.samples_per_orientation
     assert VerificationConfig().samples_per_orientation >= 100
     with pytest.raises(ConfigError, match="min_scale_m"):
