@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from collections.abc import Sequence
+from collections.abc import Mapping, Sequence
 from pathlib import Path
 
 import numpy as np
@@ -22,8 +22,12 @@ def save_tree(
     inputs: Sequence[InputRecord] = (),
     path_nodes: Sequence[int] | None = None,
     seconds: float | None = None,
+    reach: Mapping[str, float | int] | None = None,
 ) -> None:
-    """Write a :class:`PlanTree` (and, for ``--start``, the A* path) as a ``tree`` artifact."""
+    """Write a :class:`PlanTree` (and, for ``--start``, the A* path) as a ``tree`` artifact.
+
+    ``reach`` (the fields of a :class:`~ballbotnav.navigation.reach.ReachReport`) becomes ``reach_*`` attributes.
+    """
     with write_artifact(path, "tree", config_yaml=config_yaml, inputs=inputs) as out:
         out.attrs(
             goal_node=tree.goal_node,
@@ -34,6 +38,8 @@ def save_tree(
         )
         if seconds is not None:
             out.attrs(planning_seconds=seconds)
+        if reach is not None:
+            out.attrs(**{f"reach_{key}": value for key, value in reach.items()})
         out.dataset("next", tree.next, units="index", compress=True)
         out.dataset("cost_to_go", tree.cost_to_go, units="s" if tree.criterion == "time" else "m", compress=True)
         out.dataset("goal", tree.goal_state, units="m, m, m/s, m/s", columns=POSITION_COLUMNS)

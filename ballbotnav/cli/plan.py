@@ -55,6 +55,7 @@ def plan_command(
         tree, path = plan_stage.run_path(planner, start_state, goal_state)
         path_nodes = path.nodes
     elapsed = time.perf_counter() - started
+    reach = plan_stage.reach(settings, planner, tree) if path_nodes is None else None
     save_tree(
         output,
         tree,
@@ -62,6 +63,7 @@ def plan_command(
         inputs=[input_record(graph_artifact, relative_to=output.parent)],
         path_nodes=path_nodes,
         seconds=elapsed,
+        reach=None if reach is None else reach.as_dict(),
     )
     reachable = int(tree.reachable.sum())
     goal_policy = library.palette[library.policy[tree.goal_node]]
@@ -77,6 +79,7 @@ def plan_command(
         "reachable": reachable,
         "max_cost_to_go": float(finite.max()) if finite.size else 0.0,
         "path": None if path_nodes is None else [int(n) for n in path_nodes],
+        "reach": None if reach is None else reach.as_dict(),
         "seconds": elapsed,
     }
     text = (
@@ -84,6 +87,12 @@ def plan_command(
         f"{reachable} of {tree.nodes} nodes reach it (worst cost-to-go {summary['max_cost_to_go']:.2f} {unit}); "
         f"planned in {elapsed * 1e3:.1f} ms -> {output}"
     )
+    if reach is not None:
+        text += (
+            f"\nreach ({reach.samples} free rest states): {reach.start_domain:.1%} in a start domain of a node "
+            f"that reaches the goal ({reach.moving:.1%} moving at <= {settings.plan.reach.moving_speed_m_s:g} m/s), "
+            f"{reach.switch_region:.1%} enterable at once, {reach.approach:.1%} with approach moves"
+        )
     if path_nodes is not None:
         text += f"\nA* path of {len(path_nodes)} policies: " + " -> ".join(
             library.palette[library.policy[n]] for n in path_nodes

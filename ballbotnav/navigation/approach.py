@@ -135,6 +135,37 @@ class Approach:
                 return self._move_to(node, position, centres[index], time_s)
         return None
 
+    def can_approach(self, tree: PlanTree, positions: FloatArray) -> np.ndarray:
+        """(n,) whether an approach move exists from each position (n, 2): :meth:`move` is not None, batched.
+
+        The candidates are tried rank by rank (nearest first) for the positions still without a target.
+        """
+        positions = np.asarray(positions, dtype=float).reshape(-1, 2)
+        nodes = self._reaching_rest_nodes(tree)
+        found = np.zeros(positions.shape[0], dtype=bool)
+        finite = np.all(np.isfinite(positions), axis=1)
+        if nodes.size == 0 or not np.any(finite):
+            return found
+        centres = np.asarray(self.library.origin)[nodes]
+        steps = max(2, int(math.ceil(self.config.max_distance_m / (0.5 * self.occupancy.resolution_m))) + 1)
+        fractions = np.linspace(0.0, 1.0, steps)[None, :, None]
+        index = np.flatnonzero(finite)
+        distance = np.hypot(centres[None, :, 0] - positions[index, None, 0], centres[None, :, 1] - positions[index, None, 1])
+        ranked = np.argsort(distance, axis=1, kind="stable")[:, : min(self.config.candidates, nodes.size)]
+        pending = np.ones(index.size, dtype=bool)
+        for rank in range(ranked.shape[1]):
+            rows = np.flatnonzero(pending)
+            if rows.size == 0:
+                break
+            target = ranked[rows, rank]
+            near = distance[rows, target] <= self.config.max_distance_m
+            start = positions[index[rows]][:, None, :]
+            path = start + fractions * (centres[target][:, None, :] - start)
+            free = near & np.all(self.occupancy.is_free(path), axis=1)
+            found[index[rows[free]]] = True
+            pending[rows[free]] = False
+        return found
+
     def segment_free(self, start: FloatArray, end: FloatArray) -> bool:
         """Whether every point of the straight segment is free in the (inflated) map."""
         length = float(np.hypot(*(np.asarray(end) - np.asarray(start))))

@@ -68,6 +68,15 @@ FOOTPRINT_TOL_M = 1e-9
 
 
 @dataclasses.dataclass(frozen=True)
+class ReachConfig:
+    """How reach is estimated (the ``plan.reach`` config section)."""
+
+    samples: int = setting(3000, ge=0, le=10_000_000, doc="uniform free rest states sampled (0: no estimate)")
+    seed: int = setting(0, ge=0, doc="seed of the samples")
+    moving_speed_m_s: float = setting(0.1, unit="m/s", ge=0.0, doc="speed bound of the moving samples")
+
+
+@dataclasses.dataclass(frozen=True)
 class PlanConfig:
     """Configuration of the ``plan`` stage (the ``plan`` config section)."""
 
@@ -81,6 +90,7 @@ class PlanConfig:
     footprint_radius_m: float | None = setting(
         None, unit="m", gt=0.0, doc="a goal must be this far from obstacles; absent: the model's footprint_radius_m"
     )
+    reach: ReachConfig = setting(ReachConfig(), doc="the reach estimate plan stores in the tree")
 
     def __post_init__(self) -> None:
         if self.goal is not None and len(self.goal) not in (2, 4):

@@ -10,11 +10,14 @@ from ballbotnav.errors import GoalError
 from ballbotnav.navigation.graph import PolicyGraph
 from ballbotnav.navigation.library import Library
 from ballbotnav.navigation.occupancy import OccupancyMap
+from ballbotnav.navigation.approach import Approach
 from ballbotnav.navigation.planning import PlanPath, Planner, PlanTree
+from ballbotnav.navigation.reach import ReachReport, estimate_reach
 from ballbotnav.stages.settings import Config
 from ballbotnav.types import FloatArray
 
-SECTIONS = ("plan",)
+SECTIONS = ("plan", "supervisor")
+"""Config sections recorded in a tree (the reach estimate also uses ``supervisor.approach``)."""
 
 
 def parse_state(text: str, what: str) -> FloatArray:
@@ -50,6 +53,17 @@ def planner(config: Config, library: Library, graph: PolicyGraph, occupancy: Occ
     if plan.footprint_radius_m is None:
         plan = dataclasses.replace(plan, footprint_radius_m=config.model.footprint_radius_m)
     return Planner.from_config(library, graph, plan, occupancy)
+
+
+def reach(config: Config, planner_: Planner, tree: PlanTree) -> ReachReport | None:
+    """The reach of ``tree`` on the planner's map (None without a map, an A* tree, or 0 samples)."""
+    occupancy = planner_.occupancy
+    if occupancy is None or config.plan.reach.samples == 0:
+        return None
+    radius = config.plan.footprint_radius_m
+    inflated = occupancy.inflated(config.model.footprint_radius_m if radius is None else radius)
+    approach = Approach(planner_.library, inflated, config.supervisor.approach)
+    return estimate_reach(planner_.library, tree, inflated, config.plan.reach, approach=approach)
 
 
 def run(planner_: Planner, goal: FloatArray) -> PlanTree:

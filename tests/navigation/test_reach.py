@@ -1,0 +1,76 @@
+"""Reach estimates against brute force: every sample tested against every node by its own levels."""
+
+from __future__ import annotations
+
+import dataclasses
+
+import numpy as np
+import pytest
+
+from ballbotnav.model.params import BallbotParams
+from ballbotnav.navigation.approach import Approach
+from ballbotnav.navigation.coverage import sample_region
+from ballbotnav.navigation.library import Library
+from ballbotnav.navigation.occupancy import OccupancyMap
+from ballbotnav.navigation.planning import PlanTree, ReachConfig
+from ballbotnav.navigation.reach import estimate_reach, reach_index
+from ballbotnav.policies.verification import VerificationConfig
+
+LEVEL_TOL = 1e-9
+SAMPLES = 300
+
+
+@pytest.fixture(scope="module")
+def gated(lab_library: Library) -> Library:
+    region = VerificationConfig().switch_region
+    return dataclasses.replace(lab_library, policies=dataclasses.replace(lab_library.policies, switch_region=region))
+
+
+@pytest.fixture(scope="module")
+def inflated(lab_map: OccupancyMap) -> OccupancyMap:
+    return lab_map.inflated(BallbotParams().footprint_radius_m)
+
+
+def _brute_force_levels(library: Library, tree: PlanTree, states: np.ndarray) -> np.ndarray:
+    """(n, R) start-domain levels of every state in every reaching node, one node at a time."""
+    reaching = np.flatnonzero(tree.reachable)
+    return np.stack([library.instance(int(k)).levels(0.0, states) for k in reaching], axis=1)
+
+
+def test_start_domain_and_switch_region_reach_match_brute_force(gated: Library, lab_tree: PlanTree,
+                                                                inflated: OccupancyMap) -> None:
+    states = sample_region(inflated, (0.1, 0.1), SAMPLES, 3)
+    levels = _brute_force_levels(gated, lab_tree, states)
+    np.testing.assert_array_equal(reach_index(gated, lab_tree).covered(states), np.any(levels <= 1.0, axis=1))
+    region = gated.policies.switch_region
+    shrunk = reach_index(gated, lab_tree, region.ratio, region.box).covered(states)
+    np.testing.assert_array_equal(shrunk, np.any(levels <= region.ratio**2, axis=1))
+
+
+def test_batched_approach_matches_single_moves(gated: Library, lab_tree: PlanTree, inflated: OccupancyMap) -> None:
+    approach = Approach(gated, inflated)
+    states = sample_region(inflated, (0.0, 0.0), SAMPLES, 4)
+    single = np.array([approach.move(lab_tree, 0.0, s) is not None for s in states])
+    np.testing.assert_array_equal(approach.can_approach(lab_tree, states[:, :2]), single)
+
+
+def test_reach_report_orders_and_bounds(gated: Library, lab_library: Library, lab_tree: PlanTree,
+                                        inflated: OccupancyMap) -> None:
+    report = estimate_reach(gated, lab_tree, inflated, ReachConfig(samples=SAMPLES, seed=1))
+    assert 0.0 <= report.switch_region <= report.start_domain <= 1.0
+    assert report.switch_region <= report.approach <= 1.0
+    ungated = estimate_reach(lab_library, lab_tree, inflated, ReachConfig(samples=SAMPLES, seed=1))
+    assert ungated.switch_region == ungated.start_domain == report.start_domain
+    assert estimate_reach(gated, lab_tree, inflated, ReachConfig(samples=0)).samples == 0
+
+
+def test_reach_drops_when_the_goal_is_walled_off(gated: Library, lab_tree: PlanTree, inflated: OccupancyMap) -> None:
+    """A tree in which no node reaches the goal but the goal node itself has almost no reach."""
+    lonely = dataclasses.replace(
+        lab_tree, next=np.full(lab_tree.nodes, -1), cost_to_go=np.where(
+            np.arange(lab_tree.nodes) == lab_tree.goal_node, 0.0, np.inf
+        )
+    )
+    report = estimate_reach(gated, lonely, inflated, ReachConfig(samples=SAMPLES, seed=2))
+    full = estimate_reach(gated, lab_tree, inflated, ReachConfig(samples=SAMPLES, seed=2))
+    assert report.start_domain < full.start_domain
