@@ -34,6 +34,9 @@ PARTIAL_SUFFIX = ".partial"
 RUNNING = "running"
 EVENT_DTYPE = np.dtype([("time_s", "f8"), ("kind", "S24"), ("node", "i8"), ("reason", "S200")])
 _CHUNK = 256
+SWMR_LIBVER = ("v110", "v110")
+"""HDF5 format bounds of a streamed run log: SWMR writing needs at least the 1.10 format, and
+capping it at 1.10 keeps the log readable by HDF5 1.10 tools."""
 
 
 class RunLogWriter:
@@ -68,7 +71,7 @@ class RunLogWriter:
         self._ticks: list[tuple[float, np.ndarray, np.ndarray, int]] = []
         self._events: list[tuple[float, str, int, str]] = []
         self._count = 0
-        self._file = h5py.File(self.partial, "w", libver="latest")
+        self._file = h5py.File(self.partial, "w", libver=SWMR_LIBVER)
         attrs = self._file.attrs
         attrs["kind"] = "run"
         attrs["schema_version"] = SCHEMA_VERSION
@@ -140,7 +143,7 @@ class RunLogWriter:
         """Record the outcome, close the log and rename it to its final name; returns that name."""
         self.flush()
         self._file.close()
-        with h5py.File(self.partial, "r+") as handle:
+        with h5py.File(self.partial, "r+", libver=SWMR_LIBVER) as handle:
             handle.attrs["outcome"] = outcome
             handle.attrs["message"] = message
             for key, value in attrs.items():

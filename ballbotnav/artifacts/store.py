@@ -39,6 +39,10 @@ from ballbotnav.errors import (
 )
 
 _HDF5_SIGNATURE = b"\x89HDF\r\n\x1a\n"
+LIBVER = ("earliest", "v110")
+"""HDF5 file-format bounds of written artifacts: the oldest format each object allows, never newer
+than HDF5 1.10's, so that 1.10 tools (``h5ls``, ``h5dump``) read every dataset ("latest" writes
+layouts and filter pipelines that 1.10 cannot decode)."""
 _HASH_CHUNK = 1 << 20
 
 
@@ -219,7 +223,7 @@ def write_artifact(
     _remove_stale_temporaries(target)
     temporary = target.with_name(f".{target.name}.tmp-{os.getpid()}-{secrets.token_hex(4)}")
     try:
-        with h5py.File(temporary, "w", libver="latest") as handle:
+        with h5py.File(temporary, "w", libver=LIBVER) as handle:
             handle.attrs["kind"] = kind
             handle.attrs["schema_version"] = SCHEMA_VERSION
             handle.attrs["ballbotnav_version"] = __version__

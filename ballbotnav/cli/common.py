@@ -43,6 +43,38 @@ def check_output(path: Path) -> Path:
     return path
 
 
+EXIT_GOAL_NOT_REACHED = 3
+"""Exit code of ``simulate`` and ``run`` when the run ended without reaching its goal (any outcome but ``reached_goal``)."""
+
+ARTIFACT_SUFFIXES = (".h5", ".hdf5")
+"""The file-name suffixes an artifact output may have (compared case-insensitively)."""
+
+
+def check_artifact_output(path: Path) -> Path:
+    """Refuse an artifact output path that :func:`check_output` refuses or that does not end in ``.h5``/``.hdf5``.
+
+    Parameters
+    ----------
+    path
+        The ``-o/--output`` of a stage command.
+
+    Returns
+    -------
+    Path
+        ``path``, unchanged.
+
+    Raises
+    ------
+    ArtifactError
+        If the suffix is not an HDF5 one (e.g. ``-o tree.yaml``, ``-o run``), the
+        path is a folder or its folder does not exist.
+    """
+    if path.suffix.lower() not in ARTIFACT_SUFFIXES:
+        shown = f"'{path.suffix}'" if path.suffix else "no suffix"
+        raise ArtifactError(f"{path}: an artifact is an HDF5 file; its name must end in .h5 or .hdf5, not {shown}")
+    return check_output(path)
+
+
 @contextlib.contextmanager
 def progress_bar(enabled: bool = True) -> Iterator[ProgressCallback]:
     """A :data:`ProgressCallback` that drives a rich progress bar on stderr."""

@@ -16,7 +16,15 @@ from ballbotnav.artifacts.library_io import load_graph, load_library
 from ballbotnav.artifacts.run_io import RunLogWriter
 from ballbotnav.artifacts.tree_io import load_tree, upstream_path
 from ballbotnav.drivers.sim import ScriptedForce
-from ballbotnav.cli.common import ConfigOption, JsonOption, check_output, config_from, emit, output_option
+from ballbotnav.cli.common import (
+    EXIT_GOAL_NOT_REACHED,
+    ConfigOption,
+    JsonOption,
+    check_artifact_output,
+    config_from,
+    emit,
+    output_option,
+)
 from ballbotnav.errors import ConfigError
 from ballbotnav.navigation.driver import Driver
 from ballbotnav.navigation.execution import RunResult, TickRecord, frozen_heap
@@ -87,7 +95,7 @@ def _execute(
     as_json: bool,
     task_path: Path | None = None,
 ) -> None:
-    check_output(output)
+    check_artifact_output(output)
     task = None if task_path is None else execute_stage.load_task(task_path)
     tree, tree_artifact = load_tree(tree_path)
     graph, graph_artifact = load_graph(upstream_path(tree_artifact, "graph"))
@@ -129,6 +137,8 @@ def _execute(
         replanning_ms=replan_ms if replan_ms.size else np.zeros(0),
     )
     _summarise(result, output, elapsed, as_json)
+    if not result.success:  # balancing, stopped, timeout, fell, ...: the log is written, the exit code says so
+        raise typer.Exit(EXIT_GOAL_NOT_REACHED)
 
 
 def _driver(

@@ -15,6 +15,7 @@ from ballbotnav.cli.common import (
     ConfigOption,
     JsonOption,
     ProgressOption,
+    check_artifact_output,
     check_output,
     config_from,
     emit,
@@ -40,7 +41,7 @@ def instantiate_command(
 ) -> None:
     """Tile the verified policies over a map into a library, refining the grid for coverage."""
     settings = config_from(config)
-    check_output(output)
+    check_artifact_output(output)
     policies, source = load_policies(verified, kinds=("verified",))
     design = sections_from_yaml(source.provenance.config_yaml, source=f"{verified} (recorded config)")
     occupancy = library_stage.read_map(map_path, resolution)
@@ -87,7 +88,7 @@ def graph_command(
 ) -> None:
     """Link the library's instances by the gracefully-prepares relation (CSR; GraphML on request)."""
     settings = config_from(config)
-    check_output(output)
+    check_artifact_output(output)
     if graphml is not None:
         check_output(graphml)
     library, _, source = load_library(library_path)

@@ -12,7 +12,7 @@ import typer
 from ballbotnav.artifacts import input_record
 from ballbotnav.artifacts.library_io import load_graph, load_library
 from ballbotnav.artifacts.tree_io import save_tree, upstream_path
-from ballbotnav.cli.common import ConfigOption, JsonOption, check_output, config_from, emit, output_option
+from ballbotnav.cli.common import ConfigOption, JsonOption, check_artifact_output, config_from, emit, output_option
 from ballbotnav.config import override
 from ballbotnav.errors import GoalError
 from ballbotnav.stages import plan as plan_stage
@@ -43,7 +43,7 @@ def plan_command(
     else:
         raise GoalError("no goal: give --goal X,Y[,VX,VY] or plan.goal in the config")
     start_state = None if start is None else plan_stage.parse_state(start, "--start")
-    check_output(output)
+    check_artifact_output(output)
     graph, graph_artifact = load_graph(graph_path)
     library, occupancy, _ = load_library(upstream_path(graph_artifact, "library"))
     planner = plan_stage.planner(settings, library, graph, occupancy)

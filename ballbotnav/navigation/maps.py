@@ -4,7 +4,7 @@ A map is a YAML file naming an image and saying how to read it::
 
     image: lab.pgm            # relative to the YAML file's folder, or absolute
     resolution: 0.05          # m per pixel, > 0
-    origin: [-0.5, -0.5, 0.0] # [x, y, yaw] of the lower-left pixel's corner; yaw is ignored
+    origin: [-0.5, -0.5, 0.0] # [x, y, yaw] of the lower-left pixel's corner; yaw must be 0
     negate: 0                 # 0/1 or false/true
     occupied_thresh: 0.65     # in [0, 1]
     free_thresh: 0.196        # in [0, 1], < occupied_thresh
@@ -88,7 +88,7 @@ class MapMetadata:
         Side of a pixel (m), > 0.
     origin
         ``(x, y, yaw)`` of the lower-left corner of the lower-left pixel
-        (m, m, rad); the yaw is kept but not used.
+        (m, m, rad); the yaw is always 0 (a rotated map is refused).
     negate
         True if dark pixels are free.
     occupied_thresh, free_thresh
@@ -193,6 +193,8 @@ def parse_map_metadata(mapping: Any, source: str | Path) -> MapMetadata:
     if not isinstance(origin, (list, tuple)) or len(origin) != 3:
         raise MapError(f"{source}: origin must be a list of exactly 3 numbers [x, y, yaw], got {origin!r}"[:300])
     ox, oy, yaw = (_number(value, f"origin[{k}]", source) for k, value in enumerate(origin))
+    if yaw != 0.0:
+        raise MapError(f"{source}: origin yaw {origin[2]!r} is not 0; rotated maps are not supported (rotate the image instead)")
     occupied, free = _check_thresholds(mapping["occupied_thresh"], mapping["free_thresh"], source)
     return MapMetadata(
         image=image_path,

@@ -164,7 +164,7 @@ def test_raw_mode_reads_percent_and_ignores_negate() -> None:
 def test_top_image_row_is_highest_y(tmp_path: Path) -> None:
     grey = np.full((3, 4), 254)
     grey[0, 0] = 0  # top-left pixel
-    occupancy = load_map(write_map(tmp_path, grey, origin=[1.0, -2.0, 0.3], resolution=0.5))
+    occupancy = load_map(write_map(tmp_path, grey, origin=[1.0, -2.0, 0.0], resolution=0.5))
     assert occupancy.occupied[2, 0] and occupancy.occupied.sum() == 1
     assert not occupancy.is_free((1.0 + 0.25, -2.0 + 1.5 - 0.25))
     assert occupancy.origin_xy == (1.0, -2.0)
@@ -310,6 +310,9 @@ BAD_YAML = [
     ({"origin": "0 0 0"}, "exactly 3"),
     ({"origin": [0.0, "x", 0.0]}, "origin[1]"),
     ({"origin": [0.0, 0.0, float("nan")]}, "origin[2]"),
+    ({"origin": [0.0, 0.0, 0.3]}, "origin yaw 0.3 is not 0"),
+    ({"origin": [0.0, 0.0, -1.5707963]}, "origin yaw -1.5707963 is not 0"),
+    ({"origin": [0.0, 0.0, "1e-3"]}, "origin yaw '1e-3' is not 0"),
     ({"occupied_thresh": 1.5}, "occupied_thresh"),
     ({"free_thresh": -0.1}, "free_thresh"),
     ({"free_thresh": 0.7}, "less than occupied_thresh"),
@@ -476,7 +479,7 @@ def test_random_image_bytes_only_raise_map_error(tmp_path: Path, header: bytes, 
         elements=st.sampled_from([0, 1, 50, 128, 205, 254, 255]) | st.integers(0, 255),
     ),
     resolution=st.floats(0.001, 10.0),
-    origin=st.tuples(st.floats(-1e3, 1e3), st.floats(-1e3, 1e3), st.floats(-4.0, 4.0)),
+    origin=st.tuples(st.floats(-1e3, 1e3), st.floats(-1e3, 1e3), st.sampled_from([0.0, -0.0, 0])),
     negate=st.booleans(),
     thresholds=st.tuples(st.floats(0.0, 1.0), st.floats(0.0, 1.0)).filter(lambda t: t[0] < t[1]),
     ascii_body=st.booleans(),
