@@ -100,9 +100,13 @@ def _usage_line(exc: Exception) -> str:
 def main(argv: list[str] | None = None) -> None:
     """Run the command line and exit with its status code.
 
-    Exit codes: 0 success, 1 a ``check`` found problems, 2 bad user input
-    (config, artifact, map, goal, usage), 3 a run that did not reach its goal,
-    128 + the signal number when interrupted (130 SIGINT, 143 SIGTERM, 129 SIGHUP).
+    Exit codes: 0 success (for ``simulate`` and ``run``: every goal reached),
+    1 a ``check`` found problems, 2 bad user input (config, artifact, map, goal,
+    usage, an artifact output not named ``*.h5``/``*.hdf5``), 3 a ``simulate`` or
+    ``run`` that ended without reaching its goal (any outcome but
+    ``reached_goal``: balancing, stopped, timeout, fell; the run log is still
+    written), 128 + the signal number when interrupted (130 SIGINT, 143 SIGTERM,
+    129 SIGHUP). ``campaign`` exits 0 and reports its runs' outcomes.
     """
     with interrupt_policy() as interrupted:
         try:

@@ -21,7 +21,7 @@ from ballbotnav.artifacts.policies_io import read_verification
 from ballbotnav.artifacts.tree_io import read_tree, upstream_path
 from ballbotnav.errors import ArtifactError
 from ballbotnav.artifacts.primitives_io import read_primitives
-from ballbotnav.stages import design_primitives, verify
+from ballbotnav.stages import design_primitives, run_audit, verify
 from ballbotnav.stages.settings import Config, sections_from_yaml
 
 DeepCheck = Callable[[Artifact], list[str]]
@@ -34,7 +34,13 @@ def _deep_checks() -> dict[str, DeepCheck]:
         "verified": _check_verified,
         "graph": _check_graph,
         "tree": _check_tree,
+        "run": _check_run,
     }
+
+
+def _check_run(artifact: Artifact) -> list[str]:
+    """Finite states, a known outcome, the lean within the tilt limit, ordered events, valid indices."""
+    return run_audit.run_problems(artifact, _recorded_config(artifact))
 
 
 def _check_graph(artifact: Artifact) -> list[str]:

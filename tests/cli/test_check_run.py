@@ -1,0 +1,108 @@
+"""``check run.h5`` audits the run log: each tampering of a real log is found and named (exit 1)."""
+
+from __future__ import annotations
+
+import shutil
+from collections.abc import Callable, Iterator
+from pathlib import Path
+
+import h5py
+import numpy as np
+import pytest
+
+EXIT_PROBLEMS = 1
+TAMPERED_TICK = 10
+IMPOSSIBLE_ROLL_RAD = 1.5
+
+
+@pytest.fixture(scope="module")
+def run_log(small_library) -> Path:
+    from ballbotnav.cli.app import main
+
+    _, graph = small_library
+    folder = graph.parent
+    tree, run = folder / "tree_check_run.h5", folder / "run_check_run.h5"
+    for args in (["plan", str(graph), "--goal", "2,2", "-o", str(tree)],
+                 ["simulate", str(tree), "--start", "3,2", "-o", str(run)]):
+        with pytest.raises(SystemExit) as exit_info:
+            main(args)
+        assert exit_info.value.code in (0, None)
+    return run
+
+
+@pytest.fixture
+def copy(run_log: Path, request: pytest.FixtureRequest) -> Iterator[Path]:
+    """A copy of the run log beside it (so that its provenance chain stays sound), removed afterwards."""
+    target = run_log.with_name(f"run_tampered_{request.node.name}.h5".replace("[", "_").replace("]", ""))
+    shutil.copy(run_log, target)
+    yield target
+    target.unlink(missing_ok=True)
+
+
+def _nan_state(handle: h5py.File) -> None:
+    handle["state"][TAMPERED_TICK, 2] = np.nan
+
+
+def _roll(handle: h5py.File) -> None:
+    handle["state"][TAMPERED_TICK, 4] = IMPOSSIBLE_ROLL_RAD
+
+
+def _banana(handle: h5py.File) -> None:
+    handle.attrs["outcome"] = "banana"
+
+
+def _unordered_events(handle: h5py.File) -> None:
+    events = handle["events"][()]
+    assert events.size >= 2
+    handle["events"][...] = events[::-1]
+
+
+def _bad_policy(handle: h5py.File) -> None:
+    handle["policy"][TAMPERED_TICK] = 10**6
+
+
+def _bad_event_node(handle: h5py.File) -> None:
+    events = handle["events"][()]
+    events["node"][0] = -7
+    handle["events"][...] = events
+
+
+def _fell_with_roll(handle: h5py.File) -> None:
+    _roll(handle)
+    handle.attrs["outcome"] = "fell"
+
+
+TAMPERINGS: dict[str, tuple[Callable[[h5py.File], None], str]] = {
+    "nan_state": (_nan_state, "'state' is not finite"),
+    "roll_1.5_rad": (_roll, "roll 1.5 rad"),
+    "outcome_banana": (_banana, "outcome 'banana'"),
+    "unordered_events": (_unordered_events, "event(s) out of time order"),
+    "policy_index": (_bad_policy, "'policy' holds 1 index(es) outside"),
+    "event_node": (_bad_event_node, "'events node' holds 1 index(es) outside"),
+}
+
+
+@pytest.mark.parametrize("name", TAMPERINGS)
+def test_tampered_run_log_fails_check(run_cli, copy: Path, name: str) -> None:
+    tamper, fragment = TAMPERINGS[name]
+    with h5py.File(copy, "a") as handle:
+        tamper(handle)
+    result = run_cli("check", copy)
+    assert result.code == EXIT_PROBLEMS, (result.stdout, result.stderr)
+    assert fragment in result.stdout + result.stderr and str(copy) in result.stdout + result.stderr
+    assert "Traceback" not in result.stderr
+
+
+def test_untampered_run_log_passes_check(run_cli, run_log: Path) -> None:
+    result = run_cli("check", run_log)
+    assert result.code == 0, (result.stdout, result.stderr)
+
+
+def test_a_recorded_fall_lifts_the_lean_check(run_cli, copy: Path) -> None:
+    from ballbotnav.navigation.execution import OUTCOMES
+
+    if "fell" not in OUTCOMES:
+        pytest.skip("the supervisor has no 'fell' outcome yet")
+    with h5py.File(copy, "a") as handle:
+        _fell_with_roll(handle)
+    assert run_cli("check", copy).code == 0
