@@ -74,42 +74,33 @@ def test_crc16_known_answers(data: bytes, expected: int) -> None:
     assert crc16_ccitt_false(data) == expected
 
 
-def test_tables_spot_values() -> None:
-    assert len(CRC32.table) == len(CRC16_CCITT_FALSE.table) == 256
-    assert CRC32.table[1] == 0x77073096
-    assert CRC32.table[255] == 0x2D02EF8D
-    assert CRC16_CCITT_FALSE.table[1] == 0x1021
+def test_sizes_and_check_values() -> None:
     assert CRC32.size == 4 and CRC16_CCITT_FALSE.size == 2
+    assert CRC32.compute(CHECK_INPUT) == CRC32.check == 0xCBF43926
+    assert CRC16_CCITT_FALSE.compute(CHECK_INPUT) == CRC16_CCITT_FALSE.check == 0x29B1
 
 
-@pytest.mark.parametrize(
-    ("name", "width", "poly", "init", "refin", "refout", "xorout", "check"),
-    [
-        ("CRC-8/SMBUS", 8, 0x07, 0x00, False, False, 0x00, 0xF4),
-        ("CRC-16/ARC", 16, 0x8005, 0x0000, True, True, 0x0000, 0xBB3D),
-        ("CRC-16/KERMIT", 16, 0x1021, 0x0000, True, True, 0x0000, 0x2189),
-        ("CRC-16/XMODEM", 16, 0x1021, 0x0000, False, False, 0x0000, 0x31C3),
-        ("CRC-32/BZIP2", 32, 0x04C11DB7, 0xFFFFFFFF, False, False, 0xFFFFFFFF, 0xFC891918),
-        ("CRC-32C", 32, 0x1EDC6F41, 0xFFFFFFFF, True, True, 0xFFFFFFFF, 0xE3069283),
-        ("CRC-64/XZ", 64, 0x42F0E1EBA9EA3693, 2**64 - 1, True, True, 2**64 - 1, 0x995DC9BBDF1939FA),
-    ],
-)
-def test_catalogue_algorithms(name, width, poly, init, refin, refout, xorout, check) -> None:
-    # construction verifies the table-driven CRC of CHECK_INPUT against the catalogue check
-    algorithm = CrcAlgorithm(name, width, poly, init, refin, refout, xorout, check)
-    assert algorithm.compute(CHECK_INPUT) == check
-    assert bitwise_crc(CHECK_INPUT, width, poly, init, refin, refout, xorout) == check
+def _params(algorithm: CrcAlgorithm) -> tuple:
+    a = algorithm
+    return (a.width, a.poly, a.init, a.reflect_in, a.reflect_out, a.xor_out)
+
+
+@pytest.mark.parametrize("algorithm", [CRC32, CRC16_CCITT_FALSE], ids=lambda a: a.name)
+def test_parameters_describe_the_implementation(algorithm: CrcAlgorithm) -> None:
+    assert bitwise_crc(CHECK_INPUT, *_params(algorithm)) == algorithm.check
+    for data in (b"", b"a", bytes(range(256)), b"The quick brown fox jumps over the lazy dog"):
+        assert algorithm.compute(data) == bitwise_crc(data, *_params(algorithm))
 
 
 def test_wrong_check_value_is_refused() -> None:
     with pytest.raises(ValueError, match="check value"):
-        CrcAlgorithm("bad", 32, 0x04C11DB7, 0xFFFFFFFF, True, True, 0xFFFFFFFF, check=0x12345678)
+        CrcAlgorithm("bad", *_params(CRC32), check=0x12345678, function=crc32)
 
 
-@pytest.mark.parametrize("width", [0, 12, 72])
+@pytest.mark.parametrize("width", [0, 12, -8])
 def test_unsupported_width_is_refused(width: int) -> None:
     with pytest.raises(ValueError, match="width"):
-        CrcAlgorithm("bad", width, 0x1, 0, False, False, 0, 0)
+        CrcAlgorithm("bad", width, 0x1, 0, False, False, 0, check=0, function=crc32)
 
 
 # ----------------------------------------------------------------------------- independent references
@@ -127,19 +118,10 @@ def test_crc16_matches_binascii(data: bytes) -> None:
     assert crc16_ccitt_false(data) == binascii.crc_hqx(data, 0xFFFF)
 
 
-@given(
-    width=st.sampled_from([8, 16, 24, 32, 40, 64]),
-    seed=st.integers(min_value=0, max_value=2**64 - 1),
-    refin=st.booleans(),
-    refout=st.booleans(),
-    data=st.binary(max_size=64),
-)
-def test_table_matches_bitwise_for_any_parameters(width, seed, refin, refout, data) -> None:
-    mask = (1 << width) - 1
-    poly, init, xorout = seed & mask, (seed >> 3) & mask, (seed * 7) & mask
-    params = (width, poly, init, refin, refout, xorout)
-    algorithm = CrcAlgorithm("random", *params[:4], refout, xorout, bitwise_crc(CHECK_INPUT, *params))
-    assert algorithm.compute(data) == bitwise_crc(data, *params)
+@given(st.binary(max_size=64))
+def test_both_match_the_bitwise_reference(data: bytes) -> None:
+    assert crc32(data) == bitwise_crc(data, 32, 0x04C11DB7, 0xFFFFFFFF, True, True, 0xFFFFFFFF)
+    assert crc16_ccitt_false(data) == bitwise_crc(data, 16, 0x1021, 0xFFFF, False, False, 0x0000)
 
 
 # ----------------------------------------------------------------------------- detection power

@@ -66,8 +66,8 @@ sync_led_noise = st.builds(
 noise = st.one_of(st.binary(max_size=120), sync_led_noise)
 
 PURE_IMPORTS = {
-    "__future__", "ballbotnav", "collections", "dataclasses", "enum", "functools",
-    "math", "numpy", "operator", "struct", "types", "typing",
+    "__future__", "ballbotnav", "binascii", "collections", "dataclasses", "enum", "functools",
+    "math", "numpy", "operator", "struct", "types", "typing", "zlib",
 }
 """What the protocol layer may import: no serial port, no I/O, no clock."""
 
