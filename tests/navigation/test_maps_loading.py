@@ -226,6 +226,11 @@ def test_p2_p5_comments_and_maxval(tmp_path: Path) -> None:
     np.testing.assert_allclose(small.colour.ravel(), [1.0, 0.0])
 
 
+def test_binary_sample_above_maxval_reads_as_full_intensity() -> None:
+    # Pillow rescales a binary raster to 8 bits and clips; only ASCII samples above maxval are refused
+    np.testing.assert_allclose(decode_image(b"P5\n2 1\n15\n\x10\x00").colour.ravel(), [1.0, 0.0])
+
+
 def test_ppm_colour_is_averaged(tmp_path: Path) -> None:
     data = b"P6\n2 1\n255\n" + bytes([255, 0, 0, 255, 255, 204])
     occupancy = load_image_map(_write(tmp_path / "c.ppm", data), 1.0)
@@ -380,7 +385,6 @@ BAD_IMAGES = [
     (b"P5\n4 2\n70000\n" + bytes(16), "maxval"),
     (b"P5\n4 2\n255\n" + bytes(7), "truncated"),
     (b"P5\n4 2\n65535\n" + bytes(15), "truncated"),
-    (b"P5\n2 1\n15\n\x10\x00", "exceeds maxval"),
     (b"P2\n2 1\n15\n16 0\n", "exceeds maxval"),
     (b"P2\n2 1\n255\n1\n", "truncated"),
     (b"P2\n2 1\n255\n1 x\n", "malformed"),
