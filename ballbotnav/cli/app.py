@@ -15,7 +15,6 @@ from typing import Annotated
 
 import typer
 
-from ballbotnav import __version__
 from ballbotnav.cli.signals import InterruptFlag, interrupt_policy, report_interrupt
 from ballbotnav.errors import BallbotnavError, Interrupted
 
@@ -26,6 +25,7 @@ app = typer.Typer(
     no_args_is_help=True,
     add_completion=False,
     pretty_exceptions_enable=False,
+    rich_markup_mode=None,  # click's plain help: rendering it with rich costs 0.2 s of start-up
 )
 
 EXIT_USER_ERROR = 2
@@ -33,8 +33,24 @@ EXIT_USER_ERROR = 2
 
 def _print_version(value: bool) -> None:
     if value:
-        typer.echo(f"ballbotnav {__version__}")
+        typer.echo(_version_line())
         raise typer.Exit()
+
+
+def _version_line() -> str:
+    from ballbotnav import __version__
+
+    return f"ballbotnav {__version__}"
+
+
+def _wants_version(args: list[str]) -> bool:
+    """Whether ``--version`` is among the root options (before the command name)."""
+    for arg in _options_part(args):
+        if arg == "--version":
+            return True
+        if not arg.startswith("-"):
+            return False
+    return False
 
 
 @app.callback()
@@ -115,6 +131,9 @@ def main(argv: list[str] | None = None) -> None:
             if not args:
                 _print_root_help()  # like click's no_args_is_help: the help, and the usage-error code
                 sys.exit(EXIT_USER_ERROR)
+            if _wants_version(args):  # eager, as the root option is: no command needs to be built
+                typer.echo(_version_line())
+                sys.exit(0)
             _register_commands()
             code = _run(args, verbose, interrupted)
         except Interrupted as exc:

@@ -9,7 +9,6 @@ from typing import Annotated
 
 import typer
 
-from ballbotnav.bench import suites
 from ballbotnav.errors import ConfigError
 
 
@@ -21,6 +20,8 @@ def bench(
     json: Annotated[bool, typer.Option("--json", help="Print machine-readable JSON.")] = False,
 ) -> None:
     """Measure each stage's speed against its target (medians of REPEAT runs)."""
+    from ballbotnav.bench import suites
+
     available = suites()
     chosen = list(available) if not suite else suite
     unknown = [name for name in chosen if name not in available]

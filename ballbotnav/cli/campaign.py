@@ -2,18 +2,17 @@
 
 from __future__ import annotations
 
+import math
 from pathlib import Path
-from typing import Annotated
+from typing import TYPE_CHECKING, Annotated
 
-import numpy as np
 import typer
 
-from ballbotnav.artifacts.library_io import load_graph, load_library
-from ballbotnav.artifacts.tree_io import load_tree, upstream_path
 from ballbotnav.cli.common import ConfigOption, JsonOption, ProgressOption, config_from, emit, progress_bar, table
 from ballbotnav.errors import ConfigError
-from ballbotnav.stages import campaign as campaign_stage
-from ballbotnav.stages import plan as plan_stage
+
+if TYPE_CHECKING:
+    from ballbotnav.stages.campaign import CampaignReport
 
 
 def campaign(
@@ -25,13 +24,27 @@ def campaign(
         typer.Option("--start", help="A start position X,Y (at rest); repeatable. Default: the demo's lab starts."),
     ] = None,
     max_force: Annotated[
-        float, typer.Option("--max-force", help="Largest push magnitude (N); magnitudes are uniform below it.")
-    ] = campaign_stage.DEFAULT_MAX_FORCE_N,
+        float | None,
+        typer.Option(
+            "--max-force",
+            help="Largest push magnitude (N); magnitudes are uniform below it.",
+            show_default="40 N (ballbotnav.stages.campaign.DEFAULT_MAX_FORCE_N)",
+        ),
+    ] = None,
     config: ConfigOption = None,
     progress: ProgressOption = True,
     json: JsonOption = False,
 ) -> None:
     """Push the simulated robot at random during point-point runs and report how often it recovers."""
+    import numpy as np
+
+    from ballbotnav.artifacts.library_io import load_graph, load_library
+    from ballbotnav.artifacts.tree_io import load_tree, upstream_path
+    from ballbotnav.stages import campaign as campaign_stage
+    from ballbotnav.stages import plan as plan_stage
+
+    if max_force is None:
+        max_force = campaign_stage.DEFAULT_MAX_FORCE_N
     if runs < 1:
         raise ConfigError(f"--runs {runs}: need at least one run")
     starts = None if not start else np.array([plan_stage.parse_state(text, "--start")[:2] for text in start])
@@ -47,10 +60,12 @@ def campaign(
 
 
 def _rate(value: float) -> str:
-    return "-" if np.isnan(value) else f"{value:.1%}"
+    return "-" if math.isnan(value) else f"{value:.1%}"
 
 
-def _text(result: campaign_stage.CampaignReport) -> str:
+def _text(result: CampaignReport) -> str:
+    import numpy as np
+
     rows = []
     for name, part in (("all", result.overall), ("within reach", result.within_reach),
                        ("beyond reach", result.beyond_reach)):

@@ -1,4 +1,9 @@
-"""Pieces every stage command shares: options, config loading, progress, output."""
+"""Pieces every stage command shares: options, config loading, progress, output.
+
+Importing this module (and the command modules) stays cheap — typer and the
+standard library only — so that ``--version`` and ``--help`` start fast; the
+configuration schema and rich are imported when a command runs.
+"""
 
 from __future__ import annotations
 
@@ -8,13 +13,15 @@ from collections.abc import Iterator
 from pathlib import Path
 from typing import Annotated, Any
 
+from typing import TYPE_CHECKING
+
 import typer
-from rich.console import Console
-from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn
 
 from ballbotnav.errors import ArtifactError
-from ballbotnav.stages.settings import Config, load_config
-from ballbotnav.types import ProgressCallback
+
+if TYPE_CHECKING:
+    from ballbotnav.stages.settings import Config
+    from ballbotnav.types import ProgressCallback
 
 ConfigOption = Annotated[
     Path | None,
@@ -31,6 +38,8 @@ def output_option(default: str) -> Any:
 
 def config_from(path: Path | None) -> Config:
     """Load the config file given on the command line (defaults if None)."""
+    from ballbotnav.stages.settings import load_config
+
     return load_config(path)
 
 
@@ -78,6 +87,9 @@ def check_artifact_output(path: Path) -> Path:
 @contextlib.contextmanager
 def progress_bar(enabled: bool = True) -> Iterator[ProgressCallback]:
     """A :data:`ProgressCallback` that drives a rich progress bar on stderr."""
+    from rich.console import Console
+    from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn
+
     console = Console(stderr=True)
     if not enabled or not console.is_terminal:
         yield _quiet

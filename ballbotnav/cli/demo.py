@@ -8,7 +8,6 @@ from typing import Annotated
 import typer
 
 from ballbotnav.cli.common import ConfigOption, JsonOption, ProgressOption, config_from, emit, progress_bar, table
-from ballbotnav.stages.demo import run_demo
 
 
 def demo(
@@ -18,6 +17,8 @@ def demo(
     progress: ProgressOption = True,
 ) -> None:
     """Run the pipeline on the bundled lab map, then point-point, drag and surveillance experiments."""
+    from ballbotnav.stages.demo import run_demo
+
     settings = config_from(config)
     with progress_bar(progress) as report:
         result = run_demo(settings, out, report)

@@ -8,7 +8,6 @@ from typing import Annotated
 
 import typer
 
-from ballbotnav.artifacts.primitives_io import save_primitives
 from ballbotnav.cli.common import (
     ConfigOption,
     JsonOption,
@@ -20,8 +19,6 @@ from ballbotnav.cli.common import (
     progress_bar,
     table,
 )
-from ballbotnav.stages import design_primitives
-from ballbotnav.stages.settings import sections_yaml
 
 
 def design_primitives_command(
@@ -34,6 +31,10 @@ def design_primitives_command(
     progress: ProgressOption = True,
 ) -> None:
     """Design the motion primitives of the palette with the optimal shape trajectory planner."""
+    from ballbotnav.artifacts.primitives_io import save_primitives
+    from ballbotnav.stages import design_primitives
+    from ballbotnav.stages.settings import sections_yaml
+
     settings = config_from(config)
     check_artifact_output(output)
     started = time.perf_counter()

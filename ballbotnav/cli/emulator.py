@@ -17,9 +17,6 @@ from typing import Annotated
 import typer
 
 from ballbotnav.cli.common import ConfigOption, config_from
-from ballbotnav.config import override
-from ballbotnav.drivers.emulator import RobotEmulator
-from ballbotnav.drivers.link_faults import parse_fault_spec
 
 def robot_emulator(
     config: ConfigOption = None,
@@ -44,6 +41,10 @@ def robot_emulator(
     ] = None,
 ) -> None:
     """Emulate the robot: print the pseudo-terminal path, serve the serial protocol until SIGINT/SIGTERM."""
+    from ballbotnav.config import override
+    from ballbotnav.drivers.emulator import RobotEmulator
+    from ballbotnav.drivers.link_faults import parse_fault_spec
+
     loaded = config_from(config)
     params, balancing, settings = loaded.model, loaded.balancing, loaded.emulator
     if time_scale is not None:

@@ -6,16 +6,10 @@ import contextlib
 import dataclasses
 import time
 from pathlib import Path
-from typing import Annotated, Literal
+from typing import TYPE_CHECKING, Annotated, Literal
 
-import numpy as np
 import typer
 
-from ballbotnav.artifacts import input_record
-from ballbotnav.artifacts.library_io import load_graph, load_library
-from ballbotnav.artifacts.run_io import RunLogWriter
-from ballbotnav.artifacts.tree_io import load_tree, upstream_path
-from ballbotnav.drivers.sim import ScriptedForce
 from ballbotnav.cli.common import (
     EXIT_GOAL_NOT_REACHED,
     ConfigOption,
@@ -26,11 +20,12 @@ from ballbotnav.cli.common import (
     output_option,
 )
 from ballbotnav.errors import ConfigError
-from ballbotnav.navigation.driver import Driver
-from ballbotnav.navigation.execution import RunResult, TickRecord, frozen_heap
-from ballbotnav.stages import execute as execute_stage
-from ballbotnav.stages import plan as plan_stage
-from ballbotnav.stages.settings import Config, sections_yaml
+
+if TYPE_CHECKING:
+    from ballbotnav.drivers.sim import ScriptedForce
+    from ballbotnav.navigation.driver import Driver
+    from ballbotnav.navigation.execution import RunResult, TickRecord
+    from ballbotnav.stages.settings import Config
 
 TreeArgument = Annotated[Path, typer.Argument(metavar="TREE", help="tree.h5 from plan.")]
 StartOption = Annotated[str | None, typer.Option("--start", help="Start position X,Y[,VX,VY] of the simulated robot.")]
@@ -95,6 +90,17 @@ def _execute(
     as_json: bool,
     task_path: Path | None = None,
 ) -> None:
+    import numpy as np
+
+    from ballbotnav.artifacts import input_record
+    from ballbotnav.artifacts.library_io import load_graph, load_library
+    from ballbotnav.artifacts.run_io import RunLogWriter
+    from ballbotnav.artifacts.tree_io import load_tree, upstream_path
+    from ballbotnav.navigation.execution import frozen_heap
+    from ballbotnav.stages import execute as execute_stage
+    from ballbotnav.stages import plan as plan_stage
+    from ballbotnav.stages.settings import sections_yaml
+
     check_artifact_output(output)
     task = None if task_path is None else execute_stage.load_task(task_path)
     tree, tree_artifact = load_tree(tree_path)
@@ -144,6 +150,9 @@ def _execute(
 def _driver(
     settings: Config, name: str, start: str | None, forces: list[ScriptedForce], port: str | None
 ) -> Driver:
+    from ballbotnav.stages import execute as execute_stage
+    from ballbotnav.stages import plan as plan_stage
+
     if name == "serial":
         from ballbotnav.drivers.serial_driver import SerialDriver
 
@@ -156,6 +165,8 @@ def _driver(
 
 
 def _summarise(result: RunResult, output: Path, elapsed: float, as_json: bool) -> None:
+    import numpy as np
+
     lean_deg = np.degrees(np.hypot(result.state[:, 4], result.state[:, 5])) if result.ticks else np.zeros(1)
     jumps = np.degrees(result.lean_jumps()) if result.ticks > 1 else np.zeros(1)
     handovers = result.jumps_at("handover") if result.ticks > 1 else np.zeros(0)

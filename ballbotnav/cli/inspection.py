@@ -9,7 +9,6 @@ from typing import Annotated
 import typer
 
 from ballbotnav.errors import ArtifactError
-from ballbotnav.stages.inspection import check_artifact, describe_artifact
 
 EXIT_PROBLEMS = 1
 EXIT_UNREADABLE = 2
@@ -21,6 +20,8 @@ def inspect(
     kind: Annotated[str | None, typer.Option(help="Refuse the file unless it is of this kind.")] = None,
 ) -> None:
     """Show an artifact's kind, provenance, inputs and datasets (shape, dtype, units)."""
+    from ballbotnav.stages.inspection import describe_artifact
+
     info = describe_artifact(artifact, kind)
     if json:
         typer.echo(json_module.dumps(info, indent=2))
@@ -59,6 +60,8 @@ def check(
     Exit 0 if all are sound, 1 with one line per problem, 2 if a file cannot be
     read as an artifact at all.
     """
+    from ballbotnav.stages.inspection import check_artifact
+
     unreadable = 0
     problems = 0
     for path in artifacts:

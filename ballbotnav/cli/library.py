@@ -8,9 +8,6 @@ from typing import Annotated
 
 import typer
 
-from ballbotnav.artifacts import input_record
-from ballbotnav.artifacts.library_io import load_library, save_graph, save_library
-from ballbotnav.artifacts.policies_io import load_policies
 from ballbotnav.cli.common import (
     ConfigOption,
     JsonOption,
@@ -23,9 +20,6 @@ from ballbotnav.cli.common import (
     progress_bar,
     table,
 )
-from ballbotnav.navigation.graph import write_graphml
-from ballbotnav.stages import library as library_stage
-from ballbotnav.stages.settings import sections_from_yaml, sections_yaml
 
 
 def instantiate_command(
@@ -40,6 +34,12 @@ def instantiate_command(
     progress: ProgressOption = True,
 ) -> None:
     """Tile the verified policies over a map into a library, refining the grid for coverage."""
+    from ballbotnav.artifacts import input_record
+    from ballbotnav.artifacts.library_io import save_library
+    from ballbotnav.artifacts.policies_io import load_policies
+    from ballbotnav.stages import library as library_stage
+    from ballbotnav.stages.settings import sections_from_yaml, sections_yaml
+
     settings = config_from(config)
     check_artifact_output(output)
     policies, source = load_policies(verified, kinds=("verified",))
@@ -87,6 +87,12 @@ def graph_command(
     json: JsonOption = False,
 ) -> None:
     """Link the library's instances by the gracefully-prepares relation (CSR; GraphML on request)."""
+    from ballbotnav.artifacts import input_record
+    from ballbotnav.artifacts.library_io import load_library, save_graph
+    from ballbotnav.navigation.graph import write_graphml
+    from ballbotnav.stages import library as library_stage
+    from ballbotnav.stages.settings import sections_yaml
+
     settings = config_from(config)
     check_artifact_output(output)
     if graphml is not None:

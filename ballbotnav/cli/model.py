@@ -9,7 +9,6 @@ from typing import Annotated, Any
 import typer
 
 from ballbotnav.cli.common import config_from
-from ballbotnav.stages.model_report import model_report
 
 
 def model(
@@ -20,6 +19,8 @@ def model(
     json: Annotated[bool, typer.Option("--json", help="Print machine-readable JSON.")] = False,
 ) -> None:
     """Show the ballbot parameters, both planar linearisations, and the balancing LQR."""
+    from ballbotnav.stages.model_report import model_report
+
     settings = config_from(config)
     report = model_report(settings.model, settings.balancing)
     if json:

@@ -6,17 +6,10 @@ import time
 from pathlib import Path
 from typing import Annotated, Literal
 
-import numpy as np
 import typer
 
-from ballbotnav.artifacts import input_record
-from ballbotnav.artifacts.library_io import load_graph, load_library
-from ballbotnav.artifacts.tree_io import save_tree, upstream_path
 from ballbotnav.cli.common import ConfigOption, JsonOption, check_artifact_output, config_from, emit, output_option
-from ballbotnav.config import override
 from ballbotnav.errors import GoalError
-from ballbotnav.stages import plan as plan_stage
-from ballbotnav.stages.settings import sections_yaml
 
 
 def plan_command(
@@ -33,6 +26,15 @@ def plan_command(
     json: JsonOption = False,
 ) -> None:
     """Plan the optimal tree towards a goal state: every node's next node and cost-to-go."""
+    import numpy as np
+
+    from ballbotnav.artifacts import input_record
+    from ballbotnav.artifacts.library_io import load_graph, load_library
+    from ballbotnav.artifacts.tree_io import save_tree, upstream_path
+    from ballbotnav.config import override
+    from ballbotnav.stages import plan as plan_stage
+    from ballbotnav.stages.settings import sections_yaml
+
     settings = config_from(config)
     if criterion is not None:
         settings = override(settings, "plan.criterion", criterion, source="--criterion")

@@ -8,7 +8,6 @@ from typing import Annotated
 import typer
 
 from ballbotnav.cli.common import check_output
-from ballbotnav.stages.figures import figure_of
 
 
 def plot(
@@ -21,6 +20,8 @@ def plot(
     policy: Annotated[str | None, typer.Option("--policy", help="Which policy's domains to draw (policies/verified).")] = None,
 ) -> None:
     """Draw the figure of an artifact: primitives, domains, library, tree, run, body angles or an animation."""
+    from ballbotnav.stages.figures import figure_of
+
     target = output if output is not None else artifact.with_suffix(".png")
     check_output(target)
     written = figure_of(artifact, target, kind, policy)

@@ -10,9 +10,6 @@ from typing import Annotated
 
 import typer
 
-from ballbotnav.artifacts import input_record
-from ballbotnav.artifacts.policies_io import load_policies, save_policies
-from ballbotnav.artifacts.primitives_io import load_primitives
 from ballbotnav.cli.common import (
     ConfigOption,
     JsonOption,
@@ -24,10 +21,6 @@ from ballbotnav.cli.common import (
     progress_bar,
     table,
 )
-from ballbotnav.config import override
-from ballbotnav.policies.tasks import dask_executor
-from ballbotnav.stages import synthesize_policies, verify
-from ballbotnav.stages.settings import sections_from_yaml, sections_yaml
 
 
 def synthesize_policies_command(
@@ -38,6 +31,12 @@ def synthesize_policies_command(
     progress: ProgressOption = True,
 ) -> None:
     """Time-varying LQR tracking laws and domains for every primitive."""
+    from ballbotnav.artifacts import input_record
+    from ballbotnav.artifacts.policies_io import save_policies
+    from ballbotnav.artifacts.primitives_io import load_primitives
+    from ballbotnav.stages import synthesize_policies
+    from ballbotnav.stages.settings import sections_from_yaml, sections_yaml
+
     settings = config_from(config)
     check_artifact_output(output)
     palette, source = load_primitives(primitives)
@@ -88,6 +87,13 @@ def verify_command(
     progress: ProgressOption = True,
 ) -> None:
     """Simulate every policy from samples of its start domain; size the domains by bisection."""
+    from ballbotnav.artifacts import input_record
+    from ballbotnav.artifacts.policies_io import load_policies, save_policies
+    from ballbotnav.config import override
+    from ballbotnav.policies.tasks import dask_executor
+    from ballbotnav.stages import verify
+    from ballbotnav.stages.settings import sections_from_yaml, sections_yaml
+
     settings = config_from(config)
     if workers is not None:
         settings = override(settings, "verification.workers", workers, source="--workers")

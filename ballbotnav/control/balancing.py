@@ -34,7 +34,6 @@ import math
 
 import casadi as ca
 import numpy as np
-import scipy.linalg
 
 from ballbotnav.config import setting
 from ballbotnav.model.params import BallbotParams
@@ -112,6 +111,8 @@ def lqr_gain(a: FloatArray, b: FloatArray, q: FloatArray, r: float) -> tuple[Flo
     """
     bcol = np.asarray(b, dtype=float).reshape(-1, 1)
     rmat = np.array([[float(r)]])
+    import scipy.linalg  # noqa: PLC0415 - 0.3 s to import; only gain design needs it
+
     riccati = scipy.linalg.solve_continuous_are(np.asarray(a, dtype=float), bcol, np.asarray(q, dtype=float), rmat)
     gain = np.linalg.solve(rmat, bcol.T @ riccati).reshape(-1)
     return gain, riccati

@@ -52,7 +52,6 @@ from typing import Literal
 
 import casadi as ca
 import numpy as np
-import scipy.linalg
 
 from ballbotnav.config import setting
 from ballbotnav.control.balancing import BalancingController
@@ -183,6 +182,8 @@ def lqr(a: FloatArray, b: FloatArray, q: FloatArray, r: FloatArray) -> tuple[Flo
     K : ndarray (m, n)
     P : ndarray (n, n), symmetric
     """
+    import scipy.linalg  # noqa: PLC0415 - 0.3 s to import; only gain design needs it
+
     p = scipy.linalg.solve_continuous_are(a, b, q, r)
     p = 0.5 * (p + p.T)
     return np.linalg.solve(r, b.T @ p), p

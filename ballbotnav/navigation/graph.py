@@ -45,9 +45,8 @@ from __future__ import annotations
 
 import dataclasses
 from pathlib import Path
-from typing import Literal
+from typing import TYPE_CHECKING, Literal
 
-import networkx as nx
 import numpy as np
 import scipy.sparse
 
@@ -57,6 +56,9 @@ from ballbotnav.navigation.templates import IntArray, PaletteTemplates
 from ballbotnav.policies.composition import JunctionTolerance
 from ballbotnav.policies.ellipsoid import containment_batch
 from ballbotnav.types import FloatArray
+
+if TYPE_CHECKING:
+    import networkx as nx
 
 Relation = Literal["gracefully_prepares", "prepares"]
 Criterion = Literal["duration", "distance"]
@@ -442,6 +444,8 @@ def to_networkx(graph: PolicyGraph, library: Library) -> nx.DiGraph:
     (m), ``heading`` (rad), ``duration_s`` and ``length_m``; every edge carries
     ``weight`` (the from-node's duration, s) and ``length_m`` (its path length, m).
     """
+    import networkx as nx  # noqa: PLC0415 - 0.25 s to import; only the GraphML export needs it
+
     if graph.nodes != len(library):
         raise ValueError(f"graph has {graph.nodes} nodes but the library has {len(library)} instances")
     out = nx.DiGraph(relation=graph.relation)
@@ -473,6 +477,8 @@ def to_networkx(graph: PolicyGraph, library: Library) -> nx.DiGraph:
 
 def write_graphml(graph: PolicyGraph, library: Library, path: str | Path) -> Path:
     """Write :func:`to_networkx` of the graph as GraphML to ``path``; return the path."""
+    import networkx as nx  # noqa: PLC0415 - see to_networkx
+
     target = Path(path)
     nx.write_graphml(to_networkx(graph, library), target)
     return target

@@ -26,7 +26,6 @@ import math
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
-from scipy import ndimage
 
 from ballbotnav.types import FloatArray
 
@@ -340,6 +339,8 @@ def _square_distance_cells2(occupied: BoolGrid) -> FloatArray:
     distance to the obstacle set grown by one cell in all eight directions —
     so one 3×3 dilation and one Euclidean distance transform give it exactly.
     """
+    from scipy import ndimage  # noqa: PLC0415 - 0.3 s to import; only obstacle distances need it
+
     padded = np.pad(occupied, 1, mode="constant", constant_values=True)
     grown = ndimage.binary_dilation(padded, structure=np.ones((3, 3), dtype=bool))
     distance = ndimage.distance_transform_edt(~grown)

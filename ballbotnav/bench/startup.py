@@ -1,0 +1,130 @@
+"""Benchmark of the command line's start-up: whole processes, as a user types them.
+
+Measures (medians of at least :data:`STARTUP_RUNS` runs, each a fresh
+``python -m ballbotnav`` process):
+
+* ``ballbotnav --version`` (target: at most 0.3 s);
+* ``ballbotnav --help`` (target: at most 0.3 s);
+* ``ballbotnav plan graph.h5 --goal 2,2`` on the bundled lab map (target: at
+  most 0.8 s). The graph is made once by the real command line with a small
+  palette (rest, cruise, one move, a start and a stop along x, verified
+  briefly); that set-up is timed and reported but is not a target.
+
+Run::
+
+    ballbotnav bench --suite startup [--json]
+"""
+
+from __future__ import annotations
+
+import os
+import subprocess
+import sys
+import tempfile
+import time
+from collections.abc import Sequence
+from pathlib import Path
+from typing import Any
+
+from ballbotnav.bench.timing import median_time
+from ballbotnav.errors import ConfigError
+from ballbotnav.resources import bundled_path
+
+STARTUP_RUNS = 5
+"""Fewest processes timed per figure (the median is reported)."""
+
+VERSION_TARGET_S = 0.3
+HELP_TARGET_S = 0.3
+PLAN_TARGET_S = 0.8
+
+LAB_GOAL = "2,2"
+"""Goal of the timed ``plan`` on the lab (m)."""
+
+SMALL_PALETTE_YAML = """\
+primitives:
+  primitives:
+    - {name: rest, role: trim, steps: [0, 0]}
+    - {name: cruise_x, role: trim, steps: [1, 0], start_velocity: [0.25, 0.0], end_velocity: [0.25, 0.0]}
+    - {name: move_x1, role: maneuver, steps: [1, 0], duration_s: 2.5}
+    - {name: start_x, role: maneuver, steps: [1, 0], end_velocity: [0.25, 0.0], duration_s: 4.0}
+    - {name: stop_x, role: maneuver, steps: [1, 0], start_velocity: [0.25, 0.0], duration_s: 4.0}
+verification:
+  surface_samples: 12
+  interior_samples: 4
+  screening_samples: 8
+  quarter_turn: false
+  bisection_steps: 1
+  max_scale_m: 0.15
+  workers: 1
+"""
+"""The palette and verification of the set-up graph: small, so that the set-up takes seconds."""
+
+
+def _environment() -> dict[str, str]:
+    """This process's environment, with this ballbotnav first on the child's import path."""
+    source_root = str(Path(__file__).resolve().parents[2])
+    env = dict(os.environ)
+    env["PYTHONPATH"] = os.pathsep.join(p for p in (source_root, env.get("PYTHONPATH", "")) if p)
+    return env
+
+
+def _ballbotnav(args: Sequence[str | Path], env: dict[str, str]) -> None:
+    """Run ``python -m ballbotnav ARGS`` to completion; a failure is a :class:`ConfigError`."""
+    command = [sys.executable, "-m", "ballbotnav", *map(str, args)]
+    done = subprocess.run(command, env=env, capture_output=True, text=True, check=False)
+    if done.returncode != 0:
+        last = (done.stderr.strip().splitlines() or ["no message"])[-1]
+        raise ConfigError(f"bench startup: 'ballbotnav {' '.join(map(str, args))}' exited {done.returncode}: {last}")
+
+
+def _lab_graph(folder: Path, env: dict[str, str]) -> Path:
+    """graph.h5 of the small palette on the bundled lab map, made by the command line in ``folder``."""
+    config = folder / "small.yaml"
+    config.write_text(SMALL_PALETTE_YAML, encoding="utf-8")
+    steps = (
+        ("design-primitives", "-c", config, "-j", "1", "--no-progress", "-o", folder / "primitives.h5"),
+        ("synthesize-policies", folder / "primitives.h5", "-c", config, "--no-progress", "-o", folder / "policies.h5"),
+        ("verify", folder / "policies.h5", "-c", config, "--no-progress", "-o", folder / "verified.h5"),
+        ("instantiate", folder / "verified.h5", "--map", bundled_path("maps", "lab.yaml"), "--no-progress",
+         "-o", folder / "library.h5"),
+        ("graph", folder / "library.h5", "-o", folder / "graph.h5"),
+    )
+    for step in steps:
+        _ballbotnav(step, env)
+    return folder / "graph.h5"
+
+
+def run(repeat: int = STARTUP_RUNS) -> dict[str, Any]:
+    """Median whole-process times of ``--version``, ``--help`` and ``plan`` on the lab, with targets.
+
+    Parameters
+    ----------
+    repeat
+        Processes per figure; at least :data:`STARTUP_RUNS` are run.
+
+    Returns
+    -------
+    dict
+        ``version_s``, ``help_s``, ``plan_lab_s`` (medians, s), their ``*_target_s``,
+        ``runs`` and ``setup_s`` (making the lab graph, once).
+    """
+    runs = max(int(repeat), STARTUP_RUNS)
+    env = _environment()
+    with tempfile.TemporaryDirectory(prefix="ballbotnav-bench-startup-") as temporary:
+        folder = Path(temporary)
+        started = time.perf_counter()
+        graph = _lab_graph(folder, env)
+        setup_s = time.perf_counter() - started
+        version_s, _ = median_time(lambda: _ballbotnav(["--version"], env), runs)
+        help_s, _ = median_time(lambda: _ballbotnav(["--help"], env), runs)
+        plan_s, _ = median_time(lambda: _ballbotnav(["plan", graph, "--goal", LAB_GOAL, "-o", folder / "tree.h5"], env), runs)
+    return {
+        "version_s": version_s,
+        "version_target_s": VERSION_TARGET_S,
+        "help_s": help_s,
+        "help_target_s": HELP_TARGET_S,
+        "plan_lab_s": plan_s,
+        "plan_lab_target_s": PLAN_TARGET_S,
+        "runs": runs,
+        "setup_s": setup_s,
+    }
