@@ -68,10 +68,13 @@ def _environment() -> dict[str, str]:
     return env
 
 
-def _ballbotnav(args: Sequence[str | Path], env: dict[str, str]) -> None:
-    """Run ``python -m ballbotnav ARGS`` to completion; a failure is a :class:`ConfigError`."""
+def _ballbotnav(args: Sequence[str | Path], env: dict[str, str], cwd: Path) -> None:
+    """Run ``python -m ballbotnav ARGS`` in ``cwd`` to completion; a failure is a :class:`ConfigError`.
+
+    ``cwd`` should hold no other ``ballbotnav`` package: ``python -m`` imports from it first.
+    """
     command = [sys.executable, "-m", "ballbotnav", *map(str, args)]
-    done = subprocess.run(command, env=env, capture_output=True, text=True, check=False)
+    done = subprocess.run(command, env=env, cwd=cwd, capture_output=True, text=True, check=False)
     if done.returncode != 0:
         last = (done.stderr.strip().splitlines() or ["no message"])[-1]
         raise ConfigError(f"bench startup: 'ballbotnav {' '.join(map(str, args))}' exited {done.returncode}: {last}")
@@ -90,17 +93,19 @@ def _lab_graph(folder: Path, env: dict[str, str]) -> Path:
         ("graph", folder / "library.h5", "-o", folder / "graph.h5"),
     )
     for step in steps:
-        _ballbotnav(step, env)
+        _ballbotnav(step, env, folder)
     return folder / "graph.h5"
 
 
-def run(repeat: int = STARTUP_RUNS) -> dict[str, Any]:
+def run(repeat: int = STARTUP_RUNS, *, graph: Path | None = None) -> dict[str, Any]:
     """Median whole-process times of ``--version``, ``--help`` and ``plan`` on the lab, with targets.
 
     Parameters
     ----------
     repeat
         Processes per figure; at least :data:`STARTUP_RUNS` are run.
+    graph
+        A lab ``graph.h5`` to plan on; None makes one (the set-up).
 
     Returns
     -------
@@ -113,11 +118,12 @@ def run(repeat: int = STARTUP_RUNS) -> dict[str, Any]:
     with tempfile.TemporaryDirectory(prefix="ballbotnav-bench-startup-") as temporary:
         folder = Path(temporary)
         started = time.perf_counter()
-        graph = _lab_graph(folder, env)
+        graph = _lab_graph(folder, env) if graph is None else Path(graph).resolve()
         setup_s = time.perf_counter() - started
-        version_s, _ = median_time(lambda: _ballbotnav(["--version"], env), runs)
-        help_s, _ = median_time(lambda: _ballbotnav(["--help"], env), runs)
-        plan_s, _ = median_time(lambda: _ballbotnav(["plan", graph, "--goal", LAB_GOAL, "-o", folder / "tree.h5"], env), runs)
+        plan = ["plan", graph, "--goal", LAB_GOAL, "-o", folder / "tree.h5"]
+        version_s, _ = median_time(lambda: _ballbotnav(["--version"], env, folder), runs)
+        help_s, _ = median_time(lambda: _ballbotnav(["--help"], env, folder), runs)
+        plan_s, _ = median_time(lambda: _ballbotnav(plan, env, folder), runs)
     return {
         "version_s": version_s,
         "version_target_s": VERSION_TARGET_S,

@@ -19,3 +19,18 @@ def test_model_suite_reports_figures_and_targets(run_cli) -> None:
     figures = json.loads(result.stdout)["suites"]["model"]
     assert figures["single_target_x_realtime"] == 20.0
     assert figures["single_x_realtime"] > 0 and figures["batch_balancing_robot_s_per_s"] > 0
+
+
+def test_startup_suite_reports_whole_process_figures(small_library) -> None:
+    from ballbotnav.bench import startup
+
+    _, graph = small_library
+    figures = startup.run(repeat=1, graph=graph)
+    assert figures["runs"] == startup.STARTUP_RUNS
+    assert (figures["version_target_s"], figures["help_target_s"], figures["plan_lab_target_s"]) == (0.3, 0.3, 0.8)
+    assert all(figures[key] > 0 for key in ("version_s", "help_s", "plan_lab_s"))
+
+
+def test_startup_suite_is_listed(run_cli) -> None:
+    result = run_cli("bench", "--suite", "no-such-suite")
+    assert result.code == EXIT_USER_ERROR and "startup" in result.stderr
