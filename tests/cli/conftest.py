@@ -7,25 +7,11 @@ from pathlib import Path
 
 import pytest
 
+from ballbotnav.bench.startup import SMALL_PALETTE_YAML
 from ballbotnav.cli.app import main
 
-SMALL_CONFIG = """\
-primitives:
-  primitives:
-    - {name: rest, role: trim, steps: [0, 0]}
-    - {name: cruise_x, role: trim, steps: [1, 0], start_velocity: [0.25, 0.0], end_velocity: [0.25, 0.0]}
-    - {name: move_x1, role: maneuver, steps: [1, 0], duration_s: 2.5}
-    - {name: start_x, role: maneuver, steps: [1, 0], end_velocity: [0.25, 0.0], duration_s: 4.0}
-    - {name: stop_x, role: maneuver, steps: [1, 0], start_velocity: [0.25, 0.0], duration_s: 4.0}
-verification:
-  surface_samples: 12
-  interior_samples: 4
-  screening_samples: 8
-  quarter_turn: false
-  bisection_steps: 1
-  max_scale_m: 0.15
-  workers: 1
-"""
+SMALL_CONFIG = SMALL_PALETTE_YAML
+"""The small palette and brief verification (shared with ``bench --suite startup``)."""
 
 
 @dataclass(frozen=True)
@@ -68,3 +54,23 @@ def small_library(small_pipeline: SmallPipeline) -> tuple[Path, Path]:
     _run("instantiate", small_pipeline.verified, "--map", LAB_MAP, "-o", library, "--no-progress")
     _run("graph", library, "-o", graph)
     return library, graph
+
+
+
+@pytest.fixture(scope="session")
+def cli_ok():
+    """``cli_ok(*args)``: run ``ballbotnav ARGS`` in-process and require exit 0 (for fixtures)."""
+    return _run
+
+
+@pytest.fixture(scope="session")
+def plan_lab(small_library: tuple[Path, Path]):
+    """``plan_lab(name, *extra)``: plan the small lab graph to (2, 2) m into ``name`` beside it; returns the tree."""
+    _, graph = small_library
+
+    def plan(name: str, *extra: object) -> Path:
+        output = graph.parent / name
+        _run("plan", graph, "--goal", "2,2", *extra, "-o", output)
+        return output
+
+    return plan

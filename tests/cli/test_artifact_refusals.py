@@ -30,14 +30,8 @@ BAD_NAMES = ("result.yaml", "result", "result.h5.bak", "result.png")
 
 
 @pytest.fixture(scope="module")
-def folder(small_pipeline, small_library) -> Path:
-    from ballbotnav.cli.app import main
-
-    pipeline = small_pipeline.folder
-    with pytest.raises(SystemExit) as exit_info:
-        main(["plan", str(pipeline / "graph.h5"), "--goal", "2,2", "-o", str(pipeline / "tree_refusals.h5")])
-    assert exit_info.value.code in (0, None)
-    return pipeline
+def folder(plan_lab) -> Path:
+    return plan_lab("tree_refusals.h5").parent
 
 
 def _digest(path: Path) -> str:

@@ -16,17 +16,10 @@ IMPOSSIBLE_ROLL_RAD = 1.5
 
 
 @pytest.fixture(scope="module")
-def run_log(small_library) -> Path:
-    from ballbotnav.cli.app import main
-
-    _, graph = small_library
-    folder = graph.parent
-    tree, run = folder / "tree_check_run.h5", folder / "run_check_run.h5"
-    for args in (["plan", str(graph), "--goal", "2,2", "-o", str(tree)],
-                 ["simulate", str(tree), "--start", "3,2", "-o", str(run)]):
-        with pytest.raises(SystemExit) as exit_info:
-            main(args)
-        assert exit_info.value.code in (0, None)
+def run_log(plan_lab, cli_ok) -> Path:
+    tree = plan_lab("tree_check_run.h5")
+    run = tree.with_name("run_check_run.h5")
+    cli_ok("simulate", tree, "--start", "3,2", "-o", run)
     return run
 
 

@@ -16,8 +16,6 @@ import h5py
 import numpy as np
 import pytest
 
-from ballbotnav.cli.app import main
-
 HDF5_110_SUPERBLOCK = 3
 """Highest superblock version HDF5 1.10 reads."""
 
@@ -27,21 +25,14 @@ TOOL_TIMEOUT_S = 60.0
 KINDS = ("primitives", "policies", "verified", "library", "graph", "tree", "tree_path", "run")
 
 
-def _cli(*args: object) -> None:
-    with pytest.raises(SystemExit) as exit_info:
-        main([str(a) for a in args])
-    assert exit_info.value.code in (0, None), f"ballbotnav {' '.join(map(str, args))} failed"
-
-
 @pytest.fixture(scope="module")
-def artifacts(small_pipeline, small_library) -> dict[str, Path]:
+def artifacts(small_pipeline, small_library, plan_lab, cli_ok) -> dict[str, Path]:
     """One file of every kind the pipeline writes (a tree with and without an A* path, a run log)."""
-    folder = small_pipeline.folder
     library, graph = small_library
-    tree, tree_path, run = folder / "tree_h5tools.h5", folder / "tree_path_h5tools.h5", folder / "run_h5tools.h5"
-    _cli("plan", graph, "--goal", "2,2", "-o", tree)
-    _cli("plan", graph, "--goal", "2,2", "--start", "3,2", "-o", tree_path)
-    _cli("simulate", tree, "--start", "3,2", "-o", run)
+    tree = plan_lab("tree_h5tools.h5")
+    tree_path = plan_lab("tree_path_h5tools.h5", "--start", "3,2")
+    run = tree.with_name("run_h5tools.h5")
+    cli_ok("simulate", tree, "--start", "3,2", "-o", run)
     return {
         "primitives": small_pipeline.primitives,
         "policies": small_pipeline.policies,

@@ -23,15 +23,8 @@ UNREACHABLE_START = "3,2,0.4,-0.4"
 
 
 @pytest.fixture(scope="module")
-def tree(small_library) -> Path:
-    from ballbotnav.cli.app import main
-
-    _, graph = small_library
-    output = graph.parent / "tree_exit_codes.h5"
-    with pytest.raises(SystemExit) as exit_info:
-        main(["plan", str(graph), "--goal", "2,2", "-o", str(output)])
-    assert exit_info.value.code in (0, None)
-    return output
+def tree(plan_lab) -> Path:
+    return plan_lab("tree_exit_codes.h5")
 
 
 def _config(folder: Path, **execution: float) -> Path:
