@@ -16,13 +16,16 @@ import h5py
 import numpy as np
 import pytest
 
+from ballbotnav.artifacts.run_io import RunLogWriter
+
 HDF5_110_SUPERBLOCK = 3
 """Highest superblock version HDF5 1.10 reads."""
 
 TOOL_TIMEOUT_S = 60.0
 """Wall-clock bound on one h5ls/h5dump call (s)."""
 
-KINDS = ("primitives", "policies", "verified", "library", "graph", "tree", "tree_path", "run")
+KINDS = ("primitives", "policies", "verified", "library", "graph", "tree", "tree_path", "run", "run_partial")
+PARTIAL_TICKS = 7
 
 
 @pytest.fixture(scope="module")
@@ -33,6 +36,11 @@ def artifacts(small_pipeline, small_library, plan_lab, cli_ok) -> dict[str, Path
     tree_path = plan_lab("tree_path_h5tools.h5", "--start", "3,2")
     run = tree.with_name("run_h5tools.h5")
     cli_ok("simulate", tree, "--start", "3,2", "-o", run)
+    log = RunLogWriter(tree.with_name("run_killed_h5tools.h5"), driver="sim", config_yaml="{}\n", flush_every=2)
+    for tick in range(PARTIAL_TICKS):
+        log.tick(0.01 * tick, np.zeros(8), np.zeros(2), -1)
+    log.event(0.0, "start", -1, "a run whose host died")
+    log.abort()  # what a killed host leaves: NAME.partial, outcome 'running'
     return {
         "primitives": small_pipeline.primitives,
         "policies": small_pipeline.policies,
@@ -42,6 +50,7 @@ def artifacts(small_pipeline, small_library, plan_lab, cli_ok) -> dict[str, Path
         "tree": tree,
         "tree_path": tree_path,
         "run": run,
+        "run_partial": log.partial,
     }
 
 
