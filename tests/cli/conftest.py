@@ -56,7 +56,6 @@ def small_library(small_pipeline: SmallPipeline) -> tuple[Path, Path]:
     return library, graph
 
 
-
 @pytest.fixture(scope="session")
 def cli_ok():
     """``cli_ok(*args)``: run ``ballbotnav ARGS`` in-process and require exit 0 (for fixtures)."""
