@@ -59,3 +59,16 @@ def test_version_and_help_run_without_heavy_imports() -> None:
         "        main(args)"
     )
     assert _heavy_modules_after(statement) == []
+
+
+@pytest.mark.parametrize("args", [("--version",), ("-v", "--version"), ("--version", "plan")])
+def test_version_is_answered_before_any_command(run_cli, args: tuple[str, ...]) -> None:
+    import ballbotnav
+
+    result = run_cli(*args)
+    assert result.code == 0 and result.stdout == f"ballbotnav {ballbotnav.__version__}\n" and result.stderr == ""
+
+
+def test_version_after_a_command_is_that_command_s_usage_error(run_cli) -> None:
+    result = run_cli("plan", "--version")
+    assert result.code == 2 and "--version" in result.stderr and result.stderr.count("\n") == 1
