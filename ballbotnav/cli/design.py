@@ -8,20 +8,17 @@ from typing import Annotated
 
 import typer
 
-from ballbotnav.artifacts.primitives_io import save_primitives
 from ballbotnav.cli.common import (
     ConfigOption,
     JsonOption,
     ProgressOption,
-    check_output,
+    check_artifact_output,
     config_from,
     emit,
     output_option,
     progress_bar,
     table,
 )
-from ballbotnav.stages import design_primitives
-from ballbotnav.stages.settings import sections_yaml
 
 
 def design_primitives_command(
@@ -34,8 +31,12 @@ def design_primitives_command(
     progress: ProgressOption = True,
 ) -> None:
     """Design the motion primitives of the palette with the optimal shape trajectory planner."""
+    from ballbotnav.artifacts.primitives_io import save_primitives
+    from ballbotnav.stages import design_primitives
+    from ballbotnav.stages.settings import sections_yaml
+
     settings = config_from(config)
-    check_output(output)
+    check_artifact_output(output)
     started = time.perf_counter()
     with progress_bar(progress) as report:
         primitives = design_primitives.run(settings, report, workers=workers)

@@ -8,13 +8,11 @@ from typing import Annotated
 
 import typer
 
-from ballbotnav.artifacts import input_record
-from ballbotnav.artifacts.library_io import load_library, save_graph, save_library
-from ballbotnav.artifacts.policies_io import load_policies
 from ballbotnav.cli.common import (
     ConfigOption,
     JsonOption,
     ProgressOption,
+    check_artifact_output,
     check_output,
     config_from,
     emit,
@@ -22,9 +20,6 @@ from ballbotnav.cli.common import (
     progress_bar,
     table,
 )
-from ballbotnav.navigation.graph import write_graphml
-from ballbotnav.stages import library as library_stage
-from ballbotnav.stages.settings import sections_from_yaml, sections_yaml
 
 
 def instantiate_command(
@@ -39,8 +34,14 @@ def instantiate_command(
     progress: ProgressOption = True,
 ) -> None:
     """Tile the verified policies over a map into a library, refining the grid for coverage."""
+    from ballbotnav.artifacts import input_record
+    from ballbotnav.artifacts.library_io import save_library
+    from ballbotnav.artifacts.policies_io import load_policies
+    from ballbotnav.stages import library as library_stage
+    from ballbotnav.stages.settings import sections_from_yaml, sections_yaml
+
     settings = config_from(config)
-    check_output(output)
+    check_artifact_output(output)
     policies, source = load_policies(verified, kinds=("verified",))
     design = sections_from_yaml(source.provenance.config_yaml, source=f"{verified} (recorded config)")
     occupancy = library_stage.read_map(map_path, resolution)
@@ -86,8 +87,14 @@ def graph_command(
     json: JsonOption = False,
 ) -> None:
     """Link the library's instances by the gracefully-prepares relation (CSR; GraphML on request)."""
+    from ballbotnav.artifacts import input_record
+    from ballbotnav.artifacts.library_io import load_library, save_graph
+    from ballbotnav.navigation.graph import write_graphml
+    from ballbotnav.stages import library as library_stage
+    from ballbotnav.stages.settings import sections_yaml
+
     settings = config_from(config)
-    check_output(output)
+    check_artifact_output(output)
     if graphml is not None:
         check_output(graphml)
     library, _, source = load_library(library_path)

@@ -6,32 +6,27 @@ import contextlib
 import math
 import time
 from pathlib import Path
-from typing import Annotated
+from typing import TYPE_CHECKING, Annotated
 
 import typer
 
-from ballbotnav.artifacts import input_record
-from ballbotnav.artifacts.policies_io import load_policies, save_policies
-from ballbotnav.artifacts.primitives_io import load_primitives
 from ballbotnav.cli.common import (
     ConfigOption,
     JsonOption,
     ProgressOption,
-    check_output,
+    check_artifact_output,
     config_from,
     emit,
     output_option,
     progress_bar,
     table,
 )
-from ballbotnav.config import override, to_plain
 from ballbotnav.errors import ConfigError
-from ballbotnav.policies import robustness
-from ballbotnav.policies.robustness import SweepResult
-from ballbotnav.policies.tasks import CONFIDENCE, dask_executor
-from ballbotnav.policies.verification import AXIS_SAMPLES, VerificationResult
-from ballbotnav.stages import synthesize_policies, verify
-from ballbotnav.stages.settings import Config, sections_from_yaml, sections_yaml
+
+if TYPE_CHECKING:
+    from ballbotnav.policies.robustness import SweepResult
+    from ballbotnav.policies.verification import VerificationResult
+    from ballbotnav.stages.settings import Config
 
 
 def synthesize_policies_command(
@@ -42,8 +37,14 @@ def synthesize_policies_command(
     progress: ProgressOption = True,
 ) -> None:
     """Time-varying LQR tracking laws and domains for every primitive."""
+    from ballbotnav.artifacts import input_record
+    from ballbotnav.artifacts.policies_io import save_policies
+    from ballbotnav.artifacts.primitives_io import load_primitives
+    from ballbotnav.stages import synthesize_policies
+    from ballbotnav.stages.settings import sections_from_yaml, sections_yaml
+
     settings = config_from(config)
-    check_output(output)
+    check_artifact_output(output)
     palette, source = load_primitives(primitives)
     design = sections_from_yaml(source.provenance.config_yaml, source=f"{primitives} (recorded config)")
     settings = synthesize_policies.design_config(settings, design, source=config)
@@ -111,6 +112,14 @@ def verify_command(
     progress: ProgressOption = True,
 ) -> None:
     """Simulate every policy from samples of its start domain; size the domains by bisection."""
+    from ballbotnav.artifacts import input_record
+    from ballbotnav.artifacts.policies_io import load_policies, save_policies
+    from ballbotnav.config import override, to_plain
+    from ballbotnav.policies import robustness
+    from ballbotnav.policies.tasks import CONFIDENCE, dask_executor
+    from ballbotnav.stages import verify
+    from ballbotnav.stages.settings import sections_from_yaml, sections_yaml
+
     settings = config_from(config)
     if workers is not None:
         settings = override(settings, "verification.workers", workers, source="--workers")
@@ -118,7 +127,7 @@ def verify_command(
         settings = override(
             settings, "verification.surface_samples", surface_samples_for(settings, samples), source="--samples"
         )
-    check_output(output)
+    check_artifact_output(output)
     policy_set, source = load_policies(policies, kinds=("policies",))
     design = sections_from_yaml(source.provenance.config_yaml, source=f"{policies} (recorded config)")
     settings = verify.plant_config(
@@ -196,6 +205,8 @@ def verify_command(
 
 def surface_samples_for(settings: Config, samples: int) -> int:
     """Surface samples per orientation that give ``samples`` per policy (axis and interior points kept)."""
+    from ballbotnav.policies.verification import AXIS_SAMPLES
+
     verification = settings.verification
     per_orientation = -(-samples // len(verification.orientations))
     fixed = AXIS_SAMPLES + verification.interior_samples
@@ -209,6 +220,8 @@ def surface_samples_for(settings: Config, samples: int) -> int:
 
 def coverage_statement(result: VerificationResult) -> str:
     """What the verification covers, in one sentence: states, plant, samples, failure bound."""
+    from ballbotnav.policies.tasks import CONFIDENCE
+
     plant = "the design model" if result.plant is None else "a plant that differs from the design"
     region = result.policies.switch_region
     switch = (
