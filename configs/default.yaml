@@ -324,9 +324,9 @@ verification:
   lean_rate_offset_deg_s: 0.5
   initial_lean: tracking
   switch_samples: 48
-  switch_ratio: 0.3
-  switch_lean_deg: 0.25
-  switch_lean_rate_deg_s: 1.0
+  switch_ratio: 0.25
+  switch_lean_deg: 0.2
+  switch_lean_rate_deg_s: 0.75
   plant_friction: false
   jit: true
   min_scale_m: 0.02
@@ -360,6 +360,10 @@ plan:
   criterion: time
   goal: null
   footprint_radius_m: null
+  reach:
+    samples: 3000
+    seed: 0
+    moving_speed_m_s: 0.1
 supervisor:
   resume_from_balancing: true
   goal_wait_s: 2.0

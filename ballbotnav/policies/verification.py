@@ -126,13 +126,13 @@ class VerificationConfig:
         "switch_ratio, lean at the plan's within the switch box; 0: no switch family",
     )
     switch_ratio: float = setting(
-        0.3, gt=0.0, le=1.0, doc="position part of the switch region: the start domain shrunk by this ratio"
+        0.25, gt=0.0, le=1.0, doc="position part of the switch region: the start domain shrunk by this ratio"
     )
     switch_lean_deg: float = setting(
-        0.25, unit="deg", ge=0.0, doc="switch box: roll and pitch within ± this of the plan's initial lean"
+        0.2, unit="deg", ge=0.0, doc="switch box: roll and pitch within ± this of the plan's initial lean"
     )
     switch_lean_rate_deg_s: float = setting(
-        1.0, unit="deg/s", ge=0.0, doc="switch box: roll and pitch rates within ± this of the plan's"
+        0.75, unit="deg/s", ge=0.0, doc="switch box: roll and pitch rates within ± this of the plan's"
     )
     plant_friction: bool = setting(False, doc="simulate ball friction (compensated by the balancing loop)")
     jit: bool = setting(True, doc="JIT-compile the closed-loop step with the system C compiler if there is one")

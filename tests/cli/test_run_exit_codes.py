@@ -42,6 +42,8 @@ def _outcome(path: Path) -> str:
 def test_start_no_domain_holds_exits_3_and_logs_balancing(run_cli, tree: Path, tmp_path: Path, command) -> None:
     output = tmp_path / "run.h5"
     config = _config(tmp_path, balancing_timeout_s=0.5)
+    with config.open("a") as text:  # without approach moves the robot only balances there
+        text.write("supervisor:\n  approach:\n    enabled: false\n")
     result = run_cli(*command, tree, "--start", UNREACHABLE_START, "-c", config, "-o", output, "--json")
     assert result.code == EXIT_GOAL_NOT_REACHED, (result.stdout, result.stderr)
     assert result.stderr == "" and json.loads(result.stdout)["outcome"] == "balancing"
