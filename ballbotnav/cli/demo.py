@@ -28,6 +28,7 @@ def demo(
     text += (
         f"\n\npalette {facts['palette']} policies, library {facts['instances']} instances, {facts['edges']} edges, "
         f"coverage {facts['coverage']:.1%}; plan {facts['plan_ms']:.1f} ms\n"
+        f"{_reach_line(facts.get('reach') or {})}"
         f"outcomes: {', '.join(f'{k} {v}' for k, v in facts['outcomes'].items())}\n"
         f"largest lean-reference step at a point-point handover: {facts['handover_jump_deg']:.4f}°\n"
         f"{len(result.figures)} figures; everything in {out}/ ({result.seconds:.1f} s)"
@@ -40,3 +41,13 @@ def demo(
         **facts,
     }
     emit(summary, as_json=json, text=text)
+
+
+def _reach_line(reach: dict[str, float]) -> str:
+    """One line of reach beside coverage (empty when the tree has no estimate)."""
+    if not reach:
+        return ""
+    return (
+        f"reach {reach['start_domain']:.1%} of free rest states in a start domain that reaches the goal, "
+        f"{reach['switch_region']:.1%} enterable at once, {reach['approach']:.1%} with approach moves\n"
+    )

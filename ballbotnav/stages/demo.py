@@ -169,12 +169,15 @@ def run_demo(config: Config, out: Path, progress: ProgressCallback | None = None
         started = time.perf_counter()
         holder["tree"] = tree = plan_stage.run(planner, goal)
         facts["plan_ms"] = 1e3 * (time.perf_counter() - started)
+        reach = plan_stage.reach(config, planner, tree)
         save_tree(tree_path, tree, config_yaml=sections_yaml(config, *plan_stage.SECTIONS),
-                  inputs=[input_record(graph_artifact, relative_to=out)], seconds=facts["plan_ms"] / 1e3)
+                  inputs=[input_record(graph_artifact, relative_to=out)], seconds=facts["plan_ms"] / 1e3,
+                  reach=None if reach is None else reach.as_dict())
         return f"{int(tree.reachable.sum())} of {tree.nodes} nodes reach the goal ({facts['plan_ms']:.1f} ms)"
 
     steps.step("plan", tree_path, plan)
     tree = holder["tree"]
+    facts["reach"] = _recorded_reach(tree_path)
     runs: dict[str, RunResult] = {}
 
     def point_point() -> str:
@@ -228,6 +231,13 @@ def run_demo(config: Config, out: Path, progress: ProgressCallback | None = None
     )
     del library_artifact
     return DemoReport(steps=tuple(steps.reports), figures=tuple(figures), facts=facts)
+
+
+def _recorded_reach(tree_path: Path) -> dict[str, float]:
+    """The reach fractions stored in a tree artifact (empty for a tree planned without a map)."""
+    with open_artifact(tree_path, "tree") as artifact:
+        attrs = artifact.attrs("/")
+    return {key[len("reach_"):]: float(value) for key, value in attrs.items() if key.startswith("reach_")}
 
 
 def _library(steps: _Steps, config: Config, verified_path: Path, occupancy, library_name: str,  # type: ignore[no-untyped-def]

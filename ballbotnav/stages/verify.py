@@ -23,7 +23,9 @@ from ballbotnav.errors import ConfigError
 from ballbotnav.model.params import BallbotParams
 from ballbotnav.policies.policy import PolicySet
 from ballbotnav.policies import robustness
+from ballbotnav.policies.funnel import SWITCH
 from ballbotnav.policies.robustness import PlantVariation, SweepResult
+from ballbotnav.policies.tasks import PolicyReport
 from ballbotnav.policies.verification import VerificationResult, resimulate, verify_policies
 from ballbotnav.stages.settings import Config
 from ballbotnav.types import ProgressCallback
@@ -127,8 +129,7 @@ def recheck(result: VerificationResult, config: Config, *, seed: int = 0) -> lis
     chosen = rng.choice(len(result.reports), size=min(RESIMULATE_POLICIES, len(result.reports)), replace=False)
     for index in sorted(int(i) for i in chosen):
         report = result.reports[index]
-        count = min(RESIMULATE_SAMPLES, report.sample_count)
-        samples = np.sort(rng.choice(report.sample_count, size=count, replace=False))
+        samples = _recheck_samples(report, rng)
         again = resimulate(
             result.policies[report.name],
             report,
@@ -144,3 +145,16 @@ def recheck(result: VerificationResult, config: Config, *, seed: int = 0) -> lis
                 f"policy '{report.name}': re-simulating samples {samples.tolist()} disagrees with the stored outcome"
             )
     return problems
+
+
+def _recheck_samples(report: PolicyReport, rng: np.random.Generator) -> np.ndarray:
+    """Sorted sample indices to re-simulate: half from the switch family when there is one, half from the rest."""
+    switch = np.flatnonzero(report.samples.kind == SWITCH)
+    handover = np.flatnonzero(report.samples.kind != SWITCH)
+    take_switch = min(switch.size, RESIMULATE_SAMPLES // 2)
+    take_handover = min(handover.size, RESIMULATE_SAMPLES - take_switch)
+    chosen = np.concatenate([
+        rng.choice(switch, size=take_switch, replace=False),
+        rng.choice(handover, size=take_handover, replace=False),
+    ])
+    return np.sort(chosen.astype(np.intp))

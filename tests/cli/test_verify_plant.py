@@ -99,3 +99,23 @@ def test_samples_option_sets_the_samples_per_policy(run_cli, small_pipeline, tmp
     assert result.code == 0, result.stderr
     assert {row["samples"] for row in json.loads(result.stdout)["policies"]} == {40}
     assert run_cli("verify", policies, "-c", _fast(tmp_path), "-n", "5", "-o", tmp_path / "w.h5").code == 2
+
+
+def test_check_resimulates_switch_samples(run_cli, small_pipeline, tmp_path: Path) -> None:
+    """Forge only the switch family's stored outcomes: check must notice (it re-simulates switch samples too)."""
+    from ballbotnav.policies.funnel import SWITCH
+
+    for name in ("primitives.h5", "policies.h5", "verified.h5"):
+        shutil.copy(small_pipeline.folder / name, tmp_path / name)
+    forged = tmp_path / "verified.h5"
+    assert run_cli("check", forged).code == 0
+    with h5py.File(forged, "a") as handle:
+        for name in handle["policies"]:
+            group = handle["policies"][name]["samples"]
+            switch = group["kind"][()] == SWITCH
+            assert switch.any()
+            radius = group["outer_radius"][()]
+            radius[switch] *= 0.5
+            group["outer_radius"][...] = radius
+    result = run_cli("check", forged)
+    assert result.code == 1 and "re-simulating" in result.stdout + result.stderr
