@@ -336,6 +336,8 @@ verification:
   screening_samples: 32
   quarter_turn: true
   size_domains: true
+  ladder: false
+  ladder_max_scale_m: 1.0
   workers: 2
 instantiate:
   grid_spacing_m: null

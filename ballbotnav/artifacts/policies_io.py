@@ -100,6 +100,12 @@ def write_policy_set(out: ArtifactWriter, policies: PolicySet) -> None:
             out.dataset(f"{group}/{name}", getattr(policy, name), units=units, columns=columns)
 
 
+def _largest(result: VerificationResult, name: str) -> float | None:
+    if not result.largest_scale_m:
+        return None
+    return result.largest_scale_m[result.policies.names.index(name)]
+
+
 DESIGN_PLANT = "design"
 """The ``plant`` attribute of a verification run on the robot the policies were designed for."""
 
@@ -118,6 +124,9 @@ def _write_verification(out: ArtifactWriter, result: VerificationResult) -> None
         dtype=float,
     ).reshape(-1, 4)
     out.dataset("trials", trials, units="m, 1, 1, 1", columns=("scale_m", "passed", "samples_per_policy", "screening"))
+    if result.ladder:
+        rungs = np.array([[t.scale_m, float(t.passed), float(t.samples_per_policy)] for t in result.ladder], dtype=float)
+        out.dataset("ladder", rungs, units="m, 1, 1", columns=("scale_m", "passed", "samples_per_policy"))
     for report in result.reports:
         group = f"policies/{report.name}"
         failing = report.failing_sample
@@ -129,6 +138,7 @@ def _write_verification(out: ArtifactWriter, result: VerificationResult) -> None
             worst_margin=report.worst_margin,
             failure_bound=report.failure_bound,
             failing_sample=-1 if failing is None else failing,
+            **({"largest_scale_m": largest} if (largest := _largest(result, report.name)) is not None else {}),
             lean_limit_rad=report.outcome.lean_limit_rad,
             completed=bool(report.outcome.completed),
         )
@@ -206,6 +216,13 @@ def read_verification(artifact: Artifact, config: VerificationConfig) -> Verific
         ScaleTrial(scale_m=float(row[0]), passed=bool(row[1]), samples_per_policy=int(row[2]), screening=bool(row[3]))
         for row in artifact.read("trials")
     )
+    ladder = ()
+    if "ladder" in artifact.members("/"):
+        ladder = tuple(
+            ScaleTrial(scale_m=float(row[0]), passed=bool(row[1]), samples_per_policy=int(row[2]))
+            for row in artifact.read("ladder")
+        )
+    largest = tuple(float(artifact.attrs(f"policies/{name}").get("largest_scale_m", 0.0)) for name in policies.names)
     return VerificationResult(
         policies=policies,
         scale_m=float(artifact.attr("/", "domain_scale")),
@@ -213,6 +230,8 @@ def read_verification(artifact: Artifact, config: VerificationConfig) -> Verific
         trials=trials,
         config=config,
         plant=_read_plant(artifact),
+        ladder=ladder,
+        largest_scale_m=largest if ladder else (),
     )
 
 

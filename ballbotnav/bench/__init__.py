@@ -15,7 +15,7 @@ Suite = Callable[..., dict[str, Any]]
 
 def suites() -> dict[str, Suite]:
     """Every benchmark suite by name, in pipeline order (imported lazily)."""
-    from ballbotnav.bench import library, model, planning, primitives, startup, verify
+    from ballbotnav.bench import library, model, planning, primitives, reach, startup, verify
 
     return {
         "model": model.run,
@@ -23,5 +23,6 @@ def suites() -> dict[str, Suite]:
         "verify": verify.run,
         "library": library.run,
         "planning": planning.run,
+        "reach": reach.run,
         "startup": startup.run,
     }

@@ -109,6 +109,10 @@ def verify_command(
         ),
     ] = None,
     json: JsonOption = False,
+    ladder: Annotated[
+        bool,
+        typer.Option("--ladder", help="Also find the largest scale that verifies and verify every rung down to the chosen one."),
+    ] = False,
     progress: ProgressOption = True,
 ) -> None:
     """Simulate every policy from samples of its start domain; size the domains by bisection."""
@@ -127,6 +131,8 @@ def verify_command(
         settings = override(
             settings, "verification.surface_samples", surface_samples_for(settings, samples), source="--samples"
         )
+    if ladder:
+        settings = override(settings, "verification.ladder", True, source="--ladder")
     check_artifact_output(output)
     policy_set, source = load_policies(policies, kinds=("policies",))
     design = sections_from_yaml(source.provenance.config_yaml, source=f"{policies} (recorded config)")
@@ -173,6 +179,8 @@ def verify_command(
         f"{result.samples} samples, verified in {elapsed:.1f} s -> {output}\n"
         f"{coverage_statement(result)}"
     )
+    if result.ladder:
+        text += "\n" + ladder_line(result)
     if swept is not None:
         text += "\n\n" + sweep_table(swept)
     summary = {
@@ -181,6 +189,8 @@ def verify_command(
         "domain_scale_m": result.scale_m,
         "trials": [{"scale_m": t.scale_m, "passed": t.passed, "screening": t.screening} for t in result.trials],
         "samples": result.samples,
+        "ladder": [{"scale_m": t.scale_m, "passed": t.passed} for t in result.ladder],
+        "largest_scale_m": dict(zip(result.policies.names, result.largest_scale_m, strict=False)),
         "confidence": CONFIDENCE,
         "failure_bound": result.failure_bound,
         "plant": "design" if result.plant is None else to_plain(result.plant),
@@ -238,6 +248,13 @@ def coverage_statement(result: VerificationResult) -> str:
         if result.verified
         else f"NOT verified on {plant}: {sum(not r.passed for r in result.reports)} policies failed"
     )
+
+
+def ladder_line(result: VerificationResult) -> str:
+    """The ladder in one line: every rung with pass/fail, and the smallest per-policy largest scale."""
+    rungs = ", ".join(f"{t.scale_m:.3f} m {'pass' if t.passed else 'FAIL'}" for t in result.ladder)
+    limiting = min(zip(result.largest_scale_m, result.policies.names, strict=True), default=(0.0, "-"))
+    return f"ladder: {rungs}; smallest largest scale {limiting[0]:.3f} m ({limiting[1]})"
 
 
 def sweep_table(swept: SweepResult) -> str:

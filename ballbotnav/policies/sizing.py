@@ -145,3 +145,67 @@ def _screened(screen: Callable[[float], bool], start: float, bounds: SizingBound
             else:
                 upper = middle
     return lower
+
+
+LADDER_RTOL = 1e-6
+"""A rung within this (relative) of the base scale is the base scale."""
+
+
+def ladder(
+    trial: Trial,
+    base: float,
+    goal_ratio: float,
+    bounds: SizingBounds,
+    known: dict[float, bool] | None = None,
+) -> list[tuple[float, bool]]:
+    """The rungs from the largest passing scale above ``base`` down to ``base``, with their full trials.
+
+    The top is found by :func:`largest_passing_scale` on ``[base, bounds.max_scale_m]``
+    (started one bracketing factor above ``base``); below it the rungs are
+    each ``goal_ratio`` times the one above — so a goal domain of one rung fits
+    the start domain of the next smaller one — and the last rung is ``base``.
+    Every rung gets a full trial; no full trial runs twice at one scale.
+
+    Parameters
+    ----------
+    trial
+        ``trial(scale, screen) -> passed``.
+    base
+        The scale already chosen (the ladder's bottom rung), m.
+    goal_ratio
+        Ratio between neighbouring rungs, in (0, 1).
+    bounds
+        Its ``min_scale_m`` is replaced by ``base``; the rest (maximum,
+        factor, bisection steps, screening) is used as given.
+    known
+        Full-trial results already known, by scale (e.g. ``{base: True}``).
+
+    Returns
+    -------
+    list of (float, bool)
+        ``(scale, passed)`` per rung, top first.
+    """
+    if not 0.0 < goal_ratio < 1.0:
+        raise ValueError(f"goal_ratio must lie in (0, 1), got {goal_ratio}")
+    results = dict(known or {})
+
+    def once(scale: float, screen: bool) -> bool:
+        if screen:
+            return trial(scale, True)
+        for done, passed in results.items():
+            if same_scale(done, scale):
+                return passed
+        results[scale] = trial(scale, False)
+        return results[scale]
+
+    ceiling = max(bounds.max_scale_m, base)
+    top = base
+    if not same_scale(ceiling, base):
+        climb = dataclasses.replace(bounds, min_scale_m=base, max_scale_m=ceiling)
+        top = largest_passing_scale(once, min(base * bounds.factor, ceiling), climb) or base
+    rungs = [top]
+    while rungs[-1] * goal_ratio > base * (1.0 + LADDER_RTOL):
+        rungs.append(rungs[-1] * goal_ratio)
+    if not same_scale(rungs[-1], base):
+        rungs.append(base)
+    return [(rung, once(rung, False)) for rung in rungs]

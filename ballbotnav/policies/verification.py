@@ -45,7 +45,7 @@ from __future__ import annotations
 import contextlib
 import dataclasses
 import math
-from collections.abc import Iterator, Sequence
+from collections.abc import Callable, Iterator, Sequence
 from typing import Literal
 
 import numpy as np
@@ -64,7 +64,7 @@ from ballbotnav.policies.funnel import (
     simulate_samples,
 )
 from ballbotnav.policies.policy import Policy, PolicySet, SwitchRegion
-from ballbotnav.policies.sizing import SizingBounds, largest_passing_scale, same_scale
+from ballbotnav.policies.sizing import SizingBounds, ladder, largest_passing_scale, same_scale
 from ballbotnav.policies.tasks import (
     Executor,
     PolicyReport,
@@ -93,6 +93,8 @@ __all__ = [
 
 AXIS_SAMPLES = 8
 """Ends of the principal axes of a 4D start domain, always sampled."""
+
+
 
 
 @dataclasses.dataclass(frozen=True)
@@ -150,6 +152,12 @@ class VerificationConfig:
         doc="also verify every policy turned by 90° (roll and pitch inertias differ; 180° and 270° mirror 0° and 90°)",
     )
     size_domains: bool = setting(True, doc="search the largest scale; false: verify at the policies' scale only")
+    ladder: bool = setting(
+        False,
+        doc="after verifying at the chosen scale, search the largest scale that verifies (up to ladder_max_scale_m) "
+        "and verify every rung between them, each goal_ratio smaller than the one above",
+    )
+    ladder_max_scale_m: float = setting(1.0, unit="m", gt=0.0, doc="largest scale the ladder search tries")
     workers: int = setting(2, ge=1, doc="local worker processes (1: run in this process)")
 
     def __post_init__(self) -> None:
@@ -240,6 +248,13 @@ class VerificationResult:
         The configuration used (samples, noise, plant): what :func:`resimulate` needs.
     plant : BallbotParams or None
         The simulated robot when it differed from the design (None: the design itself).
+    ladder : tuple[ScaleTrial, ...]
+        With ``ladder``: the rungs from the largest verified scale down to
+        the chosen one, each ``goal_ratio`` smaller than the one above, each a
+        full trial (passed or not).
+    largest_scale_m : tuple[float, ...]
+        Per policy (palette order), the largest scale at which all its samples
+        passed in a complete trial (0 if none; only meaningful with ``ladder``).
     """
 
     policies: PolicySet
@@ -248,6 +263,8 @@ class VerificationResult:
     trials: tuple[ScaleTrial, ...]
     config: VerificationConfig
     plant: BallbotParams | None = None
+    ladder: tuple[ScaleTrial, ...] = ()
+    largest_scale_m: tuple[float, ...] = ()
 
     @property
     def samples(self) -> int:
@@ -493,8 +510,43 @@ def verify_policies(
             scale = largest_passing_scale(trial, start, bounds)
             if scale is None:
                 raise _infeasible(*full[config.min_scale_m], config.min_scale_m, "the minimum")
+        ladder: list[ScaleTrial] = []
+        if config.ladder:
+            ladder = _climb_ladder(trial, trials, scale, policies.goal_ratio, config, screening)
     reports, scaled = full[scale]
-    return _result(scaled, reports, trials, config, plant if settings.mismatched else None)
+    result = _result(scaled, reports, trials, config, plant if settings.mismatched else None)
+    return dataclasses.replace(
+        result, ladder=tuple(ladder), largest_scale_m=_largest_passing(policies.names, full) if ladder else ()
+    )
+
+
+def _climb_ladder(
+    trial: Callable[[float, bool], bool],
+    trials: list[ScaleTrial],
+    base: float,
+    goal_ratio: float,
+    config: VerificationConfig,
+    screening: bool,
+) -> list[ScaleTrial]:
+    """The ladder (:func:`~ballbotnav.policies.sizing.ladder`) as the full trials that verified each rung."""
+    bounds = SizingBounds(
+        min_scale_m=base, max_scale_m=max(config.ladder_max_scale_m, base), factor=config.bracket_factor,
+        steps=config.bisection_steps, screening=screening,
+    )
+    known = {t.scale_m: t.passed for t in trials if not t.screening}
+    rungs = ladder(trial, base, goal_ratio, bounds, known=known)
+    full = [t for t in trials if not t.screening]
+    return [next(t for t in reversed(full) if same_scale(t.scale_m, scale)) for scale, _ in rungs]
+
+
+def _largest_passing(names: Sequence[str], full: dict[float, tuple[dict[str, PolicyReport], PolicySet]]) -> tuple[float, ...]:
+    """Per policy, the largest scale of a complete trial in which all its samples passed."""
+    largest = dict.fromkeys(names, 0.0)
+    for scale, (reports, _) in full.items():
+        for name, report in reports.items():
+            if report.passed and report.outcome.completed and scale > largest[name]:
+                largest[name] = scale
+    return tuple(largest[name] for name in names)
 
 
 def _infeasible(reports: dict[str, PolicyReport], policies: PolicySet, scale: float, which: str) -> InfeasibleError:

@@ -119,3 +119,23 @@ def test_check_resimulates_switch_samples(run_cli, small_pipeline, tmp_path: Pat
             group["outer_radius"][...] = radius
     result = run_cli("check", forged)
     assert result.code == 1 and "re-simulating" in result.stdout + result.stderr
+
+
+@pytest.mark.slow
+def test_ladder_records_verified_rungs_above_the_chosen_scale(run_cli, small_pipeline, tmp_path: Path) -> None:
+    policies = _copy_inputs(small_pipeline, tmp_path)
+    config = _fast(tmp_path)
+    config.write_text(config.read_text() + "  ladder_max_scale_m: 0.3\n")
+    output = tmp_path / "verified.h5"
+    result = run_cli("verify", policies, "-c", config, "--ladder", "-o", output, "--json")
+    assert result.code == 0, result.stderr
+    summary = json.loads(result.stdout)
+    rungs = [row["scale_m"] for row in summary["ladder"]]
+    assert rungs[0] > 0.15 and rungs[-1] == pytest.approx(0.15) and rungs == sorted(rungs, reverse=True)
+    assert all(row["passed"] for row in summary["ladder"])
+    with h5py.File(output, "r") as handle:
+        stored = handle["ladder"][()]
+        assert stored[:, 0] == pytest.approx(rungs)
+        for name in handle["policies"]:
+            assert handle["policies"][name].attrs["largest_scale_m"] >= rungs[0] - 1e-9
+    assert run_cli("check", output).code == 0

@@ -6,7 +6,7 @@ import pytest
 from hypothesis import given
 from hypothesis import strategies as st
 
-from ballbotnav.policies.sizing import SizingBounds, largest_passing_scale, same_scale
+from ballbotnav.policies.sizing import SizingBounds, ladder, largest_passing_scale, same_scale
 
 BOUNDS = SizingBounds(min_scale_m=0.02, max_scale_m=1.0, factor=2.0, steps=4)
 
@@ -90,3 +90,40 @@ def test_bounds_validation() -> None:
     with pytest.raises(ValueError, match="factor"):
         SizingBounds(min_scale_m=0.1, max_scale_m=0.5, factor=1.0, steps=2)
     assert BOUNDS.resolution == pytest.approx(2.0 ** (1 / 16))
+
+
+GOAL_RATIO = 0.8
+RATIO_TOL = 1e-9
+
+
+@pytest.mark.parametrize("high", [0.33, 0.7, 5.0])
+def test_ladder_climbs_to_the_top_and_verifies_every_rung(high: float) -> None:
+    trial = Window(0.1, high)
+    rungs = ladder(trial, 0.15, GOAL_RATIO, BOUNDS, known={0.15: True})
+    scales = [scale for scale, _ in rungs]
+    top = min(high, BOUNDS.max_scale_m)
+    assert top / BOUNDS.resolution <= scales[0] <= top + RATIO_TOL
+    assert scales[-1] == pytest.approx(0.15)
+    for upper, lower in zip(scales[:-2], scales[1:-1]):
+        assert lower / upper == pytest.approx(GOAL_RATIO, rel=RATIO_TOL)
+    assert scales[-1] / scales[-2] >= GOAL_RATIO - RATIO_TOL  # the base never leaves a gap wider than a rung
+    assert all(passed for _, passed in rungs)
+    full = [scale for scale, screen in trial.calls if not screen]
+    assert len(full) == len(set(round(s, 12) for s in full))  # no full trial twice at one scale
+    assert (0.15, False) not in trial.calls  # the base's known result is reused
+
+
+def test_ladder_reports_failing_rungs() -> None:
+    """Screening more optimistic than full trials: a rung can fail; it is reported, not hidden."""
+    trial = Window(0.1, 0.3, screen_slack=1.5)
+    rungs = ladder(trial, 0.15, GOAL_RATIO, BOUNDS, known={0.15: True})
+    assert rungs[0][0] <= 0.3 + RATIO_TOL and rungs[0][1]
+    assert all(passed == (scale <= 0.3 + RATIO_TOL) for scale, passed in rungs)
+
+
+def test_ladder_without_room_is_the_base() -> None:
+    trial = Window(0.1, 0.33)
+    capped = SizingBounds(min_scale_m=0.02, max_scale_m=0.15, factor=2.0, steps=4)
+    assert ladder(trial, 0.15, GOAL_RATIO, capped, known={0.15: True}) == [(0.15, True)]
+    with pytest.raises(ValueError):
+        ladder(trial, 0.15, 1.0, BOUNDS)

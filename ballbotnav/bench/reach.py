@@ -1,0 +1,100 @@
+"""Benchmark of reach: on every bundled map, how much of the free space the tree serves, and real runs from it.
+
+For each bundled map and its documented goal (:data:`GOALS`), the default
+palette at the verified scale 0.15 m with the default verification's switch
+region (the full default verification passes with it: see CHANGELOG) is
+instantiated (one grid of d = 0.5 m, as the tests do), the graph built and
+the tree planned. Reported:
+
+* reach (:func:`ballbotnav.navigation.reach.estimate_reach`, 3000 seeded free
+  rest states): in a reaching start domain, enterable at once, with approach
+  moves;
+* point-point runs of the simulated robot from 20 seeded random free starts
+  (free in the map inflated by the footprint plus 0.05 m), with the switch gate
+  and approach moves: how many reach the goal, the largest lean and the largest
+  lean-reference step at a graceful handover.
+
+Run::
+
+    ballbotnav bench --suite reach [--repeat 1] [--json]
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+from typing import Any
+
+import numpy as np
+
+from ballbotnav.control.balancing import BalancingConfig
+from ballbotnav.drivers.sim import SimDriver
+from ballbotnav.model.params import BallbotParams
+from ballbotnav.navigation.approach import Approach
+from ballbotnav.navigation.coverage import sample_region
+from ballbotnav.navigation.execution import execute
+from ballbotnav.navigation.graph import build_graph
+from ballbotnav.navigation.library import InstantiateConfig, instantiate
+from ballbotnav.navigation.maps import load_map
+from ballbotnav.navigation.planning import Planner, ReachConfig
+from ballbotnav.navigation.reach import estimate_reach
+from ballbotnav.navigation.supervisor import Supervisor
+from ballbotnav.policies.synthesis import PolicyConfig, synthesize_policies
+from ballbotnav.policies.verification import VerificationConfig
+from ballbotnav.primitives.design import design_palette
+from ballbotnav.primitives.palette import PaletteConfig
+from ballbotnav.resources import bundled_path
+
+SCALE_M = 0.15
+GOALS: dict[str, tuple[float, float]] = {
+    "lab": (2.0, 2.0),
+    "lab_loop": (1.0, 1.0),
+    "cluttered": (3.0, 3.0),
+    "office": (5.0, 2.0),
+}
+"""The goal of each bundled map (m, at rest): the lab's is the paper's; the others keep >= 0.45 m clearance."""
+STARTS = 20
+START_MARGIN_M = 0.05
+REACH_SAMPLES = 3000
+SEED = 0
+
+
+def run(repeat: int = 1, maps: tuple[str, ...] = tuple(GOALS), starts: int = STARTS) -> dict[str, Any]:
+    """Reach and point-point figures per bundled map (``repeat`` is accepted for the bench interface)."""
+    del repeat  # figures, not timings
+    params = BallbotParams()
+    primitives = design_palette(PaletteConfig(), params)
+    policies = synthesize_policies(primitives, PolicyConfig(), params, BalancingConfig()).rescaled(SCALE_M)
+    policies = dataclasses.replace(policies, switch_region=VerificationConfig().switch_region)
+    return {"scale_m": SCALE_M, "maps": {name: _map_figures(name, policies, params, starts) for name in maps}}
+
+
+def _map_figures(name: str, policies: Any, params: BallbotParams, starts: int) -> dict[str, Any]:
+    occupancy = load_map(bundled_path("maps", f"{name}.yaml"))
+    library = instantiate(policies, occupancy, InstantiateConfig(max_iterations=1))
+    planner = Planner(library, build_graph(library), occupancy=occupancy)
+    tree = planner.tree(GOALS[name])
+    inflated = occupancy.inflated(params.footprint_radius_m)
+    approach = Approach(library, inflated)
+    reach = estimate_reach(library, tree, inflated, ReachConfig(samples=REACH_SAMPLES, seed=SEED), approach=approach)
+    clear = occupancy.inflated(params.footprint_radius_m + START_MARGIN_M)
+    points = sample_region(clear, (0.0, 0.0), starts, np.random.default_rng([SEED, len(name)]))
+    reached, peak_lean, step = 0, 0.0, 0.0
+    for start in points:
+        supervisor = Supervisor(library, tree, lookup=planner.lookup, approach=approach)
+        with SimDriver(initial_state=np.array([*start[:2], 0.0, 0.0, 0.0, 0.0, 0.0, 0.0])) as driver:
+            result = execute(driver, supervisor)
+        reached += result.outcome == "reached_goal"
+        peak_lean = max(peak_lean, float(np.max(np.hypot(result.state[:, 4], result.state[:, 5]))))
+        jumps = result.jumps_at("handover")
+        step = max(step, float(np.max(jumps, initial=0.0)))
+    return {
+        "goal": list(GOALS[name]),
+        "instances": len(library),
+        "reaching_nodes": int(tree.reachable.sum()),
+        "reach": reach.as_dict(),
+        "starts": int(starts),
+        "reached": int(reached),
+        "peak_lean_deg": math.degrees(peak_lean),
+        "max_handover_step_deg": math.degrees(step),
+    }
