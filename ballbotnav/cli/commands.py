@@ -11,7 +11,8 @@ import typer
 
 def register(app: typer.Typer) -> None:
     """Attach every working subcommand to ``app``."""
-    from ballbotnav.cli import bench, campaign, demo, design, emulator, execute, inspection, library, plan, plot, policies
+    from ballbotnav.cli import bench, campaign, demo, design, emulator, execute, inspection, library, limit, plan, plot
+    from ballbotnav.cli import policies
     from ballbotnav.cli import model as model_command
 
     app.command("design-primitives")(design.design_primitives_command)
@@ -23,6 +24,7 @@ def register(app: typer.Typer) -> None:
     app.command("simulate")(execute.simulate_command)
     app.command("run")(execute.run_command)
     app.command("model")(model_command.model)
+    app.command("limit")(limit.limit)
     app.command("campaign")(campaign.campaign)
     app.command("plot")(plot.plot)
     app.command("demo")(demo.demo)
