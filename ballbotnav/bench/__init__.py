@@ -15,7 +15,7 @@ Suite = Callable[..., dict[str, Any]]
 
 def suites() -> dict[str, Suite]:
     """Every benchmark suite by name, in pipeline order (imported lazily)."""
-    from ballbotnav.bench import library, model, planning, primitives, startup, verify
+    from ballbotnav.bench import library, limit, model, planning, primitives, startup, verify
 
     return {
         "model": model.run,
@@ -24,4 +24,5 @@ def suites() -> dict[str, Suite]:
         "library": library.run,
         "planning": planning.run,
         "startup": startup.run,
+        "limit": limit.run,
     }

@@ -34,3 +34,18 @@ def test_startup_suite_reports_whole_process_figures(small_library) -> None:
 def test_startup_suite_is_listed(run_cli) -> None:
     result = run_cli("bench", "--suite", "no-such-suite")
     assert result.code == EXIT_USER_ERROR and "startup" in result.stderr
+
+
+def test_limit_suite_reports_the_minimum_times_beside_the_issue_s(run_cli) -> None:
+    from ballbotnav.bench.limit import DISTANCES_M, ISSUE_REFERENCE_S
+
+    result = run_cli("bench", "--suite", "limit", "--repeat", "1", "--json")
+    assert result.code == 0, result.stderr
+    figures = json.loads(result.stdout)["suites"]["limit"]
+    for distance in DISTANCES_M:
+        key = f"{distance:g}m"
+        assert figures[f"{key}_bound_s"] < figures[f"{key}_minimum_time_s"]
+        assert figures[f"{key}_issue_reference_s"] == ISSUE_REFERENCE_S[distance]
+        assert figures[f"{key}_solve_wall_s"] > 0
+    times = [figures[f"{d:g}m_minimum_time_s"] for d in DISTANCES_M]
+    assert times == sorted(times)
