@@ -8,13 +8,11 @@ bang-bang bound.
 
 Run::
 
-    ballbotnav bench --suite limit  (or: python -m ballbotnav.bench.limit) [--repeat 3] [--json]
+    ballbotnav bench --suite limit [--repeat 3] [--json]
 """
 
 from __future__ import annotations
 
-import argparse
-import json
 import math
 import time
 from typing import Any
@@ -49,25 +47,3 @@ def run(repeat: int = 3) -> dict[str, Any]:
     figures["lean_rate_limit_deg_s"] = math.degrees(problem.lean_rate_limit_rad_s)
     return figures
 
-
-def main(argv: list[str] | None = None) -> None:
-    """Command-line entry point."""
-    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--repeat", type=int, default=3, help="solves per move (median reported)")
-    parser.add_argument("--json", action="store_true", help="print machine-readable JSON")
-    args = parser.parse_args(argv)
-    figures = run(args.repeat)
-    if args.json:
-        print(json.dumps(figures, indent=2))
-        return
-    for distance in DISTANCES_M:
-        key = f"{distance:g}m"
-        print(
-            f"{distance:5.2f} m: T = {figures[f'{key}_minimum_time_s']:.3f} s "
-            f"(issue {figures[f'{key}_issue_reference_s']:g} s, bound {figures[f'{key}_bound_s']:.3f} s), "
-            f"solve {figures[f'{key}_solve_wall_s'] * 1e3:.0f} ms"
-        )
-
-
-if __name__ == "__main__":
-    main()

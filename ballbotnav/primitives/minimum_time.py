@@ -70,11 +70,10 @@ from typing import Literal
 import casadi as ca
 import numpy as np
 
-from ballbotnav.errors import InfeasibleError
 from ballbotnav.model.integrate import rk4_step
 from ballbotnav.model.params import BallbotParams
 from ballbotnav.model.planar import Axis, PlanarBallbot
-from ballbotnav.primitives.primitive import SUCCESS_STATUSES
+from ballbotnav.primitives.ipopt import solve_outcome
 from ballbotnav.types import FloatArray
 
 DEFAULT_INTERVALS = 300
@@ -335,13 +334,7 @@ class MinimumTimeSolver:
         start = time.perf_counter()
         solution = self._solver(x0=x0, lbx=lbx, ubx=ubx, lbg=lbg, ubg=ubg)
         elapsed = time.perf_counter() - start
-        stats = self._solver.stats()
-        status = str(stats.get("return_status", "unknown"))
-        iterations = int(stats.get("iter_count", -1))
-        if status not in SUCCESS_STATUSES:
-            raise InfeasibleError(
-                f"minimum time of {problem.distance_m:g} m: IPOPT returned {status} after {iterations} iterations"
-            )
+        status, iterations = solve_outcome(self._solver, f"minimum time of {problem.distance_m:g} m")
         duration, states, controls = self._unpack(np.asarray(solution["x"]).reshape(-1))
         torque = np.asarray(self._torque.map(n + 1)(states, np.append(controls, controls[-1]))).reshape(-1)
         return MinimumTimeSolution(

@@ -52,9 +52,9 @@ import time
 import casadi as ca
 import numpy as np
 
-from ballbotnav.errors import InfeasibleError
 from ballbotnav.model.dynamics3d import Ballbot3D
 from ballbotnav.primitives import hermite
+from ballbotnav.primitives.ipopt import solve_outcome
 from ballbotnav.primitives.nonic import NonicTrajectory
 from ballbotnav.primitives.palette import PlannerSettings
 from ballbotnav.primitives.primitive import SUCCESS_STATUSES
@@ -392,13 +392,7 @@ class ShapePlanner:
             x0 = self._trim_solution(intervals, x0, parameters, boundary)
         solution = nlp.solver(x0=x0, p=parameters, lbx=lbx, ubx=ubx, lbg=nlp.lbg, ubg=nlp.ubg)
         elapsed = time.perf_counter() - start
-        stats = nlp.solver.stats()
-        status = str(stats.get("return_status", "unknown"))
-        iterations = int(stats.get("iter_count", -1))
-        if status not in SUCCESS_STATUSES:
-            raise InfeasibleError(
-                f"primitive '{name}': IPOPT returned {status} after {iterations} iterations"
-            )
+        status, iterations = solve_outcome(nlp.solver, f"primitive '{name}'")
         knots = nlp.unpack(np.asarray(solution["x"]).reshape(-1), guess.t)
         return PlanResult(
             knots=_exact_ends(knots, boundary, trim=self.settings.end_conditions != "free"),

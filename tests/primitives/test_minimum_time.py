@@ -68,11 +68,19 @@ def one_metre(solver: MinimumTimeSolver) -> MinimumTimeSolution:
     return solver.solve(MinimumTimeProblem(1.0, LEAN, RATE))
 
 
-def steady_gain(params: BallbotParams) -> float:
-    """``b g / (a + b)``, written out from the masses and lengths."""
+def planar_constants(params: BallbotParams) -> tuple[float, float, float]:
+    """``a, b, c`` of the x plane, written out from the masses, inertias and lengths."""
     r, l, m_w, m_b = params.ball_radius_m, params.com_height_m, params.ball_mass_kg, params.body_mass_kg
-    a = params.ball_inertia_kgm2 + (m_w + m_b) * r**2
-    b = m_b * r * l
+    return (
+        params.ball_inertia_kgm2 + (m_w + m_b) * r**2,
+        m_b * r * l,
+        params.body_inertia_yy_kgm2 + m_b * l**2,
+    )
+
+
+def steady_gain(params: BallbotParams) -> float:
+    """``b g / (a + b)``: the steady ball acceleration per radian of lean."""
+    a, b, _ = planar_constants(params)
     return b * params.gravity_m_s2 / (a + b)
 
 
@@ -89,10 +97,8 @@ def trapezoid_time(distance: float, acceleration: float, jerk: float) -> float:
 
 def effective_acceleration_bound(params: BallbotParams, lean: float, rate: float) -> float:
     """``k(L) + h(L) R^2`` of the nonlinear planar model (docs/limits.md)."""
-    r, l, m_w, m_b = params.ball_radius_m, params.com_height_m, params.ball_mass_kg, params.body_mass_kg
-    a = params.ball_inertia_kgm2 + (m_w + m_b) * r**2
-    b = m_b * r * l
-    c = params.body_inertia_yy_kgm2 + m_b * l**2
+    a, b, c = planar_constants(params)
+    r = params.ball_radius_m
     denominator = a + b * math.cos(lean)
     steady = b * params.gravity_m_s2 * math.sin(lean) / denominator
     return steady + r * b * math.sin(lean) * (c + b * math.cos(lean)) / denominator**2 * rate**2
