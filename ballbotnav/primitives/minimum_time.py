@@ -55,7 +55,7 @@ model with unbounded torque, not of the robot: use rates of tens of °/s, or the
 
 Isotropy. The planar model is per axis, and the axes differ only by the body
 inertia (``I_yy`` for x, ``I_xx`` for y), which enters only ``h`` (not ``k``):
-the two axes' minimum times differ by well under 0.1 %. A diagonal move of path
+the two axes' minimum times differ by a few parts in a million. A diagonal move of path
 length D is taken to be the same problem along the diagonal, with the lean
 magnitude bounded by L.
 """
@@ -98,7 +98,7 @@ _SCALE_STATE = np.array([1.0, 1.0, 0.1, 1.0])
 _SCALE_CONTROL = 10.0
 _SCALE_TIME = 1.0
 _GUESS_SLACK = 1.3
-"""The initial guess of T is the bang-bang time of the lean-rate-limited linear law times this."""
+"""The initial guess of T: the steady-lean bang-bang time plus the time to lean over and back (2 L / R), times this."""
 _GUESS_LEAN_FRACTION = 0.9
 """The initial lean profile reaches this fraction of the lean bound."""
 _MIN_TIME_FRACTION = 0.1
@@ -118,7 +118,7 @@ class MinimumTimeProblem:
     lean_rate_limit_rad_s
         Bound R on ``|lean rate|`` (rad/s), > 0.
     speed_limit_m_s
-        Bound V on ``|velocity|`` (m/s), or None for no cap.
+        Bound V on ``|velocity|`` at the knots (m/s), or None for no cap.
     """
 
     distance_m: float
