@@ -13,6 +13,8 @@ Public API
     The value types.
 :class:`NonicTrajectory`, :class:`ShapePlanner`, :class:`InverseDynamics`
     The building blocks.
+:class:`MinimumTimeSolver`, :class:`MinimumTimeProblem`, :class:`MinimumTimeSolution`
+    The minimum-time limit of a rest-to-rest move (``ballbotnav limit``).
 """
 
 from ballbotnav.primitives.check import (
@@ -24,6 +26,7 @@ from ballbotnav.primitives.check import (
 )
 from ballbotnav.primitives.design import design_palette, plan_chains
 from ballbotnav.primitives.inverse_dynamics import InverseDynamics
+from ballbotnav.primitives.minimum_time import MinimumTimeProblem, MinimumTimeSolution, MinimumTimeSolver
 from ballbotnav.primitives.nonic import NonicTrajectory
 from ballbotnav.primitives.palette import PaletteConfig, PlannerSettings, PrimitiveSpec, default_primitive_specs
 from ballbotnav.primitives.planner import Boundary, KnotTrajectory, PlanResult, ShapePlanner
@@ -33,6 +36,9 @@ __all__ = [
     "Boundary",
     "InverseDynamics",
     "KnotTrajectory",
+    "MinimumTimeProblem",
+    "MinimumTimeSolution",
+    "MinimumTimeSolver",
     "NonicTrajectory",
     "PaletteConfig",
     "PlanResult",
