@@ -15,7 +15,7 @@ Suite = Callable[..., dict[str, Any]]
 
 def suites() -> dict[str, Suite]:
     """Every benchmark suite by name, in pipeline order (imported lazily)."""
-    from ballbotnav.bench import library, model, planning, primitives, reach, startup, verify
+    from ballbotnav.bench import library, limit, model, planning, primitives, reach, startup, verify
 
     return {
         "model": model.run,
@@ -25,4 +25,5 @@ def suites() -> dict[str, Suite]:
         "planning": planning.run,
         "reach": reach.run,
         "startup": startup.run,
+        "limit": limit.run,
     }

@@ -49,9 +49,9 @@ class ApproachConfig:
         True, doc="move slowly to the nearest reaching rest node when no switch region holds the state"
     )
     speed_m_s: float = setting(0.1, unit="m/s", gt=0.0, le=0.5, doc="mean speed of an approach move")
-    max_distance_m: float = setting(3.0, unit="m", gt=0.0, doc="farthest target an approach move goes to")
+    max_distance_m: float = setting(6.0, unit="m", gt=0.0, doc="farthest target an approach move goes to")
     settle_s: float = setting(3.0, unit="s", ge=0.0, doc="time after the move's end to reach the switch region")
-    candidates: int = setting(16, ge=1, le=1024, doc="nearest targets whose straight segments are checked")
+    candidates: int = setting(64, ge=1, le=1024, doc="nearest targets whose straight segments are checked")
 
 
 @dataclasses.dataclass(frozen=True, eq=False)
