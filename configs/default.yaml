@@ -374,9 +374,9 @@ supervisor:
   approach:
     enabled: true
     speed_m_s: 0.1
-    max_distance_m: 3.0
+    max_distance_m: 6.0
     settle_s: 3.0
-    candidates: 16
+    candidates: 64
 execution:
   timeout_s: 120.0
   balancing_timeout_s: 10.0
