@@ -40,6 +40,9 @@ MIN_JERK_PEAK_SPEED = 1.875
 REST_SPEED_TOL_M_S = 1e-9
 """A trim whose centre moves slower than this is a rest trim."""
 
+MIN_LEG_S = 1.0
+"""Shortest leg of an approach move (s), however short the leg."""
+
 
 @dataclasses.dataclass(frozen=True)
 class ApproachConfig:
@@ -56,34 +59,54 @@ class ApproachConfig:
 
 @dataclasses.dataclass(frozen=True, eq=False)
 class ApproachMove:
-    """One approach move: a minimum-jerk path from ``start`` to ``target``.
+    """One approach move: rest-to-rest minimum-jerk legs through ``waypoints``.
 
     Attributes
     ----------
     node : int
         The library node whose start-domain centre is the target.
-    start, target : ndarray (2,)
-        Positions (m).
-    start_s, duration_s : float
-        Robot time at the move's start and its duration (s).
+    waypoints : ndarray (m + 1, 2)
+        Positions (m): the start, the corners of the route, the target.
+    start_s : float
+        Robot time at the move's start (s).
+    leg_s : ndarray (m,)
+        Duration of each leg (s).
     gain : ndarray (2, 4)
         The tracking gain used about the reference (the rest trim's).
     """
 
     node: int
-    start: FloatArray
-    target: FloatArray
+    waypoints: FloatArray
     start_s: float
-    duration_s: float
+    leg_s: FloatArray
     gain: FloatArray
+
+    @property
+    def start(self) -> FloatArray:
+        """Where the move starts (m)."""
+        return self.waypoints[0]
+
+    @property
+    def target(self) -> FloatArray:
+        """Where the move ends: the target node's start-domain centre (m)."""
+        return self.waypoints[-1]
+
+    @property
+    def duration_s(self) -> float:
+        """Duration of the whole move (s)."""
+        return float(np.sum(self.leg_s))
 
     def reference(self, time_s: float) -> PositionState:
         """The reference position state ``[x, y, x', y']`` at robot time ``time_s``."""
-        tau = float(np.clip((time_s - self.start_s) / self.duration_s, 0.0, 1.0))
+        elapsed = float(time_s) - self.start_s
+        ends = np.cumsum(self.leg_s)
+        leg = int(np.clip(np.searchsorted(ends, elapsed, side="right"), 0, len(self.leg_s) - 1))
+        begin = ends[leg] - self.leg_s[leg]
+        tau = float(np.clip((elapsed - begin) / self.leg_s[leg], 0.0, 1.0))
         phase = tau**3 * (10.0 - 15.0 * tau + 6.0 * tau**2)
-        rate = 30.0 * tau**2 * (1.0 - tau) ** 2 / self.duration_s
-        step = self.target - self.start
-        return np.concatenate([self.start + phase * step, rate * step])
+        rate = 30.0 * tau**2 * (1.0 - tau) ** 2 / self.leg_s[leg]
+        step = self.waypoints[leg + 1] - self.waypoints[leg]
+        return np.concatenate([self.waypoints[leg] + phase * step, rate * step])
 
     def lean_reference(self, time_s: float, state: PositionState) -> FloatArray:
         """``K (r(t) - s)``: the lean (roll, pitch) the tracking law asks for."""
@@ -118,6 +141,8 @@ class Approach:
         )
         self._rest_nodes = np.flatnonzero(rest[np.asarray(library.policy)])
         self._trees: dict[int, np.ndarray] = {}
+        self._route_key: int | None = None
+        self._route_field: RouteField | None = None
 
     def move(self, tree: PlanTree, time_s: float, state: PositionState) -> ApproachMove | None:
         """The approach move from ``state`` for ``tree``, or None if no reaching rest node can be approached."""
@@ -132,8 +157,12 @@ class Approach:
         for index in order:
             node = int(nodes[index])
             if self.segment_free(position, centres[index]):
-                return self._move_to(node, position, centres[index], time_s)
-        return None
+                return self._move_to(node, np.stack([position, centres[index]]), time_s)
+        route = self._routes(tree).route(position)
+        if route is None:
+            return None
+        node, waypoints = route
+        return self._move_to(node, waypoints, time_s)
 
     def can_approach(self, tree: PlanTree, positions: FloatArray) -> np.ndarray:
         """(n,) whether an approach move exists from each position (n, 2): :meth:`move` is not None, batched.
@@ -164,6 +193,8 @@ class Approach:
             free = near & np.all(self.occupancy.is_free(path), axis=1)
             found[index[rows[free]]] = True
             pending[rows[free]] = False
+        if np.any(pending):
+            found[index[pending]] = self._routes(tree).connected(positions[index[pending]])
         return found
 
     def segment_free(self, start: FloatArray, end: FloatArray) -> bool:
@@ -173,14 +204,22 @@ class Approach:
         points = np.linspace(start, end, steps)
         return bool(np.all(self.occupancy.is_free(points)))
 
-    def _move_to(self, node: int, start: FloatArray, target: FloatArray, time_s: float) -> ApproachMove:
-        length = float(np.hypot(*(target - start)))
-        duration = max(length / self.config.speed_m_s, 1.0)
+    def _move_to(self, node: int, waypoints: FloatArray, time_s: float) -> ApproachMove:
+        points = np.asarray(waypoints, dtype=float)
+        lengths = np.hypot(*np.diff(points, axis=0).T)
+        legs = np.maximum(lengths / self.config.speed_m_s, MIN_LEG_S)
         gain = self.library.instance(node).gain[0]
         return ApproachMove(
-            node=node, start=start.copy(), target=np.asarray(target, dtype=float).copy(),
-            start_s=float(time_s), duration_s=duration, gain=np.asarray(gain, dtype=float),
+            node=node, waypoints=points.copy(), start_s=float(time_s), leg_s=legs, gain=np.asarray(gain, dtype=float)
         )
+
+    def _routes(self, tree: PlanTree) -> RouteField:
+        key = id(tree)
+        if self._route_key != key or self._route_field is None:
+            nodes = self._reaching_rest_nodes(tree)
+            self._route_field = RouteField(self.occupancy, nodes, np.asarray(self.library.origin)[nodes], self)
+            self._route_key = key
+        return self._route_field
 
     def _reaching_rest_nodes(self, tree: PlanTree) -> np.ndarray:
         key = id(tree)
@@ -190,3 +229,97 @@ class Approach:
             found = self._rest_nodes[np.isfinite(cost)]
             self._trees = {key: found}  # one tree at a time: surveillance retargets replace it
         return found
+
+
+class RouteField:
+    """Shortest routes over the free cells to the nearest reaching rest node, for moves no straight line serves.
+
+    One multi-source Dijkstra (:func:`scipy.sparse.csgraph.dijkstra`) over the
+    8-connected free cells of the inflated map, from the cells of the targets'
+    centres, gives every free cell its predecessor towards the nearest target
+    (by route length). A route is simplified to the corners a straight line of
+    sight needs (each leg free in the map, checked like a straight move).
+    """
+
+    def __init__(self, occupancy: OccupancyMap, nodes: np.ndarray, centres: FloatArray, approach: Approach) -> None:
+        import scipy.sparse
+        from scipy.sparse.csgraph import dijkstra
+
+        self.occupancy = occupancy
+        self._approach = approach
+        rows, cols = occupancy.shape
+        free = ~np.asarray(occupancy.occupied)
+        ids = np.full(free.shape, -1, dtype=np.int64)
+        ids[free] = np.arange(int(free.sum()))
+        self._ids = ids
+        self._cells = np.argwhere(free)
+        heads, tails, weights = [], [], []
+        for dr, dc in ((0, 1), (1, 0), (1, 1), (1, -1)):
+            r0, r1 = max(0, -dr), rows - max(0, dr)
+            c0, c1 = max(0, -dc), cols - max(0, dc)
+            a = ids[r0:r1, c0:c1]
+            b = ids[r0 + dr : r1 + dr, c0 + dc : c1 + dc]
+            both = (a >= 0) & (b >= 0)
+            heads.append(a[both])
+            tails.append(b[both])
+            weights.append(np.full(int(both.sum()), np.hypot(dr, dc) * occupancy.resolution_m))
+        head, tail, weight = (np.concatenate(x) if x else np.zeros(0) for x in (heads, tails, weights))
+        count = self._cells.shape[0]
+        graph = scipy.sparse.coo_matrix(
+            (np.concatenate([weight, weight]), (np.concatenate([head, tail]), np.concatenate([tail, head]))),
+            shape=(count, count),
+        ).tocsr()
+        cell = occupancy.world_to_cell(np.asarray(centres, dtype=float).reshape(-1, 2))
+        inside = occupancy.is_free(np.asarray(centres, dtype=float).reshape(-1, 2))
+        source_ids = ids[cell[inside, 0], cell[inside, 1]]
+        self._node_of_source = dict(zip(source_ids.tolist(), np.asarray(nodes)[inside].tolist(), strict=True))
+        self._centre_of_source = dict(zip(source_ids.tolist(), np.asarray(centres)[inside].tolist(), strict=True))
+        if source_ids.size:
+            self._distance, self._predecessor, self._source = dijkstra(
+                graph, directed=False, indices=np.unique(source_ids), min_only=True, return_predecessors=True
+            )
+        else:
+            self._distance = np.full(count, np.inf)
+            self._predecessor = np.full(count, -9999)
+            self._source = np.full(count, -9999)
+
+    def _cell_ids(self, positions: FloatArray) -> np.ndarray:
+        positions = np.asarray(positions, dtype=float).reshape(-1, 2)
+        cell = self.occupancy.world_to_cell(positions)
+        ok = self.occupancy.is_free(positions)
+        out = np.full(positions.shape[0], -1, dtype=np.int64)
+        out[ok] = self._ids[cell[ok, 0], cell[ok, 1]]
+        return out
+
+    def connected(self, positions: FloatArray) -> np.ndarray:
+        """(n,) whether each position's free cell has a route to some target."""
+        ids = self._cell_ids(positions)
+        found = np.zeros(ids.size, dtype=bool)
+        ok = ids >= 0
+        found[ok] = np.isfinite(self._distance[ids[ok]])
+        return found
+
+    def route(self, position: FloatArray) -> tuple[int, FloatArray] | None:
+        """``(node, waypoints)`` from ``position`` to the nearest target by route, or None."""
+        (cell,) = self._cell_ids(position)
+        if cell < 0 or not np.isfinite(self._distance[cell]):
+            return None
+        chain = [int(cell)]
+        while self._predecessor[chain[-1]] >= 0:
+            chain.append(int(self._predecessor[chain[-1]]))
+        source = int(self._source[cell])
+        res = self.occupancy.resolution_m
+        ox, oy = self.occupancy.origin_xy
+        centres = np.array([(ox + (c + 0.5) * res, oy + (r + 0.5) * res) for r, c in self._cells[chain]])
+        centres[-1] = self._centre_of_source[source]
+        points = [np.asarray(position, dtype=float)]
+        at = 0
+        while at < len(centres) - 1:  # the farthest cell centre in line of sight, greedily
+            reach = at + 1
+            for ahead in range(len(centres) - 1, at, -1):
+                if self._approach.segment_free(points[-1], centres[ahead]):
+                    reach = ahead
+                    break
+            points.append(centres[reach])
+            at = reach
+        return self._node_of_source[source], np.stack(points)

@@ -74,3 +74,20 @@ def test_reach_drops_when_the_goal_is_walled_off(gated: Library, lab_tree: PlanT
     report = estimate_reach(gated, lonely, inflated, ReachConfig(samples=SAMPLES, seed=2))
     full = estimate_reach(gated, lab_tree, inflated, ReachConfig(samples=SAMPLES, seed=2))
     assert report.start_domain < full.start_domain
+
+
+def test_routes_reach_behind_obstacles_and_agree_with_connectivity(gated: Library, lab_tree: PlanTree,
+                                                                   inflated: OccupancyMap) -> None:
+    """Against scipy.ndimage.label: a free cell has a route exactly when its component holds a target centre."""
+    from scipy import ndimage
+
+    approach = Approach(gated, inflated)
+    field = approach._routes(lab_tree)
+    labels, _ = ndimage.label(~np.asarray(inflated.occupied), structure=np.ones((3, 3)))
+    targets = np.asarray(gated.origin)[approach._reaching_rest_nodes(lab_tree)]
+    cells = inflated.world_to_cell(targets)
+    good = {int(labels[r, c]) for r, c in cells if labels[r, c] > 0}
+    states = sample_region(inflated, (0.0, 0.0), SAMPLES, 9)
+    cell = inflated.world_to_cell(states[:, :2])
+    expected = np.isin(labels[cell[:, 0], cell[:, 1]], list(good))
+    np.testing.assert_array_equal(field.connected(states[:, :2]), expected)

@@ -140,12 +140,18 @@ def test_approach_target_is_the_nearest_free_reachable_rest_node(approach: Appro
              and approach.segment_free(point, centres[i])),
             None,
         )
-        assert (move.node if move is not None else None) == expected
-        if move is not None:
-            path = np.array([move.reference(move.start_s + f * move.duration_s)[:2] for f in np.linspace(0, 1, 50)])
-            assert np.all(inflated.is_free(path))
-            np.testing.assert_allclose(move.reference(move.start_s + move.duration_s), [*move.target, 0, 0],
-                                       atol=1e-12)
+        assert move is not None  # the lab's free space is connected: a straight move or a route
+        if expected is not None:
+            assert move.node == expected and len(move.waypoints) == 2
+        else:  # no straight line: a route whose every leg is free, ending at a reaching rest node
+            assert move.node in set(reaching.tolist()) and len(move.waypoints) > 2
+            np.testing.assert_allclose(move.target, np.asarray(library.origin)[move.node], atol=1e-12)
+        for a, b in zip(move.waypoints[:-1], move.waypoints[1:]):
+            assert approach.segment_free(a, b)
+        times = move.start_s + np.linspace(0.0, move.duration_s, 400)
+        path = np.array([move.reference(t)[:2] for t in times])
+        assert np.all(inflated.is_free(path))
+        np.testing.assert_allclose(move.reference(move.start_s + move.duration_s), [*move.target, 0, 0], atol=1e-12)
 
 
 def test_approach_speed_is_bounded() -> None:
@@ -153,10 +159,11 @@ def test_approach_speed_is_bounded() -> None:
     assert config.speed_m_s <= 0.5
     from ballbotnav.navigation.approach import MIN_JERK_PEAK_SPEED, ApproachMove
 
-    move = ApproachMove(node=0, start=np.zeros(2), target=np.array([1.0, 0.0]), start_s=0.0, duration_s=10.0,
-                        gain=np.zeros((2, 4)))
-    speeds = [abs(move.reference(t)[2]) for t in np.linspace(0, 10, 1001)]
+    move = ApproachMove(node=0, waypoints=np.array([[0.0, 0.0], [1.0, 0.0], [1.0, 0.5]]), start_s=0.0,
+                        leg_s=np.array([10.0, 5.0]), gain=np.zeros((2, 4)))
+    speeds = np.array([np.hypot(*move.reference(t)[2:]) for t in np.linspace(0, 15, 3001)])
     assert max(speeds) == pytest.approx(MIN_JERK_PEAK_SPEED * 0.1, rel=1e-3)
+    np.testing.assert_allclose(move.reference(10.0), [1.0, 0.0, 0.0, 0.0], atol=1e-12)  # at rest at the corner
 
 
 @pytest.mark.slow
