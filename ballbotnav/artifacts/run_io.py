@@ -7,7 +7,11 @@ appending and flushing every few ticks, so the file is readable up to the last
 flush whatever happens to the writer. When the run ends the outcome is
 recorded and the file is renamed to ``NAME`` (atomically: an earlier ``NAME``
 is replaced only by a complete log). A killed run leaves ``NAME.partial``
-with outcome ``running``.
+with outcome ``running``; a new run refuses to start while a ``NAME.partial``
+exists (it may be another run's, still writing, or the only record of a
+killed one). A file-system fault while logging (disk full, I/O error)
+removes ``NAME.partial`` and raises a one-line ArtifactError; an earlier
+``NAME`` is never touched. Every dataset carries Fletcher-32 checksums.
 """
 
 from __future__ import annotations
@@ -15,9 +19,10 @@ from __future__ import annotations
 import contextlib
 import dataclasses
 import datetime as _dt
+import hashlib
 import json
 import os
-from collections.abc import Sequence
+from collections.abc import Iterator, Sequence
 from pathlib import Path
 from typing import Any
 
@@ -28,12 +33,16 @@ from ballbotnav import __version__
 from ballbotnav.artifacts.schema import SCHEMA_VERSION
 from ballbotnav.artifacts.store import Artifact, InputRecord, text_sha256
 from ballbotnav.errors import ArtifactError
+from ballbotnav.paths import check_target, write_failure
 from ballbotnav.types import FULL_COLUMNS
 
 PARTIAL_SUFFIX = ".partial"
 RUNNING = "running"
 EVENT_DTYPE = np.dtype([("time_s", "f8"), ("kind", "S24"), ("node", "i8"), ("reason", "S200")])
 _CHUNK = 256
+NAME_MAX_BYTES = 255
+"""Longest file name (bytes) of the common Linux, macOS and Windows file systems."""
+_PARTIAL_HASH_CHARS = 12
 
 
 class RunLogWriter:
@@ -60,15 +69,27 @@ class RunLogWriter:
         inputs: Sequence[InputRecord] = (),
         flush_every: int = 50,
     ) -> None:
-        self.path = Path(path)
-        if not self.path.parent.is_dir():
-            raise ArtifactError(f"{self.path}: folder {self.path.parent} does not exist")
-        self.partial = self.path.with_name(self.path.name + PARTIAL_SUFFIX)
+        self.path = check_target(path)
+        self.partial = partial_path(self.path)
         self._flush_every = max(int(flush_every), 1)
         self._ticks: list[tuple[float, np.ndarray, np.ndarray, int]] = []
         self._events: list[tuple[float, str, int, str]] = []
         self._count = 0
-        self._file = h5py.File(self.partial, "w", libver="latest")
+        if os.path.lexists(self.partial):
+            raise ArtifactError(
+                f"{self.partial}: exists — the log of another run (still running, or killed: see it with "
+                "'ballbotnav inspect'); move or delete it, or write this run to another file"
+            )
+        try:
+            self._file = h5py.File(self.partial, "w-", libver="latest")
+        except FileExistsError:
+            raise ArtifactError(f"{self.partial}: exists — another run is writing it") from None
+        except OSError as exc:
+            raise write_failure(self.path, exc) from None
+        with self._faults():
+            self._start(driver, config_yaml, inputs)
+
+    def _start(self, driver: str, config_yaml: str, inputs: Sequence[InputRecord]) -> None:
         attrs = self._file.attrs
         attrs["kind"] = "run"
         attrs["schema_version"] = SCHEMA_VERSION
@@ -87,13 +108,35 @@ class RunLogWriter:
             "policy": self._create("policy", (), "i8", "index", None),
         }
         self._event_set = self._file.create_dataset(
-            "events", shape=(0,), maxshape=(None,), dtype=EVENT_DTYPE, chunks=(64,)
+            "events", shape=(0,), maxshape=(None,), dtype=EVENT_DTYPE, chunks=(64,), fletcher32=True
         )
         self._event_set.attrs["units"] = "s, 1, index, 1 (fields time_s, kind, node, reason)"
         self._file.swmr_mode = True
 
+    @contextlib.contextmanager
+    def _faults(self) -> Iterator[None]:
+        """On a file-system fault: close the log, remove it and raise a one-line ArtifactError."""
+        try:
+            yield
+        except (OSError, RuntimeError) as exc:
+            self._discard()
+            reason = exc if isinstance(exc, OSError) else OSError(None, " ".join(str(exc).split())[:200])
+            raise write_failure(self.path, reason) from None
+
+    def _discard(self) -> None:
+        # Emptying the file first frees the space HDF5 needs to close it cleanly on a full disk
+        # (closing a file whose flush keeps failing crashes the library at exit).
+        with contextlib.suppress(OSError):
+            os.truncate(self.partial, 0)
+        with contextlib.suppress(Exception):
+            self._file.close()
+        with contextlib.suppress(OSError):
+            self.partial.unlink()
+
     def _create(self, name: str, tail: tuple[int, ...], dtype: str, units: str, columns: Sequence[str] | None) -> Any:
-        dset = self._file.create_dataset(name, shape=(0, *tail), maxshape=(None, *tail), dtype=dtype, chunks=(_CHUNK, *tail))
+        dset = self._file.create_dataset(
+            name, shape=(0, *tail), maxshape=(None, *tail), dtype=dtype, chunks=(_CHUNK, *tail), fletcher32=True
+        )
         dset.attrs["units"] = units
         if columns is not None:
             dset.attrs["columns"] = json.dumps(list(columns))
@@ -110,7 +153,18 @@ class RunLogWriter:
         self._events.append((float(time_s), kind, int(node), reason))
 
     def flush(self) -> None:
-        """Append what is buffered and flush it to disk."""
+        """Append what is buffered and flush it to disk.
+
+        Raises
+        ------
+        ArtifactError
+            On a file-system fault (disk full, I/O error, ...); the log is
+            removed, the run's previous ``NAME`` is left as it was.
+        """
+        with self._faults():
+            self._flush()
+
+    def _flush(self) -> None:
         if self._ticks:
             n = len(self._ticks)
             start = self._count
@@ -139,15 +193,18 @@ class RunLogWriter:
     def finish(self, outcome: str, message: str = "", **attrs: Any) -> Path:
         """Record the outcome, close the log and rename it to its final name; returns that name."""
         self.flush()
-        self._file.close()
-        with h5py.File(self.partial, "r+") as handle:
+        with self._faults():
+            self._file.close()
+            self._file = h5py.File(self.partial, "r+")
+            handle = self._file
             handle.attrs["outcome"] = outcome
             handle.attrs["message"] = message
             for key, value in attrs.items():
                 handle.attrs[key] = value
-        with open(self.partial, "rb") as synced:
-            os.fsync(synced.fileno())
-        os.replace(self.partial, self.path)
+            handle.close()
+            with open(self.partial, "rb") as synced:
+                os.fsync(synced.fileno())
+            os.replace(self.partial, self.path)
         return self.path
 
     def abort(self) -> None:
@@ -156,6 +213,21 @@ class RunLogWriter:
             self.flush()
         with contextlib.suppress(Exception):
             self._file.close()
+
+
+def partial_path(path: Path) -> Path:
+    """Where the log of ``path`` is streamed: ``NAME.partial``, shortened if that name would be too long.
+
+    A ``NAME`` too long to take the suffix keeps its first characters and a
+    hash of the whole name: ``NAM~HASH.partial``.
+    """
+    name = path.name
+    if len((name + PARTIAL_SUFFIX).encode("utf-8", "surrogateescape")) <= NAME_MAX_BYTES:
+        return path.with_name(name + PARTIAL_SUFFIX)
+    digest = hashlib.sha256(name.encode("utf-8", "surrogateescape")).hexdigest()[:_PARTIAL_HASH_CHARS]
+    keep = NAME_MAX_BYTES - len(PARTIAL_SUFFIX) - len(digest) - 1
+    head = name.encode("utf-8", "surrogateescape")[:keep].decode("utf-8", "ignore")
+    return path.with_name(f"{head}~{digest}{PARTIAL_SUFFIX}")
 
 
 def read_events(artifact: Artifact) -> list[tuple[float, str, int, str]]:

@@ -4,9 +4,14 @@ This package is the only place that imports h5py. Writing goes to a hidden
 temporary file beside the target, which is flushed, synced and renamed over the
 target only when the whole artifact is complete; a failure or an interrupt
 (``KeyboardInterrupt``, ``SIGTERM`` turned into one) removes the temporary file,
-and a ``SIGKILL`` leaves at most a hidden ``.NAME.tmp-*`` file that the next
-write to the same target removes. The file that was at the target before is
-never touched until the rename.
+and a ``SIGKILL`` leaves at most a hidden ``.tmp-HASH-PID-RANDOM`` file (HASH:
+of the target's name, so that any legal name works) that the next write to
+the same target removes. The file that was at the target before is never
+touched until the rename. A file-system fault while writing (read-only,
+full, I/O error, permission, name too long) closes every HDF5 object, removes
+the temporary file and raises a one-line :class:`ArtifactError` naming the
+target. Every chunkable dataset carries a Fletcher-32 checksum, so a flipped
+bit in its data is a :class:`CorruptArtifactError` on read.
 
 Reading checks, in order, that the file exists, is non-empty, is HDF5, is a
 ballbotnav artifact, is of the expected kind and is not of a newer schema.
@@ -19,7 +24,6 @@ import datetime as _dt
 import hashlib
 import json
 import os
-import secrets
 from collections.abc import Iterator, Sequence
 from dataclasses import dataclass
 from pathlib import Path
@@ -30,6 +34,7 @@ import numpy as np
 
 from ballbotnav import __version__
 from ballbotnav.artifacts.schema import KINDS, SCHEMA_VERSION
+from ballbotnav.paths import check_target, temporaries_of, temporary_sibling, write_failure
 from ballbotnav.errors import (
     ArtifactError,
     CorruptArtifactError,
@@ -40,6 +45,8 @@ from ballbotnav.errors import (
 
 _HDF5_SIGNATURE = b"\x89HDF\r\n\x1a\n"
 _HASH_CHUNK = 1 << 20
+_NEW_FILE_MODE = 0o666
+"""Permissions of a new artifact before the umask, as ``open(path, "w")`` gives."""
 
 
 @dataclass(frozen=True)
@@ -99,8 +106,9 @@ class ArtifactWriter:
     Obtain one from :func:`write_artifact`; every dataset must say its units.
     """
 
-    def __init__(self, handle: h5py.File) -> None:
+    def __init__(self, handle: h5py.File, target: Path | None = None) -> None:
         self._file = handle
+        self._target = Path(handle.filename) if target is None else target
 
     def dataset(
         self,
@@ -126,14 +134,22 @@ class ArtifactWriter:
         compress
             Store gzip-compressed and chunked (for large arrays).
         """
-        array = np.asarray(data)
+        with _write_faults(self._target):
+            self._dataset(name, np.asarray(data), units=units, columns=columns, compress=compress)
+
+    def _dataset(
+        self, name: str, array: np.ndarray, *, units: str, columns: Sequence[str] | None, compress: bool
+    ) -> None:
+        checked = _checksum_options(array)
         if array.dtype.kind in ("U", "O"):
             array = np.asarray(array, dtype=object)
             dset = self._file.create_dataset(name, data=array, dtype=h5py.string_dtype())
         elif compress and array.size > 0:
-            dset = self._file.create_dataset(name, data=array, compression="gzip", compression_opts=4, shuffle=True)
+            dset = self._file.create_dataset(
+                name, data=array, compression="gzip", compression_opts=4, shuffle=True, **checked
+            )
         else:
-            dset = self._file.create_dataset(name, data=array)
+            dset = self._file.create_dataset(name, data=array, **checked)
         dset.attrs["units"] = units
         if columns is not None:
             columns = tuple(columns)
@@ -143,9 +159,22 @@ class ArtifactWriter:
 
     def attrs(self, group: str = "/", **values: Any) -> None:
         """Set attributes on a group (created if needed); values are stored natively or as JSON."""
-        target = self._file.require_group(group) if group != "/" else self._file
-        for key, value in values.items():
-            target.attrs[key] = _to_attr(value)
+        with _write_faults(self._target):
+            target = self._file.require_group(group) if group != "/" else self._file
+            for key, value in values.items():
+                target.attrs[key] = _to_attr(value)
+
+
+def _checksum_options(array: np.ndarray) -> dict[str, Any]:
+    """Chunked storage with a Fletcher-32 checksum per chunk, for every dataset HDF5 can chunk.
+
+    Scalars and empty arrays cannot be chunked and variable-length strings
+    take no filters: those are stored unchecked; every other dataset is
+    checked on every read.
+    """
+    if array.ndim == 0 or array.size == 0:
+        return {}
+    return {"chunks": True, "fletcher32": True}
 
 
 def _to_attr(value: Any) -> Any:
@@ -164,11 +193,7 @@ def _is_numeric_sequence(value: Any) -> bool:
 
 def _remove_stale_temporaries(target: Path) -> None:
     """Delete temporaries of ``target`` left by writers that no longer run."""
-    for candidate in target.parent.glob(f".{target.name}.tmp-*"):
-        try:
-            pid = int(candidate.name.rsplit(".tmp-", 1)[1].split("-", 1)[0])
-        except (IndexError, ValueError):
-            continue
+    for candidate, pid in temporaries_of(target):
         if pid == os.getpid() or _process_alive(pid):
             continue
         with contextlib.suppress(OSError):
@@ -211,15 +236,15 @@ def write_artifact(
     """
     if kind not in KINDS:
         raise ValueError(f"unknown artifact kind {kind!r}")
-    target = Path(path)
-    if not target.parent.is_dir():
-        raise ArtifactError(f"{target}: folder {target.parent} does not exist")
-    if target.is_dir():
-        raise ArtifactError(f"{target}: is a folder, not a file name")
+    target = check_target(path)
     _remove_stale_temporaries(target)
-    temporary = target.with_name(f".{target.name}.tmp-{os.getpid()}-{secrets.token_hex(4)}")
+    temporary = temporary_sibling(target)
+    handle: h5py.File | None = None
     try:
-        with h5py.File(temporary, "w", libver="latest") as handle:
+        with _write_faults(target):
+            # Built in memory, written by plain file I/O: HDF5 swallows some write errors
+            # (ENOSPC while closing), and can crash on a full disk; Python's writes report every one.
+            handle = h5py.File(temporary, "w", libver="latest", driver="core", backing_store=False)
             handle.attrs["kind"] = kind
             handle.attrs["schema_version"] = SCHEMA_VERSION
             handle.attrs["ballbotnav_version"] = __version__
@@ -227,16 +252,54 @@ def write_artifact(
             handle.attrs["config_yaml"] = config_yaml
             handle.attrs["config_sha256"] = text_sha256(config_yaml)
             handle.attrs["inputs"] = json.dumps([record.to_json() for record in inputs])
-            yield ArtifactWriter(handle)
+        yield ArtifactWriter(handle, target)
+        with _write_faults(target):
             handle.flush()
-        with open(temporary, "rb") as synced:
-            os.fsync(synced.fileno())
-        os.replace(temporary, target)
+            image = handle.id.get_file_image()
+            handle.close()
+            handle = None
+            _write_file(temporary, image)
+            os.replace(temporary, target)
         _fsync_folder(target.parent)
     except BaseException:
-        with contextlib.suppress(OSError):
-            temporary.unlink()
+        discard_temporary(handle, temporary)
         raise
+
+
+def _write_file(path: Path, data: bytes) -> None:
+    """Create ``path`` (it must not exist), write ``data`` and sync it to disk."""
+    descriptor = os.open(path, os.O_WRONLY | os.O_CREAT | os.O_EXCL, _NEW_FILE_MODE)
+    try:
+        view = memoryview(data)
+        while view:
+            view = view[os.write(descriptor, view) :]
+        os.fsync(descriptor)
+    finally:
+        os.close(descriptor)
+
+
+@contextlib.contextmanager
+def _write_faults(target: Path) -> Iterator[None]:
+    """Turn a file-system fault (HDF5 reports some as RuntimeError) into a one-line ArtifactError."""
+    try:
+        yield
+    except OSError as exc:
+        raise write_failure(target, exc) from None
+    except RuntimeError as exc:
+        raise write_failure(target, OSError(None, " ".join(str(exc).split())[:200])) from None
+
+
+def discard_temporary(handle: h5py.File | None, temporary: Path) -> None:
+    """Close a failed writer's HDF5 file (every object in it) and remove its temporary file.
+
+    Closing first matters: removing the file under an open HDF5 handle on a
+    full disk lets the library write to freed pages, or crash.
+    """
+    if handle is not None:
+        with contextlib.suppress(Exception):
+            handle.close()
+    with contextlib.suppress(OSError):
+        temporary.unlink()
 
 
 def _fsync_folder(folder: Path) -> None:

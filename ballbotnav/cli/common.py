@@ -12,7 +12,7 @@ import typer
 from rich.console import Console
 from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn
 
-from ballbotnav.errors import ArtifactError
+from ballbotnav.paths import check_target
 from ballbotnav.stages.settings import Config, load_config
 from ballbotnav.types import ProgressCallback
 
@@ -34,13 +34,18 @@ def config_from(path: Path | None) -> Config:
     return load_config(path)
 
 
-def check_output(path: Path) -> Path:
-    """Refuse an output path whose folder does not exist, before any work is done."""
-    if path.is_dir():
-        raise ArtifactError(f"{path}: is a folder; give a file name for the artifact")
-    if not path.parent.exists():
-        raise ArtifactError(f"{path}: folder {path.parent} does not exist")
-    return path
+def check_output(path: Path, *inputs: Path | None) -> Path:
+    """Refuse an output path before any work is done (see :func:`ballbotnav.paths.check_target`).
+
+    Parameters
+    ----------
+    path
+        The file the command will write.
+    inputs
+        Every file the command reads (artifacts, config, map, task; None is
+        skipped): the output may not be one of them under any name.
+    """
+    return check_target(path, inputs)
 
 
 @contextlib.contextmanager

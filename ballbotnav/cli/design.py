@@ -35,7 +35,7 @@ def design_primitives_command(
 ) -> None:
     """Design the motion primitives of the palette with the optimal shape trajectory planner."""
     settings = config_from(config)
-    check_output(output)
+    check_output(output, config)
     started = time.perf_counter()
     with progress_bar(progress) as report:
         primitives = design_primitives.run(settings, report, workers=workers)

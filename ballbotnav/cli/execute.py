@@ -20,6 +20,7 @@ from ballbotnav.cli.common import ConfigOption, JsonOption, check_output, config
 from ballbotnav.errors import ConfigError
 from ballbotnav.navigation.driver import Driver
 from ballbotnav.navigation.execution import RunResult, TickRecord, frozen_heap
+from ballbotnav.navigation.planning import Planner
 from ballbotnav.stages import execute as execute_stage
 from ballbotnav.stages import plan as plan_stage
 from ballbotnav.stages.settings import Config, sections_yaml
@@ -50,6 +51,7 @@ def simulate_command(
 ) -> None:
     """Execute the tree (or a surveillance task) on the simulated robot, as fast as the computer allows."""
     settings = config_from(config)
+    check_output(output, config)
     settings = dataclasses.replace(settings, sim=dataclasses.replace(settings.sim, real_time=False))
     _execute(settings, tree, "sim", start, push, drag, None, output, json, task)
 
@@ -68,6 +70,7 @@ def run_command(
 ) -> None:
     """Execute the tree (or a surveillance task) in real time on the simulated or a serial-connected robot."""
     settings = config_from(config)
+    check_output(output, config)
     if driver == "sim":
         settings = dataclasses.replace(settings, sim=dataclasses.replace(settings.sim, real_time=True))
     elif start is not None or push or drag:
@@ -87,14 +90,21 @@ def _execute(
     as_json: bool,
     task_path: Path | None = None,
 ) -> None:
-    check_output(output)
+    check_output(output, tree_path, task_path)
     task = None if task_path is None else execute_stage.load_task(task_path)
-    tree, tree_artifact = load_tree(tree_path)
-    graph, graph_artifact = load_graph(upstream_path(tree_artifact, "graph"))
-    library, occupancy, _ = load_library(upstream_path(graph_artifact, "library"))
     forces = [execute_stage.parse_force(text, "push") for text in push or ()]
     forces += [execute_stage.parse_force(text, "drag") for text in drag or ()]
-    robot = _driver(settings, driver_name, start, forces, port)
+    tree, tree_artifact = load_tree(tree_path)
+    graph_path = upstream_path(tree_artifact, "graph")
+    check_output(output, graph_path)
+    graph, graph_artifact = load_graph(graph_path)
+    library_path = upstream_path(graph_artifact, "library")
+    check_output(output, library_path)
+    library, occupancy, _ = load_library(library_path)
+    planner = plan_stage.planner(settings, library, graph, occupancy)
+    if task is not None:
+        execute_stage.check_task(planner, task)  # every goal, before the run log is opened
+    robot = _driver(settings, driver_name, start, forces, port, planner)
     sections = execute_stage.SECTIONS if driver_name == "sim" else execute_stage.SERIAL_SECTIONS
     log = RunLogWriter(
         output,
@@ -115,7 +125,6 @@ def _execute(
             if task is None:
                 result = execute_stage.supervise(settings, library, tree, robot, on_tick=record)
             else:
-                planner = plan_stage.planner(settings, library, graph, occupancy)
                 result = execute_stage.patrol(settings, planner, task, robot, on_tick=record)
     except BaseException:
         log.abort()
@@ -132,7 +141,7 @@ def _execute(
 
 
 def _driver(
-    settings: Config, name: str, start: str | None, forces: list[ScriptedForce], port: str | None
+    settings: Config, name: str, start: str | None, forces: list[ScriptedForce], port: str | None, planner: Planner
 ) -> Driver:
     if name == "serial":
         from ballbotnav.drivers.serial_driver import SerialDriver
@@ -142,6 +151,7 @@ def _driver(
     if start is None:
         raise ConfigError("--start X,Y is needed to place the simulated robot")
     state = plan_stage.parse_state(start, "--start")
+    planner.check_start(state)
     return execute_stage.sim_driver(settings, state, forces)
 
 

@@ -40,7 +40,7 @@ def instantiate_command(
 ) -> None:
     """Tile the verified policies over a map into a library, refining the grid for coverage."""
     settings = config_from(config)
-    check_output(output)
+    check_output(output, verified, config, *library_stage.map_files(map_path))
     policies, source = load_policies(verified, kinds=("verified",))
     design = sections_from_yaml(source.provenance.config_yaml, source=f"{verified} (recorded config)")
     occupancy = library_stage.read_map(map_path, resolution)
@@ -87,9 +87,9 @@ def graph_command(
 ) -> None:
     """Link the library's instances by the gracefully-prepares relation (CSR; GraphML on request)."""
     settings = config_from(config)
-    check_output(output)
+    check_output(output, library_path, config)
     if graphml is not None:
-        check_output(graphml)
+        check_output(graphml, library_path, config, output)
     library, _, source = load_library(library_path)
     started = time.perf_counter()
     graph = library_stage.run_graph(settings, library)

@@ -43,9 +43,11 @@ def plan_command(
     else:
         raise GoalError("no goal: give --goal X,Y[,VX,VY] or plan.goal in the config")
     start_state = None if start is None else plan_stage.parse_state(start, "--start")
-    check_output(output)
+    check_output(output, graph_path, config)
     graph, graph_artifact = load_graph(graph_path)
-    library, occupancy, _ = load_library(upstream_path(graph_artifact, "library"))
+    library_path = upstream_path(graph_artifact, "library")
+    check_output(output, library_path)
+    library, occupancy, _ = load_library(library_path)
     planner = plan_stage.planner(settings, library, graph, occupancy)
     started = time.perf_counter()
     if start_state is None:

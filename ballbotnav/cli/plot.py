@@ -22,6 +22,6 @@ def plot(
 ) -> None:
     """Draw the figure of an artifact: primitives, domains, library, tree, run, body angles or an animation."""
     target = output if output is not None else artifact.with_suffix(".png")
-    check_output(target)
+    check_output(target, artifact)
     written = figure_of(artifact, target, kind, policy)
     typer.echo(f"{artifact} -> {written}")

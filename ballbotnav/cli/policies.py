@@ -39,7 +39,7 @@ def synthesize_policies_command(
 ) -> None:
     """Time-varying LQR tracking laws and domains for every primitive."""
     settings = config_from(config)
-    check_output(output)
+    check_output(output, primitives, config)
     palette, source = load_primitives(primitives)
     design = sections_from_yaml(source.provenance.config_yaml, source=f"{primitives} (recorded config)")
     settings = synthesize_policies.design_config(settings, design, source=config)
@@ -91,7 +91,7 @@ def verify_command(
     settings = config_from(config)
     if workers is not None:
         settings = override(settings, "verification.workers", workers, source="--workers")
-    check_output(output)
+    check_output(output, policies, config)
     policy_set, source = load_policies(policies, kinds=("policies",))
     design = sections_from_yaml(source.provenance.config_yaml, source=f"{policies} (recorded config)")
     settings = verify.plant_config(settings, design)

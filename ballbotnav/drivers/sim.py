@@ -41,6 +41,16 @@ FALLEN_LEAN_RAD = math.radians(45.0)
 _TIME_TOL = 1e-9
 
 
+MAX_FORCE_N = 1000.0
+"""Largest scripted force component (N): ten times what topples the robot, far beyond any test."""
+
+MAX_FORCE_START_S = 86_400.0
+"""Latest start of a scripted force (s of robot time): one day."""
+
+MAX_FORCE_DURATION_S = 3_600.0
+"""Longest scripted force (s)."""
+
+
 @dataclasses.dataclass(frozen=True)
 class ScriptedForce:
     """A horizontal force on the body centre of mass over an interval: a push or a drag.
@@ -52,10 +62,14 @@ class ScriptedForce:
     """
 
     kind: Literal["push", "drag"] = setting("push", doc="'push' (short shove) or 'drag' (longer pull); a label")
-    start_s: float = setting(0.0, unit="s", ge=0.0, doc="when the force starts (robot clock)")
-    duration_s: float = setting(0.2, unit="s", gt=0.0, doc="total duration, ramps included")
-    force_xy: tuple[float, float] = setting((0.0, 0.0), unit="N", doc="[F_x, F_y] at full strength")
-    ramp_s: float = setting(0.0, unit="s", ge=0.0, doc="rise and fall time (0: a step)")
+    start_s: float = setting(0.0, unit="s", ge=0.0, le=MAX_FORCE_START_S, doc="when the force starts (robot clock)")
+    duration_s: float = setting(
+        0.2, unit="s", gt=0.0, le=MAX_FORCE_DURATION_S, doc="total duration, ramps included"
+    )
+    force_xy: tuple[float, float] = setting(
+        (0.0, 0.0), unit="N", ge=-MAX_FORCE_N, le=MAX_FORCE_N, doc="[F_x, F_y] at full strength"
+    )
+    ramp_s: float = setting(0.0, unit="s", ge=0.0, le=MAX_FORCE_DURATION_S, doc="rise and fall time (0: a step)")
 
     def __post_init__(self) -> None:
         if 2.0 * self.ramp_s > self.duration_s:

@@ -382,7 +382,19 @@ class Planner:
         distance = np.linalg.norm(error[inside], axis=1)
         return int(candidates[np.flatnonzero(distance == distance.min()).min()])
 
-    def _check_on_map(self, state: PositionState) -> None:
+    def check_start(self, start: ArrayLike) -> PositionState:
+        """A start state of a run, checked like a goal: on the map and clear of the inflated obstacles.
+
+        Raises
+        ------
+        GoalError
+            If the start is malformed, outside the map or inside an obstacle.
+        """
+        state = as_goal_state(start, "start")
+        self._check_on_map(state, "start")
+        return state
+
+    def _check_on_map(self, state: PositionState, what: str = "goal") -> None:
         occupancy = self.occupancy
         if occupancy is None:
             return
@@ -390,13 +402,13 @@ class Planner:
         if not bool(occupancy.contains(state[:2])):
             x0, x1, y0, y1 = occupancy.extent
             raise GoalError(
-                f"goal {_format(state)} is outside {name} (x in [{x0:g}, {x1:g}] m, y in [{y0:g}, {y1:g}] m)"
+                f"{what} {_format(state)} is outside {name} (x in [{x0:g}, {x1:g}] m, y in [{y0:g}, {y1:g}] m)"
             )
         radius = float(self.footprint_radius_m)
         extra = max(radius - occupancy.inflation_radius_m, 0.0)
         if not bool(occupancy.is_free(state[:2])) or not footprint_clear(occupancy, state[:2], extra):
             raise GoalError(
-                f"goal {_format(state)} is inside an obstacle of {name} inflated by the footprint radius {radius:g} m"
+                f"{what} {_format(state)} is inside an obstacle of {name} inflated by the footprint radius {radius:g} m"
             )
 
     # ------------------------------------------------------------------ plans

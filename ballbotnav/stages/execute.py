@@ -20,10 +20,13 @@ from ballbotnav.navigation.driver import Driver
 from ballbotnav.navigation.execution import ExecutionConfig, RunResult, TickRecord, execute
 from ballbotnav.navigation.library import Library
 from ballbotnav.navigation.planning import Planner, PlanTree
-from ballbotnav.navigation.surveillance import SurveillanceTask, run_surveillance
+from ballbotnav.navigation.surveillance import SurveillanceMission, SurveillanceTask, run_surveillance
 from ballbotnav.navigation.supervisor import Supervisor, SupervisorConfig
 from ballbotnav.stages.settings import Config
 from ballbotnav.types import FloatArray
+
+_SHOWN_CHARS = 60
+"""Characters of a bad command-line value repeated in its error message."""
 
 SECTIONS = ("model", "balancing", "supervisor", "execution", "sim")
 SERIAL_SECTIONS = ("supervisor", "execution", "serial")
@@ -35,7 +38,9 @@ def parse_force(text: str, kind: str = "push") -> ScriptedForce:
     Raises
     ------
     ConfigError
-        If the text does not have that form or a value is not a number.
+        If the text does not have that form, a value is not a finite number,
+        the start is negative, the duration not positive, or a force
+        component beyond ±``MAX_FORCE_N`` (:mod:`ballbotnav.drivers.sim`).
     """
     parts = text.split(":")
     try:
@@ -44,9 +49,11 @@ def parse_force(text: str, kind: str = "push") -> ScriptedForce:
         start = float(parts[0])
         fx, fy = (float(v) for v in parts[1].split(","))
         duration = float(parts[2])
-        return ScriptedForce(kind=kind, start_s=start, duration_s=duration, force_xy=(fx, fy))  # type: ignore[arg-type]
     except ValueError:
-        raise ConfigError(f"--{kind} '{text}': expected T:FX,FY:DURATION (s, N, N, s), e.g. 3:0,40:0.3") from None
+        shown = text if len(text) <= _SHOWN_CHARS else text[:_SHOWN_CHARS] + "..."
+        raise ConfigError(f"--{kind} '{shown}': expected T:FX,FY:DURATION (s, N, N, s), e.g. 3:0,40:0.3") from None
+    fields = {"kind": kind, "start_s": start, "duration_s": duration, "force_xy": [fx, fy]}
+    return parse_section(ScriptedForce, fields, source=f"--{kind} '{text[:_SHOWN_CHARS]}'")
 
 
 def sim_driver(config: Config, start: FloatArray, forces: Sequence[ScriptedForce] = ()) -> SimDriver:
@@ -76,6 +83,17 @@ def load_task(path: Path) -> SurveillanceTask:
     return parse_section(SurveillanceTask, data["surveillance"], source=str(path), path="surveillance")
 
 
+def check_task(planner: Planner, task: SurveillanceTask) -> None:
+    """Check every goal of a surveillance task (on the map, in a trim's goal domain) before a run starts.
+
+    Raises
+    ------
+    GoalError
+        Naming the first goal that cannot be used.
+    """
+    SurveillanceMission(planner, task)
+
+
 def patrol(
     config: Config,
     planner: Planner,
@@ -102,4 +120,4 @@ def supervise(
     return execute(driver, supervisor, config=config.execution, on_tick=on_tick, stop=stop)
 
 
-__all__ = ["ExecutionConfig", "SupervisorConfig", "load_task", "parse_force", "patrol", "sim_driver", "supervise"]
+__all__ = ["ExecutionConfig", "SupervisorConfig", "check_task", "load_task", "parse_force", "patrol", "sim_driver", "supervise"]

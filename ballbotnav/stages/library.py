@@ -5,10 +5,10 @@ from __future__ import annotations
 import dataclasses
 from pathlib import Path
 
-from ballbotnav.errors import ConfigError
+from ballbotnav.errors import ConfigError, MapError
 from ballbotnav.navigation.graph import PolicyGraph, build_graph
 from ballbotnav.navigation.library import Library, instantiate
-from ballbotnav.navigation.maps import load_map
+from ballbotnav.navigation.maps import YAML_SUFFIXES, load_map, read_map_metadata
 from ballbotnav.navigation.occupancy import OccupancyMap
 from ballbotnav.policies.policy import PolicySet
 from ballbotnav.stages.settings import Config
@@ -27,6 +27,19 @@ def read_map(path: str | Path, resolution_m: float | None = None) -> OccupancyMa
         On a missing, malformed or unusable map (one line naming the file and the problem).
     """
     return load_map(path, resolution_m=resolution_m)
+
+
+def map_files(path: Path) -> tuple[Path, ...]:
+    """The files a map consists of: the YAML file and the image it names, or the bare image.
+
+    A YAML file that cannot be read gives just itself (loading it reports the problem).
+    """
+    if path.suffix.lower() not in YAML_SUFFIXES:
+        return (path,)
+    try:
+        return (path, read_map_metadata(path).image)
+    except MapError:
+        return (path,)
 
 
 def with_design_model(user: Config, design: Config, *, source: Path | None) -> Config:

@@ -130,7 +130,7 @@ def test_killed_writer_never_damages_the_previous_file(tmp_path: Path, signum: i
     if signum == signal.SIGINT:
         assert leftovers == []  # the writer cleaned up after itself
     else:
-        assert all(name.startswith(".tree.h5.tmp-") for name in leftovers)
+        assert all(name.startswith(".tmp-") for name in leftovers)
         write_tree(path)  # the next write removes the dead writer's temporary
         assert [p.name for p in tmp_path.iterdir()] == ["tree.h5"]
 
