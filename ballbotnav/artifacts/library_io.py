@@ -13,6 +13,7 @@ from pathlib import Path
 
 import numpy as np
 
+from ballbotnav.artifacts import fields
 from ballbotnav.artifacts.policies_io import read_policy_set, write_policy_set
 from ballbotnav.artifacts.store import Artifact, InputRecord, open_artifact, write_artifact
 from ballbotnav.artifacts.validate import require_fresh_inputs
@@ -22,6 +23,8 @@ from ballbotnav.navigation.library import IterationReport, Library
 from ballbotnav.navigation.occupancy import OccupancyMap
 from ballbotnav.types import POSITION_COLUMNS
 
+_GRAPH_WEIGHTS = ("node_duration_s", "node_length_m")
+"""The per-node edge weights of a graph (finite, >= 0: Dijkstra's precondition)."""
 _HISTORY_COLUMNS = ("iteration", "grid_spacing_m", "grid_points", "tested", "instances", "coverage", "seconds")
 
 
@@ -61,6 +64,7 @@ def save_library(
         )
 
 
+@fields.reader
 def read_library(artifact: Artifact) -> Library:
     """The :class:`Library` stored in an open ``library`` artifact."""
     policies = read_policy_set(artifact)
@@ -91,10 +95,13 @@ def read_library(artifact: Artifact) -> Library:
             iterations=int(artifact.attr("/", "iterations")),
             history=history,
         )
+    except ArtifactError:
+        raise
     except ValueError as exc:
         raise ArtifactError(f"{artifact.path}: {exc}") from None
 
 
+@fields.reader
 def read_library_map(artifact: Artifact) -> OccupancyMap:
     """The (uninflated) map a library was instantiated on, as stored in it."""
     attrs = artifact.attrs("map")
@@ -105,6 +112,8 @@ def read_library_map(artifact: Artifact) -> OccupancyMap:
             tuple(float(v) for v in attrs["origin_xy"]),  # type: ignore[arg-type]
             source=str(attrs.get("source", "")),
         )
+    except ArtifactError:
+        raise
     except (KeyError, ValueError) as exc:
         raise ArtifactError(f"{artifact.path}: stored map is unusable: {exc}") from None
     return dataclasses.replace(occupancy, sha256=str(attrs.get("sha256", occupancy.sha256)))
@@ -122,18 +131,27 @@ def save_graph(
         out.dataset("node_length_m", graph.node_length_m, units="m")
 
 
+@fields.reader
 def read_graph(artifact: Artifact) -> PolicyGraph:
     """The :class:`PolicyGraph` stored in an open ``graph`` artifact."""
+    path = artifact.path
+    weights = {name: fields.finite(path, name, artifact.read(name), minimum=0.0) for name in _GRAPH_WEIGHTS}
     try:
         return PolicyGraph(
             indptr=artifact.read("indptr"),
             indices=artifact.read("indices"),
             relation=str(artifact.attr("/", "relation")),  # type: ignore[arg-type]
-            node_duration_s=artifact.read("node_duration_s"),
-            node_length_m=artifact.read("node_length_m"),
+            **weights,
         )
+    except ArtifactError:
+        raise
     except ValueError as exc:
         raise ArtifactError(f"{artifact.path}: {exc}") from None
+
+
+def check_graph_fits(graph: PolicyGraph, graph_path: Path, library: Library, library_path: Path) -> None:
+    """Refuse a graph whose node count is not its library's instance count (ArtifactError)."""
+    fields.same_count(graph_path, "nodes", graph.nodes, library_path, "instances", len(library))
 
 
 def load_library(path: str | Path) -> tuple[Library, OccupancyMap, Artifact]:

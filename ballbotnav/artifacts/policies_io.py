@@ -13,6 +13,7 @@ from pathlib import Path
 
 import numpy as np
 
+from ballbotnav.artifacts import fields
 from ballbotnav.artifacts.store import Artifact, ArtifactWriter, InputRecord, open_artifact, write_artifact
 from ballbotnav.artifacts.validate import require_fresh_inputs
 from ballbotnav.errors import ArtifactError
@@ -33,6 +34,8 @@ _POLICY_DATASETS = (
     ("shape", "rad, rad, rad/s, rad/s", SHAPE_COLUMNS),
     ("acceleration", "m/s^2", ("ax", "ay")),
 )
+_SHAPE_MATRICES = ("domain_P", "outer_P")
+"""Datasets of every policy that are stacks of ellipsoid shape matrices (positive definite)."""
 _SAMPLE_DATASETS = (
     ("kind", "1", None),
     ("turns", "1", None),
@@ -103,6 +106,7 @@ def _write_verification(out: ArtifactWriter, result: VerificationResult) -> None
             out.dataset(f"{group}/samples/{name}", getattr(report.outcome, name), units=units)
 
 
+@fields.reader
 def read_policy_set(artifact: Artifact) -> PolicySet:
     """The :class:`PolicySet` stored in an open ``policies`` or ``verified`` artifact."""
     root = artifact.attrs("/")
@@ -113,26 +117,33 @@ def read_policy_set(artifact: Artifact) -> PolicySet:
         attrs = artifact.attrs(group)
         try:
             arrays = {key: artifact.read(f"{group}/{key}") for key, _, _ in _POLICY_DATASETS}
+            for key in _SHAPE_MATRICES:
+                fields.positive_definite(artifact.path, f"{group}/{key}", arrays[key])
             loaded.append(
                 Policy(name=name, primitive=attrs["primitive"], role=attrs["role"], duration_s=attrs["duration_s"], **arrays)
             )
         except KeyError as exc:
             raise ArtifactError(f"{artifact.path}: '{group}' has no attribute {exc}") from None
+        except ArtifactError:
+            raise
         except ValueError as exc:
             raise ArtifactError(f"{artifact.path}: '{group}': {exc}") from None
     try:
         return PolicySet(
             policies=tuple(loaded),
             domain_scale_m=float(artifact.attr("/", "domain_scale_m")),
-            trim_shape=artifact.read("trim_shape"),
+            trim_shape=fields.positive_definite(artifact.path, "trim_shape", artifact.read("trim_shape")),
             goal_ratio=float(artifact.attr("/", "goal_ratio")),
             outer_ratio=float(artifact.attr("/", "outer_ratio")),
             outer_period_s=float(artifact.attr("/", "outer_period_s")),
         )
+    except ArtifactError:
+        raise
     except ValueError as exc:
         raise ArtifactError(f"{artifact.path}: {exc}") from None
 
 
+@fields.reader
 def read_verification(artifact: Artifact, config: VerificationConfig) -> VerificationResult:
     """The :class:`VerificationResult` stored in an open ``verified`` artifact."""
     policies = read_policy_set(artifact)
@@ -150,6 +161,8 @@ def read_verification(artifact: Artifact, config: VerificationConfig) -> Verific
             initial = artifact.read(f"{group}/initial_state")
         except KeyError as exc:
             raise ArtifactError(f"{artifact.path}: 'policies/{name}' has no attribute {exc}") from None
+        except ArtifactError:
+            raise
         except ValueError as exc:
             raise ArtifactError(f"{artifact.path}: '{group}': {exc}") from None
         reports.append(PolicyReport(name=name, samples=samples, initial_state=initial, outcome=outcome))

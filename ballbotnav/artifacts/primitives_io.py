@@ -6,6 +6,7 @@ import dataclasses
 from collections.abc import Sequence
 from pathlib import Path
 
+from ballbotnav.artifacts import fields
 from ballbotnav.artifacts.store import Artifact, InputRecord, open_artifact, write_artifact
 from ballbotnav.artifacts.validate import require_fresh_inputs
 from ballbotnav.errors import ArtifactError
@@ -47,6 +48,7 @@ def save_primitives(
                 out.dataset(f"{group}/{name}", getattr(primitive, name), units=units, columns=columns)
 
 
+@fields.reader
 def read_primitives(artifact: Artifact) -> PrimitiveSet:
     """Build the :class:`PrimitiveSet` stored in an open ``primitives`` artifact."""
     order = artifact.attr("/", "palette_order") if "palette_order" in artifact.attrs("/") else None
@@ -72,6 +74,8 @@ def read_primitives(artifact: Artifact) -> PrimitiveSet:
             )
         except KeyError as exc:
             raise ArtifactError(f"{artifact.path}: '{group}' has no attribute {exc}") from None
+        except ArtifactError:
+            raise
         except ValueError as exc:
             raise ArtifactError(f"{artifact.path}: '{group}': {exc}") from None
     return PrimitiveSet(distance_parameter_m=float(artifact.attr("/", "distance_parameter_m")), primitives=tuple(loaded))

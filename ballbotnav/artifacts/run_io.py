@@ -30,6 +30,7 @@ import h5py
 import numpy as np
 
 from ballbotnav import __version__
+from ballbotnav.artifacts import fields
 from ballbotnav.artifacts.schema import SCHEMA_VERSION
 from ballbotnav.artifacts.store import Artifact, InputRecord, text_sha256
 from ballbotnav.errors import ArtifactError
@@ -230,6 +231,7 @@ def partial_path(path: Path) -> Path:
     return path.with_name(f"{head}~{digest}{PARTIAL_SUFFIX}")
 
 
+@fields.reader
 def read_events(artifact: Artifact) -> list[tuple[float, str, int, str]]:
     """The events table of an open ``run`` artifact as (time, kind, node, reason) rows."""
     table = artifact.read("events")
@@ -272,6 +274,7 @@ class EventRows:
     reason: tuple[str, ...]
 
 
+@fields.reader
 def read_run(artifact: Artifact) -> RunLog:
     """The :class:`RunLog` of an open ``run`` artifact (complete or ``.partial``)."""
     rows = read_events(artifact)

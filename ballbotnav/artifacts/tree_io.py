@@ -7,9 +7,11 @@ from pathlib import Path
 
 import numpy as np
 
+from ballbotnav.artifacts import fields
 from ballbotnav.artifacts.store import Artifact, InputRecord, open_artifact, resolve_input, write_artifact
 from ballbotnav.artifacts.validate import require_fresh_inputs
 from ballbotnav.errors import ArtifactError, CorruptArtifactError
+from ballbotnav.navigation.graph import PolicyGraph
 from ballbotnav.navigation.planning import PlanTree
 from ballbotnav.types import POSITION_COLUMNS
 
@@ -41,19 +43,29 @@ def save_tree(
             out.dataset("path", np.asarray(path_nodes, dtype=np.int64), units="index")
 
 
+@fields.reader
 def read_tree(artifact: Artifact) -> PlanTree:
     """The :class:`PlanTree` stored in an open ``tree`` artifact."""
+    path = artifact.path
     try:
+        goal_state = fields.finite(path, "goal_state", np.asarray(artifact.attr("/", "goal_state"), dtype=float))
         return PlanTree(
             goal_node=int(artifact.attr("/", "goal_node")),
-            goal_state=np.asarray(artifact.attr("/", "goal_state"), dtype=float),
+            goal_state=goal_state,
             criterion=str(artifact.attr("/", "criterion")),  # type: ignore[arg-type]
-            next=artifact.read("next"),
-            cost_to_go=artifact.read("cost_to_go"),
+            next=fields.indices(path, "next", artifact.read("next"), -1, np.iinfo(np.int64).max),
+            cost_to_go=fields.not_nan(path, "cost_to_go", artifact.read("cost_to_go"), minimum=0.0),
             relation=str(artifact.attrs("/").get("relation", "gracefully_prepares")),
         )
-    except ValueError as exc:
+    except ArtifactError:
+        raise
+    except (TypeError, ValueError) as exc:
         raise ArtifactError(f"{artifact.path}: {exc}") from None
+
+
+def check_tree_fits(tree: PlanTree, tree_path: Path, graph: PolicyGraph, graph_path: Path) -> None:
+    """Refuse a tree whose node count is not its graph's (ArtifactError)."""
+    fields.same_count(tree_path, "nodes", tree.nodes, graph_path, "nodes", graph.nodes)
 
 
 def load_tree(path: str | Path) -> tuple[PlanTree, Artifact]:

@@ -12,9 +12,9 @@ import numpy as np
 import typer
 
 from ballbotnav.artifacts import input_record
-from ballbotnav.artifacts.library_io import load_graph, load_library
+from ballbotnav.artifacts.library_io import check_graph_fits, load_graph, load_library
 from ballbotnav.artifacts.run_io import RunLogWriter
-from ballbotnav.artifacts.tree_io import load_tree, upstream_path
+from ballbotnav.artifacts.tree_io import check_tree_fits, load_tree, upstream_path
 from ballbotnav.drivers.sim import ScriptedForce
 from ballbotnav.cli.common import ConfigOption, JsonOption, check_output, config_from, emit, output_option
 from ballbotnav.errors import ConfigError
@@ -101,6 +101,8 @@ def _execute(
     library_path = upstream_path(graph_artifact, "library")
     check_output(output, library_path)
     library, occupancy, _ = load_library(library_path)
+    check_tree_fits(tree, tree_path, graph, graph_path)
+    check_graph_fits(graph, graph_path, library, library_path)
     planner = plan_stage.planner(settings, library, graph, occupancy)
     if task is not None:
         execute_stage.check_task(planner, task)  # every goal, before the run log is opened

@@ -10,7 +10,7 @@ import numpy as np
 import typer
 
 from ballbotnav.artifacts import input_record
-from ballbotnav.artifacts.library_io import load_graph, load_library
+from ballbotnav.artifacts.library_io import check_graph_fits, load_graph, load_library
 from ballbotnav.artifacts.tree_io import save_tree, upstream_path
 from ballbotnav.cli.common import ConfigOption, JsonOption, check_output, config_from, emit, output_option
 from ballbotnav.config import override
@@ -48,6 +48,7 @@ def plan_command(
     library_path = upstream_path(graph_artifact, "library")
     check_output(output, library_path)
     library, occupancy, _ = load_library(library_path)
+    check_graph_fits(graph, graph_path, library, library_path)
     planner = plan_stage.planner(settings, library, graph, occupancy)
     started = time.perf_counter()
     if start_state is None:

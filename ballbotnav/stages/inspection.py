@@ -16,8 +16,9 @@ import numpy as np
 import scipy.sparse
 
 from ballbotnav.artifacts import Artifact, open_artifact, provenance_problems, structure_problems
-from ballbotnav.artifacts.library_io import read_graph
-from ballbotnav.artifacts.policies_io import read_verification
+from ballbotnav.artifacts.library_io import read_graph, read_library, read_library_map
+from ballbotnav.artifacts.policies_io import read_policy_set, read_verification
+from ballbotnav.artifacts.run_io import read_run
 from ballbotnav.artifacts.tree_io import read_tree, upstream_path
 from ballbotnav.errors import ArtifactError
 from ballbotnav.artifacts.primitives_io import read_primitives
@@ -31,10 +32,34 @@ def _deep_checks() -> dict[str, DeepCheck]:
     """Kind-specific physics and consistency checks, beyond the schema."""
     return {
         "primitives": _check_primitives,
+        "policies": _check_policies,
         "verified": _check_verified,
+        "library": _check_library,
+        "run": _check_run,
         "graph": _check_graph,
         "tree": _check_tree,
     }
+
+
+def _check_policies(artifact: Artifact) -> list[str]:
+    """Every policy's arrays are finite and its shape matrices positive definite (the reader checks)."""
+    read_policy_set(artifact)
+    return []
+
+
+def _check_library(artifact: Artifact) -> list[str]:
+    """Instances, palette and stored map are usable (the readers check index ranges and values)."""
+    read_library(artifact)
+    read_library_map(artifact)
+    return []
+
+
+def _check_run(artifact: Artifact) -> list[str]:
+    """The log's clock is finite and never runs backwards."""
+    run = read_run(artifact)
+    if run.t.size and (not np.all(np.isfinite(run.t)) or np.any(np.diff(run.t) < 0.0)):
+        return [f"{artifact.path}: 't' is not a finite, non-decreasing clock"]
+    return []
 
 
 def _check_graph(artifact: Artifact) -> list[str]:
@@ -152,7 +177,11 @@ def _plain(value: Any) -> Any:
 
 
 def check_artifact(path: str | Path, kind: str | None = None) -> list[str]:
-    """Audit one artifact: schema, readability of every dataset, provenance chain, physics.
+    """Audit one artifact: schema, checksums and readability of every dataset, provenance chain, physics.
+
+    Physics covers what the readers refuse (non-finite or negative weights
+    and durations, out-of-range indices, shape matrices that are not
+    positive definite) and node counts against the upstream artifacts.
 
     Returns
     -------
@@ -164,5 +193,8 @@ def check_artifact(path: str | Path, kind: str | None = None) -> list[str]:
         problems += provenance_problems(artifact)
         deep = _deep_checks().get(artifact.kind)
         if deep is not None and not problems:
-            problems += deep(artifact)
+            try:
+                problems += deep(artifact)
+            except ArtifactError as exc:  # a damaged value the reader refuses is a finding, not a failure
+                problems.append(str(exc))
         return problems
