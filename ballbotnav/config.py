@@ -16,6 +16,7 @@ from __future__ import annotations
 
 import dataclasses
 import math
+import stat
 import types
 import typing
 from collections.abc import Mapping, Sequence
@@ -25,10 +26,42 @@ from typing import Any, Literal, TypeVar, get_args, get_origin, get_type_hints
 import yaml
 
 from ballbotnav.errors import ConfigError
+from ballbotnav.safe_yaml import MAX_YAML_BYTES, YamlProblem, load_yaml, short_repr
 
 T = TypeVar("T")
 
 _META_KEY = "ballbotnav"
+
+# Upper bounds of the size, count, rate and worker settings: far beyond any real use, low enough
+# that no setting can make a stage allocate without limit or run for ever (docs/configuration.md).
+MAX_WORKERS = 256
+"""Most worker processes of a stage."""
+MAX_SAMPLES = 100_000
+"""Most verification samples of one kind per policy."""
+MAX_BISECTION_STEPS = 60
+"""Most bisection steps of the domain sizing (2^-60: below float resolution)."""
+MAX_COVERAGE_SAMPLES = 10_000_000
+"""Most samples of a coverage estimate."""
+MAX_LIST_ITEMS = 1_000
+"""Most entries of a list setting (primitives of a palette, goals of a task, starts)."""
+MAX_LOOPS = 10_000
+"""Most loops of a surveillance task."""
+MAX_HISTORY = 10_000_000
+"""Most records a history keeps."""
+MAX_BAUD_RATE = 10_000_000
+"""Fastest serial line (baud)."""
+MAX_RATE_HZ = 100_000.0
+"""Highest loop rate or mesh density (1/s)."""
+MAX_DURATION_S = 86_400.0
+"""Longest duration or timeout (s): one day."""
+MAX_MESH_INTERVALS = 10_000
+"""Most collocation mesh intervals (or their rounding multiple)."""
+MAX_SAMPLES_PER_INTERVAL = 1_000
+"""Most stored samples per mesh interval."""
+MAX_SOLVER_ITERATIONS = 100_000
+"""Most iterations of the NLP solver."""
+MAX_DISTANCE_PARAMETER_M = 100.0
+"""Largest grid spacing d of a palette (m)."""
 
 
 @dataclasses.dataclass(frozen=True)
@@ -42,6 +75,24 @@ class SettingInfo:
     le: float | None = None
     lt: float | None = None
     min_items: int | None = None
+    max_items: int | None = None
+
+    def bounds(self) -> str:
+        """The allowed range as text for the documentation, e.g. ``> 0, <= 100000``."""
+        parts = [f"{sign} {_bound_text(limit)}" for sign, limit in
+                 ((">=", self.ge), (">", self.gt), ("<=", self.le), ("<", self.lt)) if limit is not None]
+        if self.min_items is not None:
+            parts.append(f">= {self.min_items} items")
+        if self.max_items is not None:
+            parts.append(f"<= {self.max_items} items")
+        return ", ".join(parts)
+
+
+def _bound_text(limit: float) -> str:
+    return str(int(limit)) if float(limit).is_integer() and abs(limit) < _PLAIN_INTEGER_LIMIT else f"{limit:g}"
+
+
+_PLAIN_INTEGER_LIMIT = 1e15
 
 
 def setting(
@@ -54,6 +105,7 @@ def setting(
     le: float | None = None,
     lt: float | None = None,
     min_items: int | None = None,
+    max_items: int | None = None,
 ) -> Any:
     """Declare one configuration field with its unit and allowed range.
 
@@ -68,15 +120,15 @@ def setting(
     ge, gt, le, lt
         Inclusive / exclusive bounds, applied to a number or to every element
         of a tuple of numbers.
-    min_items
-        Least number of elements of a tuple-valued setting.
+    min_items, max_items
+        Least and most number of elements of a tuple-valued setting.
 
     Returns
     -------
     dataclasses.Field
         A field to assign in a frozen dataclass body.
     """
-    info = SettingInfo(unit=unit, doc=doc, ge=ge, gt=gt, le=le, lt=lt, min_items=min_items)
+    info = SettingInfo(unit=unit, doc=doc, ge=ge, gt=gt, le=le, lt=lt, min_items=min_items, max_items=max_items)
     metadata = {_META_KEY: info}
     if dataclasses.is_dataclass(default) and not isinstance(default, type):
         return dataclasses.field(default_factory=lambda: default, metadata=metadata)
@@ -89,8 +141,7 @@ def setting_info(field: dataclasses.Field) -> SettingInfo:
 
 
 def _describe(value: Any) -> str:
-    text = repr(value)
-    return text if len(text) <= 60 else text[:57] + "..."
+    return short_repr(value)
 
 
 def _fail(source: str, path: str, value: Any, problem: str) -> ConfigError:
@@ -162,6 +213,8 @@ def _check_range(info: SettingInfo, value: Any, *, source: str, path: str, raw: 
     items = value if isinstance(value, tuple) else (value,)
     if info.min_items is not None and isinstance(value, tuple) and len(value) < info.min_items:
         raise _fail(source, path, raw, f"must have at least {info.min_items} items")
+    if info.max_items is not None and isinstance(value, tuple) and len(value) > info.max_items:
+        raise _fail(source, path, raw, f"must have at most {info.max_items} items")
     for item in items:
         if isinstance(item, bool) or not isinstance(item, (int, float)):
             continue
@@ -173,6 +226,12 @@ def _check_range(info: SettingInfo, value: Any, *, source: str, path: str, raw: 
             raise _fail(source, path, raw, f"must be <= {info.le:g}")
         if info.lt is not None and not item < info.lt:
             raise _fail(source, path, raw, f"must be < {info.lt:g}")
+
+
+def _check_length(info: SettingInfo, raw: Any, *, source: str, path: str) -> None:
+    """Refuse an over-long list before its items are converted (which could take very long)."""
+    if info.max_items is not None and isinstance(raw, (list, tuple)) and len(raw) > info.max_items:
+        raise _fail(source, path, raw, f"must have at most {info.max_items} items")
 
 
 def parse_section(cls: type[T], data: Any, *, source: str, path: str = "") -> T:
@@ -216,6 +275,7 @@ def parse_section(cls: type[T], data: Any, *, source: str, path: str = "") -> T:
         if name not in data:
             continue
         key_path = _join(path, name)
+        _check_length(setting_info(field), data[name], source=source, path=key_path)
         value = _coerce(hints[name], data[name], source=source, path=key_path)
         _check_range(setting_info(field), value, source=source, path=key_path, raw=data[name])
         values[name] = value
@@ -282,33 +342,32 @@ def dump_yaml(obj: Any) -> str:
     return yaml.dump(to_plain(obj), Dumper=_ConfigDumper, sort_keys=False, default_flow_style=False, width=100)
 
 
-def describe_yaml_error(exc: yaml.YAMLError) -> str:
-    """One line on a YAML syntax error: ``malformed YAML at line L, column C: problem``."""
-    mark = getattr(exc, "problem_mark", None)
-    where = f" at line {mark.line + 1}, column {mark.column + 1}" if mark is not None else ""
-    problem = getattr(exc, "problem", None) or (str(exc).splitlines() or [type(exc).__name__])[0]
-    return f"malformed YAML{where}: {' '.join(str(problem).split())}"
-
-
 def read_yaml(path: str | Path) -> dict[str, Any]:
-    """Read a YAML file whose top level is a mapping.
+    """Read a YAML file whose top level is a mapping (see :func:`ballbotnav.safe_yaml.load_yaml`).
 
     Raises
     ------
     ConfigError
-        If the file is missing, unreadable, not valid YAML or not a mapping.
+        If the file is missing, not a regular file, too large, unreadable, not
+        valid YAML or not a mapping.
     """
     path = Path(path)
     try:
+        info = path.stat()
+        if not stat.S_ISREG(info.st_mode):
+            raise ConfigError(f"{path}: not a regular file (a folder, device or pipe)")
+        if info.st_size > MAX_YAML_BYTES:
+            raise ConfigError(f"{path}: {info.st_size} bytes, more than the {MAX_YAML_BYTES} a YAML file may have")
         text = path.read_text(encoding="utf-8")
     except FileNotFoundError:
         raise ConfigError(f"{path}: no such file") from None
     except (OSError, UnicodeDecodeError) as exc:
-        raise ConfigError(f"{path}: cannot read: {exc}") from None
+        reason = getattr(exc, "strerror", None) or " ".join(str(exc).split())[:200]
+        raise ConfigError(f"{path}: cannot read: {reason}") from None
     try:
-        data = yaml.safe_load(text)
-    except yaml.YAMLError as exc:
-        raise ConfigError(f"{path}: {describe_yaml_error(exc)}") from None
+        data = load_yaml(text)
+    except YamlProblem as exc:
+        raise ConfigError(f"{path}: {exc}") from None
     if data is None:
         return {}
     if not isinstance(data, dict):
@@ -316,9 +375,9 @@ def read_yaml(path: str | Path) -> dict[str, Any]:
     return data
 
 
-def describe_fields(cls: type) -> list[tuple[str, str, str | None, Any, str]]:
-    """List (key path, type, unit, default, doc) for every setting of ``cls``, recursively."""
-    rows: list[tuple[str, str, str | None, Any, str]] = []
+def describe_fields(cls: type) -> list[tuple[str, str, str | None, Any, str, str]]:
+    """List (key path, type, unit, default, doc, allowed range) for every setting of ``cls``, recursively."""
+    rows: list[tuple[str, str, str | None, Any, str, str]] = []
     hints = get_type_hints(cls)
 
     def walk(klass: type, prefix: str) -> None:
@@ -331,7 +390,7 @@ def describe_fields(cls: type) -> list[tuple[str, str, str | None, Any, str]]:
                 continue
             info = setting_info(f)
             default = f.default if f.default is not dataclasses.MISSING else f.default_factory()  # type: ignore[misc]
-            rows.append((key, _type_name(hint), info.unit, to_plain(default), info.doc))
+            rows.append((key, _type_name(hint), info.unit, to_plain(default), info.doc, info.bounds()))
 
     del hints
     walk(cls, "")

@@ -11,11 +11,10 @@ from __future__ import annotations
 
 from pathlib import Path
 
-import yaml
-
 from ballbotnav.artifacts.schema import SCHEMAS
 from ballbotnav.artifacts.store import Artifact, file_sha256, open_artifact, resolve_input, text_sha256
 from ballbotnav.errors import ArtifactError, StaleInputError
+from ballbotnav.safe_yaml import YamlProblem, load_yaml
 
 
 def structure_problems(artifact: Artifact) -> list[str]:
@@ -59,8 +58,8 @@ def provenance_problems(artifact: Artifact, *, _seen: set[Path] | None = None) -
     if text_sha256(provenance.config_yaml) != provenance.config_sha256:
         problems.append(f"{path}: config_sha256 does not match the recorded config_yaml")
     try:
-        yaml.safe_load(provenance.config_yaml)
-    except yaml.YAMLError:
+        load_yaml(provenance.config_yaml)
+    except YamlProblem:
         problems.append(f"{path}: the recorded config_yaml is not valid YAML")
     for record in provenance.inputs:
         upstream = resolve_input(path, record)

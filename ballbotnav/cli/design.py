@@ -20,6 +20,7 @@ from ballbotnav.cli.common import (
     progress_bar,
     table,
 )
+from ballbotnav.config import MAX_WORKERS
 from ballbotnav.stages import design_primitives
 from ballbotnav.stages.settings import sections_yaml
 
@@ -28,7 +29,7 @@ def design_primitives_command(
     config: ConfigOption = None,
     output: Annotated[Path, output_option("primitives.h5")] = Path("primitives.h5"),
     workers: Annotated[
-        int | None, typer.Option("--workers", "-j", min=1, help="Worker processes (default: every CPU).")
+        int | None, typer.Option("--workers", "-j", min=1, max=MAX_WORKERS, help="Worker processes (default: every CPU).")
     ] = None,
     json: JsonOption = False,
     progress: ProgressOption = True,

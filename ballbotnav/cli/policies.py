@@ -24,7 +24,7 @@ from ballbotnav.cli.common import (
     progress_bar,
     table,
 )
-from ballbotnav.config import override
+from ballbotnav.config import MAX_WORKERS, override
 from ballbotnav.policies.tasks import dask_executor
 from ballbotnav.stages import synthesize_policies, verify
 from ballbotnav.stages.settings import sections_from_yaml, sections_yaml
@@ -78,7 +78,7 @@ def verify_command(
     config: ConfigOption = None,
     output: Annotated[Path, output_option("verified.h5")] = Path("verified.h5"),
     workers: Annotated[
-        int | None, typer.Option("--workers", "-j", min=1, help="Local worker processes (default from config).")
+        int | None, typer.Option("--workers", "-j", min=1, max=MAX_WORKERS, help="Local worker processes (default from config).")
     ] = None,
     scheduler: Annotated[
         str | None,

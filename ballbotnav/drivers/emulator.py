@@ -35,7 +35,7 @@ import tty
 
 import numpy as np
 
-from ballbotnav.config import setting
+from ballbotnav.config import MAX_HISTORY, setting
 from ballbotnav.control.balancing import BalancingConfig
 from ballbotnav.drivers.link_faults import FaultInjector, InjectorStats, LinkFaults
 from ballbotnav.drivers.protocol import (
@@ -92,7 +92,7 @@ class EmulatorConfig:
         0.05, unit="s", gt=0.0, doc="physics further behind the scaled wall clock than this: the robot clock slips"
     )
     history_limit: int = setting(
-        20000, ge=0, doc="applied commands and sent reports kept for inspection (oldest dropped)"
+        20000, le=MAX_HISTORY, ge=0, doc="applied commands and sent reports kept for inspection (oldest dropped)"
     )
     plant: PlantConfig = setting(PlantConfig(), doc="the simulated robot")
     faults: LinkFaults = setting(LinkFaults(), doc="faults injected on the link")

@@ -32,7 +32,7 @@ import time
 
 import serial
 
-from ballbotnav.config import setting
+from ballbotnav.config import MAX_BAUD_RATE, MAX_DURATION_S, setting
 from ballbotnav.drivers.protocol import (
     HEARTBEAT_MAX_PERIOD_S,
     HOST_LINK_TIMEOUT_S,
@@ -79,7 +79,7 @@ class SerialDriverConfig:
 
     port: str = setting("", doc="serial device or pyserial URL, e.g. /dev/ttyUSB0 or the emulator's /dev/pts/N")
     baud_rate: int = setting(
-        230400, gt=0, doc="line rate; >= 230400 for report rates above 100 Hz (no effect on a pty)"
+        230400, le=MAX_BAUD_RATE, gt=0, doc="line rate; >= 230400 for report rates above 100 Hz (no effect on a pty)"
     )
     tick_period_s: float = setting(
         0.01, unit="s", gt=0.0, le=LEAN_COMMAND_MAX_PERIOD_S, doc="supervisor tick, one LeanCommand per tick"
@@ -88,7 +88,7 @@ class SerialDriverConfig:
         0.02, unit="s", gt=0.0, le=HEARTBEAT_MAX_PERIOD_S, doc="send a Heartbeat after this long without any frame"
     )
     connect_timeout_s: float = setting(
-        2.0, unit="s", gt=0.0, doc="how long opening waits for the robot's first StateReport"
+        2.0, le=MAX_DURATION_S, unit="s", gt=0.0, doc="how long opening waits for the robot's first StateReport"
     )
 
 

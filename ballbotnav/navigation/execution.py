@@ -28,7 +28,7 @@ from typing import Literal, Protocol
 
 import numpy as np
 
-from ballbotnav.config import setting
+from ballbotnav.config import MAX_DURATION_S, setting
 from ballbotnav.navigation.driver import Driver, DriverMode, RobotState
 from ballbotnav.navigation.planning import PlanTree
 from ballbotnav.navigation.supervisor import NO_NODE, Event, EventKind, Status, Supervisor, SupervisorOutput
@@ -46,9 +46,9 @@ EVENT_COLUMNS = ("time_s", "kind", "node", "reason")
 class ExecutionConfig:
     """Configuration of a supervised run (the ``execution`` config section)."""
 
-    timeout_s: float = setting(120.0, unit="s", gt=0.0, doc="end the run with outcome 'timeout' after this robot time")
+    timeout_s: float = setting(120.0, le=MAX_DURATION_S, unit="s", gt=0.0, doc="end the run with outcome 'timeout' after this robot time")
     balancing_timeout_s: float | None = setting(
-        10.0, unit="s", ge=0.0,
+        10.0, le=MAX_DURATION_S, unit="s", ge=0.0,
         doc="end the run with outcome 'balancing' after this long without a policy (null: wait until the timeout)",
     )
 

@@ -43,7 +43,7 @@ from typing import Literal
 
 import numpy as np
 
-from ballbotnav.config import setting
+from ballbotnav.config import MAX_COVERAGE_SAMPLES, setting
 from ballbotnav.errors import MapError
 from ballbotnav.model.params import BallbotParams
 from ballbotnav.navigation.coverage import StartIndex, StartKinds, sample_region
@@ -87,7 +87,7 @@ class InstantiateConfig:
     max_iterations: int = setting(
         3, ge=1, le=8, doc="most instantiation grids, each with half the spacing of the one before"
     )
-    coverage_samples: int = setting(20000, ge=1, doc="uniform samples of the region for the coverage estimate")
+    coverage_samples: int = setting(20000, le=MAX_COVERAGE_SAMPLES, ge=1, doc="uniform samples of the region for the coverage estimate")
     seed: int = setting(0, ge=0, doc="seed of the coverage samples")
     velocity_box_m_s: tuple[float, float] = setting(
         (0.1, 0.1), unit="m/s", ge=0.0, doc="half-widths |x'|, |y'| of the velocity box of the covered region"

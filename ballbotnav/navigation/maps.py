@@ -38,8 +38,11 @@ from __future__ import annotations
 
 import dataclasses
 import hashlib
+import io
 import math
 import os
+import stat
+import warnings
 from collections.abc import Mapping
 from pathlib import Path
 from types import MappingProxyType
@@ -49,7 +52,7 @@ import numpy as np
 import yaml
 from numpy.typing import NDArray
 
-from ballbotnav.config import describe_yaml_error
+from ballbotnav.safe_yaml import YamlProblem, load_yaml
 from ballbotnav.errors import MapError
 from ballbotnav.navigation.map_image import Raster, decode_image, encode_pgm
 from ballbotnav.navigation.occupancy import BoolGrid, OccupancyMap
@@ -70,6 +73,33 @@ DEFAULT_FREE_THRESH = 0.196
 SAVED_FREE_GREY = 254
 SAVED_OCCUPIED_GREY = 0
 SAVED_UNKNOWN_GREY = 205
+
+MIN_RESOLUTION_M = 1e-4
+"""Finest map resolution accepted (m/pixel): a tenth of a millimetre."""
+
+MAX_RESOLUTION_M = 100.0
+"""Coarsest map resolution accepted (m/pixel)."""
+
+MAX_ORIGIN_M = 1e7
+"""Largest distance of a map's origin from (0, 0) along an axis (m): beyond Earth's size."""
+
+MAX_MAP_EXTENT_M = 1e5
+"""Longest side of a map (m): 100 km."""
+
+BYTES_PER_PIXEL = 64
+"""Memory one pixel takes while a map is decoded and classified (float64 colour, shade and grids)."""
+
+MAX_MAP_MEMORY_BYTES = 1 << 30
+"""Memory a map image may take while loading (1 GiB)."""
+
+MAX_MAP_PIXELS = MAX_MAP_MEMORY_BYTES // BYTES_PER_PIXEL
+"""Largest map image (pixels): 16 777 216, e.g. 4096 x 4096 (205 m x 205 m at 0.05 m/pixel)."""
+
+MAX_MAP_YAML_BYTES = 1 << 20
+"""Largest map YAML file (bytes)."""
+
+MAX_IMAGE_FILE_BYTES = 1 << 28
+"""Largest map image file (bytes): 256 MiB, more than any image under the pixel limit needs."""
 
 _REQUIRED_KEYS = ("image", "resolution", "origin", "negate", "occupied_thresh", "free_thresh")
 _RAW_PERCENT_MAX = 100
@@ -125,9 +155,75 @@ def _number(value: Any, key: str, source: str | Path) -> float:
 
 def _check_resolution(value: Any, source: str | Path) -> float:
     resolution = _number(value, "resolution", source)
-    if resolution <= 0.0:
-        raise MapError(f"{source}: resolution must be > 0 m/pixel, got {value!r}")
+    if not MIN_RESOLUTION_M <= resolution <= MAX_RESOLUTION_M:
+        raise MapError(
+            f"{source}: resolution must lie in [{MIN_RESOLUTION_M:g}, {MAX_RESOLUTION_M:g}] m/pixel, got {value!r}"[:300]
+        )
     return resolution
+
+
+def _check_origin(origin: tuple[float, float], source: str | Path) -> None:
+    for index, value in enumerate(origin):
+        if abs(value) > MAX_ORIGIN_M:
+            raise MapError(f"{source}: origin[{index}] = {value:g} m lies beyond ±{MAX_ORIGIN_M:g} m")
+
+
+def check_image_size(width: int, height: int, source: str | Path, resolution_m: float | None = None) -> None:
+    """Refuse an image too large to decode and classify, or a map too large, before any decoding.
+
+    Any decoder calls this with the size from the image's header.
+
+    Parameters
+    ----------
+    width, height
+        Pixels, from the image header.
+    source
+        The image, for the message.
+    resolution_m
+        The map's pixel side (m), if known: the map's extent is checked too.
+
+    Raises
+    ------
+    MapError
+        If a side is zero, the pixels take more than :data:`MAX_MAP_MEMORY_BYTES`
+        at :data:`BYTES_PER_PIXEL` (at most :data:`MAX_MAP_PIXELS` pixels), or
+        a side of the map is longer than :data:`MAX_MAP_EXTENT_M`.
+    """
+    if width <= 0 or height <= 0:
+        raise MapError(f"{source}: image has zero size ({width} x {height} pixels)")
+    if width * height * BYTES_PER_PIXEL > MAX_MAP_MEMORY_BYTES:
+        raise MapError(
+            f"{source}: image of {width} x {height} pixels exceeds the {MAX_MAP_PIXELS} pixel limit "
+            f"({BYTES_PER_PIXEL} bytes per pixel while loading, at most {MAX_MAP_MEMORY_BYTES >> 20} MiB)"
+        )
+    if resolution_m is not None and max(width, height) * resolution_m > MAX_MAP_EXTENT_M:
+        raise MapError(
+            f"{source}: {width} x {height} pixels of {resolution_m:g} m make a map wider than {MAX_MAP_EXTENT_M:g} m"
+        )
+
+
+def check_image_header(data: bytes, source: str | Path, resolution_m: float | None = None) -> None:
+    """:func:`check_image_size` on the size an image's header states (only the header is read).
+
+    An image whose header cannot be read is left to the decoder, which says why.
+    """
+    size = _header_size(data)
+    if size is not None:
+        check_image_size(size[0], size[1], source, resolution_m)
+
+
+def _header_size(data: bytes) -> tuple[int, int] | None:
+    try:
+        from PIL import Image  # noqa: PLC0415 - optional dependency, imported only when needed
+    except ImportError:
+        return None
+    try:
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")
+            with Image.open(io.BytesIO(data)) as image:  # reads the header only, until .load()
+                return int(image.size[0]), int(image.size[1])
+    except Exception:  # noqa: BLE001 - not an image Pillow knows: the decoder reports it
+        return None
 
 
 def _check_thresholds(occupied: Any, free: Any, source: str | Path) -> tuple[float, float]:
@@ -193,6 +289,7 @@ def parse_map_metadata(mapping: Any, source: str | Path) -> MapMetadata:
     if not isinstance(origin, (list, tuple)) or len(origin) != 3:
         raise MapError(f"{source}: origin must be a list of exactly 3 numbers [x, y, yaw], got {origin!r}"[:300])
     ox, oy, yaw = (_number(value, f"origin[{k}]", source) for k, value in enumerate(origin))
+    _check_origin((ox, oy), source)
     occupied, free = _check_thresholds(mapping["occupied_thresh"], mapping["free_thresh"], source)
     return MapMetadata(
         image=image_path,
@@ -205,9 +302,18 @@ def parse_map_metadata(mapping: Any, source: str | Path) -> MapMetadata:
     )
 
 
-def _read_bytes(path: Path, what: str) -> bytes:
+def _read_bytes(path: Path, what: str, limit: int) -> bytes:
+    """The bytes of a regular file of at most ``limit`` bytes (never a device: /dev/zero never ends)."""
     try:
-        return path.read_bytes()
+        info = path.stat()
+        if stat.S_ISDIR(info.st_mode):
+            raise IsADirectoryError
+        if not stat.S_ISREG(info.st_mode):
+            raise MapError(f"{path}: {what} is not a regular file (a device, pipe or socket)")
+        if info.st_size > limit:
+            raise MapError(f"{path}: {what} has {info.st_size} bytes, more than the {limit} allowed")
+        with open(path, "rb") as handle:
+            return handle.read(limit + 1)[:limit]
     except FileNotFoundError:
         raise MapError(f"{path}: {what} does not exist") from None
     except IsADirectoryError:
@@ -223,12 +329,9 @@ def _parse_yaml(data: bytes, source: Path) -> Any:
     except UnicodeDecodeError:
         raise MapError(f"{source}: not a map YAML file (not UTF-8 text)") from None
     try:
-        return yaml.safe_load(text)
-    except yaml.YAMLError as exc:
-        raise MapError(f"{source}: {describe_yaml_error(exc)}") from None
-    except Exception as exc:  # noqa: BLE001 - PyYAML constructors leak ValueError, RecursionError, ...
-        reason = " ".join(str(exc).split())[:200] or type(exc).__name__
-        raise MapError(f"{source}: malformed YAML: {reason}") from None
+        return load_yaml(text)
+    except YamlProblem as exc:
+        raise MapError(f"{source}: {exc}") from None
 
 
 def read_map_metadata(path: str | os.PathLike[str]) -> MapMetadata:
@@ -249,7 +352,7 @@ def read_map_metadata(path: str | os.PathLike[str]) -> MapMetadata:
         If the file is missing, not YAML, or its keys are missing or invalid.
     """
     source = Path(path)
-    return parse_map_metadata(_parse_yaml(_read_bytes(source, "map file"), source), source)
+    return parse_map_metadata(_parse_yaml(_read_bytes(source, "map file", MAX_MAP_YAML_BYTES), source), source)
 
 
 # ---------------------------------------------------------------------------- pixel rules
@@ -348,9 +451,10 @@ def load_map_yaml(path: str | os.PathLike[str]) -> OccupancyMap:
         If either file is missing, malformed or unusable.
     """
     source = Path(path)
-    yaml_bytes = _read_bytes(source, "map file")
+    yaml_bytes = _read_bytes(source, "map file", MAX_MAP_YAML_BYTES)
     meta = parse_map_metadata(_parse_yaml(yaml_bytes, source), source)
-    image_bytes = _read_bytes(meta.image, f"image named by {source}")
+    image_bytes = _read_bytes(meta.image, f"image named by {source}", MAX_IMAGE_FILE_BYTES)
+    check_image_header(image_bytes, meta.image, meta.resolution_m)
     raster = decode_image(image_bytes, meta.image)
     digest = hashlib.sha256(yaml_bytes)
     digest.update(image_bytes)
@@ -407,10 +511,12 @@ def load_image_map(
     if not isinstance(origin_xy, (tuple, list)) or len(origin_xy) != 2:
         raise MapError(f"{source}: origin must be two numbers (x, y), got {origin_xy!r}")
     origin = (_number(origin_xy[0], "origin[0]", source), _number(origin_xy[1], "origin[1]", source))
+    _check_origin(origin, source)
     occupied, free = _check_thresholds(occupied_thresh, free_thresh, source)
     checked_mode = _check_mode(mode, source)
     checked_negate = _check_negate(negate, source)
-    image_bytes = _read_bytes(source, "image")
+    image_bytes = _read_bytes(source, "image", MAX_IMAGE_FILE_BYTES)
+    check_image_header(image_bytes, source, resolution)
     raster = decode_image(image_bytes, source)
     digest = hashlib.sha256(image_bytes)
     digest.update(

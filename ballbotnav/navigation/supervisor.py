@@ -59,7 +59,7 @@ from typing import Literal, get_args
 import numpy as np
 from numpy.typing import ArrayLike
 
-from ballbotnav.config import setting
+from ballbotnav.config import MAX_DURATION_S, setting
 from ballbotnav.navigation.driver import DriverMode, RobotState
 from ballbotnav.navigation.library import Library
 from ballbotnav.navigation.planning import PlanTree
@@ -91,7 +91,7 @@ class SupervisorConfig:
         True, doc="keep looking for a start domain while balancing and resume the task (false: balancing ends it)"
     )
     goal_wait_s: float = setting(
-        2.0, unit="s", gt=0.0,
+        2.0, le=MAX_DURATION_S, unit="s", gt=0.0,
         doc="after the timer ran out, wait this long for the goal domain before switching as on a domain exit",
     )
     schedule_window_s: float = setting(

@@ -21,7 +21,7 @@ from collections.abc import Callable
 
 import numpy as np
 
-from ballbotnav.config import setting
+from ballbotnav.config import MAX_LIST_ITEMS, MAX_LOOPS, setting
 from ballbotnav.errors import GoalError
 from ballbotnav.navigation.driver import Driver
 from ballbotnav.navigation.execution import ExecutionConfig, RunResult, TickRecord, execute
@@ -62,9 +62,9 @@ class SurveillanceTask:
     """
 
     goals: tuple[SurveillanceGoal, ...] = setting(
-        (), min_items=2, doc="goal states visited in order, then again from the first"
+        (), max_items=MAX_LIST_ITEMS, min_items=2, doc="goal states visited in order, then again from the first"
     )
-    loops: int = setting(1, ge=1, doc="how many times the cycle of goals is run")
+    loops: int = setting(1, le=MAX_LOOPS, ge=1, doc="how many times the cycle of goals is run")
 
     def __post_init__(self) -> None:
         if len(self.goals) < 2:

@@ -50,7 +50,7 @@ from typing import Literal
 
 import numpy as np
 
-from ballbotnav.config import setting
+from ballbotnav.config import MAX_BISECTION_STEPS, MAX_SAMPLES, MAX_WORKERS, setting
 from ballbotnav.control.balancing import BalancingConfig
 from ballbotnav.control.closed_loop import SensorNoise
 from ballbotnav.errors import InfeasibleError
@@ -91,9 +91,9 @@ class VerificationConfig:
     """Configuration of the ``verify`` stage (the ``verification`` config section)."""
 
     surface_samples: int = setting(
-        92, ge=0, doc="uniform samples on the start domain's surface, besides its 8 axis points"
+        92, le=MAX_SAMPLES, ge=0, doc="uniform samples on the start domain's surface, besides its 8 axis points"
     )
-    interior_samples: int = setting(20, ge=0, doc="uniform samples inside the start domain")
+    interior_samples: int = setting(20, le=MAX_SAMPLES, ge=0, doc="uniform samples inside the start domain")
     seed: int = setting(0, ge=0, doc="master seed of samples, perturbations and sensor noise")
     noise: SensorNoise = setting(
         SensorNoise(position_std=(0.001, 0.001, 0.005, 0.005), shape_std=(0.0005, 0.0005, 0.002, 0.002)),
@@ -117,16 +117,16 @@ class VerificationConfig:
         0.15, unit="m", gt=0.0, doc="largest trim-domain scale tried (larger domains leave fewer instances near obstacles)"
     )
     bracket_factor: float = setting(2.0, gt=1.0, doc="step between scales while bracketing")
-    bisection_steps: int = setting(4, ge=0, doc="bisection steps once the largest scale is bracketed")
+    bisection_steps: int = setting(4, le=MAX_BISECTION_STEPS, ge=0, doc="bisection steps once the largest scale is bracketed")
     screening_samples: int = setting(
-        32, ge=0, doc="samples per policy and orientation (the first ones) in the search's screening trials; 0: all"
+        32, le=MAX_SAMPLES, ge=0, doc="samples per policy and orientation (the first ones) in the search's screening trials; 0: all"
     )
     quarter_turn: bool = setting(
         True,
         doc="also verify every policy turned by 90° (roll and pitch inertias differ; 180° and 270° mirror 0° and 90°)",
     )
     size_domains: bool = setting(True, doc="search the largest scale; false: verify at the policies' scale only")
-    workers: int = setting(2, ge=1, doc="local worker processes (1: run in this process)")
+    workers: int = setting(2, le=MAX_WORKERS, ge=1, doc="local worker processes (1: run in this process)")
 
     def __post_init__(self) -> None:
         if self.min_scale_m > self.max_scale_m:

@@ -24,7 +24,7 @@ from typing import Literal
 
 import numpy as np
 
-from ballbotnav.config import setting
+from ballbotnav.config import MAX_DISTANCE_PARAMETER_M, MAX_DURATION_S, MAX_LIST_ITEMS, MAX_MESH_INTERVALS, MAX_RATE_HZ, MAX_SAMPLES_PER_INTERVAL, MAX_SOLVER_ITERATIONS, setting
 from ballbotnav.types import FloatArray
 
 VELOCITY_MATCH_TOL = 1e-6
@@ -51,7 +51,7 @@ class PrimitiveSpec:
     start_velocity: tuple[float, float] = setting((0.0, 0.0), unit="m/s", doc="[vx, vy] at the start")
     end_velocity: tuple[float, float] = setting((0.0, 0.0), unit="m/s", doc="[vx, vy] at the end")
     duration_s: float | None = setting(
-        None, unit="s", gt=0.0, doc="length; required for maneuvers, derived for trims if absent"
+        None, le=MAX_DURATION_S, unit="s", gt=0.0, doc="length; required for maneuvers, derived for trims if absent"
     )
 
     def __post_init__(self) -> None:
@@ -110,14 +110,14 @@ class PlannerSettings:
     """
 
     intervals_per_second: float = setting(
-        10.0, unit="1/s", gt=0.0, doc="collocation mesh intervals per second of primitive"
+        10.0, le=MAX_RATE_HZ, unit="1/s", gt=0.0, doc="collocation mesh intervals per second of primitive"
     )
-    min_intervals: int = setting(16, ge=4, doc="fewest mesh intervals of a maneuver")
+    min_intervals: int = setting(16, le=MAX_MESH_INTERVALS, ge=4, doc="fewest mesh intervals of a maneuver")
     interval_multiple: int = setting(
-        4, ge=1, doc="round the mesh size up to a multiple of this, so similar primitives share one NLP"
+        4, le=MAX_MESH_INTERVALS, ge=1, doc="round the mesh size up to a multiple of this, so similar primitives share one NLP"
     )
     samples_per_interval: int = setting(
-        16, ge=12, doc="stored samples per mesh interval (>= 4x the 3 collocation points)"
+        16, le=MAX_SAMPLES_PER_INTERVAL, ge=12, doc="stored samples per mesh interval (>= 4x the 3 collocation points)"
     )
     tracking_weight: float = setting(1.0e4, unit="1/m^2", gt=0.0, doc="weight w_p of the position error")
     velocity_tracking_weight: float = setting(
@@ -148,7 +148,7 @@ class PlannerSettings:
         ge=0.0,
         doc="weight w_s of the ball (position) snap; sets how gently 'smooth' ends start",
     )
-    max_iterations: int = setting(300, ge=1, doc="IPOPT iteration limit")
+    max_iterations: int = setting(300, le=MAX_SOLVER_ITERATIONS, ge=1, doc="IPOPT iteration limit")
     tolerance: float = setting(1.0e-9, gt=0.0, lt=1.0, doc="IPOPT convergence tolerance")
     max_residual_ratio: float = setting(
         1.0e-3,
@@ -260,17 +260,17 @@ def default_primitive_specs() -> tuple[PrimitiveSpec, ...]:
 class PaletteConfig:
     """Configuration of the ``design-primitives`` stage."""
 
-    distance_parameter_m: float = setting(0.5, unit="m", gt=0.0, doc="grid spacing d of the primitive set M(d)")
+    distance_parameter_m: float = setting(0.5, le=MAX_DISTANCE_PARAMETER_M, unit="m", gt=0.0, doc="grid spacing d of the primitive set M(d)")
     lean_bound_deg: float | None = setting(
         None, unit="deg", gt=0.0, lt=90.0, doc="largest planned lean; absent: the model's primitive_lean_limit_deg"
     )
-    rest_duration_s: float = setting(1.0, unit="s", gt=0.0, doc="duration of rest trims without one")
+    rest_duration_s: float = setting(1.0, le=MAX_DURATION_S, unit="s", gt=0.0, doc="duration of rest trims without one")
     friction_in_torque: bool = setting(
         False, doc="include ball friction in the feed-forward torque (the shape trajectory does not depend on it)"
     )
     planner: PlannerSettings = setting(PlannerSettings(), doc="optimal shape trajectory planner settings")
     primitives: tuple[PrimitiveSpec, ...] = setting(
-        _default_palette(), min_items=1, doc="the primitives to design, trims and maneuvers"
+        _default_palette(), max_items=MAX_LIST_ITEMS, min_items=1, doc="the primitives to design, trims and maneuvers"
     )
 
     def __post_init__(self) -> None:

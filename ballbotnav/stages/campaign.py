@@ -25,7 +25,7 @@ from typing import Any
 
 import numpy as np
 
-from ballbotnav.drivers.sim import ScriptedForce
+from ballbotnav.drivers.sim import MAX_FORCE_N, ScriptedForce
 from ballbotnav.errors import ConfigError, GoalError
 from ballbotnav.navigation.coverage import StartIndex, StartKinds
 from ballbotnav.navigation.execution import RunResult
@@ -49,6 +49,8 @@ __all__ = [
 
 TASK = "campaign"
 DEFAULT_MAX_FORCE_N = 40.0
+MAX_RUNS = 100_000
+"""Most pushed runs of one campaign."""
 """Default upper bound of the push magnitude (N)."""
 PUSH_DURATION_S = (0.1, 0.3)
 """Range of the push durations (s)."""
@@ -312,10 +314,10 @@ def default_starts(config: Config, library: Library, tree: PlanTree, index: Star
 
 
 def _check(runs: int, max_force_n: float, starts: FloatArray, occupancy: OccupancyMap) -> None:
-    if runs < 1:
-        raise ConfigError(f"--runs {runs}: need at least one run")
-    if not (math.isfinite(max_force_n) and max_force_n >= 0.0):
-        raise ConfigError(f"--max-force {max_force_n:g}: must be a finite number >= 0 (N)")
+    if not 1 <= runs <= MAX_RUNS:
+        raise ConfigError(f"--runs {runs}: need between 1 and {MAX_RUNS} runs")
+    if not (math.isfinite(max_force_n) and 0.0 <= max_force_n <= MAX_FORCE_N):
+        raise ConfigError(f"--max-force {max_force_n:g}: must be a finite number in [0, {MAX_FORCE_N:g}] N")
     for start in starts:
         if not bool(np.all(occupancy.is_free(start[:2]))):
             raise GoalError(f"--start {start[0]:g},{start[1]:g}: not in free space on the map")

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import dataclasses
 
-from ballbotnav.config import setting
+from ballbotnav.config import MAX_LIST_ITEMS, setting
 from ballbotnav.drivers.sim import ScriptedForce
 from ballbotnav.navigation.surveillance import SurveillanceGoal, SurveillanceTask
 
@@ -41,7 +41,7 @@ class DemoConfig:
     surveillance_map: str = setting("lab_loop.yaml", doc="map of the surveillance loops (one central box)")
     goal: tuple[float, float] = setting((2.0, 2.0), unit="m", doc="point-point goal, at rest")
     starts: tuple[Point, ...] = setting(
-        (Point(0.5, 0.5), Point(3.0, 0.5), Point(0.5, 3.0), Point(3.0, 3.0)),
+        (Point(0.5, 0.5), Point(3.0, 0.5), Point(0.5, 3.0), Point(3.0, 3.0)), max_items=MAX_LIST_ITEMS,
         min_items=1,
         doc="starts of the point-point runs, at rest",
     )

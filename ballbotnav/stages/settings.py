@@ -24,7 +24,9 @@ from ballbotnav.navigation.planning import PlanConfig
 from ballbotnav.navigation.supervisor import SupervisorConfig
 from ballbotnav.policies.synthesis import PolicyConfig
 from ballbotnav.policies.verification import VerificationConfig
+from ballbotnav.errors import ConfigError
 from ballbotnav.primitives.palette import PaletteConfig
+from ballbotnav.safe_yaml import YamlProblem, load_yaml
 from ballbotnav.stages.scenario import DemoConfig
 
 DEFAULTS_SOURCE = "<built-in defaults>"
@@ -72,9 +74,11 @@ def sections_yaml(config: Config, *sections: str) -> str:
 
 def sections_from_yaml(text: str, source: str) -> Config:
     """Rebuild a :class:`Config` from the YAML recorded in an artifact (other sections default)."""
-    import yaml
-
-    return parse_section(Config, yaml.safe_load(text) or {}, source=source)
+    try:
+        data = load_yaml(text)
+    except YamlProblem as exc:
+        raise ConfigError(f"{source}: {exc}") from None
+    return parse_section(Config, data or {}, source=source)
 
 
 DEFAULT_YAML_HEADER = """\
@@ -100,14 +104,22 @@ def configuration_markdown() -> str:
         "flag > YAML file > built-in default. Unknown keys, wrong types and out-of-range",
         "values are rejected with the file, the key path and the value.",
         "",
+        "Numbers may be written in scientific notation (`1e-09`, read as a float as in",
+        "YAML 1.2); dates are not special (`2001-02-03` is a string). Every size,",
+        "count, rate, duration and worker setting has an upper bound (column *allowed*),",
+        "so that no configuration can make a stage allocate without limit or run for",
+        "ever. A YAML file may have at most 4 MiB and expand to at most 1 000 000 nodes",
+        "(aliases counted). Scripted forces (`--push`, `--drag`, `demo.drag`) take",
+        "components within ±1000 N, starts within a day and durations within an hour.",
+        "",
     ]
     for field in dataclasses.fields(Config):
         section = getattr(Config(), field.name)
         lines += [f"## `{field.name}`", "", setting_info(field).doc.capitalize() + ".", ""]
-        lines += ["| key | type | unit | default | meaning |", "|---|---|---|---|---|"]
-        for key, type_name, unit, default, doc in describe_fields(type(section)):
+        lines += ["| key | type | unit | default | allowed | meaning |", "|---|---|---|---|---|---|"]
+        for key, type_name, unit, default, doc, bounds in describe_fields(type(section)):
             shown = _short_default(default)
-            lines.append(f"| `{field.name}.{key}` | {type_name} | {unit or ''} | {shown} | {doc} |")
+            lines.append(f"| `{field.name}.{key}` | {type_name} | {unit or ''} | {shown} | {bounds} | {doc} |")
         lines.append("")
     return "\n".join(lines)
 
