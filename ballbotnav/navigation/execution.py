@@ -6,8 +6,10 @@ for a lean reference and a mode, sends them through the
 :class:`~ballbotnav.navigation.driver.Driver` interface (never a concrete
 driver) and records the tick. It stops when the task's last goal is reached,
 on a timeout, when the supervisor has been balancing too long (or at once, if
-it does not resume), when the caller asks it to stop, or when the robot drops
-out of navigation (link lost, watchdog, tilt limit). The result is a frozen
+it does not resume), when the caller asks it to stop, when the robot drops
+out of navigation (link lost, watchdog, tilt limit), or when the robot falls:
+given the plant's lean limit (``fall_lean_rad``), a measured body lean beyond
+it ends the run at once with outcome ``fell``. The result is a frozen
 :class:`RunResult`; ticks can also be streamed as they happen to a sink
 (``on_tick``), e.g. a run-file writer that flushes as it goes.
 
@@ -22,6 +24,7 @@ from __future__ import annotations
 import contextlib
 import dataclasses
 import gc
+import math
 import time
 from collections.abc import Callable, Iterator
 from typing import Literal, Protocol
@@ -34,9 +37,9 @@ from ballbotnav.navigation.planning import PlanTree
 from ballbotnav.navigation.supervisor import NO_NODE, Event, EventKind, Status, Supervisor, SupervisorOutput
 from ballbotnav.types import FloatArray
 
-Outcome = Literal["reached_goal", "balancing", "stopped", "timeout"]
+Outcome = Literal["reached_goal", "balancing", "stopped", "timeout", "fell"]
 
-OUTCOMES: tuple[str, ...] = ("reached_goal", "balancing", "stopped", "timeout")
+OUTCOMES: tuple[str, ...] = ("reached_goal", "balancing", "stopped", "timeout", "fell")
 
 EVENT_COLUMNS = ("time_s", "kind", "node", "reason")
 """Columns of the events table."""
@@ -46,7 +49,9 @@ EVENT_COLUMNS = ("time_s", "kind", "node", "reason")
 class ExecutionConfig:
     """Configuration of a supervised run (the ``execution`` config section)."""
 
-    timeout_s: float = setting(120.0, le=MAX_DURATION_S, unit="s", gt=0.0, doc="end the run with outcome 'timeout' after this robot time")
+    timeout_s: float = setting(
+        120.0, le=MAX_DURATION_S, unit="s", gt=0.0, doc="end the run with outcome 'timeout' after this robot time"
+    )
     balancing_timeout_s: float | None = setting(
         10.0, le=MAX_DURATION_S, unit="s", ge=0.0,
         doc="end the run with outcome 'balancing' after this long without a policy (null: wait until the timeout)",
@@ -176,7 +181,7 @@ class RunResult:
         The active node's timer ``τ`` at each tick (s), NaN while balancing.
     events : EventTable
         Every event, with time, kind, node and reason.
-    outcome : {"reached_goal", "balancing", "stopped", "timeout"}
+    outcome : {"reached_goal", "balancing", "stopped", "timeout", "fell"}
     message : str
         One line on why the run ended.
     goals_reached : int
@@ -273,6 +278,7 @@ def execute(
     *,
     stop: Callable[[], bool] | None = None,
     on_tick: Callable[[TickRecord], None] | None = None,
+    fall_lean_rad: float | None = None,
 ) -> RunResult:
     """Run a supervised task on a robot until it ends (see the module docstring).
 
@@ -293,6 +299,10 @@ def execute(
         Polled once per tick; True ends the run with outcome ``"stopped"``.
     on_tick
         Called with each :class:`TickRecord` as soon as the tick is done.
+    fall_lean_rad
+        The plant's lean limit (rad): a measured body lean ``hypot(roll, pitch)``
+        beyond it (or a non-finite state) is a fall and ends the run with
+        outcome ``"fell"``. None: never judged.
 
     Returns
     -------
@@ -325,6 +335,11 @@ def execute(
             )
             outcome, message = "stopped", f"{why} at t = {t - t_begin:.2f} s"
             events.append(Event(t, "stopped", supervisor.node, message))
+            record.tick(state, np.zeros(2), NO_NODE, float("nan"), state.mode, events)
+            break
+        if fall_lean_rad is not None and _fallen(state, fall_lean_rad):
+            outcome, message = "fell", _fall_message(state, fall_lean_rad, t - t_begin)
+            events.append(Event(t, "fell", supervisor.node, message))
             record.tick(state, np.zeros(2), NO_NODE, float("nan"), state.mode, events)
             break
         out = supervisor.step(t, state)
@@ -400,6 +415,21 @@ class _Recorder:
             outcome=outcome, message=message, goals_reached=self.goals, replan_time_s=replan[:, 0],
             replan_wall_s=replan[:, 1], goal_nodes=replan[:, 2].astype(np.int64),
         )
+
+
+def _fallen(state: RobotState, limit_rad: float) -> bool:
+    """The measured body lean is beyond the plant's limit (a non-finite state counts as a fall)."""
+    shape = np.asarray(state.shape, dtype=float)
+    return not bool(np.all(np.isfinite(shape))) or float(np.hypot(shape[0], shape[1])) > limit_rad
+
+
+def _fall_message(state: RobotState, limit_rad: float, elapsed: float) -> str:
+    lean = float(np.hypot(state.shape[0], state.shape[1]))
+    shown = f"{math.degrees(lean):.1f}°" if math.isfinite(lean) else "not finite"
+    return (
+        f"the robot fell at t = {elapsed:.2f} s: body lean {shown}, beyond the plant's limit of "
+        f"{math.degrees(limit_rad):.1f}°"
+    )
 
 
 def _check_end(

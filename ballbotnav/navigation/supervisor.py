@@ -69,7 +69,7 @@ from ballbotnav.types import FloatArray, PositionState
 
 EventKind = Literal[
     "start", "handover", "domain_exit", "switch", "balancing", "resume", "goal_reached",
-    "replan", "stopped", "timeout",
+    "replan", "stopped", "timeout", "fell",
 ]
 """Kinds of logged events; the last three are added by the execution layer."""
 

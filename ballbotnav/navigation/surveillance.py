@@ -173,8 +173,9 @@ def run_surveillance(
     *,
     stop: Callable[[], bool] | None = None,
     on_tick: Callable[[TickRecord], None] | None = None,
+    fall_lean_rad: float | None = None,
 ) -> RunResult:
-    """Run a surveillance task on a robot (``stop`` and ``on_tick`` as for :func:`execute`).
+    """Run a surveillance task on a robot (``stop``, ``on_tick``, ``fall_lean_rad`` as for :func:`execute`).
 
     Returns
     -------
@@ -184,4 +185,6 @@ def run_surveillance(
     """
     mission = SurveillanceMission(planner, task)
     supervisor = Supervisor(planner.library, mission.first_tree(), supervisor_config, lookup=planner.lookup)
-    return execute(driver, supervisor, mission, execution_config, stop=stop, on_tick=on_tick)
+    return execute(
+        driver, supervisor, mission, execution_config, stop=stop, on_tick=on_tick, fall_lean_rad=fall_lean_rad
+    )

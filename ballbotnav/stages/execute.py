@@ -103,7 +103,10 @@ def patrol(
     on_tick: Callable[[TickRecord], None] | None = None,
 ) -> RunResult:
     """Execute a surveillance task: replan at every goal change, loop through the goals."""
-    return run_surveillance(driver, planner, task, config.supervisor, config.execution, on_tick=on_tick)
+    return run_surveillance(
+        driver, planner, task, config.supervisor, config.execution, on_tick=on_tick,
+        fall_lean_rad=config.model.balancing_lean_limit_rad,
+    )
 
 
 def supervise(
@@ -115,9 +118,15 @@ def supervise(
     on_tick: Callable[[TickRecord], None] | None = None,
     stop: Callable[[], bool] | None = None,
 ) -> RunResult:
-    """Execute a point-point task: the supervisor follows ``tree`` on ``driver`` until the run ends."""
+    """Execute a point-point task: the supervisor follows ``tree`` on ``driver`` until the run ends.
+
+    A body lean beyond the model's balancing lean limit is a fall: the run ends with outcome ``fell``.
+    """
     supervisor = Supervisor(library, tree, config.supervisor)
-    return execute(driver, supervisor, config=config.execution, on_tick=on_tick, stop=stop)
+    return execute(
+        driver, supervisor, config=config.execution, on_tick=on_tick, stop=stop,
+        fall_lean_rad=config.model.balancing_lean_limit_rad,
+    )
 
 
 __all__ = ["ExecutionConfig", "SupervisorConfig", "check_task", "load_task", "parse_force", "patrol", "sim_driver", "supervise"]
