@@ -42,6 +42,7 @@ _FRIENDLY_ERRNO = {
 }
 
 _HDF5_ERRNO = re.compile(r"errno = (\d+)")
+_REASON_CHARS = 200
 
 
 def name_hash(target: Path) -> str:
@@ -136,18 +137,26 @@ def _same_file(first: Path, second: Path) -> bool:
 
 def describe_os_error(exc: OSError) -> str:
     """A short reason for an ``OSError`` (``no space left on device``), never a whole message."""
-    code = exc.errno
-    if code is None:  # HDF5 reports the C errno inside its message: "errno = 28, error message = ..."
-        found = _HDF5_ERRNO.search(str(exc))
-        code = int(found.group(1)) if found else None
+    code = exc.errno if exc.errno is not None else as_os_error(exc).errno
     if code in _FRIENDLY_ERRNO:
         return _FRIENDLY_ERRNO[code]
     if code is not None:
         return os.strerror(code).lower()
-    text = " ".join(str(exc).split())
-    return text[:200] or type(exc).__name__
+    text = " ".join(str(exc.strerror or exc).split())
+    return text[:_REASON_CHARS] or type(exc).__name__
 
 
-def write_failure(target: Path, exc: OSError) -> ArtifactError:
-    """The one-line error for a write of ``target`` that failed with ``exc``."""
-    return ArtifactError(f"{target}: cannot write: {describe_os_error(exc)}; the previous file (if any) is unchanged")
+def as_os_error(exc: BaseException) -> OSError:
+    """An ``OSError`` with the errno of a fault HDF5 reported (it raises OSError or RuntimeError
+    without ``errno``, the C errno being inside its message: ``errno = 28, error message = ...``)."""
+    if isinstance(exc, OSError) and exc.errno is not None:
+        return exc
+    text = str(exc)
+    found = _HDF5_ERRNO.search(text)
+    return OSError(int(found.group(1)) if found else None, " ".join(text.split())[:_REASON_CHARS])
+
+
+def write_failure(target: Path, exc: BaseException) -> ArtifactError:
+    """The one-line error for a write of ``target`` that failed with ``exc`` (an OSError or HDF5's RuntimeError)."""
+    reason = describe_os_error(as_os_error(exc))
+    return ArtifactError(f"{target}: cannot write: {reason}; the previous file (if any) is unchanged")

@@ -121,8 +121,7 @@ class RunLogWriter:
             yield
         except (OSError, RuntimeError) as exc:
             self._discard()
-            reason = exc if isinstance(exc, OSError) else OSError(None, " ".join(str(exc).split())[:200])
-            raise write_failure(self.path, reason) from None
+            raise write_failure(self.path, exc) from None
 
     def _discard(self) -> None:
         # Emptying the file first frees the space HDF5 needs to close it cleanly on a full disk

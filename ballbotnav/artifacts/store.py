@@ -283,10 +283,8 @@ def _write_faults(target: Path) -> Iterator[None]:
     """Turn a file-system fault (HDF5 reports some as RuntimeError) into a one-line ArtifactError."""
     try:
         yield
-    except OSError as exc:
+    except (OSError, RuntimeError) as exc:
         raise write_failure(target, exc) from None
-    except RuntimeError as exc:
-        raise write_failure(target, OSError(None, " ".join(str(exc).split())[:200])) from None
 
 
 def discard_temporary(handle: h5py.File | None, temporary: Path) -> None:

@@ -68,3 +68,11 @@ def small_library(small_pipeline: SmallPipeline) -> tuple[Path, Path]:
     _run("instantiate", small_pipeline.verified, "--map", LAB_MAP, "-o", library, "--no-progress")
     _run("graph", library, "-o", graph)
     return library, graph
+
+
+@pytest.fixture(scope="session")
+def small_tree(small_pipeline: SmallPipeline, small_library: tuple[Path, Path]) -> Path:
+    """tree_corpus.h5: the tree towards (2, 2) over the small library's graph."""
+    tree = small_pipeline.folder / "tree_corpus.h5"
+    _run("plan", small_library[1], "--goal", "2,2", "-o", tree)
+    return tree

@@ -28,14 +28,8 @@ DAMAGES = ("empty", "random", "truncated", "wrong_kind", "newer_schema", "stale"
 
 
 @pytest.fixture(scope="module")
-def pipeline_folder(small_pipeline, small_library) -> Path:
-    from ballbotnav.cli.app import main
-
-    folder = small_pipeline.folder
-    with pytest.raises(SystemExit) as exit_info:
-        main(["plan", str(folder / "graph.h5"), "--goal", "2,2", "-o", str(folder / "tree_corpus.h5")])
-    assert exit_info.value.code in (0, None)
-    return folder
+def pipeline_folder(small_tree: Path) -> Path:
+    return small_tree.parent
 
 
 def damaged_input(folder: Path, work: Path, stage: str, damage: str) -> Path:
