@@ -44,6 +44,7 @@ from ballbotnav.errors import (
 )
 
 _HDF5_SIGNATURE = b"\x89HDF\r\n\x1a\n"
+_CORRUPT_METADATA = "checksum"
 _HASH_CHUNK = 1 << 20
 _NEW_FILE_MODE = 0o666
 """Permissions of a new artifact before the umask, as ``open(path, "w")`` gives."""
@@ -348,14 +349,16 @@ class Artifact:
 
     def has(self, name: str) -> bool:
         """Whether a dataset or group exists at ``name``."""
-        return name in self._file
+        with self._damage(name):
+            return name in self._file
 
     def members(self, group: str) -> list[str]:
         """Names of the members of a group, in stored order."""
         node = self._node(group)
         if not isinstance(node, h5py.Group):
             raise MissingDataError(f"{self.path}: '{group}' is not a group")
-        return list(node.keys())
+        with self._damage(group):
+            return list(node.keys())
 
     def read(self, name: str) -> np.ndarray:
         """Read a whole dataset (strings come back as ``str`` arrays)."""
@@ -372,14 +375,16 @@ class Artifact:
     def attrs(self, name: str = "/") -> dict[str, Any]:
         """Attributes of a group or dataset, JSON-encoded ones decoded."""
         node = self._file if name == "/" else self._node(name)
-        return {key: _from_attr(value) for key, value in node.attrs.items()}
+        with self._damage(f"the attributes of '{name}'"):
+            return {key: _from_attr(value) for key, value in node.attrs.items()}
 
     def attr(self, name: str, key: str) -> Any:
         """One required attribute; :class:`MissingDataError` if it is absent."""
         node = self._file if name == "/" else self._node(name)
-        if key not in node.attrs:
-            raise MissingDataError(f"{self.path}: '{name}' has no attribute '{key}'")
-        return _from_attr(node.attrs[key])
+        with self._damage(f"attribute '{key}' of '{name}'"):
+            if key not in node.attrs:
+                raise MissingDataError(f"{self.path}: '{name}' has no attribute '{key}'")
+            return _from_attr(node.attrs[key])
 
     def datasets(self) -> list[DatasetInfo]:
         """Every dataset in the file with shape, dtype, units and columns."""
@@ -401,7 +406,7 @@ class Artifact:
 
         try:
             self._file.visititems(visit)
-        except (OSError, RuntimeError) as exc:
+        except (OSError, RuntimeError, KeyError) as exc:
             raise CorruptArtifactError(f"{self.path}: corrupt structure: {_first_line(exc)}") from None
         return found
 
@@ -418,10 +423,20 @@ class Artifact:
     def _node(self, name: str) -> Any:
         try:
             return self._file[name]
-        except KeyError:
+        except KeyError as exc:
+            if _CORRUPT_METADATA in str(exc):  # h5py reports a damaged object header as a KeyError
+                raise CorruptArtifactError(f"{self.path}: cannot read '{name}': {_first_line(exc)}") from None
             raise MissingDataError(f"{self.path}: missing '{name}'") from None
         except (OSError, RuntimeError) as exc:
             raise CorruptArtifactError(f"{self.path}: cannot read '{name}': {_first_line(exc)}") from None
+
+    @contextlib.contextmanager
+    def _damage(self, what: str) -> Iterator[None]:
+        """Damaged metadata (HDF5 checks its checksums) is a one-line CorruptArtifactError."""
+        try:
+            yield
+        except (OSError, RuntimeError, KeyError) as exc:
+            raise CorruptArtifactError(f"{self.path}: cannot read {what}: {_first_line(exc)}") from None
 
 
 def _from_attr(value: Any) -> Any:
@@ -511,7 +526,7 @@ def _check_file_signature(path: Path) -> None:
 def _read_provenance(path: Path, handle: h5py.File) -> Provenance:
     try:
         attrs = dict(handle.attrs.items())
-    except (OSError, RuntimeError) as exc:
+    except (OSError, RuntimeError, KeyError) as exc:
         raise CorruptArtifactError(f"{path}: truncated or corrupt HDF5 file ({_first_line(exc)})") from None
     if "kind" not in attrs:
         raise CorruptArtifactError(f"{path}: not a ballbotnav artifact (no 'kind' attribute)")
