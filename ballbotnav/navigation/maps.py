@@ -313,7 +313,7 @@ def _read_bytes(path: Path, what: str, limit: int) -> bytes:
         if info.st_size > limit:
             raise MapError(f"{path}: {what} has {info.st_size} bytes, more than the {limit} allowed")
         with open(path, "rb") as handle:
-            return handle.read(limit + 1)[:limit]
+            return handle.read(info.st_size + 1)[:limit]  # a buffer of the file's size, not of the limit
     except FileNotFoundError:
         raise MapError(f"{path}: {what} does not exist") from None
     except IsADirectoryError:

@@ -22,11 +22,9 @@ from ballbotnav.navigation.library import Library
 from ballbotnav.navigation.planning import Planner, PlanTree
 from ballbotnav.navigation.surveillance import SurveillanceMission, SurveillanceTask, run_surveillance
 from ballbotnav.navigation.supervisor import Supervisor, SupervisorConfig
+from ballbotnav.safe_yaml import short_repr
 from ballbotnav.stages.settings import Config
 from ballbotnav.types import FloatArray
-
-_SHOWN_CHARS = 60
-"""Characters of a bad command-line value repeated in its error message."""
 
 SECTIONS = ("model", "balancing", "supervisor", "execution", "sim")
 SERIAL_SECTIONS = ("supervisor", "execution", "serial")
@@ -50,10 +48,9 @@ def parse_force(text: str, kind: str = "push") -> ScriptedForce:
         fx, fy = (float(v) for v in parts[1].split(","))
         duration = float(parts[2])
     except ValueError:
-        shown = text if len(text) <= _SHOWN_CHARS else text[:_SHOWN_CHARS] + "..."
-        raise ConfigError(f"--{kind} '{shown}': expected T:FX,FY:DURATION (s, N, N, s), e.g. 3:0,40:0.3") from None
+        raise ConfigError(f"--{kind} {short_repr(text)}: expected T:FX,FY:DURATION (s, N, N, s), e.g. 3:0,40:0.3") from None
     fields = {"kind": kind, "start_s": start, "duration_s": duration, "force_xy": [fx, fy]}
-    return parse_section(ScriptedForce, fields, source=f"--{kind} '{text[:_SHOWN_CHARS]}'")
+    return parse_section(ScriptedForce, fields, source=f"--{kind} {short_repr(text)}")
 
 
 def sim_driver(config: Config, start: FloatArray, forces: Sequence[ScriptedForce] = ()) -> SimDriver:

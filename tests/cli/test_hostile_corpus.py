@@ -147,6 +147,12 @@ def _device(w: Path) -> tuple[list[object], str]:
     return _plan(w, "-o", w / "null"), "not a regular file"
 
 
+def _dev_null(w: Path) -> tuple[list[object], str]:
+    if not Path("/dev/null").is_char_device():
+        pytest.skip("/dev/null is not a device here")
+    return _plan(w, "-o", "/dev/null"), "not a regular file"
+
+
 def _fifo(w: Path) -> tuple[list[object], str]:
     os.mkfifo(w / "pipe")
     return _plan(w, "-o", w / "pipe"), "not a regular file"
@@ -219,7 +225,7 @@ CASES: dict[str, Case] = {
         _plan(w, "-c", write(w, "c.yaml", "plan: {}\n"), "-o", w / "c.yaml"), "is also an input"),
     "hard link to the input": _hard_link,
     "symbolic link to the input": _symlink,
-    "output /dev/null": lambda w: (_plan(w, "-o", "/dev/null"), "not a regular file"),
+    "output /dev/null": _dev_null,
     "output a device node": _device,
     "output a fifo": _fifo,
     "output name too long": lambda w: (_plan(w, "-o", w / ("t" * TOO_LONG_NAME_CHARS)), "file name too long"),
