@@ -11,13 +11,14 @@ a one-line :class:`~ballbotnav.errors.ArtifactError` naming the path
 
 from __future__ import annotations
 
+import contextlib
 import errno
 import hashlib
 import os
 import re
 import secrets
 import stat
-from collections.abc import Iterable
+from collections.abc import Iterable, Iterator
 from pathlib import Path
 
 from ballbotnav.errors import ArtifactError
@@ -144,6 +145,42 @@ def describe_os_error(exc: OSError) -> str:
         return os.strerror(code).lower()
     text = " ".join(str(exc.strerror or exc).split())
     return text[:_REASON_CHARS] or type(exc).__name__
+
+
+@contextlib.contextmanager
+def atomic_file(path: str | os.PathLike[str], suffix: str = "") -> Iterator[Path]:
+    """Write a file atomically: yields a temporary path beside ``path``, renamed over it on success.
+
+    The block writes the temporary (by any means); then it is synced and
+    renamed over the target. On any failure the temporary is removed and the
+    target is untouched; an ``OSError`` becomes a one-line
+    :class:`~ballbotnav.errors.ArtifactError` naming the target.
+
+    Parameters
+    ----------
+    path
+        The target (checked with :func:`check_target`).
+    suffix
+        Kept at the end of the temporary's name (writers that choose the format by it).
+    """
+    target = check_target(path)
+    temporary = temporary_sibling(target, suffix)
+    try:
+        yield temporary
+        with open(temporary, "rb") as synced:
+            os.fsync(synced.fileno())
+        os.replace(temporary, target)
+    except OSError as exc:
+        _remove(temporary)
+        raise write_failure(target, exc) from None
+    except BaseException:
+        _remove(temporary)
+        raise
+
+
+def _remove(path: Path) -> None:
+    with contextlib.suppress(OSError):
+        path.unlink()
 
 
 def as_os_error(exc: BaseException) -> OSError:

@@ -54,6 +54,7 @@ import scipy.sparse
 from ballbotnav.config import setting
 from ballbotnav.navigation.library import Library
 from ballbotnav.navigation.templates import IntArray, PaletteTemplates
+from ballbotnav.paths import atomic_file
 from ballbotnav.policies.composition import JunctionTolerance
 from ballbotnav.policies.ellipsoid import containment_batch
 from ballbotnav.types import FloatArray
@@ -472,7 +473,8 @@ def to_networkx(graph: PolicyGraph, library: Library) -> nx.DiGraph:
 
 
 def write_graphml(graph: PolicyGraph, library: Library, path: str | Path) -> Path:
-    """Write :func:`to_networkx` of the graph as GraphML to ``path``; return the path."""
+    """Write :func:`to_networkx` of the graph as GraphML to ``path``, atomically; return the path."""
     target = Path(path)
-    nx.write_graphml(to_networkx(graph, library), target)
+    with atomic_file(target) as temporary:
+        nx.write_graphml(to_networkx(graph, library), temporary)
     return target

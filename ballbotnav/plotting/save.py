@@ -1,21 +1,21 @@
 """Write figures to PNG, SVG or PDF atomically.
 
 A file appears under its name only once it is complete: the figure is
-written to a temporary file beside the target (``.<name>.tmp-<pid>-<hex><suffix>``)
-and renamed over it with :func:`os.replace`, as the artifact layer does.
+written to a temporary file beside the target (``.tmp-<hash>-<pid>-<hex><suffix>``,
+:func:`ballbotnav.paths.temporary_sibling`) and renamed over it with
+:func:`os.replace`, as the artifact layer does.
 """
 
 from __future__ import annotations
 
-import contextlib
 import os
-import secrets
 from collections.abc import Callable
 from pathlib import Path
 
 from matplotlib.figure import Figure
 
-from ballbotnav.errors import ArtifactError, ConfigError
+from ballbotnav import paths
+from ballbotnav.errors import ConfigError
 
 FIGURE_FORMATS = {".png": "png", ".svg": "svg", ".pdf": "pdf"}
 """File suffix (lower case) → matplotlib format of :func:`save_figure`."""
@@ -42,35 +42,25 @@ def figure_format(path: str | os.PathLike[str]) -> str:
 
 
 def check_target(path: str | os.PathLike[str]) -> Path:
-    """The target as a Path, after checking that its folder exists and it is not a folder.
+    """The target as a Path, after the checks of :func:`ballbotnav.paths.check_target`.
 
     Raises
     ------
     ArtifactError
-        If the folder does not exist or the target is a folder.
+        If the folder does not exist, the target is a folder, or it exists and is not a regular file.
     """
-    target = Path(path)
-    if target.is_dir():
-        raise ArtifactError(f"{target}: is a folder, not a file name")
-    if not target.parent.is_dir():
-        raise ArtifactError(f"{target}: folder {target.parent} does not exist")
-    return target
+    return paths.check_target(path)
 
 
 def write_atomically(target: Path, write: Callable[[Path], None]) -> Path:
     """Call ``write(temporary)`` and rename the temporary file to ``target``.
 
     The temporary keeps the target's suffix (some writers choose the format
-    by it) and is removed if ``write`` fails.
+    by it) and is removed if ``write`` fails; a file-system fault is a
+    one-line ArtifactError (:func:`ballbotnav.paths.atomic_file`).
     """
-    temporary = target.with_name(f".{target.name}.tmp-{os.getpid()}-{secrets.token_hex(4)}{target.suffix}")
-    try:
+    with paths.atomic_file(target, target.suffix) as temporary:
         write(temporary)
-        os.replace(temporary, target)
-    except BaseException:
-        with contextlib.suppress(OSError):
-            temporary.unlink()
-        raise
     return target
 
 

@@ -69,3 +69,27 @@ def test_killed_writer_leaves_a_readable_partial_log(tmp_path: Path) -> None:
         ticks = artifact.read("t")
         assert ticks.size >= 100
         np.testing.assert_allclose(np.diff(ticks), 0.01)
+
+
+def test_an_existing_partial_log_is_never_touched(tmp_path: Path) -> None:
+    import pytest
+
+    from ballbotnav.errors import ArtifactError
+
+    partial = tmp_path / ("run.h5" + PARTIAL_SUFFIX)
+    partial.write_bytes(b"another run's log")
+    with pytest.raises(ArtifactError, match="exists"):
+        RunLogWriter(tmp_path / "run.h5", driver="sim", config_yaml="{}\n")
+    assert partial.read_bytes() == b"another run's log" and sorted(p.name for p in tmp_path.iterdir()) == [partial.name]
+
+
+def test_partial_name_of_a_long_name_is_short_and_unique(tmp_path: Path) -> None:
+    from ballbotnav.artifacts.run_io import NAME_MAX_BYTES, partial_path
+
+    first, second = (tmp_path / (stem * 248 + ".h5") for stem in ("a", "b"))
+    assert partial_path(tmp_path / "run.h5").name == "run.h5" + PARTIAL_SUFFIX
+    names = {partial_path(first).name, partial_path(second).name, partial_path(tmp_path / ("a" * 247 + "x.h5")).name}
+    assert len(names) == 3 and all(len(n.encode()) <= NAME_MAX_BYTES and n.endswith(PARTIAL_SUFFIX) for n in names)
+    log = RunLogWriter(first, driver="sim", config_yaml="{}\n")
+    log.tick(0.0, np.zeros(8), np.zeros(2), 0)
+    assert log.finish("reached_goal") == first and sorted(p.name for p in tmp_path.iterdir()) == [first.name]

@@ -182,3 +182,20 @@ def test_hdf5_fault_inside_the_writer_is_one_line(tmp_path: Path, monkeypatch: p
         assert "\n" not in str(failure.value) and str(target) in str(failure.value)
         assert file_sha256(target) == before
         assert sorted(p.name for p in tmp_path.iterdir()) == ["tree.h5"]
+
+
+def test_atomic_file_keeps_the_target_when_its_writer_fails(tmp_path: Path) -> None:
+    """GraphML and figures go through :func:`ballbotnav.paths.atomic_file`."""
+    from ballbotnav.paths import atomic_file
+
+    target = tmp_path / ("g" * 246 + ".graphml")
+    target.write_text("previous")
+    with pytest.raises(ArtifactError) as failure:
+        with atomic_file(target) as temporary:
+            temporary.write_text("half")
+            raise OSError(errno.ENOSPC, os.strerror(errno.ENOSPC))
+    assert_one_line_naming(failure, target, "no space left on device")
+    assert [p.name for p in tmp_path.iterdir()] == [target.name] and target.read_text() == "previous"
+    with atomic_file(target) as temporary:
+        temporary.write_text("next")
+    assert [p.name for p in tmp_path.iterdir()] == [target.name] and target.read_text() == "next"

@@ -78,3 +78,14 @@ def test_bad_task_file_exits_2(run_cli, tree: Path, tmp_path: Path) -> None:
     task.write_text("surveillance:\n  loops: 0\n  goals: []\n")
     result = run_cli("simulate", tree, "--start", "3,2", "--task", task, "-o", tmp_path / "r.h5")
     assert result.code == EXIT_USER_ERROR and "task.yaml" in result.stderr
+
+
+def test_a_shove_beyond_the_limit_is_logged_as_a_fall(run_cli, tree: Path, tmp_path: Path) -> None:
+    output = tmp_path / "run.h5"
+    result = run_cli("simulate", tree, "--start", "3,2", "--push", "1:0,400:0.3", "-o", output, "--json")
+    assert result.code in (0, 3), result.stderr  # exit 3 once every outcome but reached_goal maps to it
+    summary = json.loads(result.stdout)
+    assert summary["outcome"] == "fell" and "fell" in summary["message"]
+    with open_artifact(output, "run") as artifact:
+        assert artifact.attr("/", "outcome") == "fell" and "beyond the plant's limit" in artifact.attr("/", "message")
+        assert "fell" in [kind for _, kind, _, _ in read_events(artifact)]

@@ -304,3 +304,18 @@ def test_frozen_heap_keeps_set_up_objects_out_of_collections_and_restores() -> N
         assert gc.get_freeze_count() > before  # what was alive is now in the permanent generation
         raise RuntimeError("the loop failed")
     assert gc.get_freeze_count() == 0
+
+
+SHOVE = ScriptedForce(kind="push", start_s=1.0, duration_s=0.3, force_xy=(0.0, 400.0))
+"""A shove far beyond what the balancing controller can absorb."""
+
+
+def test_a_lean_beyond_the_plant_limit_is_a_fall(lab_library: Library, lab_tree: PlanTree, lab_planner: Planner) -> None:
+    limit = BallbotParams().balancing_lean_limit_rad
+    result = _run(lab_library, lab_tree, lab_planner, (0.5, 0.5), forces=(SHOVE,), fall_lean_rad=limit)
+    assert result.outcome == "fell" and not result.success
+    assert "fell" in result.message and "limit" in result.message
+    assert result.events.count("fell") == 1
+    lean = np.hypot(result.state[:, 4], result.state[:, 5])
+    assert lean[-1] > limit and np.all(lean[:-1] <= limit)  # the run ends at the first tick beyond the limit
+    assert result.t[-1] < SHOVE.start_s + SHOVE.duration_s + 1.0
