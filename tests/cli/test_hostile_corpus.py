@@ -344,3 +344,38 @@ def test_run_log_fault_exits_2_and_leaves_no_partial(run_cli, work: Path, monkey
     assert result.code == EXIT_USER_ERROR, result.stderr
     assert result.stderr.count("\n") == 1 and "no space left" in result.stderr and str(previous) in result.stderr
     assert snapshot(work) == before
+
+
+def _flip_checksummed_chunk(path: Path, dataset: str) -> None:
+    with h5py.File(path, "r") as handle:
+        node = handle[dataset]
+        assert node.fletcher32, f"{dataset} carries no checksum"
+        offset = node.id.get_chunk_info(0).byte_offset
+    with open(path, "r+b") as handle:
+        handle.seek(offset)
+        byte = handle.read(1)[0]
+        handle.seek(offset)
+        handle.write(bytes([byte ^ 0x10]))
+
+
+CHECK_CASES: dict[str, tuple[str, Callable[[Path], None], str]] = {
+    "negative node duration": ("graph.h5", lambda p: edit(p, "node_duration_s", lambda v: -v), "node_duration_s"),
+    "NaN node length": ("graph.h5", lambda p: edit(p, "node_length_m", lambda v: v * np.nan), "node_length_m"),
+    "sign-flipped outer_P": (
+        "policies.h5", lambda p: edit(p, f"policies/{first_policy(p)}/outer_P", lambda v: -v), "outer_P"),
+    "library index out of range": ("library.h5", lambda p: edit(p, "policy", lambda v: v + 10_000), "policy"),
+    "flipped bit in checksummed data": (
+        "graph.h5", lambda p: _flip_checksummed_chunk(p, "node_length_m"), "node_length_m"),
+    "flipped bit in a tree": ("tree_corpus.h5", lambda p: _flip_checksummed_chunk(p, "cost_to_go"), "cost_to_go"),
+}
+
+
+@pytest.mark.parametrize("name", list(CHECK_CASES))
+def test_check_reports_damaged_values(run_cli, work: Path, name: str) -> None:
+    file_name, damage, fragment = CHECK_CASES[name]
+    damage(work / file_name)
+    before = snapshot(work)
+    result = run_cli("check", work / file_name)
+    assert result.code == 1, (result.code, result.stdout, result.stderr)
+    assert any(fragment in line and str(work / file_name) in line for line in result.stdout.splitlines()), result.stdout
+    assert "Traceback" not in result.stderr and snapshot(work) == before
