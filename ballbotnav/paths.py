@@ -115,7 +115,9 @@ def check_target(path: str | os.PathLike[str], inputs: Iterable[str | os.PathLik
     if info is not None and stat.S_ISDIR(info.st_mode):
         raise ArtifactError(f"{target}: is a folder; give a file name for the output")
     if info is not None and not stat.S_ISREG(info.st_mode):
-        raise ArtifactError(f"{target}: exists and is not a regular file (a device, pipe or socket); refusing to replace it")
+        raise ArtifactError(
+            f"{target}: exists and is not a regular file (a device, pipe or socket); refusing to replace it"
+        )
     if not target.parent.is_dir():
         raise ArtifactError(f"{target}: folder {target.parent} does not exist")
     for source in inputs:

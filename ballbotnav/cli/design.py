@@ -29,7 +29,8 @@ def design_primitives_command(
     config: ConfigOption = None,
     output: Annotated[Path, output_option("primitives.h5")] = Path("primitives.h5"),
     workers: Annotated[
-        int | None, typer.Option("--workers", "-j", min=1, max=MAX_WORKERS, help="Worker processes (default: every CPU).")
+        int | None,
+        typer.Option("--workers", "-j", min=1, max=MAX_WORKERS, help="Worker processes (default: every CPU)."),
     ] = None,
     json: JsonOption = False,
     progress: ProgressOption = True,

@@ -78,7 +78,8 @@ def verify_command(
     config: ConfigOption = None,
     output: Annotated[Path, output_option("verified.h5")] = Path("verified.h5"),
     workers: Annotated[
-        int | None, typer.Option("--workers", "-j", min=1, max=MAX_WORKERS, help="Local worker processes (default from config).")
+        int | None,
+        typer.Option("--workers", "-j", min=1, max=MAX_WORKERS, help="Local worker processes (default from config)."),
     ] = None,
     scheduler: Annotated[
         str | None,

@@ -53,7 +53,9 @@ class BallbotParams:
         gt=0.0,
         doc="joint speed over which sgn() of Coulomb friction is smoothed (tanh)",
     )
-    inner_loop_rate_hz: float = setting(500.0, le=MAX_RATE_HZ, unit="Hz", gt=0.0, doc="rate of the inner balancing loop")
+    inner_loop_rate_hz: float = setting(
+        500.0, le=MAX_RATE_HZ, unit="Hz", gt=0.0, doc="rate of the inner balancing loop"
+    )
     balancing_lean_limit_deg: float = setting(
         10.0, unit="deg", gt=0.0, lt=90.0, doc="lean inside which the balancing controller is trusted"
     )

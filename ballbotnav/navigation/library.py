@@ -44,7 +44,7 @@ from typing import Literal
 import numpy as np
 
 from ballbotnav.config import MAX_COVERAGE_SAMPLES, setting
-from ballbotnav.errors import MapError
+from ballbotnav.errors import ConfigError, MapError
 from ballbotnav.model.params import BallbotParams
 from ballbotnav.navigation.coverage import StartIndex, StartKinds, sample_region
 from ballbotnav.navigation.footprint import (
@@ -62,6 +62,9 @@ from ballbotnav.types import FloatArray, ProgressCallback, no_progress
 
 TASK = "instantiate"
 """Progress task name."""
+
+MAX_GRID_POINTS = 4_000_000
+"""Most points of one instantiation grid (each is tested for every policy and heading)."""
 
 LATTICE_RTOL = 1e-6
 """Largest distance of a library origin from its grid point, in grid steps."""
@@ -87,7 +90,9 @@ class InstantiateConfig:
     max_iterations: int = setting(
         3, ge=1, le=8, doc="most instantiation grids, each with half the spacing of the one before"
     )
-    coverage_samples: int = setting(20000, le=MAX_COVERAGE_SAMPLES, ge=1, doc="uniform samples of the region for the coverage estimate")
+    coverage_samples: int = setting(
+        20000, le=MAX_COVERAGE_SAMPLES, ge=1, doc="uniform samples of the region for the coverage estimate"
+    )
     seed: int = setting(0, ge=0, doc="seed of the coverage samples")
     velocity_box_m_s: tuple[float, float] = setting(
         (0.1, 0.1), unit="m/s", ge=0.0, doc="half-widths |x'|, |y'| of the velocity box of the covered region"
@@ -345,8 +350,16 @@ class _Grid:
         spacing ``2 h`` (the new points of a refinement).
         """
         x0, x1, y0, y1 = self.occupancy.extent
-        ix = np.arange(math.ceil(x0 / spacing - 1e-9), math.floor(x1 / spacing + 1e-9) + 1, dtype=np.int64)
-        iy = np.arange(math.ceil(y0 / spacing - 1e-9), math.floor(y1 / spacing + 1e-9) + 1, dtype=np.int64)
+        first_x, last_x = math.ceil(x0 / spacing - 1e-9), math.floor(x1 / spacing + 1e-9)
+        first_y, last_y = math.ceil(y0 / spacing - 1e-9), math.floor(y1 / spacing + 1e-9)
+        count = max(last_x - first_x + 1, 0) * max(last_y - first_y + 1, 0)
+        if count > MAX_GRID_POINTS:
+            raise ConfigError(
+                f"instantiate: a grid of spacing {spacing:g} m over the map has {count} points, more than "
+                f"{MAX_GRID_POINTS}; use a coarser instantiate.grid_spacing_m or fewer max_iterations"
+            )
+        ix = np.arange(first_x, last_x + 1, dtype=np.int64)
+        iy = np.arange(first_y, last_y + 1, dtype=np.int64)
         gx, gy = np.meshgrid(ix, iy, indexing="xy")
         index = np.stack([gx.ravel(), gy.ravel()], axis=1)
         if level > 0:

@@ -156,9 +156,8 @@ def _number(value: Any, key: str, source: str | Path) -> float:
 def _check_resolution(value: Any, source: str | Path) -> float:
     resolution = _number(value, "resolution", source)
     if not MIN_RESOLUTION_M <= resolution <= MAX_RESOLUTION_M:
-        raise MapError(
-            f"{source}: resolution must lie in [{MIN_RESOLUTION_M:g}, {MAX_RESOLUTION_M:g}] m/pixel, got {value!r}"[:300]
-        )
+        bounds = f"[{MIN_RESOLUTION_M:g}, {MAX_RESOLUTION_M:g}]"
+        raise MapError(f"{source}: resolution must lie in {bounds} m/pixel, got {value!r}"[:300])
     return resolution
 
 

@@ -117,9 +117,12 @@ class VerificationConfig:
         0.15, unit="m", gt=0.0, doc="largest trim-domain scale tried (larger domains leave fewer instances near obstacles)"
     )
     bracket_factor: float = setting(2.0, gt=1.0, doc="step between scales while bracketing")
-    bisection_steps: int = setting(4, le=MAX_BISECTION_STEPS, ge=0, doc="bisection steps once the largest scale is bracketed")
+    bisection_steps: int = setting(
+        4, le=MAX_BISECTION_STEPS, ge=0, doc="bisection steps once the largest scale is bracketed"
+    )
     screening_samples: int = setting(
-        32, le=MAX_SAMPLES, ge=0, doc="samples per policy and orientation (the first ones) in the search's screening trials; 0: all"
+        32, le=MAX_SAMPLES, ge=0,
+        doc="samples per policy and orientation (the first ones) in the search's screening trials; 0: all",
     )
     quarter_turn: bool = setting(
         True,

@@ -24,7 +24,16 @@ from typing import Literal
 
 import numpy as np
 
-from ballbotnav.config import MAX_DISTANCE_PARAMETER_M, MAX_DURATION_S, MAX_LIST_ITEMS, MAX_MESH_INTERVALS, MAX_RATE_HZ, MAX_SAMPLES_PER_INTERVAL, MAX_SOLVER_ITERATIONS, setting
+from ballbotnav.config import (
+    MAX_DISTANCE_PARAMETER_M,
+    MAX_DURATION_S,
+    MAX_LIST_ITEMS,
+    MAX_MESH_INTERVALS,
+    MAX_RATE_HZ,
+    MAX_SAMPLES_PER_INTERVAL,
+    MAX_SOLVER_ITERATIONS,
+    setting,
+)
 from ballbotnav.types import FloatArray
 
 VELOCITY_MATCH_TOL = 1e-6
@@ -114,7 +123,8 @@ class PlannerSettings:
     )
     min_intervals: int = setting(16, le=MAX_MESH_INTERVALS, ge=4, doc="fewest mesh intervals of a maneuver")
     interval_multiple: int = setting(
-        4, le=MAX_MESH_INTERVALS, ge=1, doc="round the mesh size up to a multiple of this, so similar primitives share one NLP"
+        4, le=MAX_MESH_INTERVALS, ge=1,
+        doc="round the mesh size up to a multiple of this, so similar primitives share one NLP",
     )
     samples_per_interval: int = setting(
         16, le=MAX_SAMPLES_PER_INTERVAL, ge=12, doc="stored samples per mesh interval (>= 4x the 3 collocation points)"
@@ -260,7 +270,9 @@ def default_primitive_specs() -> tuple[PrimitiveSpec, ...]:
 class PaletteConfig:
     """Configuration of the ``design-primitives`` stage."""
 
-    distance_parameter_m: float = setting(0.5, le=MAX_DISTANCE_PARAMETER_M, unit="m", gt=0.0, doc="grid spacing d of the primitive set M(d)")
+    distance_parameter_m: float = setting(
+        0.5, le=MAX_DISTANCE_PARAMETER_M, unit="m", gt=0.0, doc="grid spacing d of the primitive set M(d)"
+    )
     lean_bound_deg: float | None = setting(
         None, unit="deg", gt=0.0, lt=90.0, doc="largest planned lean; absent: the model's primitive_lean_limit_deg"
     )

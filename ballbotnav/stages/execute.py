@@ -48,7 +48,9 @@ def parse_force(text: str, kind: str = "push") -> ScriptedForce:
         fx, fy = (float(v) for v in parts[1].split(","))
         duration = float(parts[2])
     except ValueError:
-        raise ConfigError(f"--{kind} {short_repr(text)}: expected T:FX,FY:DURATION (s, N, N, s), e.g. 3:0,40:0.3") from None
+        raise ConfigError(
+            f"--{kind} {short_repr(text)}: expected T:FX,FY:DURATION (s, N, N, s), e.g. 3:0,40:0.3"
+        ) from None
     fields = {"kind": kind, "start_s": start, "duration_s": duration, "force_xy": [fx, fy]}
     return parse_section(ScriptedForce, fields, source=f"--{kind} {short_repr(text)}")
 
@@ -126,4 +128,13 @@ def supervise(
     )
 
 
-__all__ = ["ExecutionConfig", "SupervisorConfig", "check_task", "load_task", "parse_force", "patrol", "sim_driver", "supervise"]
+__all__ = [
+    "ExecutionConfig",
+    "SupervisorConfig",
+    "check_task",
+    "load_task",
+    "parse_force",
+    "patrol",
+    "sim_driver",
+    "supervise",
+]

@@ -179,7 +179,8 @@ def test_truncations_are_one_line_errors(fuzz_folder: Path, tmp_path: Path, kind
     damaged = tmp_path / "truncated.h5"
     for length in sorted(rng.integers(0, len(data), TRUNCATIONS_PER_KIND).tolist()):
         damaged.write_bytes(data[:length])
-        assert read_outcome(damaged, kind) is not None, f"{kind} truncated to {length} of {len(data)} bytes read cleanly"
+        refused = read_outcome(damaged, kind)
+        assert refused is not None, f"{kind} truncated to {length} of {len(data)} bytes read cleanly"
 
 
 @pytest.mark.slow

@@ -260,6 +260,9 @@ CASES: dict[str, Case] = {
     "coverage samples in float form": _config_case("instantiate:\n  coverage_samples: 1e14\n", "coverage_samples"),
     "too many workers": _config_case("verification:\n  workers: 100000\n", "workers"),
     "config /dev/zero": lambda w: (_plan(w, "-c", "/dev/zero", "-o", w / "out.h5"), "not a regular file"),
+    "a grid too fine to allocate": lambda w: (
+        _instantiate(w, LAB, "-c", write(w, "fine.yaml", "instantiate:\n  grid_spacing_m: 0.0001\n")),
+        "grid_spacing_m"),
     # maps
     "map origin 1e300": lambda w: (_instantiate(w, map_yaml(w, str(LAB.with_suffix(".pgm")), origin="[1e300, 0, 0]")),
                                    "origin"),

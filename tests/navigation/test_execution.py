@@ -310,7 +310,9 @@ SHOVE = ScriptedForce(kind="push", start_s=1.0, duration_s=0.3, force_xy=(0.0, 4
 """A shove far beyond what the balancing controller can absorb."""
 
 
-def test_a_lean_beyond_the_plant_limit_is_a_fall(lab_library: Library, lab_tree: PlanTree, lab_planner: Planner) -> None:
+def test_a_lean_beyond_the_plant_limit_is_a_fall(
+    lab_library: Library, lab_tree: PlanTree, lab_planner: Planner
+) -> None:
     limit = BallbotParams().balancing_lean_limit_rad
     result = _run(lab_library, lab_tree, lab_planner, (0.5, 0.5), forces=(SHOVE,), fall_lean_rad=limit)
     assert result.outcome == "fell" and not result.success
