@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import os
 from dataclasses import dataclass
 
 import pytest
@@ -31,6 +32,28 @@ def run_cli(capsys: pytest.CaptureFixture[str]):
         return CliResult(code=0 if code is None else int(code), stdout=captured.out, stderr=captured.err)
 
     return run
+
+
+class FailingOs:
+    """The ``os`` module, except that one function fails with one errno (monkeypatch it into a module)."""
+
+    def __init__(self, function: str, code: int) -> None:
+        self._function = function
+        self._code = code
+
+    def __getattr__(self, name: str) -> object:
+        if name == self._function:
+            return self._fail
+        return getattr(os, name)
+
+    def _fail(self, *args: object, **kwargs: object) -> None:
+        raise OSError(self._code, os.strerror(self._code))
+
+
+@pytest.fixture
+def failing_os() -> type[FailingOs]:
+    """:class:`FailingOs`, to build an ``os`` whose one function fails: ``failing_os("write", errno.EIO)``."""
+    return FailingOs
 
 
 from hypothesis import HealthCheck, settings  # noqa: E402

@@ -122,22 +122,6 @@ def test_full_disk_during_a_run_log_is_one_line_and_no_crash(tmp_path: Path) -> 
         assert sorted(p.name for p in disk.iterdir()) == ["run.h5"] and previous.read_bytes() == b"an earlier run"
 
 
-class _FailingOs:
-    """The ``os`` module, except that one function fails with one errno."""
-
-    def __init__(self, function: str, code: int) -> None:
-        self._function = function
-        self._code = code
-
-    def __getattr__(self, name: str) -> object:
-        if name == self._function:
-            return self._fail
-        return getattr(os, name)
-
-    def _fail(self, *args: object, **kwargs: object) -> None:
-        raise OSError(self._code, os.strerror(self._code))
-
-
 @pytest.mark.parametrize(
     ("function", "code", "reason"),
     [
@@ -152,11 +136,11 @@ class _FailingOs:
     ],
 )
 def test_simulated_faults_are_one_line_and_keep_the_previous_file(
-    tmp_path: Path, monkeypatch: pytest.MonkeyPatch, function: str, code: int, reason: str
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch, failing_os, function: str, code: int, reason: str  # noqa: ANN001
 ) -> None:
     target = small_artifact(tmp_path / "tree.h5")
     before = file_sha256(target)
-    monkeypatch.setattr(store, "os", _FailingOs(function, code))
+    monkeypatch.setattr(store, "os", failing_os(function, code))
     with pytest.raises(ArtifactError) as failure:
         small_artifact(target, values=20)
     monkeypatch.undo()

@@ -295,22 +295,6 @@ def test_a_legal_250_character_name_works(run_cli, work: Path) -> None:
     assert run_cli("check", tree, run).code == 0
 
 
-class _FailingOs:
-    """The ``os`` module, except that one function fails with one errno."""
-
-    def __init__(self, function: str, code: int) -> None:
-        self._function = function
-        self._code = code
-
-    def __getattr__(self, name: str) -> object:
-        if name == self._function:
-            return self._fail
-        return getattr(os, name)
-
-    def _fail(self, *args: object, **kwargs: object) -> None:
-        raise OSError(self._code, os.strerror(self._code))
-
-
 @pytest.mark.parametrize(
     ("function", "code", "reason"),
     [("write", errno.ENOSPC, "no space left"), ("write", errno.EIO, "input/output error"),
@@ -318,14 +302,14 @@ class _FailingOs:
      ("fsync", errno.EIO, "input/output error")],
 )
 def test_write_faults_exit_2_and_keep_the_previous_artifact(
-    run_cli, work: Path, monkeypatch: pytest.MonkeyPatch, function: str, code: int, reason: str
+    run_cli, work: Path, monkeypatch: pytest.MonkeyPatch, failing_os, function: str, code: int, reason: str  # noqa: ANN001
 ) -> None:
     from ballbotnav.artifacts import store
 
     previous = work / "tree_new.h5"
     shutil.copy(work / "tree_corpus.h5", previous)
     before = snapshot(work)
-    monkeypatch.setattr(store, "os", _FailingOs(function, code))
+    monkeypatch.setattr(store, "os", failing_os(function, code))
     result = run_cli(*_plan(work, "-o", previous))
     assert result.code == EXIT_USER_ERROR, result.stderr
     lines = result.stderr.strip().splitlines()
