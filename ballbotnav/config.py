@@ -268,7 +268,7 @@ def parse_section(cls: type[T], data: Any, *, source: str, path: str = "") -> T:
     for key in data:
         if key not in fields:
             known = ", ".join(sorted(fields))
-            raise ConfigError(f"{source}: unknown key {_join(path, str(key))!r} (known keys here: {known})")
+            raise ConfigError(f"{source}: unknown key {short_repr(_join(path, str(key)))} (known keys here: {known})")
     hints = get_type_hints(cls)
     values: dict[str, Any] = {}
     for name, field in fields.items():

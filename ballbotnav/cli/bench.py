@@ -12,12 +12,17 @@ import typer
 from ballbotnav.bench import suites
 from ballbotnav.errors import ConfigError
 
+MAX_REPEAT = 1_000
+"""Most runs per measurement."""
+
 
 def bench(
     suite: Annotated[
         list[str] | None, typer.Option("--suite", "-s", help="Suite to run (repeatable; default: all).")
     ] = None,
-    repeat: Annotated[int, typer.Option("--repeat", "-r", min=1, help="Runs per measurement (median).")] = 3,
+    repeat: Annotated[
+        int, typer.Option("--repeat", "-r", min=1, max=MAX_REPEAT, help="Runs per measurement (median).")
+    ] = 3,
     json: Annotated[bool, typer.Option("--json", help="Print machine-readable JSON.")] = False,
 ) -> None:
     """Measure each stage's speed against its target (medians of REPEAT runs)."""

@@ -52,7 +52,7 @@ import numpy as np
 import yaml
 from numpy.typing import NDArray
 
-from ballbotnav.safe_yaml import YamlProblem, load_yaml
+from ballbotnav.safe_yaml import YamlProblem, load_yaml, short_repr
 from ballbotnav.errors import MapError
 from ballbotnav.navigation.map_image import Raster, decode_image, encode_pgm
 from ballbotnav.navigation.occupancy import BoolGrid, OccupancyMap
@@ -141,15 +141,15 @@ def _number(value: Any, key: str, source: str | Path) -> float:
     # A string is accepted if it spells a number: YAML 1.1 (PyYAML) reads ``5e-2``
     # as a string, where map_server's YAML parser reads a number.
     if isinstance(value, bool) or not isinstance(value, (int, float, str)):
-        raise MapError(f"{source}: {key} must be a number, got {value!r}"[:300])
+        raise MapError(f"{source}: {key} must be a number, got {short_repr(value)}")
     try:
         number = float(value)
     except OverflowError:
         number = math.inf
     except ValueError:
-        raise MapError(f"{source}: {key} must be a number, got {value!r}"[:300]) from None
+        raise MapError(f"{source}: {key} must be a number, got {short_repr(value)}") from None
     if not math.isfinite(number):
-        raise MapError(f"{source}: {key} must be a finite number, got {value!r}"[:300])
+        raise MapError(f"{source}: {key} must be a finite number, got {short_repr(value)}")
     return number
 
 
@@ -157,7 +157,7 @@ def _check_resolution(value: Any, source: str | Path) -> float:
     resolution = _number(value, "resolution", source)
     if not MIN_RESOLUTION_M <= resolution <= MAX_RESOLUTION_M:
         bounds = f"[{MIN_RESOLUTION_M:g}, {MAX_RESOLUTION_M:g}]"
-        raise MapError(f"{source}: resolution must lie in {bounds} m/pixel, got {value!r}"[:300])
+        raise MapError(f"{source}: resolution must lie in {bounds} m/pixel, got {short_repr(value)}")
     return resolution
 
 
@@ -238,7 +238,7 @@ def _check_thresholds(occupied: Any, free: Any, source: str | Path) -> tuple[flo
 
 def _check_mode(value: Any, source: str | Path) -> MapMode:
     if not isinstance(value, str) or value not in MAP_MODES:
-        raise MapError(f"{source}: mode must be one of {', '.join(MAP_MODES)}, got {value!r}"[:300])
+        raise MapError(f"{source}: mode must be one of {', '.join(MAP_MODES)}, got {short_repr(value)}")
     return value  # type: ignore[return-value]
 
 
@@ -249,7 +249,7 @@ def _check_negate(value: Any, source: str | Path) -> bool:
         return bool(value)
     if isinstance(value, str) and value.strip().lower() in _NEGATE_WORDS:
         return _NEGATE_WORDS[value.strip().lower()]
-    raise MapError(f"{source}: negate must be 0, 1, true or false, got {value!r}"[:300])
+    raise MapError(f"{source}: negate must be 0, 1, true or false, got {short_repr(value)}")
 
 
 def parse_map_metadata(mapping: Any, source: str | Path) -> MapMetadata:
@@ -280,13 +280,13 @@ def parse_map_metadata(mapping: Any, source: str | Path) -> MapMetadata:
             raise MapError(f"{source}: required key '{key}' is missing")
     image = mapping["image"]
     if not isinstance(image, str) or not image.strip():
-        raise MapError(f"{source}: image must be a non-empty file name, got {image!r}"[:300])
+        raise MapError(f"{source}: image must be a non-empty file name, got {short_repr(image)}")
     image_path = Path(image)
     if not image_path.is_absolute():
         image_path = Path(source).parent / image_path
     origin = mapping["origin"]
     if not isinstance(origin, (list, tuple)) or len(origin) != 3:
-        raise MapError(f"{source}: origin must be a list of exactly 3 numbers [x, y, yaw], got {origin!r}"[:300])
+        raise MapError(f"{source}: origin must be a list of exactly 3 numbers [x, y, yaw], got {short_repr(origin)}")
     ox, oy, yaw = (_number(value, f"origin[{k}]", source) for k, value in enumerate(origin))
     _check_origin((ox, oy), source)
     occupied, free = _check_thresholds(mapping["occupied_thresh"], mapping["free_thresh"], source)
@@ -508,7 +508,7 @@ def load_image_map(
     source = Path(path)
     resolution = _check_resolution(resolution_m, source)
     if not isinstance(origin_xy, (tuple, list)) or len(origin_xy) != 2:
-        raise MapError(f"{source}: origin must be two numbers (x, y), got {origin_xy!r}")
+        raise MapError(f"{source}: origin must be two numbers (x, y), got {short_repr(origin_xy)}")
     origin = (_number(origin_xy[0], "origin[0]", source), _number(origin_xy[1], "origin[1]", source))
     _check_origin(origin, source)
     occupied, free = _check_thresholds(occupied_thresh, free_thresh, source)

@@ -56,6 +56,7 @@ from ballbotnav.navigation.planning_astar import (
 )
 from ballbotnav.navigation.planning_lookup import StartLookup
 from ballbotnav.navigation.templates import IntArray
+from ballbotnav.safe_yaml import short_repr
 from ballbotnav.types import FloatArray, PositionState
 
 Criterion = Literal["time", "distance"]
@@ -75,7 +76,7 @@ class PlanConfig:
         "time", doc="cost to minimise: time (sum of policy durations) or distance (sum of XY path lengths)"
     )
     goal: tuple[float, ...] | None = setting(
-        None, unit="m, m/s", min_items=2,
+        None, unit="m, m/s", min_items=2, max_items=4,
         doc="goal state [x, y] (at rest) or [x, y, x', y']; absent: given on the command line",
     )
     footprint_radius_m: float | None = setting(
@@ -88,7 +89,12 @@ class PlanConfig:
 
 
 def _format(state: FloatArray) -> str:
-    return "(" + ", ".join(f"{v:g}" for v in state) + ")"
+    shown = ", ".join(f"{v:g}" for v in state[:_SHOWN_ENTRIES])
+    return f"({shown}{', ...' if len(state) > _SHOWN_ENTRIES else ''})"
+
+
+_SHOWN_ENTRIES = 8
+"""Entries of a state shown in a message (a malformed one may be long)."""
 
 
 def as_goal_state(goal: ArrayLike, what: str = "goal") -> PositionState:
@@ -102,7 +108,7 @@ def as_goal_state(goal: ArrayLike, what: str = "goal") -> PositionState:
     try:
         values = np.asarray(goal, dtype=float).reshape(-1)
     except (TypeError, ValueError) as exc:
-        raise GoalError(f"{what} {goal!r} is not a list of numbers") from exc
+        raise GoalError(f"{what} {short_repr(goal)} is not a list of numbers") from exc
     if values.size not in (2, 4):
         raise GoalError(f"{what} {_format(values)} must be [x, y] or [x, y, x', y'], got {values.size} numbers")
     if not np.all(np.isfinite(values)):
