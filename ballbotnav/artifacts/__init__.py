@@ -12,7 +12,12 @@ from ballbotnav.artifacts.store import (
     open_artifact,
     write_artifact,
 )
-from ballbotnav.artifacts.validate import provenance_problems, require_fresh_inputs, structure_problems
+from ballbotnav.artifacts.validate import (
+    provenance_problems,
+    recorded_inputs,
+    require_fresh_inputs,
+    structure_problems,
+)
 
 __all__ = [
     "KINDS",
@@ -27,6 +32,7 @@ __all__ = [
     "input_record",
     "open_artifact",
     "provenance_problems",
+    "recorded_inputs",
     "require_fresh_inputs",
     "structure_problems",
     "write_artifact",

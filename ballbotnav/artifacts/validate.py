@@ -79,6 +79,11 @@ def provenance_problems(artifact: Artifact, *, _seen: set[Path] | None = None) -
     return problems
 
 
+def recorded_inputs(artifact: Artifact) -> list[Path]:
+    """Where the upstream artifacts recorded in an artifact's provenance are now."""
+    return [resolve_input(artifact.path, record) for record in artifact.provenance.inputs]
+
+
 def require_fresh_inputs(artifact: Artifact) -> None:
     """Raise :class:`StaleInputError` if an upstream artifact that still exists has changed.
 

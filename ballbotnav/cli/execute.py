@@ -16,7 +16,15 @@ from ballbotnav.artifacts.library_io import check_graph_fits, load_graph, load_l
 from ballbotnav.artifacts.run_io import RunLogWriter
 from ballbotnav.artifacts.tree_io import check_tree_fits, load_tree, upstream_path
 from ballbotnav.drivers.sim import ScriptedForce
-from ballbotnav.cli.common import ConfigOption, JsonOption, check_output, config_from, emit, output_option
+from ballbotnav.cli.common import (
+    ConfigOption,
+    JsonOption,
+    check_output,
+    check_output_upstream,
+    config_from,
+    emit,
+    output_option,
+)
 from ballbotnav.errors import ConfigError
 from ballbotnav.navigation.driver import Driver
 from ballbotnav.navigation.execution import RunResult, TickRecord, frozen_heap
@@ -95,12 +103,13 @@ def _execute(
     forces = [execute_stage.parse_force(text, "push") for text in push or ()]
     forces += [execute_stage.parse_force(text, "drag") for text in drag or ()]
     tree, tree_artifact = load_tree(tree_path)
+    check_output_upstream(output, tree_artifact)
     graph_path = upstream_path(tree_artifact, "graph")
-    check_output(output, graph_path)
     graph, graph_artifact = load_graph(graph_path)
+    check_output_upstream(output, graph_artifact)
     library_path = upstream_path(graph_artifact, "library")
-    check_output(output, library_path)
-    library, occupancy, _ = load_library(library_path)
+    library, occupancy, library_artifact = load_library(library_path)
+    check_output_upstream(output, library_artifact)
     check_tree_fits(tree, tree_path, graph, graph_path)
     check_graph_fits(graph, graph_path, library, library_path)
     planner = plan_stage.planner(settings, library, graph, occupancy)

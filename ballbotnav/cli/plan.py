@@ -12,7 +12,15 @@ import typer
 from ballbotnav.artifacts import input_record
 from ballbotnav.artifacts.library_io import check_graph_fits, load_graph, load_library
 from ballbotnav.artifacts.tree_io import save_tree, upstream_path
-from ballbotnav.cli.common import ConfigOption, JsonOption, check_output, config_from, emit, output_option
+from ballbotnav.cli.common import (
+    ConfigOption,
+    JsonOption,
+    check_output,
+    check_output_upstream,
+    config_from,
+    emit,
+    output_option,
+)
 from ballbotnav.config import override
 from ballbotnav.errors import GoalError
 from ballbotnav.stages import plan as plan_stage
@@ -45,9 +53,10 @@ def plan_command(
     start_state = None if start is None else plan_stage.parse_state(start, "--start")
     check_output(output, graph_path, config)
     graph, graph_artifact = load_graph(graph_path)
+    check_output_upstream(output, graph_artifact)
     library_path = upstream_path(graph_artifact, "library")
-    check_output(output, library_path)
-    library, occupancy, _ = load_library(library_path)
+    library, occupancy, library_artifact = load_library(library_path)
+    check_output_upstream(output, library_artifact)
     check_graph_fits(graph, graph_path, library, library_path)
     planner = plan_stage.planner(settings, library, graph, occupancy)
     started = time.perf_counter()

@@ -18,6 +18,7 @@ from ballbotnav.cli.common import (
     JsonOption,
     ProgressOption,
     check_output,
+    check_output_upstream,
     config_from,
     emit,
     output_option,
@@ -94,6 +95,7 @@ def verify_command(
         settings = override(settings, "verification.workers", workers, source="--workers")
     check_output(output, policies, config)
     policy_set, source = load_policies(policies, kinds=("policies",))
+    check_output_upstream(output, source)
     design = sections_from_yaml(source.provenance.config_yaml, source=f"{policies} (recorded config)")
     settings = verify.plant_config(settings, design)
     started = time.perf_counter()

@@ -220,6 +220,10 @@ CASES: dict[str, Case] = {
     "instantiate onto the map image": _map_copy,
     "simulate onto its input": lambda w: (_simulate(w, "-o", w / "tree_corpus.h5"), "is also an input"),
     "simulate onto the upstream graph": lambda w: (_simulate(w, "-o", w / "graph.h5"), "is also an input"),
+    "simulate onto the verified palette": lambda w: (_simulate(w, "-o", w / "verified.h5"), "is also an input"),
+    "verify onto the primitives its input records": lambda w: (
+        ["verify", w / "policies.h5", "-o", w / "primitives.h5"], "is also an input"),
+    "plan onto the verified palette": lambda w: (_plan(w, "-o", w / "verified.h5"), "is also an input"),
     "plot onto its input": lambda w: (["plot", w / "graph.h5", "-o", w / "graph.h5"], "is also an input"),
     "plan onto its config": lambda w: (
         _plan(w, "-c", write(w, "c.yaml", "plan: {}\n"), "-o", w / "c.yaml"), "is also an input"),
