@@ -15,6 +15,7 @@ from ballbotnav.artifacts.store import (
 from ballbotnav.artifacts.validate import (
     provenance_problems,
     recorded_inputs,
+    refuse_output,
     require_fresh_inputs,
     structure_problems,
 )
@@ -33,6 +34,7 @@ __all__ = [
     "open_artifact",
     "provenance_problems",
     "recorded_inputs",
+    "refuse_output",
     "require_fresh_inputs",
     "structure_problems",
     "write_artifact",

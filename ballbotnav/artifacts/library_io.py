@@ -16,7 +16,7 @@ import numpy as np
 from ballbotnav.artifacts import fields
 from ballbotnav.artifacts.policies_io import read_policy_set, write_policy_set
 from ballbotnav.artifacts.store import Artifact, InputRecord, open_artifact, write_artifact
-from ballbotnav.artifacts.validate import require_fresh_inputs
+from ballbotnav.artifacts.validate import refuse_output, require_fresh_inputs, upstream_path
 from ballbotnav.errors import ArtifactError
 from ballbotnav.navigation.graph import PolicyGraph
 from ballbotnav.navigation.library import IterationReport, Library
@@ -166,3 +166,34 @@ def load_graph(path: str | Path) -> tuple[PolicyGraph, Artifact]:
     with open_artifact(path, "graph") as artifact:
         require_fresh_inputs(artifact)
         return read_graph(artifact), artifact
+
+
+@dataclasses.dataclass(frozen=True, eq=False)
+class PlanningInputs:
+    """A graph and the library it was built from (with its map), checked against each other."""
+
+    graph: PolicyGraph
+    graph_artifact: Artifact
+    library: Library
+    occupancy: OccupancyMap
+    library_artifact: Artifact
+
+
+def load_graph_and_library(graph_path: str | Path, *, output: Path | None = None) -> PlanningInputs:
+    """Open, validate and read a graph and its library; their node counts must agree.
+
+    Parameters
+    ----------
+    graph_path
+        The ``graph`` artifact; its library is found through its provenance.
+    output
+        A file the caller is about to write: refused (ArtifactError) if it is
+        either artifact or an input they record.
+    """
+    graph, graph_artifact = load_graph(graph_path)
+    refuse_output(output, graph_artifact)
+    library, occupancy, library_artifact = load_library(upstream_path(graph_artifact, "library"))
+    refuse_output(output, library_artifact)
+    check_graph_fits(graph, graph_artifact.path, library, library_artifact.path)
+    return PlanningInputs(graph, graph_artifact, library, occupancy, library_artifact)
+

@@ -8,9 +8,10 @@ from pathlib import Path
 import numpy as np
 
 from ballbotnav.artifacts import fields
-from ballbotnav.artifacts.store import Artifact, InputRecord, open_artifact, resolve_input, write_artifact
-from ballbotnav.artifacts.validate import require_fresh_inputs
-from ballbotnav.errors import ArtifactError, CorruptArtifactError
+from ballbotnav.artifacts.store import Artifact, InputRecord, open_artifact, write_artifact
+from ballbotnav.artifacts.library_io import PlanningInputs, load_graph_and_library
+from ballbotnav.artifacts.validate import refuse_output, require_fresh_inputs, upstream_path
+from ballbotnav.errors import ArtifactError
 from ballbotnav.navigation.graph import PolicyGraph
 from ballbotnav.navigation.planning import PlanTree
 from ballbotnav.types import POSITION_COLUMNS
@@ -75,20 +76,22 @@ def load_tree(path: str | Path) -> tuple[PlanTree, Artifact]:
         return read_tree(artifact), artifact
 
 
-def upstream_path(artifact: Artifact, kind: str) -> Path:
-    """Where the input of ``kind`` recorded in an artifact's provenance is now.
+def load_tree_with_graph(tree_path: str | Path, *, output: Path | None = None) -> tuple[PlanTree, Artifact, PlanningInputs]:
+    """Open, validate and read a tree, its graph and their library; node counts must agree.
 
-    Raises
-    ------
-    CorruptArtifactError
-        If the artifact records no such input, or the file is no longer there.
+    Parameters
+    ----------
+    tree_path
+        The ``tree`` artifact.
+    output
+        A file the caller is about to write: refused (ArtifactError) if it is
+        any of these artifacts or an input they record.
     """
-    for record in artifact.provenance.inputs:
-        if record.kind == kind:
-            location = resolve_input(artifact.path, record)
-            if not location.exists():
-                raise CorruptArtifactError(
-                    f"{artifact.path}: its input {record.path} ({kind}) is missing; keep the pipeline's artifacts together"
-                )
-            return location
-    raise CorruptArtifactError(f"{artifact.path}: records no '{kind}' input")
+    tree, artifact = load_tree(tree_path)
+    refuse_output(output, artifact)
+    inputs = load_graph_and_library(upstream_path(artifact, "graph"), output=output)
+    check_tree_fits(tree, artifact.path, inputs.graph, inputs.graph_artifact.path)
+    return tree, artifact, inputs
+
+
+__all__ = ["check_tree_fits", "load_tree", "load_tree_with_graph", "read_tree", "save_tree", "upstream_path"]

@@ -13,7 +13,8 @@ from pathlib import Path
 
 from ballbotnav.artifacts.schema import SCHEMAS
 from ballbotnav.artifacts.store import Artifact, file_sha256, open_artifact, resolve_input, text_sha256
-from ballbotnav.errors import ArtifactError, StaleInputError
+from ballbotnav.errors import ArtifactError, CorruptArtifactError, StaleInputError
+from ballbotnav.paths import check_target
 from ballbotnav.safe_yaml import YamlProblem, load_yaml
 
 
@@ -97,3 +98,32 @@ def require_fresh_inputs(artifact: Artifact) -> None:
                 f"{artifact.path}: stale — its input {record.path} ({record.kind}) has changed since it was made; "
                 "re-run the stage that made it"
             )
+
+
+def refuse_output(output: Path | None, *artifacts: Artifact) -> None:
+    """Refuse (ArtifactError) an output that is one of the opened artifacts or an input they record.
+
+    A stage hashes, and trusts, the upstream artifacts of its inputs, so
+    overwriting one would make its own input stale, or lose it. None: no output.
+    """
+    if output is not None:
+        check_target(output, [source for artifact in artifacts for source in (artifact.path, *recorded_inputs(artifact))])
+
+
+def upstream_path(artifact: Artifact, kind: str) -> Path:
+    """Where the input of ``kind`` recorded in an artifact's provenance is now.
+
+    Raises
+    ------
+    CorruptArtifactError
+        If the artifact records no such input, or the file is no longer there.
+    """
+    for record in artifact.provenance.inputs:
+        if record.kind == kind:
+            location = resolve_input(artifact.path, record)
+            if not location.exists():
+                raise CorruptArtifactError(
+                    f"{artifact.path}: its input {record.path} ({kind}) is missing; keep the pipeline's artifacts together"
+                )
+            return location
+    raise CorruptArtifactError(f"{artifact.path}: records no '{kind}' input")

@@ -8,8 +8,7 @@ from typing import Annotated
 import numpy as np
 import typer
 
-from ballbotnav.artifacts.library_io import check_graph_fits, load_graph, load_library
-from ballbotnav.artifacts.tree_io import check_tree_fits, load_tree, upstream_path
+from ballbotnav.artifacts.tree_io import load_tree_with_graph
 from ballbotnav.cli.common import ConfigOption, JsonOption, ProgressOption, config_from, emit, progress_bar, table
 from ballbotnav.errors import ConfigError
 from ballbotnav.stages import campaign as campaign_stage
@@ -36,13 +35,8 @@ def campaign(
         raise ConfigError(f"--runs {runs}: need at least one run")
     starts = None if not start else np.array([plan_stage.parse_state(text, "--start")[:2] for text in start])
     settings = config_from(config)
-    plan_tree, tree_artifact = load_tree(tree)
-    graph_path = upstream_path(tree_artifact, "graph")
-    graph, graph_artifact = load_graph(graph_path)
-    library_path = upstream_path(graph_artifact, "library")
-    library, occupancy, _ = load_library(library_path)
-    check_tree_fits(plan_tree, tree, graph, graph_path)
-    check_graph_fits(graph, graph_path, library, library_path)
+    plan_tree, _, planning = load_tree_with_graph(tree)
+    library, occupancy = planning.library, planning.occupancy
     with progress_bar(progress) as report:
         result = campaign_stage.run_campaign(settings, library, plan_tree, occupancy, runs, seed, starts, max_force,
                                              report)

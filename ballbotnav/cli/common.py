@@ -6,7 +6,7 @@ import contextlib
 import json as json_module
 from collections.abc import Iterator
 from pathlib import Path
-from typing import TYPE_CHECKING, Annotated, Any
+from typing import Annotated, Any
 
 import typer
 from rich.console import Console
@@ -15,9 +15,6 @@ from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, T
 from ballbotnav.paths import check_target
 from ballbotnav.stages.settings import Config, load_config
 from ballbotnav.types import ProgressCallback
-
-if TYPE_CHECKING:
-    from ballbotnav.artifacts import Artifact
 
 ConfigOption = Annotated[
     Path | None,
@@ -49,17 +46,6 @@ def check_output(path: Path, *inputs: Path | None) -> Path:
         skipped): the output may not be one of them under any name.
     """
     return check_target(path, inputs)
-
-
-def check_output_upstream(path: Path, *artifacts: Artifact) -> None:
-    """Refuse an output that is one of the opened artifacts or an upstream artifact they record.
-
-    A stage hashes (and may trust) the upstream artifacts of its inputs, so
-    overwriting one would make its own input stale, or worse.
-    """
-    from ballbotnav.artifacts import recorded_inputs  # noqa: PLC0415 - h5py only for commands that read artifacts
-
-    check_target(path, [source for artifact in artifacts for source in (artifact.path, *recorded_inputs(artifact))])
 
 
 @contextlib.contextmanager

@@ -12,19 +12,10 @@ import numpy as np
 import typer
 
 from ballbotnav.artifacts import input_record
-from ballbotnav.artifacts.library_io import check_graph_fits, load_graph, load_library
 from ballbotnav.artifacts.run_io import RunLogWriter
-from ballbotnav.artifacts.tree_io import check_tree_fits, load_tree, upstream_path
+from ballbotnav.artifacts.tree_io import load_tree_with_graph
 from ballbotnav.drivers.sim import ScriptedForce
-from ballbotnav.cli.common import (
-    ConfigOption,
-    JsonOption,
-    check_output,
-    check_output_upstream,
-    config_from,
-    emit,
-    output_option,
-)
+from ballbotnav.cli.common import ConfigOption, JsonOption, check_output, config_from, emit, output_option
 from ballbotnav.errors import ConfigError
 from ballbotnav.navigation.driver import Driver
 from ballbotnav.navigation.execution import RunResult, TickRecord, frozen_heap
@@ -102,17 +93,9 @@ def _execute(
     task = None if task_path is None else execute_stage.load_task(task_path)
     forces = [execute_stage.parse_force(text, "push") for text in push or ()]
     forces += [execute_stage.parse_force(text, "drag") for text in drag or ()]
-    tree, tree_artifact = load_tree(tree_path)
-    check_output_upstream(output, tree_artifact)
-    graph_path = upstream_path(tree_artifact, "graph")
-    graph, graph_artifact = load_graph(graph_path)
-    check_output_upstream(output, graph_artifact)
-    library_path = upstream_path(graph_artifact, "library")
-    library, occupancy, library_artifact = load_library(library_path)
-    check_output_upstream(output, library_artifact)
-    check_tree_fits(tree, tree_path, graph, graph_path)
-    check_graph_fits(graph, graph_path, library, library_path)
-    planner = plan_stage.planner(settings, library, graph, occupancy)
+    tree, tree_artifact, planning = load_tree_with_graph(tree_path, output=output)
+    library = planning.library
+    planner = plan_stage.planner(settings, library, planning.graph, planning.occupancy)
     if task is not None:
         execute_stage.check_task(planner, task)  # every goal, before the run log is opened
     robot = _driver(settings, driver_name, start, forces, port, planner)

@@ -8,7 +8,7 @@ from typing import Annotated
 
 import typer
 
-from ballbotnav.artifacts import input_record
+from ballbotnav.artifacts import input_record, refuse_output
 from ballbotnav.artifacts.library_io import load_library, save_graph, save_library
 from ballbotnav.artifacts.policies_io import load_policies
 from ballbotnav.cli.common import (
@@ -16,7 +16,6 @@ from ballbotnav.cli.common import (
     JsonOption,
     ProgressOption,
     check_output,
-    check_output_upstream,
     config_from,
     emit,
     output_option,
@@ -43,7 +42,7 @@ def instantiate_command(
     settings = config_from(config)
     check_output(output, verified, config, *library_stage.map_files(map_path))
     policies, source = load_policies(verified, kinds=("verified",))
-    check_output_upstream(output, source)
+    refuse_output(output, source)
     design = sections_from_yaml(source.provenance.config_yaml, source=f"{verified} (recorded config)")
     occupancy = library_stage.read_map(map_path, resolution)
     settings = library_stage.with_design_model(settings, design, source=config)
@@ -93,9 +92,9 @@ def graph_command(
     if graphml is not None:
         check_output(graphml, library_path, config, output)
     library, _, source = load_library(library_path)
-    check_output_upstream(output, source)
+    refuse_output(output, source)
     if graphml is not None:
-        check_output_upstream(graphml, source)
+        refuse_output(graphml, source)
     started = time.perf_counter()
     graph = library_stage.run_graph(settings, library)
     elapsed = time.perf_counter() - started

@@ -10,17 +10,9 @@ import numpy as np
 import typer
 
 from ballbotnav.artifacts import input_record
-from ballbotnav.artifacts.library_io import check_graph_fits, load_graph, load_library
-from ballbotnav.artifacts.tree_io import save_tree, upstream_path
-from ballbotnav.cli.common import (
-    ConfigOption,
-    JsonOption,
-    check_output,
-    check_output_upstream,
-    config_from,
-    emit,
-    output_option,
-)
+from ballbotnav.artifacts.library_io import load_graph_and_library
+from ballbotnav.artifacts.tree_io import save_tree
+from ballbotnav.cli.common import ConfigOption, JsonOption, check_output, config_from, emit, output_option
 from ballbotnav.config import override
 from ballbotnav.errors import GoalError
 from ballbotnav.stages import plan as plan_stage
@@ -52,13 +44,9 @@ def plan_command(
         raise GoalError("no goal: give --goal X,Y[,VX,VY] or plan.goal in the config")
     start_state = None if start is None else plan_stage.parse_state(start, "--start")
     check_output(output, graph_path, config)
-    graph, graph_artifact = load_graph(graph_path)
-    check_output_upstream(output, graph_artifact)
-    library_path = upstream_path(graph_artifact, "library")
-    library, occupancy, library_artifact = load_library(library_path)
-    check_output_upstream(output, library_artifact)
-    check_graph_fits(graph, graph_path, library, library_path)
-    planner = plan_stage.planner(settings, library, graph, occupancy)
+    planning = load_graph_and_library(graph_path, output=output)
+    graph, graph_artifact, library = planning.graph, planning.graph_artifact, planning.library
+    planner = plan_stage.planner(settings, library, graph, planning.occupancy)
     started = time.perf_counter()
     if start_state is None:
         tree = plan_stage.run(planner, goal_state)

@@ -10,7 +10,7 @@ from typing import Annotated
 
 import typer
 
-from ballbotnav.artifacts import input_record
+from ballbotnav.artifacts import input_record, refuse_output
 from ballbotnav.artifacts.policies_io import load_policies, save_policies
 from ballbotnav.artifacts.primitives_io import load_primitives
 from ballbotnav.cli.common import (
@@ -18,7 +18,6 @@ from ballbotnav.cli.common import (
     JsonOption,
     ProgressOption,
     check_output,
-    check_output_upstream,
     config_from,
     emit,
     output_option,
@@ -95,7 +94,7 @@ def verify_command(
         settings = override(settings, "verification.workers", workers, source="--workers")
     check_output(output, policies, config)
     policy_set, source = load_policies(policies, kinds=("policies",))
-    check_output_upstream(output, source)
+    refuse_output(output, source)
     design = sections_from_yaml(source.provenance.config_yaml, source=f"{policies} (recorded config)")
     settings = verify.plant_config(settings, design)
     started = time.perf_counter()
