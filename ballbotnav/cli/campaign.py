@@ -38,8 +38,7 @@ def campaign(
     """Push the simulated robot at random during point-point runs and report how often it recovers."""
     import numpy as np
 
-    from ballbotnav.artifacts.library_io import load_graph, load_library
-    from ballbotnav.artifacts.tree_io import load_tree, upstream_path
+    from ballbotnav.artifacts.tree_io import load_tree_with_graph
     from ballbotnav.stages import campaign as campaign_stage
     from ballbotnav.stages import plan as plan_stage
 
@@ -49,9 +48,8 @@ def campaign(
         raise ConfigError(f"--runs {runs}: need at least one run")
     starts = None if not start else np.array([plan_stage.parse_state(text, "--start")[:2] for text in start])
     settings = config_from(config)
-    plan_tree, tree_artifact = load_tree(tree)
-    _, graph_artifact = load_graph(upstream_path(tree_artifact, "graph"))
-    library, occupancy, _ = load_library(upstream_path(graph_artifact, "library"))
+    plan_tree, _, planning = load_tree_with_graph(tree)
+    library, occupancy = planning.library, planning.occupancy
     with progress_bar(progress) as report:
         result = campaign_stage.run_campaign(settings, library, plan_tree, occupancy, runs, seed, starts, max_force,
                                              report)

@@ -18,6 +18,7 @@ from typing import TYPE_CHECKING
 import typer
 
 from ballbotnav.errors import ArtifactError
+from ballbotnav.paths import check_target
 
 if TYPE_CHECKING:
     from ballbotnav.stages.settings import Config
@@ -43,13 +44,18 @@ def config_from(path: Path | None) -> Config:
     return load_config(path)
 
 
-def check_output(path: Path) -> Path:
-    """Refuse an output path whose folder does not exist, before any work is done."""
-    if path.is_dir():
-        raise ArtifactError(f"{path}: is a folder; give a file name for the artifact")
-    if not path.parent.exists():
-        raise ArtifactError(f"{path}: folder {path.parent} does not exist")
-    return path
+def check_output(path: Path, *inputs: Path | None) -> Path:
+    """Refuse an output path before any work is done (see :func:`ballbotnav.paths.check_target`).
+
+    Parameters
+    ----------
+    path
+        The file the command will write.
+    inputs
+        Every file the command reads (artifacts, config, map, task; None is
+        skipped): the output may not be one of them under any name.
+    """
+    return check_target(path, inputs)
 
 
 EXIT_GOAL_NOT_REACHED = 3
@@ -59,13 +65,15 @@ ARTIFACT_SUFFIXES = (".h5", ".hdf5")
 """The file-name suffixes an artifact output may have (compared case-insensitively)."""
 
 
-def check_artifact_output(path: Path) -> Path:
+def check_artifact_output(path: Path, *inputs: Path | None) -> Path:
     """Refuse an artifact output path that :func:`check_output` refuses or that does not end in ``.h5``/``.hdf5``.
 
     Parameters
     ----------
     path
         The ``-o/--output`` of a stage command.
+    inputs
+        Every file the command reads, as for :func:`check_output`.
 
     Returns
     -------
@@ -81,7 +89,7 @@ def check_artifact_output(path: Path) -> Path:
     if path.suffix.lower() not in ARTIFACT_SUFFIXES:
         shown = f"'{path.suffix}'" if path.suffix else "no suffix"
         raise ArtifactError(f"{path}: an artifact is an HDF5 file; its name must end in .h5 or .hdf5, not {shown}")
-    return check_output(path)
+    return check_output(path, *inputs)
 
 
 @contextlib.contextmanager

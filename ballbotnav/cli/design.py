@@ -19,13 +19,15 @@ from ballbotnav.cli.common import (
     progress_bar,
     table,
 )
+from ballbotnav.bounds import MAX_WORKERS
 
 
 def design_primitives_command(
     config: ConfigOption = None,
     output: Annotated[Path, output_option("primitives.h5")] = Path("primitives.h5"),
     workers: Annotated[
-        int | None, typer.Option("--workers", "-j", min=1, help="Worker processes (default: every CPU).")
+        int | None,
+        typer.Option("--workers", "-j", min=1, max=MAX_WORKERS, help="Worker processes (default: every CPU)."),
     ] = None,
     json: JsonOption = False,
     progress: ProgressOption = True,
@@ -36,7 +38,7 @@ def design_primitives_command(
     from ballbotnav.stages.settings import sections_yaml
 
     settings = config_from(config)
-    check_artifact_output(output)
+    check_artifact_output(output, config)
     started = time.perf_counter()
     with progress_bar(progress) as report:
         primitives = design_primitives.run(settings, report, workers=workers)

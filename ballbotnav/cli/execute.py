@@ -25,6 +25,7 @@ if TYPE_CHECKING:
     from ballbotnav.drivers.sim import ScriptedForce
     from ballbotnav.navigation.driver import Driver
     from ballbotnav.navigation.execution import RunResult, TickRecord
+    from ballbotnav.navigation.planning import Planner
     from ballbotnav.stages.settings import Config
 
 TreeArgument = Annotated[Path, typer.Argument(metavar="TREE", help="tree.h5 from plan.")]
@@ -53,6 +54,7 @@ def simulate_command(
 ) -> None:
     """Execute the tree (or a surveillance task) on the simulated robot, as fast as the computer allows."""
     settings = config_from(config)
+    check_output(output, config)
     settings = dataclasses.replace(settings, sim=dataclasses.replace(settings.sim, real_time=False))
     _execute(settings, tree, "sim", start, push, drag, None, output, json, task)
 
@@ -71,6 +73,7 @@ def run_command(
 ) -> None:
     """Execute the tree (or a surveillance task) in real time on the simulated or a serial-connected robot."""
     settings = config_from(config)
+    check_output(output, config)
     if driver == "sim":
         settings = dataclasses.replace(settings, sim=dataclasses.replace(settings.sim, real_time=True))
     elif start is not None or push or drag:
@@ -93,22 +96,23 @@ def _execute(
     import numpy as np
 
     from ballbotnav.artifacts import input_record
-    from ballbotnav.artifacts.library_io import load_graph, load_library
     from ballbotnav.artifacts.run_io import RunLogWriter
-    from ballbotnav.artifacts.tree_io import load_tree, upstream_path
+    from ballbotnav.artifacts.tree_io import load_tree_with_graph
     from ballbotnav.navigation.execution import frozen_heap
     from ballbotnav.stages import execute as execute_stage
     from ballbotnav.stages import plan as plan_stage
     from ballbotnav.stages.settings import sections_yaml
 
-    check_artifact_output(output)
+    check_artifact_output(output, tree_path, task_path)
     task = None if task_path is None else execute_stage.load_task(task_path)
-    tree, tree_artifact = load_tree(tree_path)
-    graph, graph_artifact = load_graph(upstream_path(tree_artifact, "graph"))
-    library, occupancy, _ = load_library(upstream_path(graph_artifact, "library"))
     forces = [execute_stage.parse_force(text, "push") for text in push or ()]
     forces += [execute_stage.parse_force(text, "drag") for text in drag or ()]
-    robot = _driver(settings, driver_name, start, forces, port)
+    tree, tree_artifact, planning = load_tree_with_graph(tree_path, output=output)
+    library = planning.library
+    planner = plan_stage.planner(settings, library, planning.graph, planning.occupancy)
+    if task is not None:
+        execute_stage.check_task(planner, task)  # every goal, before the run log is opened
+    robot = _driver(settings, driver_name, start, forces, port, planner)
     sections = execute_stage.SECTIONS if driver_name == "sim" else execute_stage.SERIAL_SECTIONS
     log = RunLogWriter(
         output,
@@ -127,9 +131,10 @@ def _execute(
     try:
         with frozen_heap() if real_time else contextlib.nullcontext(), robot:
             if task is None:
-                result = execute_stage.supervise(settings, library, tree, robot, occupancy=occupancy, on_tick=record)
+                result = execute_stage.supervise(
+                    settings, library, tree, robot, occupancy=planning.occupancy, on_tick=record
+                )
             else:
-                planner = plan_stage.planner(settings, library, graph, occupancy)
                 result = execute_stage.patrol(settings, planner, task, robot, on_tick=record)
     except BaseException:
         log.abort()
@@ -148,7 +153,7 @@ def _execute(
 
 
 def _driver(
-    settings: Config, name: str, start: str | None, forces: list[ScriptedForce], port: str | None
+    settings: Config, name: str, start: str | None, forces: list[ScriptedForce], port: str | None, planner: Planner
 ) -> Driver:
     from ballbotnav.stages import execute as execute_stage
     from ballbotnav.stages import plan as plan_stage
@@ -161,6 +166,7 @@ def _driver(
     if start is None:
         raise ConfigError("--start X,Y is needed to place the simulated robot")
     state = plan_stage.parse_state(start, "--start")
+    planner.check_start(state)
     return execute_stage.sim_driver(settings, state, forces)
 
 

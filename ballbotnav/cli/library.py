@@ -34,15 +34,16 @@ def instantiate_command(
     progress: ProgressOption = True,
 ) -> None:
     """Tile the verified policies over a map into a library, refining the grid for coverage."""
-    from ballbotnav.artifacts import input_record
+    from ballbotnav.artifacts import input_record, refuse_output
     from ballbotnav.artifacts.library_io import save_library
     from ballbotnav.artifacts.policies_io import load_policies
     from ballbotnav.stages import library as library_stage
     from ballbotnav.stages.settings import sections_from_yaml, sections_yaml
 
     settings = config_from(config)
-    check_artifact_output(output)
+    check_artifact_output(output, verified, config, *library_stage.map_files(map_path))
     policies, source = load_policies(verified, kinds=("verified",))
+    refuse_output(output, source)
     design = sections_from_yaml(source.provenance.config_yaml, source=f"{verified} (recorded config)")
     occupancy = library_stage.read_map(map_path, resolution)
     settings = library_stage.with_design_model(settings, design, source=config)
@@ -87,17 +88,20 @@ def graph_command(
     json: JsonOption = False,
 ) -> None:
     """Link the library's instances by the gracefully-prepares relation (CSR; GraphML on request)."""
-    from ballbotnav.artifacts import input_record
+    from ballbotnav.artifacts import input_record, refuse_output
     from ballbotnav.artifacts.library_io import load_library, save_graph
     from ballbotnav.navigation.graph import write_graphml
     from ballbotnav.stages import library as library_stage
     from ballbotnav.stages.settings import sections_yaml
 
     settings = config_from(config)
-    check_artifact_output(output)
+    check_artifact_output(output, library_path, config)
     if graphml is not None:
-        check_output(graphml)
+        check_output(graphml, library_path, config, output)
     library, _, source = load_library(library_path)
+    refuse_output(output, source)
+    if graphml is not None:
+        refuse_output(graphml, source)
     started = time.perf_counter()
     graph = library_stage.run_graph(settings, library)
     elapsed = time.perf_counter() - started

@@ -29,8 +29,8 @@ def plan_command(
     import numpy as np
 
     from ballbotnav.artifacts import input_record
-    from ballbotnav.artifacts.library_io import load_graph, load_library
-    from ballbotnav.artifacts.tree_io import save_tree, upstream_path
+    from ballbotnav.artifacts.library_io import load_graph_and_library
+    from ballbotnav.artifacts.tree_io import save_tree
     from ballbotnav.config import override
     from ballbotnav.stages import plan as plan_stage
     from ballbotnav.stages.settings import sections_yaml
@@ -45,10 +45,10 @@ def plan_command(
     else:
         raise GoalError("no goal: give --goal X,Y[,VX,VY] or plan.goal in the config")
     start_state = None if start is None else plan_stage.parse_state(start, "--start")
-    check_artifact_output(output)
-    graph, graph_artifact = load_graph(graph_path)
-    library, occupancy, _ = load_library(upstream_path(graph_artifact, "library"))
-    planner = plan_stage.planner(settings, library, graph, occupancy)
+    check_artifact_output(output, graph_path, config)
+    planning = load_graph_and_library(graph_path, output=output)
+    graph, graph_artifact, library = planning.graph, planning.graph_artifact, planning.library
+    planner = plan_stage.planner(settings, library, graph, planning.occupancy)
     started = time.perf_counter()
     if start_state is None:
         tree = plan_stage.run(planner, goal_state)

@@ -23,6 +23,6 @@ def plot(
     from ballbotnav.stages.figures import figure_of
 
     target = output if output is not None else artifact.with_suffix(".png")
-    check_output(target)
+    check_output(target, artifact)
     written = figure_of(artifact, target, kind, policy)
     typer.echo(f"{artifact} -> {written}")

@@ -21,6 +21,7 @@ from ballbotnav.cli.common import (
     progress_bar,
     table,
 )
+from ballbotnav.bounds import MAX_WORKERS
 from ballbotnav.errors import ConfigError
 
 if TYPE_CHECKING:
@@ -44,7 +45,7 @@ def synthesize_policies_command(
     from ballbotnav.stages.settings import sections_from_yaml, sections_yaml
 
     settings = config_from(config)
-    check_artifact_output(output)
+    check_artifact_output(output, primitives, config)
     palette, source = load_primitives(primitives)
     design = sections_from_yaml(source.provenance.config_yaml, source=f"{primitives} (recorded config)")
     settings = synthesize_policies.design_config(settings, design, source=config)
@@ -83,7 +84,8 @@ def verify_command(
     config: ConfigOption = None,
     output: Annotated[Path, output_option("verified.h5")] = Path("verified.h5"),
     workers: Annotated[
-        int | None, typer.Option("--workers", "-j", min=1, help="Local worker processes (default from config).")
+        int | None,
+        typer.Option("--workers", "-j", min=1, max=MAX_WORKERS, help="Local worker processes (default from config)."),
     ] = None,
     scheduler: Annotated[
         str | None,
@@ -116,7 +118,7 @@ def verify_command(
     progress: ProgressOption = True,
 ) -> None:
     """Simulate every policy from samples of its start domain; size the domains by bisection."""
-    from ballbotnav.artifacts import input_record
+    from ballbotnav.artifacts import input_record, refuse_output
     from ballbotnav.artifacts.policies_io import load_policies, save_policies
     from ballbotnav.config import override, to_plain
     from ballbotnav.policies import robustness
@@ -133,8 +135,9 @@ def verify_command(
         )
     if ladder:
         settings = override(settings, "verification.ladder", True, source="--ladder")
-    check_artifact_output(output)
+    check_artifact_output(output, policies, config, plant)
     policy_set, source = load_policies(policies, kinds=("policies",))
+    refuse_output(output, source)
     design = sections_from_yaml(source.provenance.config_yaml, source=f"{policies} (recorded config)")
     settings = verify.plant_config(
         settings, design, source=str(config) if config else "the config", design_source=str(policies)

@@ -53,6 +53,7 @@ import scipy.sparse
 from ballbotnav.config import setting
 from ballbotnav.navigation.library import Library
 from ballbotnav.navigation.templates import IntArray, PaletteTemplates
+from ballbotnav.paths import atomic_file
 from ballbotnav.policies.composition import JunctionTolerance
 from ballbotnav.policies.ellipsoid import containment_batch
 from ballbotnav.types import FloatArray
@@ -476,9 +477,10 @@ def to_networkx(graph: PolicyGraph, library: Library) -> nx.DiGraph:
 
 
 def write_graphml(graph: PolicyGraph, library: Library, path: str | Path) -> Path:
-    """Write :func:`to_networkx` of the graph as GraphML to ``path``; return the path."""
+    """Write :func:`to_networkx` of the graph as GraphML to ``path``, atomically; return the path."""
     import networkx as nx  # noqa: PLC0415 - see to_networkx
 
     target = Path(path)
-    nx.write_graphml(to_networkx(graph, library), target)
+    with atomic_file(target) as temporary:
+        nx.write_graphml(to_networkx(graph, library), temporary)
     return target

@@ -56,6 +56,7 @@ from ballbotnav.navigation.planning_astar import (
 )
 from ballbotnav.navigation.planning_lookup import StartLookup
 from ballbotnav.navigation.templates import IntArray
+from ballbotnav.safe_yaml import short_repr
 from ballbotnav.types import FloatArray, PositionState
 
 Criterion = Literal["time", "distance"]
@@ -84,7 +85,7 @@ class PlanConfig:
         "time", doc="cost to minimise: time (sum of policy durations) or distance (sum of XY path lengths)"
     )
     goal: tuple[float, ...] | None = setting(
-        None, unit="m, m/s", min_items=2,
+        None, unit="m, m/s", min_items=2, max_items=4,
         doc="goal state [x, y] (at rest) or [x, y, x', y']; absent: given on the command line",
     )
     footprint_radius_m: float | None = setting(
@@ -98,7 +99,12 @@ class PlanConfig:
 
 
 def _format(state: FloatArray) -> str:
-    return "(" + ", ".join(f"{v:g}" for v in state) + ")"
+    shown = ", ".join(f"{v:g}" for v in state[:_SHOWN_ENTRIES])
+    return f"({shown}{', ...' if len(state) > _SHOWN_ENTRIES else ''})"
+
+
+_SHOWN_ENTRIES = 8
+"""Entries of a state shown in a message (a malformed one may be long)."""
 
 
 def as_goal_state(goal: ArrayLike, what: str = "goal") -> PositionState:
@@ -112,7 +118,7 @@ def as_goal_state(goal: ArrayLike, what: str = "goal") -> PositionState:
     try:
         values = np.asarray(goal, dtype=float).reshape(-1)
     except (TypeError, ValueError) as exc:
-        raise GoalError(f"{what} {goal!r} is not a list of numbers") from exc
+        raise GoalError(f"{what} {short_repr(goal)} is not a list of numbers") from exc
     if values.size not in (2, 4):
         raise GoalError(f"{what} {_format(values)} must be [x, y] or [x, y, x', y'], got {values.size} numbers")
     if not np.all(np.isfinite(values)):
@@ -392,7 +398,19 @@ class Planner:
         distance = np.linalg.norm(error[inside], axis=1)
         return int(candidates[np.flatnonzero(distance == distance.min()).min()])
 
-    def _check_on_map(self, state: PositionState) -> None:
+    def check_start(self, start: ArrayLike) -> PositionState:
+        """A start state of a run, checked like a goal: on the map and clear of the inflated obstacles.
+
+        Raises
+        ------
+        GoalError
+            If the start is malformed, outside the map or inside an obstacle.
+        """
+        state = as_goal_state(start, "start")
+        self._check_on_map(state, "start")
+        return state
+
+    def _check_on_map(self, state: PositionState, what: str = "goal") -> None:
         occupancy = self.occupancy
         if occupancy is None:
             return
@@ -400,13 +418,13 @@ class Planner:
         if not bool(occupancy.contains(state[:2])):
             x0, x1, y0, y1 = occupancy.extent
             raise GoalError(
-                f"goal {_format(state)} is outside {name} (x in [{x0:g}, {x1:g}] m, y in [{y0:g}, {y1:g}] m)"
+                f"{what} {_format(state)} is outside {name} (x in [{x0:g}, {x1:g}] m, y in [{y0:g}, {y1:g}] m)"
             )
         radius = float(self.footprint_radius_m)
         extra = max(radius - occupancy.inflation_radius_m, 0.0)
         if not bool(occupancy.is_free(state[:2])) or not footprint_clear(occupancy, state[:2], extra):
             raise GoalError(
-                f"goal {_format(state)} is inside an obstacle of {name} inflated by the footprint radius {radius:g} m"
+                f"{what} {_format(state)} is inside an obstacle of {name} inflated by the footprint radius {radius:g} m"
             )
 
     # ------------------------------------------------------------------ plans

@@ -21,7 +21,7 @@ from collections.abc import Callable
 
 import numpy as np
 
-from ballbotnav.config import setting
+from ballbotnav.config import MAX_LIST_ITEMS, MAX_LOOPS, setting
 from ballbotnav.errors import GoalError
 from ballbotnav.navigation.driver import Driver
 from ballbotnav.navigation.execution import ExecutionConfig, RunResult, TickRecord, execute
@@ -63,9 +63,9 @@ class SurveillanceTask:
     """
 
     goals: tuple[SurveillanceGoal, ...] = setting(
-        (), min_items=2, doc="goal states visited in order, then again from the first"
+        (), max_items=MAX_LIST_ITEMS, min_items=2, doc="goal states visited in order, then again from the first"
     )
-    loops: int = setting(1, ge=1, doc="how many times the cycle of goals is run")
+    loops: int = setting(1, le=MAX_LOOPS, ge=1, doc="how many times the cycle of goals is run")
 
     def __post_init__(self) -> None:
         if len(self.goals) < 2:
@@ -174,10 +174,11 @@ def run_surveillance(
     *,
     stop: Callable[[], bool] | None = None,
     on_tick: Callable[[TickRecord], None] | None = None,
+    fall_lean_rad: float | None = None,
     approach: Approach | None = None,
 ) -> RunResult:
-    """Run a surveillance task on a robot (``stop`` and ``on_tick`` as for :func:`execute`; ``approach`` as for
-    :class:`~ballbotnav.navigation.supervisor.Supervisor`).
+    """Run a surveillance task on a robot (``stop``, ``on_tick``, ``fall_lean_rad`` as for :func:`execute`;
+    ``approach`` as for :class:`~ballbotnav.navigation.supervisor.Supervisor`).
 
     Returns
     -------
@@ -189,4 +190,6 @@ def run_surveillance(
     supervisor = Supervisor(
         planner.library, mission.first_tree(), supervisor_config, lookup=planner.lookup, approach=approach
     )
-    return execute(driver, supervisor, mission, execution_config, stop=stop, on_tick=on_tick)
+    return execute(
+        driver, supervisor, mission, execution_config, stop=stop, on_tick=on_tick, fall_lean_rad=fall_lean_rad
+    )

@@ -22,8 +22,9 @@ from ballbotnav.navigation.approach import Approach
 from ballbotnav.navigation.library import Library
 from ballbotnav.navigation.occupancy import OccupancyMap
 from ballbotnav.navigation.planning import Planner, PlanTree
-from ballbotnav.navigation.surveillance import SurveillanceTask, run_surveillance
+from ballbotnav.navigation.surveillance import SurveillanceMission, SurveillanceTask, run_surveillance
 from ballbotnav.navigation.supervisor import Supervisor, SupervisorConfig
+from ballbotnav.safe_yaml import short_repr
 from ballbotnav.stages.settings import Config
 from ballbotnav.types import FloatArray
 
@@ -37,7 +38,9 @@ def parse_force(text: str, kind: str = "push") -> ScriptedForce:
     Raises
     ------
     ConfigError
-        If the text does not have that form or a value is not a number.
+        If the text does not have that form, a value is not a finite number,
+        the start is negative, the duration not positive, or a force
+        component beyond ±``MAX_FORCE_N`` (:mod:`ballbotnav.drivers.sim`).
     """
     parts = text.split(":")
     try:
@@ -46,9 +49,12 @@ def parse_force(text: str, kind: str = "push") -> ScriptedForce:
         start = float(parts[0])
         fx, fy = (float(v) for v in parts[1].split(","))
         duration = float(parts[2])
-        return ScriptedForce(kind=kind, start_s=start, duration_s=duration, force_xy=(fx, fy))  # type: ignore[arg-type]
     except ValueError:
-        raise ConfigError(f"--{kind} '{text}': expected T:FX,FY:DURATION (s, N, N, s), e.g. 3:0,40:0.3") from None
+        raise ConfigError(
+            f"--{kind} {short_repr(text)}: expected T:FX,FY:DURATION (s, N, N, s), e.g. 3:0,40:0.3"
+        ) from None
+    fields = {"kind": kind, "start_s": start, "duration_s": duration, "force_xy": [fx, fy]}
+    return parse_section(ScriptedForce, fields, source=f"--{kind} {short_repr(text)}")
 
 
 def sim_driver(config: Config, start: FloatArray, forces: Sequence[ScriptedForce] = ()) -> SimDriver:
@@ -78,6 +84,17 @@ def load_task(path: Path) -> SurveillanceTask:
     return parse_section(SurveillanceTask, data["surveillance"], source=str(path), path="surveillance")
 
 
+def check_task(planner: Planner, task: SurveillanceTask) -> None:
+    """Check every goal of a surveillance task (on the map, in a trim's goal domain) before a run starts.
+
+    Raises
+    ------
+    GoalError
+        Naming the first goal that cannot be used.
+    """
+    SurveillanceMission(planner, task)
+
+
 def patrol(
     config: Config,
     planner: Planner,
@@ -89,7 +106,8 @@ def patrol(
     """Execute a surveillance task: replan at every goal change, loop through the goals."""
     approach = approach_for(config, planner.library, planner.occupancy)
     return run_surveillance(
-        driver, planner, task, config.supervisor, config.execution, on_tick=on_tick, approach=approach
+        driver, planner, task, config.supervisor, config.execution, on_tick=on_tick,
+        fall_lean_rad=config.model.balancing_lean_limit_rad, approach=approach,
     )
 
 
@@ -116,10 +134,23 @@ def supervise(
 
     With the library's ``occupancy`` the supervisor may make approach moves
     (:mod:`ballbotnav.navigation.approach`); without it, it balances in place
-    when no switch region holds the state.
+    when no switch region holds the state. A body lean beyond the model's
+    balancing lean limit is a fall: the run ends with outcome ``fell``.
     """
     supervisor = Supervisor(library, tree, config.supervisor, approach=approach_for(config, library, occupancy))
-    return execute(driver, supervisor, config=config.execution, on_tick=on_tick, stop=stop)
+    return execute(
+        driver, supervisor, config=config.execution, on_tick=on_tick, stop=stop,
+        fall_lean_rad=config.model.balancing_lean_limit_rad,
+    )
 
 
-__all__ = ["ExecutionConfig", "SupervisorConfig", "load_task", "parse_force", "patrol", "sim_driver", "supervise"]
+__all__ = [
+    "ExecutionConfig",
+    "SupervisorConfig",
+    "check_task",
+    "load_task",
+    "parse_force",
+    "patrol",
+    "sim_driver",
+    "supervise",
+]

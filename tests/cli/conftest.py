@@ -73,3 +73,11 @@ def plan_lab(small_library: tuple[Path, Path]):
         return output
 
     return plan
+
+
+@pytest.fixture(scope="session")
+def small_tree(small_pipeline: SmallPipeline, small_library: tuple[Path, Path]) -> Path:
+    """tree_corpus.h5: the tree towards (2, 2) over the small library's graph."""
+    tree = small_pipeline.folder / "tree_corpus.h5"
+    _run("plan", small_library[1], "--goal", "2,2", "-o", tree)
+    return tree
