@@ -32,7 +32,7 @@ T = TypeVar("T")
 
 _META_KEY = "ballbotnav"
 
-from ballbotnav.bounds import (  # noqa: E402  (re-exported: the settings below name them)
+from ballbotnav.bounds import (  # noqa: F401  (re-exported: the settings and other modules name them)
     MAX_WORKERS,
     MAX_SAMPLES,
     MAX_BISECTION_STEPS,

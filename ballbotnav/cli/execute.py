@@ -54,7 +54,7 @@ def simulate_command(
 ) -> None:
     """Execute the tree (or a surveillance task) on the simulated robot, as fast as the computer allows."""
     settings = config_from(config)
-    check_output(output, config)
+    check_artifact_output(output, config)
     settings = dataclasses.replace(settings, sim=dataclasses.replace(settings.sim, real_time=False))
     _execute(settings, tree, "sim", start, push, drag, None, output, json, task)
 
@@ -73,7 +73,7 @@ def run_command(
 ) -> None:
     """Execute the tree (or a surveillance task) in real time on the simulated or a serial-connected robot."""
     settings = config_from(config)
-    check_output(output, config)
+    check_artifact_output(output, config)
     if driver == "sim":
         settings = dataclasses.replace(settings, sim=dataclasses.replace(settings.sim, real_time=True))
     elif start is not None or push or drag:

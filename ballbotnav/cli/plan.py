@@ -23,6 +23,10 @@ def plan_command(
     ] = None,
     config: ConfigOption = None,
     output: Annotated[Path, output_option("tree.h5")] = Path("tree.h5"),
+    reach: Annotated[
+        bool,
+        typer.Option("--reach/--no-reach", help="Estimate and store the tree's reach (plan.reach.samples states)."),
+    ] = True,
     json: JsonOption = False,
 ) -> None:
     """Plan the optimal tree towards a goal state: every node's next node and cost-to-go."""
@@ -57,7 +61,7 @@ def plan_command(
         tree, path = plan_stage.run_path(planner, start_state, goal_state)
         path_nodes = path.nodes
     elapsed = time.perf_counter() - started
-    reach = plan_stage.reach(settings, planner, tree) if path_nodes is None else None
+    estimate = plan_stage.reach(settings, planner, tree) if path_nodes is None and reach else None
     save_tree(
         output,
         tree,
@@ -65,7 +69,7 @@ def plan_command(
         inputs=[input_record(graph_artifact, relative_to=output.parent)],
         path_nodes=path_nodes,
         seconds=elapsed,
-        reach=None if reach is None else reach.as_dict(),
+        reach=None if estimate is None else estimate.as_dict(),
     )
     reachable = int(tree.reachable.sum())
     goal_policy = library.palette[library.policy[tree.goal_node]]
@@ -81,7 +85,7 @@ def plan_command(
         "reachable": reachable,
         "max_cost_to_go": float(finite.max()) if finite.size else 0.0,
         "path": None if path_nodes is None else [int(n) for n in path_nodes],
-        "reach": None if reach is None else reach.as_dict(),
+        "reach": None if estimate is None else estimate.as_dict(),
         "seconds": elapsed,
     }
     text = (
@@ -89,11 +93,11 @@ def plan_command(
         f"{reachable} of {tree.nodes} nodes reach it (worst cost-to-go {summary['max_cost_to_go']:.2f} {unit}); "
         f"planned in {elapsed * 1e3:.1f} ms -> {output}"
     )
-    if reach is not None:
+    if estimate is not None:
         text += (
-            f"\nreach ({reach.samples} free rest states): {reach.start_domain:.1%} in a start domain of a node "
-            f"that reaches the goal ({reach.moving:.1%} moving at <= {settings.plan.reach.moving_speed_m_s:g} m/s), "
-            f"{reach.switch_region:.1%} enterable at once, {reach.approach:.1%} with approach moves"
+            f"\nreach ({estimate.samples} free rest states): {estimate.start_domain:.1%} in a start domain of a node "
+            f"that reaches the goal ({estimate.moving:.1%} moving at <= {settings.plan.reach.moving_speed_m_s:g} m/s), "
+            f"{estimate.switch_region:.1%} enterable at once, {estimate.approach:.1%} with approach moves"
         )
     if path_nodes is not None:
         text += f"\nA* path of {len(path_nodes)} policies: " + " -> ".join(

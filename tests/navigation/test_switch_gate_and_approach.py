@@ -23,7 +23,6 @@ from ballbotnav.navigation.library import Library
 from ballbotnav.navigation.occupancy import OccupancyMap
 from ballbotnav.navigation.planning import Planner, PlanTree
 from ballbotnav.navigation.supervisor import Status, Supervisor
-from ballbotnav.policies.policy import SwitchRegion
 from ballbotnav.policies.verification import VerificationConfig
 
 VERIFIED = VerificationConfig()
