@@ -377,6 +377,8 @@ supervisor:
     max_distance_m: 6.0
     settle_s: 3.0
     candidates: 64
+    max_start_speed_m_s: 0.05
+    max_start_lean_deg: 1.0
 execution:
   timeout_s: 120.0
   balancing_timeout_s: 10.0

@@ -14,7 +14,9 @@ to the centre of the nearest rest node that reaches the goal:
   duration set by ``speed_m_s`` (the path's mean speed);
 * the lean reference is the rest trim's tracking law about the moving
   reference, ``K (r(t) - s)`` (the feed-forward of so slow a path is below a
-  tenth of a degree and left out).
+  tenth of a degree and left out);
+* a move starts only from (near) rest: while the robot is still moving or
+  leaning — just let go after a drag — it balances first.
 
 An approach move is not a verified funnel. It is slow, short and collision
 checked, and the supervisor hands over to a verified policy as soon as the
@@ -55,6 +57,21 @@ class ApproachConfig:
     max_distance_m: float = setting(6.0, unit="m", gt=0.0, doc="farthest target an approach move goes to")
     settle_s: float = setting(3.0, unit="s", ge=0.0, doc="time after the move's end to reach the switch region")
     candidates: int = setting(64, ge=1, le=1024, doc="nearest targets whose straight segments are checked")
+    max_start_speed_m_s: float = setting(
+        0.05, unit="m/s", gt=0.0, doc="start a move only when the robot is this slow (else balance until it is)"
+    )
+    max_start_lean_deg: float = setting(
+        1.0, unit="deg", gt=0.0, doc="start a move only when the body leans less than this (else balance until it does)"
+    )
+
+    def settled(self, state: PositionState, shape: FloatArray | None) -> bool:
+        """Whether the robot is at rest enough to start an approach move (speed, and lean when measured)."""
+        speed = float(np.hypot(*np.asarray(state, dtype=float)[2:4]))
+        if speed > self.max_start_speed_m_s:
+            return False
+        return shape is None or float(np.hypot(*np.asarray(shape, dtype=float)[:2])) <= math.radians(
+            self.max_start_lean_deg
+        )
 
 
 @dataclasses.dataclass(frozen=True, eq=False)

@@ -377,7 +377,11 @@ class Supervisor:
             self._start(best, t)
             return
         self._node = NO_NODE
-        move = self.approach.move(self._tree, t, s) if self.approach is not None else None
+        move = None
+        if self.approach is not None and (
+            self._move is not None or self.config.approach.settled(s, self._shape)
+        ):
+            move = self.approach.move(self._tree, t, s)
         if move is not None:
             if self._move is None or move.node != self._move.node:
                 events.append(Event(
