@@ -14,6 +14,8 @@ from matplotlib.axes import Axes
 from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
 
+from ballbotnav.plotting.style import OKABE_ITO, SERIES_COLORS
+
 X_LABEL = "x [m]"
 Y_LABEL = "y [m]"
 TIME_LABEL = "t [s]"
@@ -22,12 +24,12 @@ ANGLE_LABEL = "angle [deg]"
 COST_UNITS = {"time": "s", "distance": "m"}
 """Unit of a plan tree's cost-to-go per criterion."""
 
-TRIM_COLOR = "tab:blue"
-MANEUVER_COLOR = "tab:orange"
-START_COLOR = "tab:green"
-GOAL_COLOR = "tab:red"
-PATH_COLORS = ("tab:blue", "tab:orange", "tab:green", "tab:purple", "tab:brown", "tab:pink", "tab:olive", "tab:cyan")
-"""Colours cycled over the paths and runs of one figure."""
+TRIM_COLOR = OKABE_ITO["blue"]
+MANEUVER_COLOR = OKABE_ITO["orange"]
+START_COLOR = OKABE_ITO["green"]
+GOAL_COLOR = OKABE_ITO["vermillion"]
+PATH_COLORS = SERIES_COLORS
+"""Colours cycled over the paths and runs of one figure (Okabe–Ito)."""
 
 ORIENTATION_MARKERS = (">", "^", "<", "v")
 """Scatter marker of each heading 0°, 90°, 180°, 270° (quarter turns 0..3)."""

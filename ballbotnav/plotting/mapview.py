@@ -17,9 +17,14 @@ from matplotlib.patches import Patch
 from ballbotnav.model.params import BallbotParams
 from ballbotnav.navigation.occupancy import OccupancyMap
 
-OBSTACLE_RGBA = (0.0, 0.0, 0.0, 1.0)
-UNKNOWN_RGBA = (0.55, 0.55, 0.55, 1.0)
+OBSTACLE_RGBA = (0.12, 0.12, 0.12, 1.0)
+"""Obstacles: near black."""
+
+UNKNOWN_RGBA = (0.72, 0.68, 0.60, 1.0)
+"""Unknown (unmapped) cells: a warm grey, told apart from obstacles."""
+
 MARGIN_RGBA = (0.62, 0.66, 0.78, 0.45)
+"""The inflation margin: light slate blue, translucent."""
 
 
 def margin_radius(occupancy: OccupancyMap, footprint_radius_m: float | None) -> float:
@@ -33,7 +38,7 @@ def margin_radius(occupancy: OccupancyMap, footprint_radius_m: float | None) -> 
 def map_rgba(occupancy: OccupancyMap, footprint_radius_m: float | None = None) -> np.ndarray:
     """(rows, cols, 4) image of the map, row 0 = lowest y.
 
-    Obstacles black, unknown cells grey, the inflation margin light slate blue,
+    Obstacles near black, unknown cells warm grey, the inflation margin light slate blue,
     free cells transparent.
     """
     rows, cols = occupancy.shape
@@ -82,7 +87,9 @@ def draw_map(
     ax.set_ylim(y0, y1)
     if legend_handles is not None:
         legend_handles.append(Patch(color=OBSTACLE_RGBA, label="obstacle"))
+        if np.any(occupancy.unknown):
+            legend_handles.append(Patch(color=UNKNOWN_RGBA, label="unknown (not mapped)"))
         if margin_radius(occupancy, footprint_radius_m) > 0.0 or occupancy.inflation_radius_m > 0.0:
             radius = occupancy.inflation_radius_m + margin_radius(occupancy, footprint_radius_m)
-            legend_handles.append(Patch(color=MARGIN_RGBA, label=f"inflated by {radius:g} m"))
+            legend_handles.append(Patch(color=MARGIN_RGBA, label=f"margin: robot radius {radius:g} m"))
     return image

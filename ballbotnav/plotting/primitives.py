@@ -10,14 +10,51 @@ from matplotlib.figure import Figure
 from matplotlib.lines import Line2D
 from matplotlib.ticker import MultipleLocator
 
-from ballbotnav.plotting.axes import MANEUVER_COLOR, TRIM_COLOR, figure_and_axes, label_plane
+from ballbotnav.plotting.axes import TRIM_COLOR, figure_and_axes, label_plane
+from ballbotnav.plotting.style import OKABE_ITO, legend_outside, styled
 from ballbotnav.policies.policy import turn_states
 from ballbotnav.primitives.primitive import PrimitiveSet
 
 _ROTATION_STYLES = ("-", "--", "-.", ":")
 """Line style of each quarter turn when every rotation is drawn."""
 
+FAMILIES = (
+    ("move", "move (rest to rest)"),
+    ("start", "start (rest to cruise)"),
+    ("stop", "stop (cruise to rest)"),
+    ("speed", "speed up / slow down"),
+    ("slow", "speed up / slow down"),
+    ("turn", "turn"),
+    ("bend", "bend (x/y to diagonal)"),
+    ("uturn", "U-turn"),
+    ("lane", "lane change"),
+)
+"""Maneuver family of a primitive by its name's first word, and the family's legend label."""
 
+OTHER_FAMILY = "other maneuver"
+"""Legend label of maneuvers whose name starts with no known family word."""
+
+_FAMILY_COLORS = (
+    OKABE_ITO["orange"], OKABE_ITO["green"], OKABE_ITO["vermillion"], OKABE_ITO["purple"],
+    OKABE_ITO["sky_blue"], OKABE_ITO["yellow"], "0.45", OKABE_ITO["black"], "#8C564B",
+)
+"""Colours of the maneuver families in order of first appearance (trims are blue)."""
+
+PRIMITIVES_FIGSIZE = (10.5, 5.2)
+"""Size (in) of the primitives figure: a wide map and the family legend."""
+
+START_MARKER_SIZE = 9.0
+END_MARKER_SIZE = 5.5
+"""Marker sizes (pt) of the common start and of the end points."""
+
+
+def family(name: str) -> str:
+    """The legend label of a maneuver's family, from the first word of its name (see :data:`FAMILIES`)."""
+    first = name.split("_", 1)[0]
+    return next((label for word, label in FAMILIES if word == first), OTHER_FAMILY)
+
+
+@styled
 def plot_primitives(
     primitives: PrimitiveSet,
     *,
@@ -29,8 +66,9 @@ def plot_primitives(
 ) -> Figure:
     """Every primitive's XY path, trims and maneuvers distinguished.
 
-    Each primitive is one line from its start (circle) to its end (square);
-    trims are blue and dashed, maneuvers orange and solid. The rest trim,
+    Each primitive is one line from its start (black dot, the origin) to its
+    end (white square); trims are blue and dashed, maneuvers solid and
+    coloured by family (:func:`family`: move, start, stop, turn, ...). The rest trim,
     which does not move, shows as a start marker at the origin. The grid
     lines are spaced by the distance parameter d, so the ends of every
     primitive fall on grid crossings.
@@ -55,52 +93,67 @@ def plot_primitives(
     Returns
     -------
     Figure
-        One line per (primitive, turn), plus one per desired path.
+        One line per (primitive, turn), plus one per desired path, then the
+        end markers and the start markers (one line each).
     """
-    figure, ax = figure_and_axes(ax)
+    figure, ax = figure_and_axes(ax, PRIMITIVES_FIGSIZE)
     turns = _turns(rotations)
     selected = primitives.primitives if names is None else tuple(primitives[n] for n in names)
     d = float(primitives.distance_parameter_m)
-    starts, ends = [], []
+    families = list(dict.fromkeys(family(p.name) for p in selected if not p.is_trim))
+    colors = {label: _FAMILY_COLORS[i % len(_FAMILY_COLORS)] for i, label in enumerate(families)}
+    starts, ends, overshoot = [], [], 0.0
     for primitive in selected:
-        color = TRIM_COLOR if primitive.is_trim else MANEUVER_COLOR
+        color = TRIM_COLOR if primitive.is_trim else colors[family(primitive.name)]
         base_style = "--" if primitive.is_trim else "-"
         for turn in turns:
             position = turn_states(primitive.position, turn)
             style = base_style if len(turns) == 1 else _ROTATION_STYLES[turn]
             # Trims on top: a moving trim runs along the straight maneuvers.
-            ax.plot(position[:, 0], position[:, 1], style, color=color, linewidth=2.0 if primitive.is_trim else 1.4,
+            ax.plot(position[:, 0], position[:, 1], style, color=color, linewidth=2.4 if primitive.is_trim else 1.4,
                     zorder=2.5 if primitive.is_trim else 2)
             starts.append(position[0, :2])
             ends.append(position[-1, :2])
+            overshoot = max(overshoot, float(np.max(np.linalg.norm(position[:, :2] - position[-1, :2], axis=1)
+                                                    - np.linalg.norm(position[0, :2] - position[-1, :2]))))
             if desired:
                 planned = turn_states(np.hstack([primitive.desired, np.zeros_like(primitive.desired)]), turn)
                 ax.plot(planned[:, 0], planned[:, 1], ":", color="0.35", linewidth=0.9, zorder=1)
     if starts:
-        start_xy, end_xy = np.asarray(starts), np.asarray(ends)
-        ax.scatter(start_xy[:, 0], start_xy[:, 1], marker="o", s=36, color="k", zorder=3)
-        ax.scatter(end_xy[:, 0], end_xy[:, 1], marker="s", s=22, facecolor="white", edgecolor="k", zorder=3)
+        start_xy = np.unique(np.round(np.asarray(starts), 9), axis=0)
+        end_xy = np.unique(np.round(np.asarray(ends), 9), axis=0)
+        # Ends below, starts on top: every primitive starts at the origin, where rest also ends.
+        ax.plot(end_xy[:, 0], end_xy[:, 1], "s", markersize=END_MARKER_SIZE, markerfacecolor="white",
+                markeredgecolor="k", linestyle="", zorder=4)
+        ax.plot(start_xy[:, 0], start_xy[:, 1], "o", markersize=START_MARKER_SIZE, color="k",
+                markeredgecolor="white", linestyle="", zorder=5)
     label_plane(ax)
     if grid and d > 0.0:
         ax.xaxis.set_major_locator(MultipleLocator(d))
         ax.yaxis.set_major_locator(MultipleLocator(d))
         ax.grid(True, linewidth=0.6, alpha=0.7)
+    counts = {label: sum(1 for p in selected if not p.is_trim and family(p.name) == label) for label in families}
     trims = sum(1 for p in selected if p.is_trim)
     single = len(turns) == 1
-    handles = [
-        Line2D([], [], color=TRIM_COLOR, linestyle="--" if single else "-", label=f"trim ({trims})"),
-        Line2D([], [], color=MANEUVER_COLOR, label=f"maneuver ({len(selected) - trims})"),
-        Line2D([], [], color="k", marker="o", linestyle="", label="start"),
-        Line2D([], [], color="k", marker="s", markerfacecolor="white", linestyle="", label="end"),
+    handles = [Line2D([], [], color=TRIM_COLOR, linewidth=2.4, linestyle="--" if single else "-",
+                      label=f"trim: rest, cruise ({trims})")]
+    handles += [Line2D([], [], color=colors[label], label=f"{label} ({counts[label]})") for label in families]
+    handles += [
+        Line2D([], [], color="k", marker="o", markersize=START_MARKER_SIZE, markeredgecolor="white", linestyle="",
+               label="start (all at the origin)"),
+        Line2D([], [], color="k", marker="s", markersize=END_MARKER_SIZE, markerfacecolor="white", linestyle="",
+               label="end" + (f" (paths overshoot ≤ {100 * overshoot:.0f} cm, then settle)" if overshoot > 0.005
+                              else "")),
     ]
     if not single:
         handles.extend(Line2D([], [], color="0.3", linestyle=_ROTATION_STYLES[t], label=f"turned {90 * t}°")
                        for t in turns)
     if desired:
         handles.append(Line2D([], [], color="0.35", linestyle=":", label="desired (nonic)"))
-    ax.legend(handles=handles, loc="best", fontsize="small")
+    legend_outside(ax, handles, title="ball path of each primitive")
     orientation = "" if len(turns) == 1 else f", {len(turns)} orientations"
-    ax.set_title(f"Motion primitives M(d), d = {d:g} m: {len(selected)} primitives{orientation}")
+    ax.set_title(f"Motion primitives M(d) on the grid of d = {d:g} m: {len(selected) - trims} maneuvers, "
+                 f"{trims} trims{orientation}")
     return figure
 
 
