@@ -13,16 +13,22 @@ function               shows                                           paper
 plot_primitives        primitives' XY paths on the grid of d           Fig. 3a
 plot_policy_domains    XY shadows of D(t), D'(t), centre path          Fig. 3b
 plot_library           instance start points, coverage per grid        §IV-A
-plot_tree              optimal paths with domains, cost-to-go          Fig. 4
+plot_graph             graph nodes at start centres, links, degree     §IV-B
+plot_tree              optimal paths, cost-to-go, unreached space      Fig. 4
 plot_run               trajectories, domains, events over the map      Figs. 5, 7, 8
 plot_body_angles       roll, pitch, lean reference vs time             Figs. 6, 9
-animate_run            robot disc, active domain, trail                video
+animate_run            robot disc, active domain, trail, lean, clock   video
 =====================  ==============================================  ===========
+
+Every figure shares one style (:mod:`ballbotnav.plotting.style`): the
+Okabe–Ito colour-blind-safe palette, one set of font sizes, legends beside
+the data (never over the map), units on every axis and titles in words.
 """
 
 from ballbotnav.plotting.angles import plot_body_angles
 from ballbotnav.plotting.animation import RunAnimation, animate_run, save_animation
 from ballbotnav.plotting.domains import plot_policy_domains
+from ballbotnav.plotting.graph import plot_graph
 from ballbotnav.plotting.library import plot_library
 from ballbotnav.plotting.primitives import plot_primitives
 from ballbotnav.plotting.run_data import RunLike
@@ -36,6 +42,7 @@ __all__ = [
     "RunLike",
     "animate_run",
     "plot_body_angles",
+    "plot_graph",
     "plot_library",
     "plot_policy_domains",
     "plot_primitives",

@@ -11,12 +11,23 @@ from matplotlib.patches import Patch, Polygon
 
 from ballbotnav.plotting.axes import GOAL_COLOR, START_COLOR, figure_and_axes, label_plane
 from ballbotnav.plotting.shadows import policy_shadows, sample_times
+from ballbotnav.plotting.style import MAP_FIGSIZE, OKABE_ITO, legend_outside, styled
 from ballbotnav.policies.policy import Policy
 
 SWEEP_SHADOWS = 60
 """Shadows of D(t) drawn (faintly) to show the overall domain D = ∪ D(t)."""
 
 
+DOMAIN_COLOR = OKABE_ITO["blue"]
+"""Shadows of D(t) and of the overall domain."""
+
+
+def format_times(times: np.ndarray) -> str:
+    """``t = 0, 0.9, 1.8 s``: sample times for a legend, at most two decimals."""
+    return "t = " + ", ".join(f"{value:.2f}".rstrip("0").rstrip(".") for value in np.asarray(times, dtype=float)) + " s"
+
+
+@styled
 def plot_policy_domains(
     policy: Policy,
     *,
@@ -53,12 +64,12 @@ def plot_policy_domains(
         Collections: the sweep (if ``swept``), ``D(t)`` and ``D'(t)`` (if
         ``outer``); patches: S and G; lines: the centre path.
     """
-    figure, ax = figure_and_axes(ax)
+    figure, ax = figure_and_axes(ax, MAP_FIGSIZE)
     at = sample_times(policy.duration_s, times) if np.ndim(times) == 0 else np.asarray(times, dtype=float)
     if swept:
         sweep = policy_shadows(policy, sample_times(policy.duration_s, SWEEP_SHADOWS))
         ax.add_collection(
-            PolyCollection(sweep, facecolor="tab:blue", edgecolor="none", alpha=0.06, zorder=1), autolim=True
+            PolyCollection(sweep, facecolor=DOMAIN_COLOR, edgecolor="none", alpha=0.06, zorder=1), autolim=True
         )
     if outer:
         ax.add_collection(
@@ -69,7 +80,7 @@ def plot_policy_domains(
             autolim=True,
         )
     ax.add_collection(
-        PolyCollection(policy_shadows(policy, at), facecolor="none", edgecolor="tab:blue", linewidth=1.1, zorder=3),
+        PolyCollection(policy_shadows(policy, at), facecolor="none", edgecolor=DOMAIN_COLOR, linewidth=1.1, zorder=3),
         autolim=True,
     )
     start, goal = policy_shadows(policy, [0.0, policy.duration_s])
@@ -82,15 +93,18 @@ def plot_policy_domains(
     ax.autoscale_view()
     label_plane(ax)
     handles = [
-        Line2D([], [], color="tab:blue", label=f"D(t), {at.size} times"),
+        Line2D([], [], color=DOMAIN_COLOR, label=f"D(t) at {format_times(at)}"),
         Patch(facecolor=START_COLOR, alpha=0.3, label="start domain S = D(0)"),
         Patch(facecolor=GOAL_COLOR, alpha=0.3, label="goal domain G = D(t_f)"),
         Line2D([], [], color="k", label="centre c(t)"),
     ]
     if outer:
-        handles.insert(1, Line2D([], [], color="0.45", linestyle="--", label="outer bound D'(t)"))
+        handles.insert(1, Line2D([], [], color="0.45", linestyle="--", label="outer bound D'(t), same times"))
     if swept:
-        handles.append(Patch(facecolor="tab:blue", alpha=0.15, label="overall domain D"))
-    ax.legend(handles=handles, loc="best", fontsize="small")
-    ax.set_title(f"Domains of policy '{policy.name}' ({policy.role}, t_f = {policy.duration_s:g} s), XY projection")
+        handles.append(Patch(facecolor=DOMAIN_COLOR, alpha=0.15, label="overall domain D = ∪ D(t)"))
+    handles.append(Line2D([], [], color="k", marker="o", markersize=4, linestyle="", label="c(0)"))
+    handles.append(Line2D([], [], color="k", marker="s", markersize=4, markerfacecolor="white", linestyle="",
+                          label=f"c(t_f), t_f = {policy.duration_s:g} s"))
+    legend_outside(ax, handles, title="XY projections (position part)")
+    ax.set_title(f"Domains of the policy '{policy.name}' ({policy.role}) over its {policy.duration_s:g} s")
     return figure

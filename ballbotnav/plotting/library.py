@@ -14,14 +14,22 @@ from ballbotnav.navigation.occupancy import OccupancyMap
 from ballbotnav.plotting.axes import ORIENTATION_MARKERS, START_COLOR, label_plane, new_figure, path_color, root_figure
 from ballbotnav.plotting.mapview import draw_map
 from ballbotnav.plotting.shadows import xy_shadows
+from ballbotnav.plotting.style import legend_outside, styled
 
-MARKER_OFFSET = 0.18
+LIBRARY_FIGSIZE = (12.0, 6.0)
+"""Size (in) of the library figure: map, legend, coverage bars."""
+
+ORIENTATION_MARKER_SIZE = 10.0
+"""Area (pt²) of an orientation marker."""
+
+MARKER_OFFSET = 0.26
 """Orientation markers sit this fraction of the grid spacing off their start point, towards the heading."""
 
 _UNIQUE_DECIMALS = 9
 """Rounding (m) under which two start points count as one."""
 
 
+@styled
 def plot_library(
     library: Library,
     occupancy: OccupancyMap,
@@ -61,9 +69,9 @@ def plot_library(
         instantiation grid.
     """
     if ax is None:
-        figure = new_figure((9.0, 5.6))
+        figure = new_figure(LIBRARY_FIGSIZE)
         if show_coverage and coverage_ax is None:
-            ax, coverage_ax = figure.subplots(1, 2, width_ratios=(3.0, 1.0))
+            ax, coverage_ax = figure.subplots(1, 2, width_ratios=(3.0, 1.1))
         else:
             ax = figure.add_subplot()
     else:
@@ -86,15 +94,15 @@ def plot_library(
         points = np.unique(np.round(library.start_center[mask, :2], _UNIQUE_DECIMALS), axis=0)
         heading = turn * np.pi / 2.0
         offset = MARKER_OFFSET * spacing * np.array([np.cos(heading), np.sin(heading)])
-        ax.scatter(points[:, 0] + offset[0], points[:, 1] + offset[1], marker=marker, s=12,
+        ax.scatter(points[:, 0] + offset[0], points[:, 1] + offset[1], marker=marker, s=ORIENTATION_MARKER_SIZE,
                    color=path_color(turn), linewidths=0, zorder=3)
         handles.append(Line2D([], [], marker=marker, linestyle="", color=path_color(turn),
-                              label=f"{90 * turn}°: {int(np.count_nonzero(mask))} instances"))
+                              label=f"heading {90 * turn}°: {int(np.count_nonzero(mask))} instances"))
     label_plane(ax)
-    ax.legend(handles=handles, loc="upper left", fontsize="x-small", framealpha=0.85)
+    legend_outside(ax, handles, title="instance start points, by heading")
     ax.set_title(
         f"Library: {len(library)} instances of {len(library.policies)} policies, "
-        f"coverage {100.0 * library.coverage:.1f}% (h = {spacing:g} m)",
+        f"coverage {100.0 * library.coverage:.1f}% (grid h = {spacing:g} m)",
         fontsize="medium",
     )
     if show_coverage and coverage_ax is not None:
@@ -118,18 +126,16 @@ def _coverage_bars(ax: Axes, library: Library) -> None:
     if history:
         labels = [f"{r.iteration}\nh={r.grid_spacing_m:g}" for r in history]
         coverage = np.array([r.coverage for r in history])
-        counts = [r.instances for r in history]
     else:
-        labels, coverage, counts = ["1"], np.array([library.coverage]), [len(library)]
+        labels, coverage = ["1"], np.array([library.coverage])
     position = np.arange(len(labels))
     bars = ax.bar(position, 100.0 * coverage, color=START_COLOR, alpha=0.7)
-    for bar, count in zip(bars, counts):
-        ax.annotate(f"{count}", (bar.get_x() + bar.get_width() / 2.0, bar.get_height()),
-                    ha="center", va="bottom", fontsize="x-small")
-    ax.set_xticks(position, labels, fontsize="x-small")
+    for bar, value in zip(bars, coverage):
+        ax.annotate(f"{100.0 * value:.1f}%", (bar.get_x() + bar.get_width() / 2.0, bar.get_height()),
+                    ha="center", va="bottom", fontsize="small")
+    ax.set_xticks(position, labels)
     ax.set_ylim(0.0, 110.0)
-    ax.set_xlabel("iteration, grid spacing h [m]", fontsize="small")
-    ax.set_ylabel("coverage [%]", fontsize="small")
-    ax.set_title("coverage per grid (instances)", fontsize="small")
-    ax.tick_params(labelsize="x-small")
+    ax.set_xlabel("iteration, grid spacing h [m]")
+    ax.set_ylabel("coverage [%]")
+    ax.set_title("free space covered after each grid", fontsize="medium")
     ax.grid(True, axis="y", linewidth=0.4, alpha=0.5)

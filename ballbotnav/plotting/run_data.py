@@ -193,8 +193,64 @@ class RunArrays:
 
     def balancing_intervals(self) -> list[tuple[float, float]]:
         """(start, end) times (s) of the stretches with no active node."""
-        balancing = np.r_[False, self.policy < 0, False]
-        edges = np.flatnonzero(np.diff(balancing.astype(np.int8)))
-        starts, ends = edges[0::2], edges[1::2]
-        last = self.t.size - 1
-        return [(float(self.t[s]), float(self.t[min(e, last)])) for s, e in zip(starts, ends)]
+        return mask_intervals(self.t, self.policy < 0)
+
+    def approaching(self) -> np.ndarray:
+        """(T,) bool: ticks of an approach move (no policy active, after an ``approach`` event).
+
+        An approach lasts from its event until the next tick with an active
+        node, or the next balancing or stop event.
+        """
+        ends = ACTIVATION_KINDS + ("approach", "balancing", "stopped")
+        mask = self.events.mask(*ends)
+        times, kinds = self.events.time_s[mask], self.events.kind[mask]
+        if times.size == 0:
+            return np.zeros(self.t.size, dtype=bool)
+        last = np.searchsorted(times, self.t, side="right") - 1
+        return (self.policy < 0) & (last >= 0) & (kinds[np.maximum(last, 0)] == "approach")
+
+    def reference_xy(self, library: Any) -> FloatArray:
+        """(T, 2) the planned position: the active node's centre ``c(τ)`` at its timer (m; NaN with no node)."""
+        out = np.full((self.t.size, 2), np.nan)
+        timer = self.timer()
+        for node in np.unique(self.policy[self.policy >= 0]).tolist():
+            ticks = np.flatnonzero(self.policy == node)
+            out[ticks] = library.instance(int(node)).sample(np.nan_to_num(timer[ticks])).center[:, :2]
+        return out
+
+    def segments(self) -> list[tuple[int, int, int]]:
+        """``(first, last, node)`` tick ranges (inclusive) of constant active node; a restart of a node starts a new one."""
+        starts = self.activation_times()
+        key_change = (self.policy[1:] != self.policy[:-1]) | ~(
+            (starts[1:] == starts[:-1]) | (np.isnan(starts[1:]) & np.isnan(starts[:-1])))
+        edges = np.r_[0, np.flatnonzero(key_change) + 1, self.t.size]
+        return [(int(a), int(b) - 1, int(self.policy[a])) for a, b in zip(edges[:-1], edges[1:])]
+
+
+def mask_intervals(t: FloatArray, mask: np.ndarray) -> list[tuple[float, float]]:
+    """(start, end) times (s) of the stretches where ``mask`` is True (end: the first tick after, or the last)."""
+    padded = np.r_[False, np.asarray(mask, dtype=bool), False]
+    edges = np.flatnonzero(np.diff(padded.astype(np.int8)))
+    last = t.size - 1
+    return [(float(t[s]), float(t[min(e, last)])) for s, e in zip(edges[0::2], edges[1::2])]
+
+
+class ForceLike(Protocol):
+    """An external force on the robot over a time window (like the simulator's ``ScriptedForce``).
+
+    Attributes
+    ----------
+    kind : str ("push" or "drag") ; start_s : float (s) ; duration_s : float (s) ; force_xy : (2,) (N)
+    """
+
+    @property
+    def kind(self) -> str: ...
+
+    @property
+    def start_s(self) -> float: ...
+
+    @property
+    def duration_s(self) -> float: ...
+
+    @property
+    def force_xy(self) -> Any: ...

@@ -6,34 +6,65 @@ from collections.abc import Sequence
 
 import numpy as np
 from matplotlib.axes import Axes
-from matplotlib.collections import PolyCollection
+from matplotlib.collections import LineCollection, PolyCollection
 from matplotlib.figure import Figure
 from matplotlib.lines import Line2D
-from matplotlib.patches import Patch, Polygon
+from matplotlib.patches import FancyArrowPatch, Patch, Polygon
+from numpy.typing import ArrayLike
 
 from ballbotnav.navigation.library import Library
 from ballbotnav.navigation.occupancy import OccupancyMap
 from ballbotnav.navigation.planning import PlanTree
-from ballbotnav.plotting.axes import GOAL_COLOR, START_COLOR, figure_and_axes, label_plane, path_color
+from ballbotnav.plotting.axes import GOAL_COLOR, START_COLOR, figure_and_axes, format_xy, label_plane, path_color
 from ballbotnav.plotting.mapview import draw_map
-from ballbotnav.plotting.run_data import RunArrays, RunLike
+from ballbotnav.plotting.run_data import ForceLike, RunArrays, RunLike
 from ballbotnav.plotting.shadows import ellipsoid_shadow, policy_shadows
+from ballbotnav.plotting.style import (
+    APPROACH_COLOR,
+    FORCE_COLOR,
+    MAP_FIGSIZE,
+    OKABE_ITO,
+    REFERENCE_COLOR,
+    SERIES_COLORS,
+    legend_outside,
+    styled,
+)
 
 EVENT_STYLES: dict[str, dict[str, object]] = {
-    "domain_exit": {"marker": "x", "color": "tab:red", "s": 42, "label": "domain exit"},
-    "switch": {"marker": "D", "color": "tab:orange", "s": 30, "label": "switch"},
-    "balancing": {"marker": "s", "color": "k", "s": 30, "label": "balancing"},
-    "resume": {"marker": "^", "color": "tab:purple", "s": 36, "label": "resume"},
-    "goal_reached": {"marker": "*", "color": "gold", "s": 110, "label": "goal reached"},
+    "domain_exit": {"marker": "x", "color": OKABE_ITO["vermillion"], "s": 46, "label": "domain exit"},
+    "switch": {"marker": "D", "color": OKABE_ITO["orange"], "s": 30, "label": "switch to a new policy"},
+    "balancing": {"marker": "s", "color": "k", "s": 30, "label": "balancing starts"},
+    "resume": {"marker": "^", "color": OKABE_ITO["purple"], "s": 36, "label": "resume"},
+    "approach": {"marker": "v", "color": APPROACH_COLOR, "s": 36, "label": "approach move starts"},
+    "goal_reached": {"marker": "*", "color": OKABE_ITO["yellow"], "s": 140, "label": "goal reached",
+                     "edgecolors": "k", "linewidths": 0.6},
     "handover": {"marker": ".", "color": "0.3", "s": 14, "label": "handover"},
-    "stopped": {"marker": "X", "color": "tab:red", "s": 60, "label": "stopped"},
+    "stopped": {"marker": "X", "color": OKABE_ITO["vermillion"], "s": 60, "label": "stopped"},
 }
 """Scatter style of each event kind the run plot can mark."""
 
-DEFAULT_EVENT_KINDS = ("domain_exit", "switch", "balancing", "resume", "goal_reached", "stopped")
-"""Event kinds marked by default (handovers are frequent and left out)."""
+DEFAULT_EVENT_KINDS = ("domain_exit", "switch", "resume", "approach", "goal_reached", "stopped")
+"""Event kinds marked by default (handovers show as colour changes; balancing as grey dashes)."""
+
+SEGMENT_COLORS = SERIES_COLORS[:6]
+"""Colours cycled over the consecutive policies of a single run's path."""
+
+FAINT_ALPHA = 0.22
+"""Opacity of the loops of a surveillance run that are not highlighted."""
+
+DIRECTION_ARROWS = 6
+"""Direction arrows drawn along a highlighted loop (or a single path)."""
+
+FORCE_ARROW_M_PER_N = 0.012
+"""Length of a force arrow per newton of force (m/N)."""
+
+VELOCITY_ARROW_S = 0.8
+"""A goal velocity arrow is the distance covered in this time (s)."""
+
+BALANCING_COLOR = "0.35"
 
 
+@styled
 def plot_run(
     runs: RunLike | Sequence[RunLike],
     library: Library | None = None,
@@ -41,21 +72,30 @@ def plot_run(
     *,
     tree: PlanTree | None = None,
     domains: bool = True,
+    reference: bool = True,
     event_kinds: Sequence[str] = DEFAULT_EVENT_KINDS,
+    forces: Sequence[ForceLike] = (),
+    goal_states: ArrayLike | None = None,
+    loop_goals: int | None = None,
+    highlight_loop: int | None = None,
     footprint_radius_m: float | None = None,
     ax: Axes | None = None,
 ) -> Figure:
-    """One or more runs' XY trajectories over the map, with domains and events.
+    """One or more runs' XY trajectories over the map, with the plan, domains and events.
 
-    For each run: the ball path (solid; dashed grey where no policy was
-    active, i.e. balancing), its start (circle) and end (square). With a
-    library also: the start domain of the first node (green); the goal
-    domains (red) — of the tree's goal node, or without a tree of every goal
-    the run planned for or reached (all the goals of a surveillance run),
-    else of its last node; at every switch/resume event the start domain of
-    the node switched to (dashed); and at every domain exit the outer domain
-    ``D'(t)`` that was left (dotted). Events are marked where the robot was
-    when they happened.
+    For each run: the ball path, its start (circle) and end (square). A single
+    run's path changes colour at every policy it runs (the policy sequence);
+    with several runs each has its own colour. Stretches without a policy are
+    dashed: grey while balancing, vermillion during an approach move. With a
+    library the planned trajectory — the active policy's centre ``c(τ)`` —
+    is dashed dark grey beside the actual one, and the domains are drawn: the
+    start domain of the first node (green); the goal domains (red) — of the
+    tree's goal node, or without a tree of every goal the run planned for or
+    reached, else of its last node; at every switch/resume event the start
+    domain of the node switched to (dashed); and at every domain exit the
+    outer domain ``D'(t)`` that was left (dotted). Events are marked where the
+    robot was when they happened. External forces (a drag) are an arrow at
+    the point of application, the path during the force thickened.
 
     Parameters
     ----------
@@ -63,15 +103,29 @@ def plot_run(
         A run-like object (:class:`~ballbotnav.plotting.run_data.RunLike`) or
         a sequence of them (e.g. point-point runs from several starts).
     library
-        The library the runs' node ids index; None: no domains.
+        The library the runs' node ids index; None: no domains and no plan.
     occupancy
         The map; None: no map.
     tree
         The plan tree; its goal node's goal domain and goal state are drawn.
     domains
         Draw the domains (needs ``library``).
+    reference
+        Draw the planned trajectory (needs ``library``).
     event_kinds
         Kinds of events to mark (see :data:`EVENT_STYLES`).
+    forces
+        External forces applied to the (first) run (see :class:`~ballbotnav.plotting.run_data.ForceLike`).
+    goal_states
+        (n, 4) goal states ``[x, y, x', y']`` to mark, with velocity arrows
+        (the goals of a surveillance loop).
+    loop_goals
+        Goals per loop of a surveillance run: the run is cut into loops at
+        every ``loop_goals``-th goal reached.
+    highlight_loop
+        With ``loop_goals``: this loop (0-based; negative counts from the end)
+        is drawn strong with direction arrows, the others faint. None: the
+        middle complete loop.
     footprint_radius_m
         Margin drawn around obstacles (m); None: the model's footprint radius.
     ax
@@ -80,32 +134,49 @@ def plot_run(
     Returns
     -------
     Figure
-        Lines: per run its path, its balancing stretches (if any) and its
-        start and end markers; collections: one scatter per marked event kind
-        present, the switch and exit domains; patches: start and goal domains.
+        One map axes; the legend beside it.
     """
-    figure, ax = figure_and_axes(ax)
+    figure, ax = figure_and_axes(ax, MAP_FIGSIZE)
     run_list = _as_list(runs)
     data = [RunArrays.of(run) for run in run_list]
     handles: list = []
     if occupancy is not None:
         draw_map(ax, occupancy, footprint_radius_m, legend_handles=handles)
-    show_domains = domains and library is not None
+    single = len(data) == 1
     for index, run in enumerate(data):
-        color = path_color(index)
-        label = f"run {index + 1}" if len(data) > 1 else "trajectory"
-        _draw_path(ax, run, color, label, handles)
-        if show_domains:
-            _draw_run_domains(ax, run, library, color)  # type: ignore[arg-type]
+        if single and loop_goals:
+            _draw_loops(ax, run, int(loop_goals), highlight_loop, handles)
+        elif single:
+            _draw_segments(ax, run, handles)
+        else:
+            _draw_path(ax, run, path_color(index), f"run {index + 1} from {format_xy(*run.state[0, :2])} m", handles)
+        _draw_unpowered(ax, run, handles)
+        _draw_ends(ax, run, "k" if single else path_color(index))
+    handles.append(Line2D([], [], color="k", marker="o", linestyle="", markersize=6, label="start"))
+    handles.append(Line2D([], [], color="k", marker="s", linestyle="", markersize=6, markerfacecolor="white",
+                          label="end"))
+    if reference and library is not None and not loop_goals:
+        for run in data:
+            planned = run.reference_xy(library)
+            ax.plot(planned[:, 0], planned[:, 1], "--", color=REFERENCE_COLOR, linewidth=1.0, zorder=4.5)
+        handles.append(Line2D([], [], color=REFERENCE_COLOR, linestyle="--", linewidth=1.0,
+                              label="planned: active policy's centre c(τ)"))
+    show_domains = domains and library is not None
     if show_domains:
+        for index, run in enumerate(data):
+            _draw_run_domains(ax, run, library, "0.2" if single else path_color(index))  # type: ignore[arg-type]
         _draw_start_goal(ax, data, library, tree, handles)  # type: ignore[arg-type]
     elif tree is not None:
         ax.plot(*tree.goal_state[:2], marker="*", color=GOAL_COLOR, markersize=12, linestyle="", zorder=6)
+    if goal_states is not None:
+        _draw_goal_states(ax, np.atleast_2d(np.asarray(goal_states, dtype=float)), handles)
+    for force in forces:
+        _draw_force(ax, data[0], force, handles)
     _draw_events(ax, data, event_kinds, handles)
     ax.autoscale_view()
     label_plane(ax)
-    ax.legend(handles=handles, loc="best", fontsize="x-small", framealpha=0.85)
-    ax.set_title(_title(data), fontsize="medium")
+    legend_outside(ax, handles)
+    ax.set_title(_title(data, tree), fontsize="medium")
     return figure
 
 
@@ -119,16 +190,84 @@ def _as_list(runs: RunLike | Sequence[RunLike]) -> list[RunLike]:
 
 def _draw_path(ax: Axes, run: RunArrays, color: str, label: str, handles: list) -> None:
     xy = run.state[:, :2]
-    ax.plot(xy[:, 0], xy[:, 1], "-", color=color, linewidth=1.5, zorder=4)
-    handles.append(Line2D([], [], color=color, label=label))
-    balancing = run.policy < 0
-    if np.any(balancing):
-        masked = np.where(balancing[:, None], xy, np.nan)
-        ax.plot(masked[:, 0], masked[:, 1], "--", color="0.35", linewidth=2.0, zorder=5)
-        if not any(h.get_label() == "balancing (no policy)" for h in handles):
-            handles.append(Line2D([], [], color="0.35", linestyle="--", label="balancing (no policy)"))
-    ax.plot(xy[[0], 0], xy[[0], 1], "o", color=color, markersize=6, markeredgecolor="k", zorder=6)
-    ax.plot(xy[[-1], 0], xy[[-1], 1], "s", color=color, markersize=6, markeredgecolor="k", zorder=6)
+    ax.plot(xy[:, 0], xy[:, 1], "-", color=color, linewidth=1.8, zorder=4)
+    handles.append(Line2D([], [], color=color, linewidth=1.8, label=label))
+
+
+def _draw_segments(ax: Axes, run: RunArrays, handles: list) -> None:
+    """The actual path, one colour per consecutive policy (balancing and approach stretches are drawn apart)."""
+    xy = run.state[:, :2]
+    lines, colors = [], []
+    active = [seg for seg in run.segments() if seg[2] >= 0]
+    for index, (first, last, _) in enumerate(active):
+        lines.append(xy[first: min(last + 2, xy.shape[0])])
+        colors.append(SEGMENT_COLORS[index % len(SEGMENT_COLORS)])
+    if lines:
+        ax.add_collection(LineCollection(lines, colors=colors, linewidths=2.2, zorder=4, capstyle="round"))
+    _direction_arrows(ax, xy, "k")
+    handles.append(Line2D([], [], color=SEGMENT_COLORS[0], linewidth=2.2,
+                          label=f"actual path; colour changes with the policy ({len(active)} policies)"))
+
+
+def _draw_loops(ax: Axes, run: RunArrays, loop_goals: int, highlight: int | None, handles: list) -> None:
+    """A surveillance run: one loop strong with direction arrows, the other loops faint."""
+    xy = run.state[:, :2]
+    reached = run.events.time_s[run.events.mask("goal_reached")]
+    cuts = run.tick_at(reached[loop_goals - 1:: loop_goals]) if reached.size >= loop_goals else np.zeros(0, int)
+    bounds = np.r_[0, cuts + 1, xy.shape[0]].astype(int)
+    loops = [(int(a), int(b)) for a, b in zip(bounds[:-1], bounds[1:]) if b - a > 1]
+    complete = max(len(cuts), 1)
+    chosen = complete // 2 if highlight is None else int(highlight) % len(loops)
+    color = SERIES_COLORS[0]
+    for index, (a, b) in enumerate(loops):
+        if index != chosen:
+            ax.plot(xy[a:b, 0], xy[a:b, 1], "-", color=color, alpha=FAINT_ALPHA, linewidth=1.2, zorder=3)
+    a, b = loops[chosen]
+    ax.plot(xy[a:b + 1, 0], xy[a:b + 1, 1], "-", color=color, linewidth=2.4, zorder=4)
+    _direction_arrows(ax, xy[a:b + 1], color)
+    handles.append(Line2D([], [], color=color, linewidth=2.4, label=f"loop {chosen + 1} of {len(loops)}, "
+                          f"{run.t[min(b, run.t.size - 1)] - run.t[a]:.1f} s"))
+    handles.append(Line2D([], [], color=color, alpha=FAINT_ALPHA, linewidth=1.2, label="the other loops"))
+
+
+def _direction_arrows(ax: Axes, xy: np.ndarray, color: str) -> None:
+    """Arrowheads at :data:`DIRECTION_ARROWS` points spread by arc length along a path."""
+    finite = xy[np.all(np.isfinite(xy), axis=1)]
+    if finite.shape[0] < 3:
+        return
+    arc = np.r_[0.0, np.cumsum(np.linalg.norm(np.diff(finite, axis=0), axis=1))]
+    if arc[-1] <= 0.0:
+        return
+    for fraction in (np.arange(DIRECTION_ARROWS) + 0.5) / DIRECTION_ARROWS:
+        i = int(np.clip(np.searchsorted(arc, fraction * arc[-1]), 1, finite.shape[0] - 1))
+        j = int(np.searchsorted(arc, arc[i] + 0.02 * arc[-1]))
+        j = min(max(j, i + 1), finite.shape[0] - 1)
+        if np.allclose(finite[i], finite[j]):
+            continue
+        ax.add_patch(FancyArrowPatch(tuple(finite[i]), tuple(finite[j]), arrowstyle="-|>", mutation_scale=14,
+                                     color=color, linewidth=0, zorder=6))
+
+
+def _draw_unpowered(ax: Axes, run: RunArrays, handles: list) -> None:
+    """Dashes over the stretches with no policy: grey while balancing, vermillion during approach moves."""
+    xy = run.state[:, :2]
+    approach = run.approaching()
+    balancing = (run.policy < 0) & ~approach
+    for mask, color, label in ((balancing, BALANCING_COLOR, "balancing, no policy"),
+                               (approach, APPROACH_COLOR, "approach move (unverified, slow)")):
+        if not np.any(mask):
+            continue
+        grown = mask | np.r_[mask[1:], False]
+        masked = np.where(grown[:, None], xy, np.nan)
+        ax.plot(masked[:, 0], masked[:, 1], "--", color=color, linewidth=2.0, zorder=5)
+        if not any(h.get_label() == label for h in handles):
+            handles.append(Line2D([], [], color=color, linestyle="--", linewidth=2.0, label=label))
+
+
+def _draw_ends(ax: Axes, run: RunArrays, color: str) -> None:
+    xy = run.state[:, :2]
+    ax.plot(xy[[0], 0], xy[[0], 1], "o", color=color, markersize=7, markeredgecolor="white", zorder=7)
+    ax.plot(xy[[-1], 0], xy[[-1], 1], "s", color=color, markerfacecolor="white", markersize=6, zorder=7)
 
 
 def _draw_run_domains(ax: Axes, run: RunArrays, library: Library, color: str) -> None:
@@ -144,8 +283,8 @@ def _draw_run_domains(ax: Axes, run: RunArrays, library: Library, color: str) ->
             policy_shadows(library.instance(int(node)), [run.timer_at_exit(int(tick))], outer=True)[0]
             for node, tick in zip(events.node[exits], run.tick_at(events.time_s[exits]))
         ]
-        ax.add_collection(PolyCollection(shadows, facecolor="none", edgecolor="tab:red", linestyle=":",
-                                         linewidth=1.0, zorder=3))
+        ax.add_collection(PolyCollection(shadows, facecolor="none", edgecolor=OKABE_ITO["vermillion"],
+                                         linestyle=":", linewidth=1.0, zorder=3))
 
 
 def _draw_start_goal(
@@ -157,7 +296,7 @@ def _draw_start_goal(
             shadow = ellipsoid_shadow(library.start_domain(int(active[0])))
             ax.add_patch(Polygon(shadow, closed=True, facecolor=START_COLOR, edgecolor=START_COLOR,
                                  alpha=0.3, zorder=2))
-    handles.append(Patch(facecolor=START_COLOR, alpha=0.3, label="start domain"))
+    handles.append(Patch(facecolor=START_COLOR, alpha=0.3, label="start domain of the first policy"))
     goals: list[int] = []
     if tree is not None:
         goals.append(int(tree.goal_node))
@@ -176,9 +315,51 @@ def _draw_start_goal(
     if goals:
         handles.append(Patch(facecolor=GOAL_COLOR, alpha=0.35, label="goal domain"))
     if any(run.events.mask("switch", "resume").any() for run in data):
-        handles.append(Line2D([], [], color="0.2", linestyle="--", linewidth=0.9, label="start domain at switch"))
+        handles.append(Line2D([], [], color="0.2", linestyle="--", linewidth=0.9,
+                              label="start domain switched into"))
     if any(run.events.mask("domain_exit").any() for run in data):
-        handles.append(Line2D([], [], color="tab:red", linestyle=":", label="D'(t) left at exit"))
+        handles.append(Line2D([], [], color=OKABE_ITO["vermillion"], linestyle=":", label="D'(t) left at an exit"))
+
+
+def _draw_goal_states(ax: Axes, goals: np.ndarray, handles: list) -> None:
+    """Goal positions (stars) with arrows of their velocities (the distance covered in :data:`VELOCITY_ARROW_S`)."""
+    color = OKABE_ITO["green"]
+    ax.scatter(goals[:, 0], goals[:, 1], marker="*", s=160, color=OKABE_ITO["yellow"], edgecolors="k",
+               linewidths=0.6, zorder=8)
+    for index, goal in enumerate(goals):
+        if goal.size >= 4 and np.hypot(goal[2], goal[3]) > 0.0:
+            tip = goal[:2] + VELOCITY_ARROW_S * goal[2:4]
+            ax.add_patch(FancyArrowPatch(tuple(goal[:2]), tuple(tip), arrowstyle="-|>", mutation_scale=16,
+                                         color=color, linewidth=2.0, zorder=8))
+        ax.annotate(f"goal {index + 1}", tuple(goal[:2]), xytext=(6, 6), textcoords="offset points",
+                    fontsize="small", zorder=9)
+    speed = float(np.max(np.hypot(goals[:, 2], goals[:, 3]))) if goals.shape[1] >= 4 else 0.0
+    handles.append(Line2D([], [], marker="*", color=OKABE_ITO["yellow"], markeredgecolor="k", markersize=11,
+                          linestyle="", label="goal state (position)"))
+    if speed > 0.0:
+        handles.append(Line2D([], [], color=color, linewidth=2.0, marker=">", markevery=[-1],
+                              label=f"goal velocity ({speed:g} m/s ≙ arrow of {VELOCITY_ARROW_S * speed:g} m)"))
+
+
+def _draw_force(ax: Axes, run: RunArrays, force: ForceLike, handles: list) -> None:
+    """The path under the force thickened, and an arrow of the force where it started to act."""
+    start, end = float(force.start_s), float(force.start_s) + float(force.duration_s)
+    inside = (run.t >= start) & (run.t <= end)
+    if not np.any(inside):
+        return
+    xy = run.state[:, :2]
+    window = np.where(inside[:, None], xy, np.nan)
+    ax.plot(window[:, 0], window[:, 1], "-", color=FORCE_COLOR, linewidth=7.0, alpha=0.35, zorder=3.5,
+            solid_capstyle="round")
+    vector = np.asarray(force.force_xy, dtype=float)
+    origin = xy[int(np.flatnonzero(inside)[0])]
+    tip = origin + FORCE_ARROW_M_PER_N * vector
+    ax.add_patch(FancyArrowPatch(tuple(origin), tuple(tip), arrowstyle="-|>", mutation_scale=20,
+                                 color=FORCE_COLOR, linewidth=2.5, zorder=9))
+    magnitude = float(np.hypot(*vector))
+    handles.append(Line2D([], [], color=FORCE_COLOR, linewidth=2.5, marker=">", markevery=[-1],
+                          label=f"{force.kind}: {magnitude:g} N at t = {start:g}–{end:g} s, applied here"))
+    handles.append(Line2D([], [], color=FORCE_COLOR, linewidth=7.0, alpha=0.35, label=f"path during the {force.kind}"))
 
 
 def _draw_events(ax: Axes, data: list[RunArrays], kinds: Sequence[str], handles: list) -> None:
@@ -195,16 +376,18 @@ def _draw_events(ax: Axes, data: list[RunArrays], kinds: Sequence[str], handles:
         label = str(style.pop("label"))
         ax.scatter(xy[:, 0], xy[:, 1], zorder=7, **style)  # type: ignore[arg-type]
         handles.append(Line2D([], [], marker=style["marker"], color=style["color"], linestyle="",
+                              markeredgecolor=style.get("edgecolors", style["color"]),
                               label=f"{label} ({xy.shape[0]})"))
 
 
-def _title(data: list[RunArrays]) -> str:
+def _title(data: list[RunArrays], tree: PlanTree | None) -> str:
     switches = sum(int(np.count_nonzero(r.events.mask("switch"))) for r in data)
     exits = sum(int(np.count_nonzero(r.events.mask("domain_exit"))) for r in data)
+    goal = f" to the goal {format_xy(*tree.goal_state[:2])} m" if tree is not None else ""
     if len(data) == 1:
         run = data[0]
-        outcome = f"{run.outcome} " if run.outcome else ""
-        return f"Run: {outcome}after {run.duration_s:.1f} s; {exits} domain exits, {switches} switches"
-    outcomes = sorted({r.outcome for r in data if r.outcome})
+        outcome = run.outcome.replace("_", " ") if run.outcome else "run"
+        return f"Run{goal}: {outcome} after {run.duration_s:.1f} s; {exits} domain exits, {switches} switches"
+    outcomes = sorted({r.outcome.replace("_", " ") for r in data if r.outcome})
     summary = ", ".join(outcomes) if outcomes else "runs"
-    return f"{len(data)} runs ({summary}); {exits} domain exits, {switches} switches"
+    return f"{len(data)} runs{goal} ({summary}); {exits} domain exits, {switches} switches"

@@ -16,15 +16,43 @@ from ballbotnav.navigation.library import Library
 from ballbotnav.navigation.occupancy import OccupancyMap
 from ballbotnav.navigation.planning import PlanTree, as_goal_state
 from ballbotnav.plotting.axes import COST_UNITS, GOAL_COLOR, figure_and_axes, format_xy, label_plane, path_color
-from ballbotnav.plotting.mapview import draw_map
+from ballbotnav.navigation.reach import reach_index
+from ballbotnav.plotting.mapview import draw_map, margin_radius
 from ballbotnav.plotting.shadows import ellipsoid_shadow, policy_shadows, sample_times
+from ballbotnav.plotting.style import MAP_FIGSIZE, OKABE_ITO, legend_outside, styled
 
 DEFAULT_STARTS = 4
 """Start nodes picked when none are given: the reachable rest starts nearest the corners."""
 
 _UNIQUE_DECIMALS = 9
 
+COST_DOT_SIZE = 34.0
+"""Area (pt²) of a start point's cost-to-go dot."""
 
+UNREACHED_RGBA = (0.80, 0.47, 0.65, 0.40)
+"""Free cells whose rest state is in no start domain that reaches the goal (reddish purple, translucent)."""
+
+ROUTE_STYLES = ("-", (0, (6, 2)), (0, (3, 1.5)), (0, (1, 1.2)))
+"""Line style of each route: a route merging into another stays visible on it."""
+
+
+def unreached_cells(tree: PlanTree, library: Library, occupancy: OccupancyMap,
+                    footprint_radius_m: float | None = None) -> np.ndarray:
+    """(rows, cols) bool: free cells (of the map inflated by the footprint) whose rest state no reaching start domain covers.
+
+    A robot standing still there has no verified way to the goal (it may still
+    get there on an approach move).
+    """
+    extra = margin_radius(occupancy, footprint_radius_m)
+    free = ~(occupancy.inflated(extra).occupied if extra > 0.0 else occupancy.occupied)
+    centres = occupancy.cell_centres()[free]
+    states = np.hstack([centres, np.zeros_like(centres)])
+    out = np.zeros(free.shape, dtype=bool)
+    out[free] = ~reach_index(library, tree).covered(states)
+    return out
+
+
+@styled
 def plot_tree(
     tree: PlanTree,
     library: Library,
@@ -34,6 +62,7 @@ def plot_tree(
     start_states: ArrayLike | None = None,
     domain_samples: int = 3,
     footprint_radius_m: float | None = None,
+    unreached: bool = True,
     ax: Axes | None = None,
 ) -> Figure:
     """Optimal policy sequences from a few starts to the goal, with their domains.
@@ -64,13 +93,17 @@ def plot_tree(
         Shadows of ``D(t)`` drawn per policy on a path (0: none).
     footprint_radius_m
         Margin drawn around obstacles (m); None: the model's footprint radius.
+    unreached
+        With a map: shade the free cells from which, at rest, no start domain
+        of a node that reaches the goal can be entered (:func:`unreached_cells`).
     ax
         Axes to draw into; None: a new figure.
 
     Returns
     -------
     Figure
-        Collections: the start-point scatter (and one of unreachable
+        Images: the map, then (with ``unreached`` and some such cell) the
+        unreached cells. Collections: the start-point scatter (and one of unreachable
         points, if any), one domain collection per path; lines: one per path
         plus start markers and the goal star; patches: the goal domain.
         The colour bar is a second axes.
@@ -82,15 +115,22 @@ def plot_tree(
     """
     if tree.nodes != len(library):
         raise ValueError(f"tree has {tree.nodes} nodes but the library has {len(library)} instances")
-    figure, ax = figure_and_axes(ax, (7.2, 6.0))
+    figure, ax = figure_and_axes(ax, MAP_FIGSIZE)
     handles: list = []
     if occupancy is not None:
         draw_map(ax, occupancy, footprint_radius_m, legend_handles=handles)
+        cut_off = unreached_cells(tree, library, occupancy, footprint_radius_m) if unreached else None
+        if cut_off is not None and np.any(cut_off):
+            image = np.zeros(cut_off.shape + (4,))
+            image[cut_off] = UNREACHED_RGBA
+            ax.imshow(image, origin="lower", extent=occupancy.extent, interpolation="nearest", zorder=0.5)
+            handles.append(Patch(color=UNREACHED_RGBA,
+                                 label="free, but at rest in no start domain\nof a node that reaches the goal"))
     unit = COST_UNITS.get(tree.criterion, "")
     scatter = _cost_scatter(ax, tree, library, handles)
     if scatter is not None:
-        bar = figure.colorbar(scatter, ax=ax, shrink=0.8)
-        bar.set_label(f"cost-to-go [{unit}]")
+        bar = figure.colorbar(scatter, ax=ax, shrink=0.8, location="left", pad=0.12)
+        bar.set_label(f"least cost-to-go from a start point [{unit}]")
     if start_nodes is not None:
         starts = [int(n) for n in start_nodes]
     elif start_states is not None:
@@ -101,24 +141,29 @@ def plot_tree(
         path = tree.path_from(node)
         color = path_color(index)
         # Later paths thinner, so a path that merges into an earlier one stays visible on it.
-        _draw_path(ax, library, path, color, domain_samples, width=max(3.2 - 0.6 * index, 1.2))
+        style = ROUTE_STYLES[index % len(ROUTE_STYLES)]
+        _draw_path(ax, library, path, color, domain_samples, width=max(3.4 - 0.5 * index, 1.6), style=style)
         cost = tree.cost_to_go[node]
-        handles.append(Line2D([], [], color=color, marker="o",
-                              label=f"from {format_xy(*library.start_center[node, :2])}: "
+        handles.append(Line2D([], [], color=color, marker="o", linestyle=style, linewidth=2.0,
+                              label=f"route from {format_xy(*library.start_center[node, :2])} m: "
                                     f"{path.size} policies, {cost:.1f} {unit}"))
     ax.add_patch(Polygon(ellipsoid_shadow(library.goal_domain(tree.goal_node)), closed=True,
                          facecolor=GOAL_COLOR, edgecolor=GOAL_COLOR, alpha=0.45, zorder=5))
     handles.append(Patch(facecolor=GOAL_COLOR, alpha=0.45, label="goal domain"))
-    ax.plot(*tree.goal_state[:2], marker="*", color="gold", markeredgecolor="k", markersize=14, linestyle="",
-            zorder=8)
+    handles.append(Line2D([], [], marker="*", color=OKABE_ITO["yellow"], markeredgecolor="k", markersize=12,
+                          linestyle="", label="goal state"))
+    if domain_samples > 0 and starts:
+        handles.append(Patch(facecolor="0.5", alpha=0.2, label=f"D(t) along a route, {domain_samples} per policy"))
+    ax.plot(*tree.goal_state[:2], marker="*", color=OKABE_ITO["yellow"], markeredgecolor="k", markersize=16,
+            linestyle="", zorder=8)
     ax.autoscale_view()
     label_plane(ax)
-    ax.legend(handles=handles, loc="best", fontsize="x-small", framealpha=0.85)
+    legend_outside(ax, handles)
     reachable = int(np.count_nonzero(tree.reachable))
-    name = library.names[tree.goal_node]
+    criterion = {"time": "fastest", "distance": "shortest"}.get(tree.criterion, tree.criterion)
     ax.set_title(
-        f"Optimal tree ({tree.criterion}) to node {tree.goal_node} ({name}) at "
-        f"{format_xy(*tree.goal_state[:2])}: {reachable}/{tree.nodes} nodes reach the goal",
+        f"Tree of {criterion} policy sequences to the goal {format_xy(*tree.goal_state[:2])} m: "
+        f"{reachable}/{tree.nodes} nodes reach the goal",
         fontsize="medium",
     )
     return figure
@@ -176,15 +221,19 @@ def _cost_scatter(ax: Axes, tree: PlanTree, library: Library, handles: list):  #
     finite = np.isfinite(best)
     unreachable = points[~finite]
     if unreachable.size:
-        ax.scatter(unreachable[:, 0], unreachable[:, 1], marker="x", s=10, color="0.6", linewidths=0.7, zorder=3)
-        handles.append(Line2D([], [], marker="x", color="0.6", linestyle="", label="start point, goal unreachable"))
+        ax.scatter(unreachable[:, 0], unreachable[:, 1], marker="x", s=14, color="0.45", linewidths=0.8, zorder=3)
+        handles.append(Line2D([], [], marker="x", color="0.45", linestyle="",
+                              label="start point, no node there reaches the goal"))
     if not np.any(finite):
         return None
-    return ax.scatter(points[finite, 0], points[finite, 1], c=best[finite], cmap="viridis", s=14,
-                      linewidths=0, zorder=3)
+    handles.append(Line2D([], [], marker="o", color="#3b528b", linestyle="", markersize=6,
+                          label="start point, coloured by cost-to-go"))
+    return ax.scatter(points[finite, 0], points[finite, 1], c=best[finite], cmap="viridis", s=COST_DOT_SIZE,
+                      edgecolors="white", linewidths=0.3, zorder=3)
 
 
-def _draw_path(ax: Axes, library: Library, path: np.ndarray, color: str, domain_samples: int, width: float) -> None:
+def _draw_path(ax: Axes, library: Library, path: np.ndarray, color: str, domain_samples: int, width: float,
+               style: object = "-") -> None:
     centres, shadows = [], []
     for node in path:
         policy = library.instance(int(node))
@@ -195,5 +244,6 @@ def _draw_path(ax: Axes, library: Library, path: np.ndarray, color: str, domain_
         ax.add_collection(PolyCollection(np.concatenate(shadows), facecolor=color, edgecolor=color,
                                          alpha=0.12, linewidth=0.5, zorder=2))
     line = np.concatenate(centres)
-    ax.plot(line[:, 0], line[:, 1], "-", color=color, linewidth=width, zorder=6)
+    ax.plot(line[:, 0], line[:, 1], color="white", linewidth=width + 1.6, zorder=5.9, solid_capstyle="round")
+    ax.plot(line[:, 0], line[:, 1], linestyle=style, color=color, linewidth=width, zorder=6)
     ax.plot(line[[0], 0], line[[0], 1], "o", color=color, markeredgecolor="k", markersize=7, zorder=7)

@@ -6,7 +6,7 @@ from pathlib import Path
 from typing import Any
 
 from ballbotnav.artifacts import open_artifact
-from ballbotnav.artifacts.library_io import read_library, read_library_map
+from ballbotnav.artifacts.library_io import read_graph, read_library, read_library_map
 from ballbotnav.artifacts.policies_io import read_policy_set
 from ballbotnav.artifacts.primitives_io import read_primitives
 from ballbotnav.artifacts.run_io import read_run
@@ -18,7 +18,7 @@ KINDS: dict[str, tuple[str, ...]] = {
     "policies": ("domains",),
     "verified": ("domains",),
     "library": ("library",),
-    "graph": ("library",),
+    "graph": ("graph", "library"),
     "tree": ("tree",),
     "run": ("run", "angles", "animation"),
 }
@@ -76,6 +76,10 @@ def _figure(plotting: Any, artifact: Any, kind: str, policy: str | None) -> Any:
         finally:
             if source is not artifact:
                 source.close()
+    if kind == "graph":
+        with open_artifact(upstream_path(artifact, "library"), "library") as library_artifact:
+            library, occupancy = read_library(library_artifact), read_library_map(library_artifact)
+        return plotting.plot_graph(read_graph(artifact), library, occupancy)
     if kind == "tree":
         tree = read_tree(artifact)
         with open_artifact(upstream_path(artifact, "graph"), "graph") as graph:

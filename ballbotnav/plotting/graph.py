@@ -1,0 +1,110 @@
+"""The policy graph over the map: which start points lead to which."""
+
+from __future__ import annotations
+
+import numpy as np
+from matplotlib.axes import Axes
+from matplotlib.collections import LineCollection
+from matplotlib.figure import Figure
+from matplotlib.lines import Line2D
+from scipy.sparse.csgraph import connected_components
+
+from ballbotnav.navigation.graph import PolicyGraph
+from ballbotnav.navigation.library import Library
+from ballbotnav.navigation.occupancy import OccupancyMap
+from ballbotnav.plotting.axes import figure_and_axes, label_plane
+from ballbotnav.plotting.mapview import draw_map
+from ballbotnav.plotting.style import MAP_FIGSIZE, OKABE_ITO, legend_outside, styled
+
+MAX_LINKS = 2500
+"""Most links between distinct start points drawn (an even subsample beyond it)."""
+
+NODE_DOT_SIZE = 30.0
+"""Area (pt²) of a start point's dot."""
+
+LINK_COLOR = "0.35"
+LINK_ALPHA = 0.25
+
+_UNIQUE_DECIMALS = 9
+
+
+@styled
+def plot_graph(
+    graph: PolicyGraph,
+    library: Library,
+    occupancy: OccupancyMap | None = None,
+    *,
+    max_links: int = MAX_LINKS,
+    footprint_radius_m: float | None = None,
+    ax: Axes | None = None,
+) -> Figure:
+    """The graph's nodes at their start centres, its edges as links between them, nodes coloured by degree.
+
+    Nodes starting at the same point are one dot, coloured by the number of
+    edges leaving that point; an edge ``i → j`` is a faint line from the start
+    centre of ``i`` to that of ``j`` (one line per pair of points, at most
+    ``max_links`` of them, evenly subsampled). Points none of whose nodes lie
+    in the largest strongly connected component (from where the robot can
+    not come back to the rest of the graph) are ringed in vermillion.
+
+    Parameters
+    ----------
+    graph
+        The policy graph.
+    library
+        The library its nodes index.
+    occupancy
+        The map; None: no map.
+    max_links
+        Cap on the links drawn.
+    footprint_radius_m
+        Margin drawn around obstacles (m); None: the model's footprint radius.
+    ax
+        Axes to draw into; None: a new figure.
+
+    Returns
+    -------
+    Figure
+        Map axes with the links (one line collection) and the node scatter; the colour bar is a second axes.
+    """
+    if graph.nodes != len(library):
+        raise ValueError(f"graph has {graph.nodes} nodes but the library has {len(library)} instances")
+    figure, ax = figure_and_axes(ax, MAP_FIGSIZE)
+    handles: list = []
+    if occupancy is not None:
+        draw_map(ax, occupancy, footprint_radius_m, legend_handles=handles)
+    xy = np.round(library.start_center[:, :2], _UNIQUE_DECIMALS)
+    points, point_of = np.unique(xy, axis=0, return_inverse=True)
+    point_of = point_of.reshape(-1)
+    edges = graph.edge_array()
+    pairs = np.unique(point_of[edges], axis=0) if edges.size else np.zeros((0, 2), dtype=np.int64)
+    pairs = pairs[pairs[:, 0] != pairs[:, 1]]
+    shown = pairs
+    if pairs.shape[0] > max_links > 0:
+        shown = pairs[np.linspace(0, pairs.shape[0] - 1, int(max_links)).astype(int)]
+    ax.add_collection(LineCollection(points[shown], colors=LINK_COLOR, alpha=LINK_ALPHA, linewidths=0.6, zorder=2))
+    handles.append(Line2D([], [], color=LINK_COLOR, alpha=0.6,
+                          label=f"link between start points ({shown.shape[0]} of {pairs.shape[0]} shown)"))
+    degree = np.bincount(point_of, weights=np.diff(graph.indptr).astype(float), minlength=points.shape[0])
+    scatter = ax.scatter(points[:, 0], points[:, 1], c=degree, cmap="viridis", s=NODE_DOT_SIZE,
+                         edgecolors="white", linewidths=0.3, zorder=4)
+    bar = figure.colorbar(scatter, ax=ax, shrink=0.8, location="left", pad=0.12)
+    bar.set_label("edges leaving a start point [count]")
+    handles.append(Line2D([], [], marker="o", color="#3b528b", linestyle="", label="start point of nodes"))
+    if graph.nodes:
+        _, component = connected_components(graph.csr(), directed=True, connection="strong")
+        largest = np.bincount(component).argmax()
+        in_core = np.bincount(point_of, weights=(component == largest).astype(float), minlength=points.shape[0]) > 0
+        outside = points[~in_core]
+        if outside.size:
+            ax.scatter(outside[:, 0], outside[:, 1], s=NODE_DOT_SIZE * 2.5, facecolors="none",
+                       edgecolors=OKABE_ITO["vermillion"], linewidths=1.0, zorder=5)
+            handles.append(Line2D([], [], marker="o", markerfacecolor="none", color=OKABE_ITO["vermillion"],
+                                  linestyle="", label="outside the largest strongly connected part"))
+    ax.autoscale_view()
+    label_plane(ax)
+    legend_outside(ax, handles)
+    relation = graph.relation.replace("_", " ")
+    ax.set_title(f"Policy graph: {graph.nodes} nodes at {points.shape[0]} start points, "
+                 f"{graph.edges} edges ('{relation}')", fontsize="medium")
+    return figure
