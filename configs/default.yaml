@@ -416,7 +416,7 @@ demo:
     y: 3.0
   drag:
     kind: drag
-    start_s: 4.0
+    start_s: 1.5
     duration_s: 0.8
     force_xy: [0.0, 40.0]
     ramp_s: 0.1

@@ -10,7 +10,7 @@ demo:
     - {x: 0.5, y: 3.0}
     - {x: 3.0, y: 3.0}
   drag_start: {x: 3.0, y: 3.0}
-  drag: {kind: drag, start_s: 4.0, duration_s: 0.8, force_xy: [0.0, 40.0], ramp_s: 0.1}
+  drag: {kind: drag, start_s: 1.5, duration_s: 0.8, force_xy: [0.0, 40.0], ramp_s: 0.1}
   surveillance_start: {x: 0.5, y: 0.5}
   surveillance:
     loops: 5

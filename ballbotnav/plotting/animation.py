@@ -17,10 +17,13 @@ import shutil
 from collections.abc import Callable
 from pathlib import Path
 
+import matplotlib
 import numpy as np
 from matplotlib.animation import FFMpegWriter, FuncAnimation, PillowWriter
+from matplotlib.axes import Axes
 from matplotlib.figure import Figure
-from matplotlib.patches import Circle, Polygon
+from matplotlib.lines import Line2D
+from matplotlib.patches import Circle, Patch, Polygon
 
 from ballbotnav.errors import ConfigError
 from ballbotnav.model.params import BallbotParams
@@ -30,7 +33,8 @@ from ballbotnav.plotting.axes import GOAL_COLOR, label_plane, new_figure
 from ballbotnav.plotting.mapview import draw_map
 from ballbotnav.plotting.run_data import RunArrays, RunLike
 from ballbotnav.plotting.save import check_target, write_atomically
-from ballbotnav.plotting.shadows import OUTLINE_POINTS, policy_shadows
+from ballbotnav.plotting.shadows import OUTLINE_POINTS, policy_shadows, unit_circle
+from ballbotnav.plotting.style import APPROACH_COLOR, LEGEND_SIZE, OKABE_ITO, RC_STYLE, TITLE_SIZE
 
 DEFAULT_FPS = 15.0
 """Frames per second of robot time (and of playback)."""
@@ -41,9 +45,16 @@ MAX_FRAMES = 200
 ANIMATION_FORMATS = (".gif", ".mp4")
 """Suffixes :func:`save_animation` writes (.mp4 needs ffmpeg)."""
 
-ACTIVE_COLOR = "tab:blue"
+ACTIVE_COLOR = OKABE_ITO["blue"]
 BALANCING_COLOR = "0.55"
-DOMAIN_COLOR = "tab:orange"
+DOMAIN_COLOR = OKABE_ITO["orange"]
+
+FRAME_SIZE_IN = (8.4, 8.4)
+FRAME_DPI = 100.0
+"""Frames are 840 × 840 px."""
+
+LEAN_INSET = (0.02, 0.02, 0.2, 0.2)
+"""Where the lean indicator sits in the map axes (axes fraction: x, y, width, height)."""
 
 
 @dataclasses.dataclass(frozen=True, eq=False)
@@ -104,16 +115,20 @@ def animate_run(
     max_frames: int = MAX_FRAMES,
     footprint_radius_m: float | None = None,
     trail_s: float | None = None,
-    figsize: tuple[float, float] = (5.0, 5.0),
-    dpi: float = 80.0,
+    figsize: tuple[float, float] = FRAME_SIZE_IN,
+    dpi: float = FRAME_DPI,
+    params: BallbotParams | None = None,
 ) -> RunAnimation:
     """Build the animation of a run.
 
     Each frame shows the map, the whole path faintly, the trail travelled so
     far (the last ``trail_s`` seconds, or all of it), the robot as a disc of
-    the footprint radius (blue while a policy runs, grey while balancing) and,
-    on top, the XY shadow of the active policy's domain ``D(t)`` (orange) at
-    the policy's own time.
+    the footprint radius (blue while a policy runs, grey while balancing,
+    vermillion on an approach move) and, on top, the XY shadow of the active
+    policy's domain ``D(t)`` (orange) at the policy's own time, labelled with
+    the policy's name. A clock and the activity are in the title; a legend
+    explains the artists; an inset shows the lean (roll, pitch) against the
+    balancing lean limit.
 
     Parameters
     ----------
@@ -133,37 +148,64 @@ def animate_run(
     trail_s
         Length of the trail (s); None: from the start.
     figsize, dpi
-        Size (in) and resolution of the frames.
+        Size (in) and resolution of the frames (default 840 × 840 px).
+    params
+        Model parameters (footprint radius, lean limit); None: the defaults.
 
     Returns
     -------
     RunAnimation
     """
+    with matplotlib.rc_context(RC_STYLE):
+        return _build(run, library, occupancy, fps, max_frames, footprint_radius_m, trail_s, figsize, dpi,
+                      params or BallbotParams())
+
+
+def _build(run: RunLike, library: Library | None, occupancy: OccupancyMap | None, fps: float, max_frames: int,
+           footprint_radius_m: float | None, trail_s: float | None, figsize: tuple[float, float], dpi: float,
+           params: BallbotParams) -> RunAnimation:
     data = RunArrays.of(run)
     ticks = frame_ticks(data.t, fps, max_frames)
-    radius = BallbotParams().footprint_radius_m if footprint_radius_m is None else float(footprint_radius_m)
+    radius = params.footprint_radius_m if footprint_radius_m is None else float(footprint_radius_m)
     figure = new_figure(figsize, dpi=dpi, layout=None)
     ax = figure.add_subplot()
+    handles: list = []
     if occupancy is not None:
-        draw_map(ax, occupancy, footprint_radius_m)
+        draw_map(ax, occupancy, footprint_radius_m, legend_handles=handles)
     xy = data.state[:, :2]
-    ax.plot(xy[:, 0], xy[:, 1], "-", color="0.75", linewidth=0.8, zorder=2)
-    ax.plot(xy[[-1], 0], xy[[-1], 1], "s", color=GOAL_COLOR, markersize=5, zorder=3)
-    (trail,) = ax.plot([], [], "-", color=ACTIVE_COLOR, linewidth=1.6, zorder=4)
+    ax.plot(xy[:, 0], xy[:, 1], "-", color="0.7", linewidth=1.0, zorder=2)
+    ax.plot(xy[[-1], 0], xy[[-1], 1], "s", color=GOAL_COLOR, markersize=7, zorder=3)
+    (trail,) = ax.plot([], [], "-", color=ACTIVE_COLOR, linewidth=2.2, zorder=4)
     domains = _frame_domains(data, ticks, library)
     domain = Polygon(np.zeros((OUTLINE_POINTS, 2)), closed=True, facecolor=DOMAIN_COLOR, edgecolor=DOMAIN_COLOR,
                      alpha=0.45, linewidth=1.2, zorder=6, visible=False)
     ax.add_patch(domain)
     disc = Circle(tuple(xy[0]), radius, facecolor=ACTIVE_COLOR, edgecolor="k", alpha=0.5, zorder=5)
     ax.add_patch(disc)
+    label = ax.text(0.0, 0.0, "", fontsize=LEGEND_SIZE + 1, zorder=9, ha="left", va="bottom",
+                    bbox={"boxstyle": "round,pad=0.2", "facecolor": "white", "alpha": 0.8, "linewidth": 0})
     if occupancy is None:
         margin = radius + 0.2
         ax.set_xlim(xy[:, 0].min() - margin, xy[:, 0].max() + margin)
         ax.set_ylim(xy[:, 1].min() - margin, xy[:, 1].max() + margin)
     label_plane(ax)
-    title = ax.set_title("t = 0.00 s, balancing", fontsize="small")
+    handles += [
+        Line2D([], [], color="0.7", label="whole path"),
+        Line2D([], [], color=ACTIVE_COLOR, linewidth=2.2, label="path so far"),
+        Line2D([], [], marker="s", color=GOAL_COLOR, linestyle="", label="end of the run"),
+        Patch(facecolor=ACTIVE_COLOR, alpha=0.5, edgecolor="k", label=f"robot ({radius:g} m): policy active"),
+        Patch(facecolor=BALANCING_COLOR, alpha=0.5, edgecolor="k", label="robot: balancing"),
+        Patch(facecolor=APPROACH_COLOR, alpha=0.5, edgecolor="k", label="robot: approach move"),
+    ]
+    if library is not None:
+        handles.append(Patch(facecolor=DOMAIN_COLOR, alpha=0.45, label="active domain D(τ)"))
+    figure.legend(handles=handles, loc="lower center", ncols=3, fontsize=LEGEND_SIZE, frameon=False)
+    title = ax.set_title("", fontsize=TITLE_SIZE)
+    lean = _lean_indicator(ax, params.balancing_lean_limit_deg)
+    roll, pitch = np.degrees(data.state[:, 4]), np.degrees(data.state[:, 5])
+    approaching = data.approaching()
     # Fixed margins and no layout engine: a layout pass would cost a second draw per frame.
-    figure.subplots_adjust(left=0.13, right=0.97, bottom=0.1, top=0.93)
+    figure.subplots_adjust(left=0.1, right=0.97, bottom=0.16, top=0.94)
     if trail_s is None:
         first = np.zeros_like(ticks)
     else:
@@ -174,16 +216,53 @@ def animate_run(
         trail.set_data(xy[first[frame]: tick + 1, 0], xy[first[frame]: tick + 1, 1])
         disc.set_center((float(xy[tick, 0]), float(xy[tick, 1])))
         node = int(data.policy[tick])
-        disc.set_facecolor(ACTIVE_COLOR if node >= 0 else BALANCING_COLOR)
+        color = ACTIVE_COLOR if node >= 0 else APPROACH_COLOR if approaching[tick] else BALANCING_COLOR
+        disc.set_facecolor(color)
         outline = domains[frame]
         domain.set_visible(bool(np.all(np.isfinite(outline))))
+        name = _activity(data, library, node, bool(approaching[tick]))
         if domain.get_visible():
             domain.set_xy(outline)
-        what = f"node {node}" if node >= 0 else "balancing"
-        title.set_text(f"t = {data.t[tick] - data.t[0]:.2f} s, {what}")
-        return trail, disc, domain, title
+            top = outline[np.argmax(outline[:, 1])]
+            label.set_position((float(top[0]), float(top[1]) + 0.03))
+            label.set_text(name)
+        label.set_visible(domain.get_visible())
+        lean.set_data([pitch[tick]], [roll[tick]])
+        title.set_text(f"t = {data.t[tick] - data.t[0]:5.2f} s of {data.duration_s:.1f} s: {name}")
+        return trail, disc, domain, title, label, lean
 
     return RunAnimation(figure, draw, float(fps), ticks, data.t[ticks].copy())
+
+
+def _activity(data: RunArrays, library: Library | None, node: int, approaching: bool) -> str:
+    """What the robot does at a tick, in words (a policy's name, never a node id)."""
+    if node >= 0:
+        return f"policy {library.names[node]}" if library is not None else "running a policy"
+    return "approach move" if approaching else "balancing"
+
+
+def _lean_indicator(ax: Axes, limit_deg: float) -> Line2D:
+    """An inset with the lean limit circle; returns the marker that shows the current (pitch, roll) lean."""
+    inset = ax.inset_axes(LEAN_INSET)
+    circle = limit_deg * unit_circle()
+    inset.fill(circle[:, 0], circle[:, 1], color="white", alpha=0.85, zorder=0)
+    inset.plot(np.r_[circle[:, 0], circle[:1, 0]], np.r_[circle[:, 1], circle[:1, 1]], color=OKABE_ITO["vermillion"],
+               linewidth=1.0)
+    inset.axhline(0.0, color="0.6", linewidth=0.5)
+    inset.axvline(0.0, color="0.6", linewidth=0.5)
+    reach = 1.15 * limit_deg
+    inset.set_xlim(-reach, reach)
+    inset.set_ylim(-reach, reach)
+    inset.set_aspect("equal")
+    inset.set_xticks([])
+    inset.set_yticks([])
+    inset.patch.set_alpha(0.0)
+    for spine in inset.spines.values():
+        spine.set_visible(False)
+    inset.set_title(f"lean (pitch →, roll ↑), limit {limit_deg:g}°", fontsize=LEGEND_SIZE, pad=2,
+                    bbox={"boxstyle": "round,pad=0.2", "facecolor": "white", "alpha": 0.85, "linewidth": 0})
+    (marker,) = inset.plot([0.0], [0.0], "o", color=ACTIVE_COLOR, markersize=6)
+    return marker
 
 
 def _frame_domains(data: RunArrays, ticks: np.ndarray, library: Library | None) -> np.ndarray:

@@ -88,7 +88,7 @@ def plot_graph(
     degree = np.bincount(point_of, weights=np.diff(graph.indptr).astype(float), minlength=points.shape[0])
     scatter = ax.scatter(points[:, 0], points[:, 1], c=degree, cmap="viridis", s=NODE_DOT_SIZE,
                          edgecolors="white", linewidths=0.3, zorder=4)
-    bar = figure.colorbar(scatter, ax=ax, shrink=0.8, location="left", pad=0.12)
+    bar = figure.colorbar(scatter, ax=ax, shrink=0.6, location="bottom", aspect=30)
     bar.set_label("edges leaving a start point [count]")
     handles.append(Line2D([], [], marker="o", color="#3b528b", linestyle="", label="start point of nodes"))
     if graph.nodes:

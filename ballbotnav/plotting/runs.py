@@ -206,7 +206,7 @@ def _draw_segments(ax: Axes, run: RunArrays, handles: list) -> None:
         ax.add_collection(LineCollection(lines, colors=colors, linewidths=2.2, zorder=4, capstyle="round"))
     _direction_arrows(ax, xy, "k")
     handles.append(Line2D([], [], color=SEGMENT_COLORS[0], linewidth=2.2,
-                          label=f"actual path; colour changes with the policy ({len(active)} policies)"))
+                          label=f"actual path, a colour per policy ({len(active)})"))
 
 
 def _draw_loops(ax: Axes, run: RunArrays, loop_goals: int, highlight: int | None, handles: list) -> None:
@@ -381,13 +381,18 @@ def _draw_events(ax: Axes, data: list[RunArrays], kinds: Sequence[str], handles:
 
 
 def _title(data: list[RunArrays], tree: PlanTree | None) -> str:
-    switches = sum(int(np.count_nonzero(r.events.mask("switch"))) for r in data)
-    exits = sum(int(np.count_nonzero(r.events.mask("domain_exit"))) for r in data)
+    switches = _count(sum(int(np.count_nonzero(r.events.mask("switch"))) for r in data), "switch", "switches")
+    exits = _count(sum(int(np.count_nonzero(r.events.mask("domain_exit"))) for r in data), "domain exit",
+                   "domain exits")
     goal = f" to the goal {format_xy(*tree.goal_state[:2])} m" if tree is not None else ""
     if len(data) == 1:
         run = data[0]
         outcome = run.outcome.replace("_", " ") if run.outcome else "run"
-        return f"Run{goal}: {outcome} after {run.duration_s:.1f} s; {exits} domain exits, {switches} switches"
+        return f"Run{goal}: {outcome} after {run.duration_s:.1f} s; {exits}, {switches}"
     outcomes = sorted({r.outcome.replace("_", " ") for r in data if r.outcome})
     summary = ", ".join(outcomes) if outcomes else "runs"
-    return f"{len(data)} runs{goal} ({summary}); {exits} domain exits, {switches} switches"
+    return f"{len(data)} runs{goal} ({summary}); {exits}, {switches}"
+
+
+def _count(number: int, one: str, many: str) -> str:
+    return f"{number} {one if number == 1 else many}"

@@ -67,7 +67,7 @@ RC_STYLE: dict[str, Any] = {
 }
 """matplotlib settings in force while a figure of the package is drawn."""
 
-MAP_FIGSIZE = (9.0, 6.4)
+MAP_FIGSIZE = (11.0, 6.6)
 """Size (in) of a map figure with its legend beside the map."""
 
 TIME_FIGSIZE = (9.6, 4.2)
@@ -114,6 +114,8 @@ def legend_outside(ax: Axes, handles: Sequence[Any], *, where: str = "right", ti
     """
     if not handles:
         return None
+    # A map (equal aspect) shrinks inside its slot: keep it at the slot's left, so the legend beside it fits.
+    ax.set_anchor("W" if where == "right" else "N")
     if where == "below":
         return ax.legend(handles=list(handles), loc="upper center", bbox_to_anchor=(0.5, -0.16),
                          ncols=ncols, title=title, borderaxespad=0.0)

@@ -43,13 +43,18 @@ def unreached_cells(tree: PlanTree, library: Library, occupancy: OccupancyMap,
     A robot standing still there has no verified way to the goal (it may still
     get there on an approach move).
     """
-    extra = margin_radius(occupancy, footprint_radius_m)
-    free = ~(occupancy.inflated(extra).occupied if extra > 0.0 else occupancy.occupied)
+    free = _free_cells(occupancy, footprint_radius_m)
     centres = occupancy.cell_centres()[free]
     states = np.hstack([centres, np.zeros_like(centres)])
     out = np.zeros(free.shape, dtype=bool)
     out[free] = ~reach_index(library, tree).covered(states)
     return out
+
+
+def _free_cells(occupancy: OccupancyMap, footprint_radius_m: float | None) -> np.ndarray:
+    """(rows, cols) bool: cells where the robot's centre may be (free after inflating by the footprint)."""
+    extra = margin_radius(occupancy, footprint_radius_m)
+    return ~(occupancy.inflated(extra).occupied if extra > 0.0 else occupancy.occupied)
 
 
 @styled
@@ -124,12 +129,15 @@ def plot_tree(
             image = np.zeros(cut_off.shape + (4,))
             image[cut_off] = UNREACHED_RGBA
             ax.imshow(image, origin="lower", extent=occupancy.extent, interpolation="nearest", zorder=0.5)
+            free = np.count_nonzero(_free_cells(occupancy, footprint_radius_m))
+            share = 100.0 * np.count_nonzero(cut_off) / max(free, 1)
             handles.append(Patch(color=UNREACHED_RGBA,
-                                 label="free, but at rest in no start domain\nof a node that reaches the goal"))
+                                 label=f"free, but at rest in no start domain of a\nnode that reaches the goal "
+                                       f"({share:.0f}% of the free space)"))
     unit = COST_UNITS.get(tree.criterion, "")
     scatter = _cost_scatter(ax, tree, library, handles)
     if scatter is not None:
-        bar = figure.colorbar(scatter, ax=ax, shrink=0.8, location="left", pad=0.12)
+        bar = figure.colorbar(scatter, ax=ax, shrink=0.6, location="bottom", aspect=30)
         bar.set_label(f"least cost-to-go from a start point [{unit}]")
     if start_nodes is not None:
         starts = [int(n) for n in start_nodes]

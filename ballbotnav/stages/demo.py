@@ -221,7 +221,7 @@ def run_demo(config: Config, out: Path, progress: ProgressCallback | None = None
                 f"replanning {facts['replan_ms_median']:.2f} ms median")
 
     steps.step("surveillance", out / "surveillance.h5", surveillance)
-    figures = _figures(steps, config, out, primitives_path, verified_path, library, occupancy, tree, runs,
+    figures = _figures(steps, config, out, primitives_path, verified_path, library, occupancy, graph, tree, runs,
                        loop_library, loop_occupancy)
     facts.update(
         palette=len(library.palette), instances=len(library), edges=graph.edges, coverage=library.coverage,
@@ -287,7 +287,7 @@ def _logged_run(path: Path, config: Config, upstream: Path, work: Callable[[Call
 
 
 def _figures(steps: _Steps, config: Config, out: Path, primitives_path: Path, verified_path: Path, library,  # type: ignore[no-untyped-def]
-             occupancy, tree, runs: dict[str, RunResult], loop_library, loop_occupancy) -> list[Path]:
+             occupancy, graph, tree, runs: dict[str, RunResult], loop_library, loop_occupancy) -> list[Path]:
     from ballbotnav import plotting
 
     written: list[Path] = []
@@ -297,21 +297,27 @@ def _figures(steps: _Steps, config: Config, out: Path, primitives_path: Path, ve
         policies, _ = load_policies(verified_path, kinds=("verified",))
         point_point = [run for name, run in runs.items() if name.startswith("point_point")]
         starts = np.array([[*p.xy, 0.0, 0.0] for p in config.demo.starts])
+        demo = config.demo
+        loop = demo.surveillance
+        first = point_point[0]
         figures = {
             "primitives.png": plotting.plot_primitives(primitives),
             "policy_domains.png": plotting.plot_policy_domains(policies[_showcase(policies.names)]),
             "library.png": plotting.plot_library(library, occupancy),
+            "graph.png": plotting.plot_graph(graph, library, occupancy),
             "tree.png": plotting.plot_tree(tree, library, occupancy, start_states=starts),
             "point_point.png": plotting.plot_run(point_point, library, occupancy, tree=tree),
-            "drag.png": plotting.plot_run(runs["drag"], library, occupancy, tree=tree),
-            "drag_angles.png": plotting.plot_body_angles(runs["drag"]),
-            "surveillance.png": plotting.plot_run(runs["surveillance"], loop_library, loop_occupancy, domains=False),
-            "surveillance_angles.png": plotting.plot_body_angles(runs["surveillance"]),
+            "point_point_angles.png": plotting.plot_body_angles(first, params=config.model),
+            "drag.png": plotting.plot_run(runs["drag"], library, occupancy, tree=tree, forces=[demo.drag]),
+            "drag_angles.png": plotting.plot_body_angles(runs["drag"], forces=[demo.drag], params=config.model),
+            "surveillance.png": plotting.plot_run(runs["surveillance"], loop_library, loop_occupancy, domains=False,
+                                                  goal_states=loop.goal_states, loop_goals=len(loop.goals)),
+            "surveillance_angles.png": plotting.plot_body_angles(runs["surveillance"], params=config.model),
         }
         for name, figure in figures.items():
             written.append(plotting.save_figure(figure, out / name))
         if config.demo.animation:
-            animation = plotting.animate_run(runs["drag"], library, occupancy)
+            animation = plotting.animate_run(runs["drag"], library, occupancy, params=config.model)
             written.append(plotting.save_animation(animation, out / "drag.gif"))
         return f"{len(written)} figures"
 

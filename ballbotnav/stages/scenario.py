@@ -47,7 +47,7 @@ class DemoConfig:
     )
     drag_start: Point = setting(Point(3.0, 3.0), doc="start of the run with the sideways drag")
     drag: ScriptedForce = setting(
-        ScriptedForce(kind="drag", start_s=4.0, duration_s=0.8, force_xy=(0.0, 40.0), ramp_s=0.1),
+        ScriptedForce(kind="drag", start_s=1.5, duration_s=0.8, force_xy=(0.0, 40.0), ramp_s=0.1),
         doc="the drag: a sideways pull on the body mid-run",
     )
     surveillance_start: Point = setting(Point(0.5, 0.5), doc="where the surveillance robot starts, at rest")
