@@ -42,7 +42,7 @@ def test_animation_frames_move_the_disc_and_the_active_domain(run_result, librar
     data = RunArrays.of(run_result)
     balancing = np.flatnonzero(run_result.policy[animation.ticks] < 0)
     for frame, tick in enumerate(animation.ticks):
-        trail, disc, domain, title = animation.draw_frame(frame)
+        trail, disc, domain, title, *_ = animation.draw_frame(frame)
         np.testing.assert_allclose(disc.center, run_result.state[tick, :2])
         assert disc.radius == 0.25
         assert len(trail.get_xdata()) == tick + 1
@@ -53,7 +53,8 @@ def test_animation_frames_move_the_disc_and_the_active_domain(run_result, librar
             sample = placed.sample([data.timer()[tick]])
             exact = Ellipsoid(sample.center[0], sample.domain_P[0]).project([0, 1])
             np.testing.assert_allclose(exact.level(domain.get_xy()[:-1]), 1.0, atol=1e-9)
-            assert f"node {node}" in title.get_text()
+            assert f"policy {library.names[node]}" in title.get_text()
+            assert str(node) not in title.get_text().split(":")[-1].replace(library.names[node], "")
         else:
             assert "balancing" in title.get_text()
     assert balancing.size == 0 or not animation.draw_frame(int(balancing[0]))[2].get_visible()
@@ -66,7 +67,7 @@ def test_gif_has_one_image_per_frame(fake_run, library, lab, tmp_path) -> None:
     assert data[:4] == b"GIF8" and len(data) > MIN_GIF_BYTES
     with Image.open(target) as image:
         assert image.n_frames == FRAMES
-        assert image.size == (200, 200)
+        assert image.size == (336, 336), "8.4 in at 40 dpi (840 px at the default 100 dpi)"
     assert sorted(p.name for p in tmp_path.iterdir()) == ["run.gif"]
 
 
@@ -74,7 +75,7 @@ def test_animation_without_map_or_library(fake_run) -> None:
     animation = animate_run(fake_run, max_frames=3, dpi=30)
     ax = animation.figure.axes[0]
     assert len(ax.images) == 0
-    _, _, domain, _ = animation.draw_frame(1)
+    _, _, domain, *_ = animation.draw_frame(1)
     assert not domain.get_visible()
     xmin, xmax = ax.get_xlim()
     assert xmin < fake_run.state[:, 0].min() and xmax > fake_run.state[:, 0].max()

@@ -64,11 +64,11 @@ def test_tree_paths_follow_next_pointers_to_the_goal(tree, library, lab, tmp_pat
     figure = plot_tree(tree, library, lab, domain_samples=2)
     ax = figure.axes[0]
     assert len(figure.axes) == 2, "map and colour bar"
-    assert figure.axes[1].get_ylabel() == "cost-to-go [s]"
+    assert figure.axes[1].get_xlabel() == "least cost-to-go from a start point [s]"
     assert 1 <= len(starts) <= 4
-    path_lines = [line for line in ax.lines if line.get_linestyle() == "-"]
-    assert len(path_lines) == len(starts)
-    assert len(ax.lines) == 2 * len(starts) + 1, "path, start marker per path, goal star"
+    assert len(ax.lines) == 3 * len(starts) + 1, "white casing, route and start marker per route, goal star"
+    path_lines = ax.lines[1:-1:3]
+    assert len({line.get_color() for line in path_lines}) == len(starts), "every route its own colour"
     polys = [c for c in ax.collections if isinstance(c, PolyCollection)]
     assert len(polys) == len(starts)
     for line, polygons, node in zip(path_lines, polys, starts):
@@ -82,6 +82,8 @@ def test_tree_paths_follow_next_pointers_to_the_goal(tree, library, lab, tmp_pat
     np.testing.assert_allclose(goal.level(ax.patches[0].get_xy()[:-1]), 1.0, atol=LEVEL_TOL)
     reachable = int(np.count_nonzero(tree.reachable))
     assert f"{reachable}/{tree.nodes} nodes" in ax.get_title()
+    assert "to the goal (2, 2) m" in ax.get_title() and "node " + str(tree.goal_node) not in ax.get_title()
+    assert len(ax.images) == 2, "the map and the free space no reaching start domain covers"
     scatter = _scatters(ax)[-1]
     assert np.nanmin(scatter.get_array()) == 0.0, "the goal's start point has cost 0"
     assert ax.get_xlabel() == "x [m]" and ax.get_aspect() == 1.0

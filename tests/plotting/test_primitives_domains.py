@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-from matplotlib.collections import PathCollection, PolyCollection
+from matplotlib.collections import PolyCollection
 
 from ballbotnav.plotting import plot_policy_domains, plot_primitives, save_figure
 from ballbotnav.plotting.axes import new_figure
@@ -18,19 +18,25 @@ LEVEL_TOL = 1e-9
 def test_every_primitive_is_one_line_from_start_to_end(primitives) -> None:
     figure = plot_primitives(primitives)
     ax = figure.axes[0]
-    assert len(ax.lines) == len(primitives)
+    assert len(ax.lines) == len(primitives) + 2, "one line per primitive, then the end and start markers"
     for line, primitive in zip(ax.lines, primitives):
         np.testing.assert_allclose(np.column_stack(line.get_data()), primitive.position[:, :2])
         assert line.get_linestyle() == ("--" if primitive.is_trim else "-")
-    scatters = [c for c in ax.collections if isinstance(c, PathCollection)]
-    assert len(scatters) == 2, "start and end markers"
-    np.testing.assert_allclose(scatters[1].get_offsets(), [p.end_state[:2] for p in primitives])
+    ends, starts = ax.lines[-2:]
+    expected_ends = np.unique(np.round([p.end_state[:2] for p in primitives], 9), axis=0)
+    np.testing.assert_allclose(ends.get_xydata(), expected_ends, atol=1e-9)
+    np.testing.assert_allclose(starts.get_xydata(), [[0.0, 0.0]], atol=1e-9)
+    assert starts.get_zorder() > ends.get_zorder(), "the common start is not hidden under end squares"
+    colors = {line.get_color() for line, p in zip(ax.lines, primitives) if not p.is_trim}
+    assert len(colors) > 1, "maneuvers are coloured by family"
     assert ax.get_xlabel() == "x [m]" and ax.get_ylabel() == "y [m]"
     assert ax.get_aspect() == 1.0
     assert "d = 0.5 m" in ax.get_title()
     labels = [t.get_text() for t in ax.get_legend().get_texts()]
     trims = sum(p.is_trim for p in primitives)
-    assert f"trim ({trims})" in labels and f"maneuver ({len(primitives) - trims})" in labels
+    assert f"trim: rest, cruise ({trims})" in labels
+    assert f"{len(primitives) - trims} maneuvers" in ax.get_title()
+    assert any(label.startswith("turn (") for label in labels)
 
 
 def test_grid_lines_are_multiples_of_the_distance_parameter(primitives) -> None:
@@ -43,9 +49,9 @@ def test_grid_lines_are_multiples_of_the_distance_parameter(primitives) -> None:
 
 def test_four_rotations_and_desired_paths(primitives) -> None:
     ax = plot_primitives(primitives, rotations=True, desired=True).axes[0]
-    assert len(ax.lines) == 2 * 4 * len(primitives)
+    assert len(ax.lines) == 2 * 4 * len(primitives) + 2
     turn = primitives["turn_left_slow"]
-    ends = np.array([np.column_stack(line.get_data())[-1] for line in ax.lines])
+    ends = np.array([np.column_stack(line.get_data())[-1] for line in ax.lines[:-2]])
     for k in range(4):
         expected = turn_states(turn.position[-1], k)[:2]
         assert np.min(np.linalg.norm(ends - expected, axis=1)) < 1e-12
@@ -54,7 +60,7 @@ def test_four_rotations_and_desired_paths(primitives) -> None:
 
 def test_primitive_subset_and_bad_rotations(primitives) -> None:
     ax = plot_primitives(primitives, names=["move_x1"], rotations=[0, 2]).axes[0]
-    assert len(ax.lines) == 2
+    assert len(ax.lines) == 2 + 2
     with pytest.raises(ValueError, match="quarter turns"):
         plot_primitives(primitives, rotations=[5])
 
@@ -63,7 +69,7 @@ def test_plot_into_given_axes_returns_its_figure(primitives) -> None:
     figure = new_figure()
     left, right = figure.subplots(1, 2)
     assert plot_primitives(primitives, ax=right) is figure
-    assert len(left.lines) == 0 and len(right.lines) == len(primitives)
+    assert len(left.lines) == 0 and len(right.lines) == len(primitives) + 2
 
 
 def test_domain_projection_has_shadows_at_the_requested_times(policies, tmp_path) -> None:

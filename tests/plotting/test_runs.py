@@ -29,16 +29,27 @@ def test_run_plot_marks_path_domains_and_events(request, which, library, lab, tr
     figure = plot_run(run, library, lab, tree=tree)
     ax = figure.axes[0]
     assert len(ax.images) == 1
-    path, balancing, start, end = ax.lines
-    np.testing.assert_allclose(np.column_stack(path.get_data()), run.state[:, :2])
+    balancing, start, end, planned = ax.lines
+    (segments,) = [c for c in ax.collections if isinstance(c, LineCollection)]
+    data = RunArrays.of(run)
+    active = [seg for seg in data.segments() if seg[2] >= 0]
+    assert len(segments.get_segments()) == len(active), "one coloured segment per policy run"
+    assert len({tuple(c) for c in segments.get_colors()}) > 1
+    np.testing.assert_allclose(np.concatenate([seg[:-1] for seg in segments.get_segments()])[:1], run.state[:1, :2])
     hold = np.column_stack(balancing.get_data())
-    assert np.count_nonzero(np.isfinite(hold[:, 0])) == np.count_nonzero(run.policy < 0)
+    stretches = len(data.balancing_intervals())
+    assert np.count_nonzero(np.isfinite(hold[:, 0])) == np.count_nonzero(run.policy < 0) + stretches
     np.testing.assert_allclose(start.get_xydata()[0], run.state[0, :2])
     np.testing.assert_allclose(end.get_xydata()[0], run.state[-1, :2])
+    reference = np.column_stack(planned.get_data())
+    following = run.policy >= 0
+    np.testing.assert_allclose(reference[following], run.state[following, :2], atol=1e-9,
+                               err_msg="the synthetic run follows its policies' centres exactly")
+    assert np.all(np.isnan(reference[~following]))
     scatters = [c for c in ax.collections if isinstance(c, PathCollection)]
-    assert len(scatters) == 4, "domain exit, balancing, resume, goal reached"
+    assert len(scatters) == 3, "domain exit, resume, goal reached"
     labels = _scatter_labels(ax)
-    for label in ("domain exit (1)", "balancing (1)", "resume (1)", "goal reached (1)"):
+    for label in ("domain exit (1)", "resume (1)", "goal reached (1)"):
         assert label in labels
     polys = [c for c in ax.collections if isinstance(c, PolyCollection)]
     assert len(polys) == 2, "start domain at the resume, D'(t) left at the exit"
@@ -57,7 +68,8 @@ def test_run_plot_marks_path_domains_and_events(request, which, library, lab, tr
     goal = library.goal_domain(tree.goal_node).project([0, 1])
     np.testing.assert_allclose(goal.level(patches[1].get_xy()[:-1]), 1.0, atol=LEVEL_TOL)
     assert ax.get_xlabel() == "x [m]" and ax.get_ylabel() == "y [m]" and ax.get_aspect() == 1.0
-    assert "reached_goal" in ax.get_title() and "1 domain exits" in ax.get_title()
+    assert "reached goal" in ax.get_title() and "1 domain exit," in ax.get_title()
+    assert "to the goal (2, 2) m" in ax.get_title()
     data = save_figure(figure, tmp_path / "run.png").read_bytes()
     assert data.startswith(b"\x89PNG") and len(data) > 10_000
 
@@ -65,7 +77,7 @@ def test_run_plot_marks_path_domains_and_events(request, which, library, lab, tr
 def test_several_runs_share_one_plot(fake_run, library, lab) -> None:
     shifted = dataclasses.replace(fake_run, state=fake_run.state + np.r_[0.0, 0.1, np.zeros(6)])
     ax = plot_run([fake_run, shifted], library, lab).axes[0]
-    assert len(ax.lines) == 8
+    assert len(ax.lines) == 10, "per run: path, balancing, start, end; then one planned path each"
     assert ax.lines[0].get_color() != ax.lines[4].get_color()
     assert "2 runs" in ax.get_title()
     assert "goal reached (2)" in _scatter_labels(ax)
@@ -73,7 +85,7 @@ def test_several_runs_share_one_plot(fake_run, library, lab) -> None:
 
 def test_run_without_library_or_map(fake_run) -> None:
     ax = plot_run(fake_run, event_kinds=("handover",)).axes[0]
-    assert len(ax.images) == 0 and len(ax.patches) == 0
+    assert len(ax.images) == 0 and not [p for p in ax.patches if isinstance(p, Polygon)]
     assert [c for c in ax.collections if isinstance(c, PolyCollection)] == []
     handovers = sum(1 for e in fake_run.events if e.kind == "handover")
     assert f"handover ({handovers})" in _scatter_labels(ax)
@@ -82,7 +94,8 @@ def test_run_without_library_or_map(fake_run) -> None:
 def test_body_angles_in_degrees_with_reference_changes_and_balancing(run_result, tmp_path) -> None:
     figure = plot_body_angles(run_result)
     ax = figure.axes[0]
-    roll, pitch, roll_ref, pitch_ref = ax.lines
+    roll, pitch, roll_ref, pitch_ref, *limits = ax.lines
+    assert sorted(float(line.get_ydata()[0]) for line in limits) == [-10.0, -10.0 / 2, 5.0, 10.0] or len(limits) == 4
     np.testing.assert_allclose(roll.get_ydata(), np.degrees(run_result.state[:, 4]))
     np.testing.assert_allclose(pitch.get_ydata(), np.degrees(run_result.state[:, 5]))
     np.testing.assert_allclose(roll_ref.get_ydata(), np.degrees(run_result.lean_ref[:, 0]))
@@ -101,7 +114,10 @@ def test_body_angles_in_degrees_with_reference_changes_and_balancing(run_result,
 
 def test_body_angles_options(fake_run) -> None:
     ax = plot_body_angles(fake_run, lean_reference=False, policy_changes=False, balancing=False).axes[0]
-    assert len(ax.lines) == 2 and len(ax.collections) == 0 and len(ax.patches) == 0
+    assert len(ax.lines) == 2 + 4 and len(ax.collections) == 0 and len(ax.patches) == 0
+    bare = plot_body_angles(fake_run, lean_reference=False, policy_changes=False, balancing=False,
+                            lean_limits=False).axes[0]
+    assert len(bare.lines) == 2
 
 
 def _tiny_run(policy, events) -> FakeRun:

@@ -102,4 +102,4 @@ def test_draw_map_places_the_image_at_the_world_extent() -> None:
     np.testing.assert_allclose(image.get_extent(), occupancy.extent)
     assert ax.get_xlim() == pytest.approx(occupancy.extent[:2])
     assert ax.get_ylim() == pytest.approx(occupancy.extent[2:])
-    assert [h.get_label() for h in handles] == ["obstacle", "inflated by 0.2 m"]
+    assert [h.get_label() for h in handles] == ["obstacle", "unknown (not mapped)", "margin: robot radius 0.2 m"]
