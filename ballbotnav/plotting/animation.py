@@ -19,7 +19,8 @@ from pathlib import Path
 
 import matplotlib
 import numpy as np
-from matplotlib.animation import FFMpegWriter, FuncAnimation, PillowWriter
+from matplotlib.animation import FFMpegWriter, FuncAnimation
+from PIL import Image
 from matplotlib.axes import Axes
 from matplotlib.figure import Figure
 from matplotlib.lines import Line2D
@@ -42,12 +43,18 @@ DEFAULT_FPS = 15.0
 MAX_FRAMES = 200
 """Most frames of one animation."""
 
+GIF_COLORS = 64
+"""Palette size of the GIF (a map figure has few colours)."""
+
+PALETTE_SAMPLES = 8
+"""Frames the GIF's one palette is computed from."""
+
 ANIMATION_FORMATS = (".gif", ".mp4")
 """Suffixes :func:`save_animation` writes (.mp4 needs ffmpeg)."""
 
 ACTIVE_COLOR = OKABE_ITO["blue"]
 BALANCING_COLOR = "0.55"
-DOMAIN_COLOR = OKABE_ITO["orange"]
+DOMAIN_COLOR = OKABE_ITO["green"]
 
 FRAME_SIZE_IN = (8.4, 8.4)
 FRAME_DPI = 100.0
@@ -125,7 +132,7 @@ def animate_run(
     far (the last ``trail_s`` seconds, or all of it), the robot as a disc of
     the footprint radius (blue while a policy runs, grey while balancing,
     vermillion on an approach move) and, on top, the XY shadow of the active
-    policy's domain ``D(t)`` (orange) at the policy's own time, labelled with
+    policy's domain ``D(t)`` (green) at the policy's own time, labelled with
     the policy's name. A clock and the activity are in the title; a legend
     explains the artists; an inset shows the lean (roll, pitch) against the
     balancing lean limit.
@@ -311,8 +318,10 @@ def save_animation(animation: RunAnimation, path: str | os.PathLike[str], *, dpi
     if suffix == ".mp4" and shutil.which("ffmpeg") is None:
         raise ConfigError(f"{target}: writing MP4 needs ffmpeg on the PATH; use a .gif file name instead")
     target = check_target(target)
-    writer = PillowWriter(fps=animation.fps) if suffix == ".gif" else FFMpegWriter(fps=animation.fps)
     resolution = animation.figure.dpi if dpi is None else float(dpi)
+    if suffix == ".gif":
+        return write_atomically(target, lambda temporary: _write_gif(animation, temporary, resolution))
+    writer = FFMpegWriter(fps=animation.fps)
 
     def write(temporary: Path) -> None:
         # The writer's own loop: one draw per frame (FuncAnimation.save draws each frame twice).
@@ -322,3 +331,39 @@ def save_animation(animation: RunAnimation, path: str | os.PathLike[str], *, dpi
                 writer.grab_frame()
 
     return write_atomically(target, write)
+
+
+def _write_gif(animation: RunAnimation, path: Path, dpi: float) -> None:
+    """Write the frames as an animated GIF, blitting: the static figure is drawn once, each frame only its artists.
+
+    A full redraw of an 840 px map frame costs about ten times the blit; the
+    frames are the same.
+    """
+    figure = animation.figure
+    saved_dpi = figure.dpi
+    figure.set_dpi(dpi)
+    try:
+        moving = [artist for artist in animation.draw_frame(0)]
+        for artist in moving:
+            artist.set_animated(True)
+        canvas = figure.canvas
+        canvas.draw()
+        background = canvas.copy_from_bbox(figure.bbox)
+        frames = []
+        for frame in range(animation.frames):
+            animation.draw_frame(frame)
+            canvas.restore_region(background)
+            for artist in moving:
+                figure.draw_artist(artist)
+            frames.append(Image.fromarray(np.ascontiguousarray(np.asarray(canvas.buffer_rgba())[..., :3])))
+        # One palette for all frames, from a sample of them: quantizing to a given palette is fast.
+        sample = np.linspace(0, len(frames) - 1, min(PALETTE_SAMPLES, len(frames))).astype(int)
+        strip = Image.fromarray(np.concatenate([np.asarray(frames[i]) for i in sample], axis=0))
+        palette = strip.quantize(GIF_COLORS, method=Image.Quantize.MEDIANCUT, dither=Image.Dither.NONE)
+        images = [image.quantize(palette=palette, dither=Image.Dither.NONE) for image in frames]
+        for artist in moving:
+            artist.set_animated(False)
+        images[0].save(path, format="GIF", save_all=True, append_images=images[1:], loop=0,
+                       duration=round(1000.0 / animation.fps), disposal=1)
+    finally:
+        figure.set_dpi(saved_dpi)

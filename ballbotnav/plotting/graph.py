@@ -12,9 +12,9 @@ from scipy.sparse.csgraph import connected_components
 from ballbotnav.navigation.graph import PolicyGraph
 from ballbotnav.navigation.library import Library
 from ballbotnav.navigation.occupancy import OccupancyMap
-from ballbotnav.plotting.axes import figure_and_axes, label_plane
-from ballbotnav.plotting.mapview import draw_map
-from ballbotnav.plotting.style import MAP_FIGSIZE, OKABE_ITO, legend_outside, styled
+from ballbotnav.plotting.axes import label_plane
+from ballbotnav.plotting.mapview import map_figure
+from ballbotnav.plotting.style import OKABE_ITO, legend_outside, styled
 
 MAX_LINKS = 2500
 """Most links between distinct start points drawn (an even subsample beyond it)."""
@@ -69,10 +69,7 @@ def plot_graph(
     """
     if graph.nodes != len(library):
         raise ValueError(f"graph has {graph.nodes} nodes but the library has {len(library)} instances")
-    figure, ax = figure_and_axes(ax, MAP_FIGSIZE)
-    handles: list = []
-    if occupancy is not None:
-        draw_map(ax, occupancy, footprint_radius_m, legend_handles=handles)
+    figure, ax, handles = map_figure(ax, occupancy, footprint_radius_m)
     xy = np.round(library.start_center[:, :2], _UNIQUE_DECIMALS)
     points, point_of = np.unique(xy, axis=0, return_inverse=True)
     point_of = point_of.reshape(-1)

@@ -11,11 +11,14 @@ from __future__ import annotations
 
 import numpy as np
 from matplotlib.axes import Axes
+from matplotlib.figure import Figure
 from matplotlib.image import AxesImage
 from matplotlib.patches import Patch
 
 from ballbotnav.model.params import BallbotParams
 from ballbotnav.navigation.occupancy import OccupancyMap
+from ballbotnav.plotting.axes import figure_and_axes
+from ballbotnav.plotting.style import MAP_FIGSIZE
 
 OBSTACLE_RGBA = (0.12, 0.12, 0.12, 1.0)
 """Obstacles: near black."""
@@ -93,3 +96,20 @@ def draw_map(
             radius = occupancy.inflation_radius_m + margin_radius(occupancy, footprint_radius_m)
             legend_handles.append(Patch(color=MARGIN_RGBA, label=f"margin: robot radius {radius:g} m"))
     return image
+
+
+def map_figure(
+    ax: Axes | None, occupancy: OccupancyMap | None, footprint_radius_m: float | None = None
+) -> tuple[Figure, Axes, list]:
+    """The figure and axes of a map plot (a new figure of :data:`MAP_FIGSIZE` if ``ax`` is None), the map drawn.
+
+    Returns
+    -------
+    figure, ax, handles
+        ``handles`` holds the map's legend entries (empty without a map); the plot appends its own.
+    """
+    figure, ax = figure_and_axes(ax, MAP_FIGSIZE)
+    handles: list = []
+    if occupancy is not None:
+        draw_map(ax, occupancy, footprint_radius_m, legend_handles=handles)
+    return figure, ax, handles

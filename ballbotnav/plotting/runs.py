@@ -15,14 +15,13 @@ from numpy.typing import ArrayLike
 from ballbotnav.navigation.library import Library
 from ballbotnav.navigation.occupancy import OccupancyMap
 from ballbotnav.navigation.planning import PlanTree
-from ballbotnav.plotting.axes import GOAL_COLOR, START_COLOR, figure_and_axes, format_xy, label_plane, path_color
-from ballbotnav.plotting.mapview import draw_map
+from ballbotnav.plotting.axes import GOAL_COLOR, START_COLOR, format_xy, label_plane, path_color
+from ballbotnav.plotting.mapview import map_figure
 from ballbotnav.plotting.run_data import ForceLike, RunArrays, RunLike
 from ballbotnav.plotting.shadows import ellipsoid_shadow, policy_shadows
 from ballbotnav.plotting.style import (
     APPROACH_COLOR,
     FORCE_COLOR,
-    MAP_FIGSIZE,
     OKABE_ITO,
     REFERENCE_COLOR,
     SERIES_COLORS,
@@ -78,6 +77,7 @@ def plot_run(
     goal_states: ArrayLike | None = None,
     loop_goals: int | None = None,
     highlight_loop: int | None = None,
+    view_margin_m: float | None = None,
     footprint_radius_m: float | None = None,
     ax: Axes | None = None,
 ) -> Figure:
@@ -126,6 +126,9 @@ def plot_run(
         With ``loop_goals``: this loop (0-based; negative counts from the end)
         is drawn strong with direction arrows, the others faint. None: the
         middle complete loop.
+    view_margin_m
+        Zoom to the runs' paths (and goal) with this margin (m), within the
+        map; None: the whole map.
     footprint_radius_m
         Margin drawn around obstacles (m); None: the model's footprint radius.
     ax
@@ -136,12 +139,8 @@ def plot_run(
     Figure
         One map axes; the legend beside it.
     """
-    figure, ax = figure_and_axes(ax, MAP_FIGSIZE)
-    run_list = _as_list(runs)
-    data = [RunArrays.of(run) for run in run_list]
-    handles: list = []
-    if occupancy is not None:
-        draw_map(ax, occupancy, footprint_radius_m, legend_handles=handles)
+    data = [RunArrays.of(run) for run in _as_list(runs)]
+    figure, ax, handles = map_figure(ax, occupancy, footprint_radius_m)
     single = len(data) == 1
     for index, run in enumerate(data):
         if single and loop_goals:
@@ -174,10 +173,24 @@ def plot_run(
         _draw_force(ax, data[0], force, handles)
     _draw_events(ax, data, event_kinds, handles)
     ax.autoscale_view()
+    if view_margin_m is not None:
+        _zoom(ax, data, tree, float(view_margin_m))
     label_plane(ax)
     legend_outside(ax, handles)
     ax.set_title(_title(data, tree), fontsize="medium")
     return figure
+
+
+def _zoom(ax: Axes, data: list[RunArrays], tree: PlanTree | None, margin: float) -> None:
+    """Limit the axes to the paths (and the goal) plus ``margin`` on every side, within the current limits."""
+    points = [run.state[:, :2] for run in data]
+    if tree is not None:
+        points.append(np.asarray(tree.goal_state[None, :2], dtype=float))
+    xy = np.concatenate(points)
+    lower, upper = np.nanmin(xy, axis=0) - margin, np.nanmax(xy, axis=0) + margin
+    (x0, x1), (y0, y1) = ax.get_xlim(), ax.get_ylim()
+    ax.set_xlim(max(lower[0], x0), min(upper[0], x1))
+    ax.set_ylim(max(lower[1], y0), min(upper[1], y1))
 
 
 def _as_list(runs: RunLike | Sequence[RunLike]) -> list[RunLike]:

@@ -67,7 +67,7 @@ RC_STYLE: dict[str, Any] = {
 }
 """matplotlib settings in force while a figure of the package is drawn."""
 
-MAP_FIGSIZE = (11.0, 6.6)
+MAP_FIGSIZE = (10.4, 6.4)
 """Size (in) of a map figure with its legend beside the map."""
 
 TIME_FIGSIZE = (9.6, 4.2)

@@ -15,11 +15,11 @@ from numpy.typing import ArrayLike
 from ballbotnav.navigation.library import Library
 from ballbotnav.navigation.occupancy import OccupancyMap
 from ballbotnav.navigation.planning import PlanTree, as_goal_state
-from ballbotnav.plotting.axes import COST_UNITS, GOAL_COLOR, figure_and_axes, format_xy, label_plane, path_color
 from ballbotnav.navigation.reach import reach_index
-from ballbotnav.plotting.mapview import draw_map, margin_radius
+from ballbotnav.plotting.axes import COST_UNITS, GOAL_COLOR, format_xy, label_plane, path_color
+from ballbotnav.plotting.mapview import map_figure, margin_radius
 from ballbotnav.plotting.shadows import ellipsoid_shadow, policy_shadows, sample_times
-from ballbotnav.plotting.style import MAP_FIGSIZE, OKABE_ITO, legend_outside, styled
+from ballbotnav.plotting.style import OKABE_ITO, legend_outside, styled
 
 DEFAULT_STARTS = 4
 """Start nodes picked when none are given: the reachable rest starts nearest the corners."""
@@ -120,10 +120,8 @@ def plot_tree(
     """
     if tree.nodes != len(library):
         raise ValueError(f"tree has {tree.nodes} nodes but the library has {len(library)} instances")
-    figure, ax = figure_and_axes(ax, MAP_FIGSIZE)
-    handles: list = []
+    figure, ax, handles = map_figure(ax, occupancy, footprint_radius_m)
     if occupancy is not None:
-        draw_map(ax, occupancy, footprint_radius_m, legend_handles=handles)
         cut_off = unreached_cells(tree, library, occupancy, footprint_radius_m) if unreached else None
         if cut_off is not None and np.any(cut_off):
             image = np.zeros(cut_off.shape + (4,))

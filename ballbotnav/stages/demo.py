@@ -37,6 +37,12 @@ from ballbotnav.types import ProgressCallback
 T = TypeVar("T")
 TASK = "demo"
 
+DEMO_ANIMATION_FPS = 10.0
+"""Frames per second of the demo's drag animation (keeps the figures step short)."""
+
+DRAG_VIEW_MARGIN_M = 0.6
+"""The drag figure shows the run's path and goal with this margin (m), not the whole map."""
+
 
 @dataclasses.dataclass(frozen=True)
 class StepReport:
@@ -308,7 +314,8 @@ def _figures(steps: _Steps, config: Config, out: Path, primitives_path: Path, ve
             "tree.png": plotting.plot_tree(tree, library, occupancy, start_states=starts),
             "point_point.png": plotting.plot_run(point_point, library, occupancy, tree=tree),
             "point_point_angles.png": plotting.plot_body_angles(first, params=config.model),
-            "drag.png": plotting.plot_run(runs["drag"], library, occupancy, tree=tree, forces=[demo.drag]),
+            "drag.png": plotting.plot_run(runs["drag"], library, occupancy, tree=tree, forces=[demo.drag],
+                                          view_margin_m=DRAG_VIEW_MARGIN_M),
             "drag_angles.png": plotting.plot_body_angles(runs["drag"], forces=[demo.drag], params=config.model),
             "surveillance.png": plotting.plot_run(runs["surveillance"], loop_library, loop_occupancy, domains=False,
                                                   goal_states=loop.goal_states, loop_goals=len(loop.goals)),
@@ -317,7 +324,8 @@ def _figures(steps: _Steps, config: Config, out: Path, primitives_path: Path, ve
         for name, figure in figures.items():
             written.append(plotting.save_figure(figure, out / name))
         if config.demo.animation:
-            animation = plotting.animate_run(runs["drag"], library, occupancy, params=config.model)
+            animation = plotting.animate_run(runs["drag"], library, occupancy, fps=DEMO_ANIMATION_FPS,
+                                             params=config.model)
             written.append(plotting.save_animation(animation, out / "drag.gif"))
         return f"{len(written)} figures"
 
