@@ -3,7 +3,8 @@
 :func:`animate_run` builds the animation (a
 :class:`matplotlib.animation.FuncAnimation` on a detached Agg figure);
 :func:`save_animation` writes it as an animated GIF (Pillow) or, when
-``ffmpeg`` is on the PATH, as MP4, atomically. Frames are taken every
+``ffmpeg`` is on the PATH, as MP4, atomically (a GIF is blitted: the static
+map is drawn once). Frames are taken every
 ``1 / fps`` seconds of robot time, at most ``max_frames`` of them: a run
 longer than ``max_frames / fps`` seconds plays faster than real time, and the
 title shows the robot time of every frame.
@@ -73,7 +74,9 @@ class RunAnimation:
     figure : Figure
         The figure the frames are drawn on.
     draw_frame : callable
-        ``draw_frame(i)`` updates the figure's artists to frame ``i``.
+        ``draw_frame(i)`` updates the figure's artists to frame ``i`` and returns the
+        changed ones: trail, robot disc, active domain, title (the clock),
+        domain label, lean marker.
     fps : float
         Playback frames per second.
     ticks : ndarray (F,) int
