@@ -60,6 +60,11 @@ FORCE_ARROW_M_PER_N = 0.012
 VELOCITY_ARROW_S = 0.8
 """A goal velocity arrow is the distance covered in this time (s)."""
 
+MULTI_RUN_WIDTH = 4.5
+MULTI_RUN_WIDTH_STEP = 1.0
+"""Line width (pt) of the first of several runs, and how much thinner each later run is (drawn on top),
+so a run that follows another's route stays visible along it."""
+
 BALANCING_COLOR = "0.35"
 
 
@@ -148,7 +153,9 @@ def plot_run(
         elif single:
             _draw_segments(ax, run, handles)
         else:
-            _draw_path(ax, run, path_color(index), f"run {index + 1} from {format_xy(*run.state[0, :2])} m", handles)
+            _draw_path(ax, run, path_color(index), f"run {index + 1} from {format_xy(*run.state[0, :2])} m", handles,
+                       width=max(MULTI_RUN_WIDTH - MULTI_RUN_WIDTH_STEP * index, 1.2), zorder=4 + 0.01 * index)
+    for index, run in enumerate(data):
         _draw_unpowered(ax, run, handles)
         _draw_ends(ax, run, "k" if single else path_color(index))
     handles.append(Line2D([], [], color="k", marker="o", linestyle="", markersize=6, label="start"))
@@ -201,10 +208,10 @@ def _as_list(runs: RunLike | Sequence[RunLike]) -> list[RunLike]:
     return [runs]  # type: ignore[list-item]
 
 
-def _draw_path(ax: Axes, run: RunArrays, color: str, label: str, handles: list) -> None:
+def _draw_path(ax: Axes, run: RunArrays, color: str, label: str, handles: list, width: float, zorder: float) -> None:
     xy = run.state[:, :2]
-    ax.plot(xy[:, 0], xy[:, 1], "-", color=color, linewidth=1.8, zorder=4)
-    handles.append(Line2D([], [], color=color, linewidth=1.8, label=label))
+    ax.plot(xy[:, 0], xy[:, 1], "-", color=color, linewidth=width, zorder=zorder, solid_capstyle="round")
+    handles.append(Line2D([], [], color=color, linewidth=width, label=label))
 
 
 def _draw_segments(ax: Axes, run: RunArrays, handles: list) -> None:

@@ -77,8 +77,14 @@ def test_run_plot_marks_path_domains_and_events(request, which, library, lab, tr
 def test_several_runs_share_one_plot(fake_run, library, lab) -> None:
     shifted = dataclasses.replace(fake_run, state=fake_run.state + np.r_[0.0, 0.1, np.zeros(6)])
     ax = plot_run([fake_run, shifted], library, lab).axes[0]
-    assert len(ax.lines) == 10, "per run: path, balancing, start, end; then one planned path each"
-    assert ax.lines[0].get_color() != ax.lines[4].get_color()
+    assert len(ax.lines) == 10, "the paths; per run balancing, start, end; then one planned path each"
+    first, second = ax.lines[:2]
+    assert first.get_color() != second.get_color()
+    assert first.get_linewidth() > second.get_linewidth() and first.get_zorder() < second.get_zorder(), (
+        "a later run is drawn thinner on top, so an earlier one on the same route stays visible")
+    labels = _scatter_labels(ax)
+    after = labels[labels.index("balancing, no policy"):]
+    assert not any(label.startswith("run ") for label in after), "'balancing' is not listed between the runs"
     assert "2 runs" in ax.get_title()
     assert "goal reached (2)" in _scatter_labels(ax)
 
