@@ -32,6 +32,8 @@ def run_log(small_library) -> Path:
         ("primitives", ".png", ()),
         ("verified", ".svg", ("--policy", "move_x1")),
         ("library", ".pdf", ()),
+        ("graph", ".png", ()),
+        ("graph", ".png", ("--kind", "library")),
         ("tree_plot", ".png", ()),
         ("run_plot", ".png", ()),
         ("run_plot", ".png", ("--kind", "angles")),
@@ -45,6 +47,16 @@ def test_every_kind_draws(run_cli, small_pipeline, run_log: Path, tmp_path: Path
     assert result.code == 0, result.stderr
     data = output.read_bytes()
     assert data.startswith(MAGIC[suffix]) and len(data) > MIN_FIGURE_BYTES
+
+
+def test_graph_artifact_draws_the_graph(run_cli, small_pipeline, run_log: Path, tmp_path: Path) -> None:
+    from ballbotnav.stages.figures import KINDS
+
+    assert KINDS["graph"][0] == "graph", "plot graph.h5 draws the graph, not the library"
+    output = tmp_path / "graph.svg"
+    result = run_cli("plot", small_pipeline.folder / "graph.h5", "-o", output)
+    assert result.code == 0, result.stderr
+    assert output.read_bytes().startswith(MAGIC[".svg"]) and output.stat().st_size > MIN_FIGURE_BYTES
 
 
 def test_wrong_kind_and_format_exit_2(run_cli, small_pipeline, tmp_path: Path) -> None:
