@@ -19,6 +19,7 @@ from ballbotnav.plotting.style import (
     OKABE_ITO,
     TIME_FIGSIZE,
     legend_outside,
+    set_title,
     styled,
 )
 
@@ -132,6 +133,6 @@ def plot_body_angles(
     ax.grid(True)
     legend_outside(ax, handles)
     peak = float(np.max(np.hypot(roll, pitch)))
-    ax.set_title(f"Body angles: peak lean {peak:.2f}° over {data.duration_s:.1f} s", fontsize="medium")
+    set_title(ax, f"Body angles: peak lean {peak:.2f}° over {data.duration_s:.1f} s")
     return figure
 

@@ -11,7 +11,7 @@ from matplotlib.patches import Patch, Polygon
 
 from ballbotnav.plotting.axes import GOAL_COLOR, START_COLOR, figure_and_axes, label_plane
 from ballbotnav.plotting.shadows import policy_shadows, sample_times
-from ballbotnav.plotting.style import MAP_FIGSIZE, OKABE_ITO, legend_outside, styled
+from ballbotnav.plotting.style import MAP_FIGSIZE, OKABE_ITO, legend_outside, set_title, styled
 from ballbotnav.policies.policy import Policy
 
 SWEEP_SHADOWS = 60
@@ -106,5 +106,5 @@ def plot_policy_domains(
     handles.append(Line2D([], [], color="k", marker="s", markersize=4, markerfacecolor="white", linestyle="",
                           label=f"c(t_f), t_f = {policy.duration_s:g} s"))
     legend_outside(ax, handles, title="XY projections (position part)")
-    ax.set_title(f"Domains of the policy '{policy.name}' ({policy.role}) over its {policy.duration_s:g} s")
+    set_title(ax, f"Domains of the policy '{policy.name}' ({policy.role}) over its {policy.duration_s:g} s")
     return figure

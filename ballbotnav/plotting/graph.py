@@ -14,7 +14,7 @@ from ballbotnav.navigation.library import Library
 from ballbotnav.navigation.occupancy import OccupancyMap
 from ballbotnav.plotting.axes import label_plane
 from ballbotnav.plotting.mapview import map_figure
-from ballbotnav.plotting.style import OKABE_ITO, legend_outside, styled
+from ballbotnav.plotting.style import OKABE_ITO, legend_outside, set_title, styled
 
 MAX_LINKS = 2500
 """Most links between distinct start points drawn (an even subsample beyond it)."""
@@ -102,6 +102,6 @@ def plot_graph(
     label_plane(ax)
     legend_outside(ax, handles)
     relation = graph.relation.replace("_", " ")
-    ax.set_title(f"Policy graph: {graph.nodes} nodes at {points.shape[0]} start points, "
-                 f"{graph.edges} edges ('{relation}')", fontsize="medium")
+    set_title(ax, f"Policy graph: {graph.nodes} nodes at {points.shape[0]} start points, "
+                 f"{graph.edges} edges ('{relation}')")
     return figure

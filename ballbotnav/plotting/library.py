@@ -14,7 +14,7 @@ from ballbotnav.navigation.occupancy import OccupancyMap
 from ballbotnav.plotting.axes import ORIENTATION_MARKERS, START_COLOR, label_plane, new_figure, path_color, root_figure
 from ballbotnav.plotting.mapview import draw_map
 from ballbotnav.plotting.shadows import xy_shadows
-from ballbotnav.plotting.style import legend_outside, styled
+from ballbotnav.plotting.style import legend_outside, set_title, styled
 
 LIBRARY_FIGSIZE = (12.0, 6.0)
 """Size (in) of the library figure: map, legend, coverage bars."""
@@ -100,10 +100,10 @@ def plot_library(
                               label=f"heading {90 * turn}°: {int(np.count_nonzero(mask))} instances"))
     label_plane(ax)
     legend_outside(ax, handles, title="instance start points, by heading")
-    ax.set_title(
+    set_title(
+        ax,
         f"Library: {len(library)} instances of {len(library.policies)} policies, "
         f"coverage {100.0 * library.coverage:.1f}% (grid h = {spacing:g} m)",
-        fontsize="medium",
     )
     if show_coverage and coverage_ax is not None:
         _coverage_bars(coverage_ax, library)

@@ -11,7 +11,7 @@ from matplotlib.lines import Line2D
 from matplotlib.ticker import MultipleLocator
 
 from ballbotnav.plotting.axes import TRIM_COLOR, figure_and_axes, label_plane
-from ballbotnav.plotting.style import OKABE_ITO, legend_outside, styled
+from ballbotnav.plotting.style import OKABE_ITO, legend_outside, set_title, styled
 from ballbotnav.policies.policy import turn_states
 from ballbotnav.primitives.primitive import PrimitiveSet
 
@@ -152,7 +152,7 @@ def plot_primitives(
         handles.append(Line2D([], [], color="0.35", linestyle=":", label="desired (nonic)"))
     legend_outside(ax, handles, title="ball path of each primitive")
     orientation = "" if len(turns) == 1 else f", {len(turns)} orientations"
-    ax.set_title(f"Motion primitives M(d) on the grid of d = {d:g} m: {len(selected) - trims} maneuvers, "
+    set_title(ax, f"Motion primitives M(d) on the grid of d = {d:g} m: {len(selected) - trims} maneuvers, "
                  f"{trims} trims{orientation}")
     return figure
 

@@ -26,6 +26,7 @@ from ballbotnav.plotting.style import (
     REFERENCE_COLOR,
     SERIES_COLORS,
     legend_outside,
+    set_title,
     styled,
 )
 
@@ -184,7 +185,7 @@ def plot_run(
         _zoom(ax, data, tree, float(view_margin_m))
     label_plane(ax)
     legend_outside(ax, handles)
-    ax.set_title(_title(data, tree), fontsize="medium")
+    set_title(ax, _title(data, tree))
     return figure
 
 

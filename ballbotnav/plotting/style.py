@@ -122,3 +122,10 @@ def legend_outside(ax: Axes, handles: Sequence[Any], *, where: str = "right", ti
     return ax.legend(handles=list(handles), loc="upper left", bbox_to_anchor=(1.0 + LEGEND_GAP, 1.0),
                      ncols=ncols, title=title, borderaxespad=0.0)
 
+
+
+def set_title(ax: Axes, text: str) -> None:
+    """The axes' (centre) title, aligned with the axes' left edge so a long title runs over the legend, not off the page."""
+    ax.set_title(text, fontsize=TITLE_SIZE)
+    ax.title.set_horizontalalignment("left")
+    ax.title.set_x(0.0)

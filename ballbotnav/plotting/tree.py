@@ -19,7 +19,7 @@ from ballbotnav.navigation.reach import reach_index
 from ballbotnav.plotting.axes import COST_UNITS, GOAL_COLOR, format_xy, label_plane, path_color
 from ballbotnav.plotting.mapview import map_figure, margin_radius
 from ballbotnav.plotting.shadows import ellipsoid_shadow, policy_shadows, sample_times
-from ballbotnav.plotting.style import OKABE_ITO, legend_outside, styled
+from ballbotnav.plotting.style import OKABE_ITO, legend_outside, set_title, styled
 
 DEFAULT_STARTS = 4
 """Start nodes picked when none are given: the reachable rest starts nearest the corners."""
@@ -31,6 +31,10 @@ COST_DOT_SIZE = 34.0
 
 UNREACHED_RGBA = (0.80, 0.47, 0.65, 0.40)
 """Free cells whose rest state is in no start domain that reaches the goal (reddish purple, translucent)."""
+
+ROUTE_WIDTH = 5.0
+ROUTE_WIDTH_STEP = 1.2
+"""Line width (pt) of the first route and how much thinner each later one is (drawn on top of it)."""
 
 ROUTE_STYLES = ("-", (0, (6, 2)), (0, (3, 1.5)), (0, (1, 1.2)))
 """Line style of each route: a route merging into another stays visible on it."""
@@ -148,7 +152,8 @@ def plot_tree(
         color = path_color(index)
         # Later paths thinner, so a path that merges into an earlier one stays visible on it.
         style = ROUTE_STYLES[index % len(ROUTE_STYLES)]
-        _draw_path(ax, library, path, color, domain_samples, width=max(3.4 - 0.5 * index, 1.6), style=style)
+        _draw_path(ax, library, path, color, domain_samples, width=max(ROUTE_WIDTH - ROUTE_WIDTH_STEP * index, 1.2),
+                   style=style, zorder=6 + 0.01 * index)
         cost = tree.cost_to_go[node]
         handles.append(Line2D([], [], color=color, marker="o", linestyle=style, linewidth=2.0,
                               label=f"route from {format_xy(*library.start_center[node, :2])} m: "
@@ -167,10 +172,10 @@ def plot_tree(
     legend_outside(ax, handles)
     reachable = int(np.count_nonzero(tree.reachable))
     criterion = {"time": "fastest", "distance": "shortest"}.get(tree.criterion, tree.criterion)
-    ax.set_title(
+    set_title(
+        ax,
         f"Tree of {criterion} policy sequences to the goal {format_xy(*tree.goal_state[:2])} m: "
         f"{reachable}/{tree.nodes} nodes reach the goal",
-        fontsize="medium",
     )
     return figure
 
@@ -239,7 +244,7 @@ def _cost_scatter(ax: Axes, tree: PlanTree, library: Library, handles: list):  #
 
 
 def _draw_path(ax: Axes, library: Library, path: np.ndarray, color: str, domain_samples: int, width: float,
-               style: object = "-") -> None:
+               style: object = "-", zorder: float = 6.0) -> None:
     centres, shadows = [], []
     for node in path:
         policy = library.instance(int(node))
@@ -250,6 +255,5 @@ def _draw_path(ax: Axes, library: Library, path: np.ndarray, color: str, domain_
         ax.add_collection(PolyCollection(np.concatenate(shadows), facecolor=color, edgecolor=color,
                                          alpha=0.12, linewidth=0.5, zorder=2))
     line = np.concatenate(centres)
-    ax.plot(line[:, 0], line[:, 1], color="white", linewidth=width + 1.6, zorder=5.9, solid_capstyle="round")
-    ax.plot(line[:, 0], line[:, 1], linestyle=style, color=color, linewidth=width, zorder=6)
+    ax.plot(line[:, 0], line[:, 1], linestyle=style, color=color, linewidth=width, zorder=zorder)
     ax.plot(line[[0], 0], line[[0], 1], "o", color=color, markeredgecolor="k", markersize=7, zorder=7)

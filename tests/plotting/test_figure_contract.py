@@ -92,10 +92,14 @@ def test_legends_stay_off_the_data_and_inside_the_figure(figures, name) -> None:
 @pytest.mark.parametrize("name", ["primitives", "domains", "library", "graph", "tree", "run", "runs", "loops",
                                   "angles"])
 def test_titles_are_words_without_node_ids(figures, name) -> None:
-    titles = [ax.get_title() for ax in figures[name].axes if ax.get_title()]
+    figure = figures[name]
+    titles = [ax.title for ax in figure.axes if ax.get_title()]
     assert titles, f"{name}: no title"
     for title in titles:
-        assert not NODE_ID.search(title), f"{name}: raw node id in {title!r}"
+        assert not NODE_ID.search(title.get_text()), f"{name}: raw node id in {title.get_text()!r}"
+        box = title.get_window_extent(figure.canvas.get_renderer())
+        assert box.x0 >= figure.bbox.x0 - OVERLAP_PX and box.x1 <= figure.bbox.x1 + OVERLAP_PX, (
+            f"{name}: title {title.get_text()!r} runs off the figure")
 
 
 def test_animation_frames_are_large_and_explain_themselves(run_result, library, lab) -> None:

@@ -66,8 +66,10 @@ def test_tree_paths_follow_next_pointers_to_the_goal(tree, library, lab, tmp_pat
     assert len(figure.axes) == 2, "map and colour bar"
     assert figure.axes[1].get_xlabel() == "least cost-to-go from a start point [s]"
     assert 1 <= len(starts) <= 4
-    assert len(ax.lines) == 3 * len(starts) + 1, "white casing, route and start marker per route, goal star"
-    path_lines = ax.lines[1:-1:3]
+    assert len(ax.lines) == 2 * len(starts) + 1, "route and start marker per route, goal star"
+    path_lines = ax.lines[0:-1:2]
+    widths = [line.get_linewidth() for line in path_lines]
+    assert widths == sorted(widths, reverse=True), "later routes thinner, on top"
     assert len({line.get_color() for line in path_lines}) == len(starts), "every route its own colour"
     polys = [c for c in ax.collections if isinstance(c, PolyCollection)]
     assert len(polys) == len(starts)
