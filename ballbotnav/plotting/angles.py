@@ -6,6 +6,7 @@ from collections.abc import Sequence
 
 import numpy as np
 from matplotlib.axes import Axes
+from matplotlib.colors import to_rgb
 from matplotlib.figure import Figure
 from matplotlib.lines import Line2D
 from matplotlib.patches import Patch
@@ -25,7 +26,7 @@ from ballbotnav.plotting.style import (
 
 ROLL_COLOR = OKABE_ITO["blue"]
 PITCH_COLOR = OKABE_ITO["orange"]
-LIMIT_COLOR = OKABE_ITO["vermillion"]
+LIMIT_COLOR = "0.2"
 BALANCING_SHADE = "0.82"
 
 HANDOVER_TICK = (0.0, 0.04)
@@ -117,10 +118,11 @@ def plot_body_angles(
             handles.append(Patch(color=BALANCING_SHADE, alpha=0.7, label="balancing, no policy"))
         moves = mask_intervals(t, approach)
         for start, end in moves:
-            ax.axvspan(start, max(end, start + 1e-9), facecolor="none", edgecolor=APPROACH_COLOR, hatch="//",
-                       linewidth=0.0, zorder=0)
+            ax.axvspan(start, max(end, start + 1e-9), facecolor="none", edgecolor=(*to_rgb(APPROACH_COLOR), 0.45),
+                       hatch="//", linewidth=0.0, zorder=0)
         if moves:
-            handles.append(Patch(facecolor="none", edgecolor=APPROACH_COLOR, hatch="//", label="approach move"))
+            handles.append(Patch(facecolor="none", edgecolor=(*to_rgb(APPROACH_COLOR), 0.45), hatch="//",
+                                 label="approach move (no policy)"))
     for force in forces:
         start, end = float(force.start_s), float(force.start_s) + float(force.duration_s)
         ax.axvspan(start, end, color=FORCE_COLOR, alpha=0.18, zorder=0)

@@ -185,7 +185,7 @@ def plot_run(
         _zoom(ax, data, tree, float(view_margin_m))
     label_plane(ax)
     legend_outside(ax, handles)
-    set_title(ax, _title(data, tree))
+    set_title(ax, _title(data, tree, loop_goals))
     return figure
 
 
@@ -401,17 +401,23 @@ def _draw_events(ax: Axes, data: list[RunArrays], kinds: Sequence[str], handles:
                               label=f"{label} ({xy.shape[0]})"))
 
 
-def _title(data: list[RunArrays], tree: PlanTree | None) -> str:
+def _title(data: list[RunArrays], tree: PlanTree | None, loop_goals: int | None = None) -> str:
     switches = _count(sum(int(np.count_nonzero(r.events.mask("switch"))) for r in data), "switch", "switches")
     exits = _count(sum(int(np.count_nonzero(r.events.mask("domain_exit"))) for r in data), "domain exit",
                    "domain exits")
     goal = f" to the goal {format_xy(*tree.goal_state[:2])} m" if tree is not None else ""
+    if len(data) == 1 and loop_goals:
+        run = data[0]
+        reached = int(np.count_nonzero(run.events.mask("goal_reached")))
+        return (f"Surveillance: {reached} goal states reached in {run.duration_s:.1f} s, "
+                f"{reached // int(loop_goals)} loops through {int(loop_goals)} moving goals; {exits}")
     if len(data) == 1:
         run = data[0]
         outcome = run.outcome.replace("_", " ") if run.outcome else "run"
         return f"Run{goal}: {outcome} after {run.duration_s:.1f} s; {exits}, {switches}"
     outcomes = sorted({r.outcome.replace("_", " ") for r in data if r.outcome})
-    summary = ", ".join(outcomes) if outcomes else "runs"
+    summary = f"all {outcomes[0]}" if len(outcomes) == 1 and all(r.outcome for r in data) else ", ".join(outcomes)
+    summary = summary or "runs"
     return f"{len(data)} runs{goal} ({summary}); {exits}, {switches}"
 
 

@@ -61,6 +61,7 @@ RC_STYLE: dict[str, Any] = {
     "legend.framealpha": 0.95,
     "axes.prop_cycle": matplotlib.cycler(color=SERIES_COLORS),
     "grid.linewidth": 0.4,
+    "hatch.linewidth": 0.6,
     "grid.alpha": 0.5,
     "lines.linewidth": 1.5,
     "figure.facecolor": "white",
