@@ -40,7 +40,10 @@ _FAMILY_COLORS = (
 )
 """Colours of the maneuver families in order of first appearance (trims are blue)."""
 
-PRIMITIVES_FIGSIZE = (10.5, 5.2)
+STRAIGHT_TOL_M = 0.01
+"""A family of straight one-step primitives (start, stop, speed change) runs under the trims; the legend says so."""
+
+PRIMITIVES_FIGSIZE = (11.5, 5.4)
 """Size (in) of the primitives figure: a wide map and the family legend."""
 
 START_MARKER_SIZE = 9.0
@@ -137,7 +140,10 @@ def plot_primitives(
     single = len(turns) == 1
     handles = [Line2D([], [], color=TRIM_COLOR, linewidth=2.4, linestyle="--" if single else "-",
                       label=f"trim: rest, cruise ({trims})")]
-    handles += [Line2D([], [], color=colors[label], label=f"{label} ({counts[label]})") for label in families]
+    hidden = {label: all(_under_trims(p.position[:, :2], d) for p in selected
+                         if not p.is_trim and family(p.name) == label) for label in families}
+    handles += [Line2D([], [], color=colors[label], label=f"{label} ({counts[label]})"
+                       + (", under the trims" if hidden[label] else "")) for label in families]
     handles += [
         Line2D([], [], color="k", marker="o", markersize=START_MARKER_SIZE, markeredgecolor="white", linestyle="",
                label="start (all at the origin)"),
@@ -155,6 +161,18 @@ def plot_primitives(
     set_title(ax, f"Motion primitives M(d) on the grid of d = {d:g} m: {len(selected) - trims} maneuvers, "
                  f"{trims} trims{orientation}")
     return figure
+
+
+def _under_trims(xy: np.ndarray, d: float) -> bool:
+    """Whether a path is straight (within :data:`STRAIGHT_TOL_M`) and one grid step long: drawn under a trim."""
+    chord = xy[-1] - xy[0]
+    length = float(np.hypot(*chord))
+    if length > np.sqrt(2.0) * d + STRAIGHT_TOL_M:
+        return False
+    if length == 0.0:
+        return True
+    offset = np.abs(chord[0] * (xy[:, 1] - xy[0, 1]) - chord[1] * (xy[:, 0] - xy[0, 0])) / length
+    return bool(np.max(offset) <= STRAIGHT_TOL_M)
 
 
 def _turns(rotations: bool | Sequence[int]) -> tuple[int, ...]:
