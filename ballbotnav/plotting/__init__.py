@@ -31,13 +31,14 @@ from ballbotnav.plotting.domains import plot_policy_domains
 from ballbotnav.plotting.graph import plot_graph
 from ballbotnav.plotting.library import plot_library
 from ballbotnav.plotting.primitives import plot_primitives
-from ballbotnav.plotting.run_data import RunLike
+from ballbotnav.plotting.run_data import ForceLike, RunLike
 from ballbotnav.plotting.runs import plot_run
 from ballbotnav.plotting.save import FIGURE_FORMATS, save_figure
 from ballbotnav.plotting.tree import plot_tree
 
 __all__ = [
     "FIGURE_FORMATS",
+    "ForceLike",
     "RunAnimation",
     "RunLike",
     "animate_run",
