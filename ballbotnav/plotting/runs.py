@@ -236,7 +236,7 @@ def _draw_loops(ax: Axes, run: RunArrays, loop_goals: int, highlight: int | None
     reached = run.events.time_s[run.events.mask("goal_reached")]
     cuts = run.tick_at(reached[loop_goals - 1:: loop_goals]) if reached.size >= loop_goals else np.zeros(0, int)
     bounds = np.r_[0, cuts + 1, xy.shape[0]].astype(int)
-    loops = [(int(a), int(b)) for a, b in zip(bounds[:-1], bounds[1:]) if b - a > 1]
+    loops = [(int(a), int(b)) for a, b in zip(bounds[:-1], bounds[1:]) if b - a > 1] or [(0, xy.shape[0])]
     complete = max(len(cuts), 1)
     chosen = complete // 2 if highlight is None else int(highlight) % len(loops)
     color = SERIES_COLORS[0]

@@ -42,10 +42,26 @@ ROUTE_STYLES = ("-", (0, (6, 2)), (0, (3, 1.5)), (0, (1, 1.2)))
 
 def unreached_cells(tree: PlanTree, library: Library, occupancy: OccupancyMap,
                     footprint_radius_m: float | None = None) -> np.ndarray:
-    """(rows, cols) bool: free cells (of the map inflated by the footprint) whose rest state no reaching start domain covers.
+    """Free cells (of the map inflated by the footprint) whose rest state no reaching start domain covers.
 
     A robot standing still there has no verified way to the goal (it may still
     get there on an approach move).
+
+    Parameters
+    ----------
+    tree
+        The plan tree; its reachable nodes' start domains count.
+    library
+        The library its nodes index.
+    occupancy
+        The map.
+    footprint_radius_m
+        Footprint radius the free space is shrunk by (m); None: the model's.
+
+    Returns
+    -------
+    ndarray (rows, cols) bool
+        True at free cells whose centre at rest ``[x, y, 0, 0]`` lies in no such start domain.
     """
     free = _free_cells(occupancy, footprint_radius_m)
     centres = occupancy.cell_centres()[free]

@@ -133,3 +133,21 @@ def test_graph_figure_draws_links_between_start_points(graph, library, lab) -> N
     scatter = [c for c in ax.collections if isinstance(c, PathCollection)][0]
     assert len(scatter.get_offsets()) == len(starts)
     assert f"{graph.edges} edges" in ax.get_title()
+
+
+def test_unreached_cells_are_free_and_outside_every_reaching_start_domain(tree, library, lab) -> None:
+    from ballbotnav.plotting.tree import unreached_cells
+
+    cut_off = unreached_cells(tree, library, lab, 0.25)
+    assert cut_off.shape == lab.shape and not np.any(cut_off & lab.occupied)
+    centres = lab.cell_centres()
+    reaching = np.flatnonzero(tree.reachable)
+    rows, cols = np.nonzero(cut_off)
+    for i, j in list(zip(rows, cols))[:: max(len(rows) // 25, 1)]:
+        state = np.r_[centres[i, j], 0.0, 0.0]
+        assert not any(library.start_domain(int(k)).contains_points(state) for k in reaching)
+
+
+def test_a_run_shorter_than_a_loop_still_draws(fake_run, library, lab) -> None:
+    ax = plot_run(fake_run, library, lab, domains=False, loop_goals=50).axes[0]
+    assert "Surveillance" in ax.get_title()
