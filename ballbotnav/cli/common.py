@@ -86,10 +86,11 @@ def check_artifact_output(path: Path, *inputs: Path | None) -> Path:
         If the suffix is not an HDF5 one (e.g. ``-o tree.yaml``, ``-o run``), the
         path is a folder or its folder does not exist.
     """
+    check_output(path, *inputs)  # first: an output that is an input is the graver mistake
     if path.suffix.lower() not in ARTIFACT_SUFFIXES:
         shown = f"'{path.suffix}'" if path.suffix else "no suffix"
         raise ArtifactError(f"{path}: an artifact is an HDF5 file; its name must end in .h5 or .hdf5, not {shown}")
-    return check_output(path, *inputs)
+    return path
 
 
 @contextlib.contextmanager
