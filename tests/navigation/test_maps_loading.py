@@ -317,7 +317,7 @@ BAD_YAML = [
     ({"origin": [0.0, 0.0, float("nan")]}, "origin[2]"),
     ({"origin": [0.0, 0.0, 0.3]}, "origin yaw 0.3 is not 0"),
     ({"origin": [0.0, 0.0, -1.5707963]}, "origin yaw -1.5707963 is not 0"),
-    ({"origin": [0.0, 0.0, "1e-3"]}, "origin yaw '1e-3' is not 0"),
+    ({"origin": [0.0, 0.0, "1e-3"]}, "origin yaw 0.001 is not 0"),
     ({"occupied_thresh": 1.5}, "occupied_thresh"),
     ({"free_thresh": -0.1}, "free_thresh"),
     ({"free_thresh": 0.7}, "less than occupied_thresh"),
