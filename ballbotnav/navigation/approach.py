@@ -157,8 +157,8 @@ class Approach:
             [p.is_trim and float(np.max(np.abs(p.center[0, 2:]))) < REST_SPEED_TOL_M_S for p in palette], dtype=bool
         )
         self._rest_nodes = np.flatnonzero(rest[np.asarray(library.policy)])
-        self._trees: dict[int, np.ndarray] = {}
-        self._route_key: int | None = None
+        self._cached_tree: PlanTree | None = None  # one tree at a time: surveillance retargets replace it
+        self._targets = np.zeros(0, dtype=np.int64)
         self._route_field: RouteField | None = None
 
     def move(self, tree: PlanTree, time_s: float, state: PositionState) -> ApproachMove | None:
@@ -231,21 +231,19 @@ class Approach:
         )
 
     def _routes(self, tree: PlanTree) -> RouteField:
-        key = id(tree)
-        if self._route_key != key or self._route_field is None:
-            nodes = self._reaching_rest_nodes(tree)
+        nodes = self._reaching_rest_nodes(tree)
+        if self._route_field is None:
             self._route_field = RouteField(self.occupancy, nodes, np.asarray(self.library.origin)[nodes], self)
-            self._route_key = key
         return self._route_field
 
     def _reaching_rest_nodes(self, tree: PlanTree) -> np.ndarray:
-        key = id(tree)
-        found = self._trees.get(key)
-        if found is None:
+        """The rest nodes with a finite cost-to-go in ``tree``; a new tree drops the cached routes too."""
+        if tree is not self._cached_tree:
             cost = np.asarray(tree.cost_to_go)[self._rest_nodes]
-            found = self._rest_nodes[np.isfinite(cost)]
-            self._trees = {key: found}  # one tree at a time: surveillance retargets replace it
-        return found
+            self._targets = self._rest_nodes[np.isfinite(cost)]
+            self._route_field = None
+            self._cached_tree = tree
+        return self._targets
 
 
 class RouteField:

@@ -111,13 +111,17 @@ def patrol(
     )
 
 
+def approach_map(config: Config, occupancy: OccupancyMap) -> OccupancyMap:
+    """The map approach moves are checked on: inflated by the footprint the library was instantiated with."""
+    radius = config.instantiate.footprint_radius_m
+    return occupancy.inflated(config.model.footprint_radius_m if radius is None else radius)
+
+
 def approach_for(config: Config, library: Library, occupancy: OccupancyMap | None) -> Approach | None:
     """Approach moves on the library's map, inflated by the footprint (None without a map or when disabled)."""
     if occupancy is None or not config.supervisor.approach.enabled:
         return None
-    radius = config.instantiate.footprint_radius_m
-    radius = config.model.footprint_radius_m if radius is None else radius
-    return Approach(library, occupancy.inflated(radius), config.supervisor.approach)
+    return Approach(library, approach_map(config, occupancy), config.supervisor.approach)
 
 
 def supervise(

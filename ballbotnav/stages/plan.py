@@ -13,6 +13,7 @@ from ballbotnav.navigation.occupancy import OccupancyMap
 from ballbotnav.navigation.approach import Approach
 from ballbotnav.navigation.planning import PlanPath, Planner, PlanTree
 from ballbotnav.navigation.reach import ReachReport, estimate_reach
+from ballbotnav.stages.execute import approach_map
 from ballbotnav.stages.settings import Config
 from ballbotnav.types import FloatArray
 
@@ -60,8 +61,7 @@ def reach(config: Config, planner_: Planner, tree: PlanTree) -> ReachReport | No
     occupancy = planner_.occupancy
     if occupancy is None or config.plan.reach.samples == 0:
         return None
-    radius = config.plan.footprint_radius_m
-    inflated = occupancy.inflated(config.model.footprint_radius_m if radius is None else radius)
+    inflated = approach_map(config, occupancy)  # the map the runs' approach moves use
     approach = Approach(planner_.library, inflated, config.supervisor.approach)
     return estimate_reach(planner_.library, tree, inflated, config.plan.reach, approach=approach)
 
