@@ -94,8 +94,7 @@ def test_untampered_run_log_passes_check(run_cli, run_log: Path) -> None:
 def test_a_recorded_fall_lifts_the_lean_check(run_cli, copy: Path) -> None:
     from ballbotnav.navigation.execution import OUTCOMES
 
-    if "fell" not in OUTCOMES:
-        pytest.skip("the supervisor has no 'fell' outcome yet")
+    assert "fell" in OUTCOMES
     with h5py.File(copy, "a") as handle:
         _fell_with_roll(handle)
     assert run_cli("check", copy).code == 0

@@ -265,7 +265,7 @@ def test_save_map_round_trip(tmp_path: Path) -> None:
 
 # ---------------------------------------------------------------------------- PNG via Pillow
 def test_png_matches_pgm(tmp_path: Path) -> None:
-    image_module = pytest.importorskip("PIL.Image")
+    from PIL import Image as image_module  # pillow is a dependency: no skip
     grey = np.array([[0, 254, 205], [254, 254, 0]], dtype=np.uint8)
     buffer = io.BytesIO()
     image_module.fromarray(grey, mode="L").save(buffer, format="PNG")
@@ -276,7 +276,7 @@ def test_png_matches_pgm(tmp_path: Path) -> None:
 
 
 def test_png_transparency_in_scale_mode(tmp_path: Path) -> None:
-    image_module = pytest.importorskip("PIL.Image")
+    from PIL import Image as image_module  # pillow is a dependency: no skip
     rgba = np.zeros((1, 3, 4), dtype=np.uint8)
     rgba[..., :3] = 255
     rgba[0, :, 3] = [255, 0, 255]

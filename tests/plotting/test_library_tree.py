@@ -116,7 +116,6 @@ def test_start_states_pick_the_cheapest_containing_start_domain(tree, library) -
 
 def test_unreachable_start_node_is_a_goal_error(tree, library) -> None:
     unreachable = np.flatnonzero(~tree.reachable)
-    if unreachable.size == 0:
-        pytest.skip("every node reaches the goal")
+    assert unreachable.size, "the fixture tree should have nodes that cannot reach the goal"
     with pytest.raises(GoalError, match="cannot reach"):
         plot_tree(tree, library, start_nodes=[int(unreachable[0])])
