@@ -17,6 +17,7 @@ from __future__ import annotations
 
 import dataclasses
 import math
+import threading
 from collections.abc import Callable, Sequence
 
 import casadi as ca
@@ -128,6 +129,54 @@ class SimulationResult:
         return self.state[..., -1, :]
 
 
+_MAX_BATCH_SIZES = 8
+"""Batch sizes whose evaluation buffers one simulator keeps (oldest dropped first)."""
+
+
+class _BatchEvaluator:
+    """The mapped outer-period step of ``n`` robots, evaluated in place on numpy buffers.
+
+    CasADi's :meth:`casadi.Function.buffer` reads the inputs from and writes
+    the outputs to these arrays directly, which skips the conversion to and
+    from ``DM`` that otherwise costs about as much as the simulation itself.
+    The mapped function's matrices are stored column-major and its columns are
+    robot-major (robot ``i``'s inner step ``k`` is column ``i m + k``), so a
+    C-ordered ``(n, m, rows)`` array holds exactly those nonzeros: the inputs
+    and outputs below are in the caller's layout and need no transposing.
+    Every input is stored at its full mapped size (nothing is broadcast by
+    CasADi). ``lock`` serialises use of the buffers.
+    """
+
+    def __init__(self, function: ca.Function, n: int, inner_steps: int) -> None:
+        m = inner_steps
+        self.x = np.zeros((n, 8))
+        self.ref = np.zeros((n, 2))
+        self.hold = np.zeros((n, 2))
+        self.weight = np.zeros((n, 1))
+        self.force = np.zeros((n, m, 2))
+        self.noise = np.zeros((n, m, 8))
+        self.states = np.zeros((n, m, 8))
+        self.torques = np.zeros((n, m, 2))
+        self.lock = threading.Lock()
+        self._buffer, self._evaluate = function.buffer()
+        inputs = (self.x, self.ref, self.hold, self.weight, self.force, self.noise)
+        for i, array in enumerate(inputs):
+            if function.nnz_in(i) != array.size:
+                raise ValueError(f"step input {function.name_in(i)} has {function.nnz_in(i)} values, not {array.size}")
+            self._buffer.set_arg(i, memoryview(array.reshape(-1)))
+        for i, array in enumerate((self.states, self.torques)):
+            if function.nnz_out(i) != array.size:
+                raise ValueError(f"step output {function.name_out(i)} has {function.nnz_out(i)} values, not {array.size}")
+            self._buffer.set_res(i, memoryview(array.reshape(-1)))
+
+    def evaluate(self) -> None:
+        """One evaluation from the input buffers into the output buffers."""
+        self._evaluate()
+        code = self._buffer.ret()
+        if code != 0:
+            raise RuntimeError(f"closed-loop step evaluation failed (return code {code})")
+
+
 class ClosedLoopSimulator:
     """Compiled closed-loop stepping of the 3D model under the balancing controller.
 
@@ -187,7 +236,7 @@ class ClosedLoopSimulator:
         self.jit_error: str | None = None
         if jit:
             self._compile()
-        self._maps: dict[int, ca.Function] = {}
+        self._batches: dict[int, _BatchEvaluator] = {}
 
     def _compile(self) -> None:
         try:
@@ -222,12 +271,13 @@ class ClosedLoopSimulator:
             ["states", "torques"],
         )
 
-    def _mapped(self, n: int) -> ca.Function:
-        if n == 1:
-            return self.step_function
-        if n not in self._maps:
-            self._maps[n] = self.step_function.map(n)
-        return self._maps[n]
+    def _batch(self, n: int) -> _BatchEvaluator:
+        if n not in self._batches:
+            if len(self._batches) >= _MAX_BATCH_SIZES:
+                self._batches.pop(next(iter(self._batches)))
+            mapped = self.step_function if n == 1 else self.step_function.map(n)
+            self._batches[n] = _BatchEvaluator(mapped, n, self.inner_steps)
+        return self._batches[n]
 
     def step(
         self,
@@ -263,19 +313,19 @@ class ClosedLoopSimulator:
         x = np.atleast_2d(np.asarray(x, dtype=float))
         n = x.shape[0]
         m = self.inner_steps
-        ref = np.broadcast_to(np.asarray(lean_ref, dtype=float), (n, 2))
-        if hold is None:
-            hold_arr, weight = np.zeros((2, 1)), np.zeros((1, 1))
-        else:
-            hold_arr, weight = np.broadcast_to(np.asarray(hold, dtype=float), (n, 2)).T, np.ones((1, 1))
-        force_arr = np.zeros((2, m)) if force is None else np.asarray(force, dtype=float).reshape(m, 2).T
-        if noise is None:
-            noise_arr = np.zeros((8, m))
-        else:
-            noise_arr = np.asarray(noise, dtype=float).reshape(n, m, 8).transpose(2, 0, 1).reshape(8, n * m)
-        states, torques = self._mapped(n)(x.T, ref.T, hold_arr, weight, force_arr, noise_arr)
-        states = np.asarray(states).reshape(8, n, m).transpose(1, 2, 0)
-        torques = np.asarray(torques).reshape(2, n, m).transpose(1, 2, 0)
+        batch = self._batch(n)
+        with batch.lock:
+            batch.x[:] = x
+            batch.ref[:] = np.broadcast_to(np.asarray(lean_ref, dtype=float), (n, 2))
+            if hold is None:
+                batch.hold[:], batch.weight[:] = 0.0, 0.0
+            else:
+                batch.hold[:], batch.weight[:] = np.broadcast_to(np.asarray(hold, dtype=float), (n, 2)), 1.0
+            # one push for the whole batch, per inner step
+            batch.force[:] = 0.0 if force is None else np.asarray(force, dtype=float).reshape(m, 2)
+            batch.noise[:] = 0.0 if noise is None else np.asarray(noise, dtype=float).reshape(n, m, 8)
+            batch.evaluate()
+            states, torques = batch.states.copy(), batch.torques.copy()
         return states, torques
 
     def run(

@@ -375,8 +375,11 @@ class SampleOutcome:
 def _noise(samples: SampleSet, steps: int, std: FloatArray | None) -> FloatArray | None:
     if std is None:
         return None
-    streams = [np.random.default_rng(int(s)).standard_normal((steps, 8)) for s in samples.noise_seed]
-    return np.stack(streams) * std
+    out = np.empty((len(samples), steps, 8))
+    for stream, seed in zip(out, samples.noise_seed):  # each sample's own stream, drawn in place
+        np.random.default_rng(int(seed)).standard_normal(out=stream)
+    out *= std
+    return out
 
 
 def simulate_samples(

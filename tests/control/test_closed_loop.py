@@ -205,3 +205,29 @@ def test_record_stride_not_dividing_the_steps(simulator: ClosedLoopSimulator) ->
     np.testing.assert_allclose(coarse.t, full.t[:50:7], atol=1e-12)
     np.testing.assert_allclose(coarse.state, full.state[:50:7], atol=0)
     np.testing.assert_allclose(coarse.torque, full.torque[:50:7], atol=0)
+
+
+@pytest.mark.parametrize("batch", [1, 3, 17])
+@pytest.mark.parametrize("holding", [False, True], ids=["tracking", "holding"])
+def test_in_place_step_equals_casadi_call(simulator: ClosedLoopSimulator, batch: int, holding: bool) -> None:
+    """``step`` (evaluated in place on numpy buffers) equals calling the mapped CasADi function on DM."""
+    rng = np.random.default_rng(batch)
+    m = simulator.inner_steps
+    x = rng.normal(scale=0.02, size=(batch, 8))
+    ref = rng.normal(scale=0.01, size=(batch, 2))
+    hold = rng.normal(size=(batch, 2)) if holding else None
+    force = rng.normal(scale=5.0, size=(m, 2))
+    noise = rng.normal(scale=1e-3, size=(batch, m, 8))
+    states, torques = simulator.step(x, ref, hold=hold, force=force, noise=noise)
+    mapped = simulator.step_function.map(batch)
+    hold_in = np.zeros((2, batch)) if hold is None else hold.T
+    weight = np.full((1, batch), 0.0 if hold is None else 1.0)
+    force_in = np.tile(force.T, (1, batch))
+    noise_in = noise.transpose(2, 0, 1).reshape(8, batch * m)
+    want_states, want_torques = mapped(x.T, ref.T, hold_in, weight, force_in, noise_in)
+    np.testing.assert_array_equal(states, np.asarray(want_states).reshape(8, batch, m).transpose(1, 2, 0))
+    np.testing.assert_array_equal(torques, np.asarray(want_torques).reshape(2, batch, m).transpose(1, 2, 0))
+    # the returned arrays are the caller's: the next step does not overwrite them
+    kept = states.copy()
+    simulator.step(x + 0.01, ref)
+    np.testing.assert_array_equal(states, kept)
