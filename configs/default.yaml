@@ -336,7 +336,7 @@ verification:
   screening_samples: 32
   quarter_turn: true
   size_domains: true
-  ladder: false
+  ladder: true
   ladder_max_scale_m: 1.0
   workers: 2
 instantiate:

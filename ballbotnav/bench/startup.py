@@ -55,6 +55,7 @@ verification:
   quarter_turn: false
   bisection_steps: 1
   max_scale_m: 0.15
+  ladder: false
   workers: 1
 """
 """The palette and verification of the set-up graph: small, so that the set-up takes seconds."""

@@ -5,13 +5,15 @@ and not timed):
 
 * :func:`synthesize_policies` on the whole default palette (TV-LQR, averaged
   feed-forward and domains of every policy), in one process;
-* :func:`verify_policies` with the default verification config — at least 100
-  samples per policy and orientation (8 axis points, 92 surface points, 20
-  interior points; palette orientation and 90°), sensor noise, domain sizing
-  by screening, bracketing and bisection — on ``--workers`` local processes
-  (target: at most 120 s with 2 workers on a 2-core machine);
-* what the verification did: the chosen trim-domain scale, the trials, the
-  simulated robot-seconds and their rate.
+* :func:`verify_policies` with the default verification config — 352
+  samples per policy (per orientation 8 axis points, 92 surface points, 20
+  interior points and 56 switch samples; palette orientation and 90°), sensor
+  noise, domain sizing by screening, bracketing and bisection, then the whole
+  scale ladder (the largest scale that verifies and every rung down to the
+  chosen scale, each a full trial) — on ``--workers`` local processes
+  (target: at most 180 s with 2 workers on a 2-core machine);
+* what the verification did: the chosen trim-domain scale, the rungs, the
+  trials and the simulated robot-seconds.
 
 Run::
 
@@ -31,13 +33,15 @@ from ballbotnav.policies.verification import VerificationConfig, VerificationRes
 from ballbotnav.primitives.design import design_palette
 from ballbotnav.primitives.palette import PaletteConfig
 
-VERIFY_TARGET_S = 120.0
-"""Whole default palette, >= 100 samples per policy, 2 workers on 2 cores."""
+VERIFY_TARGET_S = 180.0
+"""Whole default palette with its ladder, >= 240 samples per policy per rung, 2 workers on 2 cores."""
 
 
 def _simulated_robot_seconds(result: VerificationResult) -> float:
-    """Robot-seconds simulated by the full trial at the chosen scale."""
-    return float(sum(r.sample_count * p.duration_s for r, p in zip(result.reports, result.policies, strict=True)))
+    """Robot-seconds simulated by the full trials (the chosen scale and every rung; durations do not scale)."""
+    per_trial = sum(r.sample_count * p.duration_s for r, p in zip(result.reports, result.policies, strict=True))
+    full_trials = sum(not t.screening for t in result.trials)
+    return float(per_trial * full_trials)
 
 
 def run(repeat: int = 2, workers: int = 2) -> dict[str, object]:
@@ -67,6 +71,8 @@ def run(repeat: int = 2, workers: int = 2) -> dict[str, object]:
         "screening_trials": sum(t.screening for t in result.trials),
         "full_trial_robot_s": robot_s,
         "worst_margin": min(r.worst_margin for r in result.reports),
+        "ladder": [{"scale_m": t.scale_m, "passed": t.passed, "samples": t.samples_per_policy} for t in result.ladder],
+        "largest_scale_m": min(result.largest_scale_m, default=result.scale_m),
         "trial_log": [
             {"scale_m": t.scale_m, "passed": t.passed, "screening": t.screening, "samples": t.samples_per_policy}
             for t in result.trials
@@ -95,7 +101,10 @@ def main(argv: list[str] | None = None) -> None:
     print(f"  verified: {figures['verified']} at trim-domain scale {figures['scale_m']:.4f} m after "
           f"{figures['trials']} trials ({figures['screening_trials']} screening); worst margin "
           f"{figures['worst_margin']:.3f}")
-    print(f"  full trial: {figures['full_trial_robot_s']:.0f} robot-seconds simulated")
+    rungs = ", ".join(f"{r['scale_m']:.3f}{'' if r['passed'] else ' FAIL'}" for r in figures["ladder"])
+    print(f"  ladder ({len(figures['ladder'])} rungs, m): {rungs}; every policy verifies up to "
+          f"{figures['largest_scale_m']:.3f} m")
+    print(f"  full trials: {figures['full_trial_robot_s']:.0f} robot-seconds simulated")
     for trial in figures["trial_log"]:
         kind = "screen" if trial["screening"] else "full  "
         print(f"    {kind} {trial['scale_m']:.4f} m  {'pass' if trial['passed'] else 'fail'}  ({trial['samples']} samples)")

@@ -112,9 +112,13 @@ def verify_command(
     ] = None,
     json: JsonOption = False,
     ladder: Annotated[
-        bool,
-        typer.Option("--ladder", help="Also find the largest scale that verifies and verify every rung down to the chosen one."),
-    ] = False,
+        bool | None,
+        typer.Option(
+            "--ladder/--no-ladder",
+            help="Also find the largest scale that verifies and verify every rung down to the chosen one "
+            "(default: verification.ladder, true).",
+        ),
+    ] = None,
     progress: ProgressOption = True,
 ) -> None:
     """Simulate every policy from samples of its start domain; size the domains by bisection."""
@@ -133,8 +137,8 @@ def verify_command(
         settings = override(
             settings, "verification.surface_samples", surface_samples_for(settings, samples), source="--samples"
         )
-    if ladder:
-        settings = override(settings, "verification.ladder", True, source="--ladder")
+    if ladder is not None:
+        settings = override(settings, "verification.ladder", ladder, source="--ladder" if ladder else "--no-ladder")
     check_artifact_output(output, policies, config, plant)
     policy_set, source = load_policies(policies, kinds=("policies",))
     refuse_output(output, source)

@@ -161,9 +161,10 @@ def ladder(
     """The rungs from the largest passing scale above ``base`` down to ``base``, with their full trials.
 
     The top is found by :func:`largest_passing_scale` on ``[base, bounds.max_scale_m]``
-    (started one bracketing factor above ``base``); below it the rungs are
-    each ``goal_ratio`` times the one above — so a goal domain of one rung fits
-    the start domain of the next smaller one — and the last rung is ``base``.
+    (started one bracketing factor above ``base``); from it down to ``base``
+    the rungs are :func:`rung_scales`: evenly spaced in ratio and never more
+    than ``1 / goal_ratio`` apart, so a goal domain of one rung fits the start
+    domain of the next smaller one.
     Every rung gets a full trial; no full trial runs twice at one scale.
 
     Parameters
@@ -203,9 +204,28 @@ def ladder(
     if not same_scale(ceiling, base):
         climb = dataclasses.replace(bounds, min_scale_m=base, max_scale_m=ceiling)
         top = largest_passing_scale(once, min(base * bounds.factor, ceiling), climb) or base
-    rungs = [top]
-    while rungs[-1] * goal_ratio > base * (1.0 + LADDER_RTOL):
-        rungs.append(rungs[-1] * goal_ratio)
-    if not same_scale(rungs[-1], base):
-        rungs.append(base)
-    return [(rung, once(rung, False)) for rung in rungs]
+    return [(rung, once(rung, False)) for rung in rung_scales(top, base, goal_ratio)]
+
+
+def rung_scales(top: float, base: float, goal_ratio: float) -> list[float]:
+    """Rungs from ``top`` down to ``base``, evenly spaced in ratio, neighbours at most ``1 / goal_ratio`` apart.
+
+    The fewest rungs that keep every neighbouring ratio within
+    ``[goal_ratio, 1]``: ``n = ceil(log(top / base) / log(1 / goal_ratio))``
+    steps of the common ratio ``(base / top)^(1 / n)``. The first rung is
+    ``top`` and the last is ``base`` exactly.
+
+    Examples
+    --------
+    >>> [round(s, 3) for s in rung_scales(0.6, 0.15, 0.5)]
+    [0.6, 0.3, 0.15]
+    """
+    if not 0.0 < goal_ratio < 1.0:
+        raise ValueError(f"goal_ratio must lie in (0, 1), got {goal_ratio}")
+    if not 0.0 < base <= top * (1.0 + LADDER_RTOL):
+        raise ValueError(f"rungs need 0 < base <= top, got base {base}, top {top}")
+    if same_scale(top, base):
+        return [base]
+    steps = max(1, math.ceil(math.log(top / base) / math.log(1.0 / goal_ratio) - LADDER_RTOL))
+    ratio = (base / top) ** (1.0 / steps)
+    return [top * ratio**k for k in range(steps)] + [base]

@@ -156,9 +156,9 @@ class VerificationConfig:
     )
     size_domains: bool = setting(True, doc="search the largest scale; false: verify at the policies' scale only")
     ladder: bool = setting(
-        False,
+        True,
         doc="after verifying at the chosen scale, search the largest scale that verifies (up to ladder_max_scale_m) "
-        "and verify every rung between them, each goal_ratio smaller than the one above",
+        "and verify every rung between them, evenly spaced and at most 1/goal_ratio apart",
     )
     ladder_max_scale_m: float = setting(1.0, unit="m", gt=0.0, doc="largest scale the ladder search tries")
     workers: int = setting(2, le=MAX_WORKERS, ge=1, doc="local worker processes (1: run in this process)")

@@ -26,9 +26,9 @@ LEVEL_TOL = 1e-9
 RESIM_ATOL = 1e-9
 
 FAST = VerificationConfig(
-    surface_samples=8, interior_samples=4, workers=1, jit=False, screening_samples=0, switch_samples=0
+    surface_samples=8, interior_samples=4, workers=1, jit=False, screening_samples=0, switch_samples=0, ladder=False
 )
-"""Few samples, in this process: 20 per orientation, both orientations."""
+"""Few samples, in this process: 20 per orientation, both orientations; no ladder."""
 
 
 @pytest.fixture(scope="module")
@@ -191,8 +191,11 @@ def test_verification_config_parses_and_rejects() -> None:
 
 @pytest.mark.slow
 def test_the_whole_default_palette_verifies(default_policies, params, balancing) -> None:
-    """Acceptance: every policy of the default palette passes with the default verification config."""
-    result = verify_policies(default_policies, VerificationConfig(), params, balancing)
+    """Acceptance: every policy of the default palette passes with the default verification config.
+
+    At the chosen scale only: the ladder above it (the default) is measured by ``bench --suite verify``.
+    """
+    result = verify_policies(default_policies, VerificationConfig(ladder=False), params, balancing)
     assert result.verified, result.summary()
     assert len(result.reports) == len(default_policies)
     assert all(report.sample_count >= 100 for report in result.reports)

@@ -6,7 +6,7 @@ import pytest
 from hypothesis import given
 from hypothesis import strategies as st
 
-from ballbotnav.policies.sizing import SizingBounds, ladder, largest_passing_scale, same_scale
+from ballbotnav.policies.sizing import SizingBounds, ladder, largest_passing_scale, rung_scales, same_scale
 
 BOUNDS = SizingBounds(min_scale_m=0.02, max_scale_m=1.0, factor=2.0, steps=4)
 
@@ -103,14 +103,24 @@ def test_ladder_climbs_to_the_top_and_verifies_every_rung(high: float) -> None:
     scales = [scale for scale, _ in rungs]
     top = min(high, BOUNDS.max_scale_m)
     assert top / BOUNDS.resolution <= scales[0] <= top + RATIO_TOL
-    assert scales[-1] == pytest.approx(0.15)
-    for upper, lower in zip(scales[:-2], scales[1:-1]):
-        assert lower / upper == pytest.approx(GOAL_RATIO, rel=RATIO_TOL)
-    assert scales[-1] / scales[-2] >= GOAL_RATIO - RATIO_TOL  # the base never leaves a gap wider than a rung
+    assert scales[-1] == 0.15
+    ratios = [lower / upper for upper, lower in zip(scales[:-1], scales[1:])]
+    assert all(GOAL_RATIO - RATIO_TOL <= r < 1.0 for r in ratios)  # a goal domain fits the next rung's start
+    assert max(ratios) - min(ratios) < RATIO_TOL  # evenly spaced: no near-duplicate rung at the base
+    assert min(ratios) ** 2 < GOAL_RATIO  # and the fewest rungs: one fewer would leave a gap too wide
     assert all(passed for _, passed in rungs)
     full = [scale for scale, screen in trial.calls if not screen]
     assert len(full) == len(set(round(s, 12) for s in full))  # no full trial twice at one scale
     assert (0.15, False) not in trial.calls  # the base's known result is reused
+
+
+@pytest.mark.parametrize(("top", "base", "count"), [(0.727, 0.15, 9), (0.15, 0.15, 1), (0.1875, 0.15, 2), (0.19, 0.15, 3)])
+def test_rung_scales_are_the_fewest_evenly_spaced(top: float, base: float, count: int) -> None:
+    rungs = rung_scales(top, base, GOAL_RATIO)
+    assert len(rungs) == count and rungs[0] == pytest.approx(top) and rungs[-1] == base
+    assert all(GOAL_RATIO - RATIO_TOL <= b / a < 1.0 for a, b in zip(rungs, rungs[1:]))
+    with pytest.raises(ValueError):
+        rung_scales(0.1, 0.15, GOAL_RATIO)
 
 
 def test_ladder_reports_failing_rungs() -> None:
