@@ -348,6 +348,7 @@ instantiate:
   velocity_box_m_s: [0.1, 0.1]
   collision_domain: outer
   footprint_radius_m: null
+  scales: ladder
 graph:
   relation: gracefully_prepares
   tolerance:

@@ -21,6 +21,7 @@ from ballbotnav.errors import ArtifactError
 from ballbotnav.navigation.graph import PolicyGraph
 from ballbotnav.navigation.library import IterationReport, Library
 from ballbotnav.navigation.occupancy import OccupancyMap
+from ballbotnav.navigation.scales import SCALE_RTOL, ScaledPalette
 from ballbotnav.types import POSITION_COLUMNS
 
 _GRAPH_WEIGHTS = ("node_duration_s", "node_length_m")
@@ -38,7 +39,9 @@ def save_library(
 ) -> None:
     """Write a :class:`Library` (with its palette and its map) as a ``library`` artifact, atomically."""
     with write_artifact(path, "library", config_yaml=config_yaml, inputs=inputs) as out:
-        write_policy_set(out, library.policies)
+        write_policy_set(out, library.base_palette)
+        if library.scales is not None:
+            out.dataset("palette_scale_m", np.asarray(library.scales.scales_m), units="m")
         out.attrs("map", resolution_m=occupancy.resolution_m, origin_xy=list(occupancy.origin_xy), source=occupancy.source, sha256=occupancy.sha256)
         out.dataset("map/occupied", occupancy.occupied.astype(np.uint8), units="1 (row 0 = lowest y)", compress=True)
         out.attrs(
@@ -47,8 +50,9 @@ def save_library(
             coverage=library.coverage,
             iterations=library.iterations,
         )
-        out.dataset("palette", np.array(library.palette, dtype=object), units="1")
-        out.dataset("policy", library.policy, units="index")
+        out.dataset("palette", np.array(library.base_palette.names, dtype=object), units="1")
+        out.dataset("policy", library.base_policy, units="index")
+        out.dataset("scale_m", library.scale_m, units="m")
         out.dataset("turns", library.turns, units="quarter turns")
         out.dataset("origin", library.origin, units="m", columns=("x", "y"))
         out.dataset("heading", library.heading, units="rad")
@@ -71,6 +75,23 @@ def read_library(artifact: Artifact) -> Library:
     palette = tuple(str(name) for name in artifact.read("palette"))
     if palette != policies.names:
         raise ArtifactError(f"{artifact.path}: 'palette' does not list the stored policies in order")
+    policy = artifact.read("policy")
+    scales = None
+    try:
+        if "palette_scale_m" in artifact.members("/"):
+            scales = ScaledPalette.build(policies, fields.finite(artifact.path, "palette_scale_m", artifact.read("palette_scale_m")))
+            if len(scales.scales_m) != artifact.read("palette_scale_m").size:
+                raise ValueError("'palette_scale_m' lists a rung twice")
+            policy = scales.index(policy, artifact.read("scale_m"))
+            policies = scales.policies
+        elif "scale_m" in artifact.members("/"):
+            scale = artifact.read("scale_m")
+            if not np.allclose(scale, policies.domain_scale_m, rtol=SCALE_RTOL, atol=0.0):
+                raise ValueError(f"'scale_m' differs from the palette's domain_scale_m = {policies.domain_scale_m:g} m")
+    except ArtifactError:
+        raise
+    except ValueError as exc:
+        raise ArtifactError(f"{artifact.path}: {exc}") from None
     history = tuple(
         IterationReport(
             iteration=int(row[0]),
@@ -86,7 +107,7 @@ def read_library(artifact: Artifact) -> Library:
     try:
         return Library(
             policies=policies,
-            policy=artifact.read("policy"),
+            policy=policy,
             turns=artifact.read("turns"),
             origin=artifact.read("origin"),
             grid_spacing_m=float(artifact.attr("/", "grid_spacing_m")),
@@ -94,6 +115,7 @@ def read_library(artifact: Artifact) -> Library:
             coverage=float(artifact.attr("/", "coverage")),
             iterations=int(artifact.attr("/", "iterations")),
             history=history,
+            scales=scales,
         )
     except ArtifactError:
         raise

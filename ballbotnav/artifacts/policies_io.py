@@ -262,6 +262,23 @@ def _read_plant(artifact: Artifact) -> BallbotParams | None:
         raise ArtifactError(f"{artifact.path}: unreadable plant record ({' '.join(str(exc).split())[:200]})") from None
 
 
+@fields.reader
+def read_ladder_scales(artifact: Artifact) -> tuple[float, ...]:
+    """Scales (m) of the ladder rungs that verified, largest first; empty if ``verify`` recorded no ladder."""
+    if "ladder" not in artifact.members("/"):
+        return ()
+    rows = np.asarray(artifact.read("ladder"), dtype=float).reshape(-1, 3)
+    scales = fields.finite(artifact.path, "ladder", rows[rows[:, 1] > 0.5, 0], minimum=0.0)
+    return tuple(sorted((float(s) for s in scales if s > 0.0), reverse=True))
+
+
+def load_verified(path: str | Path) -> tuple[PolicySet, tuple[float, ...], Artifact]:
+    """Open and validate a ``verified`` artifact: its policy set, its verified ladder rungs and the artifact."""
+    with open_artifact(path, ("verified",)) as artifact:
+        require_fresh_inputs(artifact)
+        return read_policy_set(artifact), read_ladder_scales(artifact), artifact
+
+
 def load_policies(path: str | Path, kinds: tuple[str, ...] = ("policies", "verified")) -> tuple[PolicySet, Artifact]:
     """Open, validate (kind, freshness) and read the policy set of an artifact."""
     with open_artifact(path, kinds) as artifact:

@@ -34,22 +34,24 @@ def instantiate_command(
     progress: ProgressOption = True,
 ) -> None:
     """Tile the verified policies over a map into a library, refining the grid for coverage."""
+    import numpy as np
+
     from ballbotnav.artifacts import input_record, refuse_output
     from ballbotnav.artifacts.library_io import save_library
-    from ballbotnav.artifacts.policies_io import load_policies
+    from ballbotnav.artifacts.policies_io import load_verified
     from ballbotnav.stages import library as library_stage
     from ballbotnav.stages.settings import sections_from_yaml, sections_yaml
 
     settings = config_from(config)
     check_artifact_output(output, verified, config, *library_stage.map_files(map_path))
-    policies, source = load_policies(verified, kinds=("verified",))
+    policies, ladder, source = load_verified(verified)
     refuse_output(output, source)
     design = sections_from_yaml(source.provenance.config_yaml, source=f"{verified} (recorded config)")
     occupancy = library_stage.read_map(map_path, resolution)
     settings = library_stage.with_design_model(settings, design, source=config)
     started = time.perf_counter()
     with progress_bar(progress) as report:
-        library = library_stage.run_instantiate(settings, policies, occupancy, report)
+        library = library_stage.run_instantiate(settings, policies, occupancy, report, ladder=ladder)
     elapsed = time.perf_counter() - started
     save_library(
         output,
@@ -60,16 +62,20 @@ def instantiate_command(
     )
     rows = [[h.iteration, h.grid_spacing_m, h.grid_points, h.tested, h.instances, h.coverage, h.seconds] for h in library.history]
     text = table(["grid", "spacing [m]", "points", "tested", "instances", "coverage", "time [s]"], rows)
+    rungs = library.scales.scales_m if library.scales is not None else (library.policies.domain_scale_m,)
+    per_rung = [int(np.count_nonzero(np.isclose(library.scale_m, r))) for r in rungs]
     text += (
-        f"\n\n{len(library)} instances of {len(library.palette)} policies on {map_path}, "
+        f"\n\n{len(library)} instances of {len(library.base_palette)} policies at {len(rungs)} scale(s) on {map_path}, "
         f"coverage {library.coverage:.1%}, {elapsed:.2f} s -> {output}"
+        + ("\ninstances per scale: " + ", ".join(f"{r:.3f} m: {n}" for r, n in zip(rungs, per_rung)) if len(rungs) > 1 else "")
     )
     summary = {
         "output": str(output),
         "map": str(map_path),
         "map_sha256": library.map_sha256,
         "instances": len(library),
-        "palette": len(library.palette),
+        "palette": len(library.base_palette),
+        "scales_m": [{"scale_m": r, "instances": n} for r, n in zip(rungs, per_rung)],
         "coverage": library.coverage,
         "iterations": [
             {"spacing_m": h.grid_spacing_m, "instances": h.instances, "coverage": h.coverage, "seconds": h.seconds}

@@ -25,6 +25,7 @@ covered if one of them holds an instance of that kind. The work is
 from __future__ import annotations
 
 import dataclasses
+from functools import cached_property
 
 import numpy as np
 from numpy.typing import NDArray
@@ -124,8 +125,12 @@ _LATTICE_BITS = 21
 """Bits per grid coordinate in the (kind, grid index) keys: grid indices must lie in ±2^20."""
 
 
-def _lattice_keys(kind: IntArray, lattice: IntArray) -> NDArray[np.int64]:
-    """One int64 key per (kind, grid index): kind in the top bits, iy and ix offset to be >= 0."""
+def lattice_keys(kind: IntArray, lattice: IntArray) -> NDArray[np.int64]:
+    """One int64 key per (kind, grid index) (K,), (K, 2): kind in the top bits, iy and ix offset to be >= 0.
+
+    Grid indices must lie in ±2^20 (:meth:`StartIndex.build` checks); the keys
+    sort by kind, then iy, then ix.
+    """
     bias = np.int64(1 << (_LATTICE_BITS - 1))
     bits = np.int64(_LATTICE_BITS)
     return (kind.astype(np.int64) << (2 * bits)) | ((lattice[:, 1] + bias) << bits) | (lattice[:, 0] + bias)
@@ -151,6 +156,19 @@ class StartIndex:
     spacing_m: float
     keys: NDArray[np.int64]
 
+    @cached_property
+    def kind_bounds(self) -> IntArray:
+        """(n_kinds + 1,) where each kind's keys start in :attr:`keys` (they are sorted by kind first)."""
+        kind_of_key = self.keys >> np.int64(2 * _LATTICE_BITS)
+        return np.searchsorted(kind_of_key, np.arange(len(self.kinds) + 1)).astype(np.int64)
+
+    @cached_property
+    def lattice(self) -> IntArray:
+        """(n, 2) grid index ``(ix, iy)`` of each key."""
+        mask = np.int64((1 << _LATTICE_BITS) - 1)
+        bias = np.int64(1 << (_LATTICE_BITS - 1))
+        return np.stack([(self.keys & mask) - bias, ((self.keys >> np.int64(_LATTICE_BITS)) & mask) - bias], axis=1)
+
     @classmethod
     def build(
         cls, kinds: StartKinds, template: IntArray, lattice: IntArray, spacing_m: float
@@ -160,7 +178,7 @@ class StartIndex:
         limit = 1 << (_LATTICE_BITS - 1)
         if lattice.size and (lattice.min() < -limit or lattice.max() >= limit):
             raise ValueError(f"grid index out of range ±{limit}: the map is too large for spacing {spacing_m:g} m")
-        keys = np.unique(_lattice_keys(kinds.kind[np.asarray(template, dtype=np.int64)], lattice))
+        keys = np.unique(lattice_keys(kinds.kind[np.asarray(template, dtype=np.int64)], lattice))
         return cls(kinds=kinds, spacing_m=float(spacing_m), keys=keys)
 
     def covered(self, states: FloatArray) -> NDArray[np.bool_]:
@@ -184,7 +202,8 @@ class StartIndex:
         e_v = states[:, None, 2:] - kinds.center[None, :, 2:]  # (n, kinds, 2)
         ex, ey = e_v[..., 0], e_v[..., 1]
         rho = 1.0 - (schur[:, 0, 0] * ex * ex + 2.0 * schur[:, 0, 1] * ex * ey + schur[:, 1, 1] * ey * ey)
-        sample, kind = np.nonzero(rho >= 0.0)
+        count = np.diff(self.kind_bounds)
+        sample, kind = np.nonzero((rho >= 0.0) & (count > 0)[None, :])
         hit = np.zeros(states.shape[0], dtype=bool)
         if sample.size == 0:
             return hit
@@ -194,22 +213,40 @@ class StartIndex:
         lo = np.ceil((q - half) / h - LATTICE_EPS).astype(np.int64)
         hi = np.floor((q + half) / h + LATTICE_EPS).astype(np.int64)
         span = np.maximum(hi - lo + 1, 0)
-        nx, ny = int(span[:, 0].max()), int(span[:, 1].max())
-        if nx == 0 or ny == 0:
-            return hit
-        offsets = np.stack(np.meshgrid(np.arange(nx), np.arange(ny), indexing="ij"), axis=-1).reshape(-1, 2)
-        index = lo[:, None, :] + offsets[None, :, :]  # (m, nx ny, 2)
-        pair, cell = np.nonzero(np.all(index <= hi[:, None, :], axis=2))
-        grid = index[pair, cell]
-        keys = _lattice_keys(kind[pair], grid)
-        pos = np.minimum(np.searchsorted(self.keys, keys), self.keys.size - 1)
-        present = self.keys[pos] == keys
-        pair, grid = pair[present], grid[present]
+        # candidates: the grid points of the box, or every instance of the kind when there are fewer of those
+        direct = count[kind] < span[:, 0] * span[:, 1]
+        pair_a, grid_a = self._box_candidates(kind[~direct], lo[~direct], hi[~direct])
+        pair_b, grid_b = self._kind_candidates(kind[direct])
+        pair = np.concatenate([np.flatnonzero(~direct)[pair_a], np.flatnonzero(direct)[pair_b]])
+        grid = np.concatenate([grid_a, grid_b])
         start = kinds.center[kind[pair]] + np.concatenate([grid * h, np.zeros(grid.shape)], axis=1)
         err = states[sample[pair]] - start
         inside = np.einsum("mi,mij,mj->m", err, shape[kind[pair]], err) <= 1.0
         hit[sample[pair[inside]]] = True
         return hit
+
+    def _box_candidates(self, kind: IntArray, lo: IntArray, hi: IntArray) -> tuple[IntArray, IntArray]:
+        """(pair, grid index) of the occupied grid points in each pair's box ``lo..hi``."""
+        span = np.maximum(hi - lo + 1, 0)
+        if kind.size == 0 or int(span[:, 0].max()) == 0 or int(span[:, 1].max()) == 0:
+            return np.zeros(0, dtype=np.int64), np.zeros((0, 2), dtype=np.int64)
+        nx, ny = int(span[:, 0].max()), int(span[:, 1].max())
+        offsets = np.stack(np.meshgrid(np.arange(nx), np.arange(ny), indexing="ij"), axis=-1).reshape(-1, 2)
+        index = lo[:, None, :] + offsets[None, :, :]  # (m, nx ny, 2)
+        pair, cell = np.nonzero(np.all(index <= hi[:, None, :], axis=2))
+        grid = index[pair, cell]
+        keys = lattice_keys(kind[pair], grid)
+        pos = np.minimum(np.searchsorted(self.keys, keys), self.keys.size - 1)
+        present = self.keys[pos] == keys
+        return pair[present], grid[present]
+
+    def _kind_candidates(self, kind: IntArray) -> tuple[IntArray, IntArray]:
+        """(pair, grid index) of every instance of each pair's kind."""
+        first, last = self.kind_bounds[kind], self.kind_bounds[kind + 1]
+        size = last - first
+        pair = np.repeat(np.arange(kind.size), size)
+        key = np.repeat(first, size) + np.arange(pair.size) - np.repeat(np.cumsum(size) - size, size)
+        return pair, self.lattice[key]
 
 
 def coverage_fraction(index: StartIndex, states: FloatArray) -> float:

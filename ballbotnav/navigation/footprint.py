@@ -420,6 +420,10 @@ class Footprints:
         ``"outer"`` (``D'(t)``) or ``"domain"`` (``D(t)``).
     tolerance_m
         See :func:`swept_shadows`.
+    templates
+        The palette's templates, if already computed.
+    include
+        Template ids to rasterise (None: all); only the ``distinct`` ones among them are.
 
     Attributes
     ----------
@@ -429,12 +433,21 @@ class Footprints:
     """
 
     def __init__(
-        self, policies: PolicySet, domain: CollisionDomain = "outer", tolerance_m: float = SWEEP_TOLERANCE_M
+        self,
+        policies: PolicySet,
+        domain: CollisionDomain = "outer",
+        tolerance_m: float = SWEEP_TOLERANCE_M,
+        *,
+        templates: PaletteTemplates | None = None,
+        include: IntArray | None = None,
     ) -> None:
         self.policies = policies
         self.domain: CollisionDomain = domain
-        self.templates = PaletteTemplates.from_policies(policies)
-        self.shadows = swept_shadows(policies, domain, np.flatnonzero(self.templates.distinct), tolerance_m)
+        self.templates = PaletteTemplates.from_policies(policies) if templates is None else templates
+        ids = np.flatnonzero(self.templates.distinct)
+        if include is not None:
+            ids = np.intersect1d(ids, np.asarray(include, dtype=np.int64))
+        self.shadows = swept_shadows(policies, domain, ids, tolerance_m)
         self._runs: dict[tuple[float, float, float], FootprintRuns] = {}
         self._strips: dict[float, dict[float, StripExtents]] = {}
 

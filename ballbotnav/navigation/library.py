@@ -46,7 +46,7 @@ import numpy as np
 from ballbotnav.config import MAX_COVERAGE_SAMPLES, setting
 from ballbotnav.errors import ConfigError, MapError
 from ballbotnav.model.params import BallbotParams
-from ballbotnav.navigation.coverage import StartIndex, StartKinds, sample_region
+from ballbotnav.navigation.coverage import StartIndex, StartKinds, lattice_keys, sample_region
 from ballbotnav.navigation.footprint import (
     PHASE_DECIMALS,
     CollisionDomain,
@@ -55,6 +55,7 @@ from ballbotnav.navigation.footprint import (
     free_run_lengths,
 )
 from ballbotnav.navigation.occupancy import OccupancyMap
+from ballbotnav.navigation.scales import ScaledPalette
 from ballbotnav.navigation.templates import TURNS, IntArray, PaletteTemplates, palette_grid_spacing
 from ballbotnav.policies.ellipsoid import Ellipsoid
 from ballbotnav.policies.policy import Policy, PolicySet
@@ -102,6 +103,11 @@ class InstantiateConfig:
     )
     footprint_radius_m: float | None = setting(
         None, unit="m", gt=0.0, doc="obstacle inflation radius; absent: the model's footprint_radius_m"
+    )
+    scales: Literal["ladder", "verified"] = setting(
+        "ladder",
+        doc="trim-domain scales tiled: ladder = every rung of the verified scale ladder (when verify recorded one), "
+        "verified = only the scale the policies were verified at",
     )
 
 
@@ -190,6 +196,9 @@ class Library:
         One report per grid.
     templates : PaletteTemplates
         The palette's turned templates; computed from ``policies`` when not given.
+    scales : ScaledPalette or None
+        When the palette is a verified palette at several scales (its
+        ``policies`` is ``scales.policies``); None for a single-scale palette.
     """
 
     policies: PolicySet
@@ -202,8 +211,11 @@ class Library:
     iterations: int
     history: tuple[IterationReport, ...] = ()
     templates: PaletteTemplates | None = dataclasses.field(default=None, repr=False)
+    scales: ScaledPalette | None = dataclasses.field(default=None, repr=False)
 
     def __post_init__(self) -> None:
+        if self.scales is not None and self.scales.policies is not self.policies:
+            raise ValueError("library scales were made for another palette")
         templates = self.templates if self.templates is not None else PaletteTemplates.from_policies(self.policies)
         if templates.names != self.policies.names:
             raise ValueError("library templates were made from another palette")
@@ -250,6 +262,28 @@ class Library:
         """(K,) palette name of each instance."""
         palette = self.palette
         return tuple(palette[int(p)] for p in self.policy)
+
+    @cached_property
+    def scale_m(self) -> FloatArray:
+        """(K,) trim-domain scale of each instance (m): its start domain's position radius."""
+        if self.scales is None:
+            out = np.full(len(self), self.policies.domain_scale_m)
+        else:
+            out = self.scales.scale_of(self.policy)
+        out.setflags(write=False)
+        return out
+
+    @property
+    def base_palette(self) -> PolicySet:
+        """The palette as verified (the policies before they were put at several scales)."""
+        return self.policies if self.scales is None else self.scales.base
+
+    @cached_property
+    def base_policy(self) -> IntArray:
+        """(K,) index of each instance's policy in :attr:`base_palette`."""
+        out = self.policy if self.scales is None else self.scales.base_index(self.policy)
+        out.setflags(write=False)
+        return out
 
     @property
     def heading(self) -> FloatArray:
@@ -400,8 +434,77 @@ def _test_points(grid: _Grid, footprints: Footprints, index: IntArray, spacing: 
     return np.concatenate(found_points), np.concatenate(found_templates)
 
 
+@dataclasses.dataclass(eq=False)
+class _Rungs:
+    """The template tests of a palette at one or several scales, smallest scale first.
+
+    At several scales (a :class:`~ballbotnav.navigation.scales.ScaledPalette`)
+    every trim domain has the same shape up to its scale, so a policy's swept
+    ``D'(t)`` at one rung lies inside its sweep at the next larger rung: an
+    instance can only be clear where the same template one rung smaller is.
+    The rungs are therefore tested from the smallest up, each only at the
+    (grid point, template) pairs that were clear one rung below, and each
+    larger rung rasterises only those templates. A pair is kept at a rung only
+    if it is clear there *and* at every smaller rung (which the nesting makes
+    the same set; the intersection keeps it so if rasterising rounds
+    differently at two scales).
+    """
+
+    templates: PaletteTemplates
+    smallest: Footprints
+    larger: list[PolicySet]
+    larger_templates: list[PaletteTemplates]
+    template_offset: list[int]
+    largest_factor: float
+    domain: CollisionDomain
+
+    @classmethod
+    def single(cls, footprints: Footprints) -> _Rungs:
+        return cls(footprints.templates, footprints, [], [], [0], 1.0, footprints.domain)
+
+    @classmethod
+    def of(cls, scales: ScaledPalette, domain: CollisionDomain) -> _Rungs:
+        block = len(scales.base)
+        order = list(reversed(range(scales.rungs)))  # smallest rung first; rung r is policies r P .. (r + 1) P - 1
+        sets = [scales.policies.subset(scales.policies.names[r * block : (r + 1) * block]) for r in order]
+        templates = [PaletteTemplates.from_policies(p) for p in sets]
+        return cls(
+            templates=PaletteTemplates.from_policies(scales.policies),
+            smallest=Footprints(sets[0], domain, templates=templates[0]),
+            larger=sets[1:],
+            larger_templates=templates[1:],
+            template_offset=[r * block * TURNS for r in order],
+            largest_factor=scales.scales_m[0] / scales.scales_m[-1],
+            domain=domain,
+        )
+
+    def reach_cells(self, resolution_m: float) -> int:
+        """Bound (cells) on the offsets of any swept cell of any rung (the smallest's, scaled up, plus slack)."""
+        return int(math.ceil(self.largest_factor * self.smallest.reach_cells(resolution_m))) + 2
+
+    def test(self, grid: _Grid, points: IntArray, spacing: float) -> tuple[IntArray, IntArray, int]:
+        """Clear (grid index, template id) pairs at ``points`` over every rung, and the pairs tested."""
+        found, found_template = _test_points(grid, self.smallest, points, spacing)
+        tested = int(points.shape[0]) * self.smallest.shadows.slots
+        lattice_parts, template_parts = [found], [found_template + self.template_offset[0]]
+        for rung, (policies, templates) in enumerate(zip(self.larger, self.larger_templates), start=1):
+            if found_template.size == 0:
+                break
+            footprints = Footprints(policies, self.domain, templates=templates, include=np.unique(found_template))
+            candidates = np.unique(found, axis=0)
+            clear, clear_template = _test_points(grid, footprints, candidates, spacing)
+            tested += int(candidates.shape[0]) * footprints.shadows.slots
+            if footprints.reach_cells(grid.occupancy.resolution_m) + 2 > grid.pad:
+                raise RuntimeError("instantiate: a larger rung sweeps beyond the padding of the map grid")
+            keep = np.isin(lattice_keys(clear_template, clear), lattice_keys(found_template, found))
+            found, found_template = clear[keep].reshape(-1, 2), clear_template[keep]
+            lattice_parts.append(found)
+            template_parts.append(found_template + self.template_offset[rung])
+        return np.concatenate(lattice_parts), np.concatenate(template_parts), tested
+
+
 def instantiate(
-    policies: PolicySet,
+    policies: PolicySet | ScaledPalette,
     occupancy: OccupancyMap,
     config: InstantiateConfig | None = None,
     params: BallbotParams | None = None,
@@ -414,7 +517,9 @@ def instantiate(
     Parameters
     ----------
     policies
-        The (verified) palette.
+        The (verified) palette, or the palette at several scales
+        (:class:`~ballbotnav.navigation.scales.ScaledPalette`: every policy at
+        every rung is tiled like a policy of its own).
     occupancy
         The map. It is inflated here by the footprint radius, less whatever
         inflation it already carries (``occupancy.inflation_radius_m``).
@@ -443,6 +548,9 @@ def instantiate(
     """
     cfg = config or InstantiateConfig()
     report = progress or no_progress
+    scales = policies if isinstance(policies, ScaledPalette) else None
+    if scales is not None:
+        policies = scales.policies
     radius = cfg.footprint_radius_m
     if radius is None:
         radius = (params or BallbotParams()).footprint_radius_m
@@ -452,12 +560,17 @@ def instantiate(
         where = occupancy.source or "the map"
         raise MapError(f"{where}: no free cell is left after inflating the obstacles by {radius:g} m")
     domain: CollisionDomain = cfg.collision_domain
-    if footprints is None or not footprints.matches(policies, domain):
-        footprints = Footprints(policies, domain)
     spacing = float(cfg.grid_spacing_m) if cfg.grid_spacing_m is not None else palette_grid_spacing(policies)
-    grid = _Grid.build(inflated, footprints.reach_cells(inflated.resolution_m) + 2)
+    if scales is None:
+        if footprints is None or not footprints.matches(policies, domain):
+            footprints = Footprints(policies, domain)
+        rungs = _Rungs.single(footprints)
+    else:
+        rungs = _Rungs.of(scales, domain)
+    templates = rungs.templates
+    grid = _Grid.build(inflated, rungs.reach_cells(inflated.resolution_m) + 2)
     samples = sample_region(inflated, cfg.velocity_box_m_s, cfg.coverage_samples, cfg.seed)
-    kinds = StartKinds.from_templates(footprints.templates)
+    kinds = StartKinds.from_templates(templates)
     covered = np.zeros(samples.shape[0], dtype=bool)
     lattice = np.zeros((0, 2), dtype=np.int64)
     template = np.zeros(0, dtype=np.int64)
@@ -469,7 +582,7 @@ def instantiate(
         lattice = lattice * 2
         new = grid.points(h, level)
         points = int(new.shape[0]) if level == 0 else int(grid.points(h, 0).shape[0])
-        found, found_template = _test_points(grid, footprints, new, h)
+        found, found_template, tested = rungs.test(grid, new, h)
         lattice = np.concatenate([lattice, found])
         template = np.concatenate([template, found_template])
         todo = np.flatnonzero(~covered)
@@ -482,7 +595,7 @@ def instantiate(
                 iteration=level + 1,
                 grid_spacing_m=h,
                 grid_points=points,
-                tested=int(new.shape[0]) * footprints.shadows.slots,
+                tested=tested,
                 instances=int(template.size),
                 coverage=fraction,
                 seconds=time.perf_counter() - start,
@@ -503,5 +616,6 @@ def instantiate(
         coverage=history[-1].coverage,
         iterations=len(history),
         history=tuple(history),
-        templates=footprints.templates,
+        templates=templates,
+        scales=scales,
     )

@@ -19,7 +19,7 @@ import numpy as np
 from ballbotnav import __version__
 from ballbotnav.artifacts import file_sha256, input_record, open_artifact
 from ballbotnav.artifacts.library_io import load_graph, load_library, save_graph, save_library
-from ballbotnav.artifacts.policies_io import load_policies, save_policies
+from ballbotnav.artifacts.policies_io import load_policies, load_verified, save_policies
 from ballbotnav.artifacts.primitives_io import load_primitives, save_primitives
 from ballbotnav.artifacts.run_io import RunLogWriter
 from ballbotnav.artifacts.store import text_sha256
@@ -251,8 +251,8 @@ def _library(steps: _Steps, config: Config, verified_path: Path, occupancy, libr
     library_yaml = sections_yaml(config, *library_stage.INSTANTIATE_SECTIONS) + f"map_sha256: {occupancy.sha256}\n"
 
     def instantiate(path: Path) -> str:
-        policies, source = load_policies(verified_path, kinds=("verified",))
-        library = library_stage.run_instantiate(config, policies, occupancy)
+        policies, ladder, source = load_verified(verified_path)
+        library = library_stage.run_instantiate(config, policies, occupancy, ladder=ladder)
         save_library(path, library, occupancy, config_yaml=library_yaml,
                      inputs=[input_record(source, relative_to=path.parent)])
         return f"{len(library)} instances, coverage {library.coverage:.1%}"

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import dataclasses
+from collections.abc import Sequence
 from pathlib import Path
 
 from ballbotnav.errors import ConfigError, MapError
@@ -10,6 +11,7 @@ from ballbotnav.navigation.graph import PolicyGraph, build_graph
 from ballbotnav.navigation.library import Library, instantiate
 from ballbotnav.navigation.maps import YAML_SUFFIXES, load_map, read_map_metadata
 from ballbotnav.navigation.occupancy import OccupancyMap
+from ballbotnav.navigation.scales import ScaledPalette
 from ballbotnav.policies.policy import PolicySet
 from ballbotnav.stages.settings import Config
 from ballbotnav.types import ProgressCallback
@@ -52,11 +54,31 @@ def with_design_model(user: Config, design: Config, *, source: Path | None) -> C
     return dataclasses.replace(user, model=design.model)
 
 
+def palette_to_tile(config: Config, policies: PolicySet, ladder: Sequence[float] = ()) -> PolicySet | ScaledPalette:
+    """The verified palette, at every verified rung of ``ladder`` when ``instantiate.scales`` is ``ladder``.
+
+    The scale the policies were verified at is always one of the rungs.
+    """
+    if config.instantiate.scales != "ladder" or not ladder:
+        return policies
+    scales = ScaledPalette.build(policies, (*ladder, policies.domain_scale_m))
+    return policies if scales.rungs == 1 else scales
+
+
 def run_instantiate(
-    config: Config, policies: PolicySet, occupancy: OccupancyMap, progress: ProgressCallback | None = None
+    config: Config,
+    policies: PolicySet,
+    occupancy: OccupancyMap,
+    progress: ProgressCallback | None = None,
+    *,
+    ladder: Sequence[float] = (),
 ) -> Library:
-    """Tile the verified palette over the map: every grid point, four headings, collision-free domains only."""
-    return instantiate(policies, occupancy, config.instantiate, config.model, progress=progress)
+    """Tile the verified palette over the map: every grid point, four headings, collision-free domains only.
+
+    ``ladder``: the verified rungs (m) recorded by ``verify`` (see :func:`palette_to_tile`).
+    """
+    palette = palette_to_tile(config, policies, ladder)
+    return instantiate(palette, occupancy, config.instantiate, config.model, progress=progress)
 
 
 def run_graph(config: Config, library: Library) -> PolicyGraph:

@@ -1,0 +1,112 @@
+"""Multi-scale libraries: the palette at every ladder rung, tiled with pruning, against one rung at a time."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from ballbotnav.artifacts.library_io import load_library, save_library
+from ballbotnav.navigation.coverage import sample_region
+from ballbotnav.navigation.graph import build_graph
+from ballbotnav.navigation.library import InstantiateConfig, Library, instantiate
+from ballbotnav.navigation.occupancy import OccupancyMap
+from ballbotnav.navigation.scales import ScaledPalette, distinct_rungs, scaled_name
+from ballbotnav.navigation.templates import TURNS
+from ballbotnav.policies.policy import PolicySet
+
+RUNGS_M = (0.3, 0.24, 0.15)
+"""Rungs of the test palette (m): 0.3 -> 0.24 is one goal-ratio step, 0.24 -> 0.15 is wider."""
+
+SUBSET = ("rest", "cruise_x_slow", "start_x_slow", "stop_x_slow", "move_x1", "move_diag1")
+CONFIG = InstantiateConfig(max_iterations=2, coverage_samples=3000)
+SCALE_ATOL = 1e-12
+
+
+@pytest.fixture(scope="module")
+def base(lab_policies: PolicySet) -> PolicySet:
+    return lab_policies.subset([n for n in SUBSET if n in lab_policies.names])
+
+
+@pytest.fixture(scope="module")
+def scaled(base: PolicySet) -> ScaledPalette:
+    return ScaledPalette.build(base, RUNGS_M[::-1])
+
+
+@pytest.fixture(scope="module")
+def library(scaled: ScaledPalette, lab_map: OccupancyMap) -> Library:
+    return instantiate(scaled, lab_map, CONFIG)
+
+
+def test_scaled_palette_layout(base: PolicySet, scaled: ScaledPalette) -> None:
+    assert scaled.scales_m == RUNGS_M  # largest first, whatever order they were given in
+    assert len(scaled.policies) == len(RUNGS_M) * len(base)
+    assert scaled.policies.names[0] == scaled_name(base.names[0], RUNGS_M[0]) == f"{base.names[0]}@0.3m"
+    index = np.arange(len(scaled.policies))
+    np.testing.assert_array_equal(scaled.index(scaled.base_index(index), scaled.scale_of(index)), index)
+    for k in (0, len(base) + 1, len(scaled.policies) - 1):
+        policy, original = scaled.policies.policies[k], base.policies[int(scaled.base_index(k))]
+        factor = float(scaled.scale_of(k)) / base.domain_scale_m
+        np.testing.assert_allclose(policy.domain_P, original.domain_P / factor**2)
+        assert policy.primitive == original.primitive
+    with pytest.raises(ValueError, match="not a rung"):
+        scaled.index(np.array([0]), np.array([0.2]))
+
+
+def test_rungs_are_sorted_and_distinct() -> None:
+    assert distinct_rungs([0.15, 0.3, 0.1501, 0.3]) == (0.3, 0.1501)  # the larger of two near-equal rungs
+    with pytest.raises(ValueError):
+        distinct_rungs([])
+    with pytest.raises(ValueError):
+        distinct_rungs([0.1, -1.0])
+
+
+def _instances(library: Library, mask: np.ndarray) -> set[tuple[int, int, int, int]]:
+    lattice = np.round(library.origin[mask] / library.grid_spacing_m).astype(int)
+    return set(zip(lattice[:, 0], lattice[:, 1], library.base_policy[mask], library.turns[mask]))
+
+
+def test_each_rung_equals_tiling_that_rung_alone(
+    library: Library, scaled: ScaledPalette, lab_map: OccupancyMap
+) -> None:
+    """The pruned multi-scale test keeps exactly what tiling each rescaled palette on its own keeps."""
+    assert library.scales is scaled
+    for rung in RUNGS_M:
+        alone = instantiate(scaled.base.rescaled(rung), lab_map, CONFIG)
+        assert alone.grid_spacing_m == library.grid_spacing_m
+        mine = _instances(library, np.abs(library.scale_m - rung) < SCALE_ATOL)
+        assert mine == _instances(alone, np.ones(len(alone), dtype=bool)), rung
+    counts = [int(np.count_nonzero(np.abs(library.scale_m - r) < SCALE_ATOL)) for r in RUNGS_M]
+    assert 0 < counts[0] < counts[1] < counts[2]  # larger domains fit in fewer places, and some fit
+
+
+def test_coverage_grows_with_the_larger_rungs(library: Library, scaled: ScaledPalette, lab_map: OccupancyMap) -> None:
+    small = instantiate(scaled.base, lab_map, CONFIG)
+    assert library.coverage > small.coverage
+    states = sample_region(lab_map.inflated(0.25), (0.1, 0.1), 2000, 3)
+    err = states[:, None, :] - library.start_center[None, :, :]
+    brute = np.any(np.einsum("nki,kij,nkj->nk", err, library.start_shapes(), err) <= 1.0, axis=1)
+    np.testing.assert_array_equal(library.start_index().covered(states), brute)
+
+
+def test_graph_steps_down_at_most_one_goal_ratio(library: Library, scaled: ScaledPalette) -> None:
+    """A goal domain at scale s fits a start domain at s' iff s' >= goal_ratio s: no edge skips down further."""
+    graph = build_graph(library)
+    source = np.repeat(np.arange(graph.nodes), np.diff(graph.indptr))
+    ratio = library.scale_m[graph.indices] / library.scale_m[source]
+    goal_ratio = scaled.base.goal_ratio
+    assert np.all(ratio >= goal_ratio - 1e-9)
+    assert np.any(np.isclose(ratio, RUNGS_M[1] / RUNGS_M[0]))  # one rung down (0.3 -> 0.24) is used
+    assert not np.any(np.isclose(ratio, RUNGS_M[2] / RUNGS_M[1]))  # 0.24 -> 0.15 is more than one goal ratio
+    assert np.any(ratio > 1.0)  # and chains can climb
+
+
+def test_library_artifact_keeps_scales(library: Library, lab_map: OccupancyMap, tmp_path) -> None:  # noqa: ANN001
+    path = tmp_path / "library.h5"
+    save_library(path, library, lab_map, config_yaml="{}\n")
+    loaded, _, _ = load_library(path)
+    assert loaded.scales is not None and loaded.scales.scales_m == RUNGS_M
+    np.testing.assert_array_equal(loaded.policy, library.policy)
+    np.testing.assert_array_equal(loaded.scale_m, library.scale_m)
+    assert loaded.palette == library.palette
+    np.testing.assert_allclose(loaded.start_shapes(), library.start_shapes())
+    assert len(loaded.base_palette) * TURNS * len(RUNGS_M) == loaded.templates.start_center.shape[0]
