@@ -46,6 +46,7 @@ def save_tree(
         out.dataset("next", tree.next, units="index", compress=True)
         out.dataset("cost_to_go", tree.cost_to_go, units="s" if tree.criterion == "time" else "m", compress=True)
         out.dataset("goal", tree.goal_state, units="m, m, m/s, m/s", columns=POSITION_COLUMNS)
+        out.dataset("goal_nodes", tree.goal_nodes, units="index")
         if path_nodes is not None:
             out.dataset("path", np.asarray(path_nodes, dtype=np.int64), units="index")
 
@@ -63,11 +64,19 @@ def read_tree(artifact: Artifact) -> PlanTree:
             next=fields.indices(path, "next", artifact.read("next"), -1, np.iinfo(np.int64).max),
             cost_to_go=fields.not_nan(path, "cost_to_go", artifact.read("cost_to_go"), minimum=0.0),
             relation=str(artifact.attrs("/").get("relation", "gracefully_prepares")),
+            goal_nodes=_goal_nodes(artifact),
         )
     except ArtifactError:
         raise
     except (TypeError, ValueError) as exc:
         raise ArtifactError(f"{artifact.path}: {exc}") from None
+
+
+def _goal_nodes(artifact: Artifact) -> np.ndarray | None:
+    """The stored goal set (None in trees written before goal sets: the goal node alone)."""
+    if "goal_nodes" not in artifact.members("/"):
+        return None
+    return fields.indices(artifact.path, "goal_nodes", artifact.read("goal_nodes"), 0, np.iinfo(np.int64).max)
 
 
 def check_tree_fits(tree: PlanTree, tree_path: Path, graph: PolicyGraph, graph_path: Path) -> None:

@@ -80,6 +80,7 @@ def plan_command(
         "goal_state": goal_state.tolist(),
         "goal_node": tree.goal_node,
         "goal_policy": goal_policy,
+        "goal_nodes": [int(n) for n in tree.goal_nodes],
         "criterion": tree.criterion,
         "nodes": tree.nodes,
         "reachable": reachable,
@@ -89,7 +90,9 @@ def plan_command(
         "seconds": elapsed,
     }
     text = (
-        f"goal ({', '.join(f'{v:g}' for v in goal_state)}) -> node {tree.goal_node} ({goal_policy}); "
+        f"goal ({', '.join(f'{v:g}' for v in goal_state)}) -> node {tree.goal_node} ({goal_policy})"
+        + (f" and {tree.goal_nodes.size - 1} more goal node(s)" if tree.goal_nodes.size > 1 else "")
+        + "; "
         f"{reachable} of {tree.nodes} nodes reach it (worst cost-to-go {summary['max_cost_to_go']:.2f} {unit}); "
         f"planned in {elapsed * 1e3:.1f} ms -> {output}"
     )

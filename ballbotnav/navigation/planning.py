@@ -160,7 +160,7 @@ class PlanTree:
     Attributes
     ----------
     goal_node : int
-        The goal trim instance.
+        The goal trim instance nearest to the goal state (one of ``goal_nodes``).
     goal_state : ndarray (4,)
         The goal position state ``[x, y, x', y']`` (m, m/s).
     criterion : {"time", "distance"}
@@ -172,6 +172,10 @@ class PlanTree:
         the goal, inf where unreachable).
     relation : str
         The graph relation the tree was planned on (``gracefully_prepares`` or ``prepares``).
+    goal_nodes : ndarray (G,) int64
+        The goal set: every trim instance whose goal domain holds the goal
+        state (increasing; ``(goal_node,)`` if not given). Each has ``next =
+        -1`` and cost 0; reaching any of them reaches the goal.
     """
 
     goal_node: int
@@ -180,6 +184,7 @@ class PlanTree:
     next: IntArray
     cost_to_go: FloatArray
     relation: str = "gracefully_prepares"
+    goal_nodes: IntArray | None = None
 
     def __post_init__(self) -> None:
         nxt = np.array(self.next, dtype=np.int64).reshape(-1)
@@ -195,16 +200,27 @@ class PlanTree:
         goal = int(self.goal_node)
         if not 0 <= goal < count:
             raise ValueError(f"tree goal_node {goal} out of range 0..{count - 1}")
+        goals = np.unique(np.append(np.asarray(() if self.goal_nodes is None else self.goal_nodes, np.int64), goal))
+        if goals.min() < 0 or goals.max() >= count:
+            raise ValueError(f"tree goal_nodes must lie in 0..{count - 1}")
         if count and (nxt.min() < -1 or nxt.max() >= count):
             raise ValueError(f"tree next must lie in -1..{count - 1}")
-        if nxt[goal] != -1 or cost[goal] != 0.0:
-            raise ValueError("the goal node must have next = -1 and cost_to_go = 0")
-        if np.any((nxt == -1) & np.isfinite(cost) & (np.arange(count) != goal)):
+        if np.any(nxt[goals] != -1) or np.any(cost[goals] != 0.0):
+            raise ValueError("every goal node must have next = -1 and cost_to_go = 0")
+        is_goal = np.zeros(count, dtype=bool)
+        is_goal[goals] = True
+        if np.any((nxt == -1) & np.isfinite(cost) & ~is_goal):
             raise ValueError("a node with a finite cost-to-go must have a next node")
-        for name, value in (("next", nxt), ("cost_to_go", cost), ("goal_state", goal_state)):
+        for name, value in (("next", nxt), ("cost_to_go", cost), ("goal_state", goal_state), ("goal_nodes", goals)):
             value.setflags(write=False)
             object.__setattr__(self, name, value)
+        is_goal.setflags(write=False)
+        object.__setattr__(self, "_is_goal", is_goal)
         object.__setattr__(self, "goal_node", goal)
+
+    def is_goal(self, node: int) -> bool:
+        """Whether ``node`` is in the goal set (reaching it reaches the goal)."""
+        return bool(self._is_goal[int(node)])  # type: ignore[attr-defined]
 
     @property
     def nodes(self) -> int:
@@ -232,7 +248,7 @@ class PlanTree:
         if not np.isfinite(self.cost_to_go[node]):
             raise GoalError(f"node {node} cannot reach the goal node {self.goal_node}")
         path = [node]
-        while node != self.goal_node:
+        while not self.is_goal(node):
             node = int(self.next[node])
             path.append(node)
             if len(path) > self.nodes:
@@ -398,6 +414,25 @@ class Planner:
         distance = np.linalg.norm(error[inside], axis=1)
         return int(candidates[np.flatnonzero(distance == distance.min()).min()])
 
+    def goal_set(self, goal: ArrayLike) -> IntArray:
+        """Every trim instance whose goal domain contains the goal state (increasing ids).
+
+        The nearest of them is :meth:`goal_node`; ending any of them in its
+        goal domain puts the robot at the goal, so a tree has them all as
+        sources (whichever sub-lattice or scale the robot is on).
+
+        Raises
+        ------
+        GoalError
+            As :meth:`goal_node`.
+        """
+        state = as_goal_state(goal)
+        self.goal_node(state)  # the checks and their messages
+        trims = self.trim_nodes
+        error = state - self.library.goal_center[trims]
+        levels = np.einsum("ni,nij,nj->n", error, self.library.goal_shapes(trims), error)
+        return trims[levels <= 1.0]
+
     def check_start(self, start: ArrayLike) -> PositionState:
         """A start state of a run, checked like a goal: on the map and clear of the inflated obstacles.
 
@@ -437,23 +472,37 @@ class Planner:
             As :meth:`goal_node`.
         """
         state = as_goal_state(goal)
-        node = self.goal_node(state)
-        return self.tree_to_node(node, state)
+        return self.tree_to_nodes(self.goal_node(state), self.goal_set(state), state)
 
     def tree_to_node(self, goal_node: int, goal_state: ArrayLike | None = None) -> PlanTree:
         """The optimal tree towards a given goal node (its goal-domain centre if no state is given)."""
+        return self.tree_to_nodes(goal_node, (int(goal_node),), goal_state)
+
+    def tree_to_nodes(
+        self, goal_node: int, goal_nodes: ArrayLike, goal_state: ArrayLike | None = None
+    ) -> PlanTree:
+        """The optimal tree towards a goal set: multi-source Dijkstra from ``goal_nodes`` over reversed edges.
+
+        Every node's cost-to-go is its cost to the nearest (cheapest) goal node;
+        ``goal_node`` (one of the set) is the tree's representative goal.
+        """
         node = int(goal_node)
-        if not 0 <= node < len(self.library):
-            raise GoalError(f"goal node {node} is not a node of the library (0..{len(self.library) - 1})")
+        count = len(self.library)
+        sources = np.unique(np.append(np.asarray(goal_nodes, dtype=np.int64).reshape(-1), node))
+        if sources.min() < 0 or sources.max() >= count:
+            raise GoalError(f"goal node {sources.max() if sources.max() >= count else sources.min()} "
+                            f"is not a node of the library (0..{count - 1})")
         state = self.library.goal_center[node] if goal_state is None else as_goal_state(goal_state)
-        cost, predecessor = dijkstra(self.reversed_graph, directed=True, indices=node, return_predecessors=True)
+        cost, predecessor, _ = dijkstra(
+            self.reversed_graph, directed=True, indices=sources, return_predecessors=True, min_only=True
+        )
         nxt = np.where(predecessor < 0, -1, predecessor).astype(np.int64)
-        nxt[node] = -1
+        nxt[sources] = -1
         cost = np.asarray(cost, dtype=float)
-        cost[node] = 0.0
+        cost[sources] = 0.0
         return PlanTree(
             goal_node=node, goal_state=state, criterion=self.criterion, next=nxt, cost_to_go=cost,
-            relation=self.graph.relation,
+            relation=self.graph.relation, goal_nodes=sources,
         )
 
     def start_nodes(self, start: ArrayLike) -> IntArray:

@@ -338,7 +338,7 @@ class Supervisor:
         reached = False
         if self._status is Status.AT_GOAL:
             node = self._node
-            if node == tree.goal_node:
+            if tree.is_goal(node):
                 events.append(Event(t, "goal_reached", node, "the new goal node is the node just completed"))
                 reached = True
             else:
@@ -453,7 +453,7 @@ class Supervisor:
         """The active node ended in its goal domain: goal, handover or search."""
         node = self._node
         tree = self._tree
-        if node == tree.goal_node:
+        if tree.is_goal(node):
             self._status = Status.AT_GOAL
             events.append(Event(t, "goal_reached", node, f"goal node {self._describe(node)} ended in its goal domain"))
             return True

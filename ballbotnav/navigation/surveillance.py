@@ -122,20 +122,23 @@ class SurveillanceMission:
     def __init__(self, planner: Planner, task: SurveillanceTask) -> None:
         self.planner = planner
         self.task = task
-        nodes = []
+        nodes, sets = [], []
         for index, goal in enumerate(task.goals):
             try:
                 nodes.append(planner.goal_node(goal.state))
+                sets.append(planner.goal_set(goal.state))
             except GoalError as exc:
                 raise GoalError(f"surveillance goal {index}: {exc}") from exc
         for index, node in enumerate(nodes):
             following = (index + 1) % len(nodes)
-            if node == nodes[following]:
+            shared = np.intersect1d(sets[index], sets[following])
+            if shared.size:
                 raise GoalError(
-                    f"surveillance goals {index} and {following} select the same goal node {node}; "
+                    f"surveillance goals {index} and {following} share the goal node {int(shared[0])}; "
                     "move them further apart"
                 )
         self.goal_nodes = tuple(nodes)
+        self.goal_sets = tuple(sets)
         self._visit = 0
 
     @property
@@ -150,7 +153,7 @@ class SurveillanceMission:
 
     def _plan(self) -> PlanTree:
         index = self._visit % len(self.task.goals)
-        return self.planner.tree_to_node(self.goal_nodes[index], self.task.goal(self._visit))
+        return self.planner.tree_to_nodes(self.goal_nodes[index], self.goal_sets[index], self.task.goal(self._visit))
 
     def first_tree(self) -> PlanTree:
         """The tree of the first goal (restarts the task)."""

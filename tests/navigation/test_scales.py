@@ -110,3 +110,25 @@ def test_library_artifact_keeps_scales(library: Library, lab_map: OccupancyMap, 
     assert loaded.palette == library.palette
     np.testing.assert_allclose(loaded.start_shapes(), library.start_shapes())
     assert len(loaded.base_palette) * TURNS * len(RUNGS_M) == loaded.templates.start_center.shape[0]
+
+
+def test_goal_set_tree_is_the_cheapest_of_single_goal_trees(library: Library, lab_map: OccupancyMap) -> None:
+    """Multi-source Dijkstra from the goal set equals, node by node, the best of one tree per goal node."""
+    from ballbotnav.navigation.planning import Planner
+
+    planner = Planner(library, build_graph(library), occupancy=lab_map)
+    goal = np.array([2.0, 2.0, 0.0, 0.0])
+    goal_set = planner.goal_set(goal)
+    assert goal_set.size >= 2  # the rest trim at (2, 2) at more than one rung
+    trims = planner.trim_nodes
+    err = goal - library.goal_center[trims]
+    holds = np.einsum("ni,nij,nj->n", err, library.goal_shapes(trims), err) <= 1.0
+    np.testing.assert_array_equal(goal_set, trims[holds])
+    tree = planner.tree(goal)
+    np.testing.assert_array_equal(tree.goal_nodes, goal_set)
+    assert tree.goal_node in goal_set
+    single = np.min([planner.tree_to_node(int(g)).cost_to_go for g in goal_set], axis=0)
+    np.testing.assert_allclose(tree.cost_to_go, single)
+    for node in np.flatnonzero(tree.reachable)[:: max(1, int(tree.reachable.sum()) // 50)]:
+        path = tree.path_from(int(node))
+        assert tree.is_goal(int(path[-1])) and not any(tree.is_goal(int(n)) for n in path[:-1])
