@@ -1,10 +1,18 @@
 """Benchmark of reach: on every bundled map, how much of the free space the tree serves, and real runs from it.
 
-For each bundled map and its documented goal (:data:`GOALS`), the default
-palette at the verified scale 0.15 m with the default verification's switch
-region (the full default verification passes with it: see CHANGELOG) is
-instantiated (one grid of d = 0.5 m, as the tests do), the graph built and
-the tree planned. Reported:
+For each bundled map and its documented goal (:data:`GOALS`), two libraries
+of the default palette are compared:
+
+* ``single_scale``: the palette at the verified scale 0.15 m with the default
+  verification's switch region (the full default verification passes with it:
+  see CHANGELOG), one grid of d = 0.5 m (as the tests do) — the library before
+  multi-scale domains;
+* ``ladder``: the palette verified by the default verification (its scale
+  ladder included; this takes minutes and is timed as ``verify_s``) and tiled
+  at every rung that verified, with the default instantiation (grid
+  refinement included).
+
+For both the graph is built and the tree planned (goal sets). Reported:
 
 * reach (:func:`ballbotnav.navigation.reach.estimate_reach`, 3000 seeded free
   rest states): in a reaching start domain, enterable at once, with approach
@@ -23,6 +31,7 @@ from __future__ import annotations
 
 import dataclasses
 import math
+import time
 from typing import Any
 
 import numpy as np
@@ -38,9 +47,10 @@ from ballbotnav.navigation.library import InstantiateConfig, instantiate
 from ballbotnav.navigation.maps import load_map
 from ballbotnav.navigation.planning import Planner, ReachConfig
 from ballbotnav.navigation.reach import estimate_reach
+from ballbotnav.navigation.scales import ScaledPalette
 from ballbotnav.navigation.supervisor import Supervisor
 from ballbotnav.policies.synthesis import PolicyConfig, synthesize_policies
-from ballbotnav.policies.verification import VerificationConfig
+from ballbotnav.policies.verification import VerificationConfig, verify_policies
 from ballbotnav.primitives.design import design_palette
 from ballbotnav.primitives.palette import PaletteConfig
 from ballbotnav.resources import bundled_path
@@ -59,19 +69,40 @@ REACH_SAMPLES = 3000
 SEED = 0
 
 
-def run(repeat: int = 1, maps: tuple[str, ...] = tuple(GOALS), starts: int = STARTS) -> dict[str, Any]:
+def run(
+    repeat: int = 1, maps: tuple[str, ...] = tuple(GOALS), starts: int = STARTS, ladder: bool = True
+) -> dict[str, Any]:
     """Reach and point-point figures per bundled map (``repeat`` is accepted for the bench interface)."""
     del repeat  # figures, not timings
     params = BallbotParams()
+    balancing = BalancingConfig()
     primitives = design_palette(PaletteConfig(), params)
-    policies = synthesize_policies(primitives, PolicyConfig(), params, BalancingConfig()).rescaled(SCALE_M)
-    policies = dataclasses.replace(policies, switch_region=VerificationConfig().switch_region)
-    return {"scale_m": SCALE_M, "maps": {name: _map_figures(name, policies, params, starts) for name in maps}}
+    synthesized = synthesize_policies(primitives, PolicyConfig(), params, balancing)
+    single = dataclasses.replace(synthesized.rescaled(SCALE_M), switch_region=VerificationConfig().switch_region)
+    figures: dict[str, Any] = {"scale_m": SCALE_M, "maps": {}}
+    for name in maps:
+        figures["maps"][name] = {
+            "single_scale": _map_figures(name, single, params, starts, InstantiateConfig(max_iterations=1))
+        }
+    if ladder:
+        started = time.perf_counter()
+        verified = verify_policies(synthesized, VerificationConfig(), params, balancing)
+        figures["verify_s"] = time.perf_counter() - started
+        rungs = [t.scale_m for t in verified.ladder if t.passed]
+        palette = ScaledPalette.build(verified.policies, [*rungs, verified.scale_m])
+        figures["rungs_m"] = list(palette.scales_m)
+        for name in maps:
+            figures["maps"][name]["ladder"] = _map_figures(name, palette, params, starts, InstantiateConfig())
+    return figures
 
 
-def _map_figures(name: str, policies: Any, params: BallbotParams, starts: int) -> dict[str, Any]:
+def _map_figures(
+    name: str, policies: Any, params: BallbotParams, starts: int, config: InstantiateConfig
+) -> dict[str, Any]:
     occupancy = load_map(bundled_path("maps", f"{name}.yaml"))
-    library = instantiate(policies, occupancy, InstantiateConfig(max_iterations=1))
+    started = time.perf_counter()
+    library = instantiate(policies, occupancy, config)
+    instantiate_s = time.perf_counter() - started
     planner = Planner(library, build_graph(library), occupancy=occupancy)
     tree = planner.tree(GOALS[name])
     inflated = occupancy.inflated(params.footprint_radius_m)
@@ -91,6 +122,8 @@ def _map_figures(name: str, policies: Any, params: BallbotParams, starts: int) -
     return {
         "goal": list(GOALS[name]),
         "instances": len(library),
+        "instantiate_s": instantiate_s,
+        "goal_nodes": int(tree.goal_nodes.size),
         "reaching_nodes": int(tree.reachable.sum()),
         "reach": reach.as_dict(),
         "starts": int(starts),
