@@ -467,9 +467,11 @@ class _Rungs:
         block = len(scales.base)
         order = list(reversed(range(scales.rungs)))  # smallest rung first; rung r is policies r P .. (r + 1) P - 1
         sets = [scales.policies.subset(scales.policies.names[r * block : (r + 1) * block]) for r in order]
-        templates = [PaletteTemplates.from_policies(p) for p in sets]
+        factors = [rung / scales.base.domain_scale_m for rung in scales.scales_m]
+        everything = PaletteTemplates.from_policies(scales.base).at_scales(factors, scales.policies.names)
+        templates = [everything.block(r * block, block) for r in order]
         return cls(
-            templates=PaletteTemplates.from_policies(scales.policies),
+            templates=everything,
             smallest=Footprints(sets[0], domain, templates=templates[0]),
             larger=sets[1:],
             larger_templates=templates[1:],

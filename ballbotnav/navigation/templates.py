@@ -21,6 +21,7 @@ bit):
 from __future__ import annotations
 
 import dataclasses
+from collections.abc import Sequence
 
 import numpy as np
 from numpy.typing import NDArray
@@ -156,6 +157,53 @@ class PaletteTemplates:
             start_gain=per_turn(turn_gains, gain0),
             end_gain=per_turn(turn_gains, gain1),
             distinct=np.concatenate([_distinct_turns(p) for p in palette]),
+        )
+
+    def at_scales(self, factors: Sequence[float], names: Sequence[str]) -> PaletteTemplates:
+        """These templates with their domains resized by each of ``factors`` in turn (block ``r`` = factor ``r``).
+
+        The same as :meth:`from_policies` of the palette rescaled by each factor
+        (:meth:`~ballbotnav.policies.policy.Policy.scaled` divides the shape
+        matrices by the factor squared; the quarter turns only permute and
+        negate entries, so turning and scaling commute exactly), without
+        recomputing what scaling leaves unchanged. ``names`` are the ``R P``
+        policy names.
+        """
+        count = len(self.names)
+        blocks = len(factors)
+        if len(names) != blocks * count:
+            raise ValueError(f"{len(names)} names for {blocks} scales of {count} policies")
+        divisor = np.repeat(np.asarray([float(f) ** 2 for f in factors]), len(self))[:, None, None]
+
+        def tiled(values: np.ndarray) -> np.ndarray:
+            return np.tile(values, (blocks,) + (1,) * (values.ndim - 1))
+
+        return dataclasses.replace(
+            self,
+            names=tuple(names),
+            policy=np.concatenate([self.policy + r * count for r in range(blocks)]),
+            turns=tiled(self.turns),
+            duration_s=tiled(self.duration_s),
+            length_m=tiled(self.length_m),
+            start_center=tiled(self.start_center),
+            goal_center=tiled(self.goal_center),
+            start_shape=tiled(self.start_shape) / divisor,
+            goal_shape=tiled(self.goal_shape) / divisor,
+            start_vector=tiled(self.start_vector),
+            end_vector=tiled(self.end_vector),
+            start_gain=tiled(self.start_gain),
+            end_gain=tiled(self.end_gain),
+            distinct=tiled(self.distinct),
+        )
+
+    def block(self, first_policy: int, count: int) -> PaletteTemplates:
+        """The templates of policies ``first_policy .. first_policy + count - 1``, renumbered from 0."""
+        rows = slice(first_policy * TURNS, (first_policy + count) * TURNS)
+        values = {
+            f.name: getattr(self, f.name)[rows] for f in dataclasses.fields(self) if f.name not in ("names", "policy")
+        }
+        return PaletteTemplates(
+            names=self.names[first_policy : first_policy + count], policy=self.policy[rows] - first_policy, **values
         )
 
     def index(self, policy: IntArray, turns: IntArray) -> IntArray:

@@ -102,8 +102,9 @@ def plot_library(
     legend_outside(ax, handles, title="instance start points, by heading")
     set_title(
         ax,
-        f"Library: {len(library)} instances of {len(library.policies)} policies, "
-        f"coverage {100.0 * library.coverage:.1f}% (grid h = {spacing:g} m)",
+        f"Library: {len(library)} instances of {len(library.base_palette)} policies"
+        + (f" at {library.scales.rungs} scales" if library.scales is not None else "")
+        + f", coverage {100.0 * library.coverage:.1f}% (grid h = {spacing:g} m)",
     )
     if show_coverage and coverage_ax is not None:
         _coverage_bars(coverage_ax, library)

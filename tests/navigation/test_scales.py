@@ -132,3 +132,16 @@ def test_goal_set_tree_is_the_cheapest_of_single_goal_trees(library: Library, la
     for node in np.flatnonzero(tree.reachable)[:: max(1, int(tree.reachable.sum()) // 50)]:
         path = tree.path_from(int(node))
         assert tree.is_goal(int(path[-1])) and not any(tree.is_goal(int(n)) for n in path[:-1])
+
+
+def test_templates_at_scales_equal_templates_of_the_scaled_palette(scaled: ScaledPalette) -> None:
+    from ballbotnav.navigation.templates import PaletteTemplates
+
+    factors = [r / scaled.base.domain_scale_m for r in scaled.scales_m]
+    fast = PaletteTemplates.from_policies(scaled.base).at_scales(factors, scaled.policies.names)
+    slow = PaletteTemplates.from_policies(scaled.policies)
+    for field in ("policy", "turns", "start_shape", "goal_shape", "start_vector", "end_vector", "distinct"):
+        np.testing.assert_array_equal(getattr(fast, field), getattr(slow, field), err_msg=field)
+    block = fast.block(len(scaled.base), len(scaled.base))
+    np.testing.assert_array_equal(block.start_shape, PaletteTemplates.from_policies(
+        scaled.policies.subset(scaled.policies.names[len(scaled.base): 2 * len(scaled.base)])).start_shape)
