@@ -2,9 +2,11 @@
 verification:
   surface_samples: 12
   interior_samples: 4
+  switch_samples: 8
   screening_samples: 8
   quarter_turn: false
   bisection_steps: 1
+  ladder_max_scale_m: 0.3  # a short ladder: the multi-scale path, in seconds
 demo:
   surveillance:
     loops: 2

@@ -65,8 +65,12 @@ from ballbotnav.navigation.driver import DriverMode, RobotState
 from ballbotnav.navigation.library import Library
 from ballbotnav.navigation.planning import PlanTree
 from ballbotnav.navigation.planning_lookup import StartLookup
+from ballbotnav.policies.composition import JUNCTION_COLUMNS
 from ballbotnav.policies.policy import Policy
 from ballbotnav.types import FloatArray, PositionState
+
+_SHAPE_COLUMNS = slice(JUNCTION_COLUMNS.index("roll"), JUNCTION_COLUMNS.index("pitch_rate") + 1)
+"""Columns of a junction vector that hold the shape state (roll, pitch and their rates)."""
 
 EventKind = Literal[
     "start", "handover", "domain_exit", "switch", "balancing", "resume", "goal_reached",
@@ -412,14 +416,14 @@ class Supervisor:
         region = self._region
         if region is None or candidates.size == 0:
             return candidates
-        keep = np.zeros(candidates.size, dtype=bool)
-        for index, node in enumerate(candidates):
-            policy = self.policy(int(node))
-            inside = float(policy.levels(0.0, s)[0]) <= region.ratio**2
-            if inside and self._shape is not None:
-                inside = bool(region.shape_holds(policy.shape[0], self._shape)[0])
-            keep[index] = inside
-        return candidates[keep]
+        library = self.library
+        error = s - library.start_center[candidates]
+        level = np.einsum("ni,nij,nj->n", error, library.start_shapes(candidates), error)
+        inside = level <= region.ratio**2
+        if self._shape is not None:  # the plan's initial shape state: columns 6..9 of the turned start junction
+            planned = library.templates.start_vector[library.template[candidates], _SHAPE_COLUMNS]
+            inside &= region.shape_holds(planned, self._shape)
+        return candidates[inside]
 
     def _approach_tick(self, t: float, s: PositionState, events: list[Event]) -> None:
         move = self._move
