@@ -31,6 +31,9 @@ def campaign(
             show_default="40 N (ballbotnav.stages.campaign.DEFAULT_MAX_FORCE_N)",
         ),
     ] = None,
+    drag: Annotated[
+        bool, typer.Option("--drag", help="Drags (ramped pulls of 0.5-1 s) instead of pushes (steps of 0.1-0.3 s).")
+    ] = False,
     config: ConfigOption = None,
     progress: ProgressOption = True,
     json: JsonOption = False,
@@ -52,7 +55,7 @@ def campaign(
     library, occupancy = planning.library, planning.occupancy
     with progress_bar(progress) as report:
         result = campaign_stage.run_campaign(settings, library, plan_tree, occupancy, runs, seed, starts, max_force,
-                                             report)
+                                             report, kind="drag" if drag else "push")
     summary = result.summary()
     emit(summary, as_json=json, text=_text(result))
 
@@ -73,7 +76,7 @@ def _text(result: CampaignReport) -> str:
     recovery_text = (f"recovery {float(np.median(recovery)):.2f} s median, {float(recovery.max()):.2f} s max"
                      if recovery.size else "no run recovered")
     return (
-        f"{len(result.rows)} pushes up to {result.max_force_n:g} N (seed {result.seed}) from "
+        f"{len(result.rows)} {result.kind}s up to {result.max_force_n:g} N (seed {result.seed}) from "
         f"{len(result.starts)} start(s); fall = lean beyond {result.lean_limit_deg:g}°\n"
         + table(["runs", "n", "reached goal", "success", "falls"], rows)
         + f"\n{recovery_text}; largest push recovered {impulse:.2f} N·s, {force:.1f} N peak"

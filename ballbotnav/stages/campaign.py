@@ -11,6 +11,11 @@ body (:class:`~ballbotnav.drivers.sim.ScriptedForce`, no ramp) drawn from a
 * start uniform in ``[0, T_nominal − duration]`` s, where ``T_nominal`` is the
   nominal run time from that start (robot clock).
 
+With ``kind="drag"`` the forces are drags instead: longer, smooth pulls like
+the demo's (duration uniform in :data:`DRAG_DURATION_S`, rising and falling
+over :data:`DRAG_RAMP_S`), drawn the same way otherwise — anywhere along the
+route, in any direction.
+
 Each pushed run is classified (:class:`PushRun`); the aggregates
 (:class:`CampaignReport`) are computed from the rows, so they always agree
 with them. The same seed, config and artifacts give the same report.
@@ -21,7 +26,7 @@ from __future__ import annotations
 import dataclasses
 import math
 from collections.abc import Sequence
-from typing import Any
+from typing import Any, Literal
 
 import numpy as np
 
@@ -38,6 +43,8 @@ from ballbotnav.types import FloatArray, ProgressCallback
 
 __all__ = [
     "DEFAULT_MAX_FORCE_N",
+    "DRAG_DURATION_S",
+    "DRAG_RAMP_S",
     "PUSH_DURATION_S",
     "CampaignReport",
     "PushRun",
@@ -47,6 +54,9 @@ __all__ = [
     "run_campaign",
 ]
 
+ForceKind = Literal["push", "drag"]
+"""What a campaign applies: short pushes or longer drags."""
+
 TASK = "campaign"
 DEFAULT_MAX_FORCE_N = 40.0
 MAX_RUNS = 100_000
@@ -54,6 +64,10 @@ MAX_RUNS = 100_000
 """Default upper bound of the push magnitude (N)."""
 PUSH_DURATION_S = (0.1, 0.3)
 """Range of the push durations (s)."""
+DRAG_DURATION_S = (0.5, 1.0)
+"""Range of the drag durations (s), ramps included (the demo's drag lasts 0.8 s)."""
+DRAG_RAMP_S = 0.1
+"""Rise and fall time of a drag (s)."""
 DEFAULT_STARTS = 4
 """How many fallback starts to pick when none of the configured starts is usable."""
 _TIME_EPS_S = 1e-9
@@ -130,6 +144,7 @@ class PushRun:
         """The run as plain values, for JSON."""
         return {
             "index": self.index,
+            "kind": self.push.kind,
             "start": list(self.start_xy),
             "push_start_s": self.push.start_s,
             "push_duration_s": self.push.duration_s,
@@ -187,6 +202,8 @@ class CampaignReport:
         The fall threshold (the model's ``balancing_lean_limit_deg``).
     rows : tuple[PushRun, ...]
         The pushed runs in order.
+    kind : {"push", "drag"}
+        What the forces were.
     """
 
     seed: int
@@ -196,6 +213,7 @@ class CampaignReport:
     nominal_outcomes: tuple[str, ...]
     lean_limit_deg: float
     rows: tuple[PushRun, ...]
+    kind: ForceKind = "push"
 
     @property
     def overall(self) -> ReachSummary:
@@ -229,6 +247,7 @@ class CampaignReport:
         impulse, force = self.largest_recovered()
         return {
             "seed": self.seed,
+            "kind": self.kind,
             "max_force_n": self.max_force_n,
             "starts": [list(s) for s in self.starts],
             "nominal_s": list(self.nominal_s),
@@ -246,9 +265,14 @@ class CampaignReport:
 
 
 def draw_pushes(
-    rng: np.random.Generator, runs: int, max_force_n: float, nominal_s: FloatArray, start_of_run: np.ndarray
+    rng: np.random.Generator,
+    runs: int,
+    max_force_n: float,
+    nominal_s: FloatArray,
+    start_of_run: np.ndarray,
+    kind: ForceKind = "push",
 ) -> tuple[ScriptedForce, ...]:
-    """``runs`` random pushes (see the module docstring), vectorised draws from ``rng``.
+    """``runs`` random pushes or drags (see the module docstring), vectorised draws from ``rng``.
 
     Parameters
     ----------
@@ -262,16 +286,19 @@ def draw_pushes(
         (S,) nominal run duration of each start (s).
     start_of_run
         (runs,) start index of each run.
+    kind
+        ``"push"`` (a step of 0.1–0.3 s) or ``"drag"`` (a ramped pull of 0.5–1 s).
     """
     magnitude = rng.uniform(0.0, max_force_n, runs)
     angle = rng.uniform(0.0, 2.0 * math.pi, runs)
-    duration = rng.uniform(*PUSH_DURATION_S, runs)
+    duration = rng.uniform(*(DRAG_DURATION_S if kind == "drag" else PUSH_DURATION_S), runs)
+    ramp = DRAG_RAMP_S if kind == "drag" else 0.0
     fraction = rng.uniform(0.0, 1.0, runs)
     window = np.maximum(np.asarray(nominal_s, dtype=float)[start_of_run] - duration, 0.0)
     start = fraction * window
     fx, fy = magnitude * np.cos(angle), magnitude * np.sin(angle)
     return tuple(
-        ScriptedForce(kind="push", start_s=float(s), duration_s=float(d), force_xy=(float(x), float(y)))
+        ScriptedForce(kind=kind, start_s=float(s), duration_s=float(d), force_xy=(float(x), float(y)), ramp_s=ramp)
         for s, d, x, y in zip(start, duration, fx, fy, strict=True)
     )
 
@@ -365,6 +392,7 @@ def run_campaign(
     starts: FloatArray | None = None,
     max_force: float = DEFAULT_MAX_FORCE_N,
     progress: ProgressCallback | None = None,
+    kind: ForceKind = "push",
 ) -> CampaignReport:
     """A push-recovery campaign: ``runs`` seeded random pushes during point-point runs.
 
@@ -385,6 +413,8 @@ def run_campaign(
         Upper bound of the push magnitude (N).
     progress
         Called with ``("campaign", done, total)`` after each run (nominal runs included).
+    kind
+        ``"push"`` or ``"drag"`` (see :func:`draw_pushes`).
 
     Returns
     -------
@@ -416,7 +446,7 @@ def run_campaign(
         report(TASK, s + 1, total)
     nominal_s = np.array([r.duration_s for r in nominal])
     start_of_run = np.arange(runs) % chosen.shape[0]
-    pushes = draw_pushes(np.random.default_rng(seed), runs, float(max_force), nominal_s, start_of_run)
+    pushes = draw_pushes(np.random.default_rng(seed), runs, float(max_force), nominal_s, start_of_run, kind)
     rows: list[PushRun] = []
     for i, (s, push) in enumerate(zip(start_of_run, pushes, strict=True)):
         result = _run(config, library, tree, chosen[s], (push,), occupancy)
@@ -427,7 +457,7 @@ def run_campaign(
         ))
         report(TASK, chosen.shape[0] + i + 1, total)
     return CampaignReport(
-        seed=int(seed), max_force_n=float(max_force),
+        seed=int(seed), max_force_n=float(max_force), kind=kind,
         starts=tuple((float(x), float(y)) for x, y in chosen[:, :2]),
         nominal_s=tuple(float(v) for v in nominal_s), nominal_outcomes=tuple(r.outcome for r in nominal),
         lean_limit_deg=float(config.model.balancing_lean_limit_deg), rows=tuple(rows),

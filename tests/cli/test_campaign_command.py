@@ -97,3 +97,17 @@ def test_bad_arguments_exit_2_with_one_line(run_cli, tree: Path) -> None:
         result = run_cli("campaign", tree, *args, "--no-progress")
         assert result.code == EXIT_USER_ERROR, result.stderr
         assert fragment in result.stderr and len(result.stderr.strip().splitlines()) == 1, result.stderr
+
+
+def test_drag_campaign_draws_ramped_pulls(run_cli, tree: Path) -> None:
+    from ballbotnav.stages.campaign import DRAG_DURATION_S, DRAG_RAMP_S
+
+    report = _campaign(run_cli, tree, "--runs", "2", "--seed", "3", "--max-force", str(MAX_FORCE_N), "--drag")
+    assert report["kind"] == "drag"
+    pushes = _campaign(run_cli, tree, "--runs", "2", "--seed", "3", "--max-force", str(MAX_FORCE_N))
+    assert pushes["kind"] == "push"
+    for row in report["rows"]:
+        assert row["kind"] == "drag"
+        assert DRAG_DURATION_S[0] <= row["push_duration_s"] <= DRAG_DURATION_S[1]
+        assert math.isclose(row["impulse_ns"], row["peak_force_n"] * (row["push_duration_s"] - DRAG_RAMP_S))
+    assert [r["push_duration_s"] for r in report["rows"]] != [r["push_duration_s"] for r in pushes["rows"]]
