@@ -55,6 +55,7 @@ import numpy as np
 
 from ballbotnav.config import setting
 from ballbotnav.control.balancing import BalancingController
+from ballbotnav.control.turns import lean_quarter_turn  # noqa: F401  (re-exported: its home before the split)
 from ballbotnav.model.dynamics3d import Ballbot3D
 from ballbotnav.types import FloatArray
 
@@ -389,18 +390,3 @@ def feedforward_lean(controller: BalancingController, full_state: FloatArray, to
                 break
         out[:, ref_column] = ref
     return out
-
-
-# ---------------------------------------------------------------------- 90° turns
-def lean_quarter_turn(turns: int) -> FloatArray:
-    """(2, 2) map of the lean vector ``[roll, pitch]`` for a turn of ``turns`` × 90°.
-
-    Pitch leans towards +x and roll towards +y, so the lean's direction in the
-    plane is ``[pitch, roll]``, which turns like a position; in the order
-    ``[roll, pitch]`` the map is ``S R2 S`` with the swap ``S``, which equals
-    ``R2^T`` (exact 0/±1 entries).
-    """
-    c, s = ((1, 0), (0, 1), (-1, 0), (0, -1))[int(turns) % 4]
-    rotation = np.array([[c, -s], [s, c]], dtype=float)
-    swap = np.array([[0.0, 1.0], [1.0, 0.0]])
-    return swap @ rotation @ swap

@@ -21,7 +21,7 @@ by a multiple of 90°: :meth:`Policy.placed` makes that copy, and the array
 functions :func:`turn_states`, :func:`turn_gains`, :func:`turn_shapes`,
 :func:`turn_leans` do the same for stacks of arrays. With ``R`` the turn of
 the position state (:func:`~ballbotnav.policies.trim_domain.quarter_turn`)
-and ``Rl`` that of the lean (:func:`~ballbotnav.control.tracking.lean_quarter_turn`):
+and ``Rl`` that of the lean (:func:`~ballbotnav.control.turns.lean_quarter_turn`):
 ``c' = R c + [o, 0]``, ``K' = Rl K R^T``, ``P' = R P R^T``, ``lean' = Rl lean``.
 """
 
@@ -34,7 +34,7 @@ from typing import ClassVar, Literal
 import numpy as np
 from numpy.typing import ArrayLike
 
-from ballbotnav.control.tracking import lean_quarter_turn
+from ballbotnav.control.turns import lean_quarter_turn
 from ballbotnav.policies.composition import JunctionData
 from ballbotnav.policies.ellipsoid import Ellipsoid
 from ballbotnav.policies.trim_domain import quarter_turn
