@@ -14,7 +14,7 @@ from pathlib import Path
 import numpy as np
 
 from ballbotnav.artifacts import fields
-from ballbotnav.artifacts.policies_io import read_policy_set, write_policy_set
+from ballbotnav.artifacts.policy_set_io import read_policy_set, write_policy_set
 from ballbotnav.artifacts.store import Artifact, InputRecord, open_artifact, write_artifact
 from ballbotnav.artifacts.validate import refuse_output, require_fresh_inputs, upstream_path
 from ballbotnav.errors import ArtifactError

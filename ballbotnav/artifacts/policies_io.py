@@ -1,6 +1,7 @@
 """Reading and writing ``policies`` and ``verified`` artifacts (docs/artifacts.md).
 
-A ``policies`` artifact holds a :class:`~ballbotnav.policies.policy.PolicySet`;
+A ``policies`` artifact holds a :class:`~ballbotnav.policies.policy.PolicySet`
+(read and written by :mod:`~ballbotnav.artifacts.policy_set_io`);
 a ``verified`` artifact holds the same plus the verification: per policy the
 seeded samples, their initial states and outcomes, and the log of domain-scale
 trials — enough for ``ballbotnav check`` to re-simulate any subset.
@@ -14,31 +15,28 @@ from pathlib import Path
 import numpy as np
 
 from ballbotnav.artifacts import fields
+from ballbotnav.artifacts.policy_set_io import read_policy_set, write_policy_set
 from ballbotnav.artifacts.store import Artifact, ArtifactWriter, InputRecord, open_artifact, write_artifact
 from ballbotnav.artifacts.validate import require_fresh_inputs
 from ballbotnav.config import dump_yaml, parse_section, to_plain
 from ballbotnav.errors import ArtifactError, ConfigError
 from ballbotnav.model.params import BallbotParams
 from ballbotnav.policies.funnel import SampleOutcome, SampleSet
-from ballbotnav.policies.policy import Policy, PolicySet, SwitchRegion
+from ballbotnav.policies.policy import PolicySet
 from ballbotnav.policies.robustness import SweepResult
 from ballbotnav.policies.tasks import CONFIDENCE, PolicyReport
 from ballbotnav.policies.verification import ScaleTrial, VerificationConfig, VerificationResult
-from ballbotnav.types import FULL_COLUMNS, POSITION_COLUMNS, SHAPE_COLUMNS
+from ballbotnav.types import FULL_COLUMNS, SHAPE_COLUMNS
 
-_P_UNITS = "1/m^2, 1/(m m/s), 1/(m/s)^2"
-_POLICY_DATASETS = (
-    ("t", "s", None),
-    ("center", "m, m, m/s, m/s", POSITION_COLUMNS),
-    ("gain", "rad/m, rad s/m", None),
-    ("lean", "rad", ("roll", "pitch")),
-    ("domain_P", _P_UNITS, None),
-    ("outer_P", _P_UNITS, None),
-    ("shape", "rad, rad, rad/s, rad/s", SHAPE_COLUMNS),
-    ("acceleration", "m/s^2", ("ax", "ay")),
-)
-_SHAPE_MATRICES = ("domain_P", "outer_P")
-"""Datasets of every policy that are stacks of ellipsoid shape matrices (positive definite)."""
+__all__ = [
+    "DESIGN_PLANT",
+    "load_policies",
+    "read_policy_set",
+    "read_verification",
+    "save_policies",
+    "write_policy_set",
+]
+
 _SAMPLE_DATASETS = (
     ("kind", "1", None),
     ("turns", "1", None),
@@ -79,28 +77,6 @@ def _write_robustness(out: ArtifactWriter, sweep: SweepResult) -> None:
         out.dataset(f"{group}/passed", np.array([r.passed for r in reports], dtype=np.int8), units="1")
         out.dataset(f"{group}/failures", np.array([r.failures for r in reports], dtype=np.int64), units="1")
         out.dataset(f"{group}/worst_margin", np.array([r.worst_margin for r in reports], dtype=float), units="1")
-
-
-def write_policy_set(out: ArtifactWriter, policies: PolicySet) -> None:
-    """Write a policy set (root attributes, ``trim_shape`` and ``/policies/<name>``) into an artifact."""
-    out.attrs(
-        domain_scale_m=policies.domain_scale_m,
-        goal_ratio=policies.goal_ratio,
-        outer_ratio=policies.outer_ratio,
-        outer_period_s=policies.outer_period_s,
-        palette_order=list(policies.names),
-    )
-    out.dataset("trim_shape", policies.trim_shape, units="1 (times 1/domain_scale_m^2)")
-    region = policies.switch_region
-    if region is not None:
-        out.attrs(
-            "switch_region", ratio=region.ratio, lean_rad=region.lean_rad, lean_rate_rad_s=region.lean_rate_rad_s
-        )
-    for policy in policies:
-        group = f"policies/{policy.name}"
-        out.attrs(group, primitive=policy.primitive, role=policy.role, duration_s=policy.duration_s)
-        for name, units, columns in _POLICY_DATASETS:
-            out.dataset(f"{group}/{name}", getattr(policy, name), units=units, columns=columns)
 
 
 def _largest(result: VerificationResult, name: str) -> float | None:
@@ -150,56 +126,6 @@ def _write_verification(out: ArtifactWriter, result: VerificationResult) -> None
         out.dataset(f"{group}/samples/initial_state", report.initial_state, units="SI", columns=FULL_COLUMNS)
         for name, units in _OUTCOME_DATASETS:
             out.dataset(f"{group}/samples/{name}", getattr(report.outcome, name), units=units)
-
-
-@fields.reader
-def read_policy_set(artifact: Artifact) -> PolicySet:
-    """The :class:`PolicySet` stored in an open ``policies`` or ``verified`` artifact."""
-    root = artifact.attrs("/")
-    names = list(root.get("palette_order") or artifact.members("policies"))
-    loaded = []
-    for name in names:
-        group = f"policies/{name}"
-        attrs = artifact.attrs(group)
-        try:
-            arrays = {key: artifact.read(f"{group}/{key}") for key, _, _ in _POLICY_DATASETS}
-            for key in _SHAPE_MATRICES:
-                fields.positive_definite(artifact.path, f"{group}/{key}", arrays[key])
-            loaded.append(
-                Policy(name=name, primitive=attrs["primitive"], role=attrs["role"], duration_s=attrs["duration_s"], **arrays)
-            )
-        except KeyError as exc:
-            raise ArtifactError(f"{artifact.path}: '{group}' has no attribute {exc}") from None
-        except ArtifactError:
-            raise
-        except ValueError as exc:
-            raise ArtifactError(f"{artifact.path}: '{group}': {exc}") from None
-    try:
-        return PolicySet(
-            policies=tuple(loaded),
-            domain_scale_m=float(artifact.attr("/", "domain_scale_m")),
-            trim_shape=fields.positive_definite(artifact.path, "trim_shape", artifact.read("trim_shape")),
-            goal_ratio=float(artifact.attr("/", "goal_ratio")),
-            outer_ratio=float(artifact.attr("/", "outer_ratio")),
-            outer_period_s=float(artifact.attr("/", "outer_period_s")),
-            switch_region=_read_switch_region(artifact),
-        )
-    except ArtifactError:
-        raise
-    except ValueError as exc:
-        raise ArtifactError(f"{artifact.path}: {exc}") from None
-
-
-def _read_switch_region(artifact: Artifact) -> SwitchRegion | None:
-    if "switch_region" not in artifact.members("/"):
-        return None
-    attrs = artifact.attrs("switch_region")
-    try:
-        return SwitchRegion(
-            ratio=float(attrs["ratio"]), lean_rad=float(attrs["lean_rad"]), lean_rate_rad_s=float(attrs["lean_rate_rad_s"])
-        )
-    except KeyError as exc:
-        raise ArtifactError(f"{artifact.path}: 'switch_region' has no attribute {exc}") from None
 
 
 @fields.reader
