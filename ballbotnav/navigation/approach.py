@@ -30,10 +30,10 @@ import math
 
 import numpy as np
 
-from ballbotnav.config import setting
 from ballbotnav.navigation.library import Library
 from ballbotnav.navigation.occupancy import OccupancyMap
 from ballbotnav.navigation.planning import PlanTree
+from ballbotnav.navigation.supervisor_config import ApproachConfig
 from ballbotnav.types import FloatArray, PositionState
 
 MIN_JERK_PEAK_SPEED = 1.875
@@ -44,34 +44,6 @@ REST_SPEED_TOL_M_S = 1e-9
 
 MIN_LEG_S = 1.0
 """Shortest leg of an approach move (s), however short the leg."""
-
-
-@dataclasses.dataclass(frozen=True)
-class ApproachConfig:
-    """Approach moves of the supervisor (the ``supervisor.approach`` config section)."""
-
-    enabled: bool = setting(
-        True, doc="move slowly to the nearest reaching rest node when no switch region holds the state"
-    )
-    speed_m_s: float = setting(0.1, unit="m/s", gt=0.0, le=0.5, doc="mean speed of an approach move")
-    max_distance_m: float = setting(6.0, unit="m", gt=0.0, doc="farthest target an approach move goes to")
-    settle_s: float = setting(3.0, unit="s", ge=0.0, doc="time after the move's end to reach the switch region")
-    candidates: int = setting(64, ge=1, le=1024, doc="nearest targets whose straight segments are checked")
-    max_start_speed_m_s: float = setting(
-        0.05, unit="m/s", gt=0.0, doc="start a move only when the robot is this slow (else balance until it is)"
-    )
-    max_start_lean_deg: float = setting(
-        1.0, unit="deg", gt=0.0, doc="start a move only when the body leans less than this (else balance until it does)"
-    )
-
-    def settled(self, state: PositionState, shape: FloatArray | None) -> bool:
-        """Whether the robot is at rest enough to start an approach move (speed, and lean when measured)."""
-        speed = float(np.hypot(*np.asarray(state, dtype=float)[2:4]))
-        if speed > self.max_start_speed_m_s:
-            return False
-        return shape is None or float(np.hypot(*np.asarray(shape, dtype=float)[:2])) <= math.radians(
-            self.max_start_lean_deg
-        )
 
 
 @dataclasses.dataclass(frozen=True, eq=False)

@@ -39,7 +39,7 @@ import dataclasses
 import math
 import time
 from functools import cached_property
-from typing import Literal
+from typing import TYPE_CHECKING, Literal
 
 import numpy as np
 
@@ -47,18 +47,14 @@ from ballbotnav.config import MAX_COVERAGE_SAMPLES, setting
 from ballbotnav.errors import ConfigError, MapError
 from ballbotnav.model.params import BallbotParams
 from ballbotnav.navigation.coverage import StartIndex, StartKinds, sample_region
-from ballbotnav.navigation.footprint import (
-    PHASE_DECIMALS,
-    CollisionDomain,
-    Footprints,
-    clear_templates,
-    free_run_lengths,
-)
 from ballbotnav.navigation.occupancy import OccupancyMap
 from ballbotnav.navigation.templates import TURNS, IntArray, PaletteTemplates, palette_grid_spacing
 from ballbotnav.policies.ellipsoid import Ellipsoid
 from ballbotnav.policies.policy import Policy, PolicySet
 from ballbotnav.types import FloatArray, ProgressCallback, no_progress
+
+if TYPE_CHECKING:
+    from ballbotnav.navigation.footprint import CollisionDomain, Footprints
 
 TASK = "instantiate"
 """Progress task name."""
@@ -340,6 +336,8 @@ class _Grid:
 
     @classmethod
     def build(cls, occupancy: OccupancyMap, pad: int) -> _Grid:
+        from ballbotnav.navigation.footprint import free_run_lengths
+
         blocked = np.pad(occupancy.occupied, pad, mode="constant", constant_values=True)
         return cls(occupancy=occupancy, free_run=free_run_lengths(blocked), pad=pad)
 
@@ -369,6 +367,8 @@ class _Grid:
 
     def anchors(self, index: IntArray, spacing: float) -> tuple[IntArray, FloatArray]:
         """Anchor cells (G, 2) ``[row, col]`` in the padded grid and phases (G, 2) ``[φx, φy]``."""
+        from ballbotnav.navigation.footprint import PHASE_DECIMALS
+
         res = self.occupancy.resolution_m
         u = (index * spacing - np.asarray(self.occupancy.origin_xy)) / res
         snapped = np.round(u)
@@ -384,6 +384,8 @@ class _Grid:
 
 def _test_points(grid: _Grid, footprints: Footprints, index: IntArray, spacing: float) -> tuple[IntArray, IntArray]:
     """All (grid index, template) pairs that are clear, for the given grid points."""
+    from ballbotnav.navigation.footprint import clear_templates
+
     anchors, phase = grid.anchors(index, spacing)
     keys, group = np.unique(phase, axis=0, return_inverse=True)
     group = group.reshape(-1)
@@ -441,6 +443,9 @@ def instantiate(
     ValueError
         If the grid spacing cannot be inferred from the palette.
     """
+    # The rasterised footprints: only instantiating needs them, not loading or planning on a library.
+    from ballbotnav.navigation.footprint import Footprints
+
     cfg = config or InstantiateConfig()
     report = progress or no_progress
     radius = cfg.footprint_radius_m

@@ -59,12 +59,12 @@ from typing import Literal, get_args
 import numpy as np
 from numpy.typing import ArrayLike
 
-from ballbotnav.config import MAX_DURATION_S, setting
-from ballbotnav.navigation.approach import Approach, ApproachConfig, ApproachMove
+from ballbotnav.navigation.approach import Approach, ApproachMove
 from ballbotnav.navigation.driver import DriverMode, RobotState
 from ballbotnav.navigation.library import Library
 from ballbotnav.navigation.planning import PlanTree
 from ballbotnav.navigation.planning_lookup import StartLookup
+from ballbotnav.navigation.supervisor_config import SupervisorConfig
 from ballbotnav.policies.policy import Policy
 from ballbotnav.types import FloatArray, PositionState
 
@@ -82,29 +82,6 @@ TIME_EPS_S = 1e-9
 
 NO_NODE = -1
 """Node id meaning "no policy" (balancing, idle or at the goal)."""
-
-
-@dataclasses.dataclass(frozen=True)
-class SupervisorConfig:
-    """Configuration of the hybrid supervisor (the ``supervisor`` config section)."""
-
-    resume_from_balancing: bool = setting(
-        True, doc="keep looking for a start domain while balancing and resume the task (false: balancing ends it)"
-    )
-    goal_wait_s: float = setting(
-        2.0, le=MAX_DURATION_S, unit="s", gt=0.0,
-        doc="after the timer ran out, wait this long for the goal domain before switching as on a domain exit",
-    )
-    schedule_window_s: float = setting(
-        0.05, unit="s", ge=0.0,
-        doc="a handover this soon after the timer ran out starts the next timer at the nominal end time",
-    )
-    switch_gate: Literal["region", "start_domain"] = setting(
-        "region",
-        doc="discrete switches only from states in the verified switch region (position and shape), or "
-        "from anywhere in the start domain ('start_domain': the position alone, unverified for the shape)",
-    )
-    approach: ApproachConfig = setting(ApproachConfig(), doc="approach moves when no switch region holds the state")
 
 
 class Status(enum.Enum):
