@@ -8,7 +8,7 @@ from typing import Annotated, Literal
 
 import typer
 
-from ballbotnav.cli.common import ConfigOption, JsonOption, check_artifact_output, config_from, emit, output_option
+from ballbotnav.cli.common import ConfigOption, JsonOption, check_artifact_output, emit, output_option
 from ballbotnav.errors import GoalError
 
 
@@ -37,9 +37,9 @@ def plan_command(
     from ballbotnav.artifacts.tree_io import save_tree
     from ballbotnav.config import override
     from ballbotnav.stages import plan as plan_stage
-    from ballbotnav.stages.settings import sections_yaml
+    from ballbotnav.stages.sections import load_sections, sections_yaml
 
-    settings = config_from(config)
+    settings = load_sections(plan_stage.PlanSettings, config)  # its sections alone: not every stage's code
     if criterion is not None:
         settings = override(settings, "plan.criterion", criterion, source="--criterion")
     if goal is not None:

@@ -3,22 +3,42 @@
 from __future__ import annotations
 
 import dataclasses
+from typing import TYPE_CHECKING
 
 import numpy as np
 
+from ballbotnav.config import setting
 from ballbotnav.errors import GoalError
-from ballbotnav.navigation.graph import PolicyGraph
-from ballbotnav.navigation.library import Library
-from ballbotnav.navigation.occupancy import OccupancyMap
-from ballbotnav.navigation.approach import Approach
-from ballbotnav.navigation.planning import PlanPath, Planner, PlanTree
-from ballbotnav.navigation.reach import ReachReport, estimate_reach
-from ballbotnav.stages.execute import approach_map
-from ballbotnav.stages.settings import Config
+from ballbotnav.model.params import BallbotParams
+from ballbotnav.navigation.library import InstantiateConfig
+from ballbotnav.navigation.planning import PlanConfig, Planner, PlanPath, PlanTree
+from ballbotnav.navigation.supervisor_config import SupervisorConfig
 from ballbotnav.types import FloatArray
+
+if TYPE_CHECKING:
+    from ballbotnav.navigation.graph import PolicyGraph
+    from ballbotnav.navigation.library import Library
+    from ballbotnav.navigation.occupancy import OccupancyMap
+    from ballbotnav.navigation.reach import ReachReport
+    from ballbotnav.stages.settings import Config
 
 SECTIONS = ("plan", "supervisor")
 """Config sections recorded in a tree (the reach estimate also uses ``supervisor.approach``)."""
+
+
+@dataclasses.dataclass(frozen=True)
+class PlanSettings:
+    """The sections of :class:`~ballbotnav.stages.settings.Config` that ``plan`` reads.
+
+    Loaded by :func:`~ballbotnav.stages.sections.load_sections`, so that
+    ``ballbotnav plan`` does not import the other stages to build their
+    defaults. The fields are named, typed and defaulted as in ``Config``.
+    """
+
+    model: BallbotParams = setting(BallbotParams(), doc="physical parameters and limits of the robot")
+    instantiate: InstantiateConfig = setting(InstantiateConfig(), doc="instantiate: the library over a map")
+    plan: PlanConfig = setting(PlanConfig(), doc="plan: the criterion and the goal")
+    supervisor: SupervisorConfig = setting(SupervisorConfig(), doc="the hybrid supervisor")
 
 
 def parse_state(text: str, what: str) -> FloatArray:
@@ -48,7 +68,9 @@ def _is_number(text: str) -> bool:
     return True
 
 
-def planner(config: Config, library: Library, graph: PolicyGraph, occupancy: OccupancyMap | None) -> Planner:
+def planner(
+    config: Config | PlanSettings, library: Library, graph: PolicyGraph, occupancy: OccupancyMap | None
+) -> Planner:
     """A planner for the configured criterion on a library, its graph and its map."""
     plan = config.plan
     if plan.footprint_radius_m is None:
@@ -56,11 +78,16 @@ def planner(config: Config, library: Library, graph: PolicyGraph, occupancy: Occ
     return Planner.from_config(library, graph, plan, occupancy)
 
 
-def reach(config: Config, planner_: Planner, tree: PlanTree) -> ReachReport | None:
+def reach(config: Config | PlanSettings, planner_: Planner, tree: PlanTree) -> ReachReport | None:
     """The reach of ``tree`` on the planner's map (None without a map, an A* tree, or 0 samples)."""
     occupancy = planner_.occupancy
     if occupancy is None or config.plan.reach.samples == 0:
         return None
+    # The supervisor's modules: only the estimate needs them.
+    from ballbotnav.navigation.approach import Approach
+    from ballbotnav.navigation.reach import estimate_reach
+    from ballbotnav.stages.execute import approach_map
+
     inflated = approach_map(config, occupancy)  # the map the runs' approach moves use
     approach = Approach(planner_.library, inflated, config.supervisor.approach)
     return estimate_reach(planner_.library, tree, inflated, config.plan.reach, approach=approach)

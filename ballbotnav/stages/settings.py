@@ -11,7 +11,7 @@ from __future__ import annotations
 import dataclasses
 from pathlib import Path
 
-from ballbotnav.config import describe_fields, dump_yaml, parse_section, read_yaml, setting, setting_info, to_plain
+from ballbotnav.config import describe_fields, dump_yaml, parse_section, read_yaml, setting, setting_info
 from ballbotnav.control.balancing import BalancingConfig
 from ballbotnav.drivers.emulator import EmulatorConfig
 from ballbotnav.drivers.serial_driver import SerialDriverConfig
@@ -28,6 +28,7 @@ from ballbotnav.errors import ConfigError
 from ballbotnav.primitives.palette import PaletteConfig
 from ballbotnav.safe_yaml import YamlProblem, load_yaml
 from ballbotnav.stages.scenario import DemoConfig
+from ballbotnav.stages.sections import sections_yaml  # noqa: F401  (re-exported: the stages record sections)
 
 DEFAULTS_SOURCE = "<built-in defaults>"
 
@@ -65,11 +66,6 @@ def load_config(path: str | Path | None) -> Config:
     if path is None:
         return Config()
     return parse_section(Config, read_yaml(path), source=str(path))
-
-
-def sections_yaml(config: Config, *sections: str) -> str:
-    """YAML text of the named sections, as recorded in a stage's artifact."""
-    return dump_yaml({name: to_plain(getattr(config, name)) for name in sections})
 
 
 def sections_from_yaml(text: str, source: str) -> Config:
