@@ -66,10 +66,20 @@ def root(
     """Plan and control graceful motion for a ballbot: design → verify → tile → plan → run."""
 
 
-def _register_commands() -> None:
+def _register_commands(args: list[str] | None = None) -> None:
+    """Register the subcommand that ``args`` run, or every subcommand (None, or no known name)."""
     from ballbotnav.cli import commands
 
-    commands.register(app)
+    commands.register(app, only=None if args is None else _command_name(args, commands.NAMES))
+
+
+def _command_name(args: list[str], names: tuple[str, ...]) -> str | None:
+    """The subcommand ``args`` run when only ``--verbose`` precedes it (else None: root help, a typo)."""
+    for arg in _options_part(args):
+        if arg in _VERBOSE_FLAGS:
+            continue
+        return arg if arg in names else None
+    return None
 
 
 def _wants_verbose(args: list[str]) -> bool:
@@ -134,7 +144,7 @@ def main(argv: list[str] | None = None) -> None:
             if _wants_version(args):  # eager, as the root option is: no command needs to be built
                 typer.echo(_version_line())
                 sys.exit(0)
-            _register_commands()
+            _register_commands(args)
             code = _run(args, verbose, interrupted)
         except Interrupted as exc:
             code = report_interrupt(exc.signum)
