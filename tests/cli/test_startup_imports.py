@@ -2,7 +2,9 @@
 
 Each check runs a fresh interpreter, so that modules imported by other tests
 in this process do not count. Speed itself is measured by
-``ballbotnav bench --suite startup``.
+``ballbotnav bench --suite startup``. ``plan`` (the tree alone) imports what
+it reads and plans with, and none of CasADi, plotting, the other stages or
+the configuration of every stage.
 """
 
 from __future__ import annotations
@@ -18,6 +20,26 @@ import pytest
 HEAVY = ("casadi", "matplotlib", "scipy", "numpy", "h5py", "networkx", "rich", "yaml", "PIL")
 """Modules that cost tens to hundreds of milliseconds to import."""
 
+NOT_FOR_PLAN = (
+    "casadi",
+    "matplotlib",
+    "networkx",
+    "rich",
+    "PIL",
+    "ballbotnav.primitives",
+    "ballbotnav.policies.synthesis",
+    "ballbotnav.policies.verification",
+    "ballbotnav.control.tracking",
+    "ballbotnav.artifacts.policies_io",
+    "ballbotnav.navigation.supervisor",
+    "ballbotnav.drivers",
+    "ballbotnav.stages.execute",
+    "ballbotnav.stages.settings",
+    "ballbotnav.cli.execute",
+)
+"""Modules ``plan`` without the reach estimate has no use for: the design, verification and run stages,
+the configuration of every stage (:mod:`ballbotnav.stages.settings`) and the other commands."""
+
 SOURCE_ROOT = Path(__file__).resolve().parents[2]
 
 PROBE = """
@@ -27,9 +49,9 @@ print(json.dumps(sorted(name for name in {heavy!r} if name in sys.modules)))
 """
 
 
-def _heavy_modules_after(statement: str) -> list[str]:
+def _heavy_modules_after(statement: str, heavy: tuple[str, ...] = HEAVY) -> list[str]:
     env = {**os.environ, "PYTHONPATH": os.pathsep.join([str(SOURCE_ROOT), os.environ.get("PYTHONPATH", "")])}
-    code = PROBE.format(statement=statement, heavy=HEAVY)
+    code = PROBE.format(statement=statement, heavy=heavy)
     done = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, env=env, check=True)
     return json.loads(done.stdout.strip().splitlines()[-1])
 
@@ -59,6 +81,48 @@ def test_version_and_help_run_without_heavy_imports() -> None:
         "        main(args)"
     )
     assert _heavy_modules_after(statement) == []
+
+
+@pytest.mark.parametrize(
+    "statement",
+    [
+        "import ballbotnav.cli.plan, ballbotnav.stages.plan, ballbotnav.stages.sections\n"
+        "import ballbotnav.artifacts.library_io, ballbotnav.artifacts.tree_io, ballbotnav.navigation.planning",
+        "import ballbotnav.stages.plan as p, ballbotnav.stages.sections as s; s.load_sections(p.PlanSettings, None)",
+    ],
+)
+def test_the_modules_plan_uses_import_none_of_the_other_stages(statement: str) -> None:
+    assert _heavy_modules_after(statement, NOT_FOR_PLAN) == []
+
+
+def test_the_probe_sees_the_other_stages() -> None:
+    assert _heavy_modules_after("import ballbotnav.stages.settings", NOT_FOR_PLAN) != []
+
+
+def test_plan_runs_without_the_other_stages(small_library: tuple[Path, Path], tmp_path: Path) -> None:
+    _, graph = small_library
+    output = tmp_path / "tree.h5"
+    args = ["plan", str(graph), "--goal", "2,2", "--no-reach", "-o", str(output)]
+    statement = (
+        "import contextlib, io\n"
+        "from ballbotnav.cli.app import main\n"
+        "with contextlib.redirect_stdout(io.StringIO()):\n"
+        "    try:\n"
+        f"        main({args!r})\n"
+        "    except SystemExit as exc:\n"
+        "        assert exc.code in (0, None), exc.code"
+    )
+    assert _heavy_modules_after(statement, NOT_FOR_PLAN) == []
+    assert output.is_file()
+
+
+def test_a_command_after_another_in_one_process_sees_every_command(run_cli) -> None:
+    """``plan`` registers itself alone; the root help after it still lists every command, in pipeline order."""
+    from ballbotnav.cli.commands import NAMES
+
+    assert run_cli("plan", "--help").code == 0
+    listed = run_cli("--help").stdout.split("Commands:", 1)[1].splitlines()
+    assert tuple(line.split()[0] for line in listed if line.strip()) == NAMES
 
 
 @pytest.mark.parametrize("args", [("--version",), ("-v", "--version"), ("--version", "plan")])
