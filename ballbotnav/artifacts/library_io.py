@@ -18,7 +18,7 @@ from ballbotnav.artifacts.policy_set_io import read_policy_set, write_policy_set
 from ballbotnav.artifacts.store import Artifact, InputRecord, open_artifact, write_artifact
 from ballbotnav.artifacts.validate import refuse_output, require_fresh_inputs, upstream_path
 from ballbotnav.errors import ArtifactError
-from ballbotnav.navigation.graph import PolicyGraph
+from ballbotnav.navigation.policy_graph import PolicyGraph
 from ballbotnav.navigation.library import IterationReport, Library
 from ballbotnav.navigation.occupancy import OccupancyMap
 from ballbotnav.types import POSITION_COLUMNS

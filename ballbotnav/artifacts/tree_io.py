@@ -12,7 +12,7 @@ from ballbotnav.artifacts.store import Artifact, InputRecord, open_artifact, wri
 from ballbotnav.artifacts.library_io import PlanningInputs, load_graph_and_library
 from ballbotnav.artifacts.validate import refuse_output, require_fresh_inputs, upstream_path
 from ballbotnav.errors import ArtifactError
-from ballbotnav.navigation.graph import PolicyGraph
+from ballbotnav.navigation.policy_graph import PolicyGraph
 from ballbotnav.navigation.planning import PlanTree
 from ballbotnav.types import POSITION_COLUMNS
 

@@ -44,7 +44,6 @@ from scipy.sparse.csgraph import dijkstra
 from ballbotnav.config import setting
 from ballbotnav.errors import GoalError
 from ballbotnav.model.params import BallbotParams
-from ballbotnav.navigation.graph import PolicyGraph
 from ballbotnav.navigation.library import Library
 from ballbotnav.navigation.occupancy import OccupancyMap
 from ballbotnav.navigation.planning_astar import (
@@ -55,6 +54,7 @@ from ballbotnav.navigation.planning_astar import (
     heuristic_speed,
 )
 from ballbotnav.navigation.planning_lookup import StartLookup
+from ballbotnav.navigation.policy_graph import PolicyGraph
 from ballbotnav.navigation.templates import IntArray
 from ballbotnav.safe_yaml import short_repr
 from ballbotnav.types import FloatArray, PositionState

@@ -45,8 +45,8 @@ import numpy as np
 import scipy.sparse
 from scipy.sparse.csgraph import dijkstra
 
-from ballbotnav.navigation.graph import PolicyGraph
 from ballbotnav.navigation.library import Library
+from ballbotnav.navigation.policy_graph import PolicyGraph
 from ballbotnav.navigation.templates import IntArray
 from ballbotnav.types import FloatArray
 

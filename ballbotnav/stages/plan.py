@@ -16,9 +16,9 @@ from ballbotnav.navigation.supervisor_config import SupervisorConfig
 from ballbotnav.types import FloatArray
 
 if TYPE_CHECKING:
-    from ballbotnav.navigation.graph import PolicyGraph
     from ballbotnav.navigation.library import Library
     from ballbotnav.navigation.occupancy import OccupancyMap
+    from ballbotnav.navigation.policy_graph import PolicyGraph
     from ballbotnav.navigation.reach import ReachReport
     from ballbotnav.stages.settings import Config
 
