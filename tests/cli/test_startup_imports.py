@@ -31,14 +31,17 @@ NOT_FOR_PLAN = (
     "ballbotnav.policies.verification",
     "ballbotnav.control.tracking",
     "ballbotnav.artifacts.policies_io",
+    "ballbotnav.navigation.footprint",
+    "ballbotnav.navigation.graph",
     "ballbotnav.navigation.supervisor",
     "ballbotnav.drivers",
     "ballbotnav.stages.execute",
     "ballbotnav.stages.settings",
     "ballbotnav.cli.execute",
 )
-"""Modules ``plan`` without the reach estimate has no use for: the design, verification and run stages,
-the configuration of every stage (:mod:`ballbotnav.stages.settings`) and the other commands."""
+"""Modules ``plan`` without the reach estimate has no use for: the design, verification, instantiation,
+graph and run stages, the configuration of every stage (:mod:`ballbotnav.stages.settings`) and the
+other commands."""
 
 SOURCE_ROOT = Path(__file__).resolve().parents[2]
 
