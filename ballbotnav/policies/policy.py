@@ -29,16 +29,18 @@ from __future__ import annotations
 
 import dataclasses
 from collections.abc import Sequence
-from typing import ClassVar, Literal
+from typing import TYPE_CHECKING, ClassVar, Literal
 
 import numpy as np
 from numpy.typing import ArrayLike
 
 from ballbotnav.control.turns import lean_quarter_turn
-from ballbotnav.policies.composition import JunctionData
 from ballbotnav.policies.ellipsoid import Ellipsoid
 from ballbotnav.policies.trim_domain import quarter_turn
 from ballbotnav.types import FloatArray, NamedCollection
+
+if TYPE_CHECKING:
+    from ballbotnav.policies.composition import JunctionData
 
 Role = Literal["trim", "maneuver"]
 
@@ -278,6 +280,9 @@ class Policy:
     # ------------------------------------------------------------------ composition
     def junction_data(self) -> JunctionData:
         """What this policy contributes to the (gracefully) prepares tests."""
+        # The composition tests' module: loading and placing policies does not need it.
+        from ballbotnav.policies.composition import JunctionData
+
         return JunctionData(
             start_state=self.center[0],
             end_state=self.center[-1],

@@ -27,6 +27,7 @@ NOT_FOR_PLAN = (
     "rich",
     "PIL",
     "ballbotnav.primitives",
+    "ballbotnav.policies.composition",
     "ballbotnav.policies.synthesis",
     "ballbotnav.policies.verification",
     "ballbotnav.control.tracking",
