@@ -90,8 +90,10 @@ def test_version_and_help_run_without_heavy_imports() -> None:
 @pytest.mark.parametrize(
     "statement",
     [
-        "import ballbotnav.cli.plan, ballbotnav.stages.plan, ballbotnav.stages.sections\n"
-        "import ballbotnav.artifacts.library_io, ballbotnav.artifacts.tree_io, ballbotnav.navigation.planning",
+        (
+            "import ballbotnav.cli.plan, ballbotnav.stages.plan, ballbotnav.stages.sections\n"
+            "import ballbotnav.artifacts.library_io, ballbotnav.artifacts.tree_io, ballbotnav.navigation.planning"
+        ),
         "import ballbotnav.stages.plan as p, ballbotnav.stages.sections as s; s.load_sections(p.PlanSettings, None)",
     ],
 )

@@ -15,11 +15,16 @@ from ballbotnav.stages.settings import Config, load_config
 
 def test_plan_settings_are_sections_of_config_with_their_types_and_defaults() -> None:
     whole = {field.name: field for field in dataclasses.fields(Config)}
-    hints, whole_hints = typing.get_type_hints(plan_stage.PlanSettings), typing.get_type_hints(Config)
+    hints, whole_hints = (
+        typing.get_type_hints(plan_stage.PlanSettings),
+        typing.get_type_hints(Config),
+    )
     for field in dataclasses.fields(plan_stage.PlanSettings):
         assert field.name in whole
         assert hints[field.name] is whole_hints[field.name]
-        assert getattr(plan_stage.PlanSettings(), field.name) == getattr(Config(), field.name)
+        assert getattr(plan_stage.PlanSettings(), field.name) == getattr(
+            Config(), field.name
+        )
         assert field.metadata == whole[field.name].metadata
 
 
@@ -34,13 +39,19 @@ def test_without_a_file_the_sections_are_the_defaults() -> None:
 
 def test_a_file_gives_the_sections_load_config_gives(tmp_path) -> None:
     path = tmp_path / "c.yaml"
-    path.write_text("plan: {criterion: distance, goal: [1, 2]}\nsupervisor: {goal_wait_s: 3}\nverification: {workers: 1}\n")
+    path.write_text(
+        "plan: {criterion: distance, goal: [1, 2]}\nsupervisor: {goal_wait_s: 3}\nverification: {workers: 1}\n"
+    )
     sections = load_sections(plan_stage.PlanSettings, path)
     whole = load_config(path)
     for field in dataclasses.fields(sections):
         assert getattr(sections, field.name) == getattr(whole, field.name)
-    assert sections.plan.criterion == "distance" and sections.supervisor.goal_wait_s == 3.0
-    assert sections_yaml(sections, *plan_stage.SECTIONS) == sections_yaml(whole, *plan_stage.SECTIONS)
+    assert (
+        sections.plan.criterion == "distance" and sections.supervisor.goal_wait_s == 3.0
+    )
+    assert sections_yaml(sections, *plan_stage.SECTIONS) == sections_yaml(
+        whole, *plan_stage.SECTIONS
+    )
 
 
 @pytest.mark.parametrize(
@@ -52,7 +63,9 @@ def test_a_file_gives_the_sections_load_config_gives(tmp_path) -> None:
         "primitives: [1, 2]\n",
     ],
 )
-def test_a_bad_file_is_refused_with_the_message_of_load_config(tmp_path, text: str) -> None:
+def test_a_bad_file_is_refused_with_the_message_of_load_config(
+    tmp_path, text: str
+) -> None:
     path = tmp_path / "bad.yaml"
     path.write_text(text)
     with pytest.raises(ConfigError) as whole:
