@@ -38,7 +38,8 @@ from ballbotnav.drivers.sim import SimDriver
 from ballbotnav.model.params import BallbotParams
 from ballbotnav.navigation.execution import execute
 from ballbotnav.navigation.graph import build_graph
-from ballbotnav.navigation.library import InstantiateConfig, instantiate
+from ballbotnav.navigation.instantiation import instantiate
+from ballbotnav.navigation.library import InstantiateConfig
 from ballbotnav.navigation.maps import load_map
 from ballbotnav.navigation.planning import Planner
 from ballbotnav.navigation.supervisor import Supervisor

@@ -43,7 +43,8 @@ from ballbotnav.navigation.approach import Approach
 from ballbotnav.navigation.coverage import sample_region
 from ballbotnav.navigation.execution import execute
 from ballbotnav.navigation.graph import build_graph
-from ballbotnav.navigation.library import InstantiateConfig, instantiate
+from ballbotnav.navigation.instantiation import instantiate
+from ballbotnav.navigation.library import InstantiateConfig
 from ballbotnav.navigation.maps import load_map
 from ballbotnav.navigation.planning import Planner, ReachConfig
 from ballbotnav.navigation.reach import estimate_reach

@@ -8,7 +8,8 @@ from pathlib import Path
 
 from ballbotnav.errors import ConfigError, MapError
 from ballbotnav.navigation.graph import PolicyGraph, build_graph
-from ballbotnav.navigation.library import Library, instantiate
+from ballbotnav.navigation.instantiation import instantiate
+from ballbotnav.navigation.library import Library
 from ballbotnav.navigation.maps import YAML_SUFFIXES, load_map, read_map_metadata
 from ballbotnav.navigation.occupancy import OccupancyMap
 from ballbotnav.navigation.scales import ScaledPalette

@@ -6,7 +6,8 @@ import numpy as np
 import pytest
 
 from ballbotnav.navigation.coverage import StartIndex, StartKinds, coverage_fraction, sample_region
-from ballbotnav.navigation.library import InstantiateConfig, Library, instantiate
+from ballbotnav.navigation.instantiation import instantiate
+from ballbotnav.navigation.library import InstantiateConfig, Library
 from ballbotnav.navigation.occupancy import OccupancyMap
 from ballbotnav.navigation.templates import PaletteTemplates
 from ballbotnav.policies.policy import Policy, PolicySet

@@ -17,7 +17,8 @@ import pytest
 
 from ballbotnav.navigation import graph as graph_module
 from ballbotnav.navigation.graph import GraphConfig, PolicyGraph, build_graph, to_networkx, write_graphml
-from ballbotnav.navigation.library import InstantiateConfig, Library, instantiate
+from ballbotnav.navigation.instantiation import instantiate
+from ballbotnav.navigation.library import InstantiateConfig, Library
 from ballbotnav.navigation.occupancy import OccupancyMap
 from ballbotnav.policies.composition import JunctionArrays, JunctionTolerance, gracefully_prepares, prepares_pairs
 from ballbotnav.policies.policy import Policy, PolicySet

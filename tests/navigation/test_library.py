@@ -18,7 +18,8 @@ import pytest
 from ballbotnav.config import parse_section
 from ballbotnav.errors import ConfigError, MapError
 from ballbotnav.navigation.footprint import Footprints, rasterise, swept_shadows
-from ballbotnav.navigation.library import InstantiateConfig, Library, heading_to_turns, instantiate
+from ballbotnav.navigation.instantiation import instantiate
+from ballbotnav.navigation.library import InstantiateConfig, Library, heading_to_turns
 from ballbotnav.navigation.occupancy import OccupancyMap
 from ballbotnav.navigation.templates import PaletteTemplates, palette_grid_spacing
 from ballbotnav.policies.policy import Policy, PolicySet, turn_shapes

@@ -17,7 +17,8 @@ import pytest
 from ballbotnav.control.balancing import BalancingConfig
 from ballbotnav.model.params import BallbotParams
 from ballbotnav.navigation.graph import build_graph
-from ballbotnav.navigation.library import InstantiateConfig, Library, instantiate
+from ballbotnav.navigation.instantiation import instantiate
+from ballbotnav.navigation.library import InstantiateConfig, Library
 from ballbotnav.navigation.maps import load_map
 from ballbotnav.navigation.occupancy import OccupancyMap
 from ballbotnav.policies.composition import gracefully_prepares

@@ -8,7 +8,8 @@ import pytest
 from ballbotnav.artifacts.library_io import load_library, save_library
 from ballbotnav.navigation.coverage import sample_region
 from ballbotnav.navigation.graph import build_graph
-from ballbotnav.navigation.library import InstantiateConfig, Library, instantiate
+from ballbotnav.navigation.instantiation import instantiate
+from ballbotnav.navigation.library import InstantiateConfig, Library
 from ballbotnav.navigation.occupancy import OccupancyMap
 from ballbotnav.navigation.scales import ScaledPalette, distinct_rungs, scaled_name
 from ballbotnav.navigation.templates import TURNS

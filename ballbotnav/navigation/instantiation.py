@@ -1,0 +1,310 @@
+"""The ``instantiate`` algorithm: which (grid point, template) pairs of a palette are clear on a map.
+
+:func:`instantiate` builds a :class:`~ballbotnav.navigation.library.Library`;
+the module docstring of :mod:`~ballbotnav.navigation.library` describes the
+collision domain, the vectorised template test and the coverage refinement,
+and :class:`_Rungs` how a palette at several scales is tested.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+import time
+from typing import TYPE_CHECKING
+
+import numpy as np
+
+from ballbotnav.errors import ConfigError, MapError
+from ballbotnav.model.params import BallbotParams
+from ballbotnav.navigation.coverage import StartIndex, StartKinds, lattice_keys, sample_region
+from ballbotnav.navigation.library import (
+    MAX_GRID_POINTS,
+    TASK,
+    InstantiateConfig,
+    IterationReport,
+    Library,
+)
+from ballbotnav.navigation.occupancy import OccupancyMap
+from ballbotnav.navigation.scales import ScaledPalette
+from ballbotnav.navigation.templates import TURNS, IntArray, PaletteTemplates, palette_grid_spacing
+from ballbotnav.policies.policy import PolicySet
+from ballbotnav.types import FloatArray, ProgressCallback, no_progress
+
+if TYPE_CHECKING:
+    from ballbotnav.navigation.footprint import CollisionDomain, Footprints
+
+_SNAP_CELLS = 1e-9
+"""Grid points this close (in cells) to a cell corner are taken to sit on it."""
+
+
+@dataclasses.dataclass(frozen=True, eq=False)
+class _Grid:
+    """The inflated map prepared for template tests: padded free-run table and anchors."""
+
+    occupancy: OccupancyMap
+    free_run: np.ndarray
+    pad: int
+
+    @classmethod
+    def build(cls, occupancy: OccupancyMap, pad: int) -> _Grid:
+        from ballbotnav.navigation.footprint import free_run_lengths
+
+        blocked = np.pad(occupancy.occupied, pad, mode="constant", constant_values=True)
+        return cls(occupancy=occupancy, free_run=free_run_lengths(blocked), pad=pad)
+
+    def points(self, spacing: float, level: int) -> IntArray:
+        """(G, 2) grid indices of this spacing whose point lies in a free map cell.
+
+        ``level`` > 0 keeps only the points that are not on the grid of
+        spacing ``2 h`` (the new points of a refinement).
+        """
+        x0, x1, y0, y1 = self.occupancy.extent
+        first_x, last_x = math.ceil(x0 / spacing - 1e-9), math.floor(x1 / spacing + 1e-9)
+        first_y, last_y = math.ceil(y0 / spacing - 1e-9), math.floor(y1 / spacing + 1e-9)
+        count = max(last_x - first_x + 1, 0) * max(last_y - first_y + 1, 0)
+        if count > MAX_GRID_POINTS:
+            raise ConfigError(
+                f"instantiate: a grid of spacing {spacing:g} m over the map has {count} points, more than "
+                f"{MAX_GRID_POINTS}; use a coarser instantiate.grid_spacing_m or fewer max_iterations"
+            )
+        ix = np.arange(first_x, last_x + 1, dtype=np.int64)
+        iy = np.arange(first_y, last_y + 1, dtype=np.int64)
+        gx, gy = np.meshgrid(ix, iy, indexing="xy")
+        index = np.stack([gx.ravel(), gy.ravel()], axis=1)
+        if level > 0:
+            index = index[(index[:, 0] % 2 == 1) | (index[:, 1] % 2 == 1)]
+        free = self.occupancy.is_free(index * spacing)
+        return index[free]
+
+    def anchors(self, index: IntArray, spacing: float) -> tuple[IntArray, FloatArray]:
+        """Anchor cells (G, 2) ``[row, col]`` in the padded grid and phases (G, 2) ``[φx, φy]``."""
+        from ballbotnav.navigation.footprint import PHASE_DECIMALS
+
+        res = self.occupancy.resolution_m
+        u = (index * spacing - np.asarray(self.occupancy.origin_xy)) / res
+        snapped = np.round(u)
+        u = np.where(np.abs(u - snapped) <= _SNAP_CELLS, snapped, u)
+        cell = np.floor(u)
+        phase = np.round(u - cell, PHASE_DECIMALS)
+        wrap = phase >= 1.0
+        cell[wrap] += 1.0
+        phase[wrap] = 0.0
+        anchors = cell[:, ::-1].astype(np.int64) + self.pad
+        return anchors, phase
+
+
+def _test_points(grid: _Grid, footprints: Footprints, index: IntArray, spacing: float) -> tuple[IntArray, IntArray]:
+    """All (grid index, template) pairs that are clear, for the given grid points."""
+    from ballbotnav.navigation.footprint import clear_templates
+
+    anchors, phase = grid.anchors(index, spacing)
+    keys, group = np.unique(phase, axis=0, return_inverse=True)
+    group = group.reshape(-1)
+    all_runs = footprints.runs_many(grid.occupancy.resolution_m, [(float(x), float(y)) for x, y in keys])
+    found_points, found_templates = [], []
+    for g, runs in enumerate(all_runs):
+        members = np.flatnonzero(group == g)
+        clear = clear_templates(grid.free_run, anchors[members], runs)
+        point, slot = np.nonzero(clear)
+        found_points.append(index[members[point]])
+        found_templates.append(runs.template_ids[slot])
+    if not found_points:
+        return np.zeros((0, 2), dtype=np.int64), np.zeros(0, dtype=np.int64)
+    return np.concatenate(found_points), np.concatenate(found_templates)
+
+
+@dataclasses.dataclass(eq=False)
+class _Rungs:
+    """The template tests of a palette at one or several scales, smallest scale first.
+
+    At several scales (a :class:`~ballbotnav.navigation.scales.ScaledPalette`)
+    every trim domain has the same shape up to its scale, so a policy's swept
+    ``D'(t)`` at one rung lies inside its sweep at the next larger rung: an
+    instance can only be clear where the same template one rung smaller is.
+    The rungs are therefore tested from the smallest up, each only at the
+    (grid point, template) pairs that were clear one rung below, and each
+    larger rung rasterises only those templates. A pair is kept at a rung only
+    if it is clear there *and* at every smaller rung (which the nesting makes
+    the same set; the intersection keeps it so if rasterising rounds
+    differently at two scales).
+    """
+
+    templates: PaletteTemplates
+    smallest: Footprints
+    larger: list[PolicySet]
+    larger_templates: list[PaletteTemplates]
+    template_offset: list[int]
+    largest_factor: float
+    domain: CollisionDomain
+
+    @classmethod
+    def single(cls, footprints: Footprints) -> _Rungs:
+        return cls(footprints.templates, footprints, [], [], [0], 1.0, footprints.domain)
+
+    @classmethod
+    def of(cls, scales: ScaledPalette, domain: CollisionDomain) -> _Rungs:
+        from ballbotnav.navigation.footprint import Footprints
+
+        block = len(scales.base)
+        order = list(reversed(range(scales.rungs)))  # smallest rung first; rung r is policies r P .. (r + 1) P - 1
+        sets = [scales.policies.subset(scales.policies.names[r * block : (r + 1) * block]) for r in order]
+        factors = [rung / scales.base.domain_scale_m for rung in scales.scales_m]
+        everything = PaletteTemplates.from_policies(scales.base).at_scales(factors, scales.policies.names)
+        templates = [everything.block(r * block, block) for r in order]
+        return cls(
+            templates=everything,
+            smallest=Footprints(sets[0], domain, templates=templates[0]),
+            larger=sets[1:],
+            larger_templates=templates[1:],
+            template_offset=[r * block * TURNS for r in order],
+            largest_factor=scales.scales_m[0] / scales.scales_m[-1],
+            domain=domain,
+        )
+
+    def reach_cells(self, resolution_m: float) -> int:
+        """Bound (cells) on the offsets of any swept cell of any rung (the smallest's, scaled up, plus slack)."""
+        return int(math.ceil(self.largest_factor * self.smallest.reach_cells(resolution_m))) + 2
+
+    def test(self, grid: _Grid, points: IntArray, spacing: float) -> tuple[IntArray, IntArray, int]:
+        """Clear (grid index, template id) pairs at ``points`` over every rung, and the pairs tested."""
+        from ballbotnav.navigation.footprint import Footprints
+
+        found, found_template = _test_points(grid, self.smallest, points, spacing)
+        tested = int(points.shape[0]) * self.smallest.shadows.slots
+        lattice_parts, template_parts = [found], [found_template + self.template_offset[0]]
+        for rung, (policies, templates) in enumerate(zip(self.larger, self.larger_templates), start=1):
+            if found_template.size == 0:
+                break
+            footprints = Footprints(policies, self.domain, templates=templates, include=np.unique(found_template))
+            candidates = np.unique(found, axis=0)
+            clear, clear_template = _test_points(grid, footprints, candidates, spacing)
+            tested += int(candidates.shape[0]) * footprints.shadows.slots
+            if footprints.reach_cells(grid.occupancy.resolution_m) + 2 > grid.pad:
+                raise RuntimeError("instantiate: a larger rung sweeps beyond the padding of the map grid")
+            keep = np.isin(lattice_keys(clear_template, clear), lattice_keys(found_template, found))
+            found, found_template = clear[keep].reshape(-1, 2), clear_template[keep]
+            lattice_parts.append(found)
+            template_parts.append(found_template + self.template_offset[rung])
+        return np.concatenate(lattice_parts), np.concatenate(template_parts), tested
+
+
+def instantiate(
+    policies: PolicySet | ScaledPalette,
+    occupancy: OccupancyMap,
+    config: InstantiateConfig | None = None,
+    params: BallbotParams | None = None,
+    *,
+    footprints: Footprints | None = None,
+    progress: ProgressCallback | None = None,
+) -> Library:
+    """Stage function of ``instantiate``: the library of a palette on a map.
+
+    Parameters
+    ----------
+    policies
+        The (verified) palette, or the palette at several scales
+        (:class:`~ballbotnav.navigation.scales.ScaledPalette`: every policy at
+        every rung is tiled like a policy of its own).
+    occupancy
+        The map. It is inflated here by the footprint radius, less whatever
+        inflation it already carries (``occupancy.inflation_radius_m``).
+    config
+        Grid, coverage and collision settings (defaults if None).
+    params
+        Model parameters, for the default footprint radius.
+    footprints
+        Rasterised footprints to reuse (see :class:`~ballbotnav.navigation.footprint.Footprints`);
+        ignored unless made from ``policies`` with ``config.collision_domain``.
+    progress
+        Called as ``progress("instantiate", iteration, max_iterations)``.
+
+    Returns
+    -------
+    Library
+        Instances sorted by template (policy, turns), then by grid row and
+        column; ``coverage``, ``iterations`` and ``history`` filled in.
+
+    Raises
+    ------
+    MapError
+        If the inflated map has no free cell.
+    ValueError
+        If the grid spacing cannot be inferred from the palette.
+    """
+    # The rasterised footprints: only instantiating needs them, not loading or planning on a library.
+    from ballbotnav.navigation.footprint import Footprints
+
+    cfg = config or InstantiateConfig()
+    report = progress or no_progress
+    scales = policies if isinstance(policies, ScaledPalette) else None
+    if scales is not None:
+        policies = scales.policies
+    radius = cfg.footprint_radius_m
+    if radius is None:
+        radius = (params or BallbotParams()).footprint_radius_m
+    extra = max(radius - occupancy.inflation_radius_m, 0.0)
+    inflated = occupancy.inflated(extra) if extra > 0.0 else occupancy
+    if not np.any(~inflated.occupied):
+        where = occupancy.source or "the map"
+        raise MapError(f"{where}: no free cell is left after inflating the obstacles by {radius:g} m")
+    domain: CollisionDomain = cfg.collision_domain
+    spacing = float(cfg.grid_spacing_m) if cfg.grid_spacing_m is not None else palette_grid_spacing(policies)
+    if scales is None:
+        if footprints is None or not footprints.matches(policies, domain):
+            footprints = Footprints(policies, domain)
+        rungs = _Rungs.single(footprints)
+    else:
+        rungs = _Rungs.of(scales, domain)
+    templates = rungs.templates
+    grid = _Grid.build(inflated, rungs.reach_cells(inflated.resolution_m) + 2)
+    samples = sample_region(inflated, cfg.velocity_box_m_s, cfg.coverage_samples, cfg.seed)
+    kinds = StartKinds.from_templates(templates)
+    covered = np.zeros(samples.shape[0], dtype=bool)
+    lattice = np.zeros((0, 2), dtype=np.int64)
+    template = np.zeros(0, dtype=np.int64)
+    history: list[IterationReport] = []
+    h = spacing
+    for level in range(cfg.max_iterations):
+        start = time.perf_counter()
+        h = spacing / 2.0**level
+        lattice = lattice * 2
+        new = grid.points(h, level)
+        points = int(new.shape[0]) if level == 0 else int(grid.points(h, 0).shape[0])
+        found, found_template, tested = rungs.test(grid, new, h)
+        lattice = np.concatenate([lattice, found])
+        template = np.concatenate([template, found_template])
+        todo = np.flatnonzero(~covered)
+        if todo.size and found_template.size:
+            index = StartIndex.build(kinds, found_template, found, h)
+            covered[todo[index.covered(samples[todo])]] = True
+        fraction = float(np.count_nonzero(covered) / covered.size)
+        history.append(
+            IterationReport(
+                iteration=level + 1,
+                grid_spacing_m=h,
+                grid_points=points,
+                tested=tested,
+                instances=int(template.size),
+                coverage=fraction,
+                seconds=time.perf_counter() - start,
+            )
+        )
+        report(TASK, level + 1, cfg.max_iterations)
+        if fraction >= cfg.coverage_target:
+            break
+    order = np.lexsort((lattice[:, 0], lattice[:, 1], template))
+    template, lattice = template[order], lattice[order]
+    return Library(
+        policies=policies,
+        policy=template // TURNS,
+        turns=template % TURNS,
+        origin=lattice * h,
+        grid_spacing_m=h,
+        map_sha256=occupancy.sha256,
+        coverage=history[-1].coverage,
+        iterations=len(history),
+        history=tuple(history),
+        templates=templates,
+        scales=scales,
+    )
