@@ -67,6 +67,14 @@ def root(
 
 
 def _register_commands() -> None:
+    """Attach the subcommands to ``app``, once per process.
+
+    :func:`main` can run many times in one process (the tests call it
+    in-process): registering again would append another copy of every command,
+    and typer rebuilds the click group from all of them on each call.
+    """
+    if app.registered_commands:
+        return
     from ballbotnav.cli import commands
 
     commands.register(app)

@@ -50,3 +50,15 @@ def test_the_installed_entry_point_reports_usage_errors(tmp_path) -> None:
     )
     assert done.returncode == EXIT_USER_ERROR
     assert done.stderr.count("\n") == 1 and "nosuchcmd" in done.stderr
+
+
+def test_repeated_in_process_calls_register_each_command_once(run_cli) -> None:
+    """main() run many times in one process (as here) keeps one copy of every command."""
+    from ballbotnav.cli.app import app
+
+    run_cli("model", "--bogus")
+    names = [info.name for info in app.registered_commands]
+    run_cli("model", "--bogus")
+    run_cli()
+    assert [info.name for info in app.registered_commands] == names
+    assert len(names) == len(set(names)) and "plan" in names
