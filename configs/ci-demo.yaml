@@ -1,10 +1,11 @@
-# A reduced demo for CI: the full palette, but few verification samples and no animation.
+# A reduced demo for CI: the full palette, but few verification samples, no scale ladder and no animation.
 verification:
   surface_samples: 12
   interior_samples: 4
   screening_samples: 8
   quarter_turn: false
   bisection_steps: 1
+  ladder: false  # the ladder is tested on its own (tests/cli/test_verify_plant.py); the demo does not use it
 demo:
   surveillance:
     loops: 2
