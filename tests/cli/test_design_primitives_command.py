@@ -15,6 +15,8 @@ from ballbotnav.artifacts.primitives_io import read_primitives
 EXIT_PROBLEMS = 1
 EXIT_USER_ERROR = 2
 GRID_TOL_M = 1e-9
+INFEASIBLE_MAX_ITERATIONS = 40
+"""IPOPT iterations for the dash that cannot be designed: it fails at the limit, whatever the limit."""
 
 SMALL_PALETTE = """\
 primitives:
@@ -79,6 +81,8 @@ def test_infeasible_design_exits_2_and_writes_nothing(run_cli, tmp_path: Path, d
     config.write_text(
         "primitives:\n  primitives:\n    - {name: rest, role: trim}\n"
         "    - {name: dash_x3, role: maneuver, steps: [3, 0], duration_s: 0.6}\n"
+        # the solve fails at the iteration limit however high it is (300 by default): a low one fails sooner
+        f"  planner:\n    max_iterations: {INFEASIBLE_MAX_ITERATIONS}\n"
     )
     output = tmp_path / "out.h5"
     output.write_bytes(designed.read_bytes())
