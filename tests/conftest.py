@@ -1,4 +1,10 @@
-"""Shared fixtures: run the command line in-process and capture what it prints."""
+"""Shared fixtures: run the command line in-process and capture what it prints; the default palette.
+
+The default palette (42 primitives) is designed once per session, with a
+worker pool and its progress recorded (``tests/primitives/test_design.py``
+checks both), and synthesized into policies once: the policy, navigation and
+primitive tests all use these same objects.
+"""
 
 from __future__ import annotations
 
@@ -8,6 +14,16 @@ from dataclasses import dataclass
 import pytest
 
 from ballbotnav.cli.app import main
+from ballbotnav.control.balancing import BalancingConfig
+from ballbotnav.model.params import BallbotParams
+from ballbotnav.policies.policy import PolicySet
+from ballbotnav.policies.synthesis import PolicyConfig, synthesize_policies
+from ballbotnav.primitives.design import design_palette
+from ballbotnav.primitives.palette import PaletteConfig
+from ballbotnav.primitives.primitive import PrimitiveSet
+
+DESIGN_WORKERS = 2
+"""Worker processes that design the default palette (the pool path; the result does not depend on it)."""
 
 
 @dataclass(frozen=True)
@@ -54,6 +70,34 @@ class FailingOs:
 def failing_os() -> type[FailingOs]:
     """:class:`FailingOs`, to build an ``os`` whose one function fails: ``failing_os("write", errno.EIO)``."""
     return FailingOs
+
+
+@dataclass(frozen=True)
+class DesignedPalette:
+    """The default palette as designed, with every progress report the design made."""
+
+    primitives: PrimitiveSet
+    progress: tuple[tuple[str, int, int], ...]
+
+
+@pytest.fixture(scope="session")
+def default_palette_design() -> DesignedPalette:
+    """The default palette designed once per session by :data:`DESIGN_WORKERS` workers, progress recorded."""
+    progress: list[tuple[str, int, int]] = []
+    designed = design_palette(PaletteConfig(), BallbotParams(), lambda *a: progress.append(a), workers=DESIGN_WORKERS)
+    return DesignedPalette(designed, tuple(progress))
+
+
+@pytest.fixture(scope="session")
+def default_primitives(default_palette_design: DesignedPalette) -> PrimitiveSet:
+    """The designed default palette (42 primitives)."""
+    return default_palette_design.primitives
+
+
+@pytest.fixture(scope="session")
+def default_policies(default_primitives: PrimitiveSet) -> PolicySet:
+    """The default palette's policies at the synthesized scale (default model and balancing)."""
+    return synthesize_policies(default_primitives, PolicyConfig(), BallbotParams(), BalancingConfig())
 
 
 from hypothesis import HealthCheck, settings  # noqa: E402

@@ -1,6 +1,6 @@
 """Session fixtures for the navigation tests: the default palette tiled over the bundled lab maps.
 
-The default palette (42 primitives) is designed and synthesized once per
+The default palette (42 primitives, ``tests/conftest.py``) is designed and synthesized once per
 session (about 8 s) and rescaled to :data:`LAB_SCALE_M`, the trim-domain
 radius used by every planning, supervision and execution test.
 
@@ -71,10 +71,9 @@ def nav_balancing() -> BalancingConfig:
 
 
 @pytest.fixture(scope="session")
-def lab_policies(nav_params: BallbotParams, nav_balancing: BalancingConfig) -> PolicySet:
-    """The default palette's policies at the lab scale."""
-    primitives = design_palette(PaletteConfig(), nav_params, workers=1)
-    return synthesize_policies(primitives, PolicyConfig(), nav_params, nav_balancing).rescaled(LAB_SCALE_M)
+def lab_policies(default_policies: PolicySet) -> PolicySet:
+    """The default palette's policies (``tests/conftest.py``, default model) at the lab scale."""
+    return default_policies.rescaled(LAB_SCALE_M)
 
 
 @pytest.fixture(scope="session")

@@ -3,8 +3,8 @@
 The small palette has the rest trim, the slow cruise along +x and three
 maneuvers planned by the real shape planner (rest-to-rest move, start, and a
 90° left turn that ends at the cruise turned by 90°), so it has junctions in
-several orientations. The default palette (42 primitives) is designed once
-for the slow tests.
+several orientations. The default palette and its policies for the slow tests
+(``default_primitives``, ``default_policies``) come from ``tests/conftest.py``.
 """
 
 from __future__ import annotations
@@ -44,13 +44,3 @@ def small_primitives(params: BallbotParams) -> PrimitiveSet:
 @pytest.fixture(scope="session")
 def small_policies(small_primitives: PrimitiveSet, params: BallbotParams, balancing: BalancingConfig) -> PolicySet:
     return synthesize_policies(small_primitives, PolicyConfig(), params, balancing)
-
-
-@pytest.fixture(scope="session")
-def default_primitives(params: BallbotParams) -> PrimitiveSet:
-    return design_palette(PaletteConfig(), params, workers=1)
-
-
-@pytest.fixture(scope="session")
-def default_policies(default_primitives: PrimitiveSet, params: BallbotParams, balancing: BalancingConfig) -> PolicySet:
-    return synthesize_policies(default_primitives, PolicyConfig(), params, balancing)

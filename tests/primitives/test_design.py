@@ -55,10 +55,9 @@ def model(params: BallbotParams) -> Ballbot3D:
 
 
 @pytest.fixture(scope="module")
-def palette(params: BallbotParams):
-    progress: list[tuple[str, int, int]] = []
-    designed = design_palette(PaletteConfig(), params, lambda *a: progress.append(a), workers=2)
-    return designed, progress
+def palette(default_palette_design):
+    """The default palette and its progress reports (tests/conftest.py: designed once per session, with a pool)."""
+    return default_palette_design.primitives, list(default_palette_design.progress)
 
 
 def test_palette_size_order_and_progress(palette) -> None:
