@@ -1,4 +1,4 @@
-# A reduced demo for CI: the full palette, but few verification samples and no animation.
+# A reduced demo for CI: the full palette, but few verification samples, no scale ladder and no animation.
 verification:
   surface_samples: 12
   interior_samples: 4
