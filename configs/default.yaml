@@ -349,6 +349,7 @@ instantiate:
   collision_domain: outer
   footprint_radius_m: null
   scales: ladder
+  refined_instance_budget: 2000000
 graph:
   relation: gracefully_prepares
   tolerance:

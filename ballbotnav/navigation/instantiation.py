@@ -37,6 +37,9 @@ if TYPE_CHECKING:
 _SNAP_CELLS = 1e-9
 """Grid points this close (in cells) to a cell corner are taken to sit on it."""
 
+_SCALE_RTOL = 1e-9
+"""A rung this close (relative) to a refinement grid's spacing counts as no larger than it."""
+
 
 @dataclasses.dataclass(frozen=True, eq=False)
 class _Grid:
@@ -128,6 +131,16 @@ class _Rungs:
     if it is clear there *and* at every smaller rung (which the nesting makes
     the same set; the intersection keeps it so if rasterising rounds
     differently at two scales).
+
+    On a refinement grid (spacing ``h`` below the first grid's) the rungs no
+    larger than ``h`` (and always the smallest) are tiled; the larger ones,
+    smallest first, only while the library stays within
+    ``instantiate.refined_instance_budget`` instances. Refinement is there to
+    place small domains where the first grid's do not fit, but large domains
+    on the refined sub-lattices raise reach a lot on small maps (lab 28 % ->
+    36 % of free rest states, office 54 % -> 73 %); on a 30 m × 30 m
+    warehouse every rung on every grid made 23.6 M instances (8.9 GB) against
+    3.8 M at one scale, and the budget keeps it at 6.3 M (2.6 GB).
     """
 
     templates: PaletteTemplates
@@ -137,6 +150,7 @@ class _Rungs:
     template_offset: list[int]
     largest_factor: float
     domain: CollisionDomain
+    larger_scales_m: tuple[float, ...] = ()
 
     @classmethod
     def single(cls, footprints: Footprints) -> _Rungs:
@@ -160,14 +174,22 @@ class _Rungs:
             template_offset=[r * block * TURNS for r in order],
             largest_factor=scales.scales_m[0] / scales.scales_m[-1],
             domain=domain,
+            larger_scales_m=tuple(scales.scales_m[r] for r in order[1:]),
         )
 
     def reach_cells(self, resolution_m: float) -> int:
         """Bound (cells) on the offsets of any swept cell of any rung (the smallest's, scaled up, plus slack)."""
         return int(math.ceil(self.largest_factor * self.smallest.reach_cells(resolution_m))) + 2
 
-    def test(self, grid: _Grid, points: IntArray, spacing: float) -> tuple[IntArray, IntArray, int]:
-        """Clear (grid index, template id) pairs at ``points`` over every rung, and the pairs tested."""
+    def test(
+        self, grid: _Grid, points: IntArray, spacing: float, free_scale_m: float = math.inf, budget: float = math.inf
+    ) -> tuple[IntArray, IntArray, int]:
+        """Clear (grid index, template id) pairs at ``points``, and the pairs tested.
+
+        Every rung up to ``free_scale_m`` (the smallest always) is tiled; a
+        larger rung only if the pairs found so far plus its own stay within
+        ``budget`` (and then the next larger one is tried).
+        """
         from ballbotnav.navigation.footprint import Footprints
 
         found, found_template = _test_points(grid, self.smallest, points, spacing)
@@ -184,6 +206,9 @@ class _Rungs:
                 raise RuntimeError("instantiate: a larger rung sweeps beyond the padding of the map grid")
             keep = np.isin(lattice_keys(clear_template, clear), lattice_keys(found_template, found))
             found, found_template = clear[keep].reshape(-1, 2), clear_template[keep]
+            optional = self.larger_scales_m[rung - 1] > free_scale_m * (1.0 + _SCALE_RTOL)
+            if optional and sum(p.size for p in template_parts) + found_template.size > budget:
+                break
             lattice_parts.append(found)
             template_parts.append(found_template + self.template_offset[rung])
         return np.concatenate(lattice_parts), np.concatenate(template_parts), tested
@@ -271,7 +296,11 @@ def instantiate(
         lattice = lattice * 2
         new = grid.points(h, level)
         points = int(new.shape[0]) if level == 0 else int(grid.points(h, 0).shape[0])
-        found, found_template, tested = rungs.test(grid, new, h)
+        if level == 0:
+            found, found_template, tested = rungs.test(grid, new, h)
+        else:
+            budget = cfg.refined_instance_budget - template.size
+            found, found_template, tested = rungs.test(grid, new, h, free_scale_m=h, budget=budget)
         lattice = np.concatenate([lattice, found])
         template = np.concatenate([template, found_template])
         todo = np.flatnonzero(~covered)

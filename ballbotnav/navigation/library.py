@@ -53,6 +53,9 @@ from ballbotnav.types import FloatArray
 TASK = "instantiate"
 """Progress task name."""
 
+MAX_INSTANCE_BUDGET = 1_000_000_000
+"""Largest ``refined_instance_budget`` accepted."""
+
 MAX_GRID_POINTS = 4_000_000
 """Most points of one instantiation grid (each is tested for every policy and heading)."""
 
@@ -95,6 +98,11 @@ class InstantiateConfig:
         "ladder",
         doc="trim-domain scales tiled: ladder = every rung of the verified scale ladder (when verify recorded one), "
         "verified = only the scale the policies were verified at",
+    )
+    refined_instance_budget: int = setting(
+        2_000_000, ge=0, le=MAX_INSTANCE_BUDGET,
+        doc="on a refinement grid, rungs larger than its spacing are tiled, smallest first, only while the library "
+        "stays within this many instances (rungs up to the spacing always are)",
     )
 
 

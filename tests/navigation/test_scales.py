@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import dataclasses
+
 import numpy as np
 import pytest
 
@@ -19,7 +21,8 @@ RUNGS_M = (0.3, 0.24, 0.15)
 """Rungs of the test palette (m): 0.3 -> 0.24 is one goal-ratio step, 0.24 -> 0.15 is wider."""
 
 SUBSET = ("rest", "cruise_x_slow", "start_x_slow", "stop_x_slow", "move_x1", "move_diag1")
-CONFIG = InstantiateConfig(max_iterations=2, coverage_samples=3000)
+CONFIG = InstantiateConfig(max_iterations=2, coverage_samples=3000, refined_instance_budget=10**9)
+"""Every rung on every grid: what each rung alone would give."""
 SCALE_ATOL = 1e-12
 
 
@@ -146,3 +149,27 @@ def test_templates_at_scales_equal_templates_of_the_scaled_palette(scaled: Scale
     block = fast.block(len(scaled.base), len(scaled.base))
     np.testing.assert_array_equal(block.start_shape, PaletteTemplates.from_policies(
         scaled.policies.subset(scaled.policies.names[len(scaled.base): 2 * len(scaled.base)])).start_shape)
+
+
+def test_refinement_grids_tile_only_rungs_up_to_their_spacing(scaled: ScaledPalette, lab_map: OccupancyMap) -> None:
+    every = instantiate(scaled, lab_map, CONFIG)
+    spacing = instantiate(scaled, lab_map, dataclasses.replace(CONFIG, refined_instance_budget=0))
+    coarse = 2.0 * spacing.grid_spacing_m  # the first grid's spacing (two grids)
+    on_coarse = np.all(np.abs(spacing.origin / coarse - np.round(spacing.origin / coarse)) < 1e-9, axis=1)
+    assert np.all(spacing.scale_m[~on_coarse] <= spacing.grid_spacing_m + SCALE_ATOL)
+    assert np.any(spacing.scale_m[on_coarse] > spacing.grid_spacing_m)  # the first grid keeps every rung
+    assert _instances(spacing, on_coarse) == _instances(every, np.all(
+        np.abs(every.origin / coarse - np.round(every.origin / coarse)) < 1e-9, axis=1))
+    assert _instances(spacing, ~on_coarse) < _instances(every, np.ones(len(every), dtype=bool))
+    assert len(spacing) < len(every)
+
+
+def test_refinement_budget_admits_a_larger_rung_only_within_it(scaled: ScaledPalette, lab_map: OccupancyMap) -> None:
+    """On the refined grid (h = 0.25 m) 0.15 and 0.24 m are always tiled; 0.3 m only if it fits the budget."""
+    none = instantiate(scaled, lab_map, dataclasses.replace(CONFIG, refined_instance_budget=0))
+    every = instantiate(scaled, lab_map, CONFIG)
+    assert len(none) < len(every)
+    exact = instantiate(scaled, lab_map, dataclasses.replace(CONFIG, refined_instance_budget=len(every)))
+    short = instantiate(scaled, lab_map, dataclasses.replace(CONFIG, refined_instance_budget=len(every) - 1))
+    assert _instances(exact, np.ones(len(exact), dtype=bool)) == _instances(every, np.ones(len(every), dtype=bool))
+    assert _instances(short, np.ones(len(short), dtype=bool)) == _instances(none, np.ones(len(none), dtype=bool))
