@@ -80,6 +80,17 @@ class DesignedPalette:
     progress: tuple[tuple[str, int, int], ...]
 
 
+DEFAULT_PALETTE_GROUP = "default-palette"
+"""xdist group of every test that needs the default palette: one worker designs it, not each."""
+
+
+def pytest_collection_modifyitems(items: list[pytest.Item]) -> None:
+    """Send the tests that need the default palette to one xdist worker (``--dist loadgroup``)."""
+    for item in items:
+        if "default_palette_design" in getattr(item, "fixturenames", ()):
+            item.add_marker(pytest.mark.xdist_group(DEFAULT_PALETTE_GROUP))
+
+
 @pytest.fixture(scope="session")
 def default_palette_design() -> DesignedPalette:
     """The default palette designed once per session by :data:`DESIGN_WORKERS` workers, progress recorded."""

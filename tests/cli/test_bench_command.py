@@ -4,6 +4,8 @@ from __future__ import annotations
 
 import json
 
+import pytest
+
 EXIT_USER_ERROR = 2
 
 
@@ -13,6 +15,7 @@ def test_unknown_suite_is_a_user_error(run_cli) -> None:
     assert "warp-drive" in result.stderr and "model" in result.stderr
 
 
+@pytest.mark.slow
 def test_model_suite_reports_figures_and_targets(run_cli) -> None:
     result = run_cli("bench", "--suite", "model", "--repeat", "1", "--json")
     assert result.code == 0, result.stderr
@@ -21,6 +24,7 @@ def test_model_suite_reports_figures_and_targets(run_cli) -> None:
     assert figures["single_x_realtime"] > 0 and figures["batch_balancing_robot_s_per_s"] > 0
 
 
+@pytest.mark.slow
 def test_startup_suite_reports_whole_process_figures(small_library) -> None:
     from ballbotnav.bench import startup
 

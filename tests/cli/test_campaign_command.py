@@ -47,6 +47,7 @@ def _campaign(run_cli, tree: Path, *args: str) -> dict:  # type: ignore[no-untyp
     return json.loads(result.stdout)
 
 
+@pytest.mark.slow
 def test_same_seed_same_campaign_and_aggregates_match_rows(run_cli, tree: Path) -> None:
     first = _campaign(run_cli, tree, "--runs", str(RUNS), "--seed", "7", "--max-force", str(MAX_FORCE_N))
     again = _campaign(run_cli, tree, "--runs", str(RUNS), "--seed", "7", "--max-force", str(MAX_FORCE_N))

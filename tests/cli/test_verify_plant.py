@@ -54,6 +54,7 @@ def test_a_heavy_plant_fails_and_names_the_policies(run_cli, small_pipeline, tmp
     assert "move_x1" in result.stderr and not (tmp_path / "v.h5").exists()
 
 
+@pytest.mark.slow
 def test_a_plant_is_recorded_and_check_resimulates_on_it(run_cli, small_pipeline, tmp_path: Path) -> None:
     policies = _copy_inputs(small_pipeline, tmp_path)
     plant = tmp_path / "plant.yaml"
@@ -73,6 +74,7 @@ def test_a_plant_is_recorded_and_check_resimulates_on_it(run_cli, small_pipeline
     assert run_cli("check", output).code == 1
 
 
+@pytest.mark.slow
 def test_sweep_reports_every_plant_and_the_failure_bound(run_cli, small_pipeline, tmp_path: Path) -> None:
     policies = _copy_inputs(small_pipeline, tmp_path)
     output = tmp_path / "verified.h5"
@@ -93,6 +95,7 @@ def test_sweep_reports_every_plant_and_the_failure_bound(run_cli, small_pipeline
         assert labels == sorted(plants)
 
 
+@pytest.mark.slow
 def test_samples_option_sets_the_samples_per_policy(run_cli, small_pipeline, tmp_path: Path) -> None:
     policies = _copy_inputs(small_pipeline, tmp_path)
     result = run_cli("verify", policies, "-c", _fast(tmp_path), "-n", "40", "-o", tmp_path / "v.h5", "--json")

@@ -142,6 +142,7 @@ def free_prepares_planner(free_library: Library, lab_map: OccupancyMap) -> Plann
     return Planner(free_library, build_graph(free_library, GraphConfig(relation="prepares")), occupancy=lab_map)
 
 
+@pytest.mark.slow
 def test_graceful_relation_rejects_the_ungraceful_palettes_junctions(
     free_library: Library, free_policies: PolicySet, free_prepares_planner: Planner
 ) -> None:
@@ -154,6 +155,7 @@ def test_graceful_relation_rejects_the_ungraceful_palettes_junctions(
     assert {names[i] for i, _ in graceful} | {names[j] for _, j in graceful} <= trims
 
 
+@pytest.mark.slow
 def test_comparison_mode_shows_larger_handover_jumps(
     free_library: Library, free_prepares_planner: Planner, point_runs: list[RunResult],
     lab_library: Library, lab_goal: tuple, lab_starts: tuple,

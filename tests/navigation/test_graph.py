@@ -111,6 +111,7 @@ def edge_set(graph: PolicyGraph) -> set[tuple[int, int]]:
     return set(map(tuple, graph.edge_array().tolist()))
 
 
+@pytest.mark.slow
 def test_graph_equals_pairwise_gracefully_prepares(library: Library, graph: PolicyGraph) -> None:
     junctions = [library.instance(k).junction_data() for k in range(len(library))]
     expected = {

@@ -254,6 +254,7 @@ def room_library(palette: PolicySet, room: OccupancyMap) -> Library:
     return instantiate(palette, room, config, footprints=Footprints(palette, "outer", tolerance_m=0.0))
 
 
+@pytest.mark.slow
 def test_instantiation_equals_brute_force(palette: PolicySet, room: OccupancyMap, room_library: Library) -> None:
     inflated = room.inflated(FOOTPRINT_M)
     h = room_library.grid_spacing_m

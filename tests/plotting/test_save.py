@@ -89,6 +89,7 @@ def test_figures_have_an_agg_canvas() -> None:
     assert isinstance(_figure().canvas, FigureCanvasAgg)
 
 
+@pytest.mark.slow
 def test_importing_and_plotting_never_loads_pyplot() -> None:
     code = (
         "import sys\n"

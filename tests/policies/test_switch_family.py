@@ -69,6 +69,7 @@ def test_entering_at_the_plan_lean_from_the_domain_edge_fails(pair: PolicySet, p
     assert sum(r.switch_failures for r in reports) == sum(r.failures for r in reports) > 0
 
 
+@pytest.mark.slow
 def test_a_passing_verification_records_the_region(pair: PolicySet, params, balancing) -> None:  # noqa: ANN001
     config = dataclasses.replace(ONLY_SWITCH, size_domains=False)
     result = verify_policies(pair, config, params, balancing)
