@@ -81,13 +81,16 @@ class DesignedPalette:
 
 
 DEFAULT_PALETTE_GROUP = "default-palette"
-"""xdist group of every test that needs the default palette: one worker designs it, not each."""
+"""xdist group of every test that needs a full palette: one worker designs each, not every worker."""
+
+FULL_PALETTE_FIXTURES = ("default_palette_design", "free_policies")
+"""Session fixtures that design the 42-primitive palette (the default one; tests/navigation's free-end one)."""
 
 
 def pytest_collection_modifyitems(items: list[pytest.Item]) -> None:
-    """Send the tests that need the default palette to one xdist worker (``--dist loadgroup``)."""
+    """Send the tests that need a full palette to one xdist worker (``--dist loadgroup``)."""
     for item in items:
-        if "default_palette_design" in getattr(item, "fixturenames", ()):
+        if any(name in getattr(item, "fixturenames", ()) for name in FULL_PALETTE_FIXTURES):
             item.add_marker(pytest.mark.xdist_group(DEFAULT_PALETTE_GROUP))
 
 
