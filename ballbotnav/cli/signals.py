@@ -4,6 +4,8 @@ The first signal raises :class:`~ballbotnav.errors.Interrupted` in the main
 thread; every artifact writer, run log and worker pool cleans up on its way
 out, and the command prints one line and exits ``128 + signum``. A second
 signal while that clean-up runs ends the process at once with the same code.
+A signal that lands inside a finalizer (``__del__``, where Python would
+swallow the exception) is raised again :data:`RETRY_S` later, by SIGALRM.
 This module imports nothing heavy, so the policy is in force before the rest
 of the command line is imported.
 """
@@ -24,11 +26,31 @@ HANDLED_SIGNALS: tuple[signal.Signals, ...] = (signal.SIGINT, signal.SIGTERM, si
 """The signals that end a command cleanly."""
 
 
+RETRY_S = 0.05
+"""Delay (s) before raising again a signal that arrived inside a finalizer."""
+
+
 class InterruptFlag:
     """Remembers the first signal received, for errors that native code raised in its place."""
 
     def __init__(self) -> None:
         self.signum: int | None = None
+        self.deferred = False
+
+
+def _in_finalizer(frame: FrameType | None) -> bool:
+    """Whether the interrupted code runs inside a ``__del__`` method.
+
+    Python swallows an exception that leaves a finalizer (it prints "Exception
+    ignored in ..." and carries on), so an :class:`Interrupted` raised there
+    would be lost and the command would run on. CasADi's SWIG objects, among
+    others, run ``__del__`` all the time.
+    """
+    while frame is not None:
+        if frame.f_code.co_name == "__del__":
+            return True
+        frame = frame.f_back
+    return False
 
 
 def exit_code_for(signum: int) -> int:
@@ -59,11 +81,24 @@ def interrupt_policy() -> Iterator[InterruptFlag]:
         yield flag
         return
 
+    def raise_or_defer(frame: FrameType | None) -> None:
+        if _in_finalizer(frame):  # raising here would be swallowed: raise again once the finalizer is done
+            flag.deferred = True
+            signal.setitimer(signal.ITIMER_REAL, RETRY_S)
+            return
+        flag.deferred = False
+        raise Interrupted(flag.signum if flag.signum is not None else signal.SIGINT)
+
     def on_signal(signum: int, frame: FrameType | None) -> None:
-        if flag.signum is not None:  # a second signal during clean-up: stop now
+        if flag.signum is not None and not flag.deferred:  # a second signal during clean-up: stop now
             os._exit(exit_code_for(flag.signum))
-        flag.signum = signum
-        raise Interrupted(signum)
+        if flag.signum is None:
+            flag.signum = signum
+        raise_or_defer(frame)
+
+    def on_retry(signum: int, frame: FrameType | None) -> None:
+        if flag.deferred:
+            raise_or_defer(frame)
 
     # SIGHUP ignored by the parent (nohup) stays ignored. SIGINT is always handled: a shell that
     # starts a background job ignores it there, yet `kill -INT` must still stop the command cleanly.
@@ -72,8 +107,10 @@ def interrupt_policy() -> Iterator[InterruptFlag]:
         for sig in HANDLED_SIGNALS
         if sig == signal.SIGINT or signal.getsignal(sig) is not signal.SIG_IGN
     }
+    previous[signal.SIGALRM] = signal.signal(signal.SIGALRM, on_retry)
     try:
         yield flag
     finally:
+        signal.setitimer(signal.ITIMER_REAL, 0.0)
         for sig, handler in previous.items():
             signal.signal(sig, handler)
