@@ -79,8 +79,9 @@ def read_library(artifact: Artifact) -> Library:
     scales = None
     try:
         if "palette_scale_m" in artifact.members("/"):
-            scales = ScaledPalette.build(policies, fields.finite(artifact.path, "palette_scale_m", artifact.read("palette_scale_m")))
-            if len(scales.scales_m) != artifact.read("palette_scale_m").size:
+            rungs = fields.finite(artifact.path, "palette_scale_m", artifact.read("palette_scale_m"))
+            scales = ScaledPalette.build(policies, rungs)
+            if len(scales.scales_m) != rungs.size:
                 raise ValueError("'palette_scale_m' lists a rung twice")
             policy = scales.index(policy, artifact.read("scale_m"))
             policies = scales.policies

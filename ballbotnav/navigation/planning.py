@@ -394,7 +394,24 @@ class Planner:
             If the goal is malformed, outside the map, inside an inflated
             obstacle, or in no trim instance's goal domain.
         """
-        state = as_goal_state(goal)
+        return self._goals(as_goal_state(goal))[0]
+
+    def goal_set(self, goal: ArrayLike) -> IntArray:
+        """Every trim instance whose goal domain contains the goal state (increasing ids).
+
+        The nearest of them is :meth:`goal_node`; ending any of them in its
+        goal domain puts the robot at the goal, so a tree has them all as
+        sources (whichever sub-lattice or scale the robot is on).
+
+        Raises
+        ------
+        GoalError
+            As :meth:`goal_node`.
+        """
+        return self._goals(as_goal_state(goal))[1]
+
+    def _goals(self, state: PositionState) -> tuple[int, IntArray]:
+        """The goal node and the goal set of a checked goal state (see :meth:`goal_node`, :meth:`goal_set`)."""
         self._check_on_map(state)
         trims = self.trim_nodes
         where = f" of {self.occupancy.source}" if self.occupancy is not None and self.occupancy.source else ""
@@ -412,26 +429,7 @@ class Planner:
             )
         candidates = trims[inside]
         distance = np.linalg.norm(error[inside], axis=1)
-        return int(candidates[np.flatnonzero(distance == distance.min()).min()])
-
-    def goal_set(self, goal: ArrayLike) -> IntArray:
-        """Every trim instance whose goal domain contains the goal state (increasing ids).
-
-        The nearest of them is :meth:`goal_node`; ending any of them in its
-        goal domain puts the robot at the goal, so a tree has them all as
-        sources (whichever sub-lattice or scale the robot is on).
-
-        Raises
-        ------
-        GoalError
-            As :meth:`goal_node`.
-        """
-        state = as_goal_state(goal)
-        self.goal_node(state)  # the checks and their messages
-        trims = self.trim_nodes
-        error = state - self.library.goal_center[trims]
-        levels = np.einsum("ni,nij,nj->n", error, self.library.goal_shapes(trims), error)
-        return trims[levels <= 1.0]
+        return int(candidates[np.flatnonzero(distance == distance.min()).min()]), candidates
 
     def check_start(self, start: ArrayLike) -> PositionState:
         """A start state of a run, checked like a goal: on the map and clear of the inflated obstacles.
@@ -472,7 +470,8 @@ class Planner:
             As :meth:`goal_node`.
         """
         state = as_goal_state(goal)
-        return self.tree_to_nodes(self.goal_node(state), self.goal_set(state), state)
+        node, goal_set = self._goals(state)
+        return self.tree_to_nodes(node, goal_set, state)
 
     def tree_to_node(self, goal_node: int, goal_state: ArrayLike | None = None) -> PlanTree:
         """The optimal tree towards a given goal node (its goal-domain centre if no state is given)."""
