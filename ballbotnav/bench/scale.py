@@ -80,6 +80,9 @@ class ScaleCase:
         the synthesized default palette at the default ladder.
     max_iterations
         ``instantiate.max_iterations`` (None: the default).
+    representation
+        ``"junction"`` (:func:`~ballbotnav.navigation.junction_graph.build_junction_graph`)
+        or ``"explicit"`` (:func:`~ballbotnav.navigation.graph.build_graph`).
     """
 
     size_m: float = DEFAULT_SIZE_M
@@ -91,6 +94,7 @@ class ScaleCase:
     pair_seed: int = 1
     verified: str | None = None
     max_iterations: int | None = None
+    representation: str = "junction"
 
 
 def draw_pairs(
@@ -163,6 +167,7 @@ def measure_case(case: ScaleCase) -> dict[str, Any]:
     from ballbotnav.navigation.graph import build_graph
     from ballbotnav.navigation.grid_reach import GridComponents
     from ballbotnav.navigation.instantiation import instantiate
+    from ballbotnav.navigation.junction_graph import build_junction_graph
     from ballbotnav.navigation.library import InstantiateConfig
     from ballbotnav.navigation.occupancy import inflate
     from ballbotnav.navigation.planning import Planner
@@ -176,7 +181,7 @@ def measure_case(case: ScaleCase) -> dict[str, Any]:
     started = time.perf_counter()
     library = instantiate(palette, occupancy, config, params)
     instantiated = time.perf_counter()
-    graph = build_graph(library)
+    graph = build_junction_graph(library) if case.representation == "junction" else build_graph(library)
     built = time.perf_counter()
     build_rss = _peak_rss_gb()
     radius = config.footprint_radius_m or params.footprint_radius_m
@@ -211,7 +216,9 @@ def measure_case(case: ScaleCase) -> dict[str, Any]:
         "map": {"size_m": case.size_m, "resolution_m": case.resolution, "density": case.density, "seed": case.seed,
                 "cells": list(occupancy.shape), "free_fraction_inflated": inflated.free_fraction},
         "instances": len(library),
-        "edges": graph.edges,
+        "representation": case.representation,
+        "edges": graph.graph.edges if case.representation == "junction" else graph.edges,
+        "junction_states": graph.states if case.representation == "junction" else None,
         "grid_spacing_m": library.grid_spacing_m,
         "coverage": library.coverage,
         "instantiate_s": instantiated - started,
@@ -291,11 +298,13 @@ def run(
     verified: str | None = None,
     pairs: int = 100,
     max_iterations: int | None = None,
+    representation: str = "junction",
 ) -> dict[str, Any]:
     """One child process per density (``repeat`` is ignored: one build per map takes long enough)."""
     cases = {
         f"density_{round(100 * d)}pct": ScaleCase(
-            size_m=size_m, density=d, verified=verified, pairs=pairs, max_iterations=max_iterations
+            size_m=size_m, density=d, verified=verified, pairs=pairs, max_iterations=max_iterations,
+            representation=representation,
         )
         for d in densities
     }
@@ -312,8 +321,11 @@ def main(argv: list[str] | None = None) -> None:
     parser.add_argument("--verified", default=None, help="verified.h5 to tile (default: synthesized palette)")
     parser.add_argument("--pairs", type=int, default=100, help="random start/goal pairs")
     parser.add_argument("--iterations", type=int, default=None, help="instantiate.max_iterations")
+    parser.add_argument("--representation", choices=("junction", "explicit"), default="junction", help="graph form")
     args = parser.parse_args(argv)
-    figures = run(1, args.size, tuple(args.densities), args.verified, args.pairs, args.iterations)
+    figures = run(
+        1, args.size, tuple(args.densities), args.verified, args.pairs, args.iterations, args.representation
+    )
     print(json.dumps(figures, indent=2, default=float))
 
 

@@ -55,7 +55,7 @@ from ballbotnav.navigation.planning_astar import (
     heuristic_speed,
 )
 from ballbotnav.navigation.planning_lookup import StartLookup
-from ballbotnav.navigation.policy_graph import PolicyGraph
+from ballbotnav.navigation.policy_graph import JunctionGraph, PolicyGraph
 from ballbotnav.navigation.templates import IntArray
 from ballbotnav.safe_yaml import short_repr
 from ballbotnav.types import FloatArray, PositionState
@@ -324,14 +324,15 @@ class Planner:
     """
 
     library: Library
-    graph: PolicyGraph
+    graph: PolicyGraph | JunctionGraph
     criterion: Criterion = "time"
     occupancy: OccupancyMap | None = None
     footprint_radius_m: float | None = None
 
     def __post_init__(self) -> None:
-        if self.graph.nodes != len(self.library):
-            raise ValueError(f"graph has {self.graph.nodes} nodes but the library has {len(self.library)} instances")
+        nodes = self.graph.instances if isinstance(self.graph, JunctionGraph) else self.graph.nodes
+        if nodes != len(self.library):
+            raise ValueError(f"graph has {nodes} nodes but the library has {len(self.library)} instances")
         if self.criterion not in GRAPH_CRITERION:
             raise ValueError(f"criterion must be 'time' or 'distance', got {self.criterion!r}")
         radius = BallbotParams().footprint_radius_m if self.footprint_radius_m is None else self.footprint_radius_m
@@ -346,17 +347,29 @@ class Planner:
         return cls(library, graph, cfg.criterion, occupancy, cfg.footprint_radius_m)
 
     # ------------------------------------------------------------------ cached data
+    @property
+    def search_graph(self) -> PolicyGraph:
+        """The graph the searches run on: the policy graph, or a junction graph's instances and states."""
+        return self.graph.graph if isinstance(self.graph, JunctionGraph) else self.graph
+
+    @cached_property
+    def node_start_center(self) -> FloatArray:
+        """(N, 4) start state of every search-graph node (a junction state: its members')."""
+        if not isinstance(self.graph, JunctionGraph):
+            return self.library.start_center
+        return np.concatenate([self.library.start_center, self.library.start_center[self.graph.state_member]])
+
     @cached_property
     def node_cost(self) -> FloatArray:
-        """(K,) cost of executing each node (s or m): the weight of its out-edges."""
+        """(N,) cost of executing each search-graph node (s or m): the weight of its out-edges (0 at a state)."""
         if self.criterion == "time":
-            return self.graph.node_duration_s
-        return self.graph.node_length_m
+            return self.search_graph.node_duration_s
+        return self.search_graph.node_length_m
 
     @cached_property
     def reversed_graph(self) -> scipy.sparse.csr_matrix:
-        """The transposed weighted adjacency (row = to-node), explicit zero weights kept."""
-        forward = self.graph.csr(GRAPH_CRITERION[self.criterion])
+        """The transposed weighted adjacency of the search graph (row = to-node), explicit zero weights kept."""
+        forward = self.search_graph.csr(GRAPH_CRITERION[self.criterion])
         return forward.transpose().tocsr()
 
     @cached_property
@@ -373,12 +386,12 @@ class Planner:
     @cached_property
     def heuristic_speed(self) -> float:
         """Largest start-point displacement per unit of cost over the graph's edges (inf: use h = 0)."""
-        return heuristic_speed(self.library, self.graph, self.node_cost)
+        return heuristic_speed(self.library, self.search_graph, self.node_cost, self.node_start_center)
 
     @cached_property
     def abstraction(self) -> TrimStateAbstraction:
         """The graph contracted onto its nodes' start states (for the A* heuristic)."""
-        return TrimStateAbstraction.build(self.library, self.graph, self.node_cost)
+        return TrimStateAbstraction.build(self.library, self.search_graph, self.node_cost, self.node_start_center)
 
     # ------------------------------------------------------------------ goals
     def goal_node(self, goal: ArrayLike) -> int:
@@ -497,6 +510,11 @@ class Planner:
             self.reversed_graph, directed=True, indices=sources, return_predecessors=True, min_only=True
         )
         nxt = np.where(predecessor < 0, -1, predecessor).astype(np.int64)
+        if isinstance(self.graph, JunctionGraph):  # an instance's next is its junction state's next (a member)
+            via = nxt[:count] >= count
+            nxt = nxt[:count]
+            nxt[via] = predecessor[nxt[via]]
+            cost = cost[:count]
         nxt[sources] = -1
         cost = np.asarray(cost, dtype=float)
         cost[sources] = 0.0
@@ -514,7 +532,7 @@ class Planner:
         if kind == "abstraction":
             return self.abstraction.heuristic(goal_node)
         if kind == "euclidean":
-            return euclidean_heuristic(self.library, goal_node, self.heuristic_speed)
+            return euclidean_heuristic(self.library, goal_node, self.heuristic_speed, self.node_start_center)
         raise ValueError(f"heuristic must be 'abstraction' or 'euclidean', got {kind!r}")
 
     def path(self, start: ArrayLike, goal: ArrayLike, heuristic: Heuristic = "abstraction") -> PlanPath:
@@ -541,12 +559,13 @@ class Planner:
         starts = self.lookup.containing(start_state)
         if starts.size == 0:
             raise GoalError(f"start {_format(start_state)} is in no policy's start domain")
-        found = astar(self.graph, self.node_cost, starts, goal_node, self.heuristic(goal_node, heuristic))
+        found = astar(self.search_graph, self.node_cost, starts, goal_node, self.heuristic(goal_node, heuristic))
         if found is None:
             raise GoalError(
                 f"the goal node {goal_node} cannot be reached from the start {_format(start_state)}"
             )
         nodes, cost, expanded = found
+        nodes = nodes[nodes < len(self.library)]  # junction states are not policies
         return PlanPath(nodes=nodes, cost=cost, criterion=self.criterion, expanded=expanded)
 
 

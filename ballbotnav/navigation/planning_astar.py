@@ -56,12 +56,19 @@ STATE_DECIMALS = 9
 """Start states equal to this many decimals (m, m/s) are one abstract state."""
 
 
-def heuristic_speed(library: Library, graph: PolicyGraph, node_cost: FloatArray) -> float:
-    """Largest start-point displacement per unit of cost over the graph's edges (inf: no bound, use h = 0)."""
+def heuristic_speed(
+    library: Library, graph: PolicyGraph, node_cost: FloatArray, start_center: FloatArray | None = None
+) -> float:
+    """Largest start-point displacement per unit of cost over the graph's edges (inf: no bound, use h = 0).
+
+    ``start_center`` (N, 4): the start state of each graph node, when the
+    graph has more nodes than the library (junction states); default the
+    library's start centres.
+    """
     if graph.edges == 0:
         return math.inf
     source = graph.sources()
-    start = library.start_center[:, :2]
+    start = (library.start_center if start_center is None else start_center)[:, :2]
     step = np.hypot(*(start[graph.indices] - start[source]).T)
     cost = node_cost[source]
     moving = step > 0.0
@@ -70,11 +77,14 @@ def heuristic_speed(library: Library, graph: PolicyGraph, node_cost: FloatArray)
     return float(np.max(step[moving] / cost[moving]))
 
 
-def euclidean_heuristic(library: Library, goal_node: int, speed: float) -> FloatArray:
-    """(K,) ``|p_goal - p_i| / speed`` (zeros if the speed is not finite)."""
+def euclidean_heuristic(
+    library: Library, goal_node: int, speed: float, start_center: FloatArray | None = None
+) -> FloatArray:
+    """(N,) ``|p_goal - p_i| / speed`` (zeros if the speed is not finite); ``start_center`` as in :func:`heuristic_speed`."""
+    centers = library.start_center if start_center is None else start_center
     if not math.isfinite(speed):
-        return np.zeros(len(library))
-    start = library.start_center[:, :2]
+        return np.zeros(centers.shape[0])
+    start = centers[:, :2]
     return np.hypot(*(start - start[int(goal_node)]).T) / speed
 
 
@@ -94,9 +104,15 @@ class TrimStateAbstraction:
     reversed_graph: scipy.sparse.csr_matrix
 
     @classmethod
-    def build(cls, library: Library, graph: PolicyGraph, node_cost: FloatArray) -> TrimStateAbstraction:
-        """Contract ``graph`` (with node costs ``node_cost``) onto the start states of ``library``."""
-        rows = np.round(library.start_center, STATE_DECIMALS)
+    def build(
+        cls, library: Library, graph: PolicyGraph, node_cost: FloatArray, start_center: FloatArray | None = None
+    ) -> TrimStateAbstraction:
+        """Contract ``graph`` (with node costs ``node_cost``) onto the start states of its nodes.
+
+        ``start_center`` (N, 4): the start state of each graph node (default
+        the library's); a junction state has its members' start state.
+        """
+        rows = np.round(library.start_center if start_center is None else start_center, STATE_DECIMALS)
         _, state = np.unique(rows, axis=0, return_inverse=True)
         state = state.reshape(-1).astype(np.int64)
         count = int(state.max()) + 1 if state.size else 0

@@ -3,7 +3,9 @@
 :func:`~ballbotnav.navigation.graph.build_graph` makes it (the ``graph``
 stage); planning, the artifacts and the figures only read it, and import this
 module without the graph construction. :mod:`~ballbotnav.navigation.graph`
-re-exports :class:`PolicyGraph`.
+re-exports :class:`PolicyGraph`. :class:`JunctionGraph` is the same graph
+factored through junction states, built by
+:func:`~ballbotnav.navigation.junction_graph.build_junction_graph`.
 """
 
 from __future__ import annotations
@@ -141,3 +143,84 @@ class PolicyGraph:
     def edge_array(self) -> IntArray:
         """(E, 2) ``[from, to]`` of every edge, in CSR order."""
         return np.stack([self.sources(), self.indices], axis=1)
+
+
+@dataclasses.dataclass(frozen=True, eq=False)
+class JunctionGraph:
+    """A library's (gracefully) prepares graph through junction states (:mod:`~ballbotnav.navigation.junction_graph`).
+
+    Attributes
+    ----------
+    graph : PolicyGraph
+        CSR over ``instances + states`` nodes: rows ``0..K-1`` the instances,
+        ``K..K+S-1`` the junction states (cost 0).
+    instances : int
+        Number of library instances K.
+    state_class : ndarray (S,) int64
+        Start class of each state.
+    state_member : ndarray (S,) int64
+        One instance of each state (its start state is every member's).
+    """
+
+    graph: PolicyGraph
+    instances: int
+    state_class: IntArray
+    state_member: IntArray
+
+    @property
+    def states(self) -> int:
+        """Number of junction states S."""
+        return int(self.state_class.size)
+
+    @property
+    def relation(self) -> str:
+        """The relation of the factored graph."""
+        return self.graph.relation
+
+    def instance_successors(self, node: int) -> IntArray:
+        """Instances that instance ``node`` prepares (the explicit graph's row), increasing."""
+        first = self.graph.successors(int(node)).astype(np.int64)
+        direct = first[first < self.instances]
+        via = first[first >= self.instances]
+        members = [self.graph.successors(int(s)) for s in via]
+        return np.unique(np.concatenate([direct, *members]).astype(np.int64)) if first.size else first
+
+    def explicit(self) -> PolicyGraph:
+        """The explicit graph over the K instances (what :func:`~ballbotnav.navigation.graph.build_graph` gives).
+
+        One sparse product of the instance rows with the state-to-member
+        rows; meant for small libraries (GraphML export, tests).
+        """
+        g = self.graph
+        k = self.instances
+        nodes = g.nodes
+        rows = scipy.sparse.csr_matrix(
+            (np.ones(int(g.indptr[k]), dtype=np.int32), g.indices[: g.indptr[k]], g.indptr[: k + 1]), shape=(k, nodes)
+        )
+        hop = scipy.sparse.csr_matrix(
+            (np.ones(g.edges - int(g.indptr[k]), dtype=np.int32), g.indices[g.indptr[k] :],
+             g.indptr[k:] - g.indptr[k]),
+            shape=(nodes - k, k),
+        )
+        expand = scipy.sparse.vstack([scipy.sparse.identity(k, dtype=np.int32, format="csr"), hop], format="csr")
+        product = (rows @ expand).tocsr()
+        product.sort_indices()
+        return PolicyGraph(
+            indptr=product.indptr.astype(np.int64),
+            indices=product.indices.astype(np.int32),
+            relation=g.relation,
+            node_duration_s=g.node_duration_s[:k],
+            node_length_m=g.node_length_m[:k],
+        )
+
+    def explicit_edge_count(self) -> int:
+        """Edges of the explicit graph: per instance, the members of its states plus its direct edges."""
+        g = self.graph
+        sizes = np.diff(g.indptr)
+        k = self.instances
+        cols = g.indices.astype(np.int64)
+        via = cols >= k
+        member_count = np.zeros(g.nodes, dtype=np.int64)
+        member_count[k:] = sizes[k:]
+        per_edge = np.where(via, member_count[cols], 1)
+        return int(per_edge[: g.indptr[k]].sum())

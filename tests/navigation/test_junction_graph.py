@@ -1,0 +1,93 @@
+"""The junction-state graph: the same edges, costs, trees and A* paths as the explicit graph.
+
+Brute force is the explicit graph of :func:`~ballbotnav.navigation.graph.build_graph`
+(itself tested against the pairwise predicates in ``test_graph.py``): the
+junction graph expanded through its states must give exactly its edges, on
+the synthetic palette of ``test_graph.py`` (whose near-threshold triples take
+the direct-edge path), at several scales, for both relations, in any
+instance order, and on the default palette on the lab map; trees and A*
+paths on it must have the explicit graph's costs.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+
+import numpy as np
+import pytest
+
+from ballbotnav.navigation.graph import GraphConfig, build_graph
+from ballbotnav.navigation.junction_graph import build_junction_graph, start_classes
+from ballbotnav.navigation.library import Library
+from ballbotnav.navigation.planning import Planner
+from ballbotnav.navigation.policy_graph import PolicyGraph
+
+from .test_graph import library, palette, scaled_library  # noqa: F401 - fixtures
+
+COST_ATOL = 1e-12
+"""Costs along equal paths are sums of the same floats; allow for summation order only."""
+
+
+def assert_same_graph(got: PolicyGraph, want: PolicyGraph) -> None:
+    np.testing.assert_array_equal(got.indptr, want.indptr)
+    np.testing.assert_array_equal(got.indices, want.indices)
+    np.testing.assert_array_equal(got.node_duration_s, want.node_duration_s)
+    np.testing.assert_array_equal(got.node_length_m, want.node_length_m)
+
+
+@pytest.mark.parametrize("relation", ["gracefully_prepares", "prepares"])
+def test_expanded_junction_graph_is_the_explicit_graph(library: Library, relation: str) -> None:  # noqa: F811
+    config = GraphConfig(relation=relation)
+    junction = build_junction_graph(library, config)
+    want = build_graph(library, config)
+    assert_same_graph(junction.explicit(), want)
+    assert junction.explicit_edge_count() == want.edges
+    assert junction.graph.edges < want.edges or want.edges == 0
+
+
+@pytest.mark.parametrize("relation", ["gracefully_prepares", "prepares"])
+def test_multi_scale_junction_graph(scaled_library: Library, relation: str) -> None:  # noqa: F811
+    config = GraphConfig(relation=relation)
+    assert_same_graph(build_junction_graph(scaled_library, config).explicit(), build_graph(scaled_library, config))
+
+
+def test_junction_graph_in_any_instance_order(library: Library) -> None:  # noqa: F811
+    perm = np.random.default_rng(5).permutation(len(library))
+    shuffled = dataclasses.replace(
+        library, policy=library.policy[perm], turns=library.turns[perm], origin=library.origin[perm]
+    )
+    assert_same_graph(build_junction_graph(shuffled).explicit(), build_graph(shuffled))
+
+
+def test_states_hold_instances_of_one_class_at_one_point(scaled_library: Library) -> None:  # noqa: F811
+    junction = build_junction_graph(scaled_library)
+    g, k = junction.graph, junction.instances
+    klass = start_classes(scaled_library.templates)[scaled_library.template]
+    for s in range(junction.states):
+        members = g.successors(k + s)
+        assert members.size and np.all(klass[members] == junction.state_class[s])
+        assert np.all(scaled_library.lattice[members] == scaled_library.lattice[junction.state_member[s]])
+    assert np.all(g.node_duration_s[k:] == 0.0)
+
+
+def test_trees_and_paths_match_the_explicit_graph(lab_library: Library, lab_graph: PolicyGraph, lab_map) -> None:
+    junction = build_junction_graph(lab_library)
+    assert_same_graph(junction.explicit(), lab_graph)
+    explicit, factored = Planner(lab_library, lab_graph, occupancy=lab_map), Planner(lab_library, junction, occupancy=lab_map)
+    for goal in ((2.0, 2.0), (0.5, 3.0)):
+        want, got = explicit.tree(goal), factored.tree(goal)
+        np.testing.assert_allclose(got.cost_to_go, want.cost_to_go, rtol=0.0, atol=COST_ATOL)
+        np.testing.assert_array_equal(got.goal_nodes, want.goal_nodes)
+        step = got.next >= 0
+        # every next is a successor in the explicit graph that realises the cost
+        rows = np.flatnonzero(step)
+        assert all(got.next[i] in lab_graph.successors(i) for i in rows[:: max(1, rows.size // 500)])
+        np.testing.assert_allclose(
+            got.cost_to_go[step], lab_library.duration_s[step] + got.cost_to_go[got.next[step]], rtol=0.0, atol=COST_ATOL
+        )
+        for start in ((0.5, 0.5), (3.0, 3.0)):
+            for heuristic in ("abstraction", "euclidean"):
+                a, b = explicit.path(start, goal, heuristic), factored.path(start, goal, heuristic)
+                assert b.cost == pytest.approx(a.cost, abs=COST_ATOL)
+                assert np.all(b.nodes < len(lab_library))
+                assert all(int(n) in lab_graph.successors(int(m)) for m, n in zip(b.nodes[:-1], b.nodes[1:]))
