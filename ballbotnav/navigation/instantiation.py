@@ -20,7 +20,6 @@ from ballbotnav.model.params import BallbotParams
 from ballbotnav.navigation.coverage import (
     StartIndex,
     StartKinds,
-    lattice_keys,
     sample_region,
     scaled_families,
 )
@@ -107,6 +106,48 @@ class _Grid:
         phase[wrap] = 0.0
         anchors = cell[:, ::-1].astype(np.int64) + self.pad
         return anchors, phase
+
+
+@dataclasses.dataclass(frozen=True)
+class _PointBox:
+    """The bounding box of a set of grid indices, for linear-time unique and membership tests.
+
+    Flat keys order the points as :func:`numpy.unique` with ``axis=0`` does
+    (by ``ix``, then ``iy``), so :meth:`unique` returns what it would.
+    """
+
+    low: tuple[int, int]
+    span: tuple[int, int]
+
+    @classmethod
+    def around(cls, points: IntArray) -> _PointBox:
+        if points.shape[0] == 0:
+            return cls((0, 0), (1, 1))
+        low = points.min(axis=0)
+        span = points.max(axis=0) - low + 1
+        return cls((int(low[0]), int(low[1])), (int(span[0]), int(span[1])))
+
+    @property
+    def size(self) -> int:
+        return self.span[0] * self.span[1]
+
+    def keys(self, points: IntArray) -> IntArray:
+        return (points[:, 0] - self.low[0]) * self.span[1] + (points[:, 1] - self.low[1])
+
+    def unique(self, points: IntArray) -> IntArray:
+        """The distinct rows of ``points`` (n, 2) inside the box, sorted by ``ix`` then ``iy``."""
+        mask = np.zeros(self.size, dtype=bool)
+        mask[self.keys(points)] = True
+        flat = np.flatnonzero(mask)
+        ix, iy = np.divmod(flat, self.span[1])
+        return np.stack([ix + self.low[0], iy + self.low[1]], axis=1).astype(np.int64)
+
+    def member(self, kind: IntArray, points: IntArray, of_kind: IntArray, of_points: IntArray) -> np.ndarray:
+        """(n,) whether each (kind, point) pair is one of the (of_kind, of_points) pairs (``np.isin`` of the pairs)."""
+        kinds = int(max(kind.max(initial=-1), of_kind.max(initial=-1))) + 1
+        table = np.zeros(kinds * self.size, dtype=bool)
+        table[of_kind * self.size + self.keys(of_points)] = True
+        return table[kind * self.size + self.keys(points)]
 
 
 def _test_points(
@@ -211,16 +252,17 @@ class _Rungs:
         found, found_template = _test_points(grid, self.smallest, points, spacing)
         tested = int(points.shape[0]) * self.smallest.template_ids.size
         lattice_parts, template_parts = [found], [found_template + self.template_offset[0]]
+        box = _PointBox.around(points)
         for rung, footprints in enumerate(self.larger, start=1):
             if found_template.size == 0:
                 break
-            include = footprints.subset(np.unique(found_template))
+            include = footprints.subset(np.flatnonzero(np.bincount(found_template)))
             if footprints.reach_cells(grid.occupancy.resolution_m, include) + 2 > grid.pad:
                 raise RuntimeError("instantiate: a larger rung sweeps beyond the padding of the map grid")
-            candidates = np.unique(found, axis=0)
+            candidates = box.unique(found)
             clear, clear_template = _test_points(grid, footprints, candidates, spacing, include)
             tested += int(candidates.shape[0]) * include.size
-            keep = np.isin(lattice_keys(clear_template, clear), lattice_keys(found_template, found))
+            keep = box.member(clear_template, clear, found_template, found)
             found, found_template = clear[keep].reshape(-1, 2), clear_template[keep]
             optional = self.larger_scales_m[rung - 1] > free_scale_m * (1.0 + _SCALE_RTOL)
             if optional and sum(p.size for p in template_parts) + found_template.size > budget:
