@@ -419,6 +419,7 @@ instantiate:
   collision_domain: outer
   footprint_radius_m: null
   scales: ladder
+  refine_within_m: null
   refined_instance_budget: 2000000
 graph:
   relation: gracefully_prepares

@@ -9,6 +9,7 @@ and :class:`_Rungs` how a palette at several scales is tested.
 from __future__ import annotations
 
 import dataclasses
+import functools
 import math
 import time
 from typing import TYPE_CHECKING
@@ -66,6 +67,21 @@ class _Grid:
 
         blocked = np.pad(occupancy.occupied, pad, mode="constant", constant_values=True)
         return cls(occupancy=occupancy, free_run=free_run_lengths(blocked), pad=pad)
+
+    @functools.cached_property
+    def _distance_cells(self) -> np.ndarray:
+        from scipy import ndimage  # noqa: PLC0415 - 0.3 s to import; only refine_within_m needs it
+
+        return ndimage.distance_transform_edt(~self.occupancy.occupied).astype(np.float32)
+
+    def obstacle_distance_m(self, xy: FloatArray) -> FloatArray:
+        """(n,) distance (m) from the centre of each point's cell to the nearest obstacle cell centre of the map."""
+        occupancy = self.occupancy
+        rows, cols = occupancy.shape
+        cell = np.floor((xy - np.asarray(occupancy.origin_xy)) / occupancy.resolution_m + _SNAP_CELLS).astype(np.int64)
+        col = np.clip(cell[:, 0], 0, cols - 1)
+        row = np.clip(cell[:, 1], 0, rows - 1)
+        return self._distance_cells[row, col] * occupancy.resolution_m
 
     def points(self, spacing: float, level: int) -> IntArray:
         """(G, 2) grid indices of this spacing whose point lies in a free map cell.
@@ -371,6 +387,8 @@ def instantiate(
         lattice = lattice * 2
         new = grid.points(h, level)
         points = int(new.shape[0]) if level == 0 else int(grid.points(h, 0).shape[0])
+        if level > 0 and cfg.refine_within_m is not None:
+            new = new[grid.obstacle_distance_m(new * h) <= cfg.refine_within_m]
         if level == 0:
             found, found_template, tested = rungs.test(grid, new, h)
         else:

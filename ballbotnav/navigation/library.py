@@ -100,6 +100,11 @@ class InstantiateConfig:
         doc="trim-domain scales tiled: ladder = every rung of the verified scale ladder (when verify recorded one), "
         "verified = only the scale the policies were verified at",
     )
+    refine_within_m: float | None = setting(
+        None, unit="m", ge=0.0,
+        doc="on a refinement grid, test only the new points this close to an obstacle of the inflated map (large "
+        "maps: open space keeps the first grid's large domains); absent: every new point",
+    )
     refined_instance_budget: int = setting(
         2_000_000, ge=0, le=MAX_INSTANCE_BUDGET,
         doc="on a refinement grid, rungs larger than its spacing are tiled, smallest first, only while the library "
