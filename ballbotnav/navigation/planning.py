@@ -45,6 +45,7 @@ from scipy.sparse.csgraph import dijkstra
 from ballbotnav.config import setting
 from ballbotnav.errors import GoalError
 from ballbotnav.model.params import BallbotParams
+from ballbotnav.navigation.junction_tree import StateTree
 from ballbotnav.navigation.library import Library
 from ballbotnav.navigation.occupancy import OccupancyMap
 from ballbotnav.navigation.planning_astar import (
@@ -373,6 +374,13 @@ class Planner:
         return forward.transpose().tocsr()
 
     @cached_property
+    def state_tree(self) -> StateTree | None:
+        """The state graph of a junction graph for trees (None: trees run on the search graph itself)."""
+        if isinstance(self.graph, JunctionGraph) and StateTree.applies(self.graph):
+            return StateTree.build(self.graph, self.node_cost)
+        return None
+
+    @cached_property
     def lookup(self) -> StartLookup:
         """The start-domain index of the library."""
         return StartLookup.build(self.library)
@@ -506,15 +514,18 @@ class Planner:
             raise GoalError(f"goal node {sources.max() if sources.max() >= count else sources.min()} "
                             f"is not a node of the library (0..{count - 1})")
         state = self.library.goal_center[node] if goal_state is None else as_goal_state(goal_state)
-        cost, predecessor, _ = dijkstra(
-            self.reversed_graph, directed=True, indices=sources, return_predecessors=True, min_only=True
-        )
-        nxt = np.where(predecessor < 0, -1, predecessor).astype(np.int64)
-        if isinstance(self.graph, JunctionGraph):  # an instance's next is its junction state's next (a member)
-            via = nxt[:count] >= count
-            nxt = nxt[:count]
-            nxt[via] = predecessor[nxt[via]]
-            cost = cost[:count]
+        if self.state_tree is not None:
+            cost, nxt = self.state_tree.tree(sources)
+        else:
+            cost, predecessor, _ = dijkstra(
+                self.reversed_graph, directed=True, indices=sources, return_predecessors=True, min_only=True
+            )
+            nxt = np.where(predecessor < 0, -1, predecessor).astype(np.int64)
+            if isinstance(self.graph, JunctionGraph):  # an instance's next is its junction state's next (a member)
+                via = nxt[:count] >= count
+                nxt = nxt[:count]
+                nxt[via] = predecessor[nxt[via]]
+                cost = cost[:count]
         nxt[sources] = -1
         cost = np.asarray(cost, dtype=float)
         cost[sources] = 0.0

@@ -91,3 +91,29 @@ def test_trees_and_paths_match_the_explicit_graph(lab_library: Library, lab_grap
                 assert b.cost == pytest.approx(a.cost, abs=COST_ATOL)
                 assert np.all(b.nodes < len(lab_library))
                 assert all(int(n) in lab_graph.successors(int(m)) for m, n in zip(b.nodes[:-1], b.nodes[1:]))
+
+
+@pytest.mark.parametrize("name", ["lab_library", "scaled_library"])
+def test_state_tree_equals_dijkstra_on_the_instance_graph(request, name: str) -> None:
+    from scipy.sparse.csgraph import dijkstra
+
+    from ballbotnav.navigation.junction_tree import StateTree
+
+    scaled_library = request.getfixturevalue(name)
+    junction = build_junction_graph(scaled_library)
+    if not StateTree.applies(junction):
+        pytest.skip("this library has direct instance edges")
+    explicit = build_graph(scaled_library)
+    reversed_graph = explicit.csr("duration").transpose().tocsr()
+    tree = StateTree.build(junction, scaled_library.duration_s)
+    rng = np.random.default_rng(0)
+    for _ in range(5):
+        goals = np.unique(rng.choice(len(scaled_library), size=3, replace=False))
+        want = dijkstra(reversed_graph, directed=True, indices=goals, min_only=True)
+        cost, nxt = tree.tree(goals)
+        np.testing.assert_allclose(cost, want, rtol=0.0, atol=COST_ATOL)
+        step = np.flatnonzero(nxt >= 0)
+        assert np.all(np.isfinite(cost[step])) and np.all(nxt[goals] == -1)
+        np.testing.assert_array_equal(cost[step], scaled_library.duration_s[step] + cost[nxt[step]])
+        assert all(nxt[i] in explicit.successors(i) for i in step)
+        assert np.all(nxt[~np.isfinite(cost)] == -1)
