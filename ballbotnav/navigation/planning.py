@@ -45,6 +45,7 @@ from scipy.sparse.csgraph import dijkstra
 from ballbotnav.config import setting
 from ballbotnav.errors import GoalError
 from ballbotnav.model.params import BallbotParams
+from ballbotnav.navigation.goal_lookup import GoalLookup
 from ballbotnav.navigation.junction_tree import StateTree
 from ballbotnav.navigation.library import Library
 from ballbotnav.navigation.occupancy import OccupancyMap
@@ -374,6 +375,11 @@ class Planner:
         return forward.transpose().tocsr()
 
     @cached_property
+    def goal_lookup(self) -> GoalLookup:
+        """The trim instances bucketed by goal-domain centre (for goal sets without a scan of every trim)."""
+        return GoalLookup.build(self.library, self.trim_nodes)
+
+    @cached_property
     def state_tree(self) -> StateTree | None:
         """The state graph of a junction graph for trees (None: trees run on the search graph itself)."""
         if isinstance(self.graph, JunctionGraph) and StateTree.applies(self.graph):
@@ -440,6 +446,9 @@ class Planner:
         if trims.size == 0:
             raise GoalError(f"goal {_format(state)}: the library{where} has no trim policy")
         lib = self.library
+        candidates, distance = self.goal_lookup.containing(lib, state)
+        if candidates.size:
+            return int(candidates[np.flatnonzero(distance == distance.min()).min()]), candidates
         error = state - lib.goal_center[trims]
         levels = np.einsum("ni,nij,nj->n", error, lib.goal_shapes(trims), error)
         inside = levels <= 1.0
