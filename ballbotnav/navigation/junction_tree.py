@@ -110,11 +110,14 @@ class StateTree:
         hits = np.flatnonzero(attains)
         first_edge[row[hits[::-1]]] = hits[::-1]
         # the cheapest member (lowest id on ties) of every state
-        member = g.indices[g.indptr[k] :].astype(np.int64)
-        member_state = self.state_of[member]
-        order = np.lexsort((member, cost[member], member_state))
+        member = g.indices[g.indptr[k] :]  # grouped by state, increasing within each
+        member_cost = cost[member]
+        state_starts = g.indptr[k:-1] - g.indptr[k]
+        lowest = np.minimum.reduceat(member_cost, state_starts) if member.size else np.zeros(0)
+        member_state = np.repeat(np.arange(self.junction.states), np.diff(g.indptr[k:]))
+        first = np.flatnonzero(member_cost == lowest[member_state])[::-1]
         leader = np.full(self.junction.states, -1, dtype=np.int64)
-        leader[member_state[order[::-1]]] = member[order[::-1]]
+        leader[member_state[first]] = member[first]
         nxt = np.full(k, -1, dtype=np.int64)
         reach = first_edge >= 0
         nxt[reach] = leader[target[first_edge[reach]]]
