@@ -80,6 +80,8 @@ class ScaleCase:
         the synthesized default palette at the default ladder.
     max_iterations
         ``instantiate.max_iterations`` (None: the default).
+    refine_within_m
+        ``instantiate.refine_within_m`` (None: the config's).
     representation
         ``"junction"`` (:func:`~ballbotnav.navigation.junction_graph.build_junction_graph`)
         or ``"explicit"`` (:func:`~ballbotnav.navigation.graph.build_graph`).
@@ -95,6 +97,7 @@ class ScaleCase:
     verified: str | None = None
     max_iterations: int | None = None
     representation: str = "junction"
+    refine_within_m: float | None = None
 
 
 def draw_pairs(
@@ -177,6 +180,8 @@ def measure_case(case: ScaleCase) -> dict[str, Any]:
     config = design.instantiate if design is not None else InstantiateConfig()
     if case.max_iterations is not None:
         config = dataclasses.replace(config, max_iterations=case.max_iterations)
+    if case.refine_within_m is not None:
+        config = dataclasses.replace(config, refine_within_m=case.refine_within_m)
     params = design.model if design is not None else BallbotParams()
     started = time.perf_counter()
     library = instantiate(palette, occupancy, config, params)
@@ -215,6 +220,8 @@ def measure_case(case: ScaleCase) -> dict[str, Any]:
     return {
         "map": {"size_m": case.size_m, "resolution_m": case.resolution, "density": case.density, "seed": case.seed,
                 "cells": list(occupancy.shape), "free_fraction_inflated": inflated.free_fraction},
+        "max_iterations": config.max_iterations,
+        "refine_within_m": config.refine_within_m,
         "instances": len(library),
         "representation": case.representation,
         "edges": graph.graph.edges if case.representation == "junction" else graph.edges,
@@ -299,12 +306,13 @@ def run(
     pairs: int = 100,
     max_iterations: int | None = None,
     representation: str = "junction",
+    refine_within_m: float | None = None,
 ) -> dict[str, Any]:
     """One child process per density (``repeat`` is ignored: one build per map takes long enough)."""
     cases = {
         f"density_{round(100 * d)}pct": ScaleCase(
             size_m=size_m, density=d, verified=verified, pairs=pairs, max_iterations=max_iterations,
-            representation=representation,
+            representation=representation, refine_within_m=refine_within_m,
         )
         for d in densities
     }
@@ -322,9 +330,11 @@ def main(argv: list[str] | None = None) -> None:
     parser.add_argument("--pairs", type=int, default=100, help="random start/goal pairs")
     parser.add_argument("--iterations", type=int, default=None, help="instantiate.max_iterations")
     parser.add_argument("--representation", choices=("junction", "explicit"), default="junction", help="graph form")
+    parser.add_argument("--refine-within", type=float, default=None, help="instantiate.refine_within_m (m)")
     args = parser.parse_args(argv)
     figures = run(
-        1, args.size, tuple(args.densities), args.verified, args.pairs, args.iterations, args.representation
+        1, args.size, tuple(args.densities), args.verified, args.pairs, args.iterations, args.representation,
+        args.refine_within,
     )
     print(json.dumps(figures, indent=2, default=float))
 

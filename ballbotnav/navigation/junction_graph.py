@@ -158,7 +158,11 @@ def build_junction_graph(library: Library, config: GraphConfig | None = None) ->
     )
     first_member = np.zeros(states, dtype=np.int64)
     first_member[member_state[::-1]] = np.arange(count)[::-1]
-    return JunctionGraph(graph=graph, instances=count, state_class=state_keys // block, state_member=first_member)
+    every = np.unique(np.stack([triples.first, klass[triples.second], triples.offset[:, 0], triples.offset[:, 1]], 1), axis=0)
+    return JunctionGraph(
+        graph=graph, instances=count, state_class=state_keys // block, state_member=first_member,
+        successor_template=every[:, 0], successor_class=every[:, 1], successor_offset=every[:, 2:],
+    )
 
 
 def _to_row_order(cols: np.ndarray, degree: IntArray, order: IntArray) -> np.ndarray:

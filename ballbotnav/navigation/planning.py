@@ -50,12 +50,14 @@ from ballbotnav.navigation.junction_tree import StateTree
 from ballbotnav.navigation.library import Library
 from ballbotnav.navigation.occupancy import OccupancyMap
 from ballbotnav.navigation.planning_astar import (
+    AStarWorkspace,
     Heuristic,
     TrimStateAbstraction,
     astar,
     euclidean_heuristic,
     heuristic_speed,
 )
+from ballbotnav.navigation.planning_lattice import TemplateAbstraction
 from ballbotnav.navigation.planning_lookup import StartLookup
 from ballbotnav.navigation.policy_graph import JunctionGraph, PolicyGraph
 from ballbotnav.navigation.templates import IntArray
@@ -375,6 +377,18 @@ class Planner:
         return forward.transpose().tocsr()
 
     @cached_property
+    def template_abstraction(self) -> TemplateAbstraction:
+        """A junction graph's trim-state abstraction, built from its templates (for the A* heuristic)."""
+        if not isinstance(self.graph, JunctionGraph):
+            raise TypeError("the template abstraction needs a junction graph")
+        return TemplateAbstraction.build(self.library, self.graph, self.node_cost)
+
+    @cached_property
+    def astar_workspace(self) -> AStarWorkspace:
+        """Search arrays over the search graph, kept between A* queries (reset after each)."""
+        return AStarWorkspace.of(self.search_graph.nodes)
+
+    @cached_property
     def goal_lookup(self) -> GoalLookup:
         """The trim instances bucketed by goal-domain centre (for goal sets without a scan of every trim)."""
         return GoalLookup.build(self.library, self.trim_nodes)
@@ -549,6 +563,8 @@ class Planner:
 
     def heuristic(self, goal_node: int, kind: Heuristic = "abstraction") -> FloatArray:
         """(K,) the A* heuristic ``kind`` towards a goal node (inf where the goal is unreachable)."""
+        if kind == "abstraction" and isinstance(self.graph, JunctionGraph):
+            return self.template_abstraction.heuristic(goal_node)
         if kind == "abstraction":
             return self.abstraction.heuristic(goal_node)
         if kind == "euclidean":
@@ -579,7 +595,10 @@ class Planner:
         starts = self.lookup.containing(start_state)
         if starts.size == 0:
             raise GoalError(f"start {_format(start_state)} is in no policy's start domain")
-        found = astar(self.search_graph, self.node_cost, starts, goal_node, self.heuristic(goal_node, heuristic))
+        found = astar(
+            self.search_graph, self.node_cost, starts, goal_node, self.heuristic(goal_node, heuristic),
+            workspace=self.astar_workspace,
+        )
         if found is None:
             raise GoalError(
                 f"the goal node {goal_node} cannot be reached from the start {_format(start_state)}"

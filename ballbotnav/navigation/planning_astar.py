@@ -143,12 +143,32 @@ class TrimStateAbstraction:
         return np.asarray(cost, dtype=float)[self.state]
 
 
+@dataclasses.dataclass(frozen=True, eq=False)
+class AStarWorkspace:
+    """The per-node arrays of :func:`astar`, allocated once and reset after each search.
+
+    A search touches few nodes of a large graph; allocating three arrays of
+    all N nodes per query would cost more than the search.
+    """
+
+    g: FloatArray
+    parent: IntArray
+    closed: np.ndarray
+
+    @classmethod
+    def of(cls, nodes: int) -> AStarWorkspace:
+        """A workspace for a graph of ``nodes`` nodes."""
+        return cls(np.full(nodes, np.inf), np.full(nodes, -1, dtype=np.int64), np.zeros(nodes, dtype=bool))
+
+
 def astar(
     graph: PolicyGraph,
     node_cost: FloatArray,
     starts: Sequence[int] | IntArray,
     goal: int,
     heuristic: FloatArray,
+    *,
+    workspace: AStarWorkspace | None = None,
 ) -> tuple[IntArray, float, int] | None:
     """A* over a graph whose edge weight is its from-node's cost, from several starts at cost 0.
 
@@ -176,13 +196,34 @@ def astar(
     -----
     Ties in ``g + h`` go to the larger ``g`` (the node deeper along its path).
     """
-    count = graph.nodes
+    if workspace is None:
+        workspace = AStarWorkspace.of(graph.nodes)
+    touched: list[IntArray] = []
+    try:
+        return _search(graph, node_cost, starts, goal, heuristic, workspace, touched)
+    finally:
+        for nodes in touched:
+            workspace.g[nodes] = np.inf
+            workspace.parent[nodes] = -1
+            workspace.closed[nodes] = False
+
+
+def _search(
+    graph: PolicyGraph,
+    node_cost: FloatArray,
+    starts: Sequence[int] | IntArray,
+    goal: int,
+    heuristic: FloatArray,
+    workspace: AStarWorkspace,
+    touched: list[IntArray],
+) -> tuple[IntArray, float, int] | None:
+    """:func:`astar` on the workspace's arrays; every node it writes is listed in ``touched``."""
     indptr, indices = graph.indptr, graph.indices
-    g = np.full(count, np.inf)
-    parent = np.full(count, -1, dtype=np.int64)
-    closed = np.zeros(count, dtype=bool)
+    g, parent, closed = workspace.g, workspace.parent, workspace.closed
     heap: list[tuple[float, float, int]] = []
-    for s in np.unique(np.asarray(starts, dtype=np.int64)).tolist():
+    first = np.unique(np.asarray(starts, dtype=np.int64))
+    touched.append(first)
+    for s in first.tolist():
         if math.isfinite(heuristic[s]):
             g[s] = 0.0
             heap.append((float(heuristic[s]), -0.0, s))
@@ -199,7 +240,7 @@ def astar(
             while parent[path[-1]] >= 0:
                 path.append(int(parent[path[-1]]))
             return np.asarray(path[::-1], dtype=np.int64), float(cost), expanded
-        closed[node] = True
+        closed[node] = True  # node was queued, so it is in touched
         expanded += 1
         successors = indices[indptr[node] : indptr[node + 1]]
         if successors.size == 0:
@@ -210,6 +251,7 @@ def astar(
         if not np.any(better):
             continue
         chosen = successors[better]
+        touched.append(chosen)
         g[chosen] = new_cost
         parent[chosen] = node
         for succ, f in zip(chosen.tolist(), (estimate[better] + new_cost).tolist()):

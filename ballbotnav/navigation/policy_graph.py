@@ -160,12 +160,21 @@ class JunctionGraph:
         Start class of each state.
     state_member : ndarray (S,) int64
         One instance of each state (its start state is every member's).
+    successor_template, successor_class : ndarray (M,) int64
+        The template-level successors: template ``successor_template[m]``
+        prepares the templates of start class ``successor_class[m]`` placed
+        ``successor_offset[m]`` grid steps away (before the look-up of which
+        grid points hold one).
+    successor_offset : ndarray (M, 2) int64
     """
 
     graph: PolicyGraph
     instances: int
     state_class: IntArray
     state_member: IntArray
+    successor_template: IntArray = dataclasses.field(default_factory=lambda: np.zeros(0, np.int64), repr=False)
+    successor_class: IntArray = dataclasses.field(default_factory=lambda: np.zeros(0, np.int64), repr=False)
+    successor_offset: IntArray = dataclasses.field(default_factory=lambda: np.zeros((0, 2), np.int64), repr=False)
 
     @property
     def states(self) -> int:

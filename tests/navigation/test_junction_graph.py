@@ -117,3 +117,24 @@ def test_state_tree_equals_dijkstra_on_the_instance_graph(request, name: str) ->
         np.testing.assert_array_equal(cost[step], scaled_library.duration_s[step] + cost[nxt[step]])
         assert all(nxt[i] in explicit.successors(i) for i in step)
         assert np.all(nxt[~np.isfinite(cost)] == -1)
+
+
+CONSISTENCY_ATOL = 1e-9
+"""Slack (s) on ``h(u) <= w_u + h(v)``: both sides are sums of the same durations in other orders."""
+
+
+def test_template_abstraction_is_consistent_and_admissible(lab_library: Library, lab_map) -> None:
+    planner = Planner(lab_library, build_junction_graph(lab_library), occupancy=lab_map)
+    graph = planner.search_graph
+    source, target = graph.sources(), graph.indices
+    for goal in ((2.0, 2.0), (3.0, 0.5)):
+        goal_node = planner.goal_node(goal)
+        h = planner.heuristic(goal_node)
+        values = h[np.arange(graph.nodes)]
+        assert values[goal_node] == 0.0
+        finite = np.isfinite(values[target])
+        assert np.all(values[source][finite] <= planner.node_cost[source][finite] + values[target][finite] + CONSISTENCY_ATOL)
+        tree = planner.tree_to_node(goal_node)
+        k = len(lab_library)
+        assert np.all(values[:k] <= tree.cost_to_go + CONSISTENCY_ATOL)
+        assert np.all(np.isfinite(values[:k][np.isfinite(tree.cost_to_go)]))
