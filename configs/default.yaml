@@ -431,6 +431,7 @@ graph:
     shape_rate: 1.0e-06
     gain: 1.0e-09
     containment: 1.0e-09
+  form: explicit
 plan:
   criterion: time
   goal: null

@@ -18,7 +18,7 @@ from ballbotnav.artifacts.policy_set_io import read_policy_set, write_policy_set
 from ballbotnav.artifacts.store import Artifact, InputRecord, open_artifact, write_artifact
 from ballbotnav.artifacts.validate import refuse_output, require_fresh_inputs, upstream_path
 from ballbotnav.errors import ArtifactError
-from ballbotnav.navigation.policy_graph import PolicyGraph
+from ballbotnav.navigation.policy_graph import JunctionGraph, PolicyGraph
 from ballbotnav.navigation.library import IterationReport, Library
 from ballbotnav.navigation.occupancy import OccupancyMap
 from ballbotnav.navigation.scales import SCALE_RTOL, ScaledPalette
@@ -143,20 +143,81 @@ def read_library_map(artifact: Artifact) -> OccupancyMap:
 
 
 def save_graph(
-    path: str | Path, graph: PolicyGraph, *, config_yaml: str, inputs: Sequence[InputRecord] = ()
+    path: str | Path, graph: PolicyGraph | JunctionGraph, *, config_yaml: str, inputs: Sequence[InputRecord] = ()
 ) -> None:
-    """Write a :class:`PolicyGraph` as a ``graph`` artifact, atomically."""
+    """Write a :class:`PolicyGraph` or a :class:`JunctionGraph` as a ``graph`` artifact, atomically.
+
+    A junction graph is stored with ``form = "junction"``: its CSR over the
+    instances and the junction states, and the states' and template
+    successors' arrays (docs/artifacts.md).
+    """
+    junction = graph if isinstance(graph, JunctionGraph) else None
+    if junction is not None:
+        graph = junction.graph
     with write_artifact(path, "graph", config_yaml=config_yaml, inputs=inputs) as out:
-        out.attrs(relation=graph.relation, nodes=graph.nodes, edges=graph.edges)
+        if junction is None:
+            out.attrs(relation=graph.relation, nodes=graph.nodes, edges=graph.edges, form="explicit")
+        else:
+            out.attrs(
+                relation=graph.relation, nodes=junction.instances, edges=graph.edges, form="junction",
+                states=junction.states,
+            )
+            out.dataset("state_class", junction.state_class, units="index", compress=True)
+            out.dataset("state_member", junction.state_member, units="index", compress=True)
+            out.dataset("successor_template", junction.successor_template, units="index")
+            out.dataset("successor_class", junction.successor_class, units="index")
+            out.dataset("successor_offset", junction.successor_offset, units="grid steps")
         out.dataset("indptr", graph.indptr, units="index", compress=True)
         out.dataset("indices", graph.indices, units="index", compress=True)
         out.dataset("node_duration_s", graph.node_duration_s, units="s")
         out.dataset("node_length_m", graph.node_length_m, units="m")
 
 
+MAX_EXPANDED_EDGES = 50_000_000
+"""Most explicit edges a junction-form graph is expanded to for readers that need every edge."""
+
+
 @fields.reader
 def read_graph(artifact: Artifact) -> PolicyGraph:
-    """The :class:`PolicyGraph` stored in an open ``graph`` artifact."""
+    """The explicit :class:`PolicyGraph` stored in an open ``graph`` artifact.
+
+    A junction-form graph is expanded (:meth:`JunctionGraph.explicit`) when
+    it has at most :data:`MAX_EXPANDED_EDGES` explicit edges, refused
+    (ArtifactError) beyond.
+    """
+    graph = read_planning_graph(artifact)
+    if isinstance(graph, PolicyGraph):
+        return graph
+    edges = graph.explicit_edge_count()
+    if edges > MAX_EXPANDED_EDGES:
+        raise ArtifactError(
+            f"{artifact.path}: the junction graph expands to {edges} edges, more than {MAX_EXPANDED_EDGES}; "
+            "plan on it directly (ballbotnav plan), or export a smaller library"
+        )
+    return graph.explicit()
+
+
+@fields.reader
+def read_planning_graph(artifact: Artifact) -> PolicyGraph | JunctionGraph:
+    """The graph of an open ``graph`` artifact in its stored form (a junction graph stays one)."""
+    path = artifact.path
+    if str(artifact.attrs("/").get("form", "explicit")) == "junction":
+        try:
+            return JunctionGraph(
+                graph=_read_csr(artifact),
+                instances=int(artifact.attr("/", "nodes")),
+                state_class=artifact.read("state_class").astype(np.int64),
+                state_member=artifact.read("state_member").astype(np.int64),
+                successor_template=artifact.read("successor_template").astype(np.int64),
+                successor_class=artifact.read("successor_class").astype(np.int64),
+                successor_offset=artifact.read("successor_offset").astype(np.int64).reshape(-1, 2),
+            )
+        except (KeyError, ValueError) as exc:
+            raise ArtifactError(f"{path}: {exc}") from None
+    return _read_csr(artifact)
+
+
+def _read_csr(artifact: Artifact) -> PolicyGraph:
     path = artifact.path
     weights = {name: fields.finite(path, name, artifact.read(name), minimum=0.0) for name in _GRAPH_WEIGHTS}
     try:
@@ -172,7 +233,7 @@ def read_graph(artifact: Artifact) -> PolicyGraph:
         raise ArtifactError(f"{artifact.path}: {exc}") from None
 
 
-def check_graph_fits(graph: PolicyGraph, graph_path: Path, library: Library, library_path: Path) -> None:
+def check_graph_fits(graph: PolicyGraph | JunctionGraph, graph_path: Path, library: Library, library_path: Path) -> None:
     """Refuse a graph whose node count is not its library's instance count (ArtifactError)."""
     fields.same_count(graph_path, "nodes", graph.nodes, library_path, "instances", len(library))
 
@@ -184,25 +245,27 @@ def load_library(path: str | Path) -> tuple[Library, OccupancyMap, Artifact]:
         return read_library(artifact), read_library_map(artifact), artifact
 
 
-def load_graph(path: str | Path) -> tuple[PolicyGraph, Artifact]:
-    """Open, validate (kind, freshness) and read a ``graph`` artifact."""
+def load_graph(path: str | Path, *, junction: bool = False) -> tuple[PolicyGraph | JunctionGraph, Artifact]:
+    """Open, validate (kind, freshness) and read a ``graph`` artifact (``junction``: keep a junction form as is)."""
     with open_artifact(path, "graph") as artifact:
         require_fresh_inputs(artifact)
-        return read_graph(artifact), artifact
+        return (read_planning_graph(artifact) if junction else read_graph(artifact)), artifact
 
 
 @dataclasses.dataclass(frozen=True, eq=False)
 class PlanningInputs:
     """A graph and the library it was built from (with its map), checked against each other."""
 
-    graph: PolicyGraph
+    graph: PolicyGraph | JunctionGraph
     graph_artifact: Artifact
     library: Library
     occupancy: OccupancyMap
     library_artifact: Artifact
 
 
-def load_graph_and_library(graph_path: str | Path, *, output: Path | None = None) -> PlanningInputs:
+def load_graph_and_library(
+    graph_path: str | Path, *, output: Path | None = None, junction: bool = False
+) -> PlanningInputs:
     """Open, validate and read a graph and its library; their node counts must agree.
 
     Parameters
@@ -212,8 +275,11 @@ def load_graph_and_library(graph_path: str | Path, *, output: Path | None = None
     output
         A file the caller is about to write: refused (ArtifactError) if it is
         either artifact or an input they record.
+    junction
+        Keep a junction-form graph as it is (the planner runs on it); else it
+        is expanded to its explicit edges (see :func:`read_graph`).
     """
-    graph, graph_artifact = load_graph(graph_path)
+    graph, graph_artifact = load_graph(graph_path, junction=junction)
     refuse_output(output, graph_artifact)
     library, occupancy, library_artifact = load_library(upstream_path(graph_artifact, "library"))
     refuse_output(output, library_artifact)

@@ -97,6 +97,7 @@ def graph_command(
     from ballbotnav.artifacts import input_record, refuse_output
     from ballbotnav.artifacts.library_io import load_library, save_graph
     from ballbotnav.navigation.graph import write_graphml
+    from ballbotnav.navigation.policy_graph import JunctionGraph
     from ballbotnav.stages import library as library_stage
     from ballbotnav.stages.settings import sections_yaml
 
@@ -119,7 +120,8 @@ def graph_command(
     )
     if graphml is not None:
         write_graphml(graph, library, graphml)
-    sources = int((graph.indptr[1:] > graph.indptr[:-1]).sum())
+    csr = graph.graph if isinstance(graph, JunctionGraph) else graph
+    sources = int((csr.indptr[1 : graph.nodes + 1] > csr.indptr[: graph.nodes]).sum())
     summary = {
         "output": str(output),
         "relation": graph.relation,

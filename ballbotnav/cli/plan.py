@@ -50,7 +50,7 @@ def plan_command(
         raise GoalError("no goal: give --goal X,Y[,VX,VY] or plan.goal in the config")
     start_state = None if start is None else plan_stage.parse_state(start, "--start")
     check_artifact_output(output, graph_path, config)
-    planning = load_graph_and_library(graph_path, output=output)
+    planning = load_graph_and_library(graph_path, output=output, junction=True)
     graph, graph_artifact, library = planning.graph, planning.graph_artifact, planning.library
     planner = plan_stage.planner(settings, library, graph, planning.occupancy)
     started = time.perf_counter()

@@ -45,14 +45,14 @@ from __future__ import annotations
 
 import dataclasses
 from pathlib import Path
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, Literal
 
 import numpy as np
 import scipy.sparse
 
 from ballbotnav.config import setting
 from ballbotnav.navigation.library import Library
-from ballbotnav.navigation.policy_graph import PolicyGraph, Relation
+from ballbotnav.navigation.policy_graph import JunctionGraph, PolicyGraph, Relation
 from ballbotnav.navigation.templates import IntArray, PaletteTemplates
 from ballbotnav.paths import atomic_file
 from ballbotnav.policies.composition import JunctionTolerance
@@ -87,6 +87,11 @@ class GraphConfig:
         doc="edge relation: gracefully_prepares (conditions i-iii) or prepares (G1 inside S2 only)",
     )
     tolerance: JunctionTolerance = setting(JunctionTolerance(), doc="how closely policies must agree at a junction")
+    form: Literal["explicit", "junction"] = setting(
+        "explicit",
+        doc="explicit = every edge stored; junction = edges through (start class, grid point) states, same paths "
+        "and costs with ~10x fewer edges (large maps; GraphML and figures expand it up to MAX_EXPANDED_EDGES)",
+    )
 
 
 # ====================================================================== template level
@@ -473,10 +478,30 @@ def to_networkx(graph: PolicyGraph, library: Library) -> nx.DiGraph:
     return out
 
 
-def write_graphml(graph: PolicyGraph, library: Library, path: str | Path) -> Path:
-    """Write :func:`to_networkx` of the graph as GraphML to ``path``, atomically; return the path."""
+MAX_GRAPHML_EDGES = 5_000_000
+"""Most edges written as GraphML (about 1 KB each, built as networkx objects first)."""
+
+
+def write_graphml(graph: PolicyGraph | JunctionGraph, library: Library, path: str | Path) -> Path:
+    """Write :func:`to_networkx` of the (explicit) graph as GraphML to ``path``, atomically; return the path.
+
+    A junction graph is expanded to its explicit edges first.
+
+    Raises
+    ------
+    ValueError
+        If the graph has more than :data:`MAX_GRAPHML_EDGES` explicit edges.
+    """
     import networkx as nx  # noqa: PLC0415 - see to_networkx
 
+    edges = graph.explicit_edge_count() if isinstance(graph, JunctionGraph) else graph.edges
+    if edges > MAX_GRAPHML_EDGES:
+        raise ValueError(
+            f"GraphML export: the graph has {edges} edges, more than {MAX_GRAPHML_EDGES}; "
+            "export the graph of a smaller map or library"
+        )
+    if isinstance(graph, JunctionGraph):
+        graph = graph.explicit()
     target = Path(path)
     with atomic_file(target) as temporary:
         nx.write_graphml(to_networkx(graph, library), temporary)

@@ -182,6 +182,16 @@ class JunctionGraph:
         return int(self.state_class.size)
 
     @property
+    def nodes(self) -> int:
+        """Number of policy nodes: the library's instances K (the states are not policies)."""
+        return self.instances
+
+    @property
+    def edges(self) -> int:
+        """Edges stored (instance → state, state → instance, and direct instance edges)."""
+        return self.graph.edges
+
+    @property
     def relation(self) -> str:
         """The relation of the factored graph."""
         return self.graph.relation

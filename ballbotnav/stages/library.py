@@ -9,9 +9,11 @@ from pathlib import Path
 from ballbotnav.errors import ConfigError, MapError
 from ballbotnav.navigation.graph import PolicyGraph, build_graph
 from ballbotnav.navigation.instantiation import instantiate
+from ballbotnav.navigation.junction_graph import build_junction_graph
 from ballbotnav.navigation.library import Library
 from ballbotnav.navigation.maps import YAML_SUFFIXES, load_map, read_map_metadata
 from ballbotnav.navigation.occupancy import OccupancyMap
+from ballbotnav.navigation.policy_graph import JunctionGraph
 from ballbotnav.navigation.scales import ScaledPalette
 from ballbotnav.policies.policy import PolicySet
 from ballbotnav.stages.settings import Config
@@ -82,6 +84,8 @@ def run_instantiate(
     return instantiate(palette, occupancy, config.instantiate, config.model, progress=progress)
 
 
-def run_graph(config: Config, library: Library) -> PolicyGraph:
-    """The gracefully-prepares (or plain prepares) graph over the library's instances."""
+def run_graph(config: Config, library: Library) -> PolicyGraph | JunctionGraph:
+    """The gracefully-prepares (or plain prepares) graph over the library's instances, in ``graph.form``."""
+    if config.graph.form == "junction":
+        return build_junction_graph(library, config.graph)
     return build_graph(library, config.graph)
