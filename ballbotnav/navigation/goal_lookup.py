@@ -55,7 +55,7 @@ class GoalLookup:
     def build(cls, library: Library, trims: IntArray) -> GoalLookup:
         """The index of the trim instances ``trims`` (increasing ids) of ``library``."""
         h = library.grid_spacing_m
-        centers = library.goal_center[trims, :2]
+        centers = goal_centers(library, trims)[:, :2]
         cell = np.floor(centers / h).astype(np.int64)
         low = cell.min(axis=0) if trims.size else np.zeros(2, dtype=np.int64)
         width = int(cell[:, 0].max() - low[0] + 1) if trims.size else 1
@@ -93,7 +93,14 @@ class GoalLookup:
     def containing(self, library: Library, state: PositionState) -> tuple[IntArray, FloatArray]:
         """Trim ids (increasing) whose goal domain holds ``state``, and the state's 4D distance from each centre."""
         near = self.candidates(state)
-        error = state - library.goal_center[near]
+        error = state - goal_centers(library, near)
         levels = np.einsum("ni,nij,nj->n", error, library.goal_shapes(near), error)
         inside = levels <= 1.0
         return near[inside], np.linalg.norm(error[inside], axis=1)
+
+
+def goal_centers(library: Library, nodes: IntArray) -> FloatArray:
+    """(n, 4) goal-domain centres of ``nodes``, as :attr:`Library.goal_center` has them, without all K of them."""
+    offset = np.zeros((nodes.size, 4))
+    offset[:, :2] = library.origin[nodes]
+    return library.templates.goal_center[library.template[nodes]] + offset

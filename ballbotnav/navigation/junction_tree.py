@@ -42,7 +42,7 @@ class StateTree:
         The graph (without direct instance edges).
     node_cost : ndarray (K,)
         Cost of each instance (s or m).
-    state_of : ndarray (K,) int64
+    state_of : ndarray (K,) int32
         Junction state (0..S-1) each instance belongs to.
     reversed_graph : scipy.sparse.csr_matrix (S, S)
         Row = target state, column = the state of an instance that targets it, weight that instance's cost.
@@ -71,17 +71,19 @@ class StateTree:
         if not cls.applies(junction):
             raise ValueError("the junction graph has direct instance edges; plan on its instance graph")
         g, k, s = junction.graph, junction.instances, junction.states
-        state_of = np.empty(k, dtype=np.int64)
+        state_of = np.empty(k, dtype=np.int32)
         sizes = np.diff(g.indptr[k:])
-        state_of[g.indices[g.indptr[k] :]] = np.repeat(np.arange(s), sizes)
-        degree = np.diff(g.indptr[: k + 1])
-        target = g.indices[: g.indptr[k]].astype(np.int64) - k
-        source = np.repeat(state_of, degree)
-        weight = np.repeat(np.asarray(node_cost[:k], dtype=float), degree)
-        order = np.argsort(target, kind="stable")
-        indptr = np.zeros(s + 1, dtype=np.int64)
-        np.cumsum(np.bincount(target, minlength=s), out=indptr[1:])
-        matrix = scipy.sparse.csr_matrix((weight[order], source[order].astype(np.int32), indptr), shape=(s, s))
+        state_of[g.indices[g.indptr[k] :]] = np.repeat(np.arange(s, dtype=np.int32), sizes)
+        edges = int(g.indptr[k])
+        # transpose the instance rows (instance -> target state) with a counting sort: row = target, column = instance
+        instance_rows = scipy.sparse.csr_matrix(
+            (np.ones(edges, dtype=np.int8), g.indices[:edges] - np.int32(k), g.indptr[: k + 1]), shape=(k, s)
+        )
+        by_target = instance_rows.tocsc()
+        del instance_rows
+        instance = by_target.indices
+        weight = np.asarray(node_cost, dtype=float)[instance]
+        matrix = scipy.sparse.csr_matrix((weight, state_of[instance], by_target.indptr), shape=(s, s))
         state_of.setflags(write=False)
         return cls(junction=junction, node_cost=np.asarray(node_cost[:k], dtype=float), state_of=state_of,
                    reversed_graph=matrix)
@@ -95,8 +97,8 @@ class StateTree:
             dtype=float,
         )
         degree = np.diff(g.indptr[: k + 1])
-        target = g.indices[: g.indptr[k]].astype(np.int64) - k
-        edge_cost = state_cost[target]
+        target = g.indices[: g.indptr[k]]
+        edge_cost = state_cost[target - k]
         has = degree > 0
         starts = g.indptr[:k][has]
         best = np.full(k, np.inf)
@@ -104,7 +106,7 @@ class StateTree:
         cost = self.node_cost + best
         cost[sources] = 0.0
         # the first target edge of each row that attains the row's minimum
-        row = np.repeat(np.arange(k), degree)
+        row = np.repeat(np.arange(k, dtype=np.int32), degree)
         attains = (edge_cost == best[row]) & np.isfinite(edge_cost)
         first_edge = np.full(k, -1, dtype=np.int64)
         hits = np.flatnonzero(attains)
@@ -120,7 +122,7 @@ class StateTree:
         leader[member_state[first]] = member[first]
         nxt = np.full(k, -1, dtype=np.int64)
         reach = first_edge >= 0
-        nxt[reach] = leader[target[first_edge[reach]]]
+        nxt[reach] = leader[target[first_edge[reach]] - k]
         nxt[sources] = -1
         cost[~np.isfinite(cost)] = np.inf
         nxt[~np.isfinite(cost)] = -1

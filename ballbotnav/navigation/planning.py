@@ -45,7 +45,7 @@ from scipy.sparse.csgraph import dijkstra
 from ballbotnav.config import setting
 from ballbotnav.errors import GoalError
 from ballbotnav.model.params import BallbotParams
-from ballbotnav.navigation.goal_lookup import GoalLookup
+from ballbotnav.navigation.goal_lookup import GoalLookup, goal_centers
 from ballbotnav.navigation.junction_tree import StateTree
 from ballbotnav.navigation.library import Library
 from ballbotnav.navigation.occupancy import OccupancyMap
@@ -463,7 +463,7 @@ class Planner:
         candidates, distance = self.goal_lookup.containing(lib, state)
         if candidates.size:
             return int(candidates[np.flatnonzero(distance == distance.min()).min()]), candidates
-        error = state - lib.goal_center[trims]
+        error = state - goal_centers(lib, trims)  # only when the lookup found none: the message names the nearest
         levels = np.einsum("ni,nij,nj->n", error, lib.goal_shapes(trims), error)
         inside = levels <= 1.0
         if not np.any(inside):
