@@ -160,7 +160,7 @@ def save_graph(
         else:
             out.attrs(
                 relation=graph.relation, nodes=junction.instances, edges=graph.edges, form="junction",
-                states=junction.states,
+                states=junction.states, member_states=junction.member_states,
             )
             out.dataset("state_class", junction.state_class, units="index", compress=True)
             out.dataset("state_member", junction.state_member, units="index", compress=True)
@@ -211,6 +211,7 @@ def read_planning_graph(artifact: Artifact) -> PolicyGraph | JunctionGraph:
                 successor_template=artifact.read("successor_template").astype(np.int64),
                 successor_class=artifact.read("successor_class").astype(np.int64),
                 successor_offset=artifact.read("successor_offset").astype(np.int64).reshape(-1, 2),
+                member_states=int(artifact.attr("/", "member_states")),
             )
         except (KeyError, ValueError) as exc:
             raise ArtifactError(f"{path}: {exc}") from None

@@ -35,6 +35,8 @@ the default nine-rung ladder): 14 times fewer edges, which is what lets
 
 from __future__ import annotations
 
+import dataclasses
+
 import numpy as np
 
 from ballbotnav.navigation.graph import (
@@ -101,36 +103,39 @@ def build_junction_graph(library: Library, config: GraphConfig | None = None) ->
     height = int(lattice[:, 1].max() - low[1] + pad + 1)
     block = width * height
     base = (lattice[:, 1] - low[1]) * width + (lattice[:, 0] - low[0])
-    # junction states: distinct (start class, grid point) of the instances, numbered in key order
-    state_key_of = klass[template] * block + base
-    state_keys, member_state = np.unique(state_key_of, return_inverse=True)
+    # member states V: distinct (start class, grid point) of the instances, numbered in key order
+    state_keys, member_state = np.unique(klass[template] * block + base, return_inverse=True)
     member_state = member_state.reshape(-1)
-    states = int(state_keys.size)
+    v_states = int(state_keys.size)
+    chains = _Chains.build(library.templates, klass, np.unique(klass[template]), state_keys, block)
+    states = v_states + chains.states
     if count + states >= 2**31:
         raise ValueError(f"the junction graph would have {count + states} nodes; at most 2^31 - 1 are supported")
-    # per from-template successors: distinct (class, offset) of its certain triples, in increasing key order
-    certain = triples.certain
-    succ_first = triples.first[certain]
-    succ_key = klass[triples.second[certain]] * block + triples.offset[certain, 1] * width + triples.offset[certain, 0]
-    pairs = np.unique(np.stack([succ_first, succ_key], axis=1), axis=0)
-    succ_first, succ_key = pairs[:, 0], pairs[:, 1]
-    groups = np.searchsorted(succ_first, np.arange(len(library.templates) + 1))
+    v_first, v_key, u_first, u_key, u_rank = chains.successors(triples, klass, block, width)
+    v_groups = np.searchsorted(v_first, np.arange(len(library.templates) + 1))
+    u_groups = np.searchsorted(u_first, np.arange(len(library.templates) + 1))
     canonical = bool(np.all(np.diff(template * block + base) > 0))
     order = np.arange(count) if canonical else np.argsort(template, kind="stable")
     members = np.searchsorted(template[order], np.arange(len(library.templates) + 1))
     degree = np.zeros(count, dtype=np.int64)
     cols_out: list[np.ndarray] = []
-    for t in np.flatnonzero((np.diff(members) > 0) & (np.diff(groups) > 0)):
+    has_successors = (np.diff(v_groups) > 0) | (np.diff(u_groups) > 0)
+    for t in np.flatnonzero((np.diff(members) > 0) & has_successors):
         inst = order[members[t] : members[t + 1]]
-        z = succ_key[groups[t] : groups[t + 1]]
-        per_block = max(1, _LOOKUP_BLOCK // z.size)
+        zv = v_key[v_groups[t] : v_groups[t + 1]]
+        zu = u_key[u_groups[t] : u_groups[t + 1]]
+        ru = u_rank[u_groups[t] : u_groups[t + 1]]
+        per_block = max(1, _LOOKUP_BLOCK // (zv.size + zu.size))
         for first in range(0, inst.size, per_block):
             part = inst[first : first + per_block]
-            wanted = base[part, None] + z[None, :]
-            where = np.minimum(np.searchsorted(state_keys, wanted), states - 1)
-            hit = state_keys[where] == wanted
+            found = np.concatenate(
+                [_find(state_keys, base[part, None] + zv[None, :], count),
+                 chains.find(base[part, None] + zu[None, :], ru, count + v_states)],
+                axis=1,
+            )
+            hit = found >= 0
             degree[part] = np.count_nonzero(hit, axis=1)
-            cols_out.append((where[hit] + count).astype(np.int32))
+            cols_out.append(found[hit].astype(np.int32))
     cols = np.concatenate(cols_out) if cols_out else np.zeros(0, np.int32)
     if not canonical:
         cols = _to_row_order(cols, degree, order)
@@ -140,14 +145,15 @@ def build_junction_graph(library: Library, config: GraphConfig | None = None) ->
     direct = _direct_edges(library, triples, block, width, base, cfg)
     if direct is not None:
         cols, indptr_inst = _merge_direct(cols, indptr_inst, *direct)
-    # state rows: the members of each state, increasing
+    # member-state rows (the members of each, increasing), then chain-state rows
     member_order = np.argsort(member_state, kind="stable").astype(np.int32)
-    state_sizes = np.bincount(member_state, minlength=states)
+    chain_indptr, chain_cols = chains.rows(state_keys, count)
     indptr = np.empty(count + states + 1, dtype=np.int64)
     indptr[: count + 1] = indptr_inst
-    np.cumsum(state_sizes, out=indptr[count + 1 :])
-    indptr[count + 1 :] += indptr_inst[-1]
-    indices = np.concatenate([cols, member_order])
+    np.cumsum(np.bincount(member_state, minlength=v_states), out=indptr[count + 1 : count + v_states + 1])
+    indptr[count + 1 : count + v_states + 1] += indptr_inst[-1]
+    indptr[count + v_states + 1 :] = chain_indptr[1:] + indptr[count + v_states]
+    indices = np.concatenate([cols, member_order, chain_cols])
     zeros = np.zeros(states)
     graph = PolicyGraph(
         indptr=indptr,
@@ -156,14 +162,147 @@ def build_junction_graph(library: Library, config: GraphConfig | None = None) ->
         node_duration_s=np.concatenate([library.duration_s, zeros]),
         node_length_m=np.concatenate([library.length_m, zeros]),
     )
-    first_member = np.zeros(states, dtype=np.int64)
+    first_member = np.zeros(v_states, dtype=np.int64)
     first_member[member_state[::-1]] = np.arange(count)[::-1]
+    top = chains.top_member_state(state_keys)  # (S_U,) the member state of each chain's largest rung
     every = np.unique(np.stack([triples.first, klass[triples.second], triples.offset[:, 0], triples.offset[:, 1]], 1), axis=0)
     return JunctionGraph(
-        graph=graph, instances=count, state_class=state_keys // block, state_member=first_member,
+        graph=graph, instances=count,
+        state_class=np.concatenate([state_keys // block, state_keys[top] // block]),
+        state_member=np.concatenate([first_member, first_member[top]]),
         successor_template=every[:, 0], successor_class=every[:, 1], successor_offset=every[:, 2:],
+        member_states=v_states,
     )
 
+
+def _find(keys: IntArray, wanted: IntArray, first_id: int) -> IntArray:
+    """Node id ``first_id + position`` of each ``wanted`` key in the sorted ``keys``; -1 where absent."""
+    if keys.size == 0:
+        return np.full(wanted.shape, -1, dtype=np.int64)
+    where = np.minimum(np.searchsorted(keys, wanted), keys.size - 1)
+    return np.where(keys[where] == wanted, where + first_id, -1)
+
+
+@dataclasses.dataclass(frozen=True, eq=False)
+class _Chains:
+    """The chain states ``U(g, r, p)``: every member state of group ``g`` at ``p`` with rank ``>= r``.
+
+    A *group* is a set of start classes that differ only in their start-domain
+    shape (the rungs of one start trim); its present classes are ranked from
+    the smallest domain up. When the classes a template prepares in a group
+    at some offset are exactly those of rank ``>= r`` (a goal domain fits
+    every larger start domain: the ladder's rule), one edge to ``U(g, r, ·)``
+    replaces one edge per class; else the template keeps an edge per class.
+    ``U(g, r, p)`` leads to the member state ``V(class(g, r), p)`` (if any)
+    and to ``U(g, r + 1, p)``, both at cost 0; a point has the chain states
+    ``r = 0 .. rmax(g, p)``.
+    """
+
+    group: IntArray  # (C,) group of every class (-1: not present)
+    rank: IntArray  # (C,) rank of every present class in its group
+    class_at: IntArray  # (G, R) class of each (group, rank), -1 beyond the group's size
+    group_size: IntArray  # (G,)
+    keys: IntArray  # (n,) sorted (group, point) keys that have a member state
+    top_rank: IntArray  # (n,) highest rank of a member state at each
+    start: IntArray  # (n + 1,) first chain state (local) of each
+    block: int  # keys are group * block + point
+
+    @classmethod
+    def build(
+        cls, templates: PaletteTemplates, klass: IntArray, present: IntArray, state_keys: IntArray, block: int
+    ) -> _Chains:
+        classes = int(klass.max(initial=-1)) + 1
+        first = np.zeros(classes, dtype=np.int64)
+        first[klass[::-1]] = np.arange(klass.size)[::-1]
+        rows = np.concatenate([templates.start_vector, templates.start_gain.reshape(len(templates), -1)], axis=1)
+        group_of = _row_kinds(rows[first])[0]
+        size = templates.start_shape[first, 0, 0]  # larger entry = smaller domain
+        group = np.full(classes, -1, dtype=np.int64)
+        group[present] = group_of[present]
+        groups = int(group.max(initial=-1)) + 1
+        order = present[np.lexsort((present, -size[present], group[present]))]
+        group_size = np.bincount(group[order], minlength=groups)
+        rank = np.full(classes, -1, dtype=np.int64)
+        rank[order] = np.arange(order.size) - np.repeat(np.cumsum(group_size) - group_size, group_size)
+        width = int(group_size.max(initial=0))
+        class_at = np.full((groups, max(width, 1)), -1, dtype=np.int64)
+        class_at[group[order], rank[order]] = order
+        v_class, v_point = np.divmod(state_keys, block)
+        gp = group[v_class] * block + v_point
+        keys, inverse = np.unique(gp, return_inverse=True)
+        top_rank = np.full(keys.size, -1, dtype=np.int64)
+        np.maximum.at(top_rank, inverse.reshape(-1), rank[v_class])
+        start = np.zeros(keys.size + 1, dtype=np.int64)
+        np.cumsum(top_rank + 1, out=start[1:])
+        return cls(group, rank, class_at, group_size, keys, top_rank, start, block)
+
+    @property
+    def states(self) -> int:
+        return int(self.start[-1])
+
+    def successors(
+        self, triples, klass: IntArray, block: int, width: int  # noqa: ANN001
+    ) -> tuple[IntArray, IntArray, IntArray, IntArray, IntArray]:
+        """Per from-template: member-state keys and chain (key, rank) targets, each sorted by template then key."""
+        certain = triples.certain
+        first = triples.first[certain]
+        to_class = klass[triples.second[certain]]
+        offset_key = triples.offset[certain, 1] * width + triples.offset[certain, 0]
+        pairs = np.unique(np.stack([first, to_class, offset_key], axis=1), axis=0)
+        first, to_class, offset_key = pairs[:, 0], pairs[:, 1], pairs[:, 2]
+        group, rank = self.group[to_class], self.rank[to_class]
+        # one (template, group, offset) run: its lowest rank and its size
+        run_key = np.stack([first, group, offset_key], axis=1)
+        runs, run_of = np.unique(run_key, axis=0, return_inverse=True)
+        run_of = run_of.reshape(-1)
+        lowest = np.full(runs.shape[0], np.iinfo(np.int64).max, dtype=np.int64)
+        np.minimum.at(lowest, run_of, rank)
+        sizes = np.bincount(run_of, minlength=runs.shape[0])
+        suffix = sizes == self.group_size[runs[:, 1]] - lowest
+        via_chain = suffix[run_of]
+        v_first = first[~via_chain]
+        v_key = to_class[~via_chain] * block + offset_key[~via_chain]
+        order = np.lexsort((v_key, v_first))
+        u_first = runs[suffix, 0]
+        u_key = runs[suffix, 1] * block + runs[suffix, 2]
+        u_rank = lowest[suffix]
+        u_order = np.lexsort((u_key, u_first))
+        return v_first[order], v_key[order], u_first[u_order], u_key[u_order], u_rank[u_order]
+
+    def find(self, wanted: IntArray, rank: IntArray, first_id: int) -> IntArray:
+        """Node id of the chain state ``U(g, rank, p)`` for each wanted (group, point) key; -1 where none."""
+        if self.keys.size == 0 or wanted.size == 0:
+            return np.full(wanted.shape, -1, dtype=np.int64)
+        where = np.minimum(np.searchsorted(self.keys, wanted), self.keys.size - 1)
+        ok = (self.keys[where] == wanted) & (rank[None, :] <= self.top_rank[where])
+        return np.where(ok, self.start[where] + rank[None, :] + first_id, -1)
+
+    def _layout(self) -> tuple[IntArray, IntArray, IntArray]:
+        """(S_U,) (group, point) index, rank, and point of every chain state."""
+        n = self.keys.size
+        owner = np.repeat(np.arange(n), self.top_rank + 1)
+        rank = np.arange(self.states) - self.start[owner]
+        return owner, rank, self.keys[owner]
+
+    def rows(self, state_keys: IntArray, count: int) -> tuple[IntArray, np.ndarray]:
+        """CSR rows of the chain states: ``V(class(g, r), p)`` if present, then ``U(g, r + 1, p)`` if any."""
+        owner, rank, key = self._layout()
+        group, point = np.divmod(key, self.block)
+        member_key = self.class_at[group, rank] * self.block + point
+        v_id = _find(state_keys, member_key, count)
+        up = np.where(rank < self.top_rank[owner], np.arange(self.states) + count + state_keys.size + 1, -1)
+        found = np.stack([v_id, up], axis=1)
+        hit = found >= 0
+        indptr = np.zeros(self.states + 1, dtype=np.int64)
+        np.cumsum(np.count_nonzero(hit, axis=1), out=indptr[1:])
+        return indptr, found[hit].astype(np.int32)
+
+    def top_member_state(self, state_keys: IntArray) -> IntArray:
+        """(S_U,) the member state (0..S_V-1) at the top rank of each chain state's (group, point)."""
+        owner, _, key = self._layout()
+        group, point = np.divmod(key, self.block)
+        top_class = self.class_at[group, self.top_rank[owner]]
+        return np.searchsorted(state_keys, top_class * self.block + point)
 
 def _to_row_order(cols: np.ndarray, degree: IntArray, order: IntArray) -> np.ndarray:
     """Move the per-row blocks, emitted in ``order``, to row order."""

@@ -71,19 +71,28 @@ class StateTree:
         if not cls.applies(junction):
             raise ValueError("the junction graph has direct instance edges; plan on its instance graph")
         g, k, s = junction.graph, junction.instances, junction.states
+        v = junction.member_states
         state_of = np.empty(k, dtype=np.int32)
-        sizes = np.diff(g.indptr[k:])
-        state_of[g.indices[g.indptr[k] :]] = np.repeat(np.arange(s, dtype=np.int32), sizes)
-        edges = int(g.indptr[k])
-        # transpose the instance rows (instance -> target state) with a counting sort: row = target, column = instance
-        instance_rows = scipy.sparse.csr_matrix(
-            (np.ones(edges, dtype=np.int8), g.indices[:edges] - np.int32(k), g.indptr[: k + 1]), shape=(k, s)
+        sizes = np.diff(g.indptr[k : k + v + 1])
+        state_of[g.indices[g.indptr[k] : g.indptr[k + v]]] = np.repeat(np.arange(v, dtype=np.int32), sizes)
+        # source rows: the instances (cost w_j, from their member state) and the chain states (cost 0)
+        inst_edges = int(g.indptr[k])
+        chain_ptr = g.indptr[k + v :] - g.indptr[k + v] + inst_edges
+        indptr = np.concatenate([g.indptr[:k], chain_ptr])
+        targets = np.concatenate([g.indices[:inst_edges], g.indices[g.indptr[k + v] :]]) - np.int32(k)
+        edges = int(targets.size)
+        index = np.int32 if edges < 2**31 else np.int64  # int32 index arrays keep scipy from copying to int64
+        sources = scipy.sparse.csr_matrix(
+            (np.ones(edges, dtype=np.int8), targets, indptr.astype(index)), shape=(k + s - v, s)
         )
-        by_target = instance_rows.tocsc()
-        del instance_rows
-        instance = by_target.indices
-        weight = np.asarray(node_cost, dtype=float)[instance]
-        matrix = scipy.sparse.csr_matrix((weight, state_of[instance], by_target.indptr), shape=(s, s))
+        del targets
+        by_target = sources.tocsc()  # a counting sort: row = target state, column = source row
+        del sources
+        row = by_target.indices
+        is_instance = row < k
+        weight = np.where(is_instance, np.asarray(node_cost, dtype=float)[np.minimum(row, k - 1)], 0.0)
+        column = np.where(is_instance, state_of[np.minimum(row, k - 1)], row - np.int32(k) + np.int32(v))
+        matrix = scipy.sparse.csr_matrix((weight, column.astype(index), by_target.indptr), shape=(s, s))
         state_of.setflags(write=False)
         return cls(junction=junction, node_cost=np.asarray(node_cost[:k], dtype=float), state_of=state_of,
                    reversed_graph=matrix)
@@ -112,14 +121,16 @@ class StateTree:
         hits = np.flatnonzero(attains)
         first_edge[row[hits[::-1]]] = hits[::-1]
         # the cheapest member (lowest id on ties) of every state
-        member = g.indices[g.indptr[k] :]  # grouped by state, increasing within each
+        v, s = self.junction.member_states, self.junction.states
+        member = g.indices[g.indptr[k] : g.indptr[k + v]]  # grouped by member state, increasing within each
         member_cost = cost[member]
-        state_starts = g.indptr[k:-1] - g.indptr[k]
+        state_starts = g.indptr[k : k + v] - g.indptr[k]
         lowest = np.minimum.reduceat(member_cost, state_starts) if member.size else np.zeros(0)
-        member_state = np.repeat(np.arange(self.junction.states), np.diff(g.indptr[k:]))
+        member_state = np.repeat(np.arange(v), np.diff(g.indptr[k : k + v + 1]))
         first = np.flatnonzero(member_cost == lowest[member_state])[::-1]
-        leader = np.full(self.junction.states, -1, dtype=np.int64)
+        leader = np.full(s, -1, dtype=np.int64)
         leader[member_state[first]] = member[first]
+        leader[v:] = leader[_resolve_chains(g, k, v, s, state_cost)]
         nxt = np.full(k, -1, dtype=np.int64)
         reach = first_edge >= 0
         nxt[reach] = leader[target[first_edge[reach]] - k]
@@ -127,3 +138,25 @@ class StateTree:
         cost[~np.isfinite(cost)] = np.inf
         nxt[~np.isfinite(cost)] = -1
         return cost, nxt
+
+
+def _resolve_chains(graph, k: int, v: int, s: int, state_cost: FloatArray) -> IntArray:  # noqa: ANN001
+    """(S - V,) the member state each chain state's cost comes from (its first successor of equal cost, followed)."""
+    chain = np.arange(v, s)
+    if chain.size == 0:
+        return chain
+    start, stop = graph.indptr[k + v : k + s], graph.indptr[k + v + 1 : k + s + 1]
+    pick = np.full(chain.size, -1, dtype=np.int64)
+    for slot in (1, 0):  # a chain state has at most two successors: its member state, then the next chain state
+        has = stop - start > slot
+        succ = graph.indices[start[has] + slot].astype(np.int64) - k
+        equal = state_cost[succ] == state_cost[chain[has]]
+        idx = np.flatnonzero(has)[equal]
+        pick[idx] = succ[equal]
+    resolved = pick.copy()
+    for _ in range(s - v):  # follow chain successors until a member state: at most the ladder's rungs
+        up = resolved >= v
+        if not np.any(up):
+            break
+        resolved[up] = pick[resolved[up] - v]
+    return np.where(resolved >= 0, resolved, 0)

@@ -157,7 +157,7 @@ class JunctionGraph:
     instances : int
         Number of library instances K.
     state_class : ndarray (S,) int64
-        Start class of each state.
+        Start class of each state (of a chain state: its largest rung's).
     state_member : ndarray (S,) int64
         One instance of each state (its start state is every member's).
     successor_template, successor_class : ndarray (M,) int64
@@ -166,6 +166,9 @@ class JunctionGraph:
         ``successor_offset[m]`` grid steps away (before the look-up of which
         grid points hold one).
     successor_offset : ndarray (M, 2) int64
+    member_states : int
+        States ``0 .. member_states - 1`` lead to their member instances;
+        the others are chain states, leading to states (all of them when not given).
     """
 
     graph: PolicyGraph
@@ -175,6 +178,11 @@ class JunctionGraph:
     successor_template: IntArray = dataclasses.field(default_factory=lambda: np.zeros(0, np.int64), repr=False)
     successor_class: IntArray = dataclasses.field(default_factory=lambda: np.zeros(0, np.int64), repr=False)
     successor_offset: IntArray = dataclasses.field(default_factory=lambda: np.zeros((0, 2), np.int64), repr=False)
+    member_states: int = -1
+
+    def __post_init__(self) -> None:
+        if self.member_states < 0:
+            object.__setattr__(self, "member_states", int(self.state_class.size))
 
     @property
     def states(self) -> int:
@@ -198,31 +206,46 @@ class JunctionGraph:
 
     def instance_successors(self, node: int) -> IntArray:
         """Instances that instance ``node`` prepares (the explicit graph's row), increasing."""
-        first = self.graph.successors(int(node)).astype(np.int64)
-        direct = first[first < self.instances]
-        via = first[first >= self.instances]
-        members = [self.graph.successors(int(s)) for s in via]
-        return np.unique(np.concatenate([direct, *members]).astype(np.int64)) if first.size else first
+        out: list[np.ndarray] = []
+        frontier = self.graph.successors(int(node)).astype(np.int64)
+        while frontier.size:
+            out.append(frontier[frontier < self.instances])
+            states = frontier[frontier >= self.instances]
+            frontier = (
+                np.concatenate([self.graph.successors(int(s)) for s in states]).astype(np.int64)
+                if states.size else states
+            )
+        return np.unique(np.concatenate(out)) if out else np.zeros(0, dtype=np.int64)
+
+    def _blocks(self) -> tuple[scipy.sparse.csr_matrix, scipy.sparse.csr_matrix, scipy.sparse.csr_matrix]:
+        """The CSR split into (instance rows, state rows to instances, state rows to states), 0/1 entries."""
+        g, k = self.graph, self.instances
+        full = scipy.sparse.csr_matrix(
+            (np.ones(g.edges, dtype=np.int64), g.indices, g.indptr), shape=(g.nodes, g.nodes)
+        )
+        return full[:k], full[k:, :k], full[k:, k:]
+
+    def _state_reach(self) -> scipy.sparse.csr_matrix:
+        """(S, K) 0/1: the instances each state leads to (through chain states)."""
+        _, members, chain = self._blocks()
+        reach = members.copy()
+        for _ in range(self.states + 1):  # a DAG: stable after its depth (the ladder's rungs)
+            grown = (members + chain @ reach).tocsr()
+            grown.data[:] = 1
+            if grown.nnz == reach.nnz:
+                break
+            reach = grown
+        return reach
 
     def explicit(self) -> PolicyGraph:
         """The explicit graph over the K instances (what :func:`~ballbotnav.navigation.graph.build_graph` gives).
 
-        One sparse product of the instance rows with the state-to-member
-        rows; meant for small libraries (GraphML export, tests).
+        Sparse products of the instance rows with the states' reach; meant for
+        small libraries (GraphML export, figures, tests).
         """
-        g = self.graph
-        k = self.instances
-        nodes = g.nodes
-        rows = scipy.sparse.csr_matrix(
-            (np.ones(int(g.indptr[k]), dtype=np.int32), g.indices[: g.indptr[k]], g.indptr[: k + 1]), shape=(k, nodes)
-        )
-        hop = scipy.sparse.csr_matrix(
-            (np.ones(g.edges - int(g.indptr[k]), dtype=np.int32), g.indices[g.indptr[k] :],
-             g.indptr[k:] - g.indptr[k]),
-            shape=(nodes - k, k),
-        )
-        expand = scipy.sparse.vstack([scipy.sparse.identity(k, dtype=np.int32, format="csr"), hop], format="csr")
-        product = (rows @ expand).tocsr()
+        g, k = self.graph, self.instances
+        rows, _, _ = self._blocks()
+        product = (rows[:, :k] + rows[:, k:] @ self._state_reach()).tocsr()
         product.sort_indices()
         return PolicyGraph(
             indptr=product.indptr.astype(np.int64),
@@ -233,13 +256,16 @@ class JunctionGraph:
         )
 
     def explicit_edge_count(self) -> int:
-        """Edges of the explicit graph: per instance, the members of its states plus its direct edges."""
-        g = self.graph
-        sizes = np.diff(g.indptr)
-        k = self.instances
-        cols = g.indices.astype(np.int64)
-        via = cols >= k
-        member_count = np.zeros(g.nodes, dtype=np.int64)
-        member_count[k:] = sizes[k:]
-        per_edge = np.where(via, member_count[cols], 1)
-        return int(per_edge[: g.indptr[k]].sum())
+        """Edges of the explicit graph, without building it: per instance edge, the instances its target leads to."""
+        g, k = self.graph, self.instances
+        _, members, chain = self._blocks()
+        own = np.asarray(members.sum(axis=1)).reshape(-1)
+        count = own.copy()
+        for _ in range(self.states + 1):
+            grown = own + chain @ count
+            if np.array_equal(grown, count):
+                break
+            count = grown
+        targets = g.indices[: g.indptr[k]].astype(np.int64)
+        per_edge = np.where(targets >= k, count[np.maximum(targets - k, 0)], 1)
+        return int(per_edge.sum())

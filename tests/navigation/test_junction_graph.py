@@ -24,6 +24,20 @@ from ballbotnav.navigation.policy_graph import PolicyGraph
 
 from .test_graph import library, palette, scaled_library  # noqa: F401 - fixtures
 
+@pytest.fixture(scope="module")
+def ladder_library(lab_policies, lab_map) -> Library:
+    """The default palette at the rungs of a short ladder on the lab map, refined once: chain states, no direct edges."""
+    from ballbotnav.navigation.instantiation import instantiate
+    from ballbotnav.navigation.library import InstantiateConfig
+    from ballbotnav.navigation.scales import ScaledPalette
+
+    from ballbotnav.policies.sizing import rung_scales
+
+    base = lab_policies.domain_scale_m
+    scales = ScaledPalette.build(lab_policies, rung_scales(1.4 * base, base, lab_policies.goal_ratio))
+    return instantiate(scales, lab_map, InstantiateConfig(max_iterations=2, coverage_samples=2000))
+
+
 COST_ATOL = 1e-12
 """Costs along equal paths are sums of the same floats; allow for summation order only."""
 
@@ -46,9 +60,14 @@ def test_expanded_junction_graph_is_the_explicit_graph(library: Library, relatio
 
 
 @pytest.mark.parametrize("relation", ["gracefully_prepares", "prepares"])
-def test_multi_scale_junction_graph(scaled_library: Library, relation: str) -> None:  # noqa: F811
+def test_multi_scale_junction_graph(scaled_library: Library, ladder_library: Library, relation: str) -> None:  # noqa: F811
     config = GraphConfig(relation=relation)
     assert_same_graph(build_junction_graph(scaled_library, config).explicit(), build_graph(scaled_library, config))
+    junction = build_junction_graph(ladder_library, config)
+    want = build_graph(ladder_library, config)
+    assert_same_graph(junction.explicit(), want)
+    assert junction.explicit_edge_count() == want.edges
+    assert junction.states > junction.member_states  # the ladder's rungs give chain states
 
 
 def test_junction_graph_in_any_instance_order(library: Library) -> None:  # noqa: F811
@@ -63,10 +82,15 @@ def test_states_hold_instances_of_one_class_at_one_point(scaled_library: Library
     junction = build_junction_graph(scaled_library)
     g, k = junction.graph, junction.instances
     klass = start_classes(scaled_library.templates)[scaled_library.template]
-    for s in range(junction.states):
+    v = junction.member_states
+    for s in range(v):
         members = g.successors(k + s)
-        assert members.size and np.all(klass[members] == junction.state_class[s])
+        assert members.size and np.all(members < k) and np.all(klass[members] == junction.state_class[s])
         assert np.all(scaled_library.lattice[members] == scaled_library.lattice[junction.state_member[s]])
+    point = scaled_library.lattice[junction.state_member]
+    for s in range(v, junction.states):  # chain states lead to states at their own point
+        nxt = g.successors(k + s).astype(np.int64) - k
+        assert nxt.size and np.all(nxt >= 0) and np.all(point[nxt] == point[s])
     assert np.all(g.node_duration_s[k:] == 0.0)
 
 
@@ -93,7 +117,7 @@ def test_trees_and_paths_match_the_explicit_graph(lab_library: Library, lab_grap
                 assert all(int(n) in lab_graph.successors(int(m)) for m, n in zip(b.nodes[:-1], b.nodes[1:]))
 
 
-@pytest.mark.parametrize("name", ["lab_library", "scaled_library"])
+@pytest.mark.parametrize("name", ["lab_library", "ladder_library", "scaled_library"])
 def test_state_tree_equals_dijkstra_on_the_instance_graph(request, name: str) -> None:
     from scipy.sparse.csgraph import dijkstra
 
