@@ -105,35 +105,22 @@ class StateTree:
             dijkstra(self.reversed_graph, directed=True, indices=np.unique(self.state_of[sources]), min_only=True),
             dtype=float,
         )
-        degree = np.diff(g.indptr[: k + 1])
-        target = g.indices[: g.indptr[k]]
-        edge_cost = state_cost[target - k]
-        has = degree > 0
-        starts = g.indptr[:k][has]
-        best = np.full(k, np.inf)
-        best[has] = np.minimum.reduceat(edge_cost, starts) if starts.size else best[has]
+        indices = g.indices
+        # per instance: its cheapest target (first on ties), in passes over the row slots (no E-sized temporaries)
+        target_cost = lambda at: state_cost[indices[at] - k]  # noqa: E731
+        best, first_edge = _row_minimum(g.indptr[:k], g.indptr[1 : k + 1], target_cost)
         cost = self.node_cost + best
         cost[sources] = 0.0
-        # the first target edge of each row that attains the row's minimum
-        row = np.repeat(np.arange(k, dtype=np.int32), degree)
-        attains = (edge_cost == best[row]) & np.isfinite(edge_cost)
-        first_edge = np.full(k, -1, dtype=np.int64)
-        hits = np.flatnonzero(attains)
-        first_edge[row[hits[::-1]]] = hits[::-1]
-        # the cheapest member (lowest id on ties) of every state
+        # per member state: its cheapest member (lowest id on ties)
         v, s = self.junction.member_states, self.junction.states
-        member = g.indices[g.indptr[k] : g.indptr[k + v]]  # grouped by member state, increasing within each
-        member_cost = cost[member]
-        state_starts = g.indptr[k : k + v] - g.indptr[k]
-        lowest = np.minimum.reduceat(member_cost, state_starts) if member.size else np.zeros(0)
-        member_state = np.repeat(np.arange(v), np.diff(g.indptr[k : k + v + 1]))
-        first = np.flatnonzero(member_cost == lowest[member_state])[::-1]
+        member_cost = lambda at: cost[indices[at]]  # noqa: E731
+        _, first_member = _row_minimum(g.indptr[k : k + v], g.indptr[k + 1 : k + v + 1], member_cost)
         leader = np.full(s, -1, dtype=np.int64)
-        leader[member_state[first]] = member[first]
+        leader[:v] = np.where(first_member >= 0, indices[np.maximum(first_member, 0)], -1)
         leader[v:] = leader[_resolve_chains(g, k, v, s, state_cost)]
         nxt = np.full(k, -1, dtype=np.int64)
         reach = first_edge >= 0
-        nxt[reach] = leader[target[first_edge[reach]] - k]
+        nxt[reach] = leader[indices[first_edge[reach]] - k]
         nxt[sources] = -1
         cost[~np.isfinite(cost)] = np.inf
         nxt[~np.isfinite(cost)] = -1
@@ -160,3 +147,25 @@ def _resolve_chains(graph, k: int, v: int, s: int, state_cost: FloatArray) -> In
             break
         resolved[up] = pick[resolved[up] - v]
     return np.where(resolved >= 0, resolved, 0)
+
+
+def _row_minimum(start: IntArray, stop: IntArray, value) -> tuple[FloatArray, IntArray]:  # noqa: ANN001
+    """Per row ``start..stop`` of a CSR: the least ``value(position)`` (inf if empty) and its first position (-1).
+
+    Done in passes over the slots (rows have a few entries), so nothing as
+    large as the edge list is allocated.
+    """
+    rows = start.size
+    best = np.full(rows, np.inf)
+    where = np.full(rows, -1, dtype=np.int64)
+    todo = np.flatnonzero(stop > start)
+    slot = 0
+    while todo.size:
+        at = start[todo] + slot
+        got = value(at)
+        better = got < best[todo]
+        best[todo[better]] = got[better]
+        where[todo[better]] = at[better]
+        slot += 1
+        todo = todo[start[todo] + slot < stop[todo]]
+    return best, where
