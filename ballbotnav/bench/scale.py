@@ -15,8 +15,11 @@ is its own, read with :func:`resource.getrusage`):
    free cells of the inflated map) which pairs are connectable, and A*
    (:meth:`~ballbotnav.navigation.planning.Planner.path`) for a path of every
    pair, timed one by one;
-5. computes one single-goal Dijkstra tree (the first pair's goal), twice: the
-   first includes the planner's one-off set-up (the reversed graph).
+5. computes one single-goal Dijkstra tree (the goal of the first pair found), twice.
+
+The planner's goal-independent set-up (start and goal indexes, the A*
+abstraction, the reversed graph or state graph) is timed once before the
+queries (``planner_setup_s``), as a long-running planner pays it once.
 
 Reported per density: instances, edges, build time, build and process peak
 RSS, pairs connectable by the grid planner, found by A* (and of those the
@@ -162,6 +165,15 @@ def _quantile(values: list[float], q: float) -> float | None:
     return float(np.quantile(values, q)) if values else None
 
 
+def _set_up(planner: Any, representation: str) -> None:
+    """The planner's one-off, goal-independent set-up (timed apart from the queries): indexes and the abstraction."""
+    planner.lookup, planner.goal_lookup, planner.node_cost  # noqa: B018 - cached properties
+    if representation == "junction":
+        planner.template_abstraction, planner.astar_workspace, planner.state_tree  # noqa: B018
+    else:
+        planner.abstraction, planner.astar_workspace, planner.reversed_graph  # noqa: B018
+
+
 def measure_case(case: ScaleCase) -> dict[str, Any]:
     """Build, query and time one case in this process (see the module docstring); figures as a dict."""
     from ballbotnav.bench.random_map import random_obstacle_map
@@ -194,6 +206,9 @@ def measure_case(case: ScaleCase) -> dict[str, Any]:
     starts, goals = draw_pairs(inflated, case.pairs, case.min_separation_m, case.pair_seed)
     connectable = GridComponents.of(inflated).connectable(starts, goals)
     planner = Planner(library, graph, occupancy=occupancy, footprint_radius_m=radius)
+    begin = time.perf_counter()
+    _set_up(planner, case.representation)
+    setup_s = time.perf_counter() - begin
     times: list[float] = []
     durations: list[float] = []
     found = np.zeros(len(starts), dtype=bool)
@@ -212,9 +227,10 @@ def measure_case(case: ScaleCase) -> dict[str, Any]:
         durations.append(path.cost)
         found[k] = True
     tree_times = []
-    for _ in range(2):
+    tree_goal = goals[int(np.flatnonzero(found)[0])] if np.any(found) else None
+    for _ in range(2 if tree_goal is not None else 0):
         begin = time.perf_counter()
-        planner.tree(goals[0])
+        planner.tree(tree_goal)
         tree_times.append(time.perf_counter() - begin)
     missed = int(np.count_nonzero(connectable & ~found))
     return {
@@ -242,8 +258,9 @@ def measure_case(case: ScaleCase) -> dict[str, Any]:
         "astar_p95_s": _quantile(times, 0.95),
         "astar_max_s": max(times) if times else None,
         "path_duration_median_s": statistics.median(durations) if durations else None,
-        "tree_first_s": tree_times[0],
-        "tree_s": tree_times[1],
+        "planner_setup_s": setup_s,
+        "tree_first_s": tree_times[0] if tree_times else None,
+        "tree_s": tree_times[1] if tree_times else None,
         "process_peak_rss_gb": _peak_rss_gb(),
     }
 
@@ -293,7 +310,7 @@ def _targets(figures: dict[str, Any]) -> dict[str, Any]:
         "all_connectable_found": figures["connectable_missed"] == 0,
         "astar_median": median is not None and median <= TARGET_ASTAR_MEDIAN_S,
         "astar_p95": p95 is not None and p95 <= TARGET_ASTAR_P95_S,
-        "tree": figures["tree_s"] <= TARGET_TREE_S,
+        "tree": figures["tree_s"] is not None and figures["tree_s"] <= TARGET_TREE_S,
     }
     return figures
 
