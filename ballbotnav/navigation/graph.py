@@ -54,6 +54,7 @@ from ballbotnav.config import setting
 from ballbotnav.navigation.library import Library
 from ballbotnav.navigation.policy_graph import JunctionGraph, PolicyGraph, Relation
 from ballbotnav.navigation.templates import IntArray, PaletteTemplates
+from ballbotnav.navigation.templates import row_kinds as _row_kinds
 from ballbotnav.paths import atomic_file
 from ballbotnav.policies.composition import JunctionTolerance
 from ballbotnav.policies.ellipsoid import containment_batch
@@ -108,19 +109,6 @@ class _Triples:
     second: IntArray
     offset: IntArray  # (M, 2) grid steps [nx, ny]
     certain: np.ndarray
-
-
-def _row_kinds(values: FloatArray) -> tuple[IntArray, IntArray]:
-    """(n,) id of each row of ``values`` (n, ...) among its distinct rows, and the first row of each id.
-
-    Rows are compared bit for bit (one opaque byte string per row, sorted
-    once): equal floats with different bits (``0.0`` and ``-0.0``) get
-    different ids, which only splits a group, never merges two.
-    """
-    flat = np.ascontiguousarray(values).reshape(values.shape[0], -1)
-    rows = flat.view(np.dtype((np.void, flat.dtype.itemsize * flat.shape[1]))).reshape(-1)
-    _, first, inverse = np.unique(rows, return_index=True, return_inverse=True)
-    return inverse.reshape(-1).astype(np.int64), first.astype(np.int64)
 
 
 def _combined_keys(columns: list[IntArray]) -> IntArray:

@@ -43,25 +43,14 @@ from ballbotnav.navigation.graph import (
     GraphConfig,
     POSITION_SLACK_M,
     _exact_pairs,
-    _row_kinds,
     _template_triples,
 )
 from ballbotnav.navigation.library import Library
 from ballbotnav.navigation.policy_graph import JunctionGraph, PolicyGraph
-from ballbotnav.navigation.templates import IntArray, PaletteTemplates
+from ballbotnav.navigation.templates import IntArray, PaletteTemplates, row_kinds, start_classes
 
 _LOOKUP_BLOCK = 1 << 22
 """Most (instance, successor) look-ups expanded at once (bounds memory)."""
-
-
-def start_classes(templates: PaletteTemplates) -> IntArray:
-    """(T,) start class of each template: equal start vector, gains and start-domain shape (bit for bit)."""
-    rows = np.concatenate(
-        [templates.start_vector, templates.start_gain.reshape(len(templates), -1),
-         templates.start_shape.reshape(len(templates), -1)],
-        axis=1,
-    )
-    return _row_kinds(rows)[0]
 
 
 def build_junction_graph(library: Library, config: GraphConfig | None = None) -> JunctionGraph:
@@ -215,7 +204,7 @@ class _Chains:
         first = np.zeros(classes, dtype=np.int64)
         first[klass[::-1]] = np.arange(klass.size)[::-1]
         rows = np.concatenate([templates.start_vector, templates.start_gain.reshape(len(templates), -1)], axis=1)
-        group_of = _row_kinds(rows[first])[0]
+        group_of = row_kinds(rows[first])[0]
         size = templates.start_shape[first, 0, 0]  # larger entry = smaller domain
         group = np.full(classes, -1, dtype=np.int64)
         group[present] = group_of[present]

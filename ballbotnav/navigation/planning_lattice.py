@@ -27,10 +27,9 @@ import numpy as np
 import scipy.sparse
 from scipy.sparse.csgraph import dijkstra
 
-from ballbotnav.navigation.graph import _row_kinds
 from ballbotnav.navigation.library import Library
 from ballbotnav.navigation.policy_graph import JunctionGraph
-from ballbotnav.navigation.templates import IntArray
+from ballbotnav.navigation.templates import IntArray, row_kinds, start_classes
 from ballbotnav.types import FloatArray
 
 
@@ -67,7 +66,7 @@ class TemplateAbstraction:
     def build(cls, library: Library, junction: JunctionGraph, node_cost: FloatArray) -> TemplateAbstraction:
         """The abstraction of ``junction`` (a graph of ``library``) with instance costs ``node_cost`` (K,)."""
         templates = library.templates
-        velocity = _row_kinds(np.round(templates.start_center[:, 2:], 9))[0]
+        velocity = row_kinds(np.round(templates.start_center[:, 2:], 9))[0]
         kinds = int(velocity.max(initial=0)) + 1
         lattice = library.lattice
         k = len(library)
@@ -126,8 +125,6 @@ class TemplateAbstraction:
 
 def _class_velocity(junction: JunctionGraph, library: Library, velocity: IntArray) -> IntArray:
     """Velocity kind of every start class (classes are numbered over all templates)."""
-    from ballbotnav.navigation.junction_graph import start_classes  # noqa: PLC0415 - avoids an import cycle
-
     klass = start_classes(library.templates)
     out = np.zeros(int(klass.max(initial=0)) + 1, dtype=np.int64)
     out[klass] = velocity

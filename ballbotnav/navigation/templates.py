@@ -272,3 +272,26 @@ def palette_grid_spacing(policies: PolicySet, atol: float = GRID_MULTIPLE_ATOL) 
         )
     # designed end points sit on the grid to solver precision: drop the last digits
     return float(round(spacing, 9))
+
+
+def row_kinds(values: FloatArray) -> tuple[IntArray, IntArray]:
+    """(n,) id of each row of ``values`` (n, ...) among its distinct rows, and the first row of each id.
+
+    Rows are compared bit for bit (one opaque byte string per row, sorted
+    once): equal floats with different bits (``0.0`` and ``-0.0``) get
+    different ids, which only splits a group, never merges two.
+    """
+    flat = np.ascontiguousarray(values).reshape(values.shape[0], -1)
+    rows = flat.view(np.dtype((np.void, flat.dtype.itemsize * flat.shape[1]))).reshape(-1)
+    _, first, inverse = np.unique(rows, return_index=True, return_inverse=True)
+    return inverse.reshape(-1).astype(np.int64), first.astype(np.int64)
+
+
+def start_classes(templates: PaletteTemplates) -> IntArray:
+    """(T,) start class of each template: equal start vector, gains and start-domain shape (bit for bit)."""
+    rows = np.concatenate(
+        [templates.start_vector, templates.start_gain.reshape(len(templates), -1),
+         templates.start_shape.reshape(len(templates), -1)],
+        axis=1,
+    )
+    return row_kinds(rows)[0]
