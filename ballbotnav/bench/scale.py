@@ -23,7 +23,9 @@ queries (``planner_setup_s``), as a long-running planner pays it once.
 
 Reported per density: instances, edges, build time, build and process peak
 RSS, pairs connectable by the grid planner, found by A* (and of those the
-grid planner connects), why the others failed, A* median / p95 / max time
+grid planner connects), the same for a grid planner that also keeps the
+smallest verified outer domain clear (the room an instance needs at a point:
+``grid_connectable_with_domain``), why the others failed, A* median / p95 / max time
 (of found pairs), path duration median, and the tree times, with the
 targets of issue #22. The machine's load average is reported too: the cores
 are shared.
@@ -205,6 +207,10 @@ def measure_case(case: ScaleCase) -> dict[str, Any]:
     inflated = inflate(occupancy, radius)
     starts, goals = draw_pairs(inflated, case.pairs, case.min_separation_m, case.pair_seed)
     connectable = GridComponents.of(inflated).connectable(starts, goals)
+    # the same with room for the smallest verified outer domain around the point (what an instance needs)
+    base = library.base_palette
+    room_m = base.domain_scale_m * base.outer_ratio * float(np.min(library.scale_m) / base.domain_scale_m)
+    roomy = GridComponents.of(inflate(inflated, room_m)).connectable(starts, goals)
     planner = Planner(library, graph, occupancy=occupancy, footprint_radius_m=radius)
     begin = time.perf_counter()
     _set_up(planner, case.representation)
@@ -252,6 +258,9 @@ def measure_case(case: ScaleCase) -> dict[str, Any]:
         "grid_connectable": int(np.count_nonzero(connectable)),
         "found": int(np.count_nonzero(found)),
         "found_of_connectable": int(np.count_nonzero(found & connectable)),
+        "grid_connectable_with_domain": int(np.count_nonzero(roomy)),
+        "domain_room_m": room_m,
+        "found_of_connectable_with_domain": int(np.count_nonzero(found & roomy)),
         "connectable_missed": missed,
         "failures": failures,
         "astar_median_s": _quantile(times, 0.5),

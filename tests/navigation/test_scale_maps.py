@@ -67,3 +67,17 @@ def test_draw_pairs_protocol() -> None:
     assert np.all(np.hypot(*(starts - goals).T) >= 3.0)
     assert inflated.is_free(starts).all() and inflated.is_free(goals).all()
     np.testing.assert_allclose(np.round(starts / 0.5) * 0.5, starts)
+
+
+def test_measure_case_runs_the_protocol_on_a_small_hall(monkeypatch, lab_policies) -> None:
+    from ballbotnav.bench import scale
+
+    monkeypatch.setattr(scale, "_palette", lambda case: (lab_policies, None))
+    case = scale.ScaleCase(size_m=6.0, density=0.1, pairs=8, max_iterations=1)
+    figures = scale.measure_case(case)
+    assert figures["pairs"] == 8 and figures["instances"] > 0 and figures["representation"] == "junction"
+    assert figures["found"] + sum(figures["failures"].values()) == 8
+    assert figures["found_of_connectable"] <= figures["grid_connectable"] <= 8
+    assert figures["grid_connectable_with_domain"] <= figures["grid_connectable"]
+    assert figures["build_peak_rss_gb"] > 0
+    assert figures["tree_s"] is None or figures["tree_s"] >= 0
