@@ -30,6 +30,7 @@ from ballbotnav.types import FULL_COLUMNS, SHAPE_COLUMNS
 
 __all__ = [
     "NOMINAL_PLANT",
+    "VERIFICATION_GROUP",
     "load_policies",
     "read_policy_set",
     "read_verification",
@@ -44,6 +45,9 @@ _SAMPLE_DATASETS = (
     ("shape_offset", "rad, rad, rad/s, rad/s", SHAPE_COLUMNS),
     ("noise_seed", "1", None),
 )
+VERIFICATION_GROUP = "verification"
+"""Group of a ``verified`` artifact holding, per policy, ``<name>/`` with its report and ``<name>/samples/``."""
+
 _OUTCOME_DATASETS = (("outer_radius", "1"), ("goal_radius", "1"), ("peak_lean_rad", "rad"))
 
 
@@ -107,7 +111,7 @@ def _write_verification(out: ArtifactWriter, result: VerificationResult) -> None
         rungs = np.array([[t.scale_m, float(t.passed), float(t.samples_per_policy)] for t in result.ladder], dtype=float)
         out.dataset("ladder", rungs, units="m, 1, 1", columns=("scale_m", "passed", "samples_per_policy"))
     for report in result.reports:
-        group = f"policies/{report.name}"
+        group = f"{VERIFICATION_GROUP}/{report.name}"
         failing = report.failing_sample
         out.attrs(
             group,
@@ -134,8 +138,8 @@ def read_verification(artifact: Artifact, config: VerificationConfig) -> Verific
     policies = read_policy_set(artifact)
     reports = []
     for name in policies.names:
-        group = f"policies/{name}/samples"
-        attrs = artifact.attrs(f"policies/{name}")
+        group = f"{VERIFICATION_GROUP}/{name}/samples"
+        attrs = artifact.attrs(f"{VERIFICATION_GROUP}/{name}")
         try:
             samples = SampleSet(**{key: artifact.read(f"{group}/{key}") for key, _, _ in _SAMPLE_DATASETS})
             outcome = SampleOutcome(
@@ -145,7 +149,7 @@ def read_verification(artifact: Artifact, config: VerificationConfig) -> Verific
             )
             initial = artifact.read(f"{group}/initial_state")
         except KeyError as exc:
-            raise ArtifactError(f"{artifact.path}: 'policies/{name}' has no attribute {exc}") from None
+            raise ArtifactError(f"{artifact.path}: '{VERIFICATION_GROUP}/{name}' has no attribute {exc}") from None
         except ArtifactError:
             raise
         except ValueError as exc:
@@ -161,7 +165,9 @@ def read_verification(artifact: Artifact, config: VerificationConfig) -> Verific
             ScaleTrial(scale_m=float(row[0]), passed=bool(row[1]), samples_per_policy=int(row[2]))
             for row in artifact.read("ladder")
         )
-    largest = tuple(float(artifact.attrs(f"policies/{name}").get("largest_scale_m", 0.0)) for name in policies.names)
+    largest = tuple(
+        float(artifact.attrs(f"{VERIFICATION_GROUP}/{name}").get("largest_scale_m", 0.0)) for name in policies.names
+    )
     return VerificationResult(
         policies=policies,
         scale_m=float(artifact.attr("/", "domain_scale")),

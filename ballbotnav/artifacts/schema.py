@@ -11,8 +11,11 @@ from __future__ import annotations
 
 from dataclasses import dataclass, field
 
-SCHEMA_VERSION = 1
+SCHEMA_VERSION = 2
 """Version of the layout written by this release. Readers refuse newer files."""
+
+OLDEST_READABLE_VERSION: dict[str, int] = {"policies": 2, "verified": 2, "library": 2}
+"""Per kind, the oldest layout this release reads (version 2 packed the policy set); other kinds read every version."""
 
 PROVENANCE_ATTRS = (
     "kind",
@@ -46,7 +49,12 @@ class KindSchema:
     description: str = ""
 
 
-_POLICY_DATASETS = ("t", "gain", "domain_P", "outer_P")
+_POLICY_SET = tuple(
+    f"policies/{name}"
+    for name in ("name", "primitive", "role", "duration_s", "sample_start", "t", "center", "gain", "lean",
+                 "domain_P", "outer_P", "shape", "acceleration")
+)
+"""The packed policy set every ``policies``, ``verified`` and ``library`` artifact holds."""
 
 SCHEMAS: dict[str, KindSchema] = {
     schema.kind: schema
@@ -65,25 +73,23 @@ SCHEMAS: dict[str, KindSchema] = {
         ),
         KindSchema(
             "policies",
-            groups=(GroupSchema("policies", attrs=("primitive", "role", "duration_s"), datasets=_POLICY_DATASETS),),
+            attrs=("domain_scale_m", "goal_ratio", "outer_ratio", "outer_period_s"),
+            datasets=("trim_shape", *_POLICY_SET),
             description="motion policies: primitive + tracking law + domains",
         ),
         KindSchema(
             "verified",
-            attrs=("domain_scale",),
-            groups=(
-                GroupSchema(
-                    "policies",
-                    attrs=("primitive", "role", "duration_s", "verified", "samples", "failures"),
-                    datasets=_POLICY_DATASETS,
-                ),
-            ),
+            attrs=("domain_scale_m", "goal_ratio", "outer_ratio", "outer_period_s", "domain_scale"),
+            datasets=("trim_shape", *_POLICY_SET),
+            groups=(GroupSchema("verification", attrs=("verified", "samples", "failures")),),
             description="motion policies with their verification report",
         ),
         KindSchema(
             "library",
             attrs=("map_sha256", "grid_spacing_m", "coverage", "iterations"),
-            datasets=("palette", "policy", "origin", "heading", "duration_s", "start_center", "goal_center"),
+            datasets=(
+                "palette", "policy", "origin", "heading", "duration_s", "start_center", "goal_center", *_POLICY_SET
+            ),
             description="palette policies instantiated over a map",
         ),
         KindSchema(

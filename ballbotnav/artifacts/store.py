@@ -33,7 +33,7 @@ import h5py
 import numpy as np
 
 from ballbotnav import __version__
-from ballbotnav.artifacts.schema import KINDS, SCHEMA_VERSION
+from ballbotnav.artifacts.schema import KINDS, OLDEST_READABLE_VERSION, SCHEMA_VERSION
 from ballbotnav.paths import check_target, temporaries_of, temporary_sibling, write_failure
 from ballbotnav.errors import (
     ArtifactError,
@@ -570,6 +570,12 @@ def _read_provenance(path: Path, handle: h5py.File) -> Provenance:
     if version > SCHEMA_VERSION:
         raise SchemaVersionError(
             f"{path}: schema version {version} is newer than this ballbotnav reads ({SCHEMA_VERSION}); upgrade ballbotnav"
+        )
+    oldest = OLDEST_READABLE_VERSION.get(kind, 1)
+    if version < oldest:
+        raise SchemaVersionError(
+            f"{path}: schema version {version} of a {kind} artifact is older than this ballbotnav reads ({oldest}); "
+            "make it again with the stage that wrote it"
         )
     raw_inputs = _from_attr(attrs["inputs"])
     try:

@@ -39,11 +39,20 @@ def robot_emulator(
             "(probabilities per byte / frame; times in seconds after the host's first frame).",
         ),
     ] = None,
+    obstacle: Annotated[
+        list[str] | None,
+        typer.Option(
+            "--obstacle",
+            help="A dynamic obstacle the robot perceives and reports: T0:X,Y:R (disc) or T0:X,Y:WxH (box), "
+            "then optionally :VX,VY and :T1 (robot-clock seconds); repeatable.",
+        ),
+    ] = None,
 ) -> None:
     """Emulate the robot: print the pseudo-terminal path, serve the serial protocol until SIGINT/SIGTERM."""
     from ballbotnav.config import override
     from ballbotnav.drivers.emulator import RobotEmulator
     from ballbotnav.drivers.link_faults import parse_fault_spec
+    from ballbotnav.stages.execute import parse_obstacle
 
     loaded = config_from(config)
     params, balancing, settings = loaded.model, loaded.balancing, loaded.emulator
@@ -53,6 +62,7 @@ def robot_emulator(
         settings = override(settings, "plant.seed", seed, source="--seed")
     if faults:
         settings = dataclasses.replace(settings, faults=parse_fault_spec(faults, base=settings.faults))
+    obstacles = [parse_obstacle(text) for text in obstacle or ()]
     stop = threading.Event()
 
     def request_stop(signum: int, frame: FrameType | None) -> None:
@@ -60,13 +70,14 @@ def robot_emulator(
 
     previous = {sig: signal.signal(sig, request_stop) for sig in (signal.SIGINT, signal.SIGTERM)}
     try:
-        with RobotEmulator(params, balancing, settings) as emulator:
+        with RobotEmulator(params, balancing, settings, obstacles=obstacles) as emulator:
             path = emulator.open()
             typer.echo(path)
             sys.stdout.flush()
             typer.echo(
-                f"robot-emulator: serving on {path} (time scale {settings.time_scale:g}); "
-                "stop with Ctrl-C or SIGTERM",
+                f"robot-emulator: serving on {path} (time scale {settings.time_scale:g}"
+                + (f", {len(obstacles)} obstacle(s)" if obstacles else "")
+                + "); stop with Ctrl-C or SIGTERM",
                 err=True,
             )
             emulator.serve(stop)

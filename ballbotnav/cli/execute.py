@@ -46,7 +46,11 @@ ObstacleOption = Annotated[
 ]
 TaskOption = Annotated[
     Path | None,
-    typer.Option("--task", help="Surveillance task YAML (moving goals, loops): replan at each goal instead of the tree's goal."),
+    typer.Option(
+        "--task",
+        help="Task YAML: 'surveillance' (moving goals, loops: replan at each goal instead of the tree's goal) "
+        "and/or 'obstacles' (dynamic obstacles, as --obstacle).",
+    ),
 ]
 
 
@@ -117,10 +121,18 @@ def _execute(
     from ballbotnav.stages.settings import sections_yaml
 
     check_artifact_output(output, tree_path, task_path)
-    task = None if task_path is None else execute_stage.load_task(task_path)
+    task_file = None if task_path is None else execute_stage.load_task(task_path)
+    task = None if task_file is None else task_file.surveillance
     forces = [execute_stage.parse_force(text, "push") for text in push or ()]
     forces += [execute_stage.parse_force(text, "drag") for text in drag or ()]
     obstacles = [execute_stage.parse_obstacle(text) for text in obstacle or ()]
+    if task_file is not None and task_file.obstacles:
+        if driver_name != "sim":
+            raise ConfigError(
+                f"{task_path}: obstacles apply to the sim driver only; a real robot (or robot-emulator --obstacle) "
+                "reports its own"
+            )
+        obstacles += task_file.obstacles
     tree, tree_artifact, planning = load_tree_with_graph(tree_path, output=output)
     library = planning.library
     planner = plan_stage.planner(settings, library, planning.graph, planning.occupancy)

@@ -32,6 +32,7 @@ import select
 import threading
 import time
 import tty
+from collections.abc import Sequence
 
 import numpy as np
 
@@ -55,14 +56,18 @@ from ballbotnav.drivers.protocol import (
     Message,
     Mode,
     ModeCommand,
+    ObstacleReport,
+    ObstacleShape,
     SequenceCounter,
     SequenceStatus,
     StateReport,
     encode,
 )
+from ballbotnav.drivers.messages import U16_LIMIT
 from ballbotnav.drivers.sim import PlantConfig, SimulatedRobot
 from ballbotnav.model.params import BallbotParams
 from ballbotnav.navigation.driver import DriverMode
+from ballbotnav.navigation.obstacle import Obstacle, perceive
 from ballbotnav.types import FloatArray
 
 __all__ = ["EmulatorConfig", "EmulatorHistory", "EmulatorStatus", "RobotEmulator", "RobotFirmware"]
@@ -93,6 +98,12 @@ class EmulatorConfig:
     )
     history_limit: int = setting(
         20000, le=MAX_HISTORY, ge=0, doc="applied commands and sent reports kept for inspection (oldest dropped)"
+    )
+    obstacle_report_period_s: float = setting(
+        0.05, unit="s", gt=0.0, le=1.0, doc="wall-clock period of ObstacleReports (the perception rate)"
+    )
+    detection_range_m: float | None = setting(
+        None, unit="m", gt=0.0, doc="dynamic obstacles are perceived within this distance of the robot (null: anywhere)"
     )
     plant: PlantConfig = setting(PlantConfig(), doc="the simulated robot")
     faults: LinkFaults = setting(LinkFaults(), doc="faults injected on the link")
@@ -133,6 +144,8 @@ class EmulatorStatus:
     frames_received: dict[str, int]
     """Valid, non-duplicate host frames processed, by message type name."""
     reports_sent: int
+    obstacle_reports_sent: int
+    """ObstacleReports sent (before link faults), ``gone`` ones included."""
     decoder: DecoderStats
     to_robot: InjectorStats
     to_host: InjectorStats
@@ -169,6 +182,8 @@ class RobotFirmware:
         self._last_lean: float | None = None
         self._rx_dropped = 0
         self._outbox: list[Message] = []
+        self._tracks: dict[int, ObstacleReport] = {}
+        self.obstacle_reports_sent = 0
         self.frames_received: collections.Counter[str] = collections.Counter()
         self.reports_sent = 0
         limit = max(int(history_limit), 0)
@@ -280,6 +295,36 @@ class RobotFirmware:
             return None
         return self._last_lean + ROBOT_WATCHDOG_TIMEOUT_S
 
+    def report_obstacles(self, script: Sequence[Obstacle], range_m: float | None) -> list[ObstacleReport]:
+        """Queue an ObstacleReport per obstacle of ``script`` perceived now, and a ``gone`` one per obstacle lost.
+
+        The robot perceives from its true position (perception is relative to
+        the body, not to the state estimate); track numbers are indices in ``script``.
+        """
+        now = self.robot.time_s
+        reports = [
+            ObstacleReport(
+                robot_time=now,
+                obstacle_id=index,
+                shape=ObstacleShape.BOX if seen.box else ObstacleShape.DISC,
+                gone=False,
+                center=seen.center,
+                half_size=seen.half_size,
+                velocity=seen.velocity,
+            )
+            for index, seen in perceive(script, now, self.robot.true_state[:2], range_m)
+        ]
+        tracked = {report.obstacle_id: report for report in reports}
+        reports += [
+            dataclasses.replace(last, robot_time=now, gone=True)
+            for track, last in sorted(self._tracks.items())
+            if track not in tracked
+        ]
+        self._tracks = tracked
+        self._outbox.extend(reports)
+        self.obstacle_reports_sent += len(reports)
+        return reports
+
     def report(self, rx_dropped: int) -> StateReport:
         """Build the next StateReport; ``rx_dropped`` is the decoder's dropped-byte count so far."""
         if rx_dropped > self._rx_dropped:
@@ -331,8 +376,12 @@ class RobotEmulator:
         params: BallbotParams | None = None,
         balancing: BalancingConfig | None = None,
         config: EmulatorConfig | None = None,
+        obstacles: Sequence[Obstacle] = (),
     ) -> None:
         self.config = EmulatorConfig() if config is None else config
+        self.obstacles = tuple(obstacles)
+        if len(self.obstacles) > U16_LIMIT:
+            raise ValueError(f"at most {U16_LIMIT} obstacles (track numbers are u16), got {len(self.obstacles)}")
         params = BallbotParams() if params is None else params
         self.robot = SimulatedRobot(
             params,
@@ -437,6 +486,7 @@ class RobotEmulator:
                 lean_reference=robot.lean_reference,
                 frames_received=dict(self.firmware.frames_received),
                 reports_sent=self.firmware.reports_sent,
+                obstacle_reports_sent=self.firmware.obstacle_reports_sent,
                 decoder=self._decoder.stats,
                 to_robot=self._to_robot.stats,
                 to_host=self._to_host.stats,
@@ -468,7 +518,7 @@ class RobotEmulator:
         scale = self.config.time_scale
         dt = self.robot.step_s
         origin = time.monotonic() - self.robot.time_s / scale  # wall time of robot time 0
-        next_report = time.monotonic()
+        next_report = next_obstacles = time.monotonic()
         try:
             while not any(event.is_set() for event in stop_events):
                 now = time.monotonic()
@@ -482,12 +532,16 @@ class RobotEmulator:
                     if now >= next_report:
                         self.firmware.report(self._decoder.stats.bytes_dropped)
                         next_report = max(next_report + self.config.report_period_s, now)
+                    if self.obstacles and now >= next_obstacles:
+                        self.firmware.report_obstacles(self.obstacles, self.config.detection_range_m)
+                        next_obstacles = max(next_obstacles + self.config.obstacle_report_period_s, now)
                     self._transmit(now)
                     wake = min(
                         t
                         for t in (
                             origin + (self.robot.time_s + dt) / scale,
                             next_report,
+                            next_obstacles if self.obstacles else None,
                             self.firmware.watchdog_deadline(),
                             self._to_host.next_release(),
                             self._to_robot.next_release(),

@@ -53,6 +53,7 @@ class MessageType(enum.IntEnum):
     STATE_REPORT = 0x81
     ACK = 0x82
     FAULT = 0x83
+    OBSTACLE_REPORT = 0x84
 
     @property
     def direction(self) -> Direction:
@@ -69,6 +70,15 @@ class Mode(enum.IntEnum):
     """Inner controller tracks the latest LeanCommand (watchdog armed)."""
     STOP = 3
     """Robot comes to rest upright and disables its ball motors."""
+
+
+class ObstacleShape(enum.IntEnum):
+    """Outline of a reported obstacle; 0 is deliberately not a shape."""
+
+    DISC = 1
+    """A disc: ``half_size`` holds its radius twice."""
+    BOX = 2
+    """An axis-aligned box: ``half_size`` holds its half width and half height."""
 
 
 class FaultFlag(enum.IntFlag):
@@ -433,10 +443,81 @@ class Fault:
         return cls(*values)
 
 
-Message: TypeAlias = LeanCommand | ModeCommand | Heartbeat | StateReport | Ack | Fault
+@dataclass(frozen=True)
+class ObstacleReport:
+    """Robot -> host: one obstacle the robot's perception tracks, or the news that it lost one.
+
+    A robot sends one report per tracked obstacle at its perception rate
+    (the emulator: every ``obstacle_report_period_s``), and one report with
+    ``gone`` set when it stops seeing an obstacle. The host forgets an
+    obstacle on a ``gone`` report or when no report of it came for its
+    ``obstacle_timeout_s``.
+
+    Parameters
+    ----------
+    robot_time : float
+        Robot clock (s) of the observation (float64).
+    obstacle_id : int
+        The robot's track number (u16); reports of one obstacle share it.
+    shape : ObstacleShape
+        Disc or axis-aligned box.
+    gone : bool
+        The robot no longer sees this obstacle (the other fields repeat its last report).
+    center : (2,) array-like
+        Centre ``[x, y]`` (m, map frame) at ``robot_time``, float32-rounded.
+    half_size : (2,) array-like
+        ``[r, r]`` for a disc, ``[hx, hy]`` for a box (m, > 0), float32-rounded.
+    velocity : (2,) array-like
+        Estimated velocity ``[vx, vy]`` (m/s), float32-rounded.
+    """
+
+    TYPE: ClassVar[MessageType] = MessageType.OBSTACLE_REPORT
+    WIRE: ClassVar[struct.Struct] = struct.Struct("<dHBBffffff")
+
+    robot_time: float
+    obstacle_id: int
+    shape: ObstacleShape
+    gone: bool
+    center: tuple[float, float]
+    half_size: tuple[float, float]
+    velocity: tuple[float, float] = (0.0, 0.0)
+
+    def __post_init__(self) -> None:
+        gone = operator.index(self.gone)
+        if gone not in (0, 1):
+            raise ValueError(f"gone must be 0 or 1, got {gone}")
+        shape = _member(ObstacleShape, "shape", self.shape)
+        half = _f32_vector("half_size", self.half_size, 2)
+        if not all(h > 0.0 for h in half):
+            raise ValueError(f"half_size must be > 0, got {list(half)}")
+        if shape is ObstacleShape.DISC and half[0] != half[1]:
+            raise ValueError(f"a disc has one radius, got half_size {list(half)}")
+        _set(
+            self,
+            robot_time=_f64("robot_time", self.robot_time),
+            obstacle_id=check_u16("obstacle_id", self.obstacle_id),
+            shape=shape,
+            gone=bool(gone),
+            center=_f32_vector("center", self.center, 2),
+            half_size=half,
+            velocity=_f32_vector("velocity", self.velocity, 2),
+        )
+
+    def wire_values(self) -> tuple[Any, ...]:
+        """The payload fields in ``WIRE`` order."""
+        return (self.robot_time, self.obstacle_id, self.shape, int(self.gone), *self.center, *self.half_size,
+                *self.velocity)
+
+    @classmethod
+    def from_wire_values(cls, values: tuple[Any, ...]) -> ObstacleReport:
+        """Build the message from ``WIRE.unpack`` output; ValueError if invalid."""
+        return cls(values[0], values[1], values[2], values[3], values[4:6], values[6:8], values[8:10])
+
+
+Message: TypeAlias = LeanCommand | ModeCommand | Heartbeat | StateReport | Ack | Fault | ObstacleReport
 """Any protocol message."""
 
 MESSAGE_CLASSES: Mapping[MessageType, type[Message]] = MappingProxyType(
-    {cls.TYPE: cls for cls in (LeanCommand, ModeCommand, Heartbeat, StateReport, Ack, Fault)}
+    {cls.TYPE: cls for cls in (LeanCommand, ModeCommand, Heartbeat, StateReport, Ack, Fault, ObstacleReport)}
 )
 """The message class of every type code."""

@@ -55,6 +55,8 @@ from ballbotnav.drivers.protocol import (
     MessageType,
     Mode,
     ModeCommand,
+    ObstacleReport,
+    ObstacleShape,
     SequenceCounter,
     SequenceStatus,
     StateReport,
@@ -62,6 +64,7 @@ from ballbotnav.drivers.protocol import (
 )
 from ballbotnav.errors import DriverError
 from ballbotnav.navigation.driver import Driver, DriverMode, RobotState, as_lean
+from ballbotnav.navigation.obstacle import Obstacle
 from ballbotnav.types import FloatArray
 
 __all__ = ["SerialDriver", "SerialDriverConfig", "SerialLinkStats"]
@@ -90,6 +93,13 @@ class SerialDriverConfig:
     connect_timeout_s: float = setting(
         2.0, le=MAX_DURATION_S, unit="s", gt=0.0, doc="how long opening waits for the robot's first StateReport"
     )
+    obstacle_timeout_s: float = setting(
+        0.5,
+        le=MAX_DURATION_S,
+        unit="s",
+        gt=0.0,
+        doc="an obstacle with no ObstacleReport for this long (robot clock) is forgotten",
+    )
 
 
 @dataclasses.dataclass(frozen=True)
@@ -110,6 +120,8 @@ class SerialLinkStats:
     """Times the robot left NAVIGATE on its own (watchdog, fault) and the driver followed."""
     round_trip_s: float | None
     """Latest Ack round-trip time."""
+    obstacle_reports: int
+    """Valid, non-duplicate ObstacleReports received."""
     overruns: int
     """Ticks that started more than one period late."""
 
@@ -126,6 +138,17 @@ class _ModeRequest:
     accepted_at: float | None = None
     status: AckStatus | None = None
     done: bool = False
+
+
+def _as_obstacle(report: ObstacleReport) -> Obstacle:
+    """A reported obstacle as the supervisor sees it: observed at ``robot_time``, moving, no known end."""
+    return Obstacle(
+        center=report.center,
+        half_size=report.half_size,
+        box=report.shape is ObstacleShape.BOX,
+        appear_s=max(report.robot_time, 0.0),
+        velocity=report.velocity,
+    )
 
 
 def _one_line(exc: BaseException) -> str:
@@ -177,6 +200,8 @@ class SerialDriver(Driver):
         self._report: StateReport | None = None
         self._report_rx = 0.0
         self._reports = 0
+        self._obstacles: dict[int, ObstacleReport] = {}
+        self._obstacle_reports = 0
         # A session starts balancing: a robot found navigating (left so by a previous host) is
         # sent BALANCE by _follow at the first report; one found in STOP is followed there.
         self._commanded = DriverMode.BALANCE
@@ -234,6 +259,7 @@ class SerialDriver(Driver):
                 mode=DriverMode[report.mode.name],
                 link_ok=not self._link_lost,
                 faults=frozenset(flag.name for flag in FaultFlag if flag in report.faults),
+                obstacles=self._perceived(report.robot_time),
             )
 
     def send_lean_reference(self, lean: FloatArray) -> None:
@@ -312,6 +338,7 @@ class SerialDriver(Driver):
                 restorations=self._restorations,
                 fallbacks=self._fallbacks,
                 round_trip_s=self._rtt,
+                obstacle_reports=self._obstacle_reports,
                 overruns=self._overruns,
             )
 
@@ -377,6 +404,22 @@ class SerialDriver(Driver):
                     self._finish(request, message.status)
         elif isinstance(message, Fault):
             self._follow(message.mode)
+        elif isinstance(message, ObstacleReport):
+            self._obstacle_reports += 1
+            known = self._obstacles.get(message.obstacle_id)
+            if known is not None and known.robot_time > message.robot_time:
+                return  # reordered by the link: the newer observation stands
+            if message.gone:
+                self._obstacles.pop(message.obstacle_id, None)
+            else:
+                self._obstacles[message.obstacle_id] = message
+
+    def _perceived(self, robot_time: float) -> tuple[Obstacle, ...]:
+        """The obstacles reported within ``obstacle_timeout_s`` of ``robot_time``, by track number (lock held)."""
+        oldest = robot_time - self.config.obstacle_timeout_s
+        for track in [k for k, r in self._obstacles.items() if r.robot_time < oldest]:
+            del self._obstacles[track]
+        return tuple(_as_obstacle(self._obstacles[track]) for track in sorted(self._obstacles))
 
     def _on_report(self, report: StateReport, now: float) -> None:
         self._report = report

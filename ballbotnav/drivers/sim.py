@@ -36,7 +36,7 @@ from ballbotnav.errors import DriverError
 from ballbotnav.model.dynamics3d import Ballbot3D
 from ballbotnav.model.params import BallbotParams
 from ballbotnav.navigation.driver import Driver, DriverMode, RobotState, as_lean
-from ballbotnav.navigation.obstacle import Obstacle, box_distance
+from ballbotnav.navigation.obstacle import Obstacle, perceive
 from ballbotnav.types import FloatArray, FullState
 
 __all__ = ["PlantConfig", "ScriptedForce", "SimDriver", "SimDriverConfig", "SimulatedRobot"]
@@ -432,20 +432,7 @@ class SimDriver(Driver):
         return self._obstacles
 
     def _perceived(self, time_s: float, xy: FloatArray) -> tuple[Obstacle, ...]:
-        reach = self.config.detection_range_m
-        seen = []
-        for obstacle in self._obstacles:  # a handful per run
-            if not obstacle.active(time_s):
-                continue
-            center = obstacle.center_at(time_s)
-            if reach is not None:
-                half = np.asarray(obstacle.half_size)
-                if float(box_distance(np.asarray(xy), center - half, center + half)) > reach:
-                    continue
-            seen.append(dataclasses.replace(
-                obstacle, center=(float(center[0]), float(center[1])), appear_s=time_s, disappear_s=math.inf
-            ))
-        return tuple(seen)
+        return tuple(seen for _, seen in perceive(self._obstacles, time_s, xy, self.config.detection_range_m))
 
     @property
     def overruns(self) -> int:

@@ -127,6 +127,33 @@ class Obstacle:
         return a, b, (a <= b) & (a < self.disappear_s)
 
 
+def perceive(
+    script: Sequence[Obstacle], time_s: float, xy: FloatArray, range_m: float | None = None
+) -> list[tuple[int, Obstacle]]:
+    """The obstacles of ``script`` a robot at ``xy`` perceives at ``time_s``, as ``(index in script, as seen)``.
+
+    An obstacle is perceived while it is there (:meth:`Obstacle.active`) and,
+    with a ``range_m``, while its nearest point is within that distance of
+    ``xy``. It is seen as a perception system reports it: its centre now,
+    ``appear_s = time_s`` (the time of the observation), its velocity, and no
+    known end (``disappear_s`` infinite). Both the simulator and the robot
+    emulator perceive with this function.
+    """
+    seen = []
+    for index, obstacle in enumerate(script):  # a handful per run
+        if not obstacle.active(time_s):
+            continue
+        center = obstacle.center_at(time_s)
+        if range_m is not None:
+            half = np.asarray(obstacle.half_size)
+            if float(box_distance(np.asarray(xy, dtype=float), center - half, center + half)) > range_m:
+                continue
+        seen.append((index, dataclasses.replace(
+            obstacle, center=(float(center[0]), float(center[1])), appear_s=float(time_s), disappear_s=math.inf
+        )))
+    return seen
+
+
 def box_distance(points: FloatArray, lo: FloatArray, hi: FloatArray) -> FloatArray:
     """Euclidean distance (…) of points (…, 2) to boxes [lo, hi] (…, 2) (0 inside)."""
     gap = np.maximum(np.maximum(lo - points, points - hi), 0.0)

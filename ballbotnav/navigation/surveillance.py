@@ -25,6 +25,7 @@ from ballbotnav.config import MAX_LIST_ITEMS, MAX_LOOPS, setting
 from ballbotnav.errors import GoalError
 from ballbotnav.navigation.driver import Driver
 from ballbotnav.navigation.execution import ExecutionConfig, RunResult, TickRecord, execute
+from ballbotnav.navigation.obstacle_watch import ObstacleWatch
 from ballbotnav.navigation.planning import PlanTree, Planner
 from ballbotnav.navigation.approach import Approach
 from ballbotnav.navigation.supervisor import Supervisor, SupervisorConfig
@@ -179,9 +180,10 @@ def run_surveillance(
     on_tick: Callable[[TickRecord], None] | None = None,
     fall_lean_rad: float | None = None,
     approach: Approach | None = None,
+    obstacles: ObstacleWatch | None = None,
 ) -> RunResult:
-    """Run a surveillance task on a robot (``stop``, ``on_tick``, ``fall_lean_rad`` as for :func:`execute`;
-    ``approach`` as for :class:`~ballbotnav.navigation.supervisor.Supervisor`).
+    """Run a surveillance task on a robot (``stop``, ``on_tick``, ``fall_lean_rad``, ``obstacles`` as for
+    :func:`execute`; ``approach`` as for :class:`~ballbotnav.navigation.supervisor.Supervisor`).
 
     Returns
     -------
@@ -194,5 +196,6 @@ def run_surveillance(
         planner.library, mission.first_tree(), supervisor_config, lookup=planner.lookup, approach=approach
     )
     return execute(
-        driver, supervisor, mission, execution_config, stop=stop, on_tick=on_tick, fall_lean_rad=fall_lean_rad
+        driver, supervisor, mission, execution_config, stop=stop, on_tick=on_tick, fall_lean_rad=fall_lean_rad,
+        obstacles=obstacles,
     )

@@ -98,19 +98,89 @@ def sim_driver(
     )
 
 
-def load_task(path: Path) -> SurveillanceTask:
-    """A surveillance task file: YAML with a ``surveillance`` section (goals with velocities, loops).
+TASK_SECTIONS = ("surveillance", "obstacles")
+"""Sections a task file may have (at least one)."""
+
+_OBSTACLE_KEYS = ("appear_s", "center", "radius", "size", "velocity", "disappear_s")
+
+
+@dataclasses.dataclass(frozen=True)
+class TaskFile:
+    """A task file: a surveillance task, dynamic obstacles, or both.
+
+    Attributes
+    ----------
+    surveillance : SurveillanceTask or None
+        Goals and loops; None: a point-point run to the tree's goal.
+    obstacles : tuple of Obstacle
+        Dynamic obstacles for the simulated robot (added to ``--obstacle``).
+    """
+
+    surveillance: SurveillanceTask | None = None
+    obstacles: tuple[Obstacle, ...] = ()
+
+
+def load_task(path: Path) -> TaskFile:
+    """A task file: YAML with a ``surveillance`` section (goals with velocities, loops), an ``obstacles`` list, or both.
+
+    Each obstacle is the ``--obstacle`` text (``"T0:X,Y:R[:VX,VY[:T1]]"``, or
+    a box ``WxH``) or a mapping with ``appear_s``, ``center: [x, y]``, either
+    ``radius`` or ``size: [w, h]``, and optionally ``velocity: [vx, vy]`` and
+    ``disappear_s``.
 
     Raises
     ------
     ConfigError
-        If the file is missing or malformed, or the task is invalid.
+        If the file is missing or malformed, or the task or an obstacle is invalid (naming the entry).
     """
     data = read_yaml(path)
-    unknown = [key for key in data if key != "surveillance"]
-    if unknown or "surveillance" not in data:
-        raise ConfigError(f"{path}: a task file has exactly one section, 'surveillance' (found: {', '.join(data) or 'none'})")
-    return parse_section(SurveillanceTask, data["surveillance"], source=str(path), path="surveillance")
+    unknown = [key for key in data if key not in TASK_SECTIONS]
+    if unknown or not data:
+        raise ConfigError(
+            f"{path}: a task file has the sections 'surveillance' and/or 'obstacles' "
+            f"(found: {', '.join(map(str, data)) or 'none'})"
+        )
+    surveillance = None
+    if "surveillance" in data:
+        surveillance = parse_section(SurveillanceTask, data["surveillance"], source=str(path), path="surveillance")
+    entries = data.get("obstacles") or []
+    if not isinstance(entries, list):
+        raise ConfigError(f"{path}: obstacles: expected a list, got {short_repr(entries)}")
+    obstacles = tuple(_task_obstacle(path, index, entry) for index, entry in enumerate(entries))
+    return TaskFile(surveillance=surveillance, obstacles=obstacles)
+
+
+def _task_obstacle(path: Path, index: int, entry: object) -> Obstacle:
+    where = f"{path}: obstacles[{index}]"
+    if isinstance(entry, str):
+        try:
+            return Obstacle.parse(entry)
+        except ValueError as exc:
+            raise ConfigError(f"{where}: {exc}") from None
+    if not isinstance(entry, dict):
+        raise ConfigError(f"{where}: expected the --obstacle text or a mapping, got {short_repr(entry)}")
+    unknown = [str(key) for key in entry if key not in _OBSTACLE_KEYS]
+    if unknown:
+        raise ConfigError(f"{where}: unknown key '{unknown[0]}' (known: {', '.join(_OBSTACLE_KEYS)})")
+    if ("radius" in entry) == ("size" in entry):
+        raise ConfigError(f"{where}: give either 'radius' (a disc) or 'size: [w, h]' (a box)")
+    try:
+        if "radius" in entry:
+            radius = float(entry["radius"])
+            half, box = (radius, radius), False
+        else:
+            width, height = (float(v) for v in entry["size"])
+            half, box = (width / 2.0, height / 2.0), True
+        return Obstacle(
+            center=tuple(float(v) for v in entry.get("center", ())),  # type: ignore[arg-type]
+            half_size=half,
+            box=box,
+            appear_s=float(entry.get("appear_s", 0.0)),
+            disappear_s=float(entry.get("disappear_s", float("inf"))),
+            velocity=tuple(float(v) for v in entry.get("velocity", (0.0, 0.0))),  # type: ignore[arg-type]
+        )
+    except (TypeError, ValueError) as exc:
+        raise ConfigError(f"{where}: {' '.join(str(exc).split())}") from None
 
 
 def check_task(planner: Planner, task: SurveillanceTask) -> None:
@@ -132,11 +202,15 @@ def patrol(
     *,
     on_tick: Callable[[TickRecord], None] | None = None,
 ) -> RunResult:
-    """Execute a surveillance task: replan at every goal change, loop through the goals."""
+    """Execute a surveillance task: replan at every goal change, loop through the goals.
+
+    The tree of every goal is repaired around the obstacles the robot reports, as in :func:`supervise`.
+    """
     approach = approach_for(config, planner.library, planner.occupancy)
     return run_surveillance(
         driver, planner, task, config.supervisor, config.execution, on_tick=on_tick,
         fall_lean_rad=config.model.balancing_lean_limit_rad, approach=approach,
+        obstacles=ObstacleWatch(planner, planner.footprint_radius_m),
     )
 
 
@@ -186,6 +260,7 @@ __all__ = [
     "ExecutionConfig",
     "parse_obstacle",
     "SupervisorConfig",
+    "TaskFile",
     "check_task",
     "load_task",
     "parse_force",

@@ -89,3 +89,49 @@ def test_a_shove_beyond_the_limit_is_logged_as_a_fall(run_cli, tree: Path, tmp_p
     with open_artifact(output, "run") as artifact:
         assert artifact.attr("/", "outcome") == "fell" and "beyond the plant's limit" in artifact.attr("/", "message")
         assert "fell" in [kind for _, kind, _, _ in read_events(artifact)]
+
+
+def test_task_file_obstacles_join_the_command_line_ones(run_cli, tree: Path, tmp_path: Path) -> None:
+    task = tmp_path / "task.yaml"
+    task.write_text(
+        "obstacles:\n"
+        "  - '0.5:2.45,2.0:0.1::4.0'\n"  # not the --obstacle form: refused below
+    )
+    result = run_cli("simulate", tree, "--start", "3,2", "--task", task, "-o", tmp_path / "bad.h5")
+    assert result.code == EXIT_USER_ERROR and "obstacles[0]" in result.stderr, result.stderr
+    task.write_text(
+        "obstacles:\n"
+        "  - {appear_s: 0.5, center: [2.3, 2.6], radius: 0.05, disappear_s: 4.0}\n"
+        "  - '0.2:5.0,5.0:0.4x0.2'\n"
+    )
+    output = tmp_path / "run.h5"
+    result = run_cli("simulate", tree, "--start", "3,2", "--task", task, "--obstacle", "0:4.5,4.5:0.1", "-o", output,
+                     "--json")
+    assert result.code == 0, result.stderr
+    summary = json.loads(result.stdout)
+    assert summary["outcome"] == "reached_goal" and summary["min_obstacle_clearance_m"] > 0.0
+    with open_artifact(output, "run") as artifact:
+        reasons = [reason for _, kind, _, reason in read_events(artifact) if kind == "obstacle"]
+    assert any(reason.startswith("3 obstacle(s)") for reason in reasons), reasons  # the file's two and the option's
+
+
+@pytest.mark.parametrize(
+    ("text", "fragment"),
+    [
+        ("obstacles: {a: 1}\n", "obstacles: expected a list"),
+        ("obstacles:\n  - {center: [1, 1]}\n", "obstacles[0]: give either 'radius'"),
+        ("obstacles:\n  - {center: [1, 1], radius: 0.1, size: [1, 1]}\n", "obstacles[0]: give either"),
+        ("obstacles:\n  - {center: [1, 1], radius: -0.1}\n", "obstacles[0]: obstacle size must be finite and > 0"),
+        ("obstacles:\n  - {center: [1, 1], radius: 0.1, colour: red}\n", "obstacles[0]: unknown key 'colour'"),
+        ("obstacles:\n  - {center: [1], radius: 0.1}\n", "obstacles[0]:"),
+        ("obstacles:\n  - 42\n", "obstacles[0]: expected the --obstacle text or a mapping"),
+        ("patrol: {}\n", "a task file has the sections 'surveillance' and/or 'obstacles'"),
+    ],
+)
+def test_bad_task_obstacles_exit_2(run_cli, tree: Path, tmp_path: Path, text: str, fragment: str) -> None:
+    task = tmp_path / "task.yaml"
+    task.write_text(text)
+    output = tmp_path / "run.h5"
+    result = run_cli("simulate", tree, "--start", "3,2", "--task", task, "-o", output)
+    assert result.code == EXIT_USER_ERROR and fragment in result.stderr, result.stderr
+    assert result.stderr.count("\n") == 1 and not output.exists()

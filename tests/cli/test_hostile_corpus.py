@@ -68,11 +68,6 @@ def edit(path: Path, dataset: str, change: Callable[[np.ndarray], np.ndarray]) -
         handle.create_dataset(dataset, data=values).attrs["units"] = "1"
 
 
-def first_policy(path: Path) -> str:
-    with h5py.File(path, "r") as handle:
-        return sorted(handle["policies"])[0]
-
-
 def fewer_nodes(path: Path) -> None:
     """Drop the graph's last node (and every edge that touches it)."""
     with h5py.File(path, "r+") as handle:
@@ -178,8 +173,7 @@ def _graph_damage(dataset: str, value: float) -> Case:
 
 
 def _flipped_outer_p(w: Path) -> tuple[list[object], str]:
-    name = first_policy(w / "verified.h5")
-    edit(w / "verified.h5", f"policies/{name}/outer_P", lambda v: -v)
+    edit(w / "verified.h5", "policies/outer_P", lambda v: -v)
     return _instantiate(w, LAB), "outer_P"
 
 
@@ -353,7 +347,7 @@ CHECK_CASES: dict[str, tuple[str, Callable[[Path], None], str]] = {
     "negative node duration": ("graph.h5", lambda p: edit(p, "node_duration_s", lambda v: -v), "node_duration_s"),
     "NaN node length": ("graph.h5", lambda p: edit(p, "node_length_m", lambda v: v * np.nan), "node_length_m"),
     "sign-flipped outer_P": (
-        "policies.h5", lambda p: edit(p, f"policies/{first_policy(p)}/outer_P", lambda v: -v), "outer_P"),
+        "policies.h5", lambda p: edit(p, "policies/outer_P", lambda v: -v), "outer_P"),
     "library index out of range": ("library.h5", lambda p: edit(p, "policy", lambda v: v + 10_000), "policy"),
     "flipped bit in checksummed data": (
         "graph.h5", lambda p: _flip_checksummed_chunk(p, "node_length_m"), "node_length_m"),

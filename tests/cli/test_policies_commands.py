@@ -31,7 +31,7 @@ def test_policies_artifact_round_trips_and_pins_gains(small_pipeline) -> None:
 def test_verified_artifact_holds_reports(small_pipeline) -> None:
     with open_artifact(small_pipeline.verified, "verified") as artifact:
         result = read_verification(artifact, VerificationConfig())
-        attrs = artifact.attrs("policies/move_x1")
+        attrs = artifact.attrs("verification/move_x1")
         assert artifact.attr("/", "verified") is True or artifact.attr("/", "verified") == 1
     assert result.verified and result.scale_m > 0
     assert attrs["samples"] == result.report("move_x1").sample_count and attrs["failures"] == 0
@@ -44,8 +44,8 @@ def test_check_resimulates_and_catches_a_forged_outcome(run_cli, small_pipeline,
     shutil.copy(small_pipeline.policies, tmp_path / "policies.h5")
     shutil.copy(small_pipeline.primitives, tmp_path / "primitives.h5")
     with h5py.File(forged, "a") as handle:
-        for name in handle["policies"]:
-            radius = handle[f"policies/{name}/samples/outer_radius"]
+        for name in handle["verification"]:
+            radius = handle[f"verification/{name}/samples/outer_radius"]
             radius[...] = radius[()] * 0.5  # claims every funnel was twice as tight as it was
     result = run_cli("check", forged)
     assert result.code == EXIT_PROBLEMS and "disagrees with the stored outcome" in result.stdout

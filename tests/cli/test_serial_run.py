@@ -20,6 +20,7 @@ from ballbotnav.drivers.emulator import EmulatorConfig, RobotEmulator
 from ballbotnav.drivers.messages import Mode
 from ballbotnav.drivers.protocol import ROBOT_WATCHDOG_TIMEOUT_S
 from ballbotnav.drivers.sim import PlantConfig
+from ballbotnav.navigation.obstacle import Obstacle
 
 START = (3.0, 2.0)
 GOAL = (2.0, 2.0)
@@ -125,3 +126,36 @@ def test_port_vanishing_mid_run_exits_2_and_keeps_the_log(run_cli, tree: Path, t
     assert not output.exists() and partial.exists()
     with open_artifact(partial, "run") as artifact:
         assert artifact.attr("/", "outcome") == RUNNING and artifact.read("t").size > 0
+
+
+OBSTACLE_ON_ROUTE = Obstacle.disc((2.45, 2.0), 0.1, appear_s=0.5, disappear_s=4.0)
+"""Dropped between the start and the goal soon after the start, taken away 3.5 s later (robot clock)."""
+
+
+@pytest.mark.slow
+def test_an_obstacle_reported_over_the_link_is_waited_for_and_never_touched(
+    run_cli, tree: Path, tmp_path: Path
+) -> None:
+    from ballbotnav.model.params import BallbotParams
+    from ballbotnav.navigation.obstacle import clearance
+
+    initial = (*START, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0)
+    config = EmulatorConfig(plant=dataclasses.replace(PlantConfig(), initial_state=initial))
+    robot = RobotEmulator(config=config, obstacles=[OBSTACLE_ON_ROUTE])
+    robot.start()
+    try:
+        output = tmp_path / "run.h5"
+        result = run_cli("run", tree, "--driver", "serial", "--port", robot.device_path, "-o", output, "--json")
+    finally:
+        robot.stop()
+    assert result.code == 0, result.stderr
+    summary = json.loads(result.stdout)
+    assert summary["outcome"] == "reached_goal", summary["message"]
+    assert summary["events"].get("obstacle", 0) >= 2 and summary["events"].get("repair", 0) >= 2  # seen, gone
+    with open_artifact(output, "run") as artifact:
+        t, state = artifact.read("t"), artifact.read("state")
+        kinds = [kind.decode() for kind in artifact.read("events")["kind"]]
+    assert "blocked" in kinds  # the active policy was blocked: the robot balanced until the route was clear
+    gap = clearance([OBSTACLE_ON_ROUTE], t, state[:, :2]) - BallbotParams().footprint_radius_m
+    assert gap.min() > 0.0, f"the footprint touched the obstacle (clearance {gap.min():.3f} m)"
+    assert robot.status().obstacle_reports_sent > 0

@@ -113,8 +113,8 @@ def test_check_resimulates_switch_samples(run_cli, small_pipeline, tmp_path: Pat
     forged = tmp_path / "verified.h5"
     assert run_cli("check", forged).code == 0
     with h5py.File(forged, "a") as handle:
-        for name in handle["policies"]:
-            group = handle["policies"][name]["samples"]
+        for name in handle["verification"]:
+            group = handle["verification"][name]["samples"]
             switch = group["kind"][()] == SWITCH
             assert switch.any()
             radius = group["outer_radius"][()]
@@ -139,6 +139,6 @@ def test_ladder_records_verified_rungs_above_the_chosen_scale(run_cli, small_pip
     with h5py.File(output, "r") as handle:
         stored = handle["ladder"][()]
         assert stored[:, 0] == pytest.approx(rungs)
-        for name in handle["policies"]:
-            assert handle["policies"][name].attrs["largest_scale_m"] >= rungs[0] - 1e-9
+        for name in handle["verification"]:
+            assert handle["verification"][name].attrs["largest_scale_m"] >= rungs[0] - 1e-9
     assert run_cli("check", output).code == 0

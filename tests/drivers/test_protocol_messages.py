@@ -27,6 +27,8 @@ from ballbotnav.drivers.protocol import (
     MessageType,
     Mode,
     ModeCommand,
+    ObstacleReport,
+    ObstacleShape,
     StateReport,
     decode_frame,
     encode,
@@ -59,6 +61,15 @@ EXAMPLES = (
         faults=FaultFlag.WATCHDOG | FaultFlag.LOW_BATTERY,
         raised=FaultFlag.WATCHDOG,
         mode=Mode.BALANCE,
+    ),
+    ObstacleReport(
+        robot_time=7.0,
+        obstacle_id=65535,
+        shape=ObstacleShape.BOX,
+        gone=False,
+        center=(2.5, -1.25),
+        half_size=(0.3, 0.1),
+        velocity=(-1.0, 0.2),
     ),
 )
 
@@ -199,6 +210,11 @@ def _with_payload(message_type: MessageType, payload: bytes, seq: int = 0) -> by
         (MessageType.STATE_REPORT, struct.pack("<dffffffffHHB", 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0x0100, 1)),
         (MessageType.ACK, struct.pack("<ddHBB", 0, 0, 0, MessageType.ACK, 0)),
         (MessageType.FAULT, struct.pack("<dHHB", 0, 0x0001, 0x0002, 1)),
+        (MessageType.OBSTACLE_REPORT, struct.pack("<dHBBffffff", 0, 1, 0, 0, 1, 1, 0.1, 0.1, 0, 0)),
+        (MessageType.OBSTACLE_REPORT, struct.pack("<dHBBffffff", 0, 1, 1, 2, 1, 1, 0.1, 0.1, 0, 0)),
+        (MessageType.OBSTACLE_REPORT, struct.pack("<dHBBffffff", 0, 1, 2, 0, 1, 1, -0.1, 0.1, 0, 0)),
+        (MessageType.OBSTACLE_REPORT, struct.pack("<dHBBffffff", 0, 1, 1, 0, 1, 1, 0.1, 0.2, 0, 0)),
+        (MessageType.OBSTACLE_REPORT, struct.pack("<dHBBffffff", 0, 1, 1, 0, math.nan, 1, 0.1, 0.1, 0, 0)),
     ],
 )
 def test_crc_valid_frames_with_invalid_content_are_rejected(message_type, payload) -> None:
