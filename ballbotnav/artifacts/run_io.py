@@ -34,12 +34,18 @@ from ballbotnav.artifacts import fields
 from ballbotnav.artifacts.schema import SCHEMA_VERSION
 from ballbotnav.artifacts.store import Artifact, InputRecord, text_sha256
 from ballbotnav.errors import ArtifactError
+from ballbotnav.navigation.obstacle import Obstacle, ObstacleLog
 from ballbotnav.paths import check_target, write_failure
 from ballbotnav.types import FULL_COLUMNS
 
 PARTIAL_SUFFIX = ".partial"
 RUNNING = "running"
 EVENT_DTYPE = np.dtype([("time_s", "f8"), ("kind", "S24"), ("node", "i8"), ("reason", "S200")])
+OBSTACLE_DTYPE = np.dtype([
+    ("time_s", "f8"), ("x", "f8"), ("y", "f8"), ("half_x", "f8"), ("half_y", "f8"), ("box", "i1"),
+    ("vx", "f8"), ("vy", "f8"),
+])
+"""One perceived obstacle at one tick (the ``obstacles`` table)."""
 _CHUNK = 256
 SWMR_LIBVER = ("v110", "v110")
 """HDF5 format bounds of a streamed run log: SWMR writing needs at least the 1.10 format, and
@@ -80,6 +86,7 @@ class RunLogWriter:
         self._flush_every = max(int(flush_every), 1)
         self._ticks: list[tuple[float, np.ndarray, np.ndarray, int]] = []
         self._events: list[tuple[float, str, int, str]] = []
+        self._obstacles: list[tuple[float, Obstacle]] = []
         self._count = 0
         if os.path.lexists(self.partial):
             raise ArtifactError(
@@ -118,6 +125,10 @@ class RunLogWriter:
             "events", shape=(0,), maxshape=(None,), dtype=EVENT_DTYPE, chunks=(64,), fletcher32=True
         )
         self._event_set.attrs["units"] = "s, 1, index, 1 (fields time_s, kind, node, reason)"
+        self._obstacle_set = self._file.create_dataset(
+            "obstacles", shape=(0,), maxshape=(None,), dtype=OBSTACLE_DTYPE, chunks=(64,), fletcher32=True
+        )
+        self._obstacle_set.attrs["units"] = "s, m, m, m, m, 1, m/s, m/s (fields time_s, x, y, half_x, half_y, box, vx, vy)"
         self._file.swmr_mode = True
 
     @contextlib.contextmanager
@@ -148,9 +159,12 @@ class RunLogWriter:
             dset.attrs["columns"] = json.dumps(list(columns))
         return dset
 
-    def tick(self, time_s: float, state: np.ndarray, lean_ref: np.ndarray, policy: int) -> None:
-        """Record one tick."""
+    def tick(
+        self, time_s: float, state: np.ndarray, lean_ref: np.ndarray, policy: int, obstacles: Sequence[Obstacle] = ()
+    ) -> None:
+        """Record one tick (and the dynamic obstacles perceived at it)."""
         self._ticks.append((float(time_s), np.asarray(state, dtype=float), np.asarray(lean_ref, dtype=float), int(policy)))
+        self._obstacles.extend((float(time_s), obstacle) for obstacle in obstacles)
         if len(self._ticks) >= self._flush_every:
             self.flush()
 
@@ -194,6 +208,14 @@ class RunLogWriter:
             self._event_set.resize(start + rows.size, axis=0)
             self._event_set[start:] = rows
             self._events.clear()
+        if self._obstacles:
+            rows = np.array(
+                [(t, *o.center, *o.half_size, int(o.box), *o.velocity) for t, o in self._obstacles], dtype=OBSTACLE_DTYPE
+            )
+            start = self._obstacle_set.shape[0]
+            self._obstacle_set.resize(start + rows.size, axis=0)
+            self._obstacle_set[start:] = rows
+            self._obstacles.clear()
         self._file.flush()
 
     def finish(self, outcome: str, message: str = "", **attrs: Any) -> Path:
@@ -264,6 +286,8 @@ class RunLog:
     arrival_s : float
         Robot time from the first tick to the last goal's arrival (s); NaN if no goal was reached, or
         the log predates the attribute.
+    obstacles : ObstacleLog
+        The dynamic obstacles the robot perceived, per tick (empty: none, or a log without the table).
     """
 
     t: np.ndarray
@@ -275,6 +299,7 @@ class RunLog:
     driver: str
     message: str
     arrival_s: float = NO_ARRIVAL
+    obstacles: ObstacleLog = dataclasses.field(default_factory=lambda: ObstacleLog.collect(()))
 
 
 @dataclasses.dataclass(frozen=True, eq=False)
@@ -308,6 +333,30 @@ def read_run(artifact: Artifact) -> RunLog:
         driver=str(attrs.get("driver", "")),
         message=str(attrs.get("message", "")),
         arrival_s=_float_attr(attrs.get("arrival_s", NO_ARRIVAL)),
+        obstacles=read_obstacles(artifact),
+    )
+
+
+@fields.reader
+def read_obstacles(artifact: Artifact) -> ObstacleLog:
+    """The perceived obstacles of an open ``run`` artifact (empty for a log without the table)."""
+    if not artifact.has("obstacles"):
+        return ObstacleLog.collect(())
+    table = artifact.read("obstacles")
+    names = OBSTACLE_DTYPE.names or ()
+    if table.dtype.names is None or any(name not in table.dtype.names for name in names):
+        raise ArtifactError(f"{artifact.path}: 'obstacles' must have the fields {', '.join(names)}")
+    for name in names:
+        fields.finite(artifact.path, f"obstacles/{name}", np.asarray(table[name], dtype=float))
+    half = np.stack([table["half_x"], table["half_y"]], axis=-1).astype(float)
+    if np.any(half <= 0.0):
+        raise ArtifactError(f"{artifact.path}: 'obstacles' holds a size <= 0")
+    return ObstacleLog(
+        time_s=table["time_s"],
+        center=np.stack([table["x"], table["y"]], axis=-1),
+        half_size=half,
+        box=table["box"].astype(bool),
+        velocity=np.stack([table["vx"], table["vy"]], axis=-1),
     )
 
 

@@ -148,7 +148,7 @@ def _execute(
     )
 
     def record(tick: TickRecord) -> None:
-        log.tick(tick.time_s, tick.state, tick.lean_reference, tick.policy)
+        log.tick(tick.time_s, tick.state, tick.lean_reference, tick.policy, tick.obstacles)
         for event in tick.events:
             log.event(event.time_s, event.kind, event.node, event.reason)
 

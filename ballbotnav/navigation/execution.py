@@ -42,6 +42,7 @@ import numpy as np
 
 from ballbotnav.config import MAX_DURATION_S, setting
 from ballbotnav.navigation.driver import Driver, DriverMode, RobotState
+from ballbotnav.navigation.obstacle import Obstacle, ObstacleLog
 from ballbotnav.navigation.obstacle_watch import ObstacleWatch
 from ballbotnav.navigation.planning import PlanTree
 from ballbotnav.navigation.supervisor import (
@@ -129,6 +130,8 @@ class TickRecord:
         The mode the supervisor asked for.
     events : tuple[Event, ...]
         Events of this tick.
+    obstacles : tuple[Obstacle, ...]
+        The dynamic obstacles the robot perceived at this tick.
     """
 
     index: int
@@ -139,6 +142,7 @@ class TickRecord:
     policy_time_s: float
     mode: DriverMode
     events: tuple[Event, ...]
+    obstacles: tuple[Obstacle, ...] = ()
 
 
 @dataclasses.dataclass(frozen=True, eq=False)
@@ -211,6 +215,8 @@ class RunResult:
         Goal node of each of those plans.
     arrival_time_s : ndarray (G,)
         Robot time of each goal's arrival (s), one per goal reached (None: none).
+    obstacles : ObstacleLog
+        The dynamic obstacles perceived, per tick (None: none).
     """
 
     t: FloatArray
@@ -226,8 +232,11 @@ class RunResult:
     replan_wall_s: FloatArray
     goal_nodes: np.ndarray
     arrival_time_s: FloatArray | None = None
+    obstacles: ObstacleLog | None = None
 
     def __post_init__(self) -> None:
+        if self.obstacles is None:
+            object.__setattr__(self, "obstacles", ObstacleLog.collect(()))
         if self.outcome not in OUTCOMES:
             raise ValueError(f"run outcome must be one of {', '.join(OUTCOMES)}, got {self.outcome!r}")
         count = np.asarray(self.t).size
@@ -474,6 +483,7 @@ class _Recorder:
         self.events: list[Event] = []
         self.replans: list[tuple[float, float, int]] = []
         self.arrivals: list[float] = []
+        self.obstacles: list[tuple[float, tuple[Obstacle, ...]]] = []
         self.goals = 0
 
     @property
@@ -483,7 +493,11 @@ class _Recorder:
     def tick(
         self, state: RobotState, lean: FloatArray, node: int, tau: float, mode: DriverMode, events: list[Event]
     ) -> None:
-        record = TickRecord(self.ticks, state.time_s, state.full_state, lean, node, tau, mode, tuple(events))
+        record = TickRecord(
+            self.ticks, state.time_s, state.full_state, lean, node, tau, mode, tuple(events), state.obstacles
+        )
+        if state.obstacles:
+            self.obstacles.append((record.time_s, state.obstacles))
         self.times.append(record.time_s)
         self.states.append(record.state)
         self.leans.append(lean)
@@ -501,7 +515,7 @@ class _Recorder:
             policy_time=np.array(self.taus, dtype=float), events=EventTable.from_events(self.events),
             outcome=outcome, message=message, goals_reached=self.goals, replan_time_s=replan[:, 0],
             replan_wall_s=replan[:, 1], goal_nodes=replan[:, 2].astype(np.int64),
-            arrival_time_s=np.array(self.arrivals, dtype=float),
+            arrival_time_s=np.array(self.arrivals, dtype=float), obstacles=ObstacleLog.collect(self.obstacles),
         )
 
 

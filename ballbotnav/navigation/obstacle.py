@@ -127,6 +127,70 @@ class Obstacle:
         return a, b, (a <= b) & (a < self.disappear_s)
 
 
+@dataclasses.dataclass(frozen=True, eq=False)
+class ObstacleLog:
+    """The obstacles a robot perceived during a run: one row per perceived obstacle per tick.
+
+    Attributes
+    ----------
+    time_s : ndarray (n,)
+        Robot clock of the tick (s), non-decreasing.
+    center : ndarray (n, 2)
+        Centre then (m).
+    half_size : ndarray (n, 2)
+        ``(r, r)`` for a disc, ``(hx, hy)`` for a box (m).
+    box : ndarray (n,) of bool
+    velocity : ndarray (n, 2)
+        Perceived velocity (m/s).
+    """
+
+    time_s: FloatArray
+    center: FloatArray
+    half_size: FloatArray
+    box: np.ndarray
+    velocity: FloatArray
+
+    def __post_init__(self) -> None:
+        count = np.asarray(self.time_s).size
+        for name, tail, dtype in (("time_s", (), float), ("center", (2,), float), ("half_size", (2,), float),
+                                  ("box", (), bool), ("velocity", (2,), float)):
+            value = np.array(getattr(self, name), dtype=dtype).reshape((count, *tail))
+            value.setflags(write=False)
+            object.__setattr__(self, name, value)
+
+    @classmethod
+    def collect(cls, ticks: Sequence[tuple[float, Sequence[Obstacle]]]) -> ObstacleLog:
+        """The log of ``(time_s, obstacles perceived then)`` per tick."""
+        rows = [(t, o) for t, seen in ticks for o in seen]
+        return cls(
+            time_s=[t for t, _ in rows],
+            center=[o.center for _, o in rows],
+            half_size=[o.half_size for _, o in rows],
+            box=[o.box for _, o in rows],
+            velocity=[o.velocity for _, o in rows],
+        )
+
+    def __len__(self) -> int:
+        return int(self.time_s.size)
+
+    def times(self) -> FloatArray:
+        """The distinct tick times with at least one obstacle (s)."""
+        return np.unique(self.time_s)
+
+    def at(self, time_s: float) -> list[Obstacle]:
+        """The obstacles perceived at the last logged tick at or before ``time_s`` (empty if none)."""
+        times = self.times()
+        index = int(np.searchsorted(times, time_s, side="right")) - 1
+        if index < 0:
+            return []
+        rows = np.flatnonzero(self.time_s == times[index])
+        return [
+            Obstacle(center=tuple(self.center[k]), half_size=tuple(self.half_size[k]), box=bool(self.box[k]),
+                     appear_s=max(float(times[index]), 0.0), velocity=tuple(self.velocity[k]))
+            for k in rows
+        ]
+
+
 def perceive(
     script: Sequence[Obstacle], time_s: float, xy: FloatArray, range_m: float | None = None
 ) -> list[tuple[int, Obstacle]]:

@@ -25,18 +25,27 @@ from PIL import Image
 from matplotlib.axes import Axes
 from matplotlib.figure import Figure
 from matplotlib.lines import Line2D
-from matplotlib.patches import Circle, Patch, Polygon
+from matplotlib.patches import Circle, Patch, Polygon, Rectangle
 
 from ballbotnav.errors import ConfigError
 from ballbotnav.model.params import BallbotParams
 from ballbotnav.navigation.library import Library
+from ballbotnav.navigation.obstacle import ObstacleLog
 from ballbotnav.navigation.occupancy import OccupancyMap
 from ballbotnav.plotting.axes import GOAL_COLOR, label_plane, new_figure
 from ballbotnav.plotting.mapview import draw_map
 from ballbotnav.plotting.run_data import RunArrays, RunLike
 from ballbotnav.plotting.save import check_target, write_atomically
 from ballbotnav.plotting.shadows import OUTLINE_POINTS, policy_shadows, unit_circle
-from ballbotnav.plotting.style import APPROACH_COLOR, LEGEND_SIZE, OKABE_ITO, RC_STYLE, TITLE_SIZE
+from ballbotnav.plotting.style import (
+    APPROACH_COLOR,
+    LEGEND_SIZE,
+    OBSTACLE_COLOR,
+    OBSTACLE_EDGE,
+    OKABE_ITO,
+    RC_STYLE,
+    TITLE_SIZE,
+)
 
 DEFAULT_FPS = 15.0
 """Frames per second of robot time (and of playback)."""
@@ -76,7 +85,8 @@ class RunAnimation:
     draw_frame : callable
         ``draw_frame(i)`` updates the figure's artists to frame ``i`` and returns the
         changed ones: trail, robot disc, active domain, title (the clock),
-        domain label, lean marker.
+        domain label, lean marker, then the pool of obstacle patches (those
+        not perceived at the frame's time hidden).
     fps : float
         Playback frames per second.
     ticks : ndarray (F,) int
@@ -209,6 +219,11 @@ def _build(run: RunLike, library: Library | None, occupancy: OccupancyMap | None
     ]
     if library is not None:
         handles.append(Patch(facecolor=DOMAIN_COLOR, alpha=0.45, label="active domain D(τ)"))
+    log = getattr(run, "obstacles", None)
+    obstacles = _ObstaclePatches(ax, log)
+    if obstacles.slots:
+        handles.append(Patch(facecolor=OBSTACLE_COLOR, edgecolor=OBSTACLE_EDGE, alpha=0.6,
+                             label="obstacle, as perceived now"))
     figure.legend(handles=handles, loc="lower center", ncols=3, fontsize=LEGEND_SIZE, frameon=False)
     title = ax.set_title("", fontsize=TITLE_SIZE)
     lean = _lean_indicator(ax, params.balancing_lean_limit_deg)
@@ -239,9 +254,41 @@ def _build(run: RunLike, library: Library | None, occupancy: OccupancyMap | None
         label.set_visible(domain.get_visible())
         lean.set_data([pitch[tick]], [roll[tick]])
         title.set_text(f"t = {data.t[tick] - data.t[0]:5.2f} s of {data.duration_s:.1f} s: {name}")
-        return trail, disc, domain, title, label, lean
+        return (trail, disc, domain, title, label, lean, *obstacles.show(float(data.t[tick])))
 
     return RunAnimation(figure, draw, float(fps), ticks, data.t[ticks].copy())
+
+
+class _ObstaclePatches:
+    """A fixed pool of disc and box patches (blitting needs a fixed set of artists) showing the perceived obstacles."""
+
+    def __init__(self, ax: Axes, log: ObstacleLog | None) -> None:
+        self.log = log if log is not None and len(log) else None
+        counts = np.unique(self.log.time_s, return_counts=True)[1] if self.log is not None else np.zeros(1, int)
+        self.slots = int(counts.max())
+        style = {"facecolor": OBSTACLE_COLOR, "edgecolor": OBSTACLE_EDGE, "alpha": 0.6, "zorder": 5.5,
+                 "visible": False}
+        self.discs = [ax.add_patch(Circle((0.0, 0.0), 0.1, **style)) for _ in range(self.slots)]
+        self.boxes = [ax.add_patch(Rectangle((0.0, 0.0), 0.1, 0.1, **style)) for _ in range(self.slots)]
+
+    def show(self, time_s: float) -> list:
+        """Place the pool on the obstacles perceived at ``time_s``; returns every patch of the pool."""
+        seen = self.log.at(time_s) if self.log is not None else []
+        for index, (disc, box) in enumerate(zip(self.discs, self.boxes, strict=True)):
+            obstacle = seen[index] if index < len(seen) else None
+            disc.set_visible(obstacle is not None and not obstacle.box)
+            box.set_visible(obstacle is not None and obstacle.box)
+            if obstacle is None:
+                continue
+            if obstacle.box:
+                hx, hy = obstacle.half_size
+                box.set_xy((obstacle.center[0] - hx, obstacle.center[1] - hy))
+                box.set_width(2 * hx)
+                box.set_height(2 * hy)
+            else:
+                disc.set_center(obstacle.center)
+                disc.set_radius(obstacle.half_size[0])
+        return [*self.discs, *self.boxes]
 
 
 def _activity(data: RunArrays, library: Library | None, node: int, approaching: bool) -> str:

@@ -9,10 +9,11 @@ from matplotlib.axes import Axes
 from matplotlib.collections import LineCollection, PolyCollection
 from matplotlib.figure import Figure
 from matplotlib.lines import Line2D
-from matplotlib.patches import FancyArrowPatch, Patch, Polygon
+from matplotlib.patches import Circle, FancyArrowPatch, Patch, Polygon, Rectangle
 from numpy.typing import ArrayLike
 
 from ballbotnav.navigation.library import Library
+from ballbotnav.navigation.obstacle import Obstacle, ObstacleLog
 from ballbotnav.navigation.occupancy import OccupancyMap
 from ballbotnav.navigation.planning import PlanTree
 from ballbotnav.plotting.axes import GOAL_COLOR, START_COLOR, format_xy, label_plane, path_color
@@ -22,6 +23,8 @@ from ballbotnav.plotting.shadows import ellipsoid_shadow, policy_shadows
 from ballbotnav.plotting.style import (
     APPROACH_COLOR,
     FORCE_COLOR,
+    OBSTACLE_COLOR,
+    OBSTACLE_EDGE,
     OKABE_ITO,
     REFERENCE_COLOR,
     SERIES_COLORS,
@@ -40,10 +43,11 @@ EVENT_STYLES: dict[str, dict[str, object]] = {
                      "edgecolors": "k", "linewidths": 0.6},
     "handover": {"marker": ".", "color": "0.3", "s": 14, "label": "handover"},
     "stopped": {"marker": "X", "color": OKABE_ITO["vermillion"], "s": 60, "label": "stopped"},
+    "blocked": {"marker": "P", "color": OBSTACLE_EDGE, "s": 60, "label": "active policy blocked by an obstacle"},
 }
 """Scatter style of each event kind the run plot can mark."""
 
-DEFAULT_EVENT_KINDS = ("domain_exit", "switch", "resume", "approach", "goal_reached", "stopped")
+DEFAULT_EVENT_KINDS = ("domain_exit", "switch", "resume", "approach", "goal_reached", "stopped", "blocked")
 """Event kinds marked by default (handovers show as colour changes; balancing as grey dashes)."""
 
 SEGMENT_COLORS = SERIES_COLORS[:6]
@@ -61,6 +65,10 @@ FORCE_ARROW_M_PER_N = 0.012
 VELOCITY_ARROW_S = 0.8
 """A goal velocity arrow is the distance covered in this time (s)."""
 
+OBSTACLE_SNAPSHOTS = 4
+"""Times at which a run figure outlines the perceived obstacles."""
+SAME_PLACE_M = 0.02
+"""Obstacle outlines closer than this (m) are one standing obstacle: drawn once."""
 MULTI_RUN_WIDTH = 4.5
 MULTI_RUN_WIDTH_STEP = 1.0
 """Line width (pt) of the first of several runs, and how much thinner each later run is (drawn on top),
@@ -180,6 +188,12 @@ def plot_run(
     for force in forces:
         _draw_force(ax, data[0], force, handles)
     _draw_events(ax, data, event_kinds, handles)
+    for raw, run in zip(_as_list(runs), data, strict=True):
+        log = getattr(raw, "obstacles", None)
+        if log is not None and len(log):
+            draw_obstacles(ax, log, handles)
+            if tree is not None and library is not None:
+                _draw_route_before(ax, run, tree, library, handles)
     ax.autoscale_view()
     if view_margin_m is not None:
         _zoom(ax, data, tree, float(view_margin_m))
@@ -399,6 +413,72 @@ def _draw_events(ax: Axes, data: list[RunArrays], kinds: Sequence[str], handles:
         handles.append(Line2D([], [], marker=style["marker"], color=style["color"], linestyle="",
                               markeredgecolor=style.get("edgecolors", style["color"]),
                               label=f"{label} ({xy.shape[0]})"))
+
+
+def draw_obstacles(ax: Axes, log: ObstacleLog, handles: list | None = None,
+                   snapshots: int = OBSTACLE_SNAPSHOTS) -> None:
+    """Perceived obstacles: their centres over the run (a dotted track) and outlines at ``snapshots`` times.
+
+    The outlines are drawn at evenly spaced times of the log, fainter for
+    earlier ones, each labelled with its time; a legend entry is appended to
+    ``handles``.
+    """
+    ax.plot(log.center[:, 0], log.center[:, 1], linestyle="", marker=".", markersize=1.5, color=OBSTACLE_COLOR,
+            alpha=0.6, zorder=5.4)
+    times = log.times()
+    picked = np.unique(np.linspace(0, times.size - 1, min(snapshots, times.size)).round().astype(int))
+    drawn: list[Obstacle] = []
+    for rank, index in enumerate(picked):
+        alpha = 0.25 + 0.45 * (rank + 1) / picked.size
+        for obstacle in log.at(float(times[index])):
+            if any(_same_place(obstacle, other) for other in drawn):
+                continue  # a standing obstacle: one outline, labelled with the time it was seen
+            drawn.append(obstacle)
+            ax.add_patch(obstacle_patch(obstacle, alpha))
+            ax.annotate(_seen_when(log, obstacle, float(times[index])), obstacle.center, textcoords="offset points",
+                        xytext=(6, 6), fontsize=7, color=OBSTACLE_EDGE, zorder=9)
+    if handles is not None:
+        handles.append(Patch(facecolor=OBSTACLE_COLOR, edgecolor=OBSTACLE_EDGE, alpha=0.6,
+                             label="obstacle as perceived, when marked (fainter: earlier)"))
+
+
+def _same_place(a: Obstacle, b: Obstacle) -> bool:
+    return a.box == b.box and a.half_size == b.half_size and float(np.hypot(*np.subtract(a.center, b.center))) < (
+        SAME_PLACE_M
+    )
+
+
+def _seen_when(log: ObstacleLog, obstacle: Obstacle, time_s: float) -> str:
+    """``"3.2 s"`` for a moving obstacle; ``"0.5–4.0 s"`` for one seen standing there over that window."""
+    here = (np.hypot(*(log.center - np.asarray(obstacle.center)).T) < SAME_PLACE_M) & np.all(
+        log.half_size == np.asarray(obstacle.half_size), axis=1
+    )
+    first, last = float(log.time_s[here].min()), float(log.time_s[here].max())
+    return f"{first:.1f}–{last:.1f} s" if last - first > 0.5 else f"{time_s:.1f} s"
+
+
+def obstacle_patch(obstacle: Obstacle, alpha: float) -> Patch:
+    """A disc or box patch for an obstacle at its centre."""
+    if obstacle.box:
+        hx, hy = obstacle.half_size
+        return Rectangle((obstacle.center[0] - hx, obstacle.center[1] - hy), 2 * hx, 2 * hy, facecolor=OBSTACLE_COLOR,
+                         edgecolor=OBSTACLE_EDGE, alpha=alpha, zorder=5.5)
+    return Circle(obstacle.center, obstacle.half_size[0], facecolor=OBSTACLE_COLOR, edgecolor=OBSTACLE_EDGE,
+                  alpha=alpha, zorder=5.5)
+
+
+def _draw_route_before(ax: Axes, run: RunArrays, tree: PlanTree, library: Library, handles: list) -> None:
+    """The route the tree planned from the node the first ``blocked`` event stopped (before the repair)."""
+    mask = run.events.mask("blocked")
+    if not np.any(mask):
+        return
+    node = int(run.events.node[mask][0])
+    if node < 0 or not tree.reachable[node]:
+        return
+    centres = np.concatenate([library.instance(int(k)).center[:, :2] for k in tree.path_from(node)])
+    ax.plot(centres[:, 0], centres[:, 1], linestyle=(0, (1, 1.5)), color=OBSTACLE_EDGE, linewidth=1.8, zorder=4.6)
+    handles.append(Line2D([], [], linestyle=(0, (1, 1.5)), color=OBSTACLE_EDGE, linewidth=1.8,
+                          label="route planned before the obstacle"))
 
 
 def _title(data: list[RunArrays], tree: PlanTree | None, loop_goals: int | None = None) -> str:

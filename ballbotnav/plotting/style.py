@@ -36,6 +36,10 @@ SERIES_COLORS = (
 )
 """Colours cycled over the series (paths, runs, families) of one figure."""
 
+OBSTACLE_COLOR = OKABE_ITO["purple"]
+OBSTACLE_EDGE = "#6B2F57"
+"""Dynamic obstacles: reddish purple with a darker edge (the map's static obstacles are black)."""
+
 REFERENCE_COLOR = "0.35"
 """Planned (reference) trajectories: dark grey, dashed."""
 

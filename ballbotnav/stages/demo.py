@@ -278,7 +278,7 @@ def _logged_run(path: Path, config: Config, upstream: Path, work: Callable[[Call
     log = RunLogWriter(path, driver="sim", config_yaml=sections_yaml(config, *execute.SECTIONS), inputs=[record])
 
     def tick(record: TickRecord) -> None:
-        log.tick(record.time_s, record.state, record.lean_reference, record.policy)
+        log.tick(record.time_s, record.state, record.lean_reference, record.policy, record.obstacles)
         for event in record.events:
             log.event(event.time_s, event.kind, event.node, event.reason)
 

@@ -11,7 +11,7 @@ from ballbotnav.artifacts.policies_io import read_policy_set
 from ballbotnav.artifacts.primitives_io import read_primitives
 from ballbotnav.artifacts.run_io import read_run
 from ballbotnav.artifacts.tree_io import read_tree, upstream_path
-from ballbotnav.errors import ConfigError, CorruptArtifactError
+from ballbotnav.errors import ArtifactError, ConfigError, CorruptArtifactError
 
 KINDS: dict[str, tuple[str, ...]] = {
     "primitives": ("primitives",),
@@ -90,7 +90,17 @@ def _figure(plotting: Any, artifact: Any, kind: str, policy: str | None) -> Any:
     if kind == "angles":
         return plotting.plot_body_angles(run)
     library, occupancy = _run_context(artifact)
-    return plotting.plot_run(run, library, occupancy)
+    tree = _run_tree(artifact) if library is not None else None
+    return plotting.plot_run(run, library, occupancy, tree=tree)
+
+
+def _run_tree(artifact: Any) -> Any:
+    """The tree a point-point run followed (for the route it planned before an obstacle), None if gone."""
+    try:
+        with open_artifact(upstream_path(artifact, "tree"), "tree") as tree:
+            return read_tree(tree)
+    except ArtifactError:
+        return None
 
 
 def _run_context(artifact: Any) -> tuple[Any, Any]:
