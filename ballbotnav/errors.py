@@ -57,6 +57,10 @@ class DriverError(BallbotnavError, OSError):
     """A robot driver failed: port missing, link lost or protocol violated."""
 
 
+class MissingExtraError(BallbotnavError, ImportError):
+    """A command needs an optional dependency that is not installed (the message says which extra)."""
+
+
 class Interrupted(BaseException):
     """The process received SIGINT, SIGTERM or SIGHUP.
 

@@ -25,6 +25,7 @@ COMMANDS: tuple[tuple[str, str, str], ...] = (
     ("limit", "limit", "limit"),
     ("campaign", "campaign", "campaign"),
     ("plot", "plot", "plot"),
+    ("export", "export", "export"),
     ("demo", "demo", "demo"),
     ("robot-emulator", "emulator", "robot_emulator"),
     ("inspect", "inspection", "inspect"),

@@ -16,10 +16,8 @@ from typing import Any, Protocol
 
 import numpy as np
 
+from ballbotnav.navigation.timeline import ACTIVATION_KINDS, activation_times
 from ballbotnav.types import FloatArray
-
-ACTIVATION_KINDS = ("start", "handover", "switch", "resume")
-"""Event kinds that (re)start a node's timer."""
 
 
 class RunLike(Protocol):
@@ -160,12 +158,7 @@ class RunArrays:
         itself, such as a trim repeated at the goal or a switch back to the
         same node after a domain exit, restarts its timer).
         """
-        changed = np.flatnonzero(np.r_[True, self.policy[1:] != self.policy[:-1]])
-        restarts = self.events.time_s[self.events.mask(*ACTIVATION_KINDS) & (self.events.node >= 0)]
-        starts = np.union1d(self.t[changed], restarts)
-        index = np.searchsorted(starts, self.t, side="right") - 1
-        out = starts[np.maximum(index, 0)]
-        return np.where(self.policy >= 0, out, np.nan)
+        return activation_times(self.t, self.policy, self.events.time_s, self.events.kind, self.events.node)
 
     def timer(self) -> FloatArray:
         """(T,) the active node's own time τ at each tick (s), NaN while balancing.

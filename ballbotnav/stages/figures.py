@@ -54,7 +54,7 @@ def figure_of(path: Path, output: Path, kind: str | None = None, policy: str | N
             )
         if chosen == "animation":
             run = read_run(artifact)
-            library, occupancy = _run_context(artifact)
+            library, occupancy = run_context(artifact)
             return plotting.save_animation(plotting.animate_run(run, library, occupancy), output)
         figure = _figure(plotting, artifact, chosen, policy)
     return plotting.save_figure(figure, output)
@@ -89,11 +89,11 @@ def _figure(plotting: Any, artifact: Any, kind: str, policy: str | None) -> Any:
     run = read_run(artifact)
     if kind == "angles":
         return plotting.plot_body_angles(run)
-    library, occupancy = _run_context(artifact)
+    library, occupancy = run_context(artifact)
     return plotting.plot_run(run, library, occupancy)
 
 
-def _run_context(artifact: Any) -> tuple[Any, Any]:
+def run_context(artifact: Any) -> tuple[Any, Any]:
     """The library and map a run was made on, found up its provenance chain (None if gone)."""
     try:
         location = upstream_path(artifact, "tree")
