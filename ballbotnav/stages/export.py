@@ -99,6 +99,8 @@ def export_artifact(source: Path, output: Path | None = None, format_name: str |
     MissingExtraError
         MCAP asked for and the MCAP libraries not installed.
     """
+    if output is not None:  # first: an output that is the input is the graver mistake
+        check_target(output, [source])
     chosen = resolve_format(format_name, output)
     target = default_output(source, chosen) if output is None else output
     check_target(target, [source])
