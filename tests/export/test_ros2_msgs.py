@@ -9,7 +9,7 @@ from ballbotnav.export.ros2_msgs import FIELDS, SEPARATOR, definition, dependenc
 from ballbotnav.export.topics import TYPES
 
 mcap_ros2 = pytest.importorskip("mcap_ros2")
-from mcap_ros2._dynamic import generate_dynamic, serialize_dynamic  # noqa: E402
+from mcap_ros2._dynamic import generate_dynamic, serialize_dynamic
 
 MARKER_DEPENDENCIES = {
     "std_msgs/Header", "builtin_interfaces/Time", "geometry_msgs/Pose", "geometry_msgs/Point",
