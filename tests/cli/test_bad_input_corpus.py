@@ -34,6 +34,11 @@ def pipeline_folder(small_tree: Path) -> Path:
 
 def damaged_input(folder: Path, work: Path, stage: str, damage: str) -> Path:
     name, upstream, wrong, _ = STAGES[stage]
+    return damaged_copy(folder, work, name, upstream, wrong, damage)
+
+
+def damaged_copy(folder: Path, work: Path, name: str, upstream: str | None, wrong: str, damage: str) -> Path:
+    """A copy of ``folder / name`` in ``work`` with ``damage`` (``wrong``: a file of another kind)."""
     target = work / name
     if damage == "empty":
         target.write_bytes(b"")
@@ -97,3 +102,44 @@ def test_bad_goals_and_starts(run_cli, pipeline_folder: Path, tmp_path: Path, ar
     result = run_cli("plan", pipeline_folder / "graph.h5", *args, "-o", output)
     assert result.code == EXIT_USER_ERROR and fragment in result.stderr, result.stderr
     assert result.stderr.count("\n") == 1 and not output.exists()
+
+
+EXPORT_INPUTS = {"tree": ("tree_corpus.h5", "graph.h5", "verified.h5"), "library": ("library.h5", "verified.h5",
+                                                                                      "graph.h5")}
+"""What ``export`` reads: the input, the upstream it records, a kind it does not export."""
+
+
+@pytest.mark.parametrize(("kind", "damage"), [(k, d) for k in EXPORT_INPUTS for d in DAMAGES])
+def test_export_refuses_a_damaged_input(run_cli, pipeline_folder: Path, tmp_path: Path, kind: str, damage: str) -> None:
+    source = damaged_copy(pipeline_folder, tmp_path, *EXPORT_INPUTS[kind], damage)
+    output = tmp_path / "out" / "export.mcap"
+    output.parent.mkdir()
+    result = run_cli("export", source, "-o", output)
+    assert result.code == EXIT_USER_ERROR, (result.stdout, result.stderr)
+    lines = result.stderr.strip().splitlines()
+    assert len(lines) == 1 and str(source) in lines[0] and "Traceback" not in result.stderr, lines
+    assert list(output.parent.iterdir()) == []
+
+
+@pytest.mark.parametrize(
+    ("args", "fragment"),
+    [(("--format", "pdf"), "--format pdf"),
+     (("--format", "csv", "-o", "{out}/tree.csv"), "CSV holds a run's ticks"),
+     (("--format", "mcap", "-o", "{out}/tree.csv"), "must end in .mcap"),
+     (("-o", "{out}/tree.txt", "--format", "csv"), "must end in .csv"),
+     (("-o", "{out}/missing/tree.mcap"), "does not exist"),
+     (("-o", "{out}"), "is a folder")],
+)
+def test_export_refuses_bad_options(run_cli, pipeline_folder: Path, tmp_path: Path, args: tuple[str, ...],
+                                    fragment: str) -> None:
+    result = run_cli("export", pipeline_folder / "tree_corpus.h5", *(a.format(out=tmp_path) for a in args))
+    assert result.code == EXIT_USER_ERROR and fragment in result.stderr, result.stderr
+    assert result.stderr.count("\n") == 1 and "Traceback" not in result.stderr
+    assert list(tmp_path.iterdir()) == []
+
+
+def test_export_of_a_missing_file(run_cli, tmp_path: Path) -> None:
+    missing = tmp_path / "nowhere.h5"
+    result = run_cli("export", missing, "-o", tmp_path / "out.mcap")
+    assert result.code == EXIT_USER_ERROR and f"{missing}: no such file" in result.stderr
+    assert result.stderr.count("\n") == 1 and list(tmp_path.iterdir()) == []

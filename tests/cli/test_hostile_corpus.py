@@ -158,6 +158,20 @@ def _fifo(w: Path) -> tuple[list[object], str]:
     return _plan(w, "-o", w / "pipe"), "not a regular file"
 
 
+def _export(w: Path, *extra: object) -> list[object]:
+    return ["export", w / "tree_corpus.h5", *extra]
+
+
+def _export_through_link(w: Path) -> tuple[list[object], str]:
+    (w / "tree.mcap").symlink_to(w / "tree_corpus.h5")
+    return _export(w, "-o", w / "tree.mcap"), "is also an input"
+
+
+def _export_through_hard_link(w: Path) -> tuple[list[object], str]:
+    os.link(w / "tree_corpus.h5", w / "tree.mcap")
+    return _export(w, "-o", w / "tree.mcap"), "is also an input"
+
+
 def _map_copy(w: Path) -> tuple[list[object], str]:
     shutil.copy(LAB, w / "lab.yaml")
     shutil.copy(LAB.with_suffix(".pgm"), w / "lab.pgm")
@@ -227,6 +241,15 @@ CASES: dict[str, Case] = {
     "plot onto its input": lambda w: (["plot", w / "graph.h5", "-o", w / "graph.h5"], "is also an input"),
     "plan onto its config": lambda w: (
         _plan(w, "-c", write(w, "c.yaml", "plan: {}\n"), "-o", w / "c.yaml"), "is also an input"),
+    "export onto its input": lambda w: (_export(w, "-o", w / "tree_corpus.h5"), "is also an input"),
+    "export onto its input as csv": lambda w: (_export(w, "--format", "csv", "-o", w / "tree_corpus.h5"),
+                                               "is also an input"),
+    "export through a link to its input": _export_through_link,
+    "export through a hard link to its input": _export_through_hard_link,
+    "export onto the upstream graph": lambda w: (_export(w, "-o", w / "graph.h5"), "must end in .mcap"),
+    "export to /dev/null": lambda w: (_export(w, "-o", "/dev/null"), "not a regular file"),
+    "export of a verified palette": lambda w: (["export", w / "verified.h5", "-o", w / "v.mcap"], "expected"),
+    "export of a missing run log": lambda w: (["export", w / "run.h5", "-o", w / "run.mcap"], "no such file"),
     "hard link to the input": _hard_link,
     "symbolic link to the input": _symlink,
     "output /dev/null": _dev_null,
