@@ -17,7 +17,9 @@ from pathlib import Path
 
 import pytest
 
-HEAVY = ("casadi", "matplotlib", "scipy", "numpy", "h5py", "networkx", "rich", "yaml", "PIL")
+HEAVY = (
+    "casadi", "matplotlib", "scipy", "numpy", "h5py", "networkx", "rich", "yaml", "PIL", "mcap", "mcap_ros2",
+)
 """Modules that cost tens to hundreds of milliseconds to import."""
 
 NOT_FOR_PLAN = (
