@@ -1,8 +1,8 @@
 """Write :class:`~ballbotnav.export.topics.Record` lists as an MCAP file with ROS 2 (CDR) encodings.
 
 The file has the ``ros2`` profile, one schema (``ros2msg``, the full
-definition of :func:`ballbotnav.export.ros2_msgs.definition`) per message
-type and one channel (``cdr``) per topic, zstd-compressed chunks and a summary
+definition of :func:`ballbotnav.export.ros2_msgs.definition`, named
+``package/msg/Type``) per message type and one channel (``cdr``) per topic, zstd-compressed chunks and a summary
 with the message index, so ``ros2 bag play`` (with the MCAP storage plugin),
 ``ros2 bag info`` and Foxglove open it as it is. The MCAP libraries are the
 optional extra ``ballbotnav[mcap]``; they are imported when a file is written.
@@ -16,7 +16,7 @@ from pathlib import Path
 from typing import Any
 
 from ballbotnav.errors import MissingExtraError
-from ballbotnav.export.ros2_msgs import definition
+from ballbotnav.export.ros2_msgs import definition, schema_name
 from ballbotnav.export.topics import Record
 
 INSTALL_HINT = "MCAP export needs the 'mcap' extra: pip install 'ballbotnav[mcap]'"
@@ -56,7 +56,7 @@ def write_mcap(target: Path, records: Iterable[Record], *, metadata: dict[str, s
                 schema = schemas.get(record.type_name)
                 if schema is None:
                     schema = schemas[record.type_name] = writer.register_msgdef(
-                        record.type_name, definition(record.type_name)
+                        schema_name(record.type_name), definition(record.type_name)
                     )
                 writer.write_message(
                     record.topic, schema, record.message, log_time=record.log_time_ns,

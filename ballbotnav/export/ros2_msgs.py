@@ -7,7 +7,9 @@ decode it. :func:`definition` builds that text from :data:`FIELDS`, the field
 lists of the standard types used here, as ROS 2 Humble and later define them
 (``visualization_msgs/Marker`` with its texture and mesh-file fields). Only
 fields, in order, matter to the wire format (CDR); comments are left out and the
-constants only where a reader needs them.
+constants only where a reader needs them. The schema of a type is named as ROS 2
+names the type, ``package/msg/Type`` (:func:`schema_name`), as the MCAP ``ros2``
+profile asks.
 """
 
 from __future__ import annotations
@@ -100,6 +102,12 @@ def dependencies(type_name: str) -> list[str]:
 
     visit(type_name)
     return order
+
+
+def schema_name(type_name: str) -> str:
+    """The name of ``type_name``'s schema in a ``ros2`` MCAP file: ``package/msg/Type`` (as ROS 2 names it)."""
+    package, name = type_name.split("/", 1)
+    return f"{package}/msg/{name}"
 
 
 def definition(type_name: str) -> str:

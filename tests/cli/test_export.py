@@ -19,7 +19,7 @@ from ballbotnav.artifacts.library_io import read_library, read_library_map
 from ballbotnav.artifacts.run_io import read_run
 from ballbotnav.artifacts.tree_io import read_tree
 from ballbotnav.export.csv_file import COLUMNS, EVENT_SEPARATOR, read_csv
-from ballbotnav.export.ros2_msgs import definition
+from ballbotnav.export.ros2_msgs import definition, schema_name
 from ballbotnav.export.topics import LIBRARY_OUTLINE_POINTS, TYPES
 from ballbotnav.model.params import BallbotParams
 from ballbotnav.navigation.timeline import ACTIVATION_KINDS
@@ -93,7 +93,8 @@ def test_run_mcap_decodes_with_its_ros2_schemas(run_cli, run_log: Path, tmp_path
     for channel in summary.channels.values():
         schema = summary.schemas[channel.schema_id]
         assert channel.message_encoding == "cdr" and schema.encoding == "ros2msg"
-        assert schema.name == TYPES[channel.topic] and schema.data.decode() == definition(schema.name)
+        assert schema.name == schema_name(TYPES[channel.topic])
+        assert schema.data.decode() == definition(TYPES[channel.topic])
     assert summary.statistics.message_count == sum(len(v) for v in topics.values())
     for name, entries in topics.items():  # every header stamp is the log time
         for _, _, message, decoded in entries:
