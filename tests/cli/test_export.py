@@ -276,3 +276,22 @@ def test_an_unwritable_folder_exits_2(run_cli, small_tree: Path, tmp_path: Path)
         folder.chmod(0o755)
     assert result.code == EXIT_USER_ERROR and "permission denied" in result.stderr
     assert result.stderr.count("\n") == 1 and list(folder.iterdir()) == []
+
+
+@pytest.mark.parametrize("distro", ["ROS2_HUMBLE", "ROS2_JAZZY"])
+def test_every_message_is_what_ros2_itself_decodes(run_cli, run_log: Path, small_tree: Path, tmp_path: Path,
+                                                   distro: str) -> None:
+    """An independent ROS 2 type store (the distro's own definitions) decodes every message and re-encodes it
+    to the same bytes: the definitions here match the distro's on the wire, as ``ros2 bag play`` needs."""
+    typesys = pytest.importorskip("rosbags.typesys")
+    store = typesys.get_typestore(getattr(typesys.Stores, distro))
+    seen: set[str] = set()
+    for source in (run_log, small_tree):
+        output = tmp_path / f"{source.stem}.mcap"
+        assert run_cli("export", source, "-o", output).code == 0
+        with open(output, "rb") as stream:
+            for schema, _, message in mcap_reader.make_reader(stream).iter_messages():
+                decoded = store.deserialize_cdr(message.data, schema.name)
+                assert bytes(store.serialize_cdr(decoded, schema.name)) == message.data, schema.name
+                seen.add(schema.name)
+    assert seen == {schema_name(t) for t in TYPES.values()}
