@@ -131,9 +131,10 @@ def marker(
     ``width_m`` is the line width (``scale.x``) of lines, the point size of
     ``POINTS``, the diameter of a ``SPHERE`` (drawn at the first point).
     """
-    xyz = np.asarray(points, dtype=float).reshape(-1, np.shape(points)[-1] if np.size(points) else 2)
+    xyz = np.asarray(points, dtype=float)
+    xyz = np.zeros((0, 3)) if xyz.size == 0 else xyz.reshape(-1, xyz.shape[-1])
     if xyz.shape[1] == 2:
-        xyz = np.column_stack([xyz, np.zeros(len(xyz))])
+        xyz = np.column_stack([xyz, np.zeros(len(xyz))])  # on the floor
     centre = (0.0, 0.0, 0.0)
     vertices = xyz.tolist()
     if kind == SPHERE:

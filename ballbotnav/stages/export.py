@@ -114,7 +114,7 @@ def export_artifact(source: Path, output: Path | None = None, format_name: str |
             )
         if artifact.kind == "run":
             return _export_run(artifact, target, chosen)
-    return _export_layers(source, target)
+        return _export_layers(artifact, target)
 
 
 def _export_run(artifact: Artifact, target: Path, format_name: str) -> ExportSummary:
@@ -134,17 +134,15 @@ def _export_run(artifact: Artifact, target: Path, format_name: str) -> ExportSum
     return ExportSummary(artifact.path, target, "run", "mcap", counts, library is not None)
 
 
-def _export_layers(source: Path, target: Path) -> ExportSummary:
-    with open_artifact(source, EXPORTABLE) as artifact:
-        kind = artifact.kind
-        if kind == "library":
-            library, occupancy, _ = load_library(source)
-            records = library_records(library, occupancy)
-        else:
-            tree, _, inputs = load_tree_with_graph(source, output=target)
-            records = library_records(inputs.library, inputs.occupancy, tree)
-        counts = _write(target, records, artifact)
-    return ExportSummary(source, target, kind, "mcap", counts, True)
+def _export_layers(artifact: Artifact, target: Path) -> ExportSummary:
+    if artifact.kind == "library":
+        library, occupancy, _ = load_library(artifact.path)
+        records = library_records(library, occupancy)
+    else:
+        tree, _, inputs = load_tree_with_graph(artifact.path, output=target)
+        records = library_records(inputs.library, inputs.occupancy, tree)
+    counts = _write(target, records, artifact)
+    return ExportSummary(artifact.path, target, artifact.kind, "mcap", counts, True)
 
 
 def _write(target: Path, records: list[Record], artifact: Artifact) -> dict[str, int]:
