@@ -5,6 +5,7 @@ from __future__ import annotations
 import builtins
 import errno
 import hashlib
+import json
 import os
 import shutil
 from collections import defaultdict
@@ -216,7 +217,10 @@ def test_tree_mcap_has_the_map_domains_and_routes(run_cli, small_tree: Path, tmp
 
 def test_library_mcap(run_cli, small_library: tuple[Path, Path], tmp_path: Path) -> None:
     output = tmp_path / "library.mcap"
-    assert run_cli("export", small_library[0], "-o", output).code == 0
+    result = run_cli("export", small_library[0], "-o", output, "--json")
+    assert result.code == 0, result.stderr
+    summary = json.loads(result.stdout)
+    assert summary["kind"] == "library" and summary["messages"] == {"/map": 1, "/library/start_domains": 1}
     _, topics = read_back(output)
     assert set(topics) == {"/map", "/library/start_domains"}
 
@@ -233,7 +237,7 @@ def _snapshot(folder: Path) -> dict[str, str]:
 
 
 def test_missing_mcap_libraries_exit_2_with_the_install_hint(
-    run_cli, small_tree: Path, tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+    run_cli, small_tree: Path, run_log: Path, tmp_path: Path, monkeypatch: pytest.MonkeyPatch
 ) -> None:
     real_import = builtins.__import__
 
@@ -247,6 +251,8 @@ def test_missing_mcap_libraries_exit_2_with_the_install_hint(
     assert result.code == EXIT_USER_ERROR
     assert result.stderr.count("\n") == 1 and "pip install 'ballbotnav[mcap]'" in result.stderr
     assert list(tmp_path.iterdir()) == []
+    csv = tmp_path / "run.csv"  # CSV needs no extra
+    assert run_cli("export", run_log, "-o", csv).code == 0 and csv.is_file()
 
 
 def test_a_write_fault_exits_2_and_keeps_the_previous_export(
