@@ -109,7 +109,9 @@ def run_series(run: Any, library: Library | None = None) -> RunSeries:
     Raises
     ------
     ValueError
-        If the arrays disagree in length or width, or a node is not one of the library's.
+        If the arrays disagree in length or width, a tick or event time is not
+        finite, the ticks are out of order, or a node is not one of the library's.
+        (A state that stopped being finite, as in a run that fell, is exported as it is.)
     """
     t = np.asarray(run.t, dtype=float).reshape(-1)
     state = np.asarray(run.state, dtype=float)
@@ -121,8 +123,12 @@ def run_series(run: Any, library: Library | None = None) -> RunSeries:
             f"run arrays disagree: t {t.shape}, state {state.shape} (want ({count}, 8)), "
             f"lean_ref {lean.shape} (want ({count}, 2)), policy {policy.shape}"
         )
+    if not np.all(np.isfinite(t)) or np.any(np.diff(t) < 0):
+        raise ValueError("tick times 't' are not finite and in order")
     events = run.events
     event_time = np.asarray(events.time_s, dtype=float).reshape(-1)
+    if not np.all(np.isfinite(event_time)):
+        raise ValueError("an event time is not finite")
     kinds = tuple(str(k) for k in events.kind)
     nodes = np.asarray(events.node, dtype=np.int64).reshape(-1)
     reasons = tuple(str(r) for r in getattr(events, "reason", ("",) * len(kinds)))

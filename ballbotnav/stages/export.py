@@ -20,7 +20,7 @@ from ballbotnav.artifacts.run_io import read_run
 from ballbotnav.artifacts.store import Artifact
 from ballbotnav.artifacts.tree_io import load_tree_with_graph
 from ballbotnav.artifacts.validate import refuse_output
-from ballbotnav.errors import ConfigError
+from ballbotnav.errors import ArtifactError, ConfigError
 from ballbotnav.export.csv_file import write_csv
 from ballbotnav.export.mcap_file import ros2_writer_class, write_mcap
 from ballbotnav.export.series import run_series
@@ -123,7 +123,7 @@ def _export_run(artifact: Artifact, target: Path, format_name: str) -> ExportSum
     try:
         series = run_series(run, library)
     except ValueError as exc:
-        raise ConfigError(f"{artifact.path}: {exc}") from None
+        raise ArtifactError(f"{artifact.path}: {exc}") from None
     if format_name == "csv":
         with atomic_file(target, ".csv") as temporary:
             rows = write_csv(temporary, series)

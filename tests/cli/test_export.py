@@ -301,3 +301,19 @@ def test_every_message_is_what_ros2_itself_decodes(run_cli, run_log: Path, small
                 assert bytes(store.serialize_cdr(decoded, schema.name)) == message.data, schema.name
                 seen.add(schema.name)
     assert seen == {schema_name(t) for t in TYPES.values()}
+
+
+def test_a_run_log_with_a_nan_tick_time_exits_2(run_cli, run_log: Path, tmp_path: Path) -> None:
+    import h5py
+
+    tampered = run_log.with_name("run_export_nan_t.h5")  # beside the original: its provenance chain holds
+    shutil.copy(run_log, tampered)
+    try:
+        with h5py.File(tampered, "r+") as handle:
+            handle["t"][3] = np.nan
+        output = tmp_path / "run.mcap"
+        result = run_cli("export", tampered, "-o", output)
+    finally:
+        tampered.unlink()
+    assert result.code == EXIT_USER_ERROR and str(tampered) in result.stderr and "finite" in result.stderr
+    assert result.stderr.count("\n") == 1 and list(tmp_path.iterdir()) == []

@@ -57,3 +57,20 @@ def test_arrays_that_disagree_are_refused() -> None:
     run.state = np.zeros((3, 8))
     with pytest.raises(ValueError, match="disagree"):
         run_series(run)
+
+
+@pytest.mark.parametrize("field", ["t", "event"])
+def test_times_that_are_not_finite_are_refused(field: str) -> None:
+    run = _run([1, 1, 1], [(0.0, "start", 1)])
+    if field == "t":
+        run.t = np.array([0.0, np.nan, 0.2])
+    else:
+        run.events.time_s = np.array([np.inf])
+    with pytest.raises(ValueError, match="finite"):
+        run_series(run)
+
+
+def test_a_state_that_stopped_being_finite_is_kept() -> None:
+    run = _run([1, 1], [])
+    run.state[-1, 4] = np.nan
+    assert np.isnan(run_series(run).state[-1, 4])
