@@ -21,3 +21,9 @@ ballbotnav plot tree.h5 -o tree.png
 ballbotnav plot drag.h5 -o drag.png
 ballbotnav plot drag.h5 --kind angles -o drag_angles.png
 ballbotnav inspect run.h5
+
+ballbotnav export drag.h5 -o drag.csv                         # one row per tick, for PlotJuggler or a spreadsheet
+if python -c "import mcap_ros2" 2>/dev/null; then             # the 'mcap' extra: pip install 'ballbotnav[mcap]'
+    ballbotnav export drag.h5 -o drag.mcap                    # open in Foxglove, or: ros2 bag play drag.mcap
+    ballbotnav export tree.h5 -o tree.mcap                    # the map, the start domains, the tree's routes
+fi
