@@ -5,7 +5,13 @@ from __future__ import annotations
 import pytest
 
 from ballbotnav.export import messages as msg
-from ballbotnav.export.ros2_msgs import FIELDS, SEPARATOR, definition, dependencies
+from ballbotnav.export.ros2_msgs import (
+    FIELDS,
+    SEPARATOR,
+    definition,
+    dependencies,
+    schema_name,
+)
 from ballbotnav.export.topics import TYPES
 
 mcap_ros2 = pytest.importorskip("mcap_ros2")
@@ -67,3 +73,14 @@ def test_messages_encode_and_decode_unchanged(type_name: str) -> None:
         assert [m.action for m in markers] == [msg.DELETEALL, msg.ADD, msg.ADD]
         assert [(p.x, p.y, p.z) for p in markers[1].points] == [(0.0, 1.0, 0.0), (2.0, 3.0, 0.0)]
         assert markers[2].pose.position.x == 1.0 and not markers[2].points
+
+
+@pytest.mark.parametrize("distro", ["ROS2_HUMBLE", "ROS2_JAZZY"])
+@pytest.mark.parametrize("type_name", sorted(FIELDS))
+def test_fields_are_the_distros_own(type_name: str, distro: str) -> None:
+    """Every definition here has the fields, in order and of the types, that the distro's own has."""
+    typesys = pytest.importorskip("rosbags.typesys")
+    store = typesys.get_typestore(getattr(typesys.Stores, distro))
+    name = schema_name(type_name)
+    ours = typesys.get_types_from_msg(FIELDS[type_name], name)[name]
+    assert ours[1] == store.fielddefs[name][1]
