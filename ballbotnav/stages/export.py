@@ -69,6 +69,8 @@ def resolve_format(format_name: str | None, output: Path | None) -> str:
     ConfigError
         If the format is unknown, or ``output`` does not end in the format's suffix.
     """
+    if format_name is not None:
+        format_name = format_name.lower()
     if format_name is None:
         suffix = "" if output is None else output.suffix.lower()
         format_name = next((name for name, known in SUFFIXES.items() if known == suffix), "mcap")
