@@ -317,3 +317,17 @@ def test_a_run_log_with_a_nan_tick_time_exits_2(run_cli, run_log: Path, tmp_path
         tampered.unlink()
     assert result.code == EXIT_USER_ERROR and str(tampered) in result.stderr and "finite" in result.stderr
     assert result.stderr.count("\n") == 1 and list(tmp_path.iterdir()) == []
+
+
+def test_a_run_without_its_library_exports_what_it_holds(run_cli, run_log: Path, tmp_path: Path) -> None:
+    alone = tmp_path / "run_alone.h5"
+    shutil.copy(run_log, alone)  # its tree, graph and library stay behind
+    output = tmp_path / "run_alone.mcap"
+    result = run_cli("export", alone, "-o", output)
+    assert result.code == 0 and "library was not found" in result.stdout, (result.stdout, result.stderr)
+    _, topics = read_back(output)
+    assert set(topics) == RUN_TOPICS - {"/plan/reference", "/plan/path", "/supervisor/domains", "/map"}
+    table_output = tmp_path / "run_alone.csv"
+    assert run_cli("export", alone, "-o", table_output).code == 0
+    table = read_csv(table_output)
+    assert np.isnan(table["ref_x_m"]).all() and set(table["node_name"]) == {""}
