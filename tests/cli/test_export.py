@@ -199,6 +199,9 @@ def test_tree_mcap_has_the_map_domains_and_routes(run_cli, small_tree: Path, tmp
     assert result.code == 0, result.stderr
     _, topics = read_back(output)
     assert set(topics) == {"/map", "/library/start_domains", "/tree/routes"}
+    again = tmp_path / "again.mcap"
+    assert run_cli("export", small_tree, "-o", again).code == 0
+    assert again.read_bytes() == output.read_bytes()  # reproducible, byte for byte
     assert all(len(v) == 1 and v[0][2].log_time == 0 for v in topics.values())
     with open_artifact(small_tree, "tree") as artifact:
         tree = read_tree(artifact)
