@@ -20,6 +20,7 @@ import numpy as np
 from numpy.typing import ArrayLike
 
 from ballbotnav.navigation.library import Library
+from ballbotnav.navigation.obstacle import ObstacleLog
 from ballbotnav.navigation.timeline import activation_times
 from ballbotnav.types import FloatArray
 
@@ -52,6 +53,8 @@ class RunSeries:
     event_time_s : ndarray (E,)
     event_kind, event_reason : tuple of str
     event_node : ndarray (E,) int
+    obstacles : ObstacleLog
+        The dynamic obstacles perceived, per tick (empty: none).
     """
 
     t: FloatArray
@@ -66,6 +69,7 @@ class RunSeries:
     event_node: np.ndarray
     event_reason: tuple[str, ...]
     library_names: tuple[str, ...] = ()
+    obstacles: ObstacleLog = dataclasses.field(default_factory=lambda: ObstacleLog.collect(()))
 
     def __len__(self) -> int:
         return int(self.t.size)
@@ -142,8 +146,9 @@ def run_series(run: Any, library: Library | None = None) -> RunSeries:
     if library is not None:
         reference, names = _reference(library, policy, timer)
         library_names = library.names
+    obstacles = getattr(run, "obstacles", None)
     return RunSeries(t, state, lean, policy, timer, reference, tuple(names), event_time, kinds, nodes, reasons,
-                     library_names)
+                     library_names, ObstacleLog.collect(()) if obstacles is None else obstacles)
 
 
 def _reference(library: Library, policy: np.ndarray, timer: FloatArray) -> tuple[FloatArray, list[str]]:

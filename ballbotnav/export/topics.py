@@ -21,9 +21,11 @@ import numpy as np
 from ballbotnav.export import messages as msg
 from ballbotnav.export.series import RunSeries, lean_quaternion
 from ballbotnav.navigation.library import Library
+from ballbotnav.navigation.obstacle import Obstacle
 from ballbotnav.navigation.occupancy import OccupancyMap
 from ballbotnav.navigation.planning import PlanTree
 from ballbotnav.policies.outline import xy_shadows
+from ballbotnav.types import FloatArray
 
 EPOCH = "unix"
 """Log times are robot time in ns after 1970-01-01T00:00:00Z (robot time 0 s: the epoch)."""
@@ -39,6 +41,7 @@ PLANNED_PATH = "/plan/path"
 EVENTS = "/supervisor/events"
 ACTIVE_NODE = "/supervisor/active_node"
 DOMAINS = "/supervisor/domains"
+OBSTACLES = "/perception/obstacles"
 MAP = "/map"
 LIBRARY_DOMAINS = "/library/start_domains"
 TREE_ROUTES = "/tree/routes"
@@ -55,6 +58,7 @@ TYPES: dict[str, str] = {
     EVENTS: "std_msgs/String",
     ACTIVE_NODE: "std_msgs/Int64",
     DOMAINS: "visualization_msgs/MarkerArray",
+    OBSTACLES: "visualization_msgs/MarkerArray",
     MAP: "nav_msgs/OccupancyGrid",
     LIBRARY_DOMAINS: "visualization_msgs/MarkerArray",
     TREE_ROUTES: "visualization_msgs/MarkerArray",
@@ -77,6 +81,9 @@ START_RGBA = (0.0, 0.62, 0.45, 1.0)
 GOAL_RGBA = (0.9, 0.62, 0.0, 1.0)
 LIBRARY_RGBA = (0.34, 0.71, 0.91, 0.5)
 ROUTE_RGBA = (0.0, 0.45, 0.7, 0.8)
+OBSTACLE_RGBA = (0.8, 0.47, 0.65, 1.0)
+OBSTACLE_OUTLINE_POINTS = 32
+"""Vertices of a disc obstacle's outline."""
 
 
 @dataclasses.dataclass(frozen=True)
@@ -125,6 +132,7 @@ def run_records(series: RunSeries, *, ball_radius_m: float, library: Library | N
         ])))
     for index, time_s in enumerate(series.event_time_s.tolist()):
         records.append(Record(EVENTS, time_ns(time_s), msg.text(event_line(series, index))))
+    records.extend(_obstacle_records(series))
     if library is not None:
         records.extend(_domain_records(series, library))
     if occupancy is not None:
@@ -172,6 +180,35 @@ def _domain_records(series: RunSeries, library: Library) -> Iterator[Record]:
             markers.append(msg.marker(stamp, "goal_domain", 1, msg.LINE_STRIP, msg.closed(outlines[1]), GOAL_RGBA,
                                       width_m=LINE_WIDTH_M, text_value=library.names[node]))
         yield Record(DOMAINS, stamp, msg.marker_array(markers))
+
+
+def _obstacle_records(series: RunSeries) -> Iterator[Record]:
+    """The perceived obstacles' outlines at every tick that perceived any (a DELETEALL first), and a DELETEALL
+    at the first tick after the last one that did."""
+    log = series.obstacles
+    times = log.times()
+    for time_s in times.tolist():
+        stamp = time_ns(time_s)
+        markers = [msg.delete_all(stamp)]
+        for index, obstacle in enumerate(log.at(time_s)):
+            markers.append(msg.marker(stamp, "obstacles", index, msg.LINE_STRIP, msg.closed(obstacle_outline(obstacle)),
+                                      OBSTACLE_RGBA, width_m=LINE_WIDTH_M))
+        yield Record(OBSTACLES, stamp, msg.marker_array(markers))
+    if times.size:
+        after = np.flatnonzero(series.t > times[-1])
+        if after.size:
+            stamp = time_ns(series.t[after[0]])
+            yield Record(OBSTACLES, stamp, msg.marker_array([msg.delete_all(stamp)]))
+
+
+def obstacle_outline(obstacle: Obstacle) -> FloatArray:
+    """(n, 2) outline of a disc (:data:`OBSTACLE_OUTLINE_POINTS` vertices) or the four corners of a box."""
+    cx, cy = obstacle.center
+    hx, hy = obstacle.half_size
+    if obstacle.box:
+        return np.array([[cx - hx, cy - hy], [cx + hx, cy - hy], [cx + hx, cy + hy], [cx - hx, cy + hy]])
+    angle = np.linspace(0.0, 2.0 * np.pi, OBSTACLE_OUTLINE_POINTS, endpoint=False)
+    return np.column_stack([cx + hx * np.cos(angle), cy + hx * np.sin(angle)])
 
 
 def library_records(library: Library, occupancy: OccupancyMap, tree: PlanTree | None = None) -> list[Record]:

@@ -334,3 +334,31 @@ def test_a_run_without_its_library_exports_what_it_holds(run_cli, run_log: Path,
     assert run_cli("export", alone, "-o", table_output).code == 0
     table = read_csv(table_output)
     assert np.isnan(table["ref_x_m"]).all() and set(table["node_name"]) == {""}
+
+
+def test_perceived_obstacles_become_outline_markers(plan_lab, cli_ok, run_cli, tmp_path: Path) -> None:
+    tree = plan_lab("tree_export_obstacles.h5")
+    run_path = tmp_path / "run_obstacles.h5"
+    cli_ok("simulate", tree, "--start", "3,2", "--obstacle", "0.5:2.3,2.7:0.1:0,-0.2:2.0", "--obstacle",
+           "0:1.0,3.0:0.4x0.2", "-o", run_path)
+    with open_artifact(run_path, "run") as artifact:
+        run = read_run(artifact)
+    log = run.obstacles
+    output = tmp_path / "obstacles.mcap"
+    assert run_cli("export", run_path, "-o", output).code == 0
+    _, topics = read_back(output)
+    messages = topics["/perception/obstacles"]
+    times = log.times()
+    assert [m.log_time for _, _, m, _ in messages[: times.size]] == [round(t * NS_PER_S) for t in times]
+    assert len(messages) == times.size  # the box stands to the end: no closing DELETEALL
+    assert {len(log.at(float(t))) for t in times} == {1, 2}  # the disc came and went
+    for (*_, decoded), time_s in zip(messages, times, strict=False):
+        seen = log.at(float(time_s))
+        assert len(decoded.markers) == 1 + len(seen)  # a DELETEALL first
+        for marker, obstacle in zip(decoded.markers[1:], seen, strict=True):
+            points = _xy(marker.points)
+            offset = np.abs(points - np.asarray(obstacle.center))
+            if obstacle.box:
+                np.testing.assert_allclose(offset, np.broadcast_to(obstacle.half_size, offset.shape), atol=LENGTH_TOL_M)
+            else:
+                np.testing.assert_allclose(np.hypot(*offset.T), obstacle.half_size[0], atol=LENGTH_TOL_M)

@@ -74,3 +74,15 @@ def test_a_state_that_stopped_being_finite_is_kept() -> None:
     run = _run([1, 1], [])
     run.state[-1, 4] = np.nan
     assert np.isnan(run_series(run).state[-1, 4])
+
+
+def test_obstacle_markers_clear_once_the_last_obstacle_is_gone() -> None:
+    from ballbotnav.export.topics import OBSTACLES, run_records, time_ns
+    from ballbotnav.navigation.obstacle import Obstacle, ObstacleLog
+
+    run = _run([-1] * 10, [])
+    seen = Obstacle.disc((1.0, 1.0), 0.2)
+    run.obstacles = ObstacleLog.collect([(float(t), (seen,)) for t in run.t[3:6]])
+    records = [r for r in run_records(run_series(run), ball_radius_m=0.1) if r.topic == OBSTACLES]
+    assert [r.log_time_ns for r in records] == [time_ns(t) for t in run.t[3:7]]
+    assert [len(r.message["markers"]) for r in records] == [2, 2, 2, 1]  # DELETEALL + outline; then DELETEALL alone
