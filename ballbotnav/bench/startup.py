@@ -1,7 +1,8 @@
 """Benchmark of the command line's start-up: whole processes, as a user types them.
 
 Measures (medians of at least :data:`STARTUP_RUNS` runs, each a fresh
-``python -m ballbotnav`` process):
+``python -m ballbotnav`` process, with compiled modules cached as an
+installed package has them — see :func:`_environment`):
 
 * ``ballbotnav --version`` (target: at most 0.3 s);
 * ``ballbotnav --help`` (target: at most 0.3 s);
@@ -78,11 +79,22 @@ verification:
 """The default pipeline with few verification samples: the ladder's rungs, not its statistics, set the library size."""
 
 
-def _environment() -> dict[str, str]:
-    """This process's environment, with this ballbotnav first on the child's import path."""
+def _environment(bytecode_cache: Path | None = None) -> dict[str, str]:
+    """This process's environment, with this ballbotnav first on the child's import path.
+
+    With ``bytecode_cache``, the children cache compiled modules there
+    (``PYTHONPYCACHEPREFIX``) even where the environment turns caching off
+    (``PYTHONDONTWRITEBYTECODE``, as some CI images do): an installed
+    ballbotnav has its bytecode compiled at install time, so a start-up figure
+    that recompiled every module on every call would measure the compiler,
+    not what a user waits for. The first untimed call fills the cache.
+    """
     source_root = str(Path(__file__).resolve().parents[2])
     env = dict(os.environ)
     env["PYTHONPATH"] = os.pathsep.join(p for p in (source_root, env.get("PYTHONPATH", "")) if p)
+    if bytecode_cache is not None:
+        env.pop("PYTHONDONTWRITEBYTECODE", None)
+        env["PYTHONPYCACHEPREFIX"] = str(bytecode_cache)
     return env
 
 
@@ -140,15 +152,17 @@ def run(
         ``runs`` and ``setup_s`` (making the lab graph, once).
     """
     runs = max(int(repeat), STARTUP_RUNS)
-    env = _environment()
     with tempfile.TemporaryDirectory(prefix="ballbotnav-bench-startup-") as temporary:
         folder = Path(temporary)
+        env = _environment(folder / "pycache")
         started = time.perf_counter()
         graph = _lab_graph(folder / "small", env) if graph is None else Path(graph).resolve()
         multiscale = _lab_graph(folder / "multiscale", env, MULTISCALE_YAML) if multiscale_graph is None else Path(
             multiscale_graph
         ).resolve()
         setup_s = time.perf_counter() - started
+        for warm_up in (["--version"], _plan(graph, folder)):  # fills the bytecode cache (the set-up may be skipped)
+            _ballbotnav(warm_up, env, folder)
         version_s, _ = median_time(lambda: _ballbotnav(["--version"], env, folder), runs)
         help_s, _ = median_time(lambda: _ballbotnav(["--help"], env, folder), runs)
         plan_s, _ = median_time(lambda: _ballbotnav(_plan(graph, folder), env, folder), runs)
