@@ -10,8 +10,16 @@ from matplotlib.figure import Figure
 from matplotlib.lines import Line2D
 from matplotlib.ticker import MultipleLocator
 
-from ballbotnav.plotting.axes import TRIM_COLOR, figure_and_axes, label_plane
-from ballbotnav.plotting.style import OKABE_ITO, legend_outside, set_title, styled
+from ballbotnav.plotting.axes import TRIM_COLOR, figure_and_axes, label_plane, new_figure
+from ballbotnav.plotting.style import (
+    LABEL_SIZE,
+    LEGEND_SIZE,
+    OKABE_ITO,
+    SERIES_COLORS,
+    legend_outside,
+    set_title,
+    styled,
+)
 from ballbotnav.policies.policy import turn_states
 from ballbotnav.primitives.primitive import PrimitiveSet
 
@@ -28,6 +36,7 @@ FAMILIES = (
     ("bend", "bend (x/y to diagonal)"),
     ("uturn", "U-turn"),
     ("lane", "lane change"),
+    ("bridge", "bridge (rest to rest, d/2 or d/4)"),
 )
 """Maneuver family of a primitive by its name's first word, and the family's legend label."""
 
@@ -160,6 +169,77 @@ def plot_primitives(
     orientation = "" if len(turns) == 1 else f", {len(turns)} orientations"
     set_title(ax, f"Motion primitives M(d) on the grid of d = {d:g} m: {len(selected) - trims} maneuvers, "
                  f"{trims} trims{orientation}")
+    return figure
+
+
+FAMILY_PANEL_IN = 3.1
+"""Width and height (in) of one family's panel in :func:`plot_primitive_families`."""
+FAMILY_COLUMNS = 4
+"""Panels per row of :func:`plot_primitive_families`."""
+FAMILY_LEGEND_IN = 0.7
+"""Height (in) below each panel for its legend of names."""
+FAMILY_LEGEND_Y = -0.3
+"""Top of a panel's legend, in axes coordinates (below the x label)."""
+
+
+@styled
+def plot_primitive_families(primitives: PrimitiveSet, *, columns: int = FAMILY_COLUMNS) -> Figure:
+    """One panel per family (trims first, then each maneuver family), every primitive its own colour and name.
+
+    The overview (:func:`plot_primitives`) draws every primitive over the
+    others; here straight families (starts, stops, speed changes, bridges)
+    no longer hide under the trims and each line is named in its panel's
+    legend. The panels share their scale (the d grid) and limits.
+
+    Parameters
+    ----------
+    primitives
+        The primitive set M(d) (first quadrant).
+    columns
+        Panels per row.
+
+    Returns
+    -------
+    Figure
+        One axes per family, each with its legend below it.
+    """
+    d = float(primitives.distance_parameter_m)
+    groups: dict[str, list] = {"trims (rest, cruise)": [p for p in primitives if p.is_trim]}
+    for primitive in primitives:
+        if not primitive.is_trim:
+            groups.setdefault(family(primitive.name), []).append(primitive)
+    groups = {label: members for label, members in groups.items() if members}
+    xy = np.concatenate([p.position[:, :2] for p in primitives])
+    margin = 0.25 * d
+    lower, upper = xy.min(axis=0) - margin, xy.max(axis=0) + margin
+    columns = max(1, min(int(columns), len(groups)))
+    rows = -(-len(groups) // columns)
+    figure = new_figure((FAMILY_PANEL_IN * columns, (FAMILY_PANEL_IN + FAMILY_LEGEND_IN) * rows))
+    axes = np.atleast_1d(figure.subplots(rows, columns, squeeze=False)).reshape(-1)
+    for ax, (label, members) in zip(axes, groups.items(), strict=False):
+        handles = []
+        for index, primitive in enumerate(members):
+            color = SERIES_COLORS[index % len(SERIES_COLORS)]
+            style = "--" if primitive.is_trim else "-"
+            path = primitive.position[:, :2]
+            ax.plot(path[:, 0], path[:, 1], style, color=color, linewidth=1.8)
+            ax.plot(*path[-1], "s", markersize=END_MARKER_SIZE, markerfacecolor="white", markeredgecolor=color)
+            handles.append(Line2D([], [], color=color, linestyle=style, label=primitive.name))
+        ax.plot(0.0, 0.0, "o", color="k", markersize=START_MARKER_SIZE * 0.7, zorder=5)
+        ax.set_xlim(lower[0], upper[0])
+        ax.set_ylim(lower[1], upper[1])
+        ax.set_aspect("equal")
+        if d > 0.0:
+            ax.xaxis.set_major_locator(MultipleLocator(d))
+            ax.yaxis.set_major_locator(MultipleLocator(d))
+            ax.grid(True, linewidth=0.5, alpha=0.6)
+        label_plane(ax)
+        ax.set_title(f"{label}: {len(members)}", fontsize=LABEL_SIZE)
+        ax.legend(handles=handles, loc="upper center", bbox_to_anchor=(0.5, FAMILY_LEGEND_Y), ncols=2,
+                  borderaxespad=0.0, fontsize=LEGEND_SIZE - 1, handlelength=1.6, columnspacing=0.8)
+    for ax in axes[len(groups):]:
+        ax.set_visible(False)
+    figure.suptitle(f"Motion primitives M(d) by family, d = {d:g} m: start ● at the origin, end □")
     return figure
 
 

@@ -308,6 +308,7 @@ def _figures(steps: _Steps, config: Config, out: Path, primitives_path: Path, ve
         first = point_point[0]
         figures = {
             "primitives.png": plotting.plot_primitives(primitives),
+            "primitive_families.png": plotting.plot_primitive_families(primitives),
             "policy_domains.png": plotting.plot_policy_domains(policies[_showcase(policies.names)]),
             "library.png": plotting.plot_library(library, occupancy),
             "graph.png": plotting.plot_graph(graph, library, occupancy),

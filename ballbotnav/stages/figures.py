@@ -14,7 +14,7 @@ from ballbotnav.artifacts.tree_io import read_tree, upstream_path
 from ballbotnav.errors import ArtifactError, ConfigError, CorruptArtifactError
 
 KINDS: dict[str, tuple[str, ...]] = {
-    "primitives": ("primitives",),
+    "primitives": ("primitives", "families"),
     "policies": ("domains",),
     "verified": ("domains",),
     "library": ("library",),
@@ -63,6 +63,8 @@ def figure_of(path: Path, output: Path, kind: str | None = None, policy: str | N
 def _figure(plotting: Any, artifact: Any, kind: str, policy: str | None) -> Any:
     if kind == "primitives":
         return plotting.plot_primitives(read_primitives(artifact))
+    if kind == "families":
+        return plotting.plot_primitive_families(read_primitives(artifact))
     if kind == "domains":
         policies = read_policy_set(artifact)
         name = policy or next((n for n in ("turn_left_fast", "move_knight_x") if n in policies), policies.names[-1])

@@ -14,6 +14,7 @@ from ballbotnav.plotting import (
     plot_graph,
     plot_library,
     plot_policy_domains,
+    plot_primitive_families,
     plot_primitives,
     plot_run,
     plot_tree,
@@ -34,6 +35,7 @@ DRAG = ScriptedForce(kind="drag", start_s=1.0, duration_s=0.8, force_xy=(0.0, 40
 def _figures(primitives, policies, library, lab, graph, tree, fake_run, run_result):  # noqa: ANN202
     return {
         "primitives": plot_primitives(primitives),
+        "families": plot_primitive_families(primitives),
         "domains": plot_policy_domains(policies["turn_left_slow"]),
         "library": plot_library(library, lab),
         "graph": plot_graph(graph, library, lab),
@@ -58,7 +60,7 @@ def _labelled_axes(figure) -> list:
     return [ax for ax in figure.axes if ax.get_xlabel() or ax.get_ylabel()]
 
 
-@pytest.mark.parametrize("name", ["primitives", "domains", "library", "graph", "tree", "run", "runs", "loops",
+@pytest.mark.parametrize("name", ["primitives", "families", "domains", "library", "graph", "tree", "run", "runs", "loops",
                                   "angles"])
 def test_every_axis_label_carries_a_unit(figures, name) -> None:
     axes = _labelled_axes(figures[name])
@@ -70,7 +72,7 @@ def test_every_axis_label_carries_a_unit(figures, name) -> None:
             assert ax.get_xlabel() and ax.get_ylabel(), f"{name}: a map axes lacks a label"
 
 
-@pytest.mark.parametrize("name", ["primitives", "domains", "library", "graph", "tree", "run", "runs", "loops",
+@pytest.mark.parametrize("name", ["primitives", "families", "domains", "library", "graph", "tree", "run", "runs", "loops",
                                   "angles"])
 def test_legends_stay_off_the_data_and_inside_the_figure(figures, name) -> None:
     figure = figures[name]
@@ -89,7 +91,7 @@ def test_legends_stay_off_the_data_and_inside_the_figure(figures, name) -> None:
         assert box.y0 >= page.y0 - OVERLAP_PX and box.y1 <= page.y1 + OVERLAP_PX, f"{name}: legend cut off"
 
 
-@pytest.mark.parametrize("name", ["primitives", "domains", "library", "graph", "tree", "run", "runs", "loops",
+@pytest.mark.parametrize("name", ["primitives", "families", "domains", "library", "graph", "tree", "run", "runs", "loops",
                                   "angles"])
 def test_titles_are_words_without_node_ids(figures, name) -> None:
     figure = figures[name]
