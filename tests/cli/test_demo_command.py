@@ -10,7 +10,8 @@ import pytest
 CI_CONFIG = Path(__file__).resolve().parents[2] / "configs" / "ci-demo.yaml"
 PIPELINE_STAGES = ("primitives", "policies", "verified", "library", "graph", "library_loop", "graph_loop")
 FIGURES = ("primitives.png", "primitive_families.png", "policy_domains.png", "library.png", "graph.png", "tree.png",
-           "point_point.png", "point_point_angles.png", "drag.png", "drag_angles.png", "surveillance.png", "surveillance_angles.png")
+           "point_point.png", "point_point_angles.png", "drag.png", "drag_angles.png", "surveillance.png",
+           "surveillance_angles.png")
 MIN_FIGURE_BYTES = 5_000
 
 
