@@ -94,15 +94,17 @@ def read_policy_set(artifact: Artifact) -> PolicySet:
             raise ArtifactError(f"{artifact.path}: '{group}/{key}' has shape {np.shape(tables[key])}, expected ({count},)")
     durations = fields.finite(artifact.path, f"{group}/duration_s", tables["duration_s"], minimum=0.0)
     arrays = artifact.read_many(group, [key for key, _, _ in SAMPLE_DATASETS])
-    rows = len(arrays["t"])
+    if arrays["t"].ndim != 1:
+        raise ArtifactError(f"{artifact.path}: '{group}/t' must be one-dimensional, got shape {arrays['t'].shape}")
+    rows = arrays["t"].shape[0]
     starts = fields.indices(artifact.path, f"{group}/sample_start", artifact.read(f"{group}/sample_start"), 0, rows)
     if starts.shape != (count + 1,) or starts[0] != 0 or starts[-1] != rows or np.any(np.diff(starts) < 0):
         raise ArtifactError(
             f"{artifact.path}: '{group}/sample_start' must rise from 0 to {rows} in {count + 1} entries"
         )
     for key, array in arrays.items():
-        if len(array) != rows:
-            raise ArtifactError(f"{artifact.path}: '{group}/{key}' has {len(array)} rows, 't' has {rows}")
+        if array.shape[:1] != (rows,):
+            raise ArtifactError(f"{artifact.path}: '{group}/{key}' has shape {array.shape}, 't' has {rows} rows")
     for key in _SHAPE_MATRICES:
         fields.positive_definite(artifact.path, f"{group}/{key}", arrays[key])
     loaded = []

@@ -231,3 +231,38 @@ def test_inputs_attribute_is_json(tmp_path: Path) -> None:
     with h5py.File(path, "r") as handle:
         assert json.loads(handle.attrs["inputs"]) == [record.to_json()]
     assert os.path.exists(path)
+
+
+def test_a_packed_policy_set_with_ragged_rows_that_disagree_is_refused(tmp_path: Path) -> None:
+    """A packed policy set whose tables and sample datasets disagree is a one-line ArtifactError, not a crash."""
+    import h5py
+
+    from ballbotnav.artifacts.policy_set_io import read_policy_set, write_policy_set
+    from ballbotnav.artifacts.store import write_artifact
+    from ballbotnav.errors import ArtifactError
+    from ballbotnav.policies.policy import Policy, PolicySet
+
+    n = 5
+    shape = np.eye(4)
+    policy = Policy(name="rest", primitive="rest", role="trim", duration_s=1.0, t=np.linspace(0.0, 1.0, n),
+                    center=np.zeros((n, 4)), gain=np.zeros((n, 2, 4)), lean=np.zeros((n, 2)),
+                    domain_P=np.tile(shape, (n, 1, 1)), outer_P=np.tile(0.5 * shape, (n, 1, 1)),
+                    shape=np.zeros((n, 4)), acceleration=np.zeros((n, 2)))
+    policies = PolicySet(policies=(policy,), domain_scale_m=0.15, trim_shape=shape, goal_ratio=0.5, outer_ratio=1.5,
+                         outer_period_s=0.01)
+    path = tmp_path / "policies.h5"
+    with write_artifact(path, "policies", config_yaml="{}\n") as out:
+        write_policy_set(out, policies)
+    with open_artifact(path, "policies") as artifact:
+        assert read_policy_set(artifact).names == ("rest",)
+    for name, value in (("sample_start", np.array([0, n + 1])), ("lean", np.zeros((n - 1, 2))),
+                        ("t", np.float64(0.0)), ("role", np.array([b"trim", b"trim"]))):
+        broken = tmp_path / f"broken_{name}.h5"
+        broken.write_bytes(path.read_bytes())
+        with h5py.File(broken, "a") as handle:
+            attrs = dict(handle[f"policies/{name}"].attrs)
+            del handle[f"policies/{name}"]
+            handle[f"policies/{name}"] = value
+            handle[f"policies/{name}"].attrs.update(attrs)
+        with open_artifact(broken, "policies") as artifact, pytest.raises(ArtifactError, match=name):
+            read_policy_set(artifact)
