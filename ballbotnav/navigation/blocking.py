@@ -12,7 +12,9 @@ sweeps a capsule, so the test is the distance from the box to the segment
 the obstacle's centre travels in that window against the disc's radius (for
 a box obstacle, the instance box grown by the obstacle's half sizes against
 the segment). The box bound is conservative: it blocks every instance whose
-true sweep meets the obstacle, and some whose sweep only comes near it.
+true sweep meets the obstacle, and some whose sweep only comes near it. A
+*standstill* time extends the window past the instance's end, for a robot
+that balances where the instance leaves it (its successor blocked).
 
 **Index.** Instances are bucketed by grid point into square cells of
 :data:`BUCKET_M`; a query visits only the buckets an obstacle's sweep can
@@ -118,9 +120,15 @@ class BlockingIndex:
         offsets = np.repeat(starts - np.concatenate([[0], np.cumsum(counts)[:-1]]), counts)
         return self.order[np.arange(counts.sum()) + offsets]
 
-    def blocked_by(self, obstacle: Obstacle, time_s: float) -> IntArray:
-        """Instances (increasing ids) that ``obstacle`` blocks if started at ``time_s``."""
-        horizon = float(np.max(self.duration_s, initial=0.0))
+    def blocked_by(self, obstacle: Obstacle, time_s: float, standstill_s: float = 0.0) -> IntArray:
+        """Instances (increasing ids) that ``obstacle`` blocks if started at ``time_s``.
+
+        With ``standstill_s`` the window of each instance runs that much past
+        its end: a robot whose next instance is blocked balances where this one
+        left it, and must not stand in a moving obstacle's way meanwhile.
+        """
+        extra = max(float(standstill_s), 0.0)
+        horizon = float(np.max(self.duration_s, initial=0.0)) + extra
         a_all, b_all, present = obstacle.window(time_s, horizon)
         if not present:
             return np.zeros(0, dtype=np.int64)
@@ -129,7 +137,7 @@ class BlockingIndex:
         candidates = self._candidates(ends.min(axis=0) - half, ends.max(axis=0) + half)
         if candidates.size == 0:
             return candidates
-        a, b, live = obstacle.window(time_s, self.duration_s[candidates])
+        a, b, live = obstacle.window(time_s, self.duration_s[candidates] + extra)
         candidates, a, b = candidates[live], a[live], b[live]
         p, q = obstacle.center_at(a), obstacle.center_at(b)
         lo, hi = self.lo[candidates], self.hi[candidates]
@@ -139,11 +147,11 @@ class BlockingIndex:
             hit = segment_box_distance(p, q, lo, hi) <= half[0]
         return np.sort(candidates[hit])
 
-    def blocked(self, obstacles: Sequence[Obstacle], time_s: float) -> np.ndarray:
-        """(K,) bool: the instances any of ``obstacles`` blocks if started at ``time_s``."""
+    def blocked(self, obstacles: Sequence[Obstacle], time_s: float, standstill_s: float = 0.0) -> np.ndarray:
+        """(K,) bool: the instances any of ``obstacles`` blocks if started at ``time_s`` (see :meth:`blocked_by`)."""
         mask = np.zeros(self.duration_s.size, dtype=bool)
         for obstacle in obstacles:  # a handful of obstacles; every instance test is vectorised
-            mask[self.blocked_by(obstacle, time_s)] = True
+            mask[self.blocked_by(obstacle, time_s, standstill_s)] = True
         return mask
 
     def footprint_hits(self, obstacles: Sequence[Obstacle], xy: FloatArray, time_s: float) -> bool:

@@ -53,11 +53,16 @@ MOVE_SAMPLES = 25
 
 @dataclasses.dataclass(frozen=True)
 class ObstacleConfig:
-    """How often the blocked set is recomputed while obstacles are perceived."""
+    """How often the blocked set is recomputed while obstacles are perceived, and how far ahead it looks."""
 
     period_s: float = setting(
         0.05, unit="s", gt=0.0, le=10.0,
         doc="recompute the blocked instances at most this often (and at once on a new obstacle)",
+    )
+    standstill_s: float = setting(
+        2.0, unit="s", ge=0.0, le=30.0,
+        doc="an instance is also blocked if a moving obstacle reaches its swept domain this long after it ends "
+        "(the robot may have to balance there)",
     )
 
 
@@ -173,7 +178,10 @@ class ObstacleWatch:
         if not changed and time_s - self._last_s < self.config.period_s - 1e-9:
             return events, None
         self._last_s = time_s
-        blocked = self.index.blocked(obstacles, time_s) if obstacles else np.zeros(self._base.nodes, dtype=bool)
+        blocked = (
+            self.index.blocked(obstacles, time_s, self.config.standstill_s)
+            if obstacles else np.zeros(self._base.nodes, dtype=bool)
+        )
         if np.array_equal(blocked, self._blocked):
             return events, None
         self._blocked = blocked

@@ -105,9 +105,11 @@ def test_template_boxes_hold_every_sampled_outer_domain(lab_library: Library) ->
         assert np.all(placed.center[:, :2] + half <= origin + hi[template] + 1e-9)
 
 
-def _brute_force_blocked(index: BlockingIndex, obstacle: Obstacle, time_s: float) -> np.ndarray:
+def _brute_force_blocked(
+    index: BlockingIndex, obstacle: Obstacle, time_s: float, standstill_s: float = 0.0
+) -> np.ndarray:
     """Every instance tested, no buckets."""
-    a, b, live = obstacle.window(time_s, index.duration_s)
+    a, b, live = obstacle.window(time_s, index.duration_s + standstill_s)
     out = np.zeros(index.duration_s.size, dtype=bool)
     p, q = obstacle.center_at(a[live]), obstacle.center_at(b[live])
     half = np.asarray(obstacle.half_size)
@@ -126,10 +128,23 @@ def test_blocking_index_equals_testing_every_instance(lab_library: Library, text
     index = BlockingIndex.build(lab_library, FOOTPRINT_M)
     obstacle = Obstacle.parse(text)
     for time_s in (0.0, 2.0, 4.5):
-        mine = np.zeros(len(lab_library), dtype=bool)
-        mine[index.blocked_by(obstacle, time_s)] = True
-        np.testing.assert_array_equal(mine, _brute_force_blocked(index, obstacle, time_s))
+        for standstill_s in (0.0, 2.0):
+            mine = np.zeros(len(lab_library), dtype=bool)
+            mine[index.blocked_by(obstacle, time_s, standstill_s)] = True
+            np.testing.assert_array_equal(mine, _brute_force_blocked(index, obstacle, time_s, standstill_s))
     assert index.blocked([obstacle], 0.0).sum() == np.count_nonzero(_brute_force_blocked(index, obstacle, 0.0))
+
+
+def test_a_standstill_blocks_where_the_robot_would_wait_in_a_walker_s_way(lab_library: Library) -> None:
+    """An instance the walker reaches only after it ends is blocked with a standstill window, not without."""
+    index = BlockingIndex.build(lab_library, FOOTPRINT_M)
+    walker = Obstacle.parse("0:0.5,0.5:0.2:0,1")  # up the map at 1 m/s
+    plain = index.blocked([walker], 0.0)
+    waiting = index.blocked([walker], 0.0, standstill_s=2.0)
+    assert np.all(waiting >= plain) and waiting.sum() > plain.sum()
+    late = np.flatnonzero(waiting & ~plain)
+    far = index.lo[late, 1] - (0.5 + index.duration_s[late] * 1.0)  # where its box starts beyond the walker at its end
+    assert np.all(far >= -walker.half_size[0] - 1e-9)
 
 
 def test_a_moving_obstacle_blocks_what_it_will_cross(lab_library: Library) -> None:
