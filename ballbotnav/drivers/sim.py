@@ -21,7 +21,7 @@ import dataclasses
 import math
 import time
 from collections.abc import Sequence
-from typing import Literal
+from typing import Literal, Protocol
 
 import numpy as np
 
@@ -39,7 +39,7 @@ from ballbotnav.navigation.driver import Driver, DriverMode, RobotState, as_lean
 from ballbotnav.navigation.obstacle import Obstacle, box_distance
 from ballbotnav.types import FloatArray, FullState
 
-__all__ = ["PlantConfig", "ScriptedForce", "SimDriver", "SimDriverConfig", "SimulatedRobot"]
+__all__ = ["PlantConfig", "RobotPlant", "ScriptedForce", "SimDriver", "SimDriverConfig", "SimulatedRobot"]
 
 FALLEN_LEAN_RAD = math.radians(45.0)
 """Beyond this lean the body would be on the floor: the simulation freezes (the model has no floor)."""
@@ -305,6 +305,60 @@ class SimulatedRobot:
         self._x = x
 
 
+class RobotPlant(Protocol):
+    """What :class:`SimDriver` needs of a simulated robot (:class:`SimulatedRobot`, or the MuJoCo robot).
+
+    The robot side of a simulated driver: modes, lean reference, a fixed
+    :attr:`step_s` per :meth:`advance`, and measurements.
+    """
+
+    @property
+    def step_s(self) -> float:
+        """Time advanced by :meth:`advance` (s)."""
+        ...
+
+    @property
+    def time_s(self) -> float:
+        """Simulated time (s)."""
+        ...
+
+    @property
+    def mode(self) -> DriverMode:
+        """The current mode."""
+        ...
+
+    @property
+    def true_state(self) -> FullState:
+        """(8,) the true full state (a copy)."""
+        ...
+
+    @property
+    def tilted(self) -> bool:
+        """The body lean is outside the balancing domain."""
+        ...
+
+    @property
+    def fallen(self) -> bool:
+        """The robot fell over."""
+        ...
+
+    def measure(self) -> FullState:
+        """(8,) a measurement of the state."""
+        ...
+
+    def set_lean_reference(self, lean: FloatArray) -> bool:
+        """Set the lean reference; whether it was clipped."""
+        ...
+
+    def set_mode(self, mode: DriverMode) -> bool:
+        """Switch mode; False if refused."""
+        ...
+
+    def advance(self) -> None:
+        """Integrate one step of :attr:`step_s`."""
+        ...
+
+
 class SimDriver(Driver):
     """The simulated robot behind the driver interface; one outer period per tick.
 
@@ -323,6 +377,10 @@ class SimDriver(Driver):
         reports those present and within ``config.detection_range_m`` as
         perceived now (:attr:`RobotState.obstacles`). They do not touch the
         simulated robot; a run's collisions are counted by the execution layer.
+    robot
+        The simulated robot to drive instead of the Lagrangian-model
+        :class:`SimulatedRobot` built from the other arguments (the ``mujoco``
+        driver passes its MuJoCo robot); it must step ``config.outer_period_s``.
 
     Notes
     -----
@@ -342,10 +400,11 @@ class SimDriver(Driver):
         *,
         initial_state: FullState | None = None,
         obstacles: Sequence[Obstacle] = (),
+        robot: RobotPlant | None = None,
     ) -> None:
         self.config = SimDriverConfig() if config is None else config
         self._obstacles = tuple(obstacles)
-        self._robot = SimulatedRobot(
+        self._robot: RobotPlant = robot if robot is not None else SimulatedRobot(
             BallbotParams() if params is None else params,
             BalancingConfig() if balancing is None else balancing,
             self.config.plant,
@@ -422,7 +481,7 @@ class SimDriver(Driver):
         return self._robot.true_state
 
     @property
-    def robot(self) -> SimulatedRobot:
+    def robot(self) -> RobotPlant:
         """The simulated robot (for logging and tests)."""
         return self._robot
 

@@ -1,0 +1,460 @@
+"""The ``mujoco`` driver: the ballbot in the MuJoCo physics engine, behind the sim driver's interface.
+
+:class:`MujocoRobot` is the robot side: the MJCF model of
+:mod:`ballbotnav.drivers.mujoco_model` (rolling contact with friction and
+slip, a body that can yaw, a yaw drive) under the same inner balancing loop
+as the sim driver — :class:`~ballbotnav.control.balancing.BalancingController`
+at the model's inner rate, fed the state estimate made from the MuJoCo state
+(ball position and velocity, body roll and pitch and their rates) — with the
+same modes, lean limit, scripted forces and seeded sensor noise as
+:class:`~ballbotnav.drivers.sim.SimulatedRobot`. :class:`MujocoDriver` is the
+:class:`~ballbotnav.drivers.sim.SimDriver` (ticks, watchdog, pacing,
+obstacles) on a :class:`MujocoRobot`.
+
+``mujoco`` is an optional dependency (``pip install -e '.[mujoco]'``): it is
+imported when a :class:`MujocoPlant` is built, never at package import, and a
+missing package is a :class:`~ballbotnav.errors.DriverError` naming the extra.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+from collections.abc import Sequence
+from typing import Any
+
+import numpy as np
+
+from ballbotnav.control.balancing import BalancingConfig, BalancingController
+from ballbotnav.drivers.mujoco_model import (
+    MujocoConfig,
+    body_world_omega,
+    lean_from_axis,
+    lean_rotation,
+    mjcf,
+)
+from ballbotnav.drivers.sim import FALLEN_LEAN_RAD, PlantConfig, SimDriver, SimDriverConfig
+from ballbotnav.errors import DriverError
+from ballbotnav.model.params import BallbotParams
+from ballbotnav.navigation.driver import DriverMode, as_lean
+from ballbotnav.navigation.obstacle import Obstacle
+from ballbotnav.types import FloatArray, FullState
+
+__all__ = ["MujocoDriver", "MujocoPlant", "MujocoRobot", "SlipRecord", "import_mujoco"]
+
+
+def import_mujoco() -> Any:
+    """The ``mujoco`` module.
+
+    Raises
+    ------
+    DriverError
+        If it is not installed, naming the extra that installs it.
+    """
+    try:
+        import mujoco  # noqa: PLC0415 - optional extra, imported only by the mujoco driver
+    except ImportError:
+        raise DriverError(
+            "mujoco driver: the mujoco package is not installed (pip install -e '.[mujoco]')"
+        ) from None
+    return mujoco
+
+
+class MujocoPlant:
+    """The MuJoCo model and data of one ballbot, with the project's state map.
+
+    Parameters
+    ----------
+    params
+        Physical parameters (``model`` section).
+    config
+        MuJoCo physics (``mujoco`` section).
+    joint_friction
+        Give the ball joint the model's dry and viscous friction.
+
+    Attributes
+    ----------
+    model, data
+        The ``mujoco.MjModel`` and ``mujoco.MjData``.
+    """
+
+    def __init__(self, params: BallbotParams, config: MujocoConfig, *, joint_friction: bool = True) -> None:
+        mj = import_mujoco()
+        self._mj = mj
+        self.params = params
+        self.config = config
+        self.model = mj.MjModel.from_xml_string(mjcf(params, config, joint_friction=joint_friction))
+        self.data = mj.MjData(self.model)
+        self._ball = mj.mj_name2id(self.model, mj.mjtObj.mjOBJ_BODY, "ball")
+        self._body = mj.mj_name2id(self.model, mj.mjtObj.mjOBJ_BODY, "body")
+        self._buffer6 = np.zeros(6)
+        self._quat = np.zeros(4)
+
+    # ---------------------------------------------------------------- state
+    def set_state(self, x: FullState, yaw: float = 0.0) -> None:
+        """Place the robot at a full state ``[x, y, x', y', roll, pitch, roll', pitch']``, rolling without slip.
+
+        The ball rests on the floor with its contact point at rest
+        (angular velocity ``(-y', x', 0) / r``); the body has the lean, the
+        lean rates and the heading ``yaw`` (rad), not turning about the vertical.
+        """
+        mj, d, r = self._mj, self.data, self.params.ball_radius_m
+        x = np.asarray(x, dtype=float).reshape(8)
+        mj.mj_resetData(self.model, d)
+        d.qpos[0:3] = [x[0], x[1], r]
+        d.qpos[3:7] = [1.0, 0.0, 0.0, 0.0]
+        ball_omega = np.array([-x[3], x[2], 0.0]) / r
+        d.qvel[0:3] = [x[2], x[3], 0.0]
+        d.qvel[3:6] = ball_omega  # the ball frame is the world frame at identity orientation
+        rotation = lean_rotation(float(x[4]), float(x[5]), yaw)
+        mj.mju_mat2Quat(self._quat, rotation.reshape(-1))
+        d.qpos[7:11] = self._quat
+        d.qvel[6:9] = rotation.T @ (body_world_omega(x) - ball_omega)  # ball joint: relative, body frame
+        mj.mj_forward(self.model, d)
+
+    def full_state(self) -> FullState:
+        """(8,) the true ``[x, y, x', y', roll, pitch, roll', pitch']`` from the MuJoCo state."""
+        d = self.data
+        rotation = d.xmat[self._body].reshape(3, 3)
+        shape = lean_from_axis(rotation[:, 2], self.body_omega())
+        return np.array([d.qpos[0], d.qpos[1], d.qvel[0], d.qvel[1], *shape])
+
+    def body_rotation(self) -> FloatArray:
+        """(3, 3) body-to-world rotation."""
+        return self.data.xmat[self._body].reshape(3, 3).copy()
+
+    def body_omega(self) -> FloatArray:
+        """(3,) world angular velocity of the body (rad/s)."""
+        self._mj.mj_objectVelocity(self.model, self.data, self._mj.mjtObj.mjOBJ_BODY, self._body, self._buffer6, 0)
+        return self._buffer6[0:3].copy()
+
+    def ball_omega(self) -> FloatArray:
+        """(3,) world angular velocity of the ball (rad/s)."""
+        self._mj.mj_objectVelocity(self.model, self.data, self._mj.mjtObj.mjOBJ_BODY, self._ball, self._buffer6, 0)
+        return self._buffer6[0:3].copy()
+
+    def yaw(self) -> float:
+        """Heading of the body (rad): ``atan2(R_10, R_00)`` of ``R = R_z(yaw) R_y(pitch) R_x(-roll)``."""
+        rotation = self.data.xmat[self._body].reshape(3, 3)
+        return math.atan2(float(rotation[1, 0]), float(rotation[0, 0]))
+
+    def slip_velocity(self) -> FloatArray:
+        """(2,) horizontal velocity of the ball's surface at the floor contact (m/s): zero when rolling."""
+        v = self.data.qvel[0:2]
+        w = self.ball_omega()
+        r = self.params.ball_radius_m
+        # contact point at -r e_z from the centre: v + w x (-r e_z) = v + r (-w_y, w_x)
+        return np.array([v[0] - r * w[1], v[1] + r * w[0]])
+
+    def surface_speed(self) -> float:
+        """Speed of the ball's surface relative to its centre at the contact, ``r |(w_x, w_y)|`` (m/s)."""
+        w = self.ball_omega()
+        return self.params.ball_radius_m * math.hypot(float(w[0]), float(w[1]))
+
+    @property
+    def time_s(self) -> float:
+        """MuJoCo time (s)."""
+        return float(self.data.time)
+
+    # -------------------------------------------------------------- control
+    def step(self, torque: FloatArray, yaw_torque: float, force: FloatArray, steps: int) -> None:
+        """Hold the drive torques and the force on the body for ``steps`` MuJoCo steps.
+
+        Parameters
+        ----------
+        torque
+            (2,) ball-drive torques ``[tau_x, tau_y]`` (N·m), project convention.
+        yaw_torque
+            Yaw-drive torque on the body about the world vertical (N·m).
+        force
+            (2,) horizontal force on the body centre of mass (N).
+        steps
+            MuJoCo steps.
+        """
+        d = self.data
+        world = np.array([torque[1], -torque[0], yaw_torque])  # torque of the drive on the body, world axes
+        d.ctrl[:] = self.body_rotation().T @ world
+        d.xfrc_applied[self._body, 0:2] = force
+        for _ in range(steps):
+            self._mj.mj_step(self.model, d)
+        self._mj.mj_forward(self.model, d)  # positions, orientations and velocities of the new state
+
+
+@dataclasses.dataclass(frozen=True)
+class SlipRecord:
+    """Slip of the ball on the floor, sampled once per outer step.
+
+    Attributes
+    ----------
+    t : ndarray (T,)
+        Sample times (s).
+    slip_speed : ndarray (T,)
+        Speed of the ball's surface over the floor at the contact (m/s).
+    ground_speed : ndarray (T,)
+        Speed of the ball centre over the floor (m/s).
+    surface_speed : ndarray (T,)
+        Speed of the ball's surface relative to its centre, ``r |w_xy|`` (m/s).
+    """
+
+    t: FloatArray
+    slip_speed: FloatArray
+    ground_speed: FloatArray
+    surface_speed: FloatArray
+
+    @property
+    def max_slip_m_s(self) -> float:
+        """Largest slip speed (m/s), 0 without samples."""
+        return float(self.slip_speed.max()) if self.slip_speed.size else 0.0
+
+    @property
+    def slip_distance_m(self) -> float:
+        """Slip speed integrated over the samples (m): how far the contact slid in all."""
+        if self.t.size < 2:
+            return 0.0
+        return float(np.sum(self.slip_speed[1:] * np.diff(self.t)))
+
+    @property
+    def travel_m(self) -> float:
+        """Ground speed integrated over the samples (m): how far the ball centre went."""
+        if self.t.size < 2:
+            return 0.0
+        return float(np.sum(self.ground_speed[1:] * np.diff(self.t)))
+
+
+class MujocoRobot:
+    """The MuJoCo ballbot under the inner balancing loop, with modes, forces and noise.
+
+    The same robot as :class:`~ballbotnav.drivers.sim.SimulatedRobot` (modes,
+    lean clipping, hold position, scripted forces, seeded noise, a fall beyond
+    45° freezing the run in STOP), with MuJoCo's physics instead of the
+    Lagrangian model. Every inner period the balancing law is evaluated on
+    the (noisy) state estimate, the yaw drive holds the start heading, and
+    the torques are held over the period's MuJoCo steps.
+
+    Parameters
+    ----------
+    params, balancing, plant
+        As for :class:`~ballbotnav.drivers.sim.SimulatedRobot`; ``plant.friction``
+        gives the ball joint MuJoCo's dry and viscous friction and the
+        controller its compensation; ``plant.jit`` is ignored.
+    config
+        MuJoCo physics.
+    step_s
+        Time advanced by :meth:`advance`, a multiple of the inner period.
+    initial_state
+        (8,) start state; overrides ``plant.initial_state``.
+    """
+
+    def __init__(
+        self,
+        params: BallbotParams,
+        balancing: BalancingConfig,
+        plant: PlantConfig,
+        config: MujocoConfig,
+        *,
+        step_s: float,
+        initial_state: FullState | None = None,
+    ) -> None:
+        self.params = params
+        self.plant = plant
+        self.config = config
+        dt = params.inner_period_s
+        self._inner = int(round(step_s / dt))
+        if self._inner < 1 or abs(self._inner * dt - step_s) > 1e-9:
+            raise ValueError(f"step_s = {step_s:g} must be a positive integer multiple of the inner period {dt:g}")
+        self._substeps = config.substeps(dt)
+        self._dt = dt
+        self.step_s = self._inner * dt
+        self.controller = BalancingController(params, balancing, friction=plant.friction)
+        self.physics = MujocoPlant(params, config, joint_friction=plant.friction)
+        x0 = np.array(plant.initial_state if initial_state is None else initial_state, dtype=float)
+        if x0.shape != (8,) or not np.all(np.isfinite(x0)):
+            raise ValueError(f"initial_state must be a finite (8,) full state, got {x0.tolist()}")
+        self.physics.set_state(x0)
+        self._x = self.physics.full_state()
+        self._yaw0 = self.physics.yaw()
+        self._steps = 0
+        self._mode = DriverMode.BALANCE
+        self._hold: FloatArray = self._x[:2].copy()
+        self._lean = np.zeros(2)
+        self._lean_limit = math.radians(plant.lean_limit_deg)
+        self._tilt_limit = params.balancing_lean_limit_rad
+        self._rng = np.random.default_rng(plant.seed)
+        std = plant.noise.std
+        self._std: FloatArray | None = std if np.any(std > 0) else None
+        self._fallen = False
+        self._slip: list[tuple[float, float, float, float]] = []
+        self._record_slip()
+
+    # ---------------------------------------------------------------- state
+    @property
+    def time_s(self) -> float:
+        """Simulated time (s)."""
+        return self._steps * self.step_s
+
+    @property
+    def true_state(self) -> FullState:
+        """(8,) the true full state (a copy)."""
+        return self._x.copy()
+
+    @property
+    def mode(self) -> DriverMode:
+        """The current mode."""
+        return self._mode
+
+    @property
+    def hold_position(self) -> FloatArray | None:
+        """(2,) the position held in BALANCE or STOP, None while navigating."""
+        return None if self._mode is DriverMode.NAVIGATE else self._hold.copy()
+
+    @property
+    def tilted(self) -> bool:
+        """The body lean is outside the balancing domain."""
+        return bool(np.any(np.abs(self._x[4:6]) > self._tilt_limit))
+
+    @property
+    def fallen(self) -> bool:
+        """The robot fell over; the simulation is frozen in STOP."""
+        return self._fallen
+
+    @property
+    def yaw(self) -> float:
+        """Body heading relative to the start (rad)."""
+        return self.physics.yaw() - self._yaw0
+
+    @property
+    def slip(self) -> SlipRecord:
+        """The slip of the ball on the floor so far, one sample per step."""
+        values = np.array(self._slip, dtype=float).reshape(-1, 4)
+        return SlipRecord(t=values[:, 0], slip_speed=values[:, 1], ground_speed=values[:, 2],
+                          surface_speed=values[:, 3])
+
+    def measure(self) -> FullState:
+        """(8,) a measurement of the state: the true state plus fresh sensor noise."""
+        if self._std is None:
+            return self._x.copy()
+        return self._x + self._rng.normal(size=8) * self._std
+
+    # -------------------------------------------------------------- control
+    def set_lean_reference(self, lean: FloatArray) -> bool:
+        """Set the lean reference ``[roll, pitch]`` (rad), clipped to ``plant.lean_limit_deg``; whether it was clipped."""
+        lean = as_lean(lean)
+        norm = float(np.hypot(*lean))
+        clipped = norm > self._lean_limit
+        self._lean = lean * (self._lean_limit / norm) if clipped else lean
+        return clipped
+
+    def set_mode(self, mode: DriverMode) -> bool:
+        """Switch mode, with the rules of :meth:`ballbotnav.drivers.sim.SimulatedRobot.set_mode`."""
+        if mode is self._mode:
+            return True
+        if mode is DriverMode.NAVIGATE:
+            if self._mode is DriverMode.STOP or self.tilted or self._fallen:
+                return False
+            self._lean = np.zeros(2)
+        elif self._fallen:
+            return False
+        else:
+            self._hold = self._x[:2].copy()
+        self._mode = mode
+        return True
+
+    def advance(self) -> None:
+        """Run the inner loop over one step of :attr:`step_s`."""
+        if self._fallen:
+            self._steps += 1
+            return
+        m, dt = self._inner, self._dt
+        t0 = self.time_s + dt * np.arange(m)
+        force = np.zeros((m, 2))
+        for scripted in self.plant.forces:
+            force += scripted.mean_force(t0, dt)
+        noise = None if self._std is None else self._rng.normal(size=(m, 8)) * self._std
+        navigating = self._mode is DriverMode.NAVIGATE
+        lean = self._lean if navigating else np.zeros(2)
+        hold = None if navigating else self._hold
+        cfg, physics = self.config, self.physics
+        x = self._x
+        for k in range(m):
+            measured = x if noise is None else x + noise[k]
+            torque = self.controller.torque(measured, lean, hold)
+            yaw_rate = float(physics.body_omega()[2])
+            yaw_torque = -cfg.yaw_stiffness_nm_rad * (physics.yaw() - self._yaw0) - cfg.yaw_damping_nms_rad * yaw_rate
+            physics.step(torque, yaw_torque, force[k], self._substeps)
+            x = physics.full_state()
+            if not np.all(np.isfinite(x)) or np.any(np.abs(x[4:6]) > FALLEN_LEAN_RAD):
+                break
+        self._steps += 1
+        if not np.all(np.isfinite(x)) or np.any(np.abs(x[4:6]) > FALLEN_LEAN_RAD):
+            self._fallen = True
+            self._x = np.where(np.isfinite(x), x, self._x)
+            self._x[2:4] = 0.0
+            self._x[6:8] = 0.0
+            self._hold = self._x[:2].copy()
+            self._mode = DriverMode.STOP
+            return
+        self._x = x
+        self._record_slip()
+
+    def _record_slip(self) -> None:
+        physics = self.physics
+        slip = physics.slip_velocity()
+        ground = float(np.hypot(*physics.data.qvel[0:2]))
+        self._slip.append((self.time_s, float(np.hypot(*slip)), ground, physics.surface_speed()))
+
+
+class MujocoDriver(SimDriver):
+    """The MuJoCo ballbot behind the driver interface; one outer period per tick.
+
+    Parameters
+    ----------
+    params
+        Physical parameters (default: the CMU ballbot).
+    balancing
+        Balancing LQR weights (default: the built-in ones).
+    config
+        Outer period, pacing, watchdog and plant (the ``sim`` section: the
+        same settings as the sim driver).
+    mujoco
+        MuJoCo physics (the ``mujoco`` section).
+    initial_state
+        (8,) start state; overrides ``config.plant.initial_state``.
+    obstacles
+        Dynamic obstacles, perceived as by the sim driver.
+
+    Raises
+    ------
+    DriverError
+        If the ``mujoco`` package is not installed.
+    """
+
+    def __init__(
+        self,
+        params: BallbotParams | None = None,
+        balancing: BalancingConfig | None = None,
+        config: SimDriverConfig | None = None,
+        mujoco: MujocoConfig | None = None,
+        *,
+        initial_state: FullState | None = None,
+        obstacles: Sequence[Obstacle] = (),
+    ) -> None:
+        config = SimDriverConfig() if config is None else config
+        robot = MujocoRobot(
+            BallbotParams() if params is None else params,
+            BalancingConfig() if balancing is None else balancing,
+            config.plant,
+            MujocoConfig() if mujoco is None else mujoco,
+            step_s=config.outer_period_s,
+            initial_state=initial_state,
+        )
+        super().__init__(config=config, obstacles=obstacles, robot=robot)
+        self._mujoco_robot = robot
+
+    @property
+    def robot(self) -> MujocoRobot:
+        """The MuJoCo robot (for logging, slip and tests)."""
+        return self._mujoco_robot
+
+    def _check_open(self) -> None:
+        if self._closed:
+            raise DriverError("mujoco driver: used after close()")
