@@ -29,6 +29,7 @@ from ballbotnav.control.balancing import BalancingConfig, BalancingController
 from ballbotnav.drivers.mujoco_model import (
     MujocoConfig,
     body_world_omega,
+    heading,
     lean_from_axis,
     lean_rotation,
     mjcf,
@@ -134,9 +135,8 @@ class MujocoPlant:
         return self._buffer6[0:3].copy()
 
     def yaw(self) -> float:
-        """Heading of the body (rad): ``atan2(R_10, R_00)`` of ``R = R_z(yaw) R_y(pitch) R_x(-roll)``."""
-        rotation = self.data.xmat[self._body].reshape(3, 3)
-        return math.atan2(float(rotation[1, 0]), float(rotation[0, 0]))
+        """Heading of the body (rad), :func:`~ballbotnav.drivers.mujoco_model.heading`."""
+        return heading(self.data.xmat[self._body])
 
     def slip_velocity(self) -> FloatArray:
         """(2,) horizontal velocity of the ball's surface at the floor contact (m/s): zero when rolling."""

@@ -25,7 +25,8 @@ ball-drive torque ``tau_x`` turns the ball relative to the body about +y
 ``(tau_y, -tau_x, tau_yaw)`` in world axes. The lean is the tilt of the body's
 z axis ``e = R e_z`` whatever the yaw: ``roll = asin(e_y)``,
 ``pitch = atan2(e_x, e_z)``, which inverts ``R = R_y(pitch) R_x(-roll)`` of
-:mod:`ballbotnav.model.dynamics3d` at zero yaw.
+:mod:`ballbotnav.model.dynamics3d`; a heading turns the body about its own
+axis first (``R = R_y(pitch) R_x(-roll) R_z(yaw)``, :func:`lean_rotation`).
 
 Nothing here imports ``mujoco``: the MJCF is text and the state map is numpy,
 so the configuration and its documentation work without the optional extra.
@@ -47,6 +48,7 @@ __all__ = [
     "BODY_VISUAL_HEIGHT_M",
     "MujocoConfig",
     "body_world_omega",
+    "heading",
     "lean_from_axis",
     "lean_rotation",
     "mjcf",
@@ -179,14 +181,27 @@ def mjcf(params: BallbotParams, config: MujocoConfig, *, joint_friction: bool = 
 
 
 def lean_rotation(roll: float, pitch: float, yaw: float = 0.0) -> FloatArray:
-    """``R_z(yaw) R_y(pitch) R_x(-roll)``: the body orientation of a lean (and a heading), (3, 3)."""
+    """``R_y(pitch) R_x(-roll) R_z(yaw)``: the body orientation of a lean and a heading, (3, 3).
+
+    The heading turns the body about its own axis; the lean then tilts that
+    axis, so the lean is the same whatever the heading.
+    """
     cr, sr = math.cos(-roll), math.sin(-roll)
     cp, sp = math.cos(pitch), math.sin(pitch)
     cy, sy = math.cos(yaw), math.sin(yaw)
     rx = np.array([[1.0, 0.0, 0.0], [0.0, cr, -sr], [0.0, sr, cr]])
     ry = np.array([[cp, 0.0, sp], [0.0, 1.0, 0.0], [-sp, 0.0, cp]])
     rz = np.array([[cy, -sy, 0.0], [sy, cy, 0.0], [0.0, 0.0, 1.0]])
-    return rz @ ry @ rx
+    return ry @ rx @ rz
+
+
+def heading(rotation: FloatArray) -> float:
+    """The yaw of a body orientation (rad): ``R = lean_rotation(roll, pitch, yaw)`` solved for ``yaw``."""
+    rotation = np.asarray(rotation, dtype=float).reshape(3, 3)
+    roll = math.asin(max(-1.0, min(1.0, float(rotation[1, 2]))))
+    pitch = math.atan2(float(rotation[0, 2]), float(rotation[2, 2]))
+    turn = lean_rotation(roll, pitch).T @ rotation
+    return math.atan2(float(turn[1, 0]), float(turn[0, 0]))
 
 
 def body_world_omega(state: FullState) -> FloatArray:
