@@ -85,6 +85,7 @@ class MujocoPlant:
         self.params = params
         self.config = config
         self.model = mj.MjModel.from_xml_string(mjcf(params, config, joint_friction=joint_friction))
+        self._coulomb = joint_friction and config.drive_friction == "model"
         self.data = mj.MjData(self.model)
         self._ball = mj.mj_name2id(self.model, mj.mjtObj.mjOBJ_BODY, "ball")
         self._body = mj.mj_name2id(self.model, mj.mjtObj.mjOBJ_BODY, "body")
@@ -175,7 +176,10 @@ class MujocoPlant:
         world = np.array([torque[1], -torque[0], yaw_torque])  # torque of the drive on the body, world axes
         d.ctrl[:] = self.body_rotation().T @ world
         d.xfrc_applied[self._body, 0:2] = force
+        p = self.params
         for _ in range(steps):
+            if self._coulomb:  # the model's Coulomb law on the ball drive's relative rates, each step
+                d.qfrc_applied[6:8] = -p.coulomb_friction_nm * np.tanh(d.qvel[6:8] / p.coulomb_smoothing_rad_s)
             self._mj.mj_step(self.model, d)
         self._mj.mj_forward(self.model, d)  # positions, orientations and velocities of the new state
 

@@ -15,8 +15,11 @@ attached to it by a ball joint at the ball centre:
   the sim driver).
 * **drive** — three motors on the ball joint, about the body's x, y and z
   axes: the two ball-drive torques of the balancing loop and the yaw drive.
-  With ``model.coulomb_friction_nm``/``viscous_friction_nms`` the joint also
-  has MuJoCo's dry friction (``frictionloss``) and damping on all three axes.
+  With joint friction the drive has the model's viscous friction (MuJoCo
+  damping, all three axes) and its Coulomb friction: by default the
+  identified tanh-smoothed law of the ``model`` section on the two drive
+  axes, or MuJoCo's dry friction with stiction on all three
+  (``mujoco.drive_friction: stiction``).
 
 The project's coordinates (docs/method.md §2.1) map onto it as follows. The
 ball-drive torque ``tau_x`` turns the ball relative to the body about +y
@@ -68,13 +71,14 @@ class MujocoConfig:
     )
     friction: float = setting(1.0, unit="", gt=0.0, le=10.0, doc="sliding friction coefficient mu of ball and floor")
     torsional_friction_m: float = setting(
-        0.005, unit="m", ge=0.0, le=1.0, doc="torsional friction of the contact (used when condim >= 4)"
+        0.01, unit="m", ge=0.0, le=1.0,
+        doc="torsional friction of the contact (used when condim >= 4): spin torque per newton of load",
     )
     rolling_friction_m: float = setting(
         0.0001, unit="m", ge=0.0, le=1.0, doc="rolling friction of the contact (used when condim = 6)"
     )
     condim: Literal[3, 4, 6] = setting(
-        3, doc="contact dimensions: 3 sliding friction, 4 also torsional, 6 also rolling"
+        4, doc="contact dimensions: 3 sliding friction, 4 also torsional (the yaw drive pushes on it), 6 also rolling"
     )
     contact_timeconst_s: float = setting(
         0.004, unit="s", gt=0.0, le=1.0,
@@ -85,6 +89,11 @@ class MujocoConfig:
     )
     cone: Literal["pyramidal", "elliptic"] = setting("elliptic", doc="friction cone of the contact")
     integrator: Literal["Euler", "implicitfast", "RK4"] = setting("implicitfast", doc="MuJoCo integrator")
+    drive_friction: Literal["model", "stiction"] = setting(
+        "model",
+        doc="Coulomb friction of the ball drive: 'model' the identified tanh law of the model section (what the "
+        "balancing loop compensates), 'stiction' MuJoCo's dry friction (frictionloss: the joint sticks)",
+    )
     yaw_stiffness_nm_rad: float = setting(
         20.0, unit="N m/rad", ge=0.0, le=1.0e4, doc="yaw drive: torque per radian of body yaw from its start heading"
     )
@@ -131,8 +140,10 @@ def mjcf(params: BallbotParams, config: MujocoConfig, *, joint_friction: bool = 
     config
         Time step, contact and integrator (``mujoco`` section).
     joint_friction
-        Give the ball joint the model's Coulomb (``frictionloss``) and viscous
-        (``damping``) friction.
+        Give the ball joint the model's viscous friction (``damping``) and,
+        with ``config.drive_friction = "stiction"``, its Coulomb friction as
+        MuJoCo's dry friction (``frictionloss``); with ``"model"`` the
+        Coulomb part is the tanh law applied by :class:`~ballbotnav.drivers.mujoco_driver.MujocoPlant`.
 
     Returns
     -------
@@ -145,7 +156,7 @@ def mjcf(params: BallbotParams, config: MujocoConfig, *, joint_friction: bool = 
     r, l = params.ball_radius_m, params.com_height_m
     i_w = params.ball_inertia_kgm2
     damping = params.viscous_friction_nms if joint_friction else 0.0
-    frictionloss = params.coulomb_friction_nm if joint_friction else 0.0
+    frictionloss = params.coulomb_friction_nm if joint_friction and config.drive_friction == "stiction" else 0.0
     d = config.contact_impedance
     friction = f"{_f(config.friction)} {_f(config.torsional_friction_m)} {_f(config.rolling_friction_m)}"
     top = BODY_VISUAL_HEIGHT_M * l

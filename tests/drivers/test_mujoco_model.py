@@ -78,8 +78,10 @@ def test_mjcf_carries_the_model_section() -> None:
     drive = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_JOINT, "drive")
     dof = model.jnt_dofadr[drive]
     np.testing.assert_allclose(model.dof_damping[dof : dof + 3], PARAMS.viscous_friction_nms)
-    np.testing.assert_allclose(model.dof_frictionloss[dof : dof + 3], PARAMS.coulomb_friction_nm)
+    np.testing.assert_allclose(model.dof_frictionloss[dof : dof + 3], 0.0)  # the tanh law, applied per step
     assert model.nu == 3
+    sticking = mujoco.MjModel.from_xml_string(mjcf(PARAMS, MujocoConfig(drive_friction="stiction")))
+    np.testing.assert_allclose(sticking.dof_frictionloss[dof : dof + 3], PARAMS.coulomb_friction_nm)
 
 
 def test_config_rejects_a_contact_stiffer_than_the_time_step() -> None:
