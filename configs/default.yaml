@@ -475,6 +475,20 @@ serial:
   tick_period_s: 0.01
   heartbeat_period_s: 0.02
   connect_timeout_s: 2.0
+mujoco:
+  timestep_s: 0.001
+  friction: 1.0
+  torsional_friction_m: 0.01
+  rolling_friction_m: 0.0001
+  condim: 4
+  contact_timeconst_s: 0.004
+  contact_impedance: 0.99
+  cone: elliptic
+  integrator: implicitfast
+  drive_friction: model
+  yaw_stiffness_nm_rad: 200.0
+  start_heading_deg: 0.0
+  yaw_damping_nms_rad: 20.0
 demo:
   map: lab.yaml
   surveillance_map: lab_loop.yaml

@@ -50,8 +50,15 @@ TaskOption = Annotated[
 ]
 
 
+SimulatorOption = Annotated[
+    Literal["sim", "mujoco"],
+    typer.Option("--driver", help="The simulated robot: sim (the project's Lagrangian model) or mujoco (MuJoCo physics)."),
+]
+
+
 def simulate_command(
     tree: TreeArgument,
+    driver: SimulatorOption = "sim",
     start: StartOption = None,
     push: ForceOption = None,
     drag: DragOption = None,
@@ -61,16 +68,19 @@ def simulate_command(
     output: Annotated[Path, output_option("run.h5")] = Path("run.h5"),
     json: JsonOption = False,
 ) -> None:
-    """Execute the tree (or a surveillance task) on the simulated robot, as fast as the computer allows."""
+    """Execute the tree (or a surveillance task) on a simulated robot, as fast as the computer allows."""
     settings = config_from(config)
     check_artifact_output(output, config)
     settings = dataclasses.replace(settings, sim=dataclasses.replace(settings.sim, real_time=False))
-    _execute(settings, tree, "sim", start, push, drag, None, output, json, task, obstacle)
+    _execute(settings, tree, driver, start, push, drag, None, output, json, task, obstacle)
 
 
 def run_command(
     tree: TreeArgument,
-    driver: Annotated[Literal["sim", "serial"], typer.Option("--driver", help="The robot: sim or serial.")] = "sim",
+    driver: Annotated[
+        Literal["sim", "serial", "mujoco"],
+        typer.Option("--driver", help="The robot: sim (Lagrangian model), mujoco (MuJoCo physics) or serial."),
+    ] = "sim",
     port: Annotated[str | None, typer.Option("--port", help="Serial device of the robot (driver serial).")] = None,
     start: StartOption = None,
     push: ForceOption = None,
@@ -84,11 +94,12 @@ def run_command(
     """Execute the tree (or a surveillance task) in real time on the simulated or a serial-connected robot."""
     settings = config_from(config)
     check_artifact_output(output, config)
-    if driver == "sim":
+    if driver != "serial":
         settings = dataclasses.replace(settings, sim=dataclasses.replace(settings.sim, real_time=True))
     elif start is not None or push or drag or obstacle:
         raise ConfigError(
-            "--start, --push, --drag and --obstacle apply to the sim driver only; a real robot starts where it is"
+            "--start, --push, --drag and --obstacle apply to the sim and mujoco drivers only; "
+            "a real robot starts where it is"
         )
     _execute(settings, tree, driver, start, push, drag, port, output, json, task, obstacle)
 
@@ -127,7 +138,7 @@ def _execute(
     if task is not None:
         execute_stage.check_task(planner, task)  # every goal, before the run log is opened
     robot = _driver(settings, driver_name, start, forces, port, planner, obstacles)
-    sections = execute_stage.SECTIONS if driver_name == "sim" else execute_stage.SERIAL_SECTIONS
+    sections = execute_stage.sections_for(driver_name)
     log = RunLogWriter(
         output,
         driver=driver_name,
@@ -204,7 +215,7 @@ def _driver(
         raise ConfigError("--start X,Y is needed to place the simulated robot")
     state = plan_stage.parse_state(start, "--start")
     planner.check_start(state)
-    return execute_stage.sim_driver(settings, state, forces, obstacles or ())
+    return execute_stage.simulated_driver(settings, name, state, forces, obstacles or ())  # type: ignore[arg-type]
 
 
 def _summarise(

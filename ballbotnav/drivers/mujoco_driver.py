@@ -33,6 +33,8 @@ from ballbotnav.drivers.mujoco_model import (
     lean_from_axis,
     lean_rotation,
     mjcf,
+    rotate_lean,
+    rotate_xy,
 )
 from ballbotnav.drivers.sim import FALLEN_LEAN_RAD, PlantConfig, SimDriver, SimDriverConfig
 from ballbotnav.errors import DriverError
@@ -114,12 +116,25 @@ class MujocoPlant:
         d.qvel[6:9] = rotation.T @ (body_world_omega(x) - ball_omega)  # ball joint: relative, body frame
         mj.mj_forward(self.model, d)
 
-    def full_state(self) -> FullState:
-        """(8,) the true ``[x, y, x', y', roll, pitch, roll', pitch']`` from the MuJoCo state."""
+    def full_state(self, heading: float = 0.0) -> FullState:
+        """(8,) the true ``[x, y, x', y', roll, pitch, roll', pitch']`` from the MuJoCo state.
+
+        Parameters
+        ----------
+        heading
+            Express the state in world axes turned by this angle (rad) about
+            the vertical: the robot's own axes when it is its yaw.
+        """
         d = self.data
         rotation = d.xmat[self._body].reshape(3, 3)
-        shape = lean_from_axis(rotation[:, 2], self.body_omega())
-        return np.array([d.qpos[0], d.qpos[1], d.qvel[0], d.qvel[1], *shape])
+        axis, omega = rotation[:, 2], self.body_omega()
+        position, velocity = d.qpos[0:2], d.qvel[0:2]
+        if heading:
+            turn = lean_rotation(0.0, 0.0, -heading)
+            axis, omega = turn @ axis, turn @ omega
+            position, velocity = rotate_xy(position, -heading), rotate_xy(velocity, -heading)
+        shape = lean_from_axis(axis, omega)
+        return np.array([position[0], position[1], velocity[0], velocity[1], *shape])
 
     def body_rotation(self) -> FloatArray:
         """(3, 3) body-to-world rotation."""
@@ -158,22 +173,29 @@ class MujocoPlant:
         return float(self.data.time)
 
     # -------------------------------------------------------------- control
-    def step(self, torque: FloatArray, yaw_torque: float, force: FloatArray, steps: int) -> None:
+    def step(
+        self, torque: FloatArray, yaw_torque: float, force: FloatArray, steps: int, heading: float = 0.0
+    ) -> None:
         """Hold the drive torques and the force on the body for ``steps`` MuJoCo steps.
 
         Parameters
         ----------
         torque
-            (2,) ball-drive torques ``[tau_x, tau_y]`` (N·m), project convention.
+            (2,) ball-drive torques ``[tau_x, tau_y]`` (N·m), project convention,
+            in world axes turned by ``heading``.
         yaw_torque
             Yaw-drive torque on the body about the world vertical (N·m).
         force
             (2,) horizontal force on the body centre of mass (N).
         steps
             MuJoCo steps.
+        heading
+            The axes of ``torque`` (rad about the vertical from the world's).
         """
         d = self.data
-        world = np.array([torque[1], -torque[0], yaw_torque])  # torque of the drive on the body, world axes
+        world = np.array([torque[1], -torque[0], yaw_torque])  # torque of the drive on the body
+        if heading:
+            world = lean_rotation(0.0, 0.0, heading) @ world
         d.ctrl[:] = self.body_rotation().T @ world
         d.xfrc_applied[self._body, 0:2] = force
         p = self.params
@@ -232,8 +254,10 @@ class MujocoRobot:
     lean clipping, hold position, scripted forces, seeded noise, a fall beyond
     45° freezing the run in STOP), with MuJoCo's physics instead of the
     Lagrangian model. Every inner period the balancing law is evaluated on
-    the (noisy) state estimate, the yaw drive holds the start heading, and
-    the torques are held over the period's MuJoCo steps.
+    the (noisy) state estimate in the robot's own axes (world axes turned by
+    its yaw, as its motors, their friction and its sensors are), the yaw
+    drive holds the start heading, and the torques are held over the
+    period's MuJoCo steps.
 
     Parameters
     ----------
@@ -274,7 +298,7 @@ class MujocoRobot:
         x0 = np.array(plant.initial_state if initial_state is None else initial_state, dtype=float)
         if x0.shape != (8,) or not np.all(np.isfinite(x0)):
             raise ValueError(f"initial_state must be a finite (8,) full state, got {x0.tolist()}")
-        self.physics.set_state(x0)
+        self.physics.set_state(x0, math.radians(config.start_heading_deg))
         self._x = self.physics.full_state()
         self._yaw0 = self.physics.yaw()
         self._steps = 0
@@ -380,11 +404,16 @@ class MujocoRobot:
         cfg, physics = self.config, self.physics
         x = self._x
         for k in range(m):
-            measured = x if noise is None else x + noise[k]
-            torque = self.controller.torque(measured, lean, hold)
+            # The balancing loop runs in the robot's own axes (its yaw): the drive and its friction turn with it.
+            yaw = physics.yaw()
+            own = physics.full_state(yaw)
+            measured = own if noise is None else own + noise[k]
+            torque = self.controller.torque(
+                measured, rotate_lean(lean, -yaw), None if hold is None else rotate_xy(hold, -yaw)
+            )
             yaw_rate = float(physics.body_omega()[2])
-            yaw_torque = -cfg.yaw_stiffness_nm_rad * (physics.yaw() - self._yaw0) - cfg.yaw_damping_nms_rad * yaw_rate
-            physics.step(torque, yaw_torque, force[k], self._substeps)
+            yaw_torque = -cfg.yaw_stiffness_nm_rad * (yaw - self._yaw0) - cfg.yaw_damping_nms_rad * yaw_rate
+            physics.step(torque, yaw_torque, force[k], self._substeps, heading=yaw)
             x = physics.full_state()
             if not np.all(np.isfinite(x)) or np.any(np.abs(x[4:6]) > FALLEN_LEAN_RAD):
                 break

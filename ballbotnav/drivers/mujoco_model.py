@@ -55,6 +55,8 @@ __all__ = [
     "lean_from_axis",
     "lean_rotation",
     "mjcf",
+    "rotate_lean",
+    "rotate_xy",
 ]
 
 BODY_VISUAL_HEIGHT_M = 2.0
@@ -95,10 +97,14 @@ class MujocoConfig:
         "balancing loop compensates), 'stiction' MuJoCo's dry friction (frictionloss: the joint sticks)",
     )
     yaw_stiffness_nm_rad: float = setting(
-        20.0, unit="N m/rad", ge=0.0, le=1.0e4, doc="yaw drive: torque per radian of body yaw from its start heading"
+        200.0, unit="N m/rad", ge=0.0, le=1.0e4, doc="yaw drive: torque per radian of body yaw from its start heading"
+    )
+    start_heading_deg: float = setting(
+        0.0, unit="deg", ge=-180.0, le=180.0,
+        doc="yaw of the body at the start (its drive axes turned from the map's); the yaw drive holds it",
     )
     yaw_damping_nms_rad: float = setting(
-        5.0, unit="N m s/rad", ge=0.0, le=1.0e4, doc="yaw drive: torque per rad/s of body yaw rate"
+        20.0, unit="N m s/rad", ge=0.0, le=1.0e4, doc="yaw drive: torque per rad/s of body yaw rate"
     )
 
     def __post_init__(self) -> None:
@@ -239,3 +245,21 @@ def lean_from_axis(axis: FloatArray, omega: FloatArray) -> FloatArray:
     roll_rate = float(e_rate[1]) / math.sqrt(horizontal)
     pitch_rate = float(e[2] * e_rate[0] - e[0] * e_rate[2]) / horizontal
     return np.array([roll, pitch, roll_rate, pitch_rate])
+
+
+def rotate_xy(vector: FloatArray, angle: float) -> FloatArray:
+    """(..., 2) horizontal vectors turned by ``angle`` (rad) about the vertical."""
+    c, s = math.cos(angle), math.sin(angle)
+    v = np.asarray(vector, dtype=float)
+    return np.stack([c * v[..., 0] - s * v[..., 1], s * v[..., 0] + c * v[..., 1]], axis=-1)
+
+
+def rotate_lean(lean: FloatArray, angle: float) -> FloatArray:
+    """(..., 2) leans ``[roll, pitch]`` turned by ``angle`` (rad) about the vertical.
+
+    A lean is the horizontal vector ``(pitch, roll)`` the body's axis tilts
+    along (pitch towards +x, roll towards +y); turning it is exact to first
+    order in the lean.
+    """
+    v = np.asarray(lean, dtype=float)[..., ::-1]
+    return rotate_xy(v, angle)[..., ::-1]

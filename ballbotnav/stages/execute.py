@@ -10,6 +10,7 @@ from __future__ import annotations
 import dataclasses
 from collections.abc import Callable, Sequence
 from pathlib import Path
+from typing import Literal
 
 import numpy as np
 
@@ -41,6 +42,16 @@ from ballbotnav.types import FloatArray
 
 SECTIONS = ("model", "balancing", "supervisor", "execution", "sim")
 SERIAL_SECTIONS = ("supervisor", "execution", "serial")
+MUJOCO_SECTIONS = SECTIONS + ("mujoco",)
+
+SimulatorName = Literal["sim", "mujoco"]
+"""The simulated robots: the Lagrangian model (``sim``) or MuJoCo (``mujoco``)."""
+SIMULATORS: tuple[SimulatorName, ...] = ("sim", "mujoco")
+
+
+def sections_for(driver: str) -> tuple[str, ...]:
+    """The config sections a run on ``driver`` (``sim``, ``mujoco`` or ``serial``) records."""
+    return {"sim": SECTIONS, "mujoco": MUJOCO_SECTIONS, "serial": SERIAL_SECTIONS}[driver]
 
 
 def parse_force(text: str, kind: str = "push") -> ScriptedForce:
@@ -95,6 +106,40 @@ def sim_driver(
     )
     return SimDriver(
         config.model, config.balancing, dataclasses.replace(config.sim, plant=plant), obstacles=tuple(obstacles)
+    )
+
+
+def simulated_driver(
+    config: Config,
+    name: SimulatorName,
+    start: FloatArray,
+    forces: Sequence[ScriptedForce] = (),
+    obstacles: Sequence[Obstacle] = (),
+) -> SimDriver:
+    """The simulated robot ``name`` (``sim``: the Lagrangian model, ``mujoco``: MuJoCo) at rest at ``start``.
+
+    Both take the ``sim`` section (period, watchdog, plant: friction, lean
+    limit, noise, forces); ``mujoco`` adds the ``mujoco`` section's physics.
+
+    Raises
+    ------
+    ConfigError
+        If ``name`` is neither.
+    DriverError
+        If ``name`` is ``mujoco`` and the ``mujoco`` package is not installed.
+    """
+    if name == "sim":
+        return sim_driver(config, start, forces, obstacles)
+    if name != "mujoco":
+        raise ConfigError(f"--driver {short_repr(name)}: expected one of {', '.join(SIMULATORS)}")
+    from ballbotnav.drivers.mujoco_driver import MujocoDriver  # noqa: PLC0415 - the optional extra, on demand
+
+    initial = np.zeros(8)
+    initial[:4] = start
+    plant = dataclasses.replace(config.sim.plant, forces=tuple(config.sim.plant.forces) + tuple(forces))
+    return MujocoDriver(
+        config.model, config.balancing, dataclasses.replace(config.sim, plant=plant), config.mujoco,
+        initial_state=initial, obstacles=tuple(obstacles),
     )
 
 
@@ -183,13 +228,18 @@ def supervise(
 
 
 __all__ = [
+    "MUJOCO_SECTIONS",
+    "SIMULATORS",
     "ExecutionConfig",
+    "SimulatorName",
     "parse_obstacle",
     "SupervisorConfig",
     "check_task",
     "load_task",
     "parse_force",
     "patrol",
+    "sections_for",
     "sim_driver",
+    "simulated_driver",
     "supervise",
 ]

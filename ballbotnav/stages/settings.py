@@ -14,6 +14,7 @@ from pathlib import Path
 from ballbotnav.config import describe_fields, dump_yaml, parse_section, read_yaml, setting, setting_info
 from ballbotnav.control.balancing import BalancingConfig
 from ballbotnav.drivers.emulator import EmulatorConfig
+from ballbotnav.drivers.mujoco_model import MujocoConfig
 from ballbotnav.drivers.serial_driver import SerialDriverConfig
 from ballbotnav.drivers.sim import SimDriverConfig
 from ballbotnav.model.params import BallbotParams
@@ -51,6 +52,10 @@ class Config:
     execution: ExecutionConfig = setting(ExecutionConfig(), doc="simulate/run: timeouts of a supervised run")
     sim: SimDriverConfig = setting(SimDriverConfig(), doc="the simulated robot driver (simulate, run --driver sim)")
     serial: SerialDriverConfig = setting(SerialDriverConfig(), doc="the serial robot driver (run --driver serial)")
+    mujoco: MujocoConfig = setting(
+        MujocoConfig(),
+        doc="the MuJoCo robot driver (--driver mujoco): its physics; the rest as the sim section says",
+    )
     demo: DemoConfig = setting(DemoConfig(), doc="demo: the lab scenario and the paper's three experiments")
     emulator: EmulatorConfig = setting(EmulatorConfig(), doc="robot-emulator: the simulated robot behind a pseudo-terminal")
 

@@ -79,6 +79,21 @@ def test_balancing_matches_the_sim_driver(friction: bool) -> None:
     assert np.abs(mujoco[:, 4:6] - lagrangian[:, 4:6]).max() < SIM_TO_SIM_LEAN_TOL_RAD
 
 
+@pytest.mark.parametrize("heading_deg", [90.0, -30.0])
+def test_a_turned_robot_tracks_leans_in_map_axes(heading_deg: float) -> None:
+    """The loop runs in the robot's own axes (drive, friction, sensors) and the result is the same on the map."""
+    lean = (math.radians(2.0), math.radians(-1.0))
+    plant = PlantConfig()
+    lagrangian = SimDriver(PARAMS, config=SimDriverConfig(plant=plant))
+    turned = mujoco_driver(plant, MujocoConfig(start_heading_deg=heading_deg))
+    for driver in (lagrangian, turned):
+        assert driver.set_mode(DriverMode.NAVIGATE)
+    expected, states = ticks(lagrangian, 150, lean), ticks(turned, 150, lean)
+    assert np.abs(states[:, :2] - expected[:, :2]).max() < SIM_TO_SIM_POSITION_TOL_M
+    assert np.abs(states[:, 4:6] - expected[:, 4:6]).max() < SIM_TO_SIM_LEAN_TOL_RAD
+    assert abs(turned.robot.yaw) < YAW_HOLD_TOL_RAD
+
+
 def test_balance_mode_comes_back_to_rest_at_the_hold_position() -> None:
     x0 = np.zeros(8)
     x0[0], x0[4] = 1.0, START_LEAN_RAD
