@@ -1,10 +1,10 @@
-"""``ballbotnav campaign``: seeded random pushes during point-point runs on the simulated robot."""
+"""``ballbotnav campaign``: seeded random pushes during point-point runs on a simulated robot (sim or mujoco)."""
 
 from __future__ import annotations
 
 import math
 from pathlib import Path
-from typing import TYPE_CHECKING, Annotated
+from typing import TYPE_CHECKING, Annotated, Literal
 
 import typer
 
@@ -34,6 +34,10 @@ def campaign(
     drag: Annotated[
         bool, typer.Option("--drag", help="Drags (ramped pulls of 0.5-1 s) instead of pushes (steps of 0.1-0.3 s).")
     ] = False,
+    driver: Annotated[
+        Literal["sim", "mujoco"],
+        typer.Option("--driver", help="The simulated robot: sim (the project's Lagrangian model) or mujoco."),
+    ] = "sim",
     config: ConfigOption = None,
     progress: ProgressOption = True,
     json: JsonOption = False,
@@ -55,7 +59,7 @@ def campaign(
     library, occupancy = planning.library, planning.occupancy
     with progress_bar(progress) as report:
         result = campaign_stage.run_campaign(settings, library, plan_tree, occupancy, runs, seed, starts, max_force,
-                                             report, kind="drag" if drag else "push")
+                                             report, kind="drag" if drag else "push", driver=driver)
     summary = result.summary()
     emit(summary, as_json=json, text=_text(result))
 
@@ -76,7 +80,8 @@ def _text(result: CampaignReport) -> str:
     recovery_text = (f"recovery {float(np.median(recovery)):.2f} s median, {float(recovery.max()):.2f} s max"
                      if recovery.size else "no run recovered")
     return (
-        f"{len(result.rows)} {result.kind}s up to {result.max_force_n:g} N (seed {result.seed}) from "
+        f"{len(result.rows)} {result.kind}s up to {result.max_force_n:g} N (seed {result.seed}, driver "
+        f"{result.driver}) from "
         f"{len(result.starts)} start(s); fall = lean beyond {result.lean_limit_deg:g}°\n"
         + table(["runs", "n", "reached goal", "success", "falls"], rows)
         + f"\n{recovery_text}; largest push recovered {impulse:.2f} N·s, {force:.1f} N peak"

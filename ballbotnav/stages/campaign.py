@@ -1,4 +1,8 @@
-"""Stage ``campaign``: seeded random pushes during point-point runs on the simulated robot.
+"""Stage ``campaign``: seeded random pushes during point-point runs on a simulated robot.
+
+The robot is the sim driver's Lagrangian model or, with ``driver="mujoco"``,
+the MuJoCo ballbot (:mod:`ballbotnav.drivers.mujoco_driver`); the same seed
+draws the same pushes on both.
 
 A campaign first runs the tree once, unpushed, from every start (the *nominal*
 runs, which fix how long a run lasts), then makes ``runs`` pushed runs, the
@@ -204,6 +208,8 @@ class CampaignReport:
         The pushed runs in order.
     kind : {"push", "drag"}
         What the forces were.
+    driver : {"sim", "mujoco"}
+        The simulated robot the runs were made on.
     """
 
     seed: int
@@ -214,6 +220,7 @@ class CampaignReport:
     lean_limit_deg: float
     rows: tuple[PushRun, ...]
     kind: ForceKind = "push"
+    driver: execute.SimulatorName = "sim"
 
     @property
     def overall(self) -> ReachSummary:
@@ -248,6 +255,7 @@ class CampaignReport:
         return {
             "seed": self.seed,
             "kind": self.kind,
+            "driver": self.driver,
             "max_force_n": self.max_force_n,
             "starts": [list(s) for s in self.starts],
             "nominal_s": list(self.nominal_s),
@@ -376,8 +384,8 @@ def _classify(config: Config, result: RunResult, push: ScriptedForce, index: Sta
 
 
 def _run(config: Config, library: Library, tree: PlanTree, start: FloatArray,
-         forces: Sequence[ScriptedForce], occupancy: OccupancyMap) -> RunResult:
-    driver = execute.sim_driver(config, start, forces)
+         forces: Sequence[ScriptedForce], occupancy: OccupancyMap, driver_name: execute.SimulatorName) -> RunResult:
+    driver = execute.simulated_driver(config, driver_name, start, forces)
     with driver:
         return execute.supervise(config, library, tree, driver, occupancy=occupancy)
 
@@ -393,13 +401,14 @@ def run_campaign(
     max_force: float = DEFAULT_MAX_FORCE_N,
     progress: ProgressCallback | None = None,
     kind: ForceKind = "push",
+    driver: execute.SimulatorName = "sim",
 ) -> CampaignReport:
     """A push-recovery campaign: ``runs`` seeded random pushes during point-point runs.
 
     Parameters
     ----------
     config
-        Settings; the ``sim`` driver runs as fast as possible whatever ``sim.real_time`` says.
+        Settings; the driver runs as fast as possible whatever ``sim.real_time`` says.
     library, tree, occupancy
         The library, a plan tree over it and the map it was instantiated on.
     runs
@@ -415,6 +424,9 @@ def run_campaign(
         Called with ``("campaign", done, total)`` after each run (nominal runs included).
     kind
         ``"push"`` or ``"drag"`` (see :func:`draw_pushes`).
+    driver
+        The simulated robot: ``"sim"`` (the Lagrangian model) or ``"mujoco"``
+        (MuJoCo, the ``mujoco`` config section); the same pushes either way.
 
     Returns
     -------
@@ -442,14 +454,14 @@ def run_campaign(
     total = chosen.shape[0] + runs
     nominal: list[RunResult] = []
     for s, start in enumerate(chosen):
-        nominal.append(_run(config, library, tree, start, (), occupancy))
+        nominal.append(_run(config, library, tree, start, (), occupancy, driver))
         report(TASK, s + 1, total)
     nominal_s = np.array([r.duration_s for r in nominal])
     start_of_run = np.arange(runs) % chosen.shape[0]
     pushes = draw_pushes(np.random.default_rng(seed), runs, float(max_force), nominal_s, start_of_run, kind)
     rows: list[PushRun] = []
     for i, (s, push) in enumerate(zip(start_of_run, pushes, strict=True)):
-        result = _run(config, library, tree, chosen[s], (push,), occupancy)
+        result = _run(config, library, tree, chosen[s], (push,), occupancy, driver)
         fell, peak, recovery, in_reach = _classify(config, result, push, index)
         rows.append(PushRun(
             index=i, start_xy=(float(chosen[s, 0]), float(chosen[s, 1])), push=push, outcome=result.outcome,
@@ -460,5 +472,5 @@ def run_campaign(
         seed=int(seed), max_force_n=float(max_force), kind=kind,
         starts=tuple((float(x), float(y)) for x, y in chosen[:, :2]),
         nominal_s=tuple(float(v) for v in nominal_s), nominal_outcomes=tuple(r.outcome for r in nominal),
-        lean_limit_deg=float(config.model.balancing_lean_limit_deg), rows=tuple(rows),
+        lean_limit_deg=float(config.model.balancing_lean_limit_deg), rows=tuple(rows), driver=driver,
     )
