@@ -24,6 +24,7 @@ COMMANDS: tuple[tuple[str, str, str], ...] = (
     ("model", "model", "model"),
     ("limit", "limit", "limit"),
     ("campaign", "campaign", "campaign"),
+    ("sim2sim", "sim2sim", "sim2sim"),
     ("plot", "plot", "plot"),
     ("demo", "demo", "demo"),
     ("robot-emulator", "emulator", "robot_emulator"),
