@@ -59,7 +59,7 @@ class RunLogWriter:
     path
         Final name of the log; ``path + ".partial"`` is written until :meth:`finish`.
     driver
-        ``"sim"`` or ``"serial"``.
+        ``"sim"``, ``"mujoco"`` or ``"serial"``.
     config_yaml, inputs
         Provenance, as for every artifact.
     flush_every
