@@ -16,7 +16,7 @@ Suite = Callable[..., dict[str, Any]]
 def suites() -> dict[str, Suite]:
     """Every benchmark suite by name, in pipeline order (imported lazily)."""
     from ballbotnav.bench import (
-        arrival, library, limit, model, obstacles, planning, primitives, reach, startup, verify,
+        arrival, library, limit, model, obstacles, planning, primitives, reach, sim2sim, startup, verify,
     )
 
     return {
@@ -30,4 +30,5 @@ def suites() -> dict[str, Suite]:
         "startup": startup.run,
         "limit": limit.run,
         "arrival": arrival.run,
+        "sim2sim": sim2sim.run,
     }
