@@ -36,7 +36,12 @@ from ballbotnav.drivers.mujoco_model import (
     rotate_lean,
     rotate_xy,
 )
-from ballbotnav.drivers.sim import FALLEN_LEAN_RAD, PlantConfig, SimDriver, SimDriverConfig
+from ballbotnav.drivers.sim import (
+    FALLEN_LEAN_RAD,
+    PlantConfig,
+    SimDriver,
+    SimDriverConfig,
+)
 from ballbotnav.errors import DriverError
 from ballbotnav.model.params import BallbotParams
 from ballbotnav.navigation.driver import DriverMode, as_lean

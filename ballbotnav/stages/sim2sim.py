@@ -152,11 +152,11 @@ def _driver_run(config: Config, result: RunResult, driver: execute.SimulatorName
     slip: dict[str, float] = {}
     if driver == "mujoco":
         record = robot.slip
-        slip = dict(
-            max_slip_m_s=record.max_slip_m_s, slip_distance_m=record.slip_distance_m, travel_m=record.travel_m,
-            max_ground_speed_m_s=float(record.ground_speed.max(initial=0.0)),
-            max_surface_speed_m_s=float(record.surface_speed.max(initial=0.0)),
-        )
+        slip = {
+            "max_slip_m_s": record.max_slip_m_s, "slip_distance_m": record.slip_distance_m,
+            "travel_m": record.travel_m, "max_ground_speed_m_s": float(record.ground_speed.max(initial=0.0)),
+            "max_surface_speed_m_s": float(record.surface_speed.max(initial=0.0)),
+        }
     return DriverRun(
         outcome=result.outcome, arrival_s=result.arrival_s if result.goals_reached else None,
         goals_reached=int(result.goals_reached), peak_lean_deg=peak,

@@ -16,7 +16,12 @@ import reference_numbers as ref
 
 from ballbotnav.control.closed_loop import SensorNoise
 from ballbotnav.drivers.mujoco_model import MujocoConfig
-from ballbotnav.drivers.sim import PlantConfig, ScriptedForce, SimDriver, SimDriverConfig
+from ballbotnav.drivers.sim import (
+    PlantConfig,
+    ScriptedForce,
+    SimDriver,
+    SimDriverConfig,
+)
 from ballbotnav.errors import DriverError
 from ballbotnav.model.params import BallbotParams
 from ballbotnav.navigation.driver import Driver, DriverMode

@@ -16,7 +16,14 @@ import pytest
 import scipy.integrate
 import scipy.linalg
 
-from ballbotnav.drivers.mujoco_model import MujocoConfig, body_world_omega, heading, lean_from_axis, lean_rotation, mjcf
+from ballbotnav.drivers.mujoco_model import (
+    MujocoConfig,
+    body_world_omega,
+    heading,
+    lean_from_axis,
+    lean_rotation,
+    mjcf,
+)
 from ballbotnav.errors import DriverError
 from ballbotnav.model.dynamics3d import Ballbot3D
 from ballbotnav.model.params import BallbotParams
