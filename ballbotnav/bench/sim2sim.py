@@ -72,7 +72,7 @@ def run(repeat: int = 1, pushes: int = PUSHES) -> dict[str, Any]:
             "peak_lean_sim_deg": sim.peak_lean_deg, "peak_lean_mujoco_deg": mj.peak_lean_deg,
             "rms_deviation_mm": 1e3 * experiment.rms_deviation_m, "max_deviation_mm": 1e3 * experiment.max_deviation_m,
             "max_slip_mm_s": 1e3 * (mj.max_slip_m_s or 0.0), "slip_mm": 1e3 * (mj.slip_distance_m or 0.0),
-            "travel_m": mj.travel_m,
+            "travel_m": mj.travel_m, "max_friction_use": mj.max_friction_use,
         })
     campaigns = []
     for name, campaign in report.campaigns.items():

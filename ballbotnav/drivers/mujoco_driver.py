@@ -167,6 +167,16 @@ class MujocoPlant:
         # contact point at -r e_z from the centre: v + w x (-r e_z) = v + r (-w_y, w_x)
         return np.array([v[0] - r * w[1], v[1] + r * w[0]])
 
+    def friction_use(self) -> float:
+        """Tangential over normal force of the ball's floor contact: the least μ that holds it now (0 airborne)."""
+        d, mj = self.data, self._mj
+        normal = tangential = 0.0
+        for i in range(d.ncon):
+            mj.mj_contactForce(self.model, d, i, self._buffer6)
+            normal += float(self._buffer6[0])
+            tangential += math.hypot(float(self._buffer6[1]), float(self._buffer6[2]))
+        return tangential / normal if normal > 0.0 else 0.0
+
     def surface_speed(self) -> float:
         """Speed of the ball's surface relative to its centre at the contact, ``r |(w_x, w_y)|`` (m/s)."""
         w = self.ball_omega()
@@ -225,12 +235,22 @@ class SlipRecord:
         Speed of the ball centre over the floor (m/s).
     surface_speed : ndarray (T,)
         Speed of the ball's surface relative to its centre, ``r |w_xy|`` (m/s).
+    friction_use : ndarray (T,)
+        Tangential over normal force of the floor contact: the friction
+        coefficient the motion needs at that instant (it slips where this
+        reaches ``mujoco.friction``).
     """
 
     t: FloatArray
     slip_speed: FloatArray
     ground_speed: FloatArray
     surface_speed: FloatArray
+    friction_use: FloatArray
+
+    @property
+    def max_friction_use(self) -> float:
+        """Largest :attr:`friction_use`, 0 without samples."""
+        return float(self.friction_use.max()) if self.friction_use.size else 0.0
 
     @property
     def max_slip_m_s(self) -> float:
@@ -316,7 +336,7 @@ class MujocoRobot:
         std = plant.noise.std
         self._std: FloatArray | None = std if np.any(std > 0) else None
         self._fallen = False
-        self._slip: list[tuple[float, float, float, float]] = []
+        self._slip: list[tuple[float, float, float, float, float]] = []
         self._record_slip()
 
     # ---------------------------------------------------------------- state
@@ -358,9 +378,9 @@ class MujocoRobot:
     @property
     def slip(self) -> SlipRecord:
         """The slip of the ball on the floor so far, one sample per step."""
-        values = np.array(self._slip, dtype=float).reshape(-1, 4)
+        values = np.array(self._slip, dtype=float).reshape(-1, 5)
         return SlipRecord(t=values[:, 0], slip_speed=values[:, 1], ground_speed=values[:, 2],
-                          surface_speed=values[:, 3])
+                          surface_speed=values[:, 3], friction_use=values[:, 4])
 
     def measure(self) -> FullState:
         """(8,) a measurement of the state: the true state plus fresh sensor noise."""
@@ -438,7 +458,9 @@ class MujocoRobot:
         physics = self.physics
         slip = physics.slip_velocity()
         ground = float(np.hypot(*physics.data.qvel[0:2]))
-        self._slip.append((self.time_s, float(np.hypot(*slip)), ground, physics.surface_speed()))
+        self._slip.append(
+            (self.time_s, float(np.hypot(*slip)), ground, physics.surface_speed(), physics.friction_use())
+        )
 
 
 class MujocoDriver(SimDriver):

@@ -62,6 +62,10 @@ class DriverRun:
         slip speed of the ball's contact, the slip integrated over the run,
         the distance the ball centre went, and the largest ground and
         surface speeds.
+    max_friction_use : float | None
+        MuJoCo only: the largest tangential over normal force of the floor
+        contact, the least friction coefficient under which the run would
+        have rolled throughout.
     """
 
     outcome: str
@@ -75,6 +79,7 @@ class DriverRun:
     travel_m: float | None = None
     max_ground_speed_m_s: float | None = None
     max_surface_speed_m_s: float | None = None
+    max_friction_use: float | None = None
 
     @property
     def reached_goal(self) -> bool:
@@ -156,6 +161,7 @@ def _driver_run(config: Config, result: RunResult, driver: execute.SimulatorName
             "max_slip_m_s": record.max_slip_m_s, "slip_distance_m": record.slip_distance_m,
             "travel_m": record.travel_m, "max_ground_speed_m_s": float(record.ground_speed.max(initial=0.0)),
             "max_surface_speed_m_s": float(record.surface_speed.max(initial=0.0)),
+            "max_friction_use": record.max_friction_use,
         }
     return DriverRun(
         outcome=result.outcome, arrival_s=result.arrival_s if result.goals_reached else None,

@@ -44,6 +44,8 @@ ROLLING_SLIP_TOL_M_S = 0.01
 """On the default floor (mu = 1) the contact slides at most 1 cm/s while the robot accelerates."""
 SLIPPING_MIN_M_S = 0.5
 """On ice (mu = 0.02) the same lean makes the ball spin through: more than 0.5 m/s of slip."""
+FRICTION_USE_RTOL = 0.02
+"""Contact force ratio against the measured acceleration over g (finite differences of the speed)."""
 YAW_HOLD_TOL_RAD = math.radians(1.0)
 YAW_KICK_RAD_S = 1.0
 
@@ -189,3 +191,17 @@ def test_watchdog_and_mode_rules_are_the_sim_drivers() -> None:
     assert state.mode is DriverMode.BALANCE and "WATCHDOG" in state.faults
     assert driver.set_mode(DriverMode.STOP)
     assert not driver.set_mode(DriverMode.NAVIGATE)
+
+
+def test_the_friction_used_is_the_push_that_accelerates_the_robot() -> None:
+    """The floor's push is the robot's momentum rate, m_w a_ball + m_b a_com: mu used is that over the weight."""
+    driver = mujoco_driver(PlantConfig(friction=False))
+    assert driver.set_mode(DriverMode.NAVIGATE)
+    states = ticks(driver, 150, (0.0, math.radians(2.0)))
+    com_x = states[:, 0] + PARAMS.com_height_m * np.sin(states[:, 5])  # roll stays zero
+    ball_accel = np.gradient(states[:, 2], driver.period_s)
+    com_accel = np.gradient(np.gradient(com_x, driver.period_s), driver.period_s)
+    push = PARAMS.ball_mass_kg * ball_accel + PARAMS.body_mass_kg * com_accel
+    expected = np.abs(push) / (PARAMS.total_mass_kg * PARAMS.gravity_m_s2)
+    use = driver.robot.slip.friction_use[1:]  # sample k is the state after tick k
+    np.testing.assert_allclose(use[50:-2], expected[50:-2], rtol=FRICTION_USE_RTOL)
