@@ -487,8 +487,8 @@ mujoco:
   integrator: implicitfast
   drive_friction: model
   yaw_stiffness_nm_rad: 200.0
-  start_heading_deg: 0.0
   yaw_damping_nms_rad: 20.0
+  start_heading_deg: 0.0
 demo:
   map: lab.yaml
   surveillance_map: lab_loop.yaml

@@ -99,12 +99,12 @@ class MujocoConfig:
     yaw_stiffness_nm_rad: float = setting(
         200.0, unit="N m/rad", ge=0.0, le=1.0e4, doc="yaw drive: torque per radian of body yaw from its start heading"
     )
+    yaw_damping_nms_rad: float = setting(
+        20.0, unit="N m s/rad", ge=0.0, le=1.0e4, doc="yaw drive: torque per rad/s of body yaw rate"
+    )
     start_heading_deg: float = setting(
         0.0, unit="deg", ge=-180.0, le=180.0,
         doc="yaw of the body at the start (its drive axes turned from the map's); the yaw drive holds it",
-    )
-    yaw_damping_nms_rad: float = setting(
-        20.0, unit="N m s/rad", ge=0.0, le=1.0e4, doc="yaw drive: torque per rad/s of body yaw rate"
     )
 
     def __post_init__(self) -> None:
