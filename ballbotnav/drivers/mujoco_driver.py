@@ -38,13 +38,14 @@ from ballbotnav.drivers.mujoco_model import (
 )
 from ballbotnav.drivers.sim import (
     FALLEN_LEAN_RAD,
+    ModedRobot,
     PlantConfig,
     SimDriver,
     SimDriverConfig,
 )
 from ballbotnav.errors import DriverError
 from ballbotnav.model.params import BallbotParams
-from ballbotnav.navigation.driver import DriverMode, as_lean
+from ballbotnav.navigation.driver import DriverMode
 from ballbotnav.navigation.obstacle import Obstacle
 from ballbotnav.types import FloatArray, FullState
 
@@ -272,7 +273,7 @@ class SlipRecord:
         return float(np.sum(self.ground_speed[1:] * np.diff(self.t)))
 
 
-class MujocoRobot:
+class MujocoRobot(ModedRobot):
     """The MuJoCo ballbot under the inner balancing loop, with modes, forces and noise.
 
     The same robot as :class:`~ballbotnav.drivers.sim.SimulatedRobot` (modes,
@@ -288,7 +289,7 @@ class MujocoRobot:
     ----------
     params, balancing, plant
         As for :class:`~ballbotnav.drivers.sim.SimulatedRobot`; ``plant.friction``
-        gives the ball joint MuJoCo's dry and viscous friction and the
+        gives the ball joint the drive friction (``mujoco.drive_friction``) and the
         controller its compensation; ``plant.jit`` is ignored.
     config
         MuJoCo physics.
@@ -321,54 +322,12 @@ class MujocoRobot:
         self.controller = BalancingController(params, balancing, friction=plant.friction)
         self.physics = MujocoPlant(params, config, joint_friction=plant.friction)
         x0 = np.array(plant.initial_state if initial_state is None else initial_state, dtype=float)
-        if x0.shape != (8,) or not np.all(np.isfinite(x0)):
-            raise ValueError(f"initial_state must be a finite (8,) full state, got {x0.tolist()}")
-        self.physics.set_state(x0, math.radians(config.start_heading_deg))
+        self._start(x0)
+        self.physics.set_state(self._x, math.radians(config.start_heading_deg))
         self._x = self.physics.full_state()
         self._yaw0 = self.physics.yaw()
-        self._steps = 0
-        self._mode = DriverMode.BALANCE
-        self._hold: FloatArray = self._x[:2].copy()
-        self._lean = np.zeros(2)
-        self._lean_limit = math.radians(plant.lean_limit_deg)
-        self._tilt_limit = params.balancing_lean_limit_rad
-        self._rng = np.random.default_rng(plant.seed)
-        std = plant.noise.std
-        self._std: FloatArray | None = std if np.any(std > 0) else None
-        self._fallen = False
         self._slip: list[tuple[float, float, float, float, float]] = []
         self._record_slip()
-
-    # ---------------------------------------------------------------- state
-    @property
-    def time_s(self) -> float:
-        """Simulated time (s)."""
-        return self._steps * self.step_s
-
-    @property
-    def true_state(self) -> FullState:
-        """(8,) the true full state (a copy)."""
-        return self._x.copy()
-
-    @property
-    def mode(self) -> DriverMode:
-        """The current mode."""
-        return self._mode
-
-    @property
-    def hold_position(self) -> FloatArray | None:
-        """(2,) the position held in BALANCE or STOP, None while navigating."""
-        return None if self._mode is DriverMode.NAVIGATE else self._hold.copy()
-
-    @property
-    def tilted(self) -> bool:
-        """The body lean is outside the balancing domain."""
-        return bool(np.any(np.abs(self._x[4:6]) > self._tilt_limit))
-
-    @property
-    def fallen(self) -> bool:
-        """The robot fell over; the simulation is frozen in STOP."""
-        return self._fallen
 
     @property
     def yaw(self) -> float:
@@ -382,46 +341,13 @@ class MujocoRobot:
         return SlipRecord(t=values[:, 0], slip_speed=values[:, 1], ground_speed=values[:, 2],
                           surface_speed=values[:, 3], friction_use=values[:, 4])
 
-    def measure(self) -> FullState:
-        """(8,) a measurement of the state: the true state plus fresh sensor noise."""
-        if self._std is None:
-            return self._x.copy()
-        return self._x + self._rng.normal(size=8) * self._std
-
-    # -------------------------------------------------------------- control
-    def set_lean_reference(self, lean: FloatArray) -> bool:
-        """Set the lean reference ``[roll, pitch]`` (rad), clipped to ``plant.lean_limit_deg``; whether it was clipped."""
-        lean = as_lean(lean)
-        norm = float(np.hypot(*lean))
-        clipped = norm > self._lean_limit
-        self._lean = lean * (self._lean_limit / norm) if clipped else lean
-        return clipped
-
-    def set_mode(self, mode: DriverMode) -> bool:
-        """Switch mode, with the rules of :meth:`ballbotnav.drivers.sim.SimulatedRobot.set_mode`."""
-        if mode is self._mode:
-            return True
-        if mode is DriverMode.NAVIGATE:
-            if self._mode is DriverMode.STOP or self.tilted or self._fallen:
-                return False
-            self._lean = np.zeros(2)
-        elif self._fallen:
-            return False
-        else:
-            self._hold = self._x[:2].copy()
-        self._mode = mode
-        return True
-
     def advance(self) -> None:
         """Run the inner loop over one step of :attr:`step_s`."""
         if self._fallen:
             self._steps += 1
             return
         m, dt = self._inner, self._dt
-        t0 = self.time_s + dt * np.arange(m)
-        force = np.zeros((m, 2))
-        for scripted in self.plant.forces:
-            force += scripted.mean_force(t0, dt)
+        force = self._forces(dt, m)
         noise = None if self._std is None else self._rng.normal(size=(m, 8)) * self._std
         navigating = self._mode is DriverMode.NAVIGATE
         lean = self._lean if navigating else np.zeros(2)
@@ -442,17 +368,9 @@ class MujocoRobot:
             x = physics.full_state()
             if not np.all(np.isfinite(x)) or np.any(np.abs(x[4:6]) > FALLEN_LEAN_RAD):
                 break
-        self._steps += 1
-        if not np.all(np.isfinite(x)) or np.any(np.abs(x[4:6]) > FALLEN_LEAN_RAD):
-            self._fallen = True
-            self._x = np.where(np.isfinite(x), x, self._x)
-            self._x[2:4] = 0.0
-            self._x[6:8] = 0.0
-            self._hold = self._x[:2].copy()
-            self._mode = DriverMode.STOP
-            return
-        self._x = x
-        self._record_slip()
+        self._settle(x)
+        if not self._fallen:
+            self._record_slip()
 
     def _record_slip(self) -> None:
         physics = self.physics

@@ -39,7 +39,7 @@ from ballbotnav.navigation.driver import Driver, DriverMode, RobotState, as_lean
 from ballbotnav.navigation.obstacle import Obstacle, box_distance
 from ballbotnav.types import FloatArray, FullState
 
-__all__ = ["PlantConfig", "RobotPlant", "ScriptedForce", "SimDriver", "SimDriverConfig", "SimulatedRobot"]
+__all__ = ["ModedRobot", "PlantConfig", "RobotPlant", "ScriptedForce", "SimDriver", "SimDriverConfig", "SimulatedRobot"]
 
 FALLEN_LEAN_RAD = math.radians(45.0)
 """Beyond this lean the body would be on the floor: the simulation freezes (the model has no floor)."""
@@ -143,45 +143,24 @@ class SimDriverConfig:
     )
 
 
-class SimulatedRobot:
-    """The 3D ballbot under its inner balancing loop, with modes, forces and noise.
+class ModedRobot:
+    """The robot side shared by the simulated robots: modes, lean clipping, sensor noise and falls.
 
-    Parameters
-    ----------
-    params
-        Physical parameters.
-    balancing
-        Balancing LQR weights.
-    plant
-        Initial state, friction, lean limit, noise and scripted forces.
-    step_s
-        Time advanced by :meth:`advance`, a multiple of the inner period.
-    initial_state
-        (8,) start state; overrides ``plant.initial_state``.
-
-    Notes
-    -----
-    The robot starts in BALANCE, holding its initial position.
+    A subclass integrates the physics in :meth:`advance` and calls
+    :meth:`_start` once with its first state and :meth:`_settle` after every
+    step with the new one. Modes (docs/method.md §3): the robot starts in
+    BALANCE holding its initial position; STOP -> NAVIGATE is refused, as is
+    NAVIGATE while the body is outside the balancing domain or after a fall;
+    beyond :data:`FALLEN_LEAN_RAD` (or a non-finite state) the robot has
+    fallen and freezes in STOP.
     """
 
-    def __init__(
-        self,
-        params: BallbotParams,
-        balancing: BalancingConfig,
-        plant: PlantConfig,
-        *,
-        step_s: float,
-        initial_state: FullState | None = None,
-    ) -> None:
-        self.params = params
-        self.plant = plant
-        model = Ballbot3D(params, friction=plant.friction)
-        controller = BalancingController(params, balancing, friction=plant.friction)
-        self._sim = ClosedLoopSimulator(
-            model, controller, dt=params.inner_period_s, outer_period_s=step_s, jit=plant.jit
-        )
-        self.step_s = self._sim.outer_period_s
-        x0 = np.array(plant.initial_state if initial_state is None else initial_state, dtype=float)
+    params: BallbotParams
+    plant: PlantConfig
+    step_s: float
+
+    def _start(self, x0: FullState) -> None:
+        x0 = np.array(x0, dtype=float)
         if x0.shape != (8,) or not np.all(np.isfinite(x0)):
             raise ValueError(f"initial_state must be a finite (8,) full state, got {x0.tolist()}")
         self._x = x0
@@ -189,12 +168,24 @@ class SimulatedRobot:
         self._mode = DriverMode.BALANCE
         self._hold: FloatArray = x0[:2].copy()
         self._lean = np.zeros(2)
-        self._lean_limit = math.radians(plant.lean_limit_deg)
-        self._tilt_limit = params.balancing_lean_limit_rad
-        self._rng = np.random.default_rng(plant.seed)
-        std = plant.noise.std
+        self._lean_limit = math.radians(self.plant.lean_limit_deg)
+        self._tilt_limit = self.params.balancing_lean_limit_rad
+        self._rng = np.random.default_rng(self.plant.seed)
+        std = self.plant.noise.std
         self._std: FloatArray | None = std if np.any(std > 0) else None
         self._fallen = False
+
+    def _settle(self, x: FullState) -> None:
+        """Count the step and take its end state ``x``; if it fell, freeze the last state at rest in STOP."""
+        self._steps += 1
+        if not np.all(np.isfinite(x)) or np.any(np.abs(x[4:6]) > FALLEN_LEAN_RAD):
+            self._fallen = True
+            self._x[2:4] = 0.0
+            self._x[6:8] = 0.0
+            self._hold = self._x[:2].copy()
+            self._mode = DriverMode.STOP
+            return
+        self._x = np.array(x, dtype=float)
 
     # ---------------------------------------------------------------- state
     @property
@@ -276,16 +267,62 @@ class SimulatedRobot:
         self._mode = mode
         return True
 
+    def _forces(self, dt: float, steps: int) -> FloatArray:
+        """(steps, 2) the scripted forces averaged over each inner step of the next :attr:`step_s`."""
+        t0 = self.time_s + dt * np.arange(steps)
+        force = np.zeros((steps, 2))
+        for scripted in self.plant.forces:
+            force += scripted.mean_force(t0, dt)
+        return force
+
+
+class SimulatedRobot(ModedRobot):
+    """The 3D ballbot under its inner balancing loop, with modes, forces and noise.
+
+    Parameters
+    ----------
+    params
+        Physical parameters.
+    balancing
+        Balancing LQR weights.
+    plant
+        Initial state, friction, lean limit, noise and scripted forces.
+    step_s
+        Time advanced by :meth:`advance`, a multiple of the inner period.
+    initial_state
+        (8,) start state; overrides ``plant.initial_state``.
+
+    Notes
+    -----
+    The robot starts in BALANCE, holding its initial position (:class:`ModedRobot`).
+    """
+
+    def __init__(
+        self,
+        params: BallbotParams,
+        balancing: BalancingConfig,
+        plant: PlantConfig,
+        *,
+        step_s: float,
+        initial_state: FullState | None = None,
+    ) -> None:
+        self.params = params
+        self.plant = plant
+        model = Ballbot3D(params, friction=plant.friction)
+        controller = BalancingController(params, balancing, friction=plant.friction)
+        self._sim = ClosedLoopSimulator(
+            model, controller, dt=params.inner_period_s, outer_period_s=step_s, jit=plant.jit
+        )
+        self.step_s = self._sim.outer_period_s
+        self._start(np.array(plant.initial_state if initial_state is None else initial_state, dtype=float))
+
     def advance(self) -> None:
         """Integrate one step of :attr:`step_s` at the inner rate."""
         if self._fallen:
             self._steps += 1
             return
         m, dt = self._sim.inner_steps, self._sim.dt
-        t0 = self.time_s + dt * np.arange(m)
-        force = np.zeros((m, 2))
-        for scripted in self.plant.forces:
-            force += scripted.mean_force(t0, dt)
+        force = self._forces(dt, m)
         noise = None if self._std is None else self._rng.normal(size=(1, m, 8)) * self._std
         if self._mode is DriverMode.NAVIGATE:
             states, _ = self._sim.step(self._x[None], self._lean[None], force=force, noise=noise)
@@ -293,16 +330,7 @@ class SimulatedRobot:
             states, _ = self._sim.step(
                 self._x[None], np.zeros((1, 2)), hold=self._hold[None], force=force, noise=noise
             )
-        x = states[0, -1]
-        self._steps += 1
-        if not np.all(np.isfinite(x)) or np.any(np.abs(x[4:6]) > FALLEN_LEAN_RAD):
-            self._fallen = True
-            self._x[2:4] = 0.0
-            self._x[6:8] = 0.0
-            self._hold = self._x[:2].copy()
-            self._mode = DriverMode.STOP
-            return
-        self._x = x
+        self._settle(states[0, -1])
 
 
 class RobotPlant(Protocol):
