@@ -13,6 +13,7 @@ from ballbotnav.artifacts import open_artifact
 pytest.importorskip("mujoco")
 
 EXIT_USER_ERROR = 2
+EXIT_GOAL_NOT_REACHED = 3
 GOAL_TOL_M = 0.1
 LEAN_LIMIT_DEG = 5.0
 SIM_TO_SIM_DEVIATION_TOL_M = 0.01
@@ -82,3 +83,16 @@ def test_sim2sim_compares_both_drivers(run_cli, tree: Path, tmp_path: Path) -> N
         assert 0.0 <= experiment["mujoco"]["max_slip_m_s"] < ROLLING_SLIP_TOL_M_S
         assert experiment["mujoco"]["travel_m"] > 0.5
         assert experiment["mujoco"]["outcome"] == "reached_goal"
+
+
+def test_on_ice_simulate_on_mujoco_reports_a_fall_and_exits_3(run_cli, tree: Path, tmp_path: Path) -> None:
+    """mu = 0.02 is far below the ~0.05 a run needs: the ball spins through, the robot falls, and says so."""
+    config = tmp_path / "ice.yaml"
+    config.write_text("mujoco:\n  friction: 0.02\n")
+    output = tmp_path / "run.h5"
+    result = run_cli("simulate", tree, "--driver", "mujoco", "--start", "3,2", "-c", config, "-o", output, "--json")
+    assert result.code == EXIT_GOAL_NOT_REACHED, result.stderr
+    summary = json.loads(result.stdout)
+    assert summary["outcome"] == "fell" and "fell" in summary["message"]
+    with open_artifact(output, "run") as artifact:
+        assert artifact.attr("/", "outcome") == "fell"
