@@ -46,6 +46,8 @@ SLIPPING_MIN_M_S = 0.5
 """On ice (mu = 0.02) the same lean makes the ball spin through: more than 0.5 m/s of slip."""
 FRICTION_USE_RTOL = 0.02
 """Contact force ratio against the measured acceleration over g (finite differences of the speed)."""
+STICK_SLIP_MIN_M = 0.04
+"""With stiction the robot rocks through more than 4 cm where it should rest (measured 8 cm peak to peak)."""
 YAW_HOLD_TOL_RAD = math.radians(1.0)
 YAW_KICK_RAD_S = 1.0
 
@@ -205,3 +207,14 @@ def test_the_friction_used_is_the_push_that_accelerates_the_robot() -> None:
     expected = np.abs(push) / (PARAMS.total_mass_kg * PARAMS.gravity_m_s2)
     use = driver.robot.slip.friction_use[1:]  # sample k is the state after tick k
     np.testing.assert_allclose(use[50:-2], expected[50:-2], rtol=FRICTION_USE_RTOL)
+
+
+def test_sticking_drive_friction_makes_the_balancing_loop_limit_cycle() -> None:
+    """MuJoCo's dry friction sticks at zero speed, which the loop's tanh feed-forward cannot cancel."""
+    x0 = np.zeros(8)
+    x0[5] = START_LEAN_RAD
+    smooth = ticks(mujoco_driver(initial_state=x0), 1000)[500:]
+    sticking = ticks(mujoco_driver(mujoco=MujocoConfig(drive_friction="stiction"), initial_state=x0), 1000)[500:]
+    assert np.ptp(smooth[:, 0]) < HOLD_TOL_M  # the model's law: it comes to rest
+    assert np.ptp(sticking[:, 0]) > STICK_SLIP_MIN_M  # stick-slip: it keeps rocking
+    assert np.degrees(np.ptp(sticking[:, 5])) > 1.0
