@@ -475,6 +475,7 @@ serial:
   tick_period_s: 0.01
   heartbeat_period_s: 0.02
   connect_timeout_s: 2.0
+  obstacle_timeout_s: 0.5
 mujoco:
   timestep_s: 0.001
   friction: 1.0
@@ -531,6 +532,8 @@ emulator:
   report_period_s: 0.005
   max_lag_s: 0.05
   history_limit: 20000
+  obstacle_report_period_s: 0.05
+  detection_range_m: null
   plant:
     initial_state: [0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0]
     friction: true

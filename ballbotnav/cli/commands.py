@@ -26,6 +26,7 @@ COMMANDS: tuple[tuple[str, str, str], ...] = (
     ("campaign", "campaign", "campaign"),
     ("sim2sim", "sim2sim", "sim2sim"),
     ("plot", "plot", "plot"),
+    ("export", "export", "export"),
     ("demo", "demo", "demo"),
     ("robot-emulator", "emulator", "robot_emulator"),
     ("inspect", "inspection", "inspect"),

@@ -68,11 +68,6 @@ def edit(path: Path, dataset: str, change: Callable[[np.ndarray], np.ndarray]) -
         handle.create_dataset(dataset, data=values).attrs["units"] = "1"
 
 
-def first_policy(path: Path) -> str:
-    with h5py.File(path, "r") as handle:
-        return sorted(handle["policies"])[0]
-
-
 def fewer_nodes(path: Path) -> None:
     """Drop the graph's last node (and every edge that touches it)."""
     with h5py.File(path, "r+") as handle:
@@ -158,6 +153,20 @@ def _fifo(w: Path) -> tuple[list[object], str]:
     return _plan(w, "-o", w / "pipe"), "not a regular file"
 
 
+def _export(w: Path, *extra: object) -> list[object]:
+    return ["export", w / "tree_corpus.h5", *extra]
+
+
+def _export_through_link(w: Path) -> tuple[list[object], str]:
+    (w / "tree.mcap").symlink_to(w / "tree_corpus.h5")
+    return _export(w, "-o", w / "tree.mcap"), "is also an input"
+
+
+def _export_through_hard_link(w: Path) -> tuple[list[object], str]:
+    os.link(w / "tree_corpus.h5", w / "tree.mcap")
+    return _export(w, "-o", w / "tree.mcap"), "is also an input"
+
+
 def _map_copy(w: Path) -> tuple[list[object], str]:
     shutil.copy(LAB, w / "lab.yaml")
     shutil.copy(LAB.with_suffix(".pgm"), w / "lab.pgm")
@@ -178,8 +187,7 @@ def _graph_damage(dataset: str, value: float) -> Case:
 
 
 def _flipped_outer_p(w: Path) -> tuple[list[object], str]:
-    name = first_policy(w / "verified.h5")
-    edit(w / "verified.h5", f"policies/{name}/outer_P", lambda v: -v)
+    edit(w / "verified.h5", "policies/outer_P", lambda v: -v)
     return _instantiate(w, LAB), "outer_P"
 
 
@@ -227,6 +235,15 @@ CASES: dict[str, Case] = {
     "plot onto its input": lambda w: (["plot", w / "graph.h5", "-o", w / "graph.h5"], "is also an input"),
     "plan onto its config": lambda w: (
         _plan(w, "-c", write(w, "c.yaml", "plan: {}\n"), "-o", w / "c.yaml"), "is also an input"),
+    "export onto its input": lambda w: (_export(w, "-o", w / "tree_corpus.h5"), "is also an input"),
+    "export onto its input as csv": lambda w: (_export(w, "--format", "csv", "-o", w / "tree_corpus.h5"),
+                                               "is also an input"),
+    "export through a link to its input": _export_through_link,
+    "export through a hard link to its input": _export_through_hard_link,
+    "export onto the upstream graph": lambda w: (_export(w, "-o", w / "graph.h5"), "must end in .mcap"),
+    "export to /dev/null": lambda w: (_export(w, "-o", "/dev/null"), "not a regular file"),
+    "export of a verified palette": lambda w: (["export", w / "verified.h5", "-o", w / "v.mcap"], "expected"),
+    "export of a missing run log": lambda w: (["export", w / "run.h5", "-o", w / "run.mcap"], "no such file"),
     "hard link to the input": _hard_link,
     "symbolic link to the input": _symlink,
     "output /dev/null": _dev_null,
@@ -353,7 +370,7 @@ CHECK_CASES: dict[str, tuple[str, Callable[[Path], None], str]] = {
     "negative node duration": ("graph.h5", lambda p: edit(p, "node_duration_s", lambda v: -v), "node_duration_s"),
     "NaN node length": ("graph.h5", lambda p: edit(p, "node_length_m", lambda v: v * np.nan), "node_length_m"),
     "sign-flipped outer_P": (
-        "policies.h5", lambda p: edit(p, f"policies/{first_policy(p)}/outer_P", lambda v: -v), "outer_P"),
+        "policies.h5", lambda p: edit(p, "policies/outer_P", lambda v: -v), "outer_P"),
     "library index out of range": ("library.h5", lambda p: edit(p, "policy", lambda v: v + 10_000), "policy"),
     "flipped bit in checksummed data": (
         "graph.h5", lambda p: _flip_checksummed_chunk(p, "node_length_m"), "node_length_m"),
