@@ -218,3 +218,17 @@ def test_sticking_drive_friction_makes_the_balancing_loop_limit_cycle() -> None:
     assert np.ptp(smooth[:, 0]) < HOLD_TOL_M  # the model's law: it comes to rest
     assert np.ptp(sticking[:, 0]) > STICK_SLIP_MIN_M  # stick-slip: it keeps rocking
     assert np.degrees(np.ptp(sticking[:, 5])) > 1.0
+
+
+def test_obstacles_are_perceived_as_by_the_sim_driver() -> None:
+    from ballbotnav.navigation.obstacle import Obstacle
+
+    obstacle = Obstacle.parse("0.05:1,0:0.2:0.5,0")  # appears at 0.05 s at (1, 0), moving at 0.5 m/s along x
+    lagrangian = SimDriver(PARAMS, obstacles=(obstacle,))
+    driver = MujocoDriver(PARAMS, obstacles=(obstacle,))
+    assert driver.read_state().obstacles == ()
+    for robot in (lagrangian, driver):
+        ticks(robot, 20)
+    seen, expected = driver.read_state().obstacles, lagrangian.read_state().obstacles
+    assert len(seen) == 1 and seen[0].center == pytest.approx(expected[0].center)
+    assert seen[0].center[0] == pytest.approx(1.0 + 0.5 * (0.2 - 0.05))
