@@ -73,6 +73,7 @@ def run(repeat: int = 1, pushes: int = PUSHES) -> dict[str, Any]:
             "rms_deviation_mm": 1e3 * experiment.rms_deviation_m, "max_deviation_mm": 1e3 * experiment.max_deviation_m,
             "max_slip_mm_s": 1e3 * (mj.max_slip_m_s or 0.0), "slip_mm": 1e3 * (mj.slip_distance_m or 0.0),
             "travel_m": mj.travel_m, "max_friction_use": mj.max_friction_use,
+            "max_yaw_deg": mj.max_yaw_deg,
         })
     campaigns = []
     for name, campaign in report.campaigns.items():

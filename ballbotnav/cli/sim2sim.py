@@ -84,11 +84,11 @@ def _text(result: Sim2SimReport) -> str:
             f"{1e3 * experiment.rms_deviation_m:.1f}", f"{1e3 * experiment.max_deviation_m:.1f}",
             _opt(None if mj.max_slip_m_s is None else 1e3 * mj.max_slip_m_s, ".1f"),
             _opt(None if mj.slip_distance_m is None else 1e3 * mj.slip_distance_m, ".1f"),
-            _opt(mj.travel_m, ".2f"), _opt(mj.max_friction_use, ".3f"),
+            _opt(mj.travel_m, ".2f"), _opt(mj.max_friction_use, ".3f"), _opt(mj.max_yaw_deg, ".3f"),
         ])
     headers = ["experiment", "sim", "mujoco", "arrival sim [s]", "arrival mujoco [s]", "peak lean sim [°]",
                "peak lean mujoco [°]", "dev RMS [mm]", "dev max [mm]", "slip max [mm/s]", "slip [mm]",
-               "travel [m]", "mu used"]
+               "travel [m]", "mu used", "yaw max [°]"]
     cfg = result.mujoco
     text = (
         f"MuJoCo: mu {cfg['friction']:g}, condim {cfg['condim']}, time step {cfg['timestep_s']:g} s, "

@@ -224,7 +224,7 @@ class MujocoPlant:
 
 @dataclasses.dataclass(frozen=True)
 class SlipRecord:
-    """Slip of the ball on the floor, sampled once per outer step.
+    """Slip of the ball on the floor (and the body's yaw), sampled once per outer step.
 
     Attributes
     ----------
@@ -240,6 +240,9 @@ class SlipRecord:
         Tangential over normal force of the floor contact: the friction
         coefficient the motion needs at that instant (it slips where this
         reaches ``mujoco.friction``).
+    yaw : ndarray (T,)
+        Body heading relative to the start (rad), which the Lagrangian model
+        does not have and the yaw drive holds.
     """
 
     t: FloatArray
@@ -247,6 +250,12 @@ class SlipRecord:
     ground_speed: FloatArray
     surface_speed: FloatArray
     friction_use: FloatArray
+    yaw: FloatArray
+
+    @property
+    def max_yaw_rad(self) -> float:
+        """Largest ``|yaw|`` (rad), 0 without samples."""
+        return float(np.abs(self.yaw).max()) if self.yaw.size else 0.0
 
     @property
     def max_friction_use(self) -> float:
@@ -326,7 +335,7 @@ class MujocoRobot(ModedRobot):
         self.physics.set_state(self._x, math.radians(config.start_heading_deg))
         self._x = self.physics.full_state()
         self._yaw0 = self.physics.yaw()
-        self._slip: list[tuple[float, float, float, float, float]] = []
+        self._slip: list[tuple[float, float, float, float, float, float]] = []
         self._record_slip()
 
     @property
@@ -337,9 +346,9 @@ class MujocoRobot(ModedRobot):
     @property
     def slip(self) -> SlipRecord:
         """The slip of the ball on the floor so far, one sample per step."""
-        values = np.array(self._slip, dtype=float).reshape(-1, 5)
+        values = np.array(self._slip, dtype=float).reshape(-1, 6)
         return SlipRecord(t=values[:, 0], slip_speed=values[:, 1], ground_speed=values[:, 2],
-                          surface_speed=values[:, 3], friction_use=values[:, 4])
+                          surface_speed=values[:, 3], friction_use=values[:, 4], yaw=values[:, 5])
 
     def advance(self) -> None:
         """Run the inner loop over one step of :attr:`step_s`."""
@@ -376,9 +385,9 @@ class MujocoRobot(ModedRobot):
         physics = self.physics
         slip = physics.slip_velocity()
         ground = float(np.hypot(*physics.data.qvel[0:2]))
-        self._slip.append(
-            (self.time_s, float(np.hypot(*slip)), ground, physics.surface_speed(), physics.friction_use())
-        )
+        self._slip.append((
+            self.time_s, float(np.hypot(*slip)), ground, physics.surface_speed(), physics.friction_use(), self.yaw,
+        ))
 
 
 class MujocoDriver(SimDriver):

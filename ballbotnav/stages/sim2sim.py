@@ -66,6 +66,8 @@ class DriverRun:
         MuJoCo only: the largest tangential over normal force of the floor
         contact, the least friction coefficient under which the run would
         have rolled throughout.
+    max_yaw_deg : float | None
+        MuJoCo only: the largest body yaw from the start heading (deg).
     """
 
     outcome: str
@@ -80,6 +82,7 @@ class DriverRun:
     max_ground_speed_m_s: float | None = None
     max_surface_speed_m_s: float | None = None
     max_friction_use: float | None = None
+    max_yaw_deg: float | None = None
 
     @property
     def reached_goal(self) -> bool:
@@ -162,6 +165,7 @@ def _driver_run(config: Config, result: RunResult, driver: execute.SimulatorName
             "travel_m": record.travel_m, "max_ground_speed_m_s": float(record.ground_speed.max(initial=0.0)),
             "max_surface_speed_m_s": float(record.surface_speed.max(initial=0.0)),
             "max_friction_use": record.max_friction_use,
+            "max_yaw_deg": float(np.degrees(record.max_yaw_rad)),
         }
     return DriverRun(
         outcome=result.outcome, arrival_s=result.arrival_s if result.goals_reached else None,
