@@ -16,7 +16,7 @@ Suite = Callable[..., dict[str, Any]]
 def suites() -> dict[str, Suite]:
     """Every benchmark suite by name, in pipeline order (imported lazily)."""
     from ballbotnav.bench import (
-        arrival, library, limit, model, obstacles, planning, primitives, reach, scale, startup, verify,
+        arrival, library, limit, model, obstacles, planning, primitives, reach, scale, sim2sim, startup, verify,
     )
 
     return {
@@ -31,4 +31,5 @@ def suites() -> dict[str, Suite]:
         "limit": limit.run,
         "arrival": arrival.run,
         "scale": scale.run,
+        "sim2sim": sim2sim.run,
     }

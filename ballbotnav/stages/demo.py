@@ -278,7 +278,7 @@ def _logged_run(path: Path, config: Config, upstream: Path, work: Callable[[Call
     log = RunLogWriter(path, driver="sim", config_yaml=sections_yaml(config, *execute.SECTIONS), inputs=[record])
 
     def tick(record: TickRecord) -> None:
-        log.tick(record.time_s, record.state, record.lean_reference, record.policy)
+        log.tick(record.time_s, record.state, record.lean_reference, record.policy, record.obstacles)
         for event in record.events:
             log.event(event.time_s, event.kind, event.node, event.reason)
 
@@ -308,6 +308,7 @@ def _figures(steps: _Steps, config: Config, out: Path, primitives_path: Path, ve
         first = point_point[0]
         figures = {
             "primitives.png": plotting.plot_primitives(primitives),
+            "primitive_families.png": plotting.plot_primitive_families(primitives),
             "policy_domains.png": plotting.plot_policy_domains(policies[_showcase(policies.names)]),
             "library.png": plotting.plot_library(library, occupancy),
             "graph.png": plotting.plot_graph(graph, library, occupancy),

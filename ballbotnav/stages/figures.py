@@ -11,10 +11,10 @@ from ballbotnav.artifacts.policies_io import read_policy_set
 from ballbotnav.artifacts.primitives_io import read_primitives
 from ballbotnav.artifacts.run_io import read_run
 from ballbotnav.artifacts.tree_io import read_tree, upstream_path
-from ballbotnav.errors import ConfigError, CorruptArtifactError
+from ballbotnav.errors import ArtifactError, ConfigError, CorruptArtifactError
 
 KINDS: dict[str, tuple[str, ...]] = {
-    "primitives": ("primitives",),
+    "primitives": ("primitives", "families"),
     "policies": ("domains",),
     "verified": ("domains",),
     "library": ("library",),
@@ -54,7 +54,7 @@ def figure_of(path: Path, output: Path, kind: str | None = None, policy: str | N
             )
         if chosen == "animation":
             run = read_run(artifact)
-            library, occupancy = _run_context(artifact)
+            library, occupancy = run_context(artifact)
             return plotting.save_animation(plotting.animate_run(run, library, occupancy), output)
         figure = _figure(plotting, artifact, chosen, policy)
     return plotting.save_figure(figure, output)
@@ -63,6 +63,8 @@ def figure_of(path: Path, output: Path, kind: str | None = None, policy: str | N
 def _figure(plotting: Any, artifact: Any, kind: str, policy: str | None) -> Any:
     if kind == "primitives":
         return plotting.plot_primitives(read_primitives(artifact))
+    if kind == "families":
+        return plotting.plot_primitive_families(read_primitives(artifact))
     if kind == "domains":
         policies = read_policy_set(artifact)
         name = policy or next((n for n in ("turn_left_fast", "move_knight_x") if n in policies), policies.names[-1])
@@ -89,11 +91,21 @@ def _figure(plotting: Any, artifact: Any, kind: str, policy: str | None) -> Any:
     run = read_run(artifact)
     if kind == "angles":
         return plotting.plot_body_angles(run)
-    library, occupancy = _run_context(artifact)
-    return plotting.plot_run(run, library, occupancy)
+    library, occupancy = run_context(artifact)
+    tree = _run_tree(artifact) if library is not None else None
+    return plotting.plot_run(run, library, occupancy, tree=tree)
 
 
-def _run_context(artifact: Any) -> tuple[Any, Any]:
+def _run_tree(artifact: Any) -> Any:
+    """The tree a point-point run followed (for the route it planned before an obstacle), None if gone."""
+    try:
+        with open_artifact(upstream_path(artifact, "tree"), "tree") as tree:
+            return read_tree(tree)
+    except ArtifactError:
+        return None
+
+
+def run_context(artifact: Any) -> tuple[Any, Any]:
     """The library and map a run was made on, found up its provenance chain (None if gone)."""
     try:
         location = upstream_path(artifact, "tree")
