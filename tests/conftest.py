@@ -83,8 +83,8 @@ class DesignedPalette:
 DEFAULT_PALETTE_GROUP = "default-palette"
 """xdist group of every test that needs a full palette: one worker designs each, not every worker."""
 
-FULL_PALETTE_FIXTURES = ("default_palette_design", "free_policies")
-"""Session fixtures that design the 46-primitive palette (the default one; tests/navigation's free-end one)."""
+FULL_PALETTE_FIXTURES = ("default_palette_design", "free_policies", "fast_primitives")
+"""Session fixtures that design a full palette (the default one; tests/navigation's free-end one; the fast one)."""
 
 
 def pytest_collection_modifyitems(items: list[pytest.Item]) -> None:
@@ -120,3 +120,23 @@ settings.register_profile(
     "ballbotnav", deadline=None, suppress_health_check=[HealthCheck.too_slow], print_blob=True
 )
 settings.load_profile("ballbotnav")
+
+
+@pytest.fixture(scope="session")
+def fast_config():
+    """The configuration of ``configs/fast.yaml`` (issue #17's fast palette over the defaults)."""
+    from ballbotnav.stages.settings import fast_config as make_fast_config
+
+    return make_fast_config()
+
+
+@pytest.fixture(scope="session")
+def fast_primitives(fast_config) -> PrimitiveSet:
+    """The fast palette designed once per session by :data:`PALETTE_WORKERS` workers."""
+    return design_palette(fast_config.primitives, fast_config.model, workers=PALETTE_WORKERS)
+
+
+@pytest.fixture(scope="session")
+def fast_policies(fast_config, fast_primitives: PrimitiveSet) -> PolicySet:
+    """The fast palette's policies at the synthesized scale (its model, default policies and balancing)."""
+    return synthesize_policies(fast_primitives, fast_config.policies, fast_config.model, fast_config.balancing)

@@ -34,10 +34,12 @@ few per cent long round a sharp corner (about 3 % round the end of a thin
 wall, tested). The minimum time of a straight move of that length bounds the
 time of any route of that length from below (a turn only adds time).
 
-Palette: the default palette designed and synthesized once, rescaled to
-:data:`SCALE_M` with the default verification's switch region (as
-``bench --suite reach``'s ``single_scale``: the full default verification
-passes with it), tiled on one grid (d = 0.5 m).
+Palette: the default palette (or, with ``palette``, the fast one of
+``configs/fast.yaml`` or any config file's, :func:`~ballbotnav.bench.palettes.palette_config`)
+designed and synthesized once, rescaled to :data:`SCALE_M` with the default
+verification's switch region (as ``bench --suite reach``'s ``single_scale``:
+the full default verification passes with it, and so does the fast
+palette's, see CHANGELOG), tiled on one grid (d = 0.5 m).
 
 Reported per run: arrival, minimum time, ratio, the issue's own arrival
 measure (first tick within 2 cm of the goal at < 2 cm/s, during the run or
@@ -50,7 +52,7 @@ the goal within the lean and handover limits, each with pass or fail.
 
 Run::
 
-    ballbotnav bench --suite arrival [--json]
+    ballbotnav bench --suite arrival [--palette default --palette fast] [--json]
 """
 
 from __future__ import annotations
@@ -65,7 +67,7 @@ import numpy as np
 import scipy.sparse
 from scipy.sparse.csgraph import dijkstra
 
-from ballbotnav.bench.palettes import single_scale, synthesized_palette
+from ballbotnav.bench.palettes import palette_config, single_scale, synthesized_config_palette, synthesized_palette
 from ballbotnav.drivers.sim import SimDriver
 from ballbotnav.model.params import BallbotParams
 from ballbotnav.navigation.execution import RunResult, execute
@@ -437,15 +439,35 @@ def lab_runs(policies: PolicySet, limits: _Limits) -> list[dict[str, Any]]:
     ]
 
 
-def run(repeat: int = 1, pairs: int = RANDOM_PAIRS) -> dict[str, Any]:
-    """Every run's figures and the summary (``repeat`` is accepted for the bench interface)."""
+def palette_policies(palette: str) -> tuple[BallbotParams, PolicySet]:
+    """The model and the policies of ``palette`` (a :func:`~ballbotnav.bench.palettes.palette_config` name) at :data:`SCALE_M`."""
+    if palette == "default":
+        params = BallbotParams()
+        return params, default_policies(params)
+    config = palette_config(palette)
+    return config.model, single_scale(synthesized_config_palette(config), SCALE_M)
+
+
+def run(repeat: int = 1, pairs: int = RANDOM_PAIRS, palette: str = "default") -> dict[str, Any]:
+    """Every run's figures and the summary (``repeat`` is accepted for the bench interface).
+
+    Parameters
+    ----------
+    repeat
+        Ignored: the figures are not timings.
+    pairs
+        Random room pairs.
+    palette
+        ``"default"``, ``"fast"`` or a config file (:func:`~ballbotnav.bench.palettes.palette_config`).
+    """
     del repeat  # figures, not timings
-    params = BallbotParams()
-    policies = default_policies(params)
+    params, policies = palette_policies(palette)
     limits = _Limits(params, MinimumTimeSolver(params))
     room = room_runs(policies, limits, pairs)
     lab = lab_runs(policies, limits)
     figures: dict[str, Any] = {
+        "palette": palette,
+        "policies": len(policies.policies),
         "scale_m": SCALE_M,
         "lean_limit_deg": math.degrees(params.primitive_lean_limit_rad),
         "lean_rate_limit_deg_s": math.degrees(MinimumTimeProblem(1.0, params.primitive_lean_limit_rad)

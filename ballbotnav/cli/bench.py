@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import inspect
 import json as json_module
 import os
 import platform
@@ -23,6 +24,14 @@ def bench(
         int, typer.Option("--repeat", "-r", min=1, max=MAX_REPEAT, help="Runs per measurement (median).")
     ] = 3,
     json: Annotated[bool, typer.Option("--json", help="Print machine-readable JSON.")] = False,
+    palette: Annotated[
+        list[str] | None,
+        typer.Option(
+            "--palette",
+            help="Palette of the suites that take one (arrival): 'default', 'fast' (configs/fast.yaml) or a "
+            "config file; repeatable, one report per palette.",
+        ),
+    ] = None,
 ) -> None:
     """Measure each stage's speed against its target (medians of REPEAT runs)."""
     from ballbotnav.bench import suites
@@ -32,11 +41,20 @@ def bench(
     unknown = [name for name in chosen if name not in available]
     if unknown:
         raise ConfigError(f"--suite: unknown suite '{unknown[0]}' (known: {', '.join(available)})")
+    palettes = list(palette) if palette else []
     results = {}
     for name in chosen:
-        if not json:
-            typer.echo(f"running {name} ...", err=True)
-        results[name] = available[name](repeat=repeat)
+        runner = available[name]
+        if not palettes or "palette" not in inspect.signature(runner).parameters:
+            if not json:
+                typer.echo(f"running {name} ...", err=True)
+            results[name] = runner(repeat=repeat)
+            continue
+        for chosen_palette in palettes:
+            key = name if len(palettes) == 1 else f"{name}[{chosen_palette}]"
+            if not json:
+                typer.echo(f"running {key} ...", err=True)
+            results[key] = runner(repeat=repeat, palette=chosen_palette)
     report = {
         "machine": {"python": platform.python_version(), "processor": platform.machine(), "cpus": _cpus()},
         "repeat": repeat,

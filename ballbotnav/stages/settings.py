@@ -11,7 +11,7 @@ from __future__ import annotations
 import dataclasses
 from pathlib import Path
 
-from ballbotnav.config import describe_fields, dump_yaml, parse_section, read_yaml, setting, setting_info
+from ballbotnav.config import describe_fields, dump_yaml, parse_section, read_yaml, setting, setting_info, to_plain
 from ballbotnav.control.balancing import BalancingConfig
 from ballbotnav.drivers.emulator import EmulatorConfig
 from ballbotnav.drivers.serial_driver import SerialDriverConfig
@@ -90,6 +90,40 @@ def default_yaml() -> str:
     return DEFAULT_YAML_HEADER + dump_yaml(Config())
 
 
+FAST_YAML_HEADER = """\
+# The fast palette (issue #17): cruises at 1.0 and 1.5 m/s, near-minimum-time moves
+# (ballbotnav.primitives.fast_palette). Opt-in: pass it with `-c configs/fast.yaml` to
+# design-primitives and every later stage (or `bench --suite arrival --palette fast`).
+# Every other key takes its value from configs/default.yaml. The lab demo's surveillance
+# goals move at 0.5 m/s, a speed this palette has no trim for: run `demo` on the default palette.
+# Regenerate with: python -m ballbotnav.stages.settings --fast > configs/fast.yaml
+"""
+
+
+def fast_config() -> Config:
+    """The configuration of ``configs/fast.yaml``: the defaults with the fast palette.
+
+    The trim speed limit is raised to the palette's fastest cruise; nothing
+    else differs from the defaults.
+    """
+    from ballbotnav.primitives.fast_palette import RAPID_SPEED_M_S, fast_palette_config
+
+    defaults = Config()
+    return dataclasses.replace(
+        defaults,
+        model=dataclasses.replace(defaults.model, trim_speed_limit_m_s=RAPID_SPEED_M_S),
+        primitives=fast_palette_config(),
+    )
+
+
+def fast_yaml() -> str:
+    """The text of ``configs/fast.yaml``: the ``model`` limit and the ``primitives`` section of :func:`fast_config`."""
+    config = fast_config()
+    return FAST_YAML_HEADER + dump_yaml(
+        {"model": {"trim_speed_limit_m_s": config.model.trim_speed_limit_m_s}, "primitives": to_plain(config.primitives)}
+    )
+
+
 def configuration_markdown() -> str:
     """The text of ``docs/configuration.md``: every key with type, unit, default and meaning."""
     lines = [
@@ -130,4 +164,9 @@ def _short_default(value: object) -> str:
 if __name__ == "__main__":
     import sys
 
-    print(configuration_markdown() if "--markdown" in sys.argv[1:] else default_yaml(), end="")
+    if "--markdown" in sys.argv[1:]:
+        print(configuration_markdown(), end="")
+    elif "--fast" in sys.argv[1:]:
+        print(fast_yaml(), end="")
+    else:
+        print(default_yaml(), end="")

@@ -1,0 +1,137 @@
+"""The fast palette (issue #17): cruises at 1.0 and 1.5 m/s, near-minimum-time moves.
+
+The default palette (:func:`~ballbotnav.primitives.palette.default_primitive_specs`)
+cruises at 0.25 and 0.5 m/s and its fastest rest-to-rest moves take 1.3-2.4
+times the minimum time of the same distance (``ballbotnav limit``). This
+palette is opt-in (``configs/fast.yaml``, :func:`fast_palette_config`): the
+same grid (d = 0.5 m), the same planner and end conditions, so every junction
+is as graceful as the default palette's, but
+
+* trims along +x and the diagonal at :data:`FAST_SPEED_M_S` and
+  :data:`RAPID_SPEED_M_S` (a constant-velocity trim needs no lean at all;
+  what limits the speed is the distance its start and stop take);
+* starts and stops whose distance is the whole number of grid steps the lean
+  bound needs: 1 m (x) and 1.41 m (diagonal) to 1.0 m/s, 2 m and 2.12 m to
+  1.5 m/s, in about the minimum time plus the lean's build-up;
+* speed changes between the two speeds and 45° bends at 1.0 m/s, so a route
+  along an axis and a diagonal keeps its speed;
+* rest-to-rest moves for every first-quadrant displacement up to (3, 3) grid
+  steps (and 2 m along x), each within about 1.1-1.2 times its minimum time,
+  so a short route is a single move;
+* the default palette's four bridging moves.
+
+Every duration was chosen a few per cent above the shortest that the shape
+planner solves within :data:`FAST_LEAN_BOUND_DEG` (below the model's 5°
+limit, so that the tracking law's corrections keep the closed-loop lean
+within 5°). The displacements are given in grid steps and the durations in
+seconds, so the palette is tied to d = :data:`FAST_DISTANCE_PARAMETER_M`.
+"""
+
+from __future__ import annotations
+
+import math
+
+from ballbotnav.primitives.palette import PaletteConfig, PrimitiveSpec
+
+FAST_SPEED_M_S = 1.0
+"""Cruise speed of the 'fast' trims (m/s)."""
+
+RAPID_SPEED_M_S = 1.5
+"""Cruise speed of the 'rapid' trims (m/s): the palette's fastest; ``configs/fast.yaml`` raises
+``model.trim_speed_limit_m_s`` to it."""
+
+FAST_LEAN_BOUND_DEG = 4.3
+"""Largest planned lean of the fast palette (deg): 0.7° below the model's limit, room for the feedback."""
+
+FAST_DISTANCE_PARAMETER_M = 0.5
+"""Grid spacing d the fast palette's steps and durations are made for (m)."""
+
+_R2 = math.sqrt(0.5)
+
+
+def _x(v: float) -> tuple[float, float]:
+    return (v, 0.0)
+
+
+def _y(v: float) -> tuple[float, float]:
+    return (0.0, v)
+
+
+def _diag(v: float) -> tuple[float, float]:
+    return (v * _R2, v * _R2)
+
+
+def fast_primitive_specs() -> tuple[PrimitiveSpec, ...]:
+    """The fast palette's primitives (first quadrant, d = 0.5 m); see the module docstring.
+
+    Returns
+    -------
+    tuple[PrimitiveSpec, ...]
+        5 trims (rest; cruises along +x and the diagonal at 1.0 and 1.5 m/s)
+        and the maneuvers joining them.
+    """
+    fast, rapid = FAST_SPEED_M_S, RAPID_SPEED_M_S
+    zero = (0.0, 0.0)
+    m = "maneuver"
+    return (
+        # trims
+        PrimitiveSpec("rest", "trim", (0, 0), zero, zero),
+        PrimitiveSpec("cruise_x_fast", "trim", (1, 0), _x(fast), _x(fast)),
+        PrimitiveSpec("cruise_x_rapid", "trim", (1, 0), _x(rapid), _x(rapid)),
+        PrimitiveSpec("cruise_diag_fast", "trim", (1, 1), _diag(fast), _diag(fast)),
+        PrimitiveSpec("cruise_diag_rapid", "trim", (1, 1), _diag(rapid), _diag(rapid)),
+        # rest-to-rest moves: every displacement up to (3, 3) steps, and 2 m along x
+        PrimitiveSpec("move_x1", m, (1, 0), zero, zero, 2.4),
+        PrimitiveSpec("move_x2", m, (2, 0), zero, zero, 3.1),
+        PrimitiveSpec("move_x3", m, (3, 0), zero, zero, 3.6),
+        PrimitiveSpec("move_x4", m, (4, 0), zero, zero, 4.1),
+        PrimitiveSpec("move_diag1", m, (1, 1), zero, zero, 2.8),
+        PrimitiveSpec("move_diag2", m, (2, 2), zero, zero, 3.6),
+        PrimitiveSpec("move_diag3", m, (3, 3), zero, zero, 4.3),
+        PrimitiveSpec("move_knight_x", m, (2, 1), zero, zero, 3.3),
+        PrimitiveSpec("move_knight_y", m, (1, 2), zero, zero, 3.3),
+        PrimitiveSpec("move_long_knight_x", m, (3, 1), zero, zero, 3.8),
+        PrimitiveSpec("move_long_knight_y", m, (1, 3), zero, zero, 3.8),
+        PrimitiveSpec("move_x3_y2", m, (3, 2), zero, zero, 3.9),
+        PrimitiveSpec("move_x2_y3", m, (2, 3), zero, zero, 3.9),
+        PrimitiveSpec("move_x4_y1", m, (4, 1), zero, zero, 4.3),
+        PrimitiveSpec("move_x1_y4", m, (1, 4), zero, zero, 4.3),
+        PrimitiveSpec("move_x4_y2", m, (4, 2), zero, zero, 4.4),
+        PrimitiveSpec("move_x2_y4", m, (2, 4), zero, zero, 4.4),
+        PrimitiveSpec("move_x4_y3", m, (4, 3), zero, zero, 4.6),
+        PrimitiveSpec("move_x3_y4", m, (3, 4), zero, zero, 4.6),
+        PrimitiveSpec("move_diag4", m, (4, 4), zero, zero, 4.9),
+        # bridging moves onto the refinement grids' sub-lattices (d/2, d/4), as in the default palette
+        PrimitiveSpec("bridge_x_half", m, (1, 0), zero, zero, 2.0, divisor=2),
+        PrimitiveSpec("bridge_x_quarter", m, (1, 0), zero, zero, 1.5, divisor=4),
+        PrimitiveSpec("bridge_diag_half", m, (1, 1), zero, zero, 2.25, divisor=2),
+        PrimitiveSpec("bridge_diag_quarter", m, (1, 1), zero, zero, 1.75, divisor=4),
+        # starts and stops: one grid step beyond what the lean bound needs, so the ends stay gentle
+        PrimitiveSpec("start_x_fast", m, (3, 0), zero, _x(fast), 2.7),
+        PrimitiveSpec("stop_x_fast", m, (3, 0), _x(fast), zero, 2.7),
+        PrimitiveSpec("start_diag_fast", m, (2, 2), zero, _diag(fast), 2.8),
+        PrimitiveSpec("stop_diag_fast", m, (2, 2), _diag(fast), zero, 2.8),
+        PrimitiveSpec("start_x_rapid", m, (5, 0), zero, _x(rapid), 3.2),
+        PrimitiveSpec("stop_x_rapid", m, (5, 0), _x(rapid), zero, 3.2),
+        PrimitiveSpec("start_diag_rapid", m, (4, 4), zero, _diag(rapid), 3.6),
+        PrimitiveSpec("stop_diag_rapid", m, (4, 4), _diag(rapid), zero, 3.6),
+        # speed changes between 1.0 and 1.5 m/s
+        PrimitiveSpec("speed_up_x", m, (4, 0), _x(fast), _x(rapid), 1.6),
+        PrimitiveSpec("slow_down_x", m, (4, 0), _x(rapid), _x(fast), 1.6),
+        PrimitiveSpec("speed_up_diag", m, (3, 3), _diag(fast), _diag(rapid), 1.7),
+        PrimitiveSpec("slow_down_diag", m, (3, 3), _diag(rapid), _diag(fast), 1.7),
+        # 45° bends between the axis and the diagonal at 1.0 m/s
+        PrimitiveSpec("bend_x_to_diag", m, (4, 2), _x(fast), _diag(fast), 2.4),
+        PrimitiveSpec("bend_diag_to_x", m, (4, 2), _diag(fast), _x(fast), 2.4),
+        PrimitiveSpec("bend_y_to_diag", m, (2, 4), _y(fast), _diag(fast), 2.4),
+        PrimitiveSpec("bend_diag_to_y", m, (2, 4), _diag(fast), _y(fast), 2.4),
+    )
+
+
+def fast_palette_config() -> PaletteConfig:
+    """The ``primitives`` section of ``configs/fast.yaml``: the fast palette on the default planner."""
+    return PaletteConfig(
+        distance_parameter_m=FAST_DISTANCE_PARAMETER_M,
+        lean_bound_deg=FAST_LEAN_BOUND_DEG,
+        primitives=fast_primitive_specs(),
+    )
