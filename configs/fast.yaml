@@ -206,6 +206,34 @@ primitives:
     end_velocity: [0.0, 0.0]
     duration_s: 4.9
     divisor: 1
+  - name: move_x6
+    role: maneuver
+    steps: [6, 0]
+    start_velocity: [0.0, 0.0]
+    end_velocity: [0.0, 0.0]
+    duration_s: 5.05
+    divisor: 1
+  - name: move_x8
+    role: maneuver
+    steps: [8, 0]
+    start_velocity: [0.0, 0.0]
+    end_velocity: [0.0, 0.0]
+    duration_s: 5.9
+    divisor: 1
+  - name: move_diag6
+    role: maneuver
+    steps: [6, 6]
+    start_velocity: [0.0, 0.0]
+    end_velocity: [0.0, 0.0]
+    duration_s: 6.0
+    divisor: 1
+  - name: move_diag8
+    role: maneuver
+    steps: [8, 8]
+    start_velocity: [0.0, 0.0]
+    end_velocity: [0.0, 0.0]
+    duration_s: 6.9
+    divisor: 1
   - name: bridge_x_half
     role: maneuver
     steps: [1, 0]

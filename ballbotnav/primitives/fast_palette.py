@@ -10,21 +10,26 @@ is as graceful as the default palette's, but
 * trims along +x and the diagonal at :data:`FAST_SPEED_M_S` and
   :data:`RAPID_SPEED_M_S` (a constant-velocity trim needs no lean at all;
   what limits the speed is the distance its start and stop take);
-* starts and stops whose distance is the whole number of grid steps the lean
-  bound needs: 1 m (x) and 1.41 m (diagonal) to 1.0 m/s, 2 m and 2.12 m to
-  1.5 m/s, in about the minimum time plus the lean's build-up;
-* speed changes between the two speeds and 45° bends at 1.0 m/s, so a route
-  along an axis and a diagonal keeps its speed;
-* rest-to-rest moves for every first-quadrant displacement up to (3, 3) grid
-  steps (and 2 m along x), each within about 1.1-1.2 times its minimum time,
-  so a short route is a single move;
+* starts and stops whose distance is a whole number of grid steps, one
+  step beyond what the lean bound needs so that their ends stay gentle:
+  1.5 m (x) and 1.41 m (diagonal) to 1.0 m/s, 2.5 m and 2.83 m to 1.5 m/s;
+* speed changes between the two speeds and 45° bends at 1.0 m/s (over
+  (4, 2) grid steps), so a route along an axis and a diagonal keeps its speed;
+* rest-to-rest moves for every displacement up to 4 grid steps along each
+  axis (the first quadrant's; the quarter turns give the rest), each within
+  about 1.1-1.25 times its minimum time, so a route of up to 2 m along each
+  axis is a single move, and longer ones along the axis (3 and 4 m) and the
+  diagonal (4.24 and 5.66 m);
 * the default palette's four bridging moves.
 
 Every duration was chosen a few per cent above the shortest that the shape
 planner solves within :data:`FAST_LEAN_BOUND_DEG` (below the model's 5°
 limit, so that the tracking law's corrections keep the closed-loop lean
-within 5°). The displacements are given in grid steps and the durations in
-seconds, so the palette is tied to d = :data:`FAST_DISTANCE_PARAMETER_M`.
+within 5°), and lengthened where the feed-forward lean moved by more than
+about 0.02° in the first or last outer period: a junction adds both ends,
+and issue #17 allows 0.05° at a handover. The displacements are given in
+grid steps and the durations in seconds, so the palette is tied to
+d = :data:`FAST_DISTANCE_PARAMETER_M`.
 """
 
 from __future__ import annotations
@@ -80,7 +85,7 @@ def fast_primitive_specs() -> tuple[PrimitiveSpec, ...]:
         PrimitiveSpec("cruise_x_rapid", "trim", (1, 0), _x(rapid), _x(rapid)),
         PrimitiveSpec("cruise_diag_fast", "trim", (1, 1), _diag(fast), _diag(fast)),
         PrimitiveSpec("cruise_diag_rapid", "trim", (1, 1), _diag(rapid), _diag(rapid)),
-        # rest-to-rest moves: every displacement up to (3, 3) steps, and 2 m along x
+        # rest-to-rest moves: every displacement up to (4, 4) grid steps
         PrimitiveSpec("move_x1", m, (1, 0), zero, zero, 2.4),
         PrimitiveSpec("move_x2", m, (2, 0), zero, zero, 3.1),
         PrimitiveSpec("move_x3", m, (3, 0), zero, zero, 3.6),
@@ -101,6 +106,11 @@ def fast_primitive_specs() -> tuple[PrimitiveSpec, ...]:
         PrimitiveSpec("move_x4_y3", m, (4, 3), zero, zero, 4.6),
         PrimitiveSpec("move_x3_y4", m, (3, 4), zero, zero, 4.6),
         PrimitiveSpec("move_diag4", m, (4, 4), zero, zero, 4.9),
+        # longer straight and diagonal rest-to-rest moves: 3 and 4 m, 4.24 and 5.66 m
+        PrimitiveSpec("move_x6", m, (6, 0), zero, zero, 5.05),
+        PrimitiveSpec("move_x8", m, (8, 0), zero, zero, 5.9),
+        PrimitiveSpec("move_diag6", m, (6, 6), zero, zero, 6.0),
+        PrimitiveSpec("move_diag8", m, (8, 8), zero, zero, 6.9),
         # bridging moves onto the refinement grids' sub-lattices (d/2, d/4), as in the default palette
         PrimitiveSpec("bridge_x_half", m, (1, 0), zero, zero, 2.0, divisor=2),
         PrimitiveSpec("bridge_x_quarter", m, (1, 0), zero, zero, 1.5, divisor=4),

@@ -74,3 +74,42 @@ def test_library_suite_multi_scale_case_reports_cold_and_warm(default_policies) 
     assert figures["instances"] > 0 and figures["edges"] > 0 and len(figures["rungs_m"]) == scales.rungs
     for key in ("cold_s", "warm_s", "cold_cpu_s", "warm_cpu_s", "instantiate_warm_s", "graph_s"):
         assert figures[key] >= 0.0
+
+
+def test_bench_palettes_resolve_by_name_or_file(tmp_path) -> None:
+    from ballbotnav.bench.palettes import palette_config
+    from ballbotnav.errors import ConfigError
+    from ballbotnav.stages.settings import Config, fast_config
+
+    assert palette_config("default") == Config()
+    assert palette_config("fast") == fast_config()
+    own = tmp_path / "own.yaml"
+    own.write_text("model:\n  trim_speed_limit_m_s: 0.75\n")
+    assert palette_config(str(own)).model.trim_speed_limit_m_s == 0.75
+    with pytest.raises(ConfigError):
+        palette_config(str(tmp_path / "missing.yaml"))
+
+
+def test_palette_option_runs_a_palette_suite_once_per_palette(run_cli, monkeypatch) -> None:
+    import ballbotnav.bench as bench_package
+
+    calls: list[str] = []
+
+    def with_palette(repeat: int = 1, palette: str = "default") -> dict[str, object]:
+        calls.append(palette)
+        return {"palette": palette}
+
+    def without_palette(repeat: int = 1) -> dict[str, object]:
+        calls.append("-")
+        return {"ran": True}
+
+    monkeypatch.setattr(bench_package, "suites", lambda: {"arrival": with_palette, "model": without_palette})
+    result = run_cli("bench", "--suite", "arrival", "--suite", "model", "--palette", "default", "--palette", "fast",
+                     "--json")
+    assert result.code == 0, result.stderr
+    suites = json.loads(result.stdout)["suites"]
+    assert suites == {"arrival[default]": {"palette": "default"}, "arrival[fast]": {"palette": "fast"},
+                      "model": {"ran": True}}
+    assert calls == ["default", "fast", "-"]
+    single = run_cli("bench", "--suite", "arrival", "--palette", "fast", "--json")
+    assert json.loads(single.stdout)["suites"] == {"arrival": {"palette": "fast"}}

@@ -1,0 +1,53 @@
+"""The time-criterion tree on the fast palette (issue #17): real durations, and the fast route when it is faster."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from ballbotnav.bench import arrival
+from ballbotnav.bench.palettes import single_scale
+from ballbotnav.navigation.graph import build_graph
+from ballbotnav.navigation.instantiation import instantiate
+from ballbotnav.navigation.library import InstantiateConfig
+from ballbotnav.navigation.planning import Planner
+from ballbotnav.policies.policy import PolicySet
+
+COST_RTOL = 1e-12
+"""A tree's cost-to-go is a sum of node durations (rounding only)."""
+
+START = (1.0, 1.0)
+GOAL = (5.0, 1.0)
+"""A 4 m move along x in the empty room: room for the 1.5 m/s start and stop."""
+
+pytestmark = pytest.mark.slow
+
+
+def _route(policies: PolicySet) -> tuple[list[str], float, float]:
+    """Policy names along the time-criterion tree from START to GOAL, its cost-to-go and the sum of its durations."""
+    room = arrival.empty_room()
+    library = instantiate(single_scale(policies), room, InstantiateConfig(max_iterations=1))
+    planner = Planner(library, build_graph(library), occupancy=room)
+    tree = planner.tree(GOAL)
+    node = tree.best(planner.start_nodes(START))
+    assert node >= 0
+    path = tree.path_from(node)
+    names = [policies.policies[library.policy[k]].name for k in path]
+    durations = np.array([policies.policies[library.policy[k]].duration_s for k in path[:-1]])
+    return names, float(tree.cost_to_go[node]), float(durations.sum())
+
+
+def test_time_tree_costs_are_the_real_durations_and_it_takes_the_rapid_route(fast_policies: PolicySet) -> None:
+    names, cost, durations = _route(fast_policies)
+    assert cost == pytest.approx(durations, rel=COST_RTOL)
+    assert names[-1] == "rest"
+    assert any(name.endswith("_rapid") for name in names), names
+
+
+def test_time_tree_falls_back_to_slower_moves_without_the_rapid_policies(fast_policies: PolicySet) -> None:
+    _, fast_cost, _ = _route(fast_policies)
+    without = fast_policies.subset([p.name for p in fast_policies.policies if not p.name.endswith("_rapid")])
+    names, cost, durations = _route(without)
+    assert cost == pytest.approx(durations, rel=COST_RTOL)
+    assert not any(name.endswith("_rapid") for name in names)
+    assert cost > fast_cost  # the rapid route was taken because it is faster
