@@ -1,4 +1,4 @@
-# The fast palette (issue #17): cruises at 1.0 and 1.5 m/s, near-minimum-time moves
+# The fast palette (issue #17): cruises at 1.0 and (diagonally) 1.5 m/s, near-minimum-time moves
 # (ballbotnav.primitives.fast_palette). Opt-in: pass it with `-c configs/fast.yaml` to
 # design-primitives and every later stage (or `bench --suite arrival --palette fast`).
 # Every other key takes its value from configs/default.yaml. The lab demo's surveillance
@@ -43,13 +43,6 @@ primitives:
     steps: [1, 0]
     start_velocity: [1.0, 0.0]
     end_velocity: [1.0, 0.0]
-    duration_s: null
-    divisor: 1
-  - name: cruise_x_rapid
-    role: trim
-    steps: [1, 0]
-    start_velocity: [1.5, 0.0]
-    end_velocity: [1.5, 0.0]
     duration_s: null
     divisor: 1
   - name: cruise_diag_fast
@@ -290,20 +283,6 @@ primitives:
     end_velocity: [0.0, 0.0]
     duration_s: 2.8
     divisor: 1
-  - name: start_x_rapid
-    role: maneuver
-    steps: [5, 0]
-    start_velocity: [0.0, 0.0]
-    end_velocity: [1.5, 0.0]
-    duration_s: 3.2
-    divisor: 1
-  - name: stop_x_rapid
-    role: maneuver
-    steps: [5, 0]
-    start_velocity: [1.5, 0.0]
-    end_velocity: [0.0, 0.0]
-    duration_s: 3.2
-    divisor: 1
   - name: start_diag_rapid
     role: maneuver
     steps: [4, 4]
@@ -317,20 +296,6 @@ primitives:
     start_velocity: [1.0606601717798214, 1.0606601717798214]
     end_velocity: [0.0, 0.0]
     duration_s: 3.6
-    divisor: 1
-  - name: speed_up_x
-    role: maneuver
-    steps: [4, 0]
-    start_velocity: [1.0, 0.0]
-    end_velocity: [1.5, 0.0]
-    duration_s: 1.6
-    divisor: 1
-  - name: slow_down_x
-    role: maneuver
-    steps: [4, 0]
-    start_velocity: [1.5, 0.0]
-    end_velocity: [1.0, 0.0]
-    duration_s: 1.6
     divisor: 1
   - name: speed_up_diag
     role: maneuver

@@ -1,19 +1,24 @@
-"""The fast palette (issue #17): cruises at 1.0 and 1.5 m/s, near-minimum-time moves.
+"""The fast palette (issue #17): cruises at 1.0 and (diagonally) 1.5 m/s, near-minimum-time moves.
 
 The default palette (:func:`~ballbotnav.primitives.palette.default_primitive_specs`)
 cruises at 0.25 and 0.5 m/s and its fastest rest-to-rest moves take 1.3-2.4
 times the minimum time of the same distance (``ballbotnav limit``). This
 palette is opt-in (``configs/fast.yaml``, :func:`fast_palette_config`): the
-same grid (d = 0.5 m), the same planner and end conditions, so every junction
-is as graceful as the default palette's, but
+same grid (d = 0.5 m), the same planner and end conditions (so its junctions
+are graceful too, see below), but
 
-* trims along +x and the diagonal at :data:`FAST_SPEED_M_S` and
-  :data:`RAPID_SPEED_M_S` (a constant-velocity trim needs no lean at all;
-  what limits the speed is the distance its start and stop take);
+* trims along +x and the diagonal at :data:`FAST_SPEED_M_S`, and along the
+  diagonal at :data:`RAPID_SPEED_M_S` too (a constant-velocity trim needs no
+  lean at all; what limits the speed is the distance its start and stop
+  take). There is no 1.5 m/s trim along the axes: it would cover its grid
+  step in 0.33 s, too short for its domain to contract into its goal domain
+  (11 of 352 samples fail at 0.15 m, margin -0.073, and with it ``verify``
+  finds no scale down to 0.02 m at which the whole palette passes; the
+  diagonal one, 0.47 s, passes);
 * starts and stops whose distance is a whole number of grid steps, one
   step beyond what the lean bound needs so that their ends stay gentle:
-  1.5 m (x) and 1.41 m (diagonal) to 1.0 m/s, 2.5 m and 2.83 m to 1.5 m/s;
-* speed changes between the two speeds and 45° bends at 1.0 m/s (over
+  1.5 m (x) and 1.41 m (diagonal) to 1.0 m/s, 2.83 m (diagonal) to 1.5 m/s;
+* speed changes between the two diagonal speeds and 45° bends at 1.0 m/s (over
   (4, 2) grid steps), so a route along an axis and a diagonal keeps its speed;
 * rest-to-rest moves for every displacement up to 4 grid steps along each
   axis (the first quadrant's; the quarter turns give the rest), each within
@@ -42,8 +47,8 @@ FAST_SPEED_M_S = 1.0
 """Cruise speed of the 'fast' trims (m/s)."""
 
 RAPID_SPEED_M_S = 1.5
-"""Cruise speed of the 'rapid' trims (m/s): the palette's fastest; ``configs/fast.yaml`` raises
-``model.trim_speed_limit_m_s`` to it."""
+"""Cruise speed of the 'rapid' (diagonal) trim (m/s): the palette's fastest; ``configs/fast.yaml``
+raises ``model.trim_speed_limit_m_s`` to it."""
 
 FAST_LEAN_BOUND_DEG = 4.3
 """Largest planned lean of the fast palette (deg): 0.7° below the model's limit, room for the feedback."""
@@ -72,8 +77,8 @@ def fast_primitive_specs() -> tuple[PrimitiveSpec, ...]:
     Returns
     -------
     tuple[PrimitiveSpec, ...]
-        5 trims (rest; cruises along +x and the diagonal at 1.0 and 1.5 m/s)
-        and the maneuvers joining them.
+        4 trims (rest; cruises along +x at 1.0 m/s and along the diagonal at
+        1.0 and 1.5 m/s) and the maneuvers joining them.
     """
     fast, rapid = FAST_SPEED_M_S, RAPID_SPEED_M_S
     zero = (0.0, 0.0)
@@ -82,7 +87,6 @@ def fast_primitive_specs() -> tuple[PrimitiveSpec, ...]:
         # trims
         PrimitiveSpec("rest", "trim", (0, 0), zero, zero),
         PrimitiveSpec("cruise_x_fast", "trim", (1, 0), _x(fast), _x(fast)),
-        PrimitiveSpec("cruise_x_rapid", "trim", (1, 0), _x(rapid), _x(rapid)),
         PrimitiveSpec("cruise_diag_fast", "trim", (1, 1), _diag(fast), _diag(fast)),
         PrimitiveSpec("cruise_diag_rapid", "trim", (1, 1), _diag(rapid), _diag(rapid)),
         # rest-to-rest moves: every displacement up to (4, 4) grid steps
@@ -121,13 +125,9 @@ def fast_primitive_specs() -> tuple[PrimitiveSpec, ...]:
         PrimitiveSpec("stop_x_fast", m, (3, 0), _x(fast), zero, 2.7),
         PrimitiveSpec("start_diag_fast", m, (2, 2), zero, _diag(fast), 2.8),
         PrimitiveSpec("stop_diag_fast", m, (2, 2), _diag(fast), zero, 2.8),
-        PrimitiveSpec("start_x_rapid", m, (5, 0), zero, _x(rapid), 3.2),
-        PrimitiveSpec("stop_x_rapid", m, (5, 0), _x(rapid), zero, 3.2),
         PrimitiveSpec("start_diag_rapid", m, (4, 4), zero, _diag(rapid), 3.6),
         PrimitiveSpec("stop_diag_rapid", m, (4, 4), _diag(rapid), zero, 3.6),
-        # speed changes between 1.0 and 1.5 m/s
-        PrimitiveSpec("speed_up_x", m, (4, 0), _x(fast), _x(rapid), 1.6),
-        PrimitiveSpec("slow_down_x", m, (4, 0), _x(rapid), _x(fast), 1.6),
+        # speed changes between 1.0 and 1.5 m/s (diagonal)
         PrimitiveSpec("speed_up_diag", m, (3, 3), _diag(fast), _diag(rapid), 1.7),
         PrimitiveSpec("slow_down_diag", m, (3, 3), _diag(rapid), _diag(fast), 1.7),
         # 45° bends between the axis and the diagonal at 1.0 m/s

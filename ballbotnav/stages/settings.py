@@ -91,7 +91,7 @@ def default_yaml() -> str:
 
 
 FAST_YAML_HEADER = """\
-# The fast palette (issue #17): cruises at 1.0 and 1.5 m/s, near-minimum-time moves
+# The fast palette (issue #17): cruises at 1.0 and (diagonally) 1.5 m/s, near-minimum-time moves
 # (ballbotnav.primitives.fast_palette). Opt-in: pass it with `-c configs/fast.yaml` to
 # design-primitives and every later stage (or `bench --suite arrival --palette fast`).
 # Every other key takes its value from configs/default.yaml. The lab demo's surveillance

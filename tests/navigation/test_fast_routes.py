@@ -16,9 +16,13 @@ from ballbotnav.policies.policy import PolicySet
 COST_RTOL = 1e-12
 """A tree's cost-to-go is a sum of node durations (rounding only)."""
 
-START = (1.0, 1.0)
-GOAL = (5.0, 1.0)
-"""A 4 m move along x in the empty room: room for the 1.5 m/s start and stop."""
+START = (0.5, 0.5)
+GOAL = (5.5, 0.5)
+"""A 5 m move along x in the empty room: longer than the longest rest-to-rest move (4 m), so the
+fastest route starts, cruises at 1.0 m/s and stops (7.4 s; two rest-to-rest moves take 9 s)."""
+
+FAST_X = ("start_x_fast", "cruise_x_fast", "stop_x_fast")
+"""The 1.0 m/s family along the axes."""
 
 pytestmark = pytest.mark.slow
 
@@ -37,17 +41,16 @@ def _route(policies: PolicySet) -> tuple[list[str], float, float]:
     return names, float(tree.cost_to_go[node]), float(durations.sum())
 
 
-def test_time_tree_costs_are_the_real_durations_and_it_takes_the_rapid_route(fast_policies: PolicySet) -> None:
+def test_time_tree_costs_are_the_real_durations_and_it_cruises(fast_policies: PolicySet) -> None:
     names, cost, durations = _route(fast_policies)
     assert cost == pytest.approx(durations, rel=COST_RTOL)
-    assert names[-1] == "rest"
-    assert any(name.endswith("_rapid") for name in names), names
+    assert names[0] == "start_x_fast" and "cruise_x_fast" in names and names[-2:] == ["stop_x_fast", "rest"], names
 
 
-def test_time_tree_falls_back_to_slower_moves_without_the_rapid_policies(fast_policies: PolicySet) -> None:
+def test_time_tree_falls_back_to_slower_moves_without_the_cruise(fast_policies: PolicySet) -> None:
     _, fast_cost, _ = _route(fast_policies)
-    without = fast_policies.subset([p.name for p in fast_policies.policies if not p.name.endswith("_rapid")])
+    without = fast_policies.subset([p.name for p in fast_policies.policies if p.name not in FAST_X])
     names, cost, durations = _route(without)
     assert cost == pytest.approx(durations, rel=COST_RTOL)
-    assert not any(name.endswith("_rapid") for name in names)
-    assert cost > fast_cost  # the rapid route was taken because it is faster
+    assert not set(names) & set(FAST_X)
+    assert cost > fast_cost  # the cruising route was taken because it is faster

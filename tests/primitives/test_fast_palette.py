@@ -63,11 +63,10 @@ def test_fast_yaml_is_current_and_loads_to_the_fast_config() -> None:
     assert loaded.model.trim_speed_limit_m_s == RAPID_SPEED_M_S
 
 
-def test_fast_trims_cruise_at_the_configured_speeds_along_x_and_the_diagonal() -> None:
+def test_fast_trims_cruise_at_the_configured_speeds_along_x_and_the_diagonal_only() -> None:
     expected = {
         (0.0, 0.0),
         (FAST_SPEED_M_S, 0.0),
-        (RAPID_SPEED_M_S, 0.0),
         (round(FAST_SPEED_M_S * SQRT_HALF, 12),) * 2,
         (round(RAPID_SPEED_M_S * SQRT_HALF, 12),) * 2,
     }
@@ -78,7 +77,8 @@ def test_fast_trims_cruise_at_the_configured_speeds_along_x_and_the_diagonal() -
 def test_fast_palette_has_every_family_and_rest_to_rest_moves_up_to_four_steps() -> None:
     specs = fast_primitive_specs()
     names = {s.name for s in specs}
-    for family in ("start_x_", "stop_x_", "start_diag_", "stop_diag_", "speed_up_", "slow_down_", "bend_", "bridge_"):
+    for family in ("start_x_", "stop_x_", "start_diag_", "stop_diag_", "speed_up_diag", "slow_down_diag", "bend_",
+                   "bridge_"):
         assert any(n.startswith(family) for n in names), family
     rest_to_rest = {s.steps for s in specs if s.role == "maneuver" and s.divisor == 1
                     and not any(s.start_velocity) and not any(s.end_velocity)}
