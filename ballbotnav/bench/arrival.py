@@ -67,7 +67,12 @@ import numpy as np
 import scipy.sparse
 from scipy.sparse.csgraph import dijkstra
 
-from ballbotnav.bench.palettes import palette_config, single_scale, synthesized_config_palette, synthesized_palette
+from ballbotnav.bench.palettes import (
+    palette_config,
+    single_scale,
+    synthesized_config_palette,
+    synthesized_palette,
+)
 from ballbotnav.drivers.sim import SimDriver
 from ballbotnav.model.params import BallbotParams
 from ballbotnav.navigation.execution import RunResult, execute
