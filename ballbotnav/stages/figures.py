@@ -14,7 +14,7 @@ from ballbotnav.artifacts.tree_io import read_tree, upstream_path
 from ballbotnav.errors import ArtifactError, ConfigError, CorruptArtifactError
 
 KINDS: dict[str, tuple[str, ...]] = {
-    "primitives": ("primitives",),
+    "primitives": ("primitives", "families"),
     "policies": ("domains",),
     "verified": ("domains",),
     "library": ("library",),
@@ -54,7 +54,7 @@ def figure_of(path: Path, output: Path, kind: str | None = None, policy: str | N
             )
         if chosen == "animation":
             run = read_run(artifact)
-            library, occupancy = _run_context(artifact)
+            library, occupancy = run_context(artifact)
             return plotting.save_animation(plotting.animate_run(run, library, occupancy), output)
         figure = _figure(plotting, artifact, chosen, policy)
     return plotting.save_figure(figure, output)
@@ -63,6 +63,8 @@ def figure_of(path: Path, output: Path, kind: str | None = None, policy: str | N
 def _figure(plotting: Any, artifact: Any, kind: str, policy: str | None) -> Any:
     if kind == "primitives":
         return plotting.plot_primitives(read_primitives(artifact))
+    if kind == "families":
+        return plotting.plot_primitive_families(read_primitives(artifact))
     if kind == "domains":
         policies = read_policy_set(artifact)
         name = policy or next((n for n in ("turn_left_fast", "move_knight_x") if n in policies), policies.names[-1])
@@ -89,7 +91,7 @@ def _figure(plotting: Any, artifact: Any, kind: str, policy: str | None) -> Any:
     run = read_run(artifact)
     if kind == "angles":
         return plotting.plot_body_angles(run)
-    library, occupancy = _run_context(artifact)
+    library, occupancy = run_context(artifact)
     tree = _run_tree(artifact) if library is not None else None
     return plotting.plot_run(run, library, occupancy, tree=tree)
 
@@ -103,7 +105,7 @@ def _run_tree(artifact: Any) -> Any:
         return None
 
 
-def _run_context(artifact: Any) -> tuple[Any, Any]:
+def run_context(artifact: Any) -> tuple[Any, Any]:
     """The library and map a run was made on, found up its provenance chain (None if gone)."""
     try:
         location = upstream_path(artifact, "tree")
