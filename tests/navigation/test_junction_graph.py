@@ -117,7 +117,15 @@ def test_trees_and_paths_match_the_explicit_graph(lab_library: Library, lab_grap
                 assert all(int(n) in lab_graph.successors(int(m)) for m, n in zip(b.nodes[:-1], b.nodes[1:]))
 
 
-@pytest.mark.parametrize("name", ["lab_library", "ladder_library", "scaled_library"])
+def test_the_state_tree_refuses_a_graph_with_direct_instance_edges(scaled_library) -> None:
+    """The synthetic ladder's rungs sit exactly at the threshold, so its junction graph keeps direct instance
+    edges: the state tree does not apply there (the planner then runs Dijkstra on the instances)."""
+    from ballbotnav.navigation.junction_tree import StateTree
+
+    assert not StateTree.applies(build_junction_graph(scaled_library))
+
+
+@pytest.mark.parametrize("name", ["lab_library", "ladder_library"])
 def test_state_tree_equals_dijkstra_on_the_instance_graph(request, name: str) -> None:
     from scipy.sparse.csgraph import dijkstra
 
@@ -125,8 +133,7 @@ def test_state_tree_equals_dijkstra_on_the_instance_graph(request, name: str) ->
 
     scaled_library = request.getfixturevalue(name)
     junction = build_junction_graph(scaled_library)
-    if not StateTree.applies(junction):
-        pytest.skip("this library has direct instance edges")
+    assert StateTree.applies(junction)
     explicit = build_graph(scaled_library)
     reversed_graph = explicit.csr("duration").transpose().tocsr()
     tree = StateTree.build(junction, scaled_library.duration_s)
