@@ -407,19 +407,17 @@ class SerialDriver(Driver):
         elif isinstance(message, ObstacleReport):
             self._obstacle_reports += 1
             known = self._obstacles.get(message.obstacle_id)
-            if known is not None and known.robot_time > message.robot_time:
-                return  # reordered by the link: the newer observation stands
-            if message.gone:
-                self._obstacles.pop(message.obstacle_id, None)
-            else:
-                self._obstacles[message.obstacle_id] = message
+            if known is None or message.robot_time >= known.robot_time:  # reordered: the newer report stands
+                self._obstacles[message.obstacle_id] = message  # a gone report too, until it times out
 
     def _perceived(self, robot_time: float) -> tuple[Obstacle, ...]:
         """The obstacles reported within ``obstacle_timeout_s`` of ``robot_time``, by track number (lock held)."""
         oldest = robot_time - self.config.obstacle_timeout_s
         for track in [k for k, r in self._obstacles.items() if r.robot_time < oldest]:
             del self._obstacles[track]
-        return tuple(_as_obstacle(self._obstacles[track]) for track in sorted(self._obstacles))
+        return tuple(
+            _as_obstacle(self._obstacles[track]) for track in sorted(self._obstacles) if not self._obstacles[track].gone
+        )
 
     def _on_report(self, report: StateReport, now: float) -> None:
         self._report = report

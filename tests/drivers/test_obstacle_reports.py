@@ -124,3 +124,22 @@ def test_a_silent_track_is_forgotten_after_the_timeout() -> None:
             assert state.obstacles == ()
     finally:
         emulator.stop()
+
+
+def test_a_report_reordered_behind_a_gone_report_does_not_revive_the_track() -> None:
+    from ballbotnav.drivers.protocol import DecodedFrame, SequenceStatus
+
+    emulator = RobotEmulator(config=EmulatorConfig())
+    emulator.start()
+    try:
+        with SerialDriver(emulator.device_path, SerialDriverConfig()) as driver:
+            now = driver.read_state().time_s
+            seen = ObstacleReport(now, 3, ObstacleShape.DISC, False, (1.0, 1.0), (0.2, 0.2))
+            lost = dataclasses.replace(seen, robot_time=now + 0.05, gone=True)
+            with driver._cond:  # as the I/O thread hands decoded frames over: the newer report, then the older one
+                for seq, message in enumerate((seen, lost, seen)):
+                    driver._handle(DecodedFrame(message, seq, SequenceStatus.NEW, 0, b""), 0.0)
+            assert driver.read_state().obstacles == ()
+            assert driver.link_stats().obstacle_reports == 3
+    finally:
+        emulator.stop()
