@@ -351,6 +351,8 @@ def read_obstacles(artifact: Artifact) -> ObstacleLog:
     half = np.stack([table["half_x"], table["half_y"]], axis=-1).astype(float)
     if np.any(half <= 0.0):
         raise ArtifactError(f"{artifact.path}: 'obstacles' holds a size <= 0")
+    if np.any(np.diff(np.asarray(table["time_s"], dtype=float)) < 0.0):
+        raise ArtifactError(f"{artifact.path}: 'obstacles' rows are not in time order")
     return ObstacleLog(
         time_s=table["time_s"],
         center=np.stack([table["x"], table["y"]], axis=-1),

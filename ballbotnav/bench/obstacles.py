@@ -159,8 +159,11 @@ def _drive(planner: Planner, tree: PlanTree, approach: Approach, start: np.ndarr
         return execute(driver, supervisor, obstacles=watch, fall_lean_rad=BallbotParams().balancing_lean_limit_rad)
 
 
-def _scenario_obstacle(kind: str, route: RunResult, rng: np.random.Generator, occupancy: Any) -> Obstacle | None:
-    """A static drop ahead of the robot, or a person crossing its route where it will be (None: none fits)."""
+def _scenario_obstacle(kind: str, route: RunResult, rng: np.random.Generator, walkable: Any) -> Obstacle | None:
+    """A static drop ahead of the robot, or a person crossing its route where it will be (None: none fits).
+
+    ``walkable`` is the map inflated by the person's radius: a person walks only where it is free.
+    """
     moving = np.flatnonzero(np.hypot(route.state[:, 2], route.state[:, 3]) > 0.05)
     if moving.size < 10:
         return None
@@ -184,7 +187,7 @@ def _scenario_obstacle(kind: str, route: RunResult, rng: np.random.Generator, oc
     start_s = max(float(route.t[ahead]) - lead / PERSON_SPEED_M_S, 0.0)
     origin = np.array([x, y]) - across * PERSON_SPEED_M_S * (float(route.t[ahead]) - start_s)
     walk = origin + np.linspace(0.0, PERSON_WALK_M, round(PERSON_WALK_M / PATH_STEP_M) + 1)[:, None] * across
-    if not np.all(occupancy.inflated(PERSON_RADIUS_M).is_free(walk)):
+    if not np.all(walkable.is_free(walk)):
         return None  # people do not walk through walls
     return Obstacle.disc(
         (float(origin[0]), float(origin[1])), PERSON_RADIUS_M, appear_s=start_s,
@@ -224,6 +227,7 @@ def _scenarios(
 ) -> dict[str, Any]:
     approach = Approach(planner.library, inflated)
     clear = inflated.inflated(START_MARGIN_M)
+    walkable = occupancy.inflated(PERSON_RADIUS_M)
     rows = []
     while len(rows) < runs:
         start = sample_region(clear, (0.0, 0.0), 1, rng)[0]
@@ -231,7 +235,7 @@ def _scenarios(
         if route.outcome != "reached_goal":
             continue  # only starts the tree serves undisturbed
         kind = "drop" if len(rows) % 2 == 0 else "person"
-        obstacle = _scenario_obstacle(kind, route, rng, occupancy)
+        obstacle = _scenario_obstacle(kind, route, rng, walkable)
         if obstacle is None:
             continue
         result = _drive(planner, tree, approach, start, [obstacle])

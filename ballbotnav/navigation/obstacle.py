@@ -157,6 +157,11 @@ class ObstacleLog:
             value = np.array(getattr(self, name), dtype=dtype).reshape((count, *tail))
             value.setflags(write=False)
             object.__setattr__(self, name, value)
+        if np.any(np.diff(self.time_s) < 0.0):
+            raise ValueError("obstacle log rows must be in time order")
+        times, first = np.unique(self.time_s, return_index=True)  # rows in tick order: one block per tick
+        object.__setattr__(self, "_times", times)
+        object.__setattr__(self, "_block", np.append(first, count))
 
     @classmethod
     def collect(cls, ticks: Sequence[tuple[float, Sequence[Obstacle]]]) -> ObstacleLog:
@@ -175,7 +180,7 @@ class ObstacleLog:
 
     def times(self) -> FloatArray:
         """The distinct tick times with at least one obstacle (s)."""
-        return np.unique(self.time_s)
+        return self._times  # type: ignore[attr-defined,no-any-return]
 
     def at(self, time_s: float) -> list[Obstacle]:
         """The obstacles perceived at the last logged tick at or before ``time_s`` (empty if none)."""
@@ -183,7 +188,7 @@ class ObstacleLog:
         index = int(np.searchsorted(times, time_s, side="right")) - 1
         if index < 0:
             return []
-        rows = np.flatnonzero(self.time_s == times[index])
+        rows = range(int(self._block[index]), int(self._block[index + 1]))  # type: ignore[attr-defined]
         return [
             Obstacle(center=tuple(self.center[k]), half_size=tuple(self.half_size[k]), box=bool(self.box[k]),
                      appear_s=max(float(times[index]), 0.0), velocity=tuple(self.velocity[k]))

@@ -8,7 +8,7 @@ import types
 import numpy as np
 import pytest
 
-from ballbotnav.bench.obstacles import PERSON_WALK_M, _scenario_obstacle, solvable, stopping_distance
+from ballbotnav.bench.obstacles import PERSON_RADIUS_M, PERSON_WALK_M, _scenario_obstacle, solvable, stopping_distance
 from ballbotnav.navigation.obstacle import Obstacle
 from ballbotnav.navigation.occupancy import OccupancyMap
 
@@ -61,12 +61,13 @@ def _straight_route(y: float) -> types.SimpleNamespace:
 def test_a_crossing_person_walks_square_to_the_route_and_never_through_a_wall(seed: int) -> None:
     open_room = OccupancyMap.from_array(np.zeros((120, 240), dtype=bool), RESOLUTION_M)  # 12 m x 6 m
     rng = np.random.default_rng(seed)
-    person = _scenario_obstacle("person", _straight_route(3.0), rng, open_room)
+    person = _scenario_obstacle("person", _straight_route(3.0), rng, open_room.inflated(PERSON_RADIUS_M))
     assert person is not None and person.velocity[0] == pytest.approx(0.0, abs=1e-9)
     assert abs(person.velocity[1]) == pytest.approx(1.0)
     assert person.disappear_s - person.appear_s == pytest.approx(PERSON_WALK_M)
     narrow = OccupancyMap.from_array(np.zeros((40, 240), dtype=bool), RESOLUTION_M)  # 2 m high: walls 1 m away
-    assert _scenario_obstacle("person", _straight_route(1.0), np.random.default_rng(seed), narrow) is None
+    walkable = narrow.inflated(PERSON_RADIUS_M)
+    assert _scenario_obstacle("person", _straight_route(1.0), np.random.default_rng(seed), walkable) is None
 
 
 def test_a_drop_lands_beyond_the_stopping_distance() -> None:
