@@ -20,10 +20,10 @@ planar state (4,)
 from __future__ import annotations
 
 from collections.abc import Callable, Iterator
-from typing import ClassVar, Generic, TypeAlias, TypeVar
+from typing import Any, ClassVar, Generic, TypeAlias, TypeVar
 
 import numpy as np
-from numpy.typing import NDArray
+from numpy.typing import ArrayLike, DTypeLike, NDArray
 
 FloatArray: TypeAlias = NDArray[np.float64]
 
@@ -52,6 +52,49 @@ SHAPE_COLUMNS = ("roll", "pitch", "roll_rate", "pitch_rate")
 FULL_COLUMNS = POSITION_COLUMNS + SHAPE_COLUMNS
 PLANAR_COLUMNS = ("theta", "phi", "theta_rate", "phi_rate")
 
+def frozen_array(
+    value: ArrayLike,
+    dtype: DTypeLike = np.float64,
+    *,
+    shape: tuple[int | None, ...] | None = None,
+    name: str = "array",
+    finite: bool = False,
+    copy: bool = True,
+) -> NDArray[Any]:
+    """A read-only array of ``value`` as ``dtype``, checked: the one way value types freeze their arrays.
+
+    Parameters
+    ----------
+    value
+        The data.
+    dtype
+        The array's dtype.
+    shape
+        The required shape; a None entry accepts any length on that axis.
+    name
+        What the array is, for the messages (``"lean_ref"``, ``"library center"``).
+    finite
+        Require every entry to be finite.
+    copy
+        Copy the data (the caller keeps a writable original); False freezes a
+        view that shares the data when the dtype already matches (for large arrays).
+
+    Raises
+    ------
+    ValueError
+        ``"<name> must have shape (…), got (…)"`` or ``"<name> has non-finite entries"``.
+    """
+    array = np.array(value, dtype=dtype) if copy else np.asarray(value, dtype=dtype).view()
+    if shape is not None and (
+        array.ndim != len(shape) or any(want is not None and got != want for got, want in zip(array.shape, shape))
+    ):
+        raise ValueError(f"{name} must have shape {shape}, got {array.shape}")
+    if finite and not np.all(np.isfinite(array)):
+        raise ValueError(f"{name} has non-finite entries")
+    array.setflags(write=False)
+    return array
+
+
 ProgressCallback: TypeAlias = Callable[[str, int, int], None]
 """``progress(task, done, total)``: a stage reports its progress through this.
 
@@ -62,6 +105,23 @@ callback that drives a progress bar. ``done == total`` marks the end of a task.
 
 def no_progress(task: str, done: int, total: int) -> None:
     """A :data:`ProgressCallback` that ignores every report."""
+
+
+class SampledMotion:
+    """What a primitive and a policy share: sample times ``t`` (N,) and a role (``"trim"`` or ``"maneuver"``)."""
+
+    t: FloatArray
+    role: str
+
+    @property
+    def samples(self) -> int:
+        """Number of time samples N."""
+        return int(self.t.size)
+
+    @property
+    def is_trim(self) -> bool:
+        """True for a trim (a steady state, freely re-timed)."""
+        return self.role == "trim"
 
 
 class NamedCollection(Generic[ItemT]):

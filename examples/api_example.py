@@ -1,53 +1,76 @@
-"""Use ballbotnav as a library: design, synthesize, verify, tile, plan and run in memory.
+"""Use ballbotnav from Python: the same stage functions the command line and the demo call.
 
-Run from the repository root: ``python examples/api_example.py``. Each stage
-is a plain function with in-memory objects in and out; nothing is written.
+Run from the repository root: ``python examples/api_example.py [FOLDER]``. Each
+``write`` function loads its input artifact, runs the stage, saves the result
+with its provenance and returns a :class:`~ballbotnav.stages.pipeline.StageOutcome`
+holding the object it made (``.value``) and its summary (``.summary``). The
+artifacts are the ones ``ballbotnav design-primitives … plan`` would write, so
+``ballbotnav check FOLDER/tree.h5`` audits them and ``ballbotnav plot`` draws them.
+
+Verification here uses few samples, to finish in minutes; its failure bound
+is correspondingly loose (the summary says how loose).
 """
 
 from __future__ import annotations
 
 import dataclasses
+import sys
+import tempfile
+from pathlib import Path
 
 import numpy as np
 
-from ballbotnav.drivers.sim import SimDriver
-from ballbotnav.navigation.execution import execute
-from ballbotnav.navigation.graph import build_graph
-from ballbotnav.navigation.library import instantiate
-from ballbotnav.navigation.maps import load_map
-from ballbotnav.navigation.planning import Planner
-from ballbotnav.navigation.supervisor import Supervisor
-from ballbotnav.policies.synthesis import synthesize_policies
-from ballbotnav.policies.verification import verify_policies
-from ballbotnav.primitives.design import design_palette
 from ballbotnav.resources import bundled_path
+from ballbotnav.stages import design_primitives, execute, synthesize_policies, verify
+from ballbotnav.stages import library as library_stage
+from ballbotnav.stages import plan as plan_stage
 from ballbotnav.stages.settings import Config
 
+QUICK_SURFACE_SAMPLES = 24
+"""Surface samples per policy and orientation (the default config uses many more)."""
+QUICK_INTERIOR_SAMPLES = 8
+"""Interior samples per policy and orientation."""
 
-def main() -> None:
-    config = Config()  # the built-in defaults of configs/default.yaml
-    verification = dataclasses.replace(config.verification, surface_samples=24, interior_samples=8)
 
-    primitives = design_palette(config.primitives, config.model)
-    policies = synthesize_policies(primitives, config.policies, config.model, config.balancing)
-    verified = verify_policies(policies, verification, config.model, config.balancing)
-    print(f"{len(primitives)} primitives, verified at trim-domain scale {verified.scale_m:.3f} m")
+def quick_config() -> Config:
+    """The built-in defaults (configs/default.yaml) with a short verification."""
+    config = Config()
+    verification = dataclasses.replace(
+        config.verification, surface_samples=QUICK_SURFACE_SAMPLES, interior_samples=QUICK_INTERIOR_SAMPLES
+    )
+    return dataclasses.replace(config, verification=verification)
 
-    lab = load_map(bundled_path("maps", "lab.yaml"))
-    library = instantiate(verified.policies, lab, config.instantiate, config.model)
-    graph = build_graph(library, config.graph)
-    planner = Planner(library, graph, occupancy=lab)
-    tree = planner.tree([2.0, 2.0])
-    print(f"library {len(library)} instances, {graph.edges} edges; {int(tree.reachable.sum())} nodes reach (2, 2)")
 
-    start = np.zeros(8)
-    start[:2] = (0.5, 0.5)
-    sim = dataclasses.replace(config.sim, plant=dataclasses.replace(config.sim.plant, initial_state=tuple(start)))
-    with SimDriver(config.model, config.balancing, sim) as robot:
-        result = execute(robot, Supervisor(library, tree, config.supervisor), config=config.execution)
-    lean = np.degrees(np.hypot(result.state[:, 4], result.state[:, 5])).max()
-    print(f"{result.outcome} after {result.duration_s:.1f} s, peak lean {lean:.2f} deg")
+def main(folder: Path, config: Config | None = None) -> str:
+    """The pipeline on the bundled lab map into ``folder``, then one simulated run; returns its outcome."""
+    config = quick_config() if config is None else config
+    primitives = design_primitives.write(config, folder / "primitives.h5")
+    policies = synthesize_policies.write(primitives.output, config, folder / "policies.h5")
+    verified = verify.write(policies.output, config, folder / "verified.h5")
+    lab = bundled_path("maps", "lab.yaml")
+    occupancy = library_stage.read_map(lab)
+    library = library_stage.write_library(verified.output, lab, config, folder / "library.h5", occupancy=occupancy)
+    graph = library_stage.write_graph(library.output, config, folder / "graph.h5")
+    tree = plan_stage.write_tree(graph.output, config, np.array([2.0, 2.0, 0.0, 0.0]), folder / "tree.h5")
+    for outcome in (primitives, policies, verified, library, graph, tree):
+        print(f"{outcome.output.name:16} {outcome.summary.headline}")
+
+    driver = execute.sim_driver(config, np.array([0.5, 0.5, 0.0, 0.0]))
+    run = execute.logged_run(
+        folder / "run.h5",
+        config,
+        tree.output,
+        driver,
+        lambda on_tick: execute.supervise(config, library.value, tree.value.tree, driver, occupancy=occupancy, on_tick=on_tick),
+    )
+    lean = np.degrees(np.hypot(run.state[:, 4], run.state[:, 5])).max()
+    print(f"{run.outcome} after {run.duration_s:.1f} s, peak lean {lean:.2f}° -> {folder / 'run.h5'}")
+    return run.outcome
 
 
 if __name__ == "__main__":
-    main()
+    if len(sys.argv) > 1:
+        main(Path(sys.argv[1]))
+    else:
+        with tempfile.TemporaryDirectory() as temporary:
+            main(Path(temporary))

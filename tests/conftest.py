@@ -14,10 +14,11 @@ from dataclasses import dataclass
 import pytest
 
 from ballbotnav.cli.app import main
-from ballbotnav.control.balancing import BalancingConfig
+from ballbotnav.control.settings import BalancingConfig
 from ballbotnav.model.params import BallbotParams
 from ballbotnav.policies.policy import PolicySet
-from ballbotnav.policies.synthesis import PolicyConfig, synthesize_policies
+from ballbotnav.policies.synthesis import synthesize_policies
+from ballbotnav.policies.settings import PolicyConfig
 from ballbotnav.primitives.design import design_palette
 from ballbotnav.primitives.palette import PaletteConfig
 from ballbotnav.primitives.primitive import PrimitiveSet
@@ -87,11 +88,17 @@ FULL_PALETTE_FIXTURES = ("default_palette_design", "free_policies", "fast_primit
 """Session fixtures that design a full palette (the default one; tests/navigation's free-end one; the fast one)."""
 
 
+REALTIME_GROUP = "realtime"
+"""xdist group of the wall-clock tests: they run one at a time, so that they do not starve each other."""
+
+
 def pytest_collection_modifyitems(items: list[pytest.Item]) -> None:
-    """Send the tests that need a full palette to one xdist worker (``--dist loadgroup``)."""
+    """Group tests on xdist workers (``--dist loadgroup``): full-palette tests on one, wall-clock tests on one."""
     for item in items:
         if any(name in getattr(item, "fixturenames", ()) for name in FULL_PALETTE_FIXTURES):
             item.add_marker(pytest.mark.xdist_group(DEFAULT_PALETTE_GROUP))
+        elif item.get_closest_marker("realtime") is not None:
+            item.add_marker(pytest.mark.xdist_group(REALTIME_GROUP))
 
 
 @pytest.fixture(scope="session")

@@ -25,7 +25,8 @@ from ballbotnav.policies.funnel import SampleOutcome, SampleSet
 from ballbotnav.policies.policy import PolicySet
 from ballbotnav.policies.robustness import SweepResult
 from ballbotnav.policies.tasks import CONFIDENCE, PolicyReport
-from ballbotnav.policies.verification import ScaleTrial, VerificationConfig, VerificationResult
+from ballbotnav.policies.verification import ScaleTrial, VerificationResult
+from ballbotnav.policies.settings import VerificationConfig
 from ballbotnav.types import FULL_COLUMNS, SHAPE_COLUMNS
 
 __all__ = [

@@ -34,7 +34,7 @@ from ballbotnav.artifacts import fields
 from ballbotnav.artifacts.schema import SCHEMA_VERSION
 from ballbotnav.artifacts.store import Artifact, InputRecord, text_sha256
 from ballbotnav.errors import ArtifactError
-from ballbotnav.navigation.obstacle import Obstacle, ObstacleLog
+from ballbotnav.maps.obstacles import Obstacle, ObstacleLog
 from ballbotnav.paths import check_target, write_failure
 from ballbotnav.types import FULL_COLUMNS
 

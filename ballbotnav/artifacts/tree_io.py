@@ -12,8 +12,8 @@ from ballbotnav.artifacts.store import Artifact, InputRecord, open_artifact, wri
 from ballbotnav.artifacts.library_io import PlanningInputs, load_graph_and_library
 from ballbotnav.artifacts.validate import refuse_output, require_fresh_inputs, upstream_path
 from ballbotnav.errors import ArtifactError
-from ballbotnav.navigation.policy_graph import PolicyGraph
-from ballbotnav.navigation.planning import PlanTree
+from ballbotnav.graph.policy_graph import PolicyGraph
+from ballbotnav.planning.planner import PlanTree
 from ballbotnav.types import POSITION_COLUMNS
 
 
@@ -29,7 +29,7 @@ def save_tree(
 ) -> None:
     """Write a :class:`PlanTree` (and, for ``--start``, the A* path) as a ``tree`` artifact.
 
-    ``reach`` (the fields of a :class:`~ballbotnav.navigation.reach.ReachReport`) becomes ``reach_*`` attributes.
+    ``reach`` (the fields of a :class:`~ballbotnav.planning.reach.ReachReport`) becomes ``reach_*`` attributes.
     """
     with write_artifact(path, "tree", config_yaml=config_yaml, inputs=inputs) as out:
         out.attrs(

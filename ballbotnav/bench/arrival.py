@@ -2,7 +2,7 @@
 
 Every run is a simulated point-point run from rest to rest. Its *arrival* is
 the run's ``arrival_s`` (the first tick with the state at rest in the goal
-node's goal domain, :mod:`ballbotnav.navigation.supervisor`); its *ratio* is
+node's goal domain, :mod:`ballbotnav.runtime.supervisor`); its *ratio* is
 the arrival over the minimum time of a rest-to-rest move of the route's length
 under the same limits (the ``limit`` solver, :mod:`ballbotnav.primitives.minimum_time`:
 the model's primitive lean limit, 5°, and 20°/s lean rate, no speed cap). 1 is
@@ -75,14 +75,15 @@ from ballbotnav.bench.palettes import (
 )
 from ballbotnav.drivers.sim import SimDriver
 from ballbotnav.model.params import BallbotParams
-from ballbotnav.navigation.execution import RunResult, execute
-from ballbotnav.navigation.graph import build_graph
-from ballbotnav.navigation.instantiation import instantiate
-from ballbotnav.navigation.library import InstantiateConfig, Library
-from ballbotnav.navigation.maps import load_map
-from ballbotnav.navigation.occupancy import OccupancyMap
-from ballbotnav.navigation.planning import Planner, PlanTree
-from ballbotnav.navigation.supervisor import ARRIVAL_SPEED_M_S, Supervisor
+from ballbotnav.runtime.execution import RunResult, execute
+from ballbotnav.graph.build import build_graph
+from ballbotnav.library.instantiation import instantiate
+from ballbotnav.library.instances import Library
+from ballbotnav.library.settings import InstantiateConfig
+from ballbotnav.maps.ros_map import load_map
+from ballbotnav.maps.occupancy import OccupancyMap
+from ballbotnav.planning.planner import Planner, PlanTree
+from ballbotnav.runtime.supervisor import ARRIVAL_SPEED_M_S, Supervisor
 from ballbotnav.policies.policy import PolicySet
 from ballbotnav.primitives.minimum_time import MinimumTimeProblem, MinimumTimeSolver
 from ballbotnav.resources import bundled_path

@@ -5,7 +5,7 @@ domains resized to ``--domain-scale`` (verification sizes them in the real
 pipeline; 0 keeps the synthesized size). Then, medians of several runs:
 
 * lab map (``maps/lab.yaml``): instantiate + graph with a fresh
-  :class:`~ballbotnav.navigation.footprint.Footprints` per run ("cold": every
+  :class:`~ballbotnav.library.footprint.Footprints` per run ("cold": every
   footprint is rasterised, as in a fresh ``ballbotnav instantiate`` process)
   and with one kept from a previous run ("warm"); target <= 0.25 s (the paper:
   2.5 s for 4521 policies on the robot's dual-core computer);
@@ -13,8 +13,8 @@ pipeline; 0 keeps the synthesized size). Then, medians of several runs:
   (:data:`DEFAULT_LADDER_TOP_M` down to the domain scale, a goal ratio apart,
   :func:`~ballbotnav.policies.sizing.rung_scales`; the default
   ``instantiate.scales: ladder`` tiles them all) with the default
-  :class:`~ballbotnav.navigation.library.InstantiateConfig`, cold and warm (a
-  :class:`~ballbotnav.navigation.footprint.ScaledFootprints` kept), target
+  :class:`~ballbotnav.library.instances.InstantiateConfig`, cold and warm (a
+  :class:`~ballbotnav.library.footprint.ScaledFootprints` kept), target
   <= 0.5 s (issue #14);
 * warehouse (:func:`ballbotnav.bench.warehouse.warehouse_map`, 30 m x 30 m, 0.05 m
   cells): cold instantiate + graph, target <= 15 s, and the peak memory of one
@@ -43,13 +43,14 @@ from typing import Any
 from ballbotnav.bench.palettes import synthesized_palette
 from ballbotnav.bench.timing import median_time
 from ballbotnav.resources import bundled_path
-from ballbotnav.navigation.footprint import Footprints, ScaledFootprints
-from ballbotnav.navigation.graph import PolicyGraph, build_graph
-from ballbotnav.navigation.instantiation import instantiate
-from ballbotnav.navigation.library import InstantiateConfig, Library
-from ballbotnav.navigation.maps import load_map
-from ballbotnav.navigation.occupancy import OccupancyMap
-from ballbotnav.navigation.scales import ScaledPalette
+from ballbotnav.library.footprint import Footprints, ScaledFootprints
+from ballbotnav.graph.build import PolicyGraph, build_graph
+from ballbotnav.library.instantiation import instantiate
+from ballbotnav.library.instances import Library
+from ballbotnav.library.settings import InstantiateConfig
+from ballbotnav.maps.ros_map import load_map
+from ballbotnav.maps.occupancy import OccupancyMap
+from ballbotnav.library.scales import ScaledPalette
 from ballbotnav.policies.policy import PolicySet
 from ballbotnav.policies.sizing import rung_scales
 from ballbotnav.bench.warehouse import warehouse_map

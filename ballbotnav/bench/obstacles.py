@@ -6,8 +6,8 @@ grid of d = 0.5 m (as :mod:`ballbotnav.bench.reach`'s ``single_scale``):
 
 * **Repair.** :data:`REPAIR_OBSTACLES` seeded discs (radius 0.15–0.4 m) at
   free positions: the blocked nodes
-  (:class:`~ballbotnav.navigation.blocking.BlockingIndex`), the repair
-  (:class:`~ballbotnav.navigation.repair.TreeRepairer`) and, for comparison,
+  (:class:`~ballbotnav.planning.blocking.BlockingIndex`), the repair
+  (:class:`~ballbotnav.planning.repair.TreeRepairer`) and, for comparison,
   a full Dijkstra on the graph without the blocked nodes. Median and p99 in
   ms; targets: repair median <= 1 ms, p99 <= 5 ms.
 * **Scenarios** (``runs`` in all, shared evenly by the bundled maps and their
@@ -46,19 +46,19 @@ from ballbotnav.bench.palettes import single_scale, synthesized_palette
 from ballbotnav.bench.reach import GOALS, START_MARGIN_M
 from ballbotnav.drivers.sim import SimDriver
 from ballbotnav.model.params import BallbotParams
-from ballbotnav.navigation.approach import Approach
-from ballbotnav.navigation.blocking import BlockingIndex
-from ballbotnav.navigation.coverage import sample_region
-from ballbotnav.navigation.execution import RunResult, execute
-from ballbotnav.navigation.graph import build_graph
-from ballbotnav.navigation.instantiation import instantiate
-from ballbotnav.navigation.library import InstantiateConfig
-from ballbotnav.navigation.maps import load_map
-from ballbotnav.navigation.obstacle import Obstacle, clearance
-from ballbotnav.navigation.obstacle_watch import ObstacleWatch
-from ballbotnav.navigation.planning import Planner, PlanTree
-from ballbotnav.navigation.repair import TreeRepairer
-from ballbotnav.navigation.supervisor import Supervisor
+from ballbotnav.planning.approach import Approach
+from ballbotnav.planning.blocking import BlockingIndex
+from ballbotnav.library.coverage import sample_region
+from ballbotnav.runtime.execution import RunResult, execute
+from ballbotnav.graph.build import build_graph
+from ballbotnav.library.instantiation import instantiate
+from ballbotnav.library.settings import InstantiateConfig
+from ballbotnav.maps.ros_map import load_map
+from ballbotnav.maps.obstacles import Obstacle, clearance
+from ballbotnav.runtime.obstacle_watch import ObstacleWatch
+from ballbotnav.planning.planner import Planner, PlanTree
+from ballbotnav.planning.repair import TreeRepairer
+from ballbotnav.runtime.supervisor import Supervisor
 from ballbotnav.resources import bundled_path
 
 GOAL = (2.0, 2.0)

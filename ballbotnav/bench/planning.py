@@ -33,18 +33,19 @@ import numpy as np
 from ballbotnav.bench.timing import median_time
 from ballbotnav.bench.warehouse import warehouse_map
 from ballbotnav.resources import bundled_path
-from ballbotnav.control.balancing import BalancingConfig
+from ballbotnav.control.settings import BalancingConfig
 from ballbotnav.drivers.sim import SimDriver
 from ballbotnav.model.params import BallbotParams
-from ballbotnav.navigation.execution import execute
-from ballbotnav.navigation.graph import build_graph
-from ballbotnav.navigation.instantiation import instantiate
-from ballbotnav.navigation.library import InstantiateConfig
-from ballbotnav.navigation.maps import load_map
-from ballbotnav.navigation.planning import Planner
-from ballbotnav.navigation.supervisor import Supervisor
+from ballbotnav.runtime.execution import execute
+from ballbotnav.graph.build import build_graph
+from ballbotnav.library.instantiation import instantiate
+from ballbotnav.library.settings import InstantiateConfig
+from ballbotnav.maps.ros_map import load_map
+from ballbotnav.planning.planner import Planner
+from ballbotnav.runtime.supervisor import Supervisor
 from ballbotnav.policies.policy import PolicySet
-from ballbotnav.policies.synthesis import PolicyConfig, synthesize_policies
+from ballbotnav.policies.synthesis import synthesize_policies
+from ballbotnav.policies.settings import PolicyConfig
 from ballbotnav.primitives.design import design_palette
 from ballbotnav.primitives.palette import PaletteConfig
 

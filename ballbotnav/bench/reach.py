@@ -14,7 +14,7 @@ of the default palette are compared:
 
 For both the graph is built and the tree planned (goal sets). Reported:
 
-* reach (:func:`ballbotnav.navigation.reach.estimate_reach`, 3000 seeded free
+* reach (:func:`ballbotnav.planning.reach.estimate_reach`, 3000 seeded free
   rest states): in a reaching start domain, enterable at once, with approach
   moves;
 * point-point runs of the simulated robot from 20 seeded random free starts
@@ -36,21 +36,23 @@ from typing import Any
 import numpy as np
 
 from ballbotnav.bench.palettes import SCALE_M, single_scale, synthesized_palette
-from ballbotnav.control.balancing import BalancingConfig
+from ballbotnav.control.settings import BalancingConfig
 from ballbotnav.drivers.sim import SimDriver
 from ballbotnav.model.params import BallbotParams
-from ballbotnav.navigation.approach import Approach
-from ballbotnav.navigation.coverage import sample_region
-from ballbotnav.navigation.execution import execute
-from ballbotnav.navigation.graph import build_graph
-from ballbotnav.navigation.instantiation import instantiate
-from ballbotnav.navigation.library import InstantiateConfig
-from ballbotnav.navigation.maps import load_map
-from ballbotnav.navigation.planning import Planner, ReachConfig
-from ballbotnav.navigation.reach import estimate_reach
-from ballbotnav.navigation.scales import ScaledPalette
-from ballbotnav.navigation.supervisor import Supervisor
-from ballbotnav.policies.verification import VerificationConfig, verify_policies
+from ballbotnav.planning.approach import Approach
+from ballbotnav.library.coverage import sample_region
+from ballbotnav.runtime.execution import execute
+from ballbotnav.graph.build import build_graph
+from ballbotnav.library.instantiation import instantiate
+from ballbotnav.library.settings import InstantiateConfig
+from ballbotnav.maps.ros_map import load_map
+from ballbotnav.planning.planner import Planner
+from ballbotnav.planning.settings import ReachConfig
+from ballbotnav.planning.reach import estimate_reach
+from ballbotnav.library.scales import ScaledPalette
+from ballbotnav.runtime.supervisor import Supervisor
+from ballbotnav.policies.verification import verify_policies
+from ballbotnav.policies.settings import VerificationConfig
 from ballbotnav.resources import bundled_path
 
 GOALS: dict[str, tuple[float, float]] = {

@@ -11,9 +11,9 @@ is its own, read with :func:`resource.getrusage`):
    of the ``d`` grid (the rest lattice, 0.5 m) free in the map inflated by the
    footprint, at least ``min_separation_m`` apart;
 4. asks the grid-planner baseline
-   (:class:`~ballbotnav.navigation.grid_reach.GridComponents`: 8-connected
+   (:class:`~ballbotnav.maps.grid_reach.GridComponents`: 8-connected
    free cells of the inflated map) which pairs are connectable, and A*
-   (:meth:`~ballbotnav.navigation.planning.Planner.path`) for a path of every
+   (:meth:`~ballbotnav.planning.planner.Planner.path`) for a path of every
    pair, timed one by one;
 5. computes one single-goal Dijkstra tree (the goal of the first pair found), twice.
 
@@ -53,7 +53,7 @@ from typing import Any
 
 import numpy as np
 
-from ballbotnav.navigation.occupancy import OccupancyMap
+from ballbotnav.maps.occupancy import OccupancyMap
 
 TARGET_BUILD_S = 120.0
 """Issue #22: instantiate + graph of a 100 m × 100 m map, whole process (s)."""
@@ -88,8 +88,8 @@ class ScaleCase:
     refine_within_m
         ``instantiate.refine_within_m`` (None: the config's).
     representation
-        ``"junction"`` (:func:`~ballbotnav.navigation.junction_graph.build_junction_graph`)
-        or ``"explicit"`` (:func:`~ballbotnav.navigation.graph.build_graph`).
+        ``"junction"`` (:func:`~ballbotnav.graph.junction.build_junction_graph`)
+        or ``"explicit"`` (:func:`~ballbotnav.graph.build.build_graph`).
     """
 
     size_m: float = DEFAULT_SIZE_M
@@ -181,13 +181,13 @@ def measure_case(case: ScaleCase) -> dict[str, Any]:
     from ballbotnav.bench.random_map import random_obstacle_map
     from ballbotnav.errors import GoalError
     from ballbotnav.model.params import BallbotParams
-    from ballbotnav.navigation.graph import build_graph
-    from ballbotnav.navigation.grid_reach import GridComponents
-    from ballbotnav.navigation.instantiation import instantiate
-    from ballbotnav.navigation.junction_graph import build_junction_graph
-    from ballbotnav.navigation.library import InstantiateConfig
-    from ballbotnav.navigation.occupancy import inflate
-    from ballbotnav.navigation.planning import Planner
+    from ballbotnav.graph.build import build_graph
+    from ballbotnav.maps.grid_reach import GridComponents
+    from ballbotnav.library.instantiation import instantiate
+    from ballbotnav.graph.junction import build_junction_graph
+    from ballbotnav.library.settings import InstantiateConfig
+    from ballbotnav.maps.occupancy import inflate
+    from ballbotnav.planning.planner import Planner
 
     palette, design = _palette(case)
     occupancy = random_obstacle_map(case.size_m, case.size_m, case.resolution, case.density, case.seed)

@@ -3,7 +3,7 @@
 The default palette designed and synthesized in-process at one scale
 (:func:`~ballbotnav.bench.palettes.single_scale`, as ``--suite arrival``),
 tiled on the bundled lab and lab_loop maps (one grid, d = 0.5 m), then
-:func:`ballbotnav.stages.sim2sim.run_sim2sim` with the default configuration:
+:func:`ballbotnav.experiments.sim2sim.run_sim2sim` with the default configuration:
 the four point-point starts to (2, 2) m, the 40 N drag, the five surveillance
 loops, and :data:`PUSHES` seeded pushes up to 40 N on each driver. The
 figures of the demo's own verified ladder come from ``ballbotnav sim2sim`` on
@@ -21,13 +21,13 @@ from typing import Any
 
 from ballbotnav.bench.palettes import SCALE_M, single_scale, synthesized_palette
 from ballbotnav.model.params import BallbotParams
-from ballbotnav.navigation.graph import build_graph
-from ballbotnav.navigation.instantiation import instantiate
-from ballbotnav.navigation.library import InstantiateConfig
-from ballbotnav.navigation.maps import load_map
-from ballbotnav.navigation.planning import Planner
+from ballbotnav.graph.build import build_graph
+from ballbotnav.library.instantiation import instantiate
+from ballbotnav.library.settings import InstantiateConfig
+from ballbotnav.maps.ros_map import load_map
+from ballbotnav.planning.planner import Planner
 from ballbotnav.resources import bundled_path
-from ballbotnav.stages import sim2sim
+from ballbotnav.experiments import sim2sim
 from ballbotnav.stages.settings import Config
 
 PUSHES = 50

@@ -8,11 +8,12 @@ from typing import TYPE_CHECKING, Annotated, Literal
 
 import typer
 
-from ballbotnav.cli.common import ConfigOption, JsonOption, ProgressOption, config_from, emit, progress_bar, table
+from ballbotnav.cli.common import ConfigOption, JsonOption, ProgressOption, config_from, emit, progress_bar
+from ballbotnav.tables import table
 from ballbotnav.errors import ConfigError
 
 if TYPE_CHECKING:
-    from ballbotnav.stages.campaign import CampaignReport
+    from ballbotnav.experiments.campaign import CampaignReport
 
 
 def campaign(
@@ -28,7 +29,7 @@ def campaign(
         typer.Option(
             "--max-force",
             help="Largest push magnitude (N); magnitudes are uniform below it.",
-            show_default="40 N (ballbotnav.stages.campaign.DEFAULT_MAX_FORCE_N)",
+            show_default="40 N (ballbotnav.experiments.campaign.DEFAULT_MAX_FORCE_N)",
         ),
     ] = None,
     drag: Annotated[
@@ -46,7 +47,7 @@ def campaign(
     import numpy as np
 
     from ballbotnav.artifacts.tree_io import load_tree_with_graph
-    from ballbotnav.stages import campaign as campaign_stage
+    from ballbotnav.experiments import campaign as campaign_stage
     from ballbotnav.stages import plan as plan_stage
 
     if max_force is None:

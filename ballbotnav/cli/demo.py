@@ -7,7 +7,8 @@ from typing import Annotated
 
 import typer
 
-from ballbotnav.cli.common import ConfigOption, JsonOption, ProgressOption, config_from, emit, progress_bar, table
+from ballbotnav.cli.common import ConfigOption, JsonOption, ProgressOption, config_from, emit, progress_bar
+from ballbotnav.tables import table
 
 
 def demo(
@@ -17,7 +18,7 @@ def demo(
     progress: ProgressOption = True,
 ) -> None:
     """Run the pipeline on the bundled lab map, then point-point, drag and surveillance experiments."""
-    from ballbotnav.stages.demo import run_demo
+    from ballbotnav.experiments.demo import run_demo
 
     settings = config_from(config)
     with progress_bar(progress) as report:

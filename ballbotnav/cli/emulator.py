@@ -50,8 +50,8 @@ def robot_emulator(
 ) -> None:
     """Emulate the robot: print the pseudo-terminal path, serve the serial protocol until SIGINT/SIGTERM."""
     from ballbotnav.config import override
-    from ballbotnav.drivers.emulator import RobotEmulator
-    from ballbotnav.drivers.link_faults import parse_fault_spec
+    from ballbotnav.emulator.firmware import RobotEmulator
+    from ballbotnav.emulator.link_faults import parse_fault_spec
     from ballbotnav.stages.execute import parse_obstacle
 
     loaded = config_from(config)

@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import contextlib
 import dataclasses
 import time
 from pathlib import Path
@@ -22,11 +21,13 @@ from ballbotnav.cli.common import (
 from ballbotnav.errors import ConfigError
 
 if TYPE_CHECKING:
-    from ballbotnav.drivers.sim import ScriptedForce
-    from ballbotnav.navigation.driver import Driver
-    from ballbotnav.navigation.execution import RunResult, TickRecord
-    from ballbotnav.navigation.obstacle import Obstacle
-    from ballbotnav.navigation.planning import Planner
+    from collections.abc import Callable
+
+    from ballbotnav.drivers.settings import ScriptedForce
+    from ballbotnav.runtime.driver import Driver
+    from ballbotnav.runtime.execution import RunResult, TickRecord
+    from ballbotnav.maps.obstacles import Obstacle
+    from ballbotnav.planning.planner import Planner
     from ballbotnav.stages.settings import Config
 
 TreeArgument = Annotated[Path, typer.Argument(metavar="TREE", help="tree.h5 from plan.")]
@@ -121,15 +122,10 @@ def _execute(
     task_path: Path | None = None,
     obstacle: list[str] | None = None,
 ) -> None:
-    import numpy as np
 
-    from ballbotnav.artifacts import input_record
-    from ballbotnav.artifacts.run_io import RunLogWriter
     from ballbotnav.artifacts.tree_io import load_tree_with_graph
-    from ballbotnav.navigation.execution import frozen_heap
     from ballbotnav.stages import execute as execute_stage
     from ballbotnav.stages import plan as plan_stage
-    from ballbotnav.stages.settings import sections_yaml
 
     check_artifact_output(output, tree_path, task_path)
     task_file = None if task_path is None else execute_stage.load_task(task_path)
@@ -150,41 +146,20 @@ def _execute(
     if task is not None:
         execute_stage.check_task(planner, task)  # every goal, before the run log is opened
     robot = _driver(settings, driver_name, start, forces, port, planner, obstacles)
-    sections = execute_stage.sections_for(driver_name)
-    log = RunLogWriter(
-        output,
-        driver=driver_name,
-        config_yaml=sections_yaml(settings, *sections),
-        inputs=[input_record(tree_artifact, relative_to=output.parent)],
-    )
+    real_time = driver_name == "serial" or settings.sim.real_time
 
-    def record(tick: TickRecord) -> None:
-        log.tick(tick.time_s, tick.state, tick.lean_reference, tick.policy, tick.obstacles)
-        for event in tick.events:
-            log.event(event.time_s, event.kind, event.node, event.reason)
+    def work(record: Callable[[TickRecord], None]) -> RunResult:
+        if task is None:
+            return execute_stage.supervise(
+                settings, library, tree, robot, occupancy=planning.occupancy, on_tick=record, planner=planner
+            )
+        return execute_stage.patrol(settings, planner, task, robot, on_tick=record)
 
     started = time.perf_counter()
-    real_time = driver_name == "serial" or settings.sim.real_time
-    try:
-        with frozen_heap() if real_time else contextlib.nullcontext(), robot:
-            if task is None:
-                result = execute_stage.supervise(
-                    settings, library, tree, robot, occupancy=planning.occupancy, on_tick=record, planner=planner
-                )
-            else:
-                result = execute_stage.patrol(settings, planner, task, robot, on_tick=record)
-    except BaseException:
-        log.abort()
-        raise
-    elapsed = time.perf_counter() - started
-    replan_ms = 1e3 * np.asarray(result.replan_wall_s, dtype=float)
-    log.finish(
-        result.outcome,
-        result.message,
-        goals_reached=result.goals_reached,
-        replanning_ms=replan_ms if replan_ms.size else np.zeros(0),
-        arrival_s=result.arrival_s,
+    result = execute_stage.logged_run(
+        output, settings, tree_artifact, robot, work, driver_name=driver_name, real_time=real_time
     )
+    elapsed = time.perf_counter() - started
     contact = _obstacle_contact(result, obstacles, planner.footprint_radius_m)
     _summarise(result, output, elapsed, as_json, contact)
     if not result.success or contact.get("contact_ticks", 0):  # the log is written, the exit code says so
@@ -195,7 +170,7 @@ def _obstacle_contact(result: RunResult, obstacles: list[Obstacle], radius_m: fl
     """Clearance of the robot's footprint from the scripted obstacles over the run (empty without obstacles)."""
     if not obstacles or not result.ticks:
         return {}
-    from ballbotnav.navigation.obstacle import clearance
+    from ballbotnav.maps.obstacles import clearance
 
     gap = clearance(obstacles, result.t, result.state[:, :2]) - radius_m
     touching = gap < 0.0
@@ -219,7 +194,7 @@ def _driver(
     from ballbotnav.stages import plan as plan_stage
 
     if name == "serial":
-        from ballbotnav.drivers.serial_driver import SerialDriver
+        from ballbotnav.drivers.serial.driver import SerialDriver
 
         serial_config = settings.serial if port is None else dataclasses.replace(settings.serial, port=port)
         return SerialDriver(config=serial_config)

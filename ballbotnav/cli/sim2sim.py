@@ -16,12 +16,12 @@ from ballbotnav.cli.common import (
     config_from,
     emit,
     progress_bar,
-    table,
 )
+from ballbotnav.tables import table
 from ballbotnav.errors import ConfigError
 
 if TYPE_CHECKING:
-    from ballbotnav.stages.sim2sim import Sim2SimReport
+    from ballbotnav.experiments.sim2sim import Sim2SimReport
 
 
 def sim2sim(
@@ -45,9 +45,9 @@ def sim2sim(
     """Run the demo's experiments (and a push campaign) on the sim and the mujoco drivers and compare them."""
     from ballbotnav.artifacts.library_io import load_graph_and_library
     from ballbotnav.artifacts.tree_io import load_tree_with_graph
-    from ballbotnav.stages import campaign as campaign_stage
+    from ballbotnav.experiments import campaign as campaign_stage
     from ballbotnav.stages import plan as plan_stage
-    from ballbotnav.stages import sim2sim as stage
+    from ballbotnav.experiments import sim2sim as stage
 
     if pushes < 0 or pushes > campaign_stage.MAX_RUNS:
         raise ConfigError(f"--pushes {pushes}: need between 0 and {campaign_stage.MAX_RUNS} runs")

@@ -35,32 +35,12 @@ import math
 import casadi as ca
 import numpy as np
 
-from ballbotnav.config import setting
+from ballbotnav.control.settings import BalancingConfig
 from ballbotnav.model.params import BallbotParams
 from ballbotnav.model.planar import PlanarBallbot
 from ballbotnav.types import FloatArray
 
 AXES = ("x", "y")
-
-
-@dataclasses.dataclass(frozen=True)
-class BalancingConfig:
-    """Weights of the per-axis balancing LQR (the ``balancing`` config section)."""
-
-    q_diag: tuple[float, float, float, float] = setting(
-        (1.0, 1.0, 1.0, 1.0),
-        unit="1/rad^2, 1/(rad/s)^2",
-        ge=0.0,
-        doc="diagonal state weights on [theta, phi, theta', phi']",
-    )
-    r_weight: float = setting(1.0, unit="1/(N m)^2", gt=0.0, doc="torque weight R")
-    torque_limit_nm: float | None = setting(
-        None, unit="N m", gt=0.0, doc="saturate each motor torque at this magnitude (null: none)"
-    )
-
-    def __post_init__(self) -> None:
-        if not any(q > 0 for q in self.q_diag):
-            raise ValueError("q_diag must have at least one positive weight")
 
 
 @dataclasses.dataclass(frozen=True)

@@ -23,8 +23,8 @@ from collections.abc import Callable, Sequence
 import casadi as ca
 import numpy as np
 
-from ballbotnav.config import setting
 from ballbotnav.control.balancing import BalancingController
+from ballbotnav.control.settings import SensorNoise
 from ballbotnav.control.native import NativeCompileError, compile_native
 from ballbotnav.model.dynamics3d import Ballbot3D
 from ballbotnav.model.integrate import rk4_step
@@ -67,28 +67,6 @@ class Push:
             np.minimum(t0 + dt, self.start_s + self.duration_s) - np.maximum(t0, self.start_s), 0.0, dt
         )
         return (overlap / dt)[:, None] * np.asarray(self.force_xy)[None, :]
-
-
-@dataclasses.dataclass(frozen=True)
-class SensorNoise:
-    """Standard deviations of white Gaussian measurement noise (a config section).
-
-    The controller sees ``x + noise``, drawn independently every inner step;
-    the lean reference callable sees the measurement of the first inner step
-    of each outer period.
-    """
-
-    position_std: tuple[float, float, float, float] = setting(
-        (0.0, 0.0, 0.0, 0.0), unit="m, m/s", ge=0.0, doc="std of [x, y, x', y'] measurements"
-    )
-    shape_std: tuple[float, float, float, float] = setting(
-        (0.0, 0.0, 0.0, 0.0), unit="rad, rad/s", ge=0.0, doc="std of [roll, pitch, roll', pitch'] measurements"
-    )
-
-    @property
-    def std(self) -> FloatArray:
-        """(8,) std devs in full-state order."""
-        return np.concatenate([np.asarray(self.position_std, float), np.asarray(self.shape_std, float)])
 
 
 @dataclasses.dataclass(frozen=True)

@@ -48,12 +48,11 @@ from __future__ import annotations
 
 import dataclasses
 import math
-from typing import Literal
 
 import casadi as ca
 import numpy as np
 
-from ballbotnav.config import setting
+from ballbotnav.control.settings import TrackingConfig
 from ballbotnav.control.balancing import BalancingController
 from ballbotnav.control.turns import lean_quarter_turn  # noqa: F401  (re-exported: its home before the split)
 from ballbotnav.model.dynamics3d import Ballbot3D
@@ -66,40 +65,6 @@ RICCATI_MAX_STEP_S = 2e-3
 """Default largest RK4 step of the backward Riccati integration (s)."""
 _INVERSE_STEPS = 30
 _INVERSE_TOL = 1e-14
-
-
-@dataclasses.dataclass(frozen=True)
-class TrackingConfig:
-    """Weights and schedule of the time-varying LQR tracking law (the ``tracking`` config section).
-
-    The weights are the same for x and y, which keeps the law invariant under
-    the 90° turns of the library.
-    """
-
-    position_weight: float = setting(10.0, unit="1/m^2", gt=0.0, doc="Q weight on the x and y errors")
-    velocity_weight: float = setting(5.0, unit="s^2/m^2", ge=0.0, doc="Q weight on the x' and y' errors")
-    lean_weight: float = setting(400.0, unit="1/rad^2", gt=0.0, doc="R weight on the roll and pitch corrections")
-    start_blend_s: float = setting(
-        0.3, unit="s", ge=0.0, doc="time over which the gain blends into the start trim's gain (at most T/2)"
-    )
-    feedforward: Literal["inverse", "plan"] = setting(
-        "inverse",
-        doc="feed-forward lean: 'inverse' inverts the inner loop to reproduce the plan, 'plan' is the planned lean",
-    )
-    outer_period_s: float = setting(
-        0.01, unit="s", gt=0.0, le=0.01,
-        doc="period of the tracking law (>= 100 Hz); the inverse feed-forward is averaged over it",
-    )
-
-    @property
-    def Q(self) -> FloatArray:
-        """(4, 4) state weight on ``[x, y, x', y']``."""
-        return np.diag([self.position_weight] * 2 + [self.velocity_weight] * 2)
-
-    @property
-    def R(self) -> FloatArray:
-        """(2, 2) input weight on ``[roll, pitch]``."""
-        return self.lean_weight * np.eye(2)
 
 
 # ---------------------------------------------------------------------- reduced model

@@ -25,7 +25,8 @@ from typing import Any
 
 import numpy as np
 
-from ballbotnav.control.balancing import BalancingConfig, BalancingController
+from ballbotnav.control.balancing import BalancingController
+from ballbotnav.control.settings import BalancingConfig
 from ballbotnav.drivers.mujoco_model import (
     MujocoConfig,
     body_world_omega,
@@ -36,17 +37,12 @@ from ballbotnav.drivers.mujoco_model import (
     rotate_lean,
     rotate_xy,
 )
-from ballbotnav.drivers.sim import (
-    FALLEN_LEAN_RAD,
-    ModedRobot,
-    PlantConfig,
-    SimDriver,
-    SimDriverConfig,
-)
+from ballbotnav.drivers.sim import FALLEN_LEAN_RAD, ModedRobot, SimDriver
+from ballbotnav.drivers.settings import PlantConfig, SimDriverConfig
 from ballbotnav.errors import DriverError
 from ballbotnav.model.params import BallbotParams
-from ballbotnav.navigation.driver import DriverMode
-from ballbotnav.navigation.obstacle import Obstacle
+from ballbotnav.runtime.driver import DriverMode
+from ballbotnav.maps.obstacles import Obstacle
 from ballbotnav.types import FloatArray, FullState
 
 __all__ = ["MujocoDriver", "MujocoPlant", "MujocoRobot", "SlipRecord", "import_mujoco"]

@@ -13,7 +13,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import ArrayLike
 
-from ballbotnav.navigation.occupancy import OccupancyMap
+from ballbotnav.maps.occupancy import OccupancyMap
 
 NS_PER_S = 1_000_000_000
 MAP_FRAME = "map"

@@ -19,9 +19,9 @@ from typing import Any
 import numpy as np
 from numpy.typing import ArrayLike
 
-from ballbotnav.navigation.library import Library
-from ballbotnav.navigation.obstacle import ObstacleLog
-from ballbotnav.navigation.timeline import activation_times
+from ballbotnav.library.instances import Library
+from ballbotnav.maps.obstacles import ObstacleLog
+from ballbotnav.runtime.timeline import activation_times
 from ballbotnav.types import FloatArray
 
 BALANCING = -1

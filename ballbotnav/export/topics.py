@@ -20,10 +20,10 @@ import numpy as np
 
 from ballbotnav.export import messages as msg
 from ballbotnav.export.series import RunSeries, lean_quaternion
-from ballbotnav.navigation.library import Library
-from ballbotnav.navigation.obstacle import Obstacle
-from ballbotnav.navigation.occupancy import OccupancyMap
-from ballbotnav.navigation.planning import PlanTree
+from ballbotnav.library.instances import Library
+from ballbotnav.maps.obstacles import Obstacle
+from ballbotnav.maps.occupancy import OccupancyMap
+from ballbotnav.planning.planner import PlanTree
 from ballbotnav.policies.outline import xy_shadows
 from ballbotnav.types import FloatArray
 

@@ -131,10 +131,6 @@ class PlanarBallbot:
         batch = z.shape[:-1]
         return np.asarray(self.energy_function(z.reshape(-1, PLANAR_STATE_SIZE).T)).reshape(batch)
 
-    def mass_constants(self) -> tuple[float, float, float]:
-        """``(a, b, c)`` of docs/method.md §2.2 for this plane's body inertia."""
-        return self.params.planar_constants(self.axis)
-
 
 def planar_from_full(x: FloatArray, r: float, axis: Axis) -> FloatArray:
     """Map full states (..., 8) to the planar states (..., 4) of one axis.

@@ -29,9 +29,9 @@ from matplotlib.patches import Circle, Patch, Polygon, Rectangle
 
 from ballbotnav.errors import ConfigError
 from ballbotnav.model.params import BallbotParams
-from ballbotnav.navigation.library import Library
-from ballbotnav.navigation.obstacle import ObstacleLog
-from ballbotnav.navigation.occupancy import OccupancyMap
+from ballbotnav.library.instances import Library
+from ballbotnav.maps.obstacles import ObstacleLog
+from ballbotnav.maps.occupancy import OccupancyMap
 from ballbotnav.plotting.axes import GOAL_COLOR, label_plane, new_figure
 from ballbotnav.plotting.mapview import draw_map
 from ballbotnav.plotting.run_data import RunArrays, RunLike

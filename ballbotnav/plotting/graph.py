@@ -9,9 +9,9 @@ from matplotlib.figure import Figure
 from matplotlib.lines import Line2D
 from scipy.sparse.csgraph import connected_components
 
-from ballbotnav.navigation.graph import PolicyGraph
-from ballbotnav.navigation.library import Library
-from ballbotnav.navigation.occupancy import OccupancyMap
+from ballbotnav.graph.build import PolicyGraph
+from ballbotnav.library.instances import Library
+from ballbotnav.maps.occupancy import OccupancyMap
 from ballbotnav.plotting.axes import label_plane
 from ballbotnav.plotting.mapview import map_figure
 from ballbotnav.plotting.style import OKABE_ITO, legend_outside, set_title, styled

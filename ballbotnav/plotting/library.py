@@ -9,8 +9,8 @@ from matplotlib.figure import Figure
 from matplotlib.lines import Line2D
 from matplotlib.patches import Patch
 
-from ballbotnav.navigation.library import Library
-from ballbotnav.navigation.occupancy import OccupancyMap
+from ballbotnav.library.instances import Library
+from ballbotnav.maps.occupancy import OccupancyMap
 from ballbotnav.plotting.axes import ORIENTATION_MARKERS, START_COLOR, label_plane, new_figure, path_color, root_figure
 from ballbotnav.plotting.mapview import draw_map
 from ballbotnav.plotting.shadows import xy_shadows

@@ -1,7 +1,7 @@
 """Draw an occupancy map: obstacles, unknown space and the inflated margin.
 
 The map is one RGBA image placed at the map's world extent with
-``origin="lower"`` (row 0 of :class:`~ballbotnav.navigation.occupancy.OccupancyMap`
+``origin="lower"`` (row 0 of :class:`~ballbotnav.maps.occupancy.OccupancyMap`
 is the lowest y), free cells transparent. The *margin* is the band the
 obstacles grow into when inflated by the footprint radius: the set of
 positions the robot's centre may not take.
@@ -16,7 +16,7 @@ from matplotlib.image import AxesImage
 from matplotlib.patches import Patch
 
 from ballbotnav.model.params import BallbotParams
-from ballbotnav.navigation.occupancy import OccupancyMap
+from ballbotnav.maps.occupancy import OccupancyMap
 from ballbotnav.plotting.axes import figure_and_axes
 from ballbotnav.plotting.style import MAP_FIGSIZE
 

@@ -1,12 +1,12 @@
 """What the run plots read from a run, and the derived timelines they share.
 
 Any object with the attributes of :class:`RunLike` can be plotted: the
-navigation layer's :class:`~ballbotnav.navigation.execution.RunResult`, a run
+navigation layer's :class:`~ballbotnav.runtime.execution.RunResult`, a run
 read back from a run file, or a synthetic one in a test. Events may be given
 as a column table (``time_s``, ``kind``, ``node`` sequences, like
-:class:`~ballbotnav.navigation.execution.EventTable`) or as an iterable of
+:class:`~ballbotnav.runtime.execution.EventTable`) or as an iterable of
 objects with those three attributes (like
-:class:`~ballbotnav.navigation.supervisor.Event`).
+:class:`~ballbotnav.runtime.supervisor.Event`).
 """
 
 from __future__ import annotations
@@ -16,7 +16,7 @@ from typing import Any, Protocol
 
 import numpy as np
 
-from ballbotnav.navigation.timeline import ACTIVATION_KINDS, activation_times
+from ballbotnav.runtime.timeline import ACTIVATION_KINDS, activation_times
 from ballbotnav.types import FloatArray
 
 

@@ -12,10 +12,10 @@ from matplotlib.lines import Line2D
 from matplotlib.patches import Circle, FancyArrowPatch, Patch, Polygon, Rectangle
 from numpy.typing import ArrayLike
 
-from ballbotnav.navigation.library import Library
-from ballbotnav.navigation.obstacle import Obstacle, ObstacleLog
-from ballbotnav.navigation.occupancy import OccupancyMap
-from ballbotnav.navigation.planning import PlanTree
+from ballbotnav.library.instances import Library
+from ballbotnav.maps.obstacles import Obstacle, ObstacleLog
+from ballbotnav.maps.occupancy import OccupancyMap
+from ballbotnav.planning.planner import PlanTree
 from ballbotnav.plotting.axes import GOAL_COLOR, START_COLOR, format_xy, label_plane, path_color
 from ballbotnav.plotting.mapview import map_figure
 from ballbotnav.plotting.run_data import ForceLike, RunArrays, RunLike

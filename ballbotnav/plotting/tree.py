@@ -12,10 +12,10 @@ from matplotlib.lines import Line2D
 from matplotlib.patches import Patch, Polygon
 from numpy.typing import ArrayLike
 
-from ballbotnav.navigation.library import Library
-from ballbotnav.navigation.occupancy import OccupancyMap
-from ballbotnav.navigation.planning import PlanTree, as_goal_state
-from ballbotnav.navigation.reach import reach_index
+from ballbotnav.library.instances import Library
+from ballbotnav.maps.occupancy import OccupancyMap
+from ballbotnav.planning.planner import PlanTree, as_goal_state
+from ballbotnav.planning.reach import reach_index
 from ballbotnav.plotting.axes import COST_UNITS, GOAL_COLOR, format_xy, label_plane, path_color
 from ballbotnav.plotting.mapview import map_figure, margin_radius
 from ballbotnav.plotting.shadows import ellipsoid_shadow, policy_shadows, sample_times

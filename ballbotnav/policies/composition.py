@@ -26,9 +26,9 @@ from collections.abc import Callable, Sequence
 import numpy as np
 from numpy.typing import ArrayLike
 
-from ballbotnav.config import setting
+from ballbotnav.policies.settings import JunctionTolerance
 from ballbotnav.policies.ellipsoid import Ellipsoid, containment, containment_batch
-from ballbotnav.types import FloatArray
+from ballbotnav.types import FloatArray, frozen_array
 
 JUNCTION_COLUMNS = (
     "x", "y", "vx", "vy", "ax", "ay", "roll", "pitch", "roll_rate", "pitch_rate",
@@ -38,33 +38,8 @@ JUNCTION_COLUMNS = (
 GAIN_SHAPE = (2, 4)
 
 
-@dataclasses.dataclass(frozen=True)
-class JunctionTolerance:
-    """How closely two policies must agree at a junction (a config section)."""
-
-    position: float = setting(1e-6, unit="m", ge=0.0, doc="largest |Δx|, |Δy| at a graceful junction")
-    velocity: float = setting(1e-6, unit="m/s", ge=0.0, doc="largest |Δx'|, |Δy'| at a graceful junction")
-    acceleration: float = setting(1e-6, unit="m/s^2", ge=0.0, doc="largest |Δx''|, |Δy''| at a graceful junction")
-    shape_angle: float = setting(1e-6, unit="rad", ge=0.0, doc="largest |Δroll|, |Δpitch| at a graceful junction")
-    shape_rate: float = setting(1e-6, unit="rad/s", ge=0.0, doc="largest |Δroll'|, |Δpitch'| at a graceful junction")
-    gain: float = setting(1e-9, ge=0.0, doc="largest entry of |K1(t_f) - K2(0)| (entries in rad/m and rad s/m)")
-    containment: float = setting(1e-9, ge=0.0, doc="slack on the start-domain level in the test G1 ⊂ S2")
-
-    def vector(self) -> FloatArray:
-        """(10,) per-component tolerance in the order of :data:`JUNCTION_COLUMNS`."""
-        return np.repeat(
-            [self.position, self.velocity, self.acceleration, self.shape_angle, self.shape_rate], 2
-        ).astype(float)
-
-
 def _vector(value: ArrayLike, shape: tuple[int, ...], name: str) -> FloatArray:
-    array = np.array(value, dtype=float)
-    if array.shape != shape:
-        raise ValueError(f"junction {name} must have shape {shape}, got {array.shape}")
-    if not np.all(np.isfinite(array)):
-        raise ValueError(f"junction {name} has non-finite entries")
-    array.setflags(write=False)
-    return array
+    return frozen_array(value, shape=shape, name=f"junction {name}", finite=True)
 
 
 @dataclasses.dataclass(frozen=True, eq=False)

@@ -33,7 +33,7 @@ from functools import cached_property
 import numpy as np
 from numpy.typing import ArrayLike
 
-from ballbotnav.types import FloatArray
+from ballbotnav.types import FloatArray, frozen_array
 
 CONTAINMENT_TOL = 1e-9
 """Default slack on the outer level for :func:`contains` (dimensionless)."""
@@ -56,12 +56,6 @@ _CHUNK = 32768
 
 def _as_generator(rng: np.random.Generator | int | None) -> np.random.Generator:
     return rng if isinstance(rng, np.random.Generator) else np.random.default_rng(rng)
-
-
-def _readonly(array: FloatArray) -> FloatArray:
-    array = np.array(array, dtype=float)
-    array.setflags(write=False)
-    return array
 
 
 def _check_shape_matrix(shape: FloatArray, what: str) -> FloatArray:
@@ -122,8 +116,8 @@ class Ellipsoid:
             raise ValueError(
                 f"ellipsoid shape matrix is {shape.shape} but the centre has {center.size} entries"
             )
-        object.__setattr__(self, "center", _readonly(center))
-        object.__setattr__(self, "shape", _readonly(shape))
+        object.__setattr__(self, "center", frozen_array(center))
+        object.__setattr__(self, "shape", frozen_array(shape))
 
     # ------------------------------------------------------------------ constructors
     @classmethod
@@ -178,13 +172,13 @@ class Ellipsoid:
     def inverse_shape(self) -> FloatArray:
         """(n, n) ``P^{-1}``; its diagonal holds the squared half-widths of the box."""
         values, vectors = self._eigen
-        return _readonly((vectors / values) @ vectors.T)
+        return frozen_array((vectors / values) @ vectors.T)
 
     @cached_property
     def sqrt_inverse_shape(self) -> FloatArray:
         """(n, n) symmetric ``A = P^{-1/2}``: the ellipsoid is ``c + A · (unit ball)``."""
         values, vectors = self._eigen
-        return _readonly((vectors / np.sqrt(values)) @ vectors.T)
+        return frozen_array((vectors / np.sqrt(values)) @ vectors.T)
 
     @property
     def volume(self) -> float:
@@ -378,7 +372,7 @@ def containment(outer: Ellipsoid, inner: Ellipsoid) -> Containment:
     batch = containment_batch(outer.shape, outer.center, inner.shape, inner.center)
     return Containment(
         max_level=float(batch.max_level),
-        witness=_readonly(batch.witness),
+        witness=frozen_array(batch.witness),
         witness_level=float(batch.witness_level),
     )
 

@@ -35,12 +35,15 @@ import zlib
 
 import numpy as np
 
-from ballbotnav.control.balancing import BalancingConfig, BalancingController
-from ballbotnav.control.closed_loop import ClosedLoopSimulator, SensorNoise
+from ballbotnav.policies.settings import SwitchSampling
+from ballbotnav.control.balancing import BalancingController
+from ballbotnav.control.settings import BalancingConfig
+from ballbotnav.control.closed_loop import ClosedLoopSimulator
+from ballbotnav.control.settings import SensorNoise
 from ballbotnav.model.dynamics3d import Ballbot3D
 from ballbotnav.model.params import BallbotParams
 from ballbotnav.policies.policy import Policy
-from ballbotnav.types import FloatArray
+from ballbotnav.types import FloatArray, frozen_array
 
 AXIS, SURFACE, INTERIOR, SWITCH = 0, 1, 2, 3
 """Values of :attr:`SampleSet.kind`: the handover family (axis, surface, interior points) and switch samples."""
@@ -106,12 +109,6 @@ def warm_worker(plant: PlantSettings) -> None:
     simulator_for(plant)
 
 
-def _frozen(array: FloatArray, dtype: type = float) -> np.ndarray:
-    out = np.array(array, dtype=dtype)
-    out.setflags(write=False)
-    return out
-
-
 @dataclasses.dataclass(frozen=True, eq=False)
 class SampleSet:
     """Seeded samples of a start domain, independent of its scale.
@@ -147,7 +144,7 @@ class SampleSet:
             ("kind", (n,), np.int64), ("turns", (n,), np.int64), ("unit", (n, 4), float),
             ("shape_offset", (n, 4), float), ("noise_seed", (n,), np.int64),
         ):
-            array = _frozen(getattr(self, name), dtype)
+            array = frozen_array(getattr(self, name), dtype)
             if array.shape != shape:
                 raise ValueError(f"SampleSet.{name} must have shape {shape}, got {array.shape}")
             object.__setattr__(self, name, array)
@@ -176,27 +173,6 @@ class SampleSet:
 def policy_seed(name: str) -> int:
     """A stable 32-bit number for a policy name (CRC-32), so seeds do not depend on palette order."""
     return zlib.crc32(name.encode("utf-8"))
-
-
-@dataclasses.dataclass(frozen=True)
-class SwitchSampling:
-    """The switch family of a sample set: where the robot may be when a policy takes over discretely.
-
-    Attributes
-    ----------
-    count : int
-        Switch samples per orientation besides the 8 axis points of the switch region (0: no family).
-    ratio : float
-        The switch region's position part is the start domain shrunk by this ratio (0, 1].
-    lean_rad, lean_rate_rad_s : float
-        Half-widths of the shape box: roll and pitch within ``±lean_rad`` of the
-        plan's initial lean, their rates within ``±lean_rate_rad_s``.
-    """
-
-    count: int = 0
-    ratio: float = 1.0
-    lean_rad: float = 0.0
-    lean_rate_rad_s: float = 0.0
 
 
 def make_samples(
@@ -326,7 +302,7 @@ class SampleOutcome:
 
     def __post_init__(self) -> None:
         for name in ("outer_radius", "goal_radius", "peak_lean_rad"):
-            object.__setattr__(self, name, _frozen(getattr(self, name)))
+            object.__setattr__(self, name, frozen_array(getattr(self, name)))
 
     def __len__(self) -> int:
         return int(self.outer_radius.shape[0])

@@ -37,7 +37,7 @@ from numpy.typing import ArrayLike
 from ballbotnav.control.turns import lean_quarter_turn
 from ballbotnav.policies.ellipsoid import Ellipsoid
 from ballbotnav.policies.trim_domain import quarter_turn
-from ballbotnav.types import FloatArray, NamedCollection
+from ballbotnav.types import FloatArray, NamedCollection, SampledMotion, frozen_array
 
 if TYPE_CHECKING:
     from ballbotnav.policies.composition import JunctionData
@@ -96,16 +96,6 @@ def _lerp(values: FloatArray, index: np.ndarray, weight: FloatArray) -> FloatArr
     return (1.0 - w) * values[index] + w * values[index + 1]
 
 
-def _frozen(value: ArrayLike, shape: tuple[int | None, ...], what: str) -> FloatArray:
-    array = np.array(value, dtype=float)
-    if array.ndim != len(shape) or any(want is not None and got != want for got, want in zip(array.shape, shape)):
-        raise ValueError(f"{what} must have shape {shape}, got {array.shape}")
-    if not np.all(np.isfinite(array)):
-        raise ValueError(f"{what} has non-finite entries")
-    array.setflags(write=False)
-    return array
-
-
 @dataclasses.dataclass(frozen=True, eq=False)
 class PolicySample:
     """A policy's quantities interpolated at M times (see :meth:`Policy.sample`).
@@ -125,7 +115,7 @@ class PolicySample:
 
 
 @dataclasses.dataclass(frozen=True, eq=False)
-class Policy:
+class Policy(SampledMotion):
     """A motion policy: primitive, tracking law and time-varying domains, in its own frame.
 
     Attributes
@@ -172,7 +162,7 @@ class Policy:
         what = f"policy '{self.name}'"
         if self.role not in ("trim", "maneuver"):
             raise ValueError(f"{what}: role must be 'trim' or 'maneuver', got {self.role!r}")
-        t = _frozen(self.t, (None,), f"{what}: t")
+        t = frozen_array(self.t, shape=(None,), name=f"{what}: t", finite=True)
         if t.size < 2 or np.any(np.diff(t) <= 0.0) or t[0] != 0.0:
             raise ValueError(f"{what}: t must start at 0 and increase strictly (>= 2 samples)")
         object.__setattr__(self, "t", t)
@@ -184,19 +174,9 @@ class Policy:
             ("center", (n, 4)), ("gain", (n, 2, 4)), ("lean", (n, 2)), ("domain_P", (n, 4, 4)),
             ("outer_P", (n, 4, 4)), ("shape", (n, 4)), ("acceleration", (n, 2)),
         ):
-            object.__setattr__(self, name, _frozen(getattr(self, name), shape, f"{what}: {name}"))
+            object.__setattr__(self, name, frozen_array(getattr(self, name), shape=shape, name=f"{what}: {name}", finite=True))
 
     # ------------------------------------------------------------------ basics
-    @property
-    def samples(self) -> int:
-        """Number of time samples N."""
-        return int(self.t.size)
-
-    @property
-    def is_trim(self) -> bool:
-        """True for trim policies."""
-        return self.role == "trim"
-
     @property
     def start_state(self) -> FloatArray:
         """(4,) primitive position state at t = 0."""
@@ -426,7 +406,7 @@ class PolicySet(NamedCollection[Policy]):
     def __post_init__(self) -> None:
         object.__setattr__(self, "policies", tuple(self.policies))
         self._check_unique_names()
-        object.__setattr__(self, "trim_shape", _frozen(self.trim_shape, (4, 4), "trim_shape"))
+        object.__setattr__(self, "trim_shape", frozen_array(self.trim_shape, shape=(4, 4), name="trim_shape", finite=True))
         if not self.domain_scale_m > 0.0:
             raise ValueError(f"domain_scale_m must be > 0, got {self.domain_scale_m}")
         if not 0.0 < self.goal_ratio < 1.0:

@@ -14,12 +14,13 @@ import re
 from collections.abc import Sequence
 
 from ballbotnav.config import parse_section, to_plain
-from ballbotnav.control.balancing import BalancingConfig
+from ballbotnav.control.settings import BalancingConfig
 from ballbotnav.errors import ConfigError
 from ballbotnav.model.params import BallbotParams
 from ballbotnav.policies.policy import PolicySet
 from ballbotnav.policies.tasks import Executor, PolicyReport
-from ballbotnav.policies.verification import VerificationConfig, verify_at_scale
+from ballbotnav.policies.verification import verify_at_scale
+from ballbotnav.policies.settings import VerificationConfig
 from ballbotnav.types import ProgressCallback
 
 

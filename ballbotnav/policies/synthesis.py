@@ -42,10 +42,10 @@ from collections.abc import Callable
 import casadi as ca
 import numpy as np
 
-from ballbotnav.config import setting
-from ballbotnav.control.balancing import BalancingConfig, BalancingController
+from ballbotnav.policies.settings import PolicyConfig
+from ballbotnav.control.balancing import BalancingController
+from ballbotnav.control.settings import BalancingConfig
 from ballbotnav.control.tracking import (
-    TrackingConfig,
     design_tracking_law,
     feedforward_lean,
     linearize_reduced,
@@ -54,6 +54,7 @@ from ballbotnav.control.tracking import (
     reduced_jacobians_function,
     trim_jacobians,
 )
+from ballbotnav.control.settings import TrackingConfig
 from ballbotnav.errors import InfeasibleError
 from ballbotnav.model.dynamics3d import Ballbot3D
 from ballbotnav.model.params import BallbotParams
@@ -67,27 +68,6 @@ TRIM_MODEL_RTOL = 1e-9
 
 FEEDFORWARD_NODES = 8
 """Gauss-Legendre nodes per outer period for the averaged feed-forward."""
-
-
-@dataclasses.dataclass(frozen=True)
-class DomainConfig:
-    """Sizes of the policy domains (part of the ``policies`` config section)."""
-
-    scale_m: float = setting(
-        0.15, unit="m", gt=0.0, doc="trim-domain position radius (verification starts its sizing here)"
-    )
-    goal_ratio: float = setting(
-        0.8, gt=0.0, lt=1.0, doc="goal domain = end trim's domain scaled by this"
-    )
-    outer_ratio: float = setting(1.3, ge=1.0, doc="D'(t) = D(t) scaled by this")
-
-
-@dataclasses.dataclass(frozen=True)
-class PolicyConfig:
-    """Configuration of the ``synthesize-policies`` stage (the ``policies`` config section)."""
-
-    tracking: TrackingConfig = setting(TrackingConfig(), doc="time-varying LQR tracking law")
-    domains: DomainConfig = setting(DomainConfig(), doc="trim domains, goal and outer domains")
 
 
 @dataclasses.dataclass(frozen=True, eq=False)

@@ -20,7 +20,7 @@ from typing import Any, Protocol
 
 import numpy as np
 
-from ballbotnav.control.closed_loop import SensorNoise
+from ballbotnav.control.settings import SensorNoise
 from ballbotnav.errors import InfeasibleError
 from ballbotnav.policies.funnel import (
     SWITCH,

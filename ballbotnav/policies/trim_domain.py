@@ -21,7 +21,7 @@ import numpy as np
 from numpy.typing import ArrayLike
 
 from ballbotnav.policies.ellipsoid import Ellipsoid
-from ballbotnav.types import FloatArray
+from ballbotnav.types import FloatArray, frozen_array
 
 INVARIANCE_RTOL = 1e-12
 """Default relative tolerance of :func:`is_quarter_turn_invariant`."""
@@ -44,12 +44,7 @@ def quarter_turn(turns: int) -> FloatArray:
     return _QUARTER_TURNS[int(turns) % 4]
 
 
-def _read_only(matrix: FloatArray) -> FloatArray:
-    matrix.setflags(write=False)
-    return matrix
-
-
-_QUARTER_TURNS = tuple(_read_only(np.kron(np.eye(2), planar_quarter_turn(k))) for k in range(4))
+_QUARTER_TURNS = tuple(frozen_array(np.kron(np.eye(2), planar_quarter_turn(k)), copy=False) for k in range(4))
 
 
 def trim_shape(a: float, b: float, c: float) -> FloatArray:

@@ -49,24 +49,21 @@ import contextlib
 import dataclasses
 import math
 from collections.abc import Callable, Iterator, Sequence
-from typing import Literal
 
 import numpy as np
 
-from ballbotnav.config import MAX_BISECTION_STEPS, MAX_SAMPLES, MAX_WORKERS, setting
-from ballbotnav.control.balancing import BalancingConfig
-from ballbotnav.control.closed_loop import SensorNoise
+from ballbotnav.policies.settings import AXIS_SAMPLES, VerificationConfig
+from ballbotnav.control.settings import BalancingConfig
 from ballbotnav.errors import InfeasibleError
 from ballbotnav.model.params import BallbotParams
 from ballbotnav.policies.funnel import (
     PlantSettings,
     SampleOutcome,
     SampleSet,
-    SwitchSampling,
     make_samples,
     simulate_samples,
 )
-from ballbotnav.policies.policy import Policy, PolicySet, SwitchRegion
+from ballbotnav.policies.policy import Policy, PolicySet
 from ballbotnav.policies.sizing import SizingBounds, ladder, largest_passing_scale, same_scale
 from ballbotnav.policies.tasks import (
     Executor,
@@ -93,123 +90,6 @@ __all__ = [
     "verify_at_scale",
     "verify_policies",
 ]
-
-AXIS_SAMPLES = 8
-"""Ends of the principal axes of a 4D start domain, always sampled."""
-
-
-
-
-@dataclasses.dataclass(frozen=True)
-class VerificationConfig:
-    """Configuration of the ``verify`` stage (the ``verification`` config section)."""
-
-    surface_samples: int = setting(
-        92, le=MAX_SAMPLES, ge=0, doc="uniform samples on the start domain's surface, besides its 8 axis points"
-    )
-    interior_samples: int = setting(20, le=MAX_SAMPLES, ge=0, doc="uniform samples inside the start domain")
-    seed: int = setting(0, ge=0, doc="master seed of samples, perturbations and sensor noise")
-    noise: SensorNoise = setting(
-        SensorNoise(position_std=(0.001, 0.001, 0.005, 0.005), shape_std=(0.0005, 0.0005, 0.002, 0.002)),
-        doc="sensor noise seen by both loops",
-    )
-    lean_offset_deg: float = setting(
-        0.2, unit="deg", ge=0.0, doc="initial roll and pitch perturbed uniformly within ± this"
-    )
-    lean_rate_offset_deg_s: float = setting(
-        0.5, unit="deg/s", ge=0.0, doc="initial roll and pitch rates perturbed uniformly within ± this"
-    )
-    initial_lean: Literal["tracking", "planned"] = setting(
-        "tracking",
-        doc="initial lean: the planned lean plus the tracking law's correction at the sample ('tracking', "
-        "as after a graceful handover) or the planned lean alone",
-    )
-    switch_samples: int = setting(
-        48, ge=0,
-        doc="switch samples per policy and orientation besides their 8 axis points: states a policy can be "
-        "switched into discretely (after balancing or a push) — position in the start domain shrunk by "
-        "switch_ratio, lean at the plan's within the switch box; 0: no switch family",
-    )
-    switch_ratio: float = setting(
-        0.25, gt=0.0, le=1.0, doc="position part of the switch region: the start domain shrunk by this ratio"
-    )
-    switch_lean_deg: float = setting(
-        0.2, unit="deg", ge=0.0, doc="switch box: roll and pitch within ± this of the plan's initial lean"
-    )
-    switch_lean_rate_deg_s: float = setting(
-        0.75, unit="deg/s", ge=0.0, doc="switch box: roll and pitch rates within ± this of the plan's"
-    )
-    plant_friction: bool = setting(False, doc="simulate ball friction (compensated by the balancing loop)")
-    jit: bool = setting(True, doc="JIT-compile the closed-loop step with the system C compiler if there is one")
-    min_scale_m: float = setting(0.02, unit="m", gt=0.0, doc="smallest trim-domain scale tried")
-    max_scale_m: float = setting(
-        0.15, unit="m", gt=0.0, doc="largest trim-domain scale tried (larger domains leave fewer instances near obstacles)"
-    )
-    bracket_factor: float = setting(2.0, gt=1.0, doc="step between scales while bracketing")
-    bisection_steps: int = setting(
-        4, le=MAX_BISECTION_STEPS, ge=0, doc="bisection steps once the largest scale is bracketed"
-    )
-    screening_samples: int = setting(
-        32, le=MAX_SAMPLES, ge=0,
-        doc="samples per policy and orientation (the first ones) in the search's screening trials; 0: all",
-    )
-    quarter_turn: bool = setting(
-        True,
-        doc="also verify every policy turned by 90° (roll and pitch inertias differ; 180° and 270° mirror 0° and 90°)",
-    )
-    size_domains: bool = setting(True, doc="search the largest scale; false: verify at the policies' scale only")
-    ladder: bool = setting(
-        True,
-        doc="after verifying at the chosen scale, search the largest scale that verifies (up to ladder_max_scale_m) "
-        "and verify every rung between them, evenly spaced and at most 1/goal_ratio apart",
-    )
-    ladder_max_scale_m: float = setting(1.0, unit="m", gt=0.0, doc="largest scale the ladder search tries")
-    workers: int = setting(2, le=MAX_WORKERS, ge=1, doc="local worker processes (1: run in this process)")
-
-    def __post_init__(self) -> None:
-        if self.min_scale_m > self.max_scale_m:
-            raise ValueError(
-                f"min_scale_m = {self.min_scale_m:g} must not exceed max_scale_m = {self.max_scale_m:g}"
-            )
-        if AXIS_SAMPLES + self.surface_samples + self.interior_samples < 1:
-            raise ValueError("verification needs at least one sample")
-
-    @property
-    def orientations(self) -> tuple[int, ...]:
-        """Quarter turns each policy is verified in."""
-        return (0, 1) if self.quarter_turn else (0,)
-
-    @property
-    def samples_per_orientation(self) -> int:
-        """Samples per policy and orientation: axis, surface and interior points; switch axis and other points."""
-        switch = AXIS_SAMPLES + self.switch_samples if self.switch_samples > 0 else 0
-        return AXIS_SAMPLES + self.surface_samples + self.interior_samples + switch
-
-    @property
-    def switch_region(self) -> SwitchRegion | None:
-        """The switch region a passing verification certifies (None without a switch family)."""
-        if self.switch_samples <= 0:
-            return None
-        return SwitchRegion(
-            ratio=self.switch_ratio,
-            lean_rad=math.radians(self.switch_lean_deg),
-            lean_rate_rad_s=math.radians(self.switch_lean_rate_deg_s),
-        )
-
-    @property
-    def switch_sampling(self) -> SwitchSampling:
-        """The switch family of every policy's samples."""
-        return SwitchSampling(
-            count=self.switch_samples,
-            ratio=self.switch_ratio,
-            lean_rad=math.radians(self.switch_lean_deg),
-            lean_rate_rad_s=math.radians(self.switch_lean_rate_deg_s),
-        )
-
-    @property
-    def samples_per_policy(self) -> int:
-        """Samples per policy over all its orientations."""
-        return self.samples_per_orientation * len(self.orientations)
 
 
 # ====================================================================== results

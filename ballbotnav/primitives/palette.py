@@ -196,10 +196,6 @@ class PlannerSettings:
         return int(self.interval_multiple * math.ceil(n / self.interval_multiple))
 
 
-def _rotate(v: tuple[float, ...] | FloatArray, k: int) -> FloatArray:
-    return _ROTATIONS[k % 4] @ np.asarray(v, dtype=float)
-
-
 def _equal(a: FloatArray, b: FloatArray) -> bool:
     return bool(np.allclose(a, b, atol=VELOCITY_MATCH_TOL, rtol=0.0))
 
@@ -321,12 +317,16 @@ class PaletteConfig:
             raise ValueError("the palette needs at least one trim primitive")
         for spec in trims:
             self._check_trim(spec)
-        trim_velocities = [np.asarray(s.start_velocity, dtype=float) for s in trims]
+        # every trim velocity in the four orientations: (4 T, 2)
+        trim_velocities = np.concatenate(
+            [np.asarray([s.start_velocity for s in trims], dtype=float) @ rotation.T for rotation in _ROTATIONS]
+        )
         for spec in self.primitives:
             if spec.role != "maneuver":
                 continue
             for end, velocity in (("start", spec.start_velocity), ("end", spec.end_velocity)):
-                if not any(_equal(_rotate(v, k), velocity) for v in trim_velocities for k in range(4)):
+                gap = np.abs(trim_velocities - np.asarray(velocity, dtype=float)).max(axis=1)
+                if not np.any(gap <= VELOCITY_MATCH_TOL):
                     raise ValueError(
                         f"primitive '{spec.name}': {end}_velocity {list(velocity)} is not the velocity of any "
                         "trim (in any of the four orientations)"
@@ -353,28 +353,27 @@ class PaletteConfig:
             )
 
     def _check_unique_up_to_rotation(self) -> None:
-        keys = []
-        for spec in self.primitives:
-            keys.append(
-                (
-                    spec,
-                    np.asarray(spec.steps, dtype=float) / spec.divisor,
-                    np.asarray(spec.start_velocity, dtype=float),
-                    np.asarray(spec.end_velocity, dtype=float),
-                    self.duration_of(spec),
+        # one row per primitive: [steps / divisor, start velocity, end velocity], each an XY pair
+        motion = np.asarray(
+            [
+                [*(np.asarray(spec.steps, dtype=float) / spec.divisor), *spec.start_velocity, *spec.end_velocity]
+                for spec in self.primitives
+            ],
+            dtype=float,
+        ).reshape(-1, 3, 2)
+        durations = np.asarray([self.duration_of(spec) for spec in self.primitives], dtype=float)
+        same_duration = np.abs(durations[:, None] - durations[None, :]) <= VELOCITY_MATCH_TOL
+        later = np.triu(np.ones_like(same_duration), k=1)
+        for k, rotation in enumerate(_ROTATIONS):
+            rotated = motion @ rotation.T  # (n, 3, 2): each pair of primitive i turned by k quarter turns
+            gap = np.abs(rotated[:, None] - motion[None, :]).max(axis=(2, 3))
+            same = (gap <= VELOCITY_MATCH_TOL) & same_duration & later
+            if same.any():
+                i, j = np.argwhere(same)[0]
+                a, b = self.primitives[i], self.primitives[j]
+                raise ValueError(
+                    f"primitives '{a.name}' and '{b.name}' are the same motion up to a rotation by {90 * k}°"
                 )
-            )
-        for i, (a, sa, va0, va1, ta) in enumerate(keys):
-            for b, sb, vb0, vb1, tb in keys[i + 1 :]:
-                if abs(ta - tb) > VELOCITY_MATCH_TOL:
-                    continue
-                for k in range(4):
-                    pairs = ((sa, sb), (va0, vb0), (va1, vb1))
-                    if all(_equal(_rotate(u, k), v) for u, v in pairs):
-                        raise ValueError(
-                            f"primitives '{a.name}' and '{b.name}' are the same motion up to a rotation "
-                            f"by {90 * k}°"
-                        )
 
     def duration_of(self, spec: PrimitiveSpec) -> float:
         """Duration of ``spec`` (s): given, or derived for a trim.

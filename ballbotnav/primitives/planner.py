@@ -149,6 +149,22 @@ class Boundary:
         )
 
 
+def _ipopt_options(settings: PlannerSettings) -> dict[str, object]:
+    """CasADi and IPOPT options of the shape planner's NLP: quiet, MUMPS, adaptive barrier, the set tolerances."""
+    return {
+        "expand": settings.expand,
+        "print_time": False,
+        "ipopt.print_level": 0,
+        "ipopt.sb": "yes",
+        "ipopt.max_iter": settings.max_iterations,
+        "ipopt.tol": settings.tolerance,
+        "ipopt.acceptable_tol": 1e3 * settings.tolerance,
+        "ipopt.constr_viol_tol": 1e-2 * settings.tolerance,
+        "ipopt.mu_strategy": "adaptive",
+        "ipopt.linear_solver": "mumps",
+    }
+
+
 class _Transcription:
     """The collocation NLP for one mesh size, built once and solved many times."""
 
@@ -232,19 +248,7 @@ class _Transcription:
         self.lbg = np.concatenate([np.zeros(equality.numel()), np.full(inequality.numel(), -np.inf)])
         self.ubg = np.concatenate([np.zeros(equality.numel()), np.ones(inequality.numel())])
         nlp = {"x": ca.vec(z), "p": ca.vertcat(duration, ca.vec(desired)), "f": cost, "g": g}
-        options = {
-            "expand": settings.expand,
-            "print_time": False,
-            "ipopt.print_level": 0,
-            "ipopt.sb": "yes",
-            "ipopt.max_iter": settings.max_iterations,
-            "ipopt.tol": settings.tolerance,
-            "ipopt.acceptable_tol": 1e3 * settings.tolerance,
-            "ipopt.constr_viol_tol": 1e-2 * settings.tolerance,
-            "ipopt.mu_strategy": "adaptive",
-            "ipopt.linear_solver": "mumps",
-        }
-        self.solver = ca.nlpsol(f"shape_planner_{n}", "ipopt", nlp, options)
+        self.solver = ca.nlpsol(f"shape_planner_{n}", "ipopt", nlp, _ipopt_options(settings))
         self.end_conditions = settings.end_conditions
         self.scale = np.concatenate([_SCALE_VALUE, _SCALE_RATE, _SCALE_ACC])
         self.collocation_times = (np.arange(n)[None, :] + nodes[:, None]).reshape(-1)  # in units of h

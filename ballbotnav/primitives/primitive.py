@@ -16,7 +16,7 @@ from typing import ClassVar, Literal
 
 import numpy as np
 
-from ballbotnav.types import FloatArray, FullState, NamedCollection, PositionState
+from ballbotnav.types import FloatArray, NamedCollection, PositionState, SampledMotion, frozen_array
 
 Role = Literal["trim", "maneuver"]
 
@@ -64,16 +64,8 @@ class SolveReport:
         return self.status in SUCCESS_STATUSES
 
 
-def _frozen(array: FloatArray, shape: tuple[int | None, ...], name: str) -> FloatArray:
-    out = np.array(array, dtype=float)
-    if out.ndim != len(shape) or any(want is not None and got != want for got, want in zip(out.shape, shape)):
-        raise ValueError(f"{name} must have shape {shape}, got {out.shape}")
-    out.setflags(write=False)
-    return out
-
-
 @dataclasses.dataclass(frozen=True, eq=False)
-class Primitive:
+class Primitive(SampledMotion):
     """A motion primitive: a feasible state trajectory between two trims.
 
     Attributes
@@ -127,8 +119,8 @@ class Primitive:
         set_ = object.__setattr__
         set_(self, "duration_s", float(self.duration_s))
         for name in ("displacement_m", "start_velocity", "end_velocity"):
-            set_(self, name, _frozen(getattr(self, name), (2,), f"primitive '{self.name}': {name}"))
-        t = _frozen(self.t, (None,), f"primitive '{self.name}': t")
+            set_(self, name, frozen_array(getattr(self, name), shape=(2,), name=f"primitive '{self.name}': {name}"))
+        t = frozen_array(self.t, shape=(None,), name=f"primitive '{self.name}': t")
         n = t.size
         set_(self, "t", t)
         for name, width in (
@@ -139,7 +131,7 @@ class Primitive:
             ("desired", 2),
             ("torque", 2),
         ):
-            set_(self, name, _frozen(getattr(self, name), (n, width), f"primitive '{self.name}': {name}"))
+            set_(self, name, frozen_array(getattr(self, name), shape=(n, width), name=f"primitive '{self.name}': {name}"))
 
     @classmethod
     def trim(
@@ -191,16 +183,6 @@ class Primitive:
         )
 
     @property
-    def samples(self) -> int:
-        """Number of time samples N."""
-        return int(self.t.size)
-
-    @property
-    def is_trim(self) -> bool:
-        """True for trim primitives."""
-        return self.role == "trim"
-
-    @property
     def full_state(self) -> FloatArray:
         """(N, 8) full state [x, y, x', y', roll, pitch, roll', pitch']."""
         return np.hstack([self.position, self.shape])
@@ -223,11 +205,6 @@ class Primitive:
         return self.position[-1].copy()
 
     @property
-    def end_full_state(self) -> FullState:
-        """(8,) full state at t = T."""
-        return self.full_state[-1]
-
-    @property
     def lean(self) -> FloatArray:
         """(N,) lean magnitude ``hypot(roll, pitch)`` (rad)."""
         return np.hypot(self.shape[:, 0], self.shape[:, 1])
@@ -236,11 +213,6 @@ class Primitive:
     def peak_lean_rad(self) -> float:
         """Largest lean magnitude along the stored samples (rad)."""
         return float(self.lean.max())
-
-    @property
-    def tracking_error(self) -> FloatArray:
-        """(N,) distance between planned and desired position (m)."""
-        return np.hypot(*(self.position[:, :2] - self.desired).T)
 
 
 @dataclasses.dataclass(frozen=True, eq=False)

@@ -7,6 +7,7 @@ log as it goes.
 
 from __future__ import annotations
 
+import contextlib
 import dataclasses
 from collections.abc import Callable, Sequence
 from pathlib import Path
@@ -14,29 +15,27 @@ from typing import Literal
 
 import numpy as np
 
+from ballbotnav.artifacts import Artifact, input_record, open_artifact
+from ballbotnav.artifacts.run_io import RunLogWriter
 from ballbotnav.config import parse_section, read_yaml
-from ballbotnav.drivers.sim import ScriptedForce, SimDriver
+from ballbotnav.drivers.sim import SimDriver
+from ballbotnav.drivers.settings import ScriptedForce
 from ballbotnav.errors import ConfigError
-from ballbotnav.navigation.approach import Approach
-from ballbotnav.navigation.driver import Driver
-from ballbotnav.navigation.execution import (
-    ExecutionConfig,
-    RunResult,
-    TickRecord,
-    execute,
-)
-from ballbotnav.navigation.library import Library
-from ballbotnav.navigation.obstacle import Obstacle
-from ballbotnav.navigation.obstacle_watch import ObstacleWatch
-from ballbotnav.navigation.occupancy import OccupancyMap
-from ballbotnav.navigation.planning import Planner, PlanTree
-from ballbotnav.navigation.supervisor import Supervisor, SupervisorConfig
-from ballbotnav.navigation.surveillance import (
-    SurveillanceMission,
-    SurveillanceTask,
-    run_surveillance,
-)
+from ballbotnav.planning.approach import Approach
+from ballbotnav.runtime.driver import Driver
+from ballbotnav.runtime.execution import RunResult, TickRecord, execute, frozen_heap
+from ballbotnav.runtime.settings import ExecutionConfig
+from ballbotnav.library.instances import Library
+from ballbotnav.maps.obstacles import Obstacle
+from ballbotnav.runtime.obstacle_watch import ObstacleWatch
+from ballbotnav.maps.occupancy import OccupancyMap
+from ballbotnav.planning.planner import Planner, PlanTree
+from ballbotnav.runtime.supervisor import Supervisor
+from ballbotnav.runtime.settings import SupervisorConfig
+from ballbotnav.runtime.surveillance import SurveillanceMission, run_surveillance
+from ballbotnav.runtime.settings import SurveillanceTask
 from ballbotnav.safe_yaml import short_repr
+from ballbotnav.stages.sections import sections_yaml
 from ballbotnav.stages.settings import Config
 from ballbotnav.types import FloatArray
 
@@ -286,12 +285,12 @@ def supervise(
     """Execute a point-point task: the supervisor follows ``tree`` on ``driver`` until the run ends.
 
     With the library's ``occupancy`` the supervisor may make approach moves
-    (:mod:`ballbotnav.navigation.approach`); without it, it balances in place
+    (:mod:`ballbotnav.planning.approach`); without it, it balances in place
     when no switch region holds the state. A body lean beyond the model's
     balancing lean limit is a fall: the run ends with outcome ``fell``. With
     the ``planner`` (of the tree's library and graph) the tree is repaired
     around the obstacles the robot reports
-    (:class:`~ballbotnav.navigation.obstacle_watch.ObstacleWatch`).
+    (:class:`~ballbotnav.runtime.obstacle_watch.ObstacleWatch`).
     """
     supervisor = Supervisor(library, tree, config.supervisor, approach=approach_for(config, library, occupancy))
     watch = None if planner is None else ObstacleWatch(planner, planner.footprint_radius_m)
@@ -299,6 +298,58 @@ def supervise(
         driver, supervisor, config=config.execution, on_tick=on_tick, stop=stop,
         fall_lean_rad=config.model.balancing_lean_limit_rad, obstacles=watch,
     )
+
+
+def logged_run(
+    output: Path,
+    config: Config,
+    source: Artifact | Path,
+    driver: Driver,
+    work: Callable[[Callable[[TickRecord], None]], RunResult],
+    *,
+    driver_name: str = "sim",
+    real_time: bool = False,
+) -> RunResult:
+    """Run ``work`` on ``driver`` while streaming its ticks and events into a run log at ``output``.
+
+    The log records the config sections of ``driver_name``
+    (:func:`sections_for`) and ``source`` (the tree or graph the run follows,
+    open or by path) as its input. ``work(on_tick)`` is :func:`supervise` or :func:`patrol`
+    with ``on_tick`` passed on. An exception aborts the log (no partial file
+    remains) and propagates; otherwise the log is finished with the outcome.
+    ``real_time``: keep the garbage collector's full passes off the loop
+    (:func:`~ballbotnav.runtime.execution.frozen_heap`).
+    """
+    if not isinstance(source, Artifact):
+        with open_artifact(source) as source:
+            pass  # its provenance record is all the log needs
+    log = RunLogWriter(
+        output,
+        driver=driver_name,
+        config_yaml=sections_yaml(config, *sections_for(driver_name)),
+        inputs=[input_record(source, relative_to=output.parent)],
+    )
+
+    def record(tick: TickRecord) -> None:
+        log.tick(tick.time_s, tick.state, tick.lean_reference, tick.policy, tick.obstacles)
+        for event in tick.events:
+            log.event(event.time_s, event.kind, event.node, event.reason)
+
+    try:
+        with frozen_heap() if real_time else contextlib.nullcontext(), driver:
+            result = work(record)
+    except BaseException:
+        log.abort()
+        raise
+    replan_ms = 1e3 * np.asarray(result.replan_wall_s, dtype=float)
+    log.finish(
+        result.outcome,
+        result.message,
+        goals_reached=result.goals_reached,
+        replanning_ms=replan_ms if replan_ms.size else np.zeros(0),
+        arrival_s=result.arrival_s,
+    )
+    return result
 
 
 __all__ = [
@@ -311,6 +362,7 @@ __all__ = [
     "TaskFile",
     "check_task",
     "load_task",
+    "logged_run",
     "parse_force",
     "patrol",
     "sections_for",

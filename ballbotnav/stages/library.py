@@ -2,21 +2,27 @@
 
 from __future__ import annotations
 
-import dataclasses
 from collections.abc import Sequence
 from pathlib import Path
 
-from ballbotnav.errors import ConfigError, MapError
-from ballbotnav.navigation.graph import PolicyGraph, build_graph
-from ballbotnav.navigation.instantiation import instantiate
-from ballbotnav.navigation.junction_graph import build_junction_graph
-from ballbotnav.navigation.library import Library
-from ballbotnav.navigation.maps import YAML_SUFFIXES, load_map, read_map_metadata
-from ballbotnav.navigation.occupancy import OccupancyMap
-from ballbotnav.navigation.policy_graph import JunctionGraph
-from ballbotnav.navigation.scales import ScaledPalette
+import numpy as np
+
+from ballbotnav.artifacts import Artifact, refuse_output
+from ballbotnav.artifacts.library_io import load_library, save_graph, save_library
+from ballbotnav.artifacts.policies_io import load_verified
+from ballbotnav.errors import MapError
+from ballbotnav.graph.build import PolicyGraph, build_graph, write_graphml
+from ballbotnav.library.instantiation import instantiate
+from ballbotnav.graph.junction import build_junction_graph
+from ballbotnav.library.instances import Library
+from ballbotnav.maps.ros_map import YAML_SUFFIXES, load_map, read_map_metadata
+from ballbotnav.maps.occupancy import OccupancyMap
+from ballbotnav.graph.policy_graph import JunctionGraph
+from ballbotnav.library.scales import ScaledPalette
 from ballbotnav.policies.policy import PolicySet
+from ballbotnav.stages.pipeline import StageOutcome, Summary, run_stage, upstream, with_recorded_model
 from ballbotnav.stages.settings import Config
+from ballbotnav.tables import table
 from ballbotnav.types import ProgressCallback
 
 INSTANTIATE_SECTIONS = ("model", "instantiate")
@@ -45,16 +51,6 @@ def map_files(path: Path) -> tuple[Path, ...]:
         return (path, read_map_metadata(path).image)
     except MapError:
         return (path,)
-
-
-def with_design_model(user: Config, design: Config, *, source: Path | None) -> Config:
-    """The user's config with the robot the policies were verified for (the footprint comes from it)."""
-    if source is not None and user.model != design.model:
-        raise ConfigError(
-            f"{source}: section 'model' differs from the one the policies were verified for; "
-            "re-run the pipeline from design-primitives with this config"
-        )
-    return dataclasses.replace(user, model=design.model)
 
 
 def palette_to_tile(config: Config, policies: PolicySet, ladder: Sequence[float] = ()) -> PolicySet | ScaledPalette:
@@ -89,3 +85,136 @@ def run_graph(config: Config, library: Library) -> PolicyGraph | JunctionGraph:
     if config.graph.form == "junction":
         return build_junction_graph(library, config.graph)
     return build_graph(library, config.graph)
+
+
+def write_library(
+    verified: Path,
+    map_path: Path,
+    config: Config,
+    output: Path,
+    progress: ProgressCallback | None = None,
+    *,
+    resolution_m: float | None = None,
+    config_path: Path | None = None,
+    occupancy: OccupancyMap | None = None,
+) -> StageOutcome[Library]:
+    """Tile a ``verified`` artifact's palette over a map (:func:`run_instantiate`) and save the library.
+
+    The model (and so the footprint) is the one the policies were verified
+    for; a config file (``config_path``) that gives another one is refused.
+    ``occupancy``: the map already read from ``map_path`` (else it is read here).
+
+    Raises
+    ------
+    ArtifactError
+        If the input cannot be read or ``output`` is the input or cannot be written.
+    MapError
+        If the map cannot be read.
+    ConfigError
+        If the config file's model differs from the verified one.
+    """
+    source = upstream(verified, _verified_palette, output=output)
+    occupancy = read_map(map_path, resolution_m) if occupancy is None else occupancy
+    config = with_recorded_model(config, source, config_path=config_path, made="the policies were verified for")
+    policies, ladder = source.value
+    return run_stage(
+        config=config,
+        sections=INSTANTIATE_SECTIONS,
+        output=output,
+        inputs=(source,),
+        make=lambda: run_instantiate(config, policies, occupancy, progress, ladder=ladder),
+        save=lambda path, library, **provenance: save_library(path, library, occupancy, **provenance),
+        describe=lambda library, seconds: summarise_library(library, map_path, seconds, output),
+    )
+
+
+def _verified_palette(path: Path) -> tuple[tuple[PolicySet, tuple[float, ...]], Artifact]:
+    policies, ladder, artifact = load_verified(path)
+    return (policies, ladder), artifact
+
+
+def summarise_library(library: Library, map_path: Path, seconds: float, output: Path) -> Summary:
+    """The stage summary: one row per instantiation grid, then instances per scale and coverage."""
+    history = library.history
+    rows = [[h.iteration, h.grid_spacing_m, h.grid_points, h.tested, h.instances, h.coverage, h.seconds] for h in history]
+    text = table(["grid", "spacing [m]", "points", "tested", "instances", "coverage", "time [s]"], rows)
+    rungs = library.scales.scales_m if library.scales is not None else (library.policies.domain_scale_m,)
+    per_rung = [int(np.count_nonzero(np.isclose(library.scale_m, r))) for r in rungs]
+    text += (
+        f"\n\n{len(library)} instances of {len(library.base_palette)} policies at {len(rungs)} scale(s) on "
+        f"{map_path}, coverage {library.coverage:.1%}, {seconds:.2f} s -> {output}"
+    )
+    if len(rungs) > 1:
+        text += "\ninstances per scale: " + ", ".join(f"{r:.3f} m: {n}" for r, n in zip(rungs, per_rung))
+    fields = {
+        "output": str(output),
+        "map": str(map_path),
+        "map_sha256": library.map_sha256,
+        "instances": len(library),
+        "palette": len(library.base_palette),
+        "scales_m": [{"scale_m": r, "instances": n} for r, n in zip(rungs, per_rung)],
+        "coverage": library.coverage,
+        "iterations": [
+            {"spacing_m": h.grid_spacing_m, "instances": h.instances, "coverage": h.coverage, "seconds": h.seconds}
+            for h in history
+        ],
+        "seconds": round(seconds, 4),
+    }
+    return Summary(fields=fields, text=text, headline=f"{len(library)} instances, coverage {library.coverage:.1%}")
+
+
+def write_graph(
+    library: Path, config: Config, output: Path, *, graphml: Path | None = None
+) -> StageOutcome[PolicyGraph | JunctionGraph]:
+    """Link a ``library`` artifact's instances (:func:`run_graph`) and save the graph; GraphML too on request.
+
+    Raises
+    ------
+    ArtifactError
+        If the input cannot be read, or ``output`` or ``graphml`` is the input or cannot be written.
+    """
+    source = upstream(library, _library_alone, output=output)
+    if graphml is not None:
+        refuse_output(graphml, source.artifact)
+
+    def save(path: Path, graph: PolicyGraph | JunctionGraph, **provenance: object) -> None:
+        save_graph(path, graph, **provenance)
+        if graphml is not None:
+            write_graphml(graph, source.value, graphml)
+
+    return run_stage(
+        config=config,
+        sections=GRAPH_SECTIONS,
+        output=output,
+        inputs=(source,),
+        make=lambda: run_graph(config, source.value),
+        save=save,
+        describe=lambda graph, seconds: summarise_graph(graph, seconds, output, graphml),
+    )
+
+
+def _library_alone(path: Path) -> tuple[Library, Artifact]:
+    library, _, artifact = load_library(path)
+    return library, artifact
+
+
+def summarise_graph(graph: PolicyGraph | JunctionGraph, seconds: float, output: Path, graphml: Path | None) -> Summary:
+    """The stage summary: nodes, edges and how many nodes have a successor."""
+    csr = graph.graph if isinstance(graph, JunctionGraph) else graph
+    sources = int((csr.indptr[1 : graph.nodes + 1] > csr.indptr[: graph.nodes]).sum())
+    fields = {
+        "output": str(output),
+        "relation": graph.relation,
+        "nodes": graph.nodes,
+        "edges": graph.edges,
+        "nodes_with_successors": sources,
+        "graphml": None if graphml is None else str(graphml),
+        "seconds": round(seconds, 4),
+    }
+    text = (
+        f"{graph.relation} graph: {graph.nodes} nodes, {graph.edges} edges "
+        f"({sources} nodes with a successor), built in {seconds:.3f} s -> {output}"
+    )
+    if graphml is not None:
+        text += f" (GraphML: {graphml})"
+    return Summary(fields=fields, text=text, headline=f"{graph.nodes} nodes, {graph.edges} edges")

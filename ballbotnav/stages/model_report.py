@@ -11,7 +11,8 @@ from typing import Any
 import numpy as np
 
 from ballbotnav.config import to_plain
-from ballbotnav.control.balancing import BalancingConfig, BalancingController
+from ballbotnav.control.balancing import BalancingController
+from ballbotnav.control.settings import BalancingConfig
 from ballbotnav.model.params import BallbotParams
 from ballbotnav.types import PLANAR_COLUMNS
 

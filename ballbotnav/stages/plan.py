@@ -3,23 +3,29 @@
 from __future__ import annotations
 
 import dataclasses
+import time
+from pathlib import Path
 from typing import TYPE_CHECKING
 
 import numpy as np
 
+from ballbotnav.artifacts.library_io import PlanningInputs, load_graph_and_library
+from ballbotnav.artifacts.tree_io import save_tree
 from ballbotnav.config import setting
 from ballbotnav.errors import GoalError
 from ballbotnav.model.params import BallbotParams
-from ballbotnav.navigation.library import InstantiateConfig
-from ballbotnav.navigation.planning import PlanConfig, Planner, PlanPath, PlanTree
-from ballbotnav.navigation.supervisor_config import SupervisorConfig
+from ballbotnav.library.settings import InstantiateConfig
+from ballbotnav.planning.planner import Planner, PlanPath, PlanTree
+from ballbotnav.planning.settings import PlanConfig
+from ballbotnav.runtime.settings import SupervisorConfig
+from ballbotnav.stages.pipeline import StageOutcome, Summary, Upstream, run_stage
 from ballbotnav.types import FloatArray
 
 if TYPE_CHECKING:
-    from ballbotnav.navigation.library import Library
-    from ballbotnav.navigation.occupancy import OccupancyMap
-    from ballbotnav.navigation.policy_graph import PolicyGraph
-    from ballbotnav.navigation.reach import ReachReport
+    from ballbotnav.library.instances import Library
+    from ballbotnav.maps.occupancy import OccupancyMap
+    from ballbotnav.graph.policy_graph import PolicyGraph
+    from ballbotnav.planning.reach import ReachReport
     from ballbotnav.stages.settings import Config
 
 SECTIONS = ("plan", "supervisor")
@@ -84,8 +90,8 @@ def reach(config: Config | PlanSettings, planner_: Planner, tree: PlanTree) -> R
     if occupancy is None or config.plan.reach.samples == 0:
         return None
     # The supervisor's modules: only the estimate needs them.
-    from ballbotnav.navigation.approach import Approach
-    from ballbotnav.navigation.reach import estimate_reach
+    from ballbotnav.planning.approach import Approach
+    from ballbotnav.planning.reach import estimate_reach
     from ballbotnav.stages.execute import approach_map
 
     inflated = approach_map(config, occupancy)  # the map the runs' approach moves use
@@ -119,3 +125,116 @@ def run_path(planner_: Planner, start: FloatArray, goal: FloatArray) -> tuple[Pl
         relation=planner_.graph.relation,
     )
     return tree, path
+
+
+@dataclasses.dataclass(frozen=True)
+class Planned:
+    """What ``plan`` makes: the tree, the A* path when one was asked for, the reach estimate.
+
+    ``seconds`` is the planning time alone (the tree or the path), without the reach estimate.
+    """
+
+    tree: PlanTree
+    path: PlanPath | None
+    reach: ReachReport | None
+    seconds: float
+
+
+def write_tree(
+    graph: Path,
+    config: Config | PlanSettings,
+    goal: FloatArray,
+    output: Path,
+    *,
+    start: FloatArray | None = None,
+    estimate_reach: bool = True,
+) -> StageOutcome[Planned]:
+    """Plan towards ``goal`` on a ``graph`` artifact (and its library) and save the tree to ``output``.
+
+    With ``start``, one A* path instead of the whole tree (no reach estimate).
+
+    Raises
+    ------
+    ArtifactError
+        If the graph or its library cannot be read, or ``output`` is one of them.
+    GoalError
+        If the goal (or start) is unusable: off the map, in an obstacle, in no goal domain.
+    """
+    inputs = load_graph_and_library(graph, output=output, junction=True)
+    source = Upstream(path=Path(graph), value=inputs, artifact=inputs.graph_artifact)
+
+    def plan() -> Planned:
+        planner_ = planner(config, inputs.library, inputs.graph, inputs.occupancy)
+        started = time.perf_counter()
+        if start is None:
+            tree, path = run(planner_, goal), None
+        else:
+            tree, path = run_path(planner_, start, goal)
+        seconds = time.perf_counter() - started
+        estimate = reach(config, planner_, tree) if path is None and estimate_reach else None
+        return Planned(tree=tree, path=path, reach=estimate, seconds=seconds)
+
+    def save(path: Path, planned: Planned, **provenance: object) -> None:
+        save_tree(
+            path,
+            planned.tree,
+            path_nodes=None if planned.path is None else planned.path.nodes,
+            seconds=planned.seconds,
+            reach=None if planned.reach is None else planned.reach.as_dict(),
+            **provenance,
+        )
+
+    return run_stage(
+        config=config,
+        sections=SECTIONS,
+        output=output,
+        inputs=(source,),
+        make=plan,
+        save=save,
+        describe=lambda planned, _: summarise(config, planned, inputs, output),
+    )
+
+
+def summarise(config: Config | PlanSettings, planned: Planned, inputs: PlanningInputs, output: Path) -> Summary:
+    """The stage summary: the goal node(s), how many nodes reach them, the planning time, the reach estimate."""
+    tree, estimate, library = planned.tree, planned.reach, inputs.library
+    path_nodes = None if planned.path is None else planned.path.nodes
+    reachable = int(tree.reachable.sum())
+    goal_policy = library.palette[library.policy[tree.goal_node]]
+    unit = "s" if tree.criterion == "time" else "m"
+    finite = tree.cost_to_go[np.isfinite(tree.cost_to_go)]
+    worst = float(finite.max()) if finite.size else 0.0
+    fields = {
+        "output": str(output),
+        "goal_state": tree.goal_state.tolist(),
+        "goal_node": tree.goal_node,
+        "goal_policy": goal_policy,
+        "goal_nodes": [int(n) for n in tree.goal_nodes],
+        "criterion": tree.criterion,
+        "nodes": tree.nodes,
+        "reachable": reachable,
+        "max_cost_to_go": worst,
+        "path": None if path_nodes is None else [int(n) for n in path_nodes],
+        "reach": None if estimate is None else estimate.as_dict(),
+        "seconds": planned.seconds,
+    }
+    headline = f"{reachable} of {tree.nodes} nodes reach the goal ({planned.seconds * 1e3:.1f} ms)"
+    text = (
+        f"goal ({', '.join(f'{v:g}' for v in tree.goal_state)}) -> node {tree.goal_node} ({goal_policy})"
+        + (f" and {tree.goal_nodes.size - 1} more goal node(s)" if tree.goal_nodes.size > 1 else "")
+        + "; "
+        f"{reachable} of {tree.nodes} nodes reach it (worst cost-to-go {worst:.2f} {unit}); "
+        f"planned in {planned.seconds * 1e3:.1f} ms -> {output}"
+    )
+    if estimate is not None:
+        text += (
+            f"\nreach ({estimate.samples} free rest states): {estimate.start_domain:.1%} in a start domain of a node "
+            f"that reaches the goal (of {estimate.coverage:.1%} in any start domain; {estimate.moving:.1%} moving at "
+            f"<= {config.plan.reach.moving_speed_m_s:g} m/s), "
+            f"{estimate.switch_region:.1%} enterable at once, {estimate.approach:.1%} with approach moves"
+        )
+    if path_nodes is not None:
+        text += f"\nA* path of {len(path_nodes)} policies: " + " -> ".join(
+            library.palette[library.policy[n]] for n in path_nodes
+        )
+    return Summary(fields=fields, text=text, headline=headline)

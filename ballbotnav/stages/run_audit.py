@@ -17,8 +17,8 @@ from ballbotnav.artifacts import Artifact, open_artifact
 from ballbotnav.artifacts.run_io import RUNNING, read_run
 from ballbotnav.artifacts.tree_io import upstream_path
 from ballbotnav.errors import ArtifactError
-from ballbotnav.navigation.execution import OUTCOMES
-from ballbotnav.navigation.supervisor import NO_NODE
+from ballbotnav.runtime.execution import OUTCOMES
+from ballbotnav.runtime.supervisor import NO_NODE
 from ballbotnav.stages.settings import Config
 
 FELL = "fell"

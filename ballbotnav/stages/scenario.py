@@ -5,8 +5,8 @@ from __future__ import annotations
 import dataclasses
 
 from ballbotnav.config import MAX_LIST_ITEMS, setting
-from ballbotnav.drivers.sim import ScriptedForce
-from ballbotnav.navigation.surveillance import SurveillanceGoal, SurveillanceTask
+from ballbotnav.drivers.settings import ScriptedForce
+from ballbotnav.runtime.settings import SurveillanceGoal, SurveillanceTask
 
 
 @dataclasses.dataclass(frozen=True)

@@ -1,14 +1,15 @@
-"""The configuration sections one stage reads, loaded without the other stages' code.
+"""The configuration sections one stage reads, loaded without building every other section.
 
-:class:`~ballbotnav.stages.settings.Config` holds every section, so building it
-imports the modules of every stage (CasADi, the primitive planner, the
-verification, the drivers) and creates all their dataclasses. A command that
-reads only a few sections declares them as a frozen dataclass of the same
-fields as ``Config`` (name, type and default; e.g.
-:class:`~ballbotnav.stages.plan.PlanSettings`) and loads it with
-:func:`load_sections`. Without a file that costs only its own sections. With a
-file, the whole file is still checked against ``Config``, so an unknown key or
-a bad value in any section is refused with the same message by every command.
+:class:`~ballbotnav.stages.settings.Config` holds every section. Its modules
+are light (each package's ``settings.py``), but building it still creates and
+checks every section's defaults, the primitive palette among them. A command
+that must start fast and reads only a few sections (``plan``) declares them
+as a frozen dataclass of the same fields as ``Config`` (name, type and
+default; e.g. :class:`~ballbotnav.stages.plan.PlanSettings`) and loads it
+with :func:`load_sections`. Without a file that costs only its own sections.
+With a file, the whole file is still checked against ``Config``, so an
+unknown key or a bad value in any section is refused with the same message
+by every command.
 """
 
 from __future__ import annotations

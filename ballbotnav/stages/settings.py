@@ -12,19 +12,19 @@ import dataclasses
 from pathlib import Path
 
 from ballbotnav.config import describe_fields, dump_yaml, parse_section, read_yaml, setting, setting_info, to_plain
-from ballbotnav.control.balancing import BalancingConfig
-from ballbotnav.drivers.emulator import EmulatorConfig
+from ballbotnav.control.settings import BalancingConfig
+from ballbotnav.emulator.settings import EmulatorConfig
 from ballbotnav.drivers.mujoco_model import MujocoConfig
-from ballbotnav.drivers.serial_driver import SerialDriverConfig
-from ballbotnav.drivers.sim import SimDriverConfig
+from ballbotnav.drivers.settings import SerialDriverConfig
+from ballbotnav.drivers.settings import SimDriverConfig
 from ballbotnav.model.params import BallbotParams
-from ballbotnav.navigation.graph import GraphConfig
-from ballbotnav.navigation.library import InstantiateConfig
-from ballbotnav.navigation.execution import ExecutionConfig
-from ballbotnav.navigation.planning import PlanConfig
-from ballbotnav.navigation.supervisor import SupervisorConfig
-from ballbotnav.policies.synthesis import PolicyConfig
-from ballbotnav.policies.verification import VerificationConfig
+from ballbotnav.graph.settings import GraphConfig
+from ballbotnav.library.settings import InstantiateConfig
+from ballbotnav.runtime.settings import ExecutionConfig
+from ballbotnav.planning.settings import PlanConfig
+from ballbotnav.runtime.settings import SupervisorConfig
+from ballbotnav.policies.settings import PolicyConfig
+from ballbotnav.policies.settings import VerificationConfig
 from ballbotnav.errors import ConfigError
 from ballbotnav.primitives.palette import PaletteConfig
 from ballbotnav.safe_yaml import YamlProblem, load_yaml

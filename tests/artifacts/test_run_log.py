@@ -13,6 +13,7 @@ import numpy as np
 
 from ballbotnav.artifacts import open_artifact, structure_problems
 from ballbotnav.artifacts.run_io import PARTIAL_SUFFIX, RUNNING, RunLogWriter, read_events
+from subprocess_io import read_line
 
 WRITER_TIMEOUT_S = 60.0
 
@@ -55,7 +56,7 @@ def test_killed_writer_leaves_a_readable_partial_log(tmp_path: Path) -> None:
     writer = subprocess.Popen([sys.executable, "-c", _KILLED_WRITER, str(path)], stdout=subprocess.PIPE, text=True)
     try:
         assert writer.stdout is not None
-        assert writer.stdout.readline().strip() == "flushed"
+        assert read_line(writer.stdout, WRITER_TIMEOUT_S, "the writer").strip() == "flushed"
         time.sleep(0.1)
         writer.send_signal(signal.SIGKILL)
         writer.wait(timeout=WRITER_TIMEOUT_S)

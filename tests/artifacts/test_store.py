@@ -32,6 +32,7 @@ from ballbotnav.errors import (
     StaleInputError,
     WrongKindError,
 )
+from subprocess_io import read_line
 
 WRITER_START_TIMEOUT_S = 60.0
 
@@ -113,9 +114,8 @@ def test_killed_writer_never_damages_the_previous_file(tmp_path: Path, signum: i
     )
     try:
         assert writer.stdout is not None
-        deadline = time.monotonic() + WRITER_START_TIMEOUT_S
-        line = writer.stdout.readline()
-        assert line.strip() == "writing" and time.monotonic() < deadline
+        line = read_line(writer.stdout, WRITER_START_TIMEOUT_S, "the writer")
+        assert line.strip() == "writing"
         time.sleep(0.2)
         writer.send_signal(signum)
         writer.wait(timeout=WRITER_START_TIMEOUT_S)

@@ -23,7 +23,7 @@ from ballbotnav.artifacts.primitives_io import read_primitives
 from ballbotnav.artifacts.run_io import read_run
 from ballbotnav.artifacts.tree_io import read_tree
 from ballbotnav.errors import ArtifactError
-from ballbotnav.policies.verification import VerificationConfig
+from ballbotnav.policies.settings import VerificationConfig
 
 SEED = 20261217
 FLIPS_PER_DATASET = 2

@@ -60,8 +60,8 @@ def test_library_suite_multi_scale_case_reports_cold_and_warm(default_policies) 
     import numpy as np
 
     from ballbotnav.bench.library import DEFAULT_LADDER_TOP_M, LAB_MULTI_SCALE_TARGET_S, _lab_multi_scale, default_ladder
-    from ballbotnav.navigation.library import InstantiateConfig
-    from ballbotnav.navigation.occupancy import OccupancyMap
+    from ballbotnav.library.settings import InstantiateConfig
+    from ballbotnav.maps.occupancy import OccupancyMap
 
     policies = default_policies.rescaled(0.15).subset(["rest", "cruise_x_slow", "start_x_slow", "stop_x_slow"])
     scales = default_ladder(policies)

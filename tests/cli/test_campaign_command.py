@@ -11,7 +11,7 @@ import pytest
 
 from ballbotnav.artifacts.library_io import load_graph, load_library
 from ballbotnav.artifacts.tree_io import load_tree, upstream_path
-from ballbotnav.stages.campaign import PUSH_DURATION_S, run_campaign
+from ballbotnav.experiments.campaign import PUSH_DURATION_S, run_campaign
 from ballbotnav.stages.settings import load_config
 
 EXIT_USER_ERROR = 2
@@ -101,7 +101,7 @@ def test_bad_arguments_exit_2_with_one_line(run_cli, tree: Path) -> None:
 
 
 def test_drag_campaign_draws_ramped_pulls(run_cli, tree: Path) -> None:
-    from ballbotnav.stages.campaign import DRAG_DURATION_S, DRAG_RAMP_S
+    from ballbotnav.experiments.campaign import DRAG_DURATION_S, DRAG_RAMP_S
 
     report = _campaign(run_cli, tree, "--runs", "2", "--seed", "3", "--max-force", str(MAX_FORCE_N), "--drag")
     assert report["kind"] == "drag"

@@ -128,7 +128,7 @@ def test_a_log_without_an_arrival_time_fails_the_schema(run_cli, copy: Path) -> 
 
 
 def test_a_recorded_fall_lifts_the_lean_check(run_cli, copy: Path) -> None:
-    from ballbotnav.navigation.execution import OUTCOMES
+    from ballbotnav.runtime.execution import OUTCOMES
 
     assert "fell" in OUTCOMES
     with h5py.File(copy, "a") as handle:

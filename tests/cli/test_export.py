@@ -23,7 +23,7 @@ from ballbotnav.export.csv_file import COLUMNS, EVENT_SEPARATOR, read_csv
 from ballbotnav.export.ros2_msgs import definition, schema_name
 from ballbotnav.export.topics import LIBRARY_OUTLINE_POINTS, TYPES
 from ballbotnav.model.params import BallbotParams
-from ballbotnav.navigation.timeline import ACTIVATION_KINDS
+from ballbotnav.runtime.timeline import ACTIVATION_KINDS
 
 mcap_reader = pytest.importorskip("mcap.reader")
 mcap_decoder = pytest.importorskip("mcap_ros2.decoder")

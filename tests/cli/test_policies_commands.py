@@ -11,7 +11,7 @@ import numpy as np
 
 from ballbotnav.artifacts import file_sha256, open_artifact
 from ballbotnav.artifacts.policies_io import read_policy_set, read_verification
-from ballbotnav.policies.verification import VerificationConfig
+from ballbotnav.policies.settings import VerificationConfig
 
 EXIT_PROBLEMS = 1
 EXIT_USER_ERROR = 2

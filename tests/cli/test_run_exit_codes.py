@@ -13,7 +13,7 @@ from pathlib import Path
 import pytest
 
 from ballbotnav.artifacts import open_artifact
-from ballbotnav.navigation.execution import OUTCOMES
+from ballbotnav.runtime.execution import OUTCOMES
 from ballbotnav.stages import execute as execute_stage
 
 EXIT_GOAL_NOT_REACHED = 3

@@ -16,11 +16,14 @@ import pytest
 
 from ballbotnav.artifacts import open_artifact
 from ballbotnav.artifacts.run_io import PARTIAL_SUFFIX, RUNNING
-from ballbotnav.drivers.emulator import EmulatorConfig, RobotEmulator
-from ballbotnav.drivers.messages import Mode
-from ballbotnav.drivers.protocol import ROBOT_WATCHDOG_TIMEOUT_S
-from ballbotnav.drivers.sim import PlantConfig
-from ballbotnav.navigation.obstacle import Obstacle
+from ballbotnav.emulator.firmware import RobotEmulator
+from ballbotnav.emulator.settings import EmulatorConfig
+from ballbotnav.drivers.serial.messages import Mode
+from ballbotnav.drivers.serial.protocol import ROBOT_WATCHDOG_TIMEOUT_S
+from ballbotnav.drivers.settings import PlantConfig
+from ballbotnav.maps.obstacles import Obstacle
+
+pytestmark = pytest.mark.realtime  # real pseudo-terminals against the wall clock
 
 START = (3.0, 2.0)
 GOAL = (2.0, 2.0)
@@ -106,7 +109,7 @@ def test_killed_host_leaves_the_robot_balancing_and_the_log_readable(
 
 @pytest.mark.slow
 def test_port_vanishing_mid_run_exits_2_and_keeps_the_log(run_cli, tree: Path, tmp_path: Path) -> None:
-    from ballbotnav.drivers.link_faults import LinkFaults
+    from ballbotnav.emulator.settings import LinkFaults
 
     initial = (*START, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0)
     config = EmulatorConfig(
@@ -137,7 +140,7 @@ def test_an_obstacle_reported_over_the_link_is_waited_for_and_never_touched(
     run_cli, tree: Path, tmp_path: Path
 ) -> None:
     from ballbotnav.model.params import BallbotParams
-    from ballbotnav.navigation.obstacle import clearance
+    from ballbotnav.maps.obstacles import clearance
 
     initial = (*START, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0)
     config = EmulatorConfig(plant=dataclasses.replace(PlantConfig(), initial_state=initial))

@@ -34,9 +34,9 @@ NOT_FOR_PLAN = (
     "ballbotnav.policies.verification",
     "ballbotnav.control.tracking",
     "ballbotnav.artifacts.policies_io",
-    "ballbotnav.navigation.footprint",
-    "ballbotnav.navigation.graph",
-    "ballbotnav.navigation.supervisor",
+    "ballbotnav.library.footprint",
+    "ballbotnav.graph.build",
+    "ballbotnav.runtime.supervisor",
     "ballbotnav.drivers",
     "ballbotnav.stages.execute",
     "ballbotnav.stages.settings",
@@ -94,7 +94,7 @@ def test_version_and_help_run_without_heavy_imports() -> None:
     [
         (
             "import ballbotnav.cli.plan, ballbotnav.stages.plan, ballbotnav.stages.sections\n"
-            "import ballbotnav.artifacts.library_io, ballbotnav.artifacts.tree_io, ballbotnav.navigation.planning"
+            "import ballbotnav.artifacts.library_io, ballbotnav.artifacts.tree_io, ballbotnav.planning.planner"
         ),
         "import ballbotnav.stages.plan as p, ballbotnav.stages.sections as s; s.load_sections(p.PlanSettings, None)",
     ],
@@ -144,3 +144,21 @@ def test_version_is_answered_before_any_command(run_cli, args: tuple[str, ...]) 
 def test_version_after_a_command_is_that_command_s_usage_error(run_cli) -> None:
     result = run_cli("plan", "--version")
     assert result.code == 2 and "--version" in result.stderr and result.stderr.count("\n") == 1
+
+
+NOT_FOR_SETTINGS = (
+    "casadi", "scipy", "h5py", "matplotlib", "networkx", "rich", "PIL", "serial", "mujoco", "typer",
+    "ballbotnav.primitives.planner", "ballbotnav.control.balancing", "ballbotnav.policies.policy",
+    "ballbotnav.library.instances", "ballbotnav.graph.build", "ballbotnav.planning.planner",
+    "ballbotnav.runtime.supervisor", "ballbotnav.runtime.surveillance", "ballbotnav.drivers.sim",
+    "ballbotnav.drivers.serial.driver", "ballbotnav.emulator.firmware",
+)
+"""What the configuration of every stage must not load: it reads only each package's ``settings`` module."""
+
+
+def test_the_whole_configuration_loads_only_settings_modules() -> None:
+    assert _heavy_modules_after("import ballbotnav.stages.settings", NOT_FOR_SETTINGS) == []
+
+
+def test_the_probe_sees_what_a_stage_loads_beyond_its_settings() -> None:
+    assert _heavy_modules_after("import ballbotnav.stages.execute", NOT_FOR_SETTINGS) != []

@@ -13,7 +13,7 @@ from ballbotnav.artifacts import open_artifact
 from ballbotnav.artifacts.policies_io import read_verification
 from ballbotnav.model.params import BallbotParams
 from ballbotnav.policies.tasks import failure_bound
-from ballbotnav.policies.verification import VerificationConfig
+from ballbotnav.policies.settings import VerificationConfig
 
 EXIT_USER_ERROR = 2
 HEAVY_FACTOR = 1.4
@@ -42,6 +42,17 @@ def test_a_config_that_changes_the_model_is_refused(run_cli, small_pipeline, tmp
     result = run_cli("verify", policies, "-c", heavy, "-o", tmp_path / "v.h5")
     assert result.code == EXIT_USER_ERROR and result.stderr.count("\n") == 1
     assert "model.body_mass_kg" in result.stderr and "policies.h5" in result.stderr and "--plant" in result.stderr
+    assert not (tmp_path / "v.h5").exists()
+
+
+def test_a_config_that_changes_the_balancing_controller_is_refused(run_cli, small_pipeline, tmp_path: Path) -> None:
+    """``balancing`` is part of the design as much as ``model``: the policies were synthesised for it."""
+    policies = _copy_inputs(small_pipeline, tmp_path)
+    stiffer = tmp_path / "stiffer.yaml"
+    stiffer.write_text("balancing:\n  r_weight: 0.5\n")
+    result = run_cli("verify", policies, "-c", stiffer, "-o", tmp_path / "v.h5")
+    assert result.code == EXIT_USER_ERROR and result.stderr.count("\n") == 1
+    assert "balancing.r_weight" in result.stderr and "policies.h5" in result.stderr
     assert not (tmp_path / "v.h5").exists()
 
 

@@ -10,7 +10,8 @@ import pytest
 import reference_numbers as ref
 
 from ballbotnav.config import parse_section
-from ballbotnav.control.balancing import BalancingConfig, BalancingController
+from ballbotnav.control.balancing import BalancingController
+from ballbotnav.control.settings import BalancingConfig
 from ballbotnav.errors import ConfigError
 from ballbotnav.model.dynamics3d import Ballbot3D
 from ballbotnav.model.params import BallbotParams

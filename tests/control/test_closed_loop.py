@@ -9,7 +9,8 @@ import pytest
 import reference_numbers as reference
 
 from ballbotnav.control.balancing import BalancingController
-from ballbotnav.control.closed_loop import ClosedLoopSimulator, Push, SensorNoise, simulate
+from ballbotnav.control.closed_loop import ClosedLoopSimulator, Push, simulate
+from ballbotnav.control.settings import SensorNoise
 from ballbotnav.model.dynamics3d import Ballbot3D
 from ballbotnav.model.params import BallbotParams
 

@@ -14,7 +14,6 @@ import reference_numbers as ref
 from ballbotnav.config import parse_section
 from ballbotnav.control.balancing import BalancingController
 from ballbotnav.control.tracking import (
-    TrackingConfig,
     design_tracking_law,
     feedforward_lean,
     lean_quarter_turn,
@@ -25,6 +24,7 @@ from ballbotnav.control.tracking import (
     smoothstep_down,
     trim_jacobians,
 )
+from ballbotnav.control.settings import TrackingConfig
 from ballbotnav.errors import ConfigError
 from ballbotnav.model.dynamics3d import Ballbot3D
 from ballbotnav.model.params import BallbotParams

@@ -17,8 +17,9 @@ import pytest
 from ballbotnav.cli.emulator import robot_emulator
 from ballbotnav.stages.settings import load_config
 from ballbotnav.config import parse_section
-from ballbotnav.drivers.emulator import EmulatorConfig, RobotEmulator
-from ballbotnav.drivers.protocol import (
+from ballbotnav.emulator.firmware import RobotEmulator
+from ballbotnav.emulator.settings import EmulatorConfig
+from ballbotnav.drivers.serial.protocol import (
     STATE_REPORT_MAX_PERIOD_S,
     Ack,
     Direction,
@@ -30,10 +31,13 @@ from ballbotnav.drivers.protocol import (
     StateReport,
     encode,
 )
-from ballbotnav.drivers.serial_driver import SerialDriver, SerialDriverConfig
+from ballbotnav.drivers.serial.driver import SerialDriver
+from ballbotnav.drivers.settings import SerialDriverConfig
 from ballbotnav.errors import ConfigError, DriverError
 from ballbotnav.model.params import BallbotParams
-from ballbotnav.navigation.driver import DriverMode
+from ballbotnav.runtime.driver import DriverMode
+
+pytestmark = pytest.mark.realtime  # real pseudo-terminals against the wall clock
 
 PARAMS = BallbotParams()
 TIME_SCALE = 0.5

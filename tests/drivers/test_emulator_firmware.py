@@ -7,9 +7,9 @@ import math
 import numpy as np
 import pytest
 
-from ballbotnav.control.balancing import BalancingConfig
-from ballbotnav.drivers.emulator import RobotFirmware
-from ballbotnav.drivers.protocol import (
+from ballbotnav.control.settings import BalancingConfig
+from ballbotnav.emulator.firmware import RobotFirmware
+from ballbotnav.drivers.serial.protocol import (
     ROBOT_WATCHDOG_TIMEOUT_S,
     Ack,
     AckStatus,
@@ -27,9 +27,10 @@ from ballbotnav.drivers.protocol import (
     StateReport,
     encode,
 )
-from ballbotnav.drivers.sim import PlantConfig, SimulatedRobot
+from ballbotnav.drivers.sim import SimulatedRobot
+from ballbotnav.drivers.settings import PlantConfig
 from ballbotnav.model.params import BallbotParams
-from ballbotnav.navigation.driver import DriverMode
+from ballbotnav.runtime.driver import DriverMode
 
 PARAMS = BallbotParams()
 TIME_TOL_S = 1e-9

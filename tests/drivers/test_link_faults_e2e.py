@@ -18,13 +18,15 @@ from collections.abc import Callable, Iterator
 import numpy as np
 import pytest
 
-from ballbotnav.drivers.emulator import EmulatorConfig, RobotEmulator
-from ballbotnav.drivers.link_faults import LinkFaults
-from ballbotnav.drivers.protocol import HOST_LINK_TIMEOUT_S, ROBOT_WATCHDOG_TIMEOUT_S, FaultFlag, Mode
-from ballbotnav.drivers.serial_driver import SerialDriver, SerialDriverConfig
+from ballbotnav.emulator.firmware import RobotEmulator
+from ballbotnav.emulator.settings import EmulatorConfig
+from ballbotnav.emulator.settings import LinkFaults
+from ballbotnav.drivers.serial.protocol import HOST_LINK_TIMEOUT_S, ROBOT_WATCHDOG_TIMEOUT_S, FaultFlag, Mode
+from ballbotnav.drivers.serial.driver import SerialDriver
+from ballbotnav.drivers.settings import SerialDriverConfig
 from ballbotnav.errors import DriverError
 from ballbotnav.model.params import BallbotParams
-from ballbotnav.navigation.driver import DriverMode, RobotState
+from ballbotnav.runtime.driver import DriverMode, RobotState
 
 PARAMS = BallbotParams()
 TIME_SCALE = 0.5
@@ -167,8 +169,10 @@ def test_a_scheduled_vanishing_port_is_a_driver_error(stack: tuple[RobotEmulator
 HOST_SCRIPT = """
 import math, sys
 import numpy as np
-from ballbotnav.drivers.serial_driver import SerialDriver
-from ballbotnav.navigation.driver import DriverMode
+from ballbotnav.drivers.serial.driver import SerialDriver
+from ballbotnav.runtime.driver import DriverMode
+
+pytestmark = pytest.mark.realtime  # real pseudo-terminals against the wall clock
 driver = SerialDriver(sys.argv[1])
 while not driver.set_mode(DriverMode.NAVIGATE):
     pass

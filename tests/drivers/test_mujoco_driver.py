@@ -14,17 +14,13 @@ import numpy as np
 import pytest
 import reference_numbers as ref
 
-from ballbotnav.control.closed_loop import SensorNoise
+from ballbotnav.control.settings import SensorNoise
 from ballbotnav.drivers.mujoco_model import MujocoConfig
-from ballbotnav.drivers.sim import (
-    PlantConfig,
-    ScriptedForce,
-    SimDriver,
-    SimDriverConfig,
-)
+from ballbotnav.drivers.sim import SimDriver
+from ballbotnav.drivers.settings import PlantConfig, ScriptedForce, SimDriverConfig
 from ballbotnav.errors import DriverError
 from ballbotnav.model.params import BallbotParams
-from ballbotnav.navigation.driver import Driver, DriverMode
+from ballbotnav.runtime.driver import Driver, DriverMode
 
 pytest.importorskip("mujoco")
 
@@ -221,7 +217,7 @@ def test_sticking_drive_friction_makes_the_balancing_loop_limit_cycle() -> None:
 
 
 def test_obstacles_are_perceived_as_by_the_sim_driver() -> None:
-    from ballbotnav.navigation.obstacle import Obstacle
+    from ballbotnav.maps.obstacles import Obstacle
 
     obstacle = Obstacle.parse("0.05:1,0:0.2:0.5,0")  # appears at 0.05 s at (1, 0), moving at 0.5 m/s along x
     lagrangian = SimDriver(PARAMS, obstacles=(obstacle,))

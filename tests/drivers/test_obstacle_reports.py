@@ -9,13 +9,16 @@ import time
 import numpy as np
 import pytest
 
-from ballbotnav.control.balancing import BalancingConfig
-from ballbotnav.drivers.emulator import EmulatorConfig, RobotEmulator, RobotFirmware
-from ballbotnav.drivers.messages import ObstacleReport, ObstacleShape
-from ballbotnav.drivers.serial_driver import SerialDriver, SerialDriverConfig
-from ballbotnav.drivers.sim import PlantConfig, SimulatedRobot
+from ballbotnav.control.settings import BalancingConfig
+from ballbotnav.emulator.firmware import RobotEmulator, RobotFirmware
+from ballbotnav.emulator.settings import EmulatorConfig
+from ballbotnav.drivers.serial.messages import ObstacleReport, ObstacleShape
+from ballbotnav.drivers.serial.driver import SerialDriver
+from ballbotnav.drivers.settings import SerialDriverConfig
+from ballbotnav.drivers.sim import SimulatedRobot
+from ballbotnav.drivers.settings import PlantConfig
 from ballbotnav.model.params import BallbotParams
-from ballbotnav.navigation.obstacle import Obstacle, perceive
+from ballbotnav.maps.obstacles import Obstacle, perceive
 
 FLOAT32_TOL = 1e-6
 """Positions and sizes travel as float32: about 1e-7 relative at a few metres."""
@@ -79,6 +82,7 @@ def test_firmware_reports_only_within_its_detection_range() -> None:
 
 
 @pytest.mark.slow
+@pytest.mark.realtime
 def test_serial_driver_sees_what_the_emulator_reports() -> None:
     walker = Obstacle.disc((1.0, 0.5), 0.3, appear_s=0.3, disappear_s=1.5, velocity=(0.0, -0.5))
     emulator = RobotEmulator(config=EmulatorConfig(), obstacles=[walker])
@@ -105,6 +109,7 @@ def test_serial_driver_sees_what_the_emulator_reports() -> None:
     assert emulator.status().obstacle_reports_sent >= 2
 
 
+@pytest.mark.realtime
 def test_a_silent_track_is_forgotten_after_the_timeout() -> None:
     emulator = RobotEmulator(config=EmulatorConfig())
     emulator.start()
@@ -126,8 +131,9 @@ def test_a_silent_track_is_forgotten_after_the_timeout() -> None:
         emulator.stop()
 
 
+@pytest.mark.realtime
 def test_a_report_reordered_behind_a_gone_report_does_not_revive_the_track() -> None:
-    from ballbotnav.drivers.protocol import DecodedFrame, SequenceStatus
+    from ballbotnav.drivers.serial.protocol import DecodedFrame, SequenceStatus
 
     emulator = RobotEmulator(config=EmulatorConfig())
     emulator.start()

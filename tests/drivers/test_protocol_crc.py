@@ -10,7 +10,7 @@ import pytest
 from hypothesis import given
 from hypothesis import strategies as st
 
-from ballbotnav.drivers.crc import (
+from ballbotnav.drivers.serial.crc import (
     CHECK_INPUT,
     CRC16_CCITT_FALSE,
     CRC32,

@@ -8,9 +8,9 @@ from pathlib import Path
 
 import pytest
 
-from ballbotnav.drivers import protocol
-from ballbotnav.drivers.crc import CRC32
-from ballbotnav.drivers.protocol import (
+from ballbotnav.drivers.serial import protocol
+from ballbotnav.drivers.serial.crc import CRC32
+from ballbotnav.drivers.serial.protocol import (
     CRC_SIZE,
     HEADER_SIZE,
     MESSAGE_CLASSES,

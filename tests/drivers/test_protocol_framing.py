@@ -10,9 +10,9 @@ import pytest
 from hypothesis import given
 from hypothesis import strategies as st
 
-from ballbotnav.drivers import protocol
-from ballbotnav.drivers.crc import crc32
-from ballbotnav.drivers.protocol import (
+from ballbotnav.drivers.serial import protocol
+from ballbotnav.drivers.serial.crc import crc32
+from ballbotnav.drivers.serial.protocol import (
     CRC_SIZE,
     FAULT_MASK,
     MAX_FRAME_SIZE,

@@ -9,8 +9,8 @@ import struct
 import numpy as np
 import pytest
 
-from ballbotnav.drivers.crc import crc32
-from ballbotnav.drivers.protocol import (
+from ballbotnav.drivers.serial.crc import crc32
+from ballbotnav.drivers.serial.protocol import (
     BLOCKING_FAULTS,
     FAULT_MASK,
     HEADER_SIZE,

@@ -6,7 +6,7 @@ import pytest
 from hypothesis import given
 from hypothesis import strategies as st
 
-from ballbotnav.drivers.protocol import (
+from ballbotnav.drivers.serial.protocol import (
     SEQ_HALF_RANGE,
     SEQ_MODULUS,
     FrameDecoder,

@@ -18,8 +18,9 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from ballbotnav.drivers.emulator import EmulatorConfig, RobotEmulator
-from ballbotnav.drivers.protocol import (
+from ballbotnav.emulator.firmware import RobotEmulator
+from ballbotnav.emulator.settings import EmulatorConfig
+from ballbotnav.drivers.serial.protocol import (
     HOST_LINK_TIMEOUT_S,
     MODE_MAX_ATTEMPTS,
     AckStatus,
@@ -28,10 +29,13 @@ from ballbotnav.drivers.protocol import (
     ModeCommand,
     encode,
 )
-from ballbotnav.drivers.serial_driver import SerialDriver, SerialDriverConfig
+from ballbotnav.drivers.serial.driver import SerialDriver
+from ballbotnav.drivers.settings import SerialDriverConfig
 from ballbotnav.errors import DriverError
 from ballbotnav.model.params import BallbotParams
-from ballbotnav.navigation.driver import Driver, DriverMode
+from ballbotnav.runtime.driver import Driver, DriverMode
+
+pytestmark = pytest.mark.realtime  # real pseudo-terminals against the wall clock
 
 PARAMS = BallbotParams()
 TIME_SCALE = 0.5  # physics in slow motion, so a loaded machine keeps up
@@ -293,4 +297,4 @@ def test_only_the_serial_driver_imports_pyserial() -> None:
                 names = [node.module]
             if any(name == "serial" or name.startswith("serial.") for name in names):
                 importers.append(path.relative_to(package).as_posix())
-    assert sorted(set(importers)) == ["drivers/serial_driver.py"]
+    assert sorted(set(importers)) == ["drivers/serial/driver.py"]

@@ -11,11 +11,12 @@ import pytest
 import reference_numbers as ref
 
 from ballbotnav.config import parse_section
-from ballbotnav.control.closed_loop import SensorNoise
-from ballbotnav.drivers.sim import PlantConfig, ScriptedForce, SimDriver, SimDriverConfig
+from ballbotnav.control.settings import SensorNoise
+from ballbotnav.drivers.sim import SimDriver
+from ballbotnav.drivers.settings import PlantConfig, ScriptedForce, SimDriverConfig
 from ballbotnav.errors import ConfigError, DriverError
 from ballbotnav.model.params import BallbotParams
-from ballbotnav.navigation.driver import Driver, DriverMode, RobotState, as_lean
+from ballbotnav.runtime.driver import Driver, DriverMode, RobotState, as_lean
 
 PARAMS = BallbotParams()
 LEAN_ACCEL_PER_RAD = ref.LEAN_ACCELERATION_PER_RAD  # m/s^2 per rad of steady lean (docs/method.md §2.2, linearised)

@@ -78,7 +78,7 @@ def test_a_state_that_stopped_being_finite_is_kept() -> None:
 
 def test_obstacle_markers_clear_once_the_last_obstacle_is_gone() -> None:
     from ballbotnav.export.topics import OBSTACLES, run_records, time_ns
-    from ballbotnav.navigation.obstacle import Obstacle, ObstacleLog
+    from ballbotnav.maps.obstacles import Obstacle, ObstacleLog
 
     run = _run([-1] * 10, [])
     seen = Obstacle.disc((1.0, 1.0), 0.2)

@@ -7,7 +7,7 @@ import json
 import numpy as np
 import reference_numbers as ref
 
-from ballbotnav.control.balancing import BalancingConfig
+from ballbotnav.control.settings import BalancingConfig
 from ballbotnav.model.params import BallbotParams
 from ballbotnav.stages.model_report import eigen_pairs, model_report
 

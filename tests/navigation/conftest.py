@@ -32,16 +32,19 @@ import dataclasses
 
 import pytest
 
-from ballbotnav.control.balancing import BalancingConfig
+from ballbotnav.control.settings import BalancingConfig
 from ballbotnav.model.params import BallbotParams
-from ballbotnav.navigation.graph import GraphConfig, PolicyGraph, build_graph
-from ballbotnav.navigation.instantiation import instantiate
-from ballbotnav.navigation.library import InstantiateConfig, Library
-from ballbotnav.navigation.maps import load_map
-from ballbotnav.navigation.occupancy import OccupancyMap
-from ballbotnav.navigation.planning import Planner, PlanTree
+from ballbotnav.graph.build import PolicyGraph, build_graph
+from ballbotnav.graph.settings import GraphConfig
+from ballbotnav.library.instantiation import instantiate
+from ballbotnav.library.instances import Library
+from ballbotnav.library.settings import InstantiateConfig
+from ballbotnav.maps.ros_map import load_map
+from ballbotnav.maps.occupancy import OccupancyMap
+from ballbotnav.planning.planner import Planner, PlanTree
 from ballbotnav.policies.policy import PolicySet
-from ballbotnav.policies.synthesis import PolicyConfig, synthesize_policies
+from ballbotnav.policies.synthesis import synthesize_policies
+from ballbotnav.policies.settings import PolicyConfig
 from ballbotnav.primitives.design import design_palette
 from ballbotnav.primitives.palette import PaletteConfig, PlannerSettings
 

@@ -12,9 +12,9 @@ import pytest
 
 from ballbotnav.bench import arrival
 from ballbotnav.model.params import BallbotParams
-from ballbotnav.navigation.library import Library
-from ballbotnav.navigation.occupancy import OccupancyMap
-from ballbotnav.navigation.planning import Planner, PlanTree
+from ballbotnav.library.instances import Library
+from ballbotnav.maps.occupancy import OccupancyMap
+from ballbotnav.planning.planner import Planner, PlanTree
 from ballbotnav.primitives.minimum_time import MinimumTimeSolver, bang_bang_time
 
 LENGTH_ATOL_M = 1e-9

@@ -5,12 +5,13 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from ballbotnav.navigation.graph import build_graph
-from ballbotnav.navigation.instantiation import instantiate
-from ballbotnav.navigation.library import InstantiateConfig, Library
-from ballbotnav.navigation.occupancy import OccupancyMap
-from ballbotnav.navigation.planning import Planner
-from ballbotnav.navigation.templates import palette_grid_spacing
+from ballbotnav.graph.build import build_graph
+from ballbotnav.library.instantiation import instantiate
+from ballbotnav.library.instances import Library
+from ballbotnav.library.settings import InstantiateConfig
+from ballbotnav.maps.occupancy import OccupancyMap
+from ballbotnav.planning.planner import Planner
+from ballbotnav.library.templates import palette_grid_spacing
 from ballbotnav.policies.policy import PolicySet
 
 MOVES = ("rest", "move_x1", "move_diag1")

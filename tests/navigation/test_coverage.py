@@ -5,19 +5,20 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from ballbotnav.navigation import coverage as coverage_module
-from ballbotnav.navigation.coverage import (
+from ballbotnav.library import coverage as coverage_module
+from ballbotnav.library.coverage import (
     StartIndex,
     StartKinds,
     coverage_fraction,
     sample_region,
     scaled_families,
 )
-from ballbotnav.navigation.instantiation import instantiate
-from ballbotnav.navigation.library import InstantiateConfig, Library
-from ballbotnav.navigation.occupancy import OccupancyMap
-from ballbotnav.navigation.scales import ScaledPalette
-from ballbotnav.navigation.templates import PaletteTemplates
+from ballbotnav.library.instantiation import instantiate
+from ballbotnav.library.instances import Library
+from ballbotnav.library.settings import InstantiateConfig
+from ballbotnav.maps.occupancy import OccupancyMap
+from ballbotnav.library.scales import ScaledPalette
+from ballbotnav.library.templates import PaletteTemplates
 from ballbotnav.policies.policy import Policy, PolicySet
 from ballbotnav.policies.trim_domain import trim_coefficients, trim_shape
 

@@ -15,19 +15,24 @@ import math
 import numpy as np
 import pytest
 
-from ballbotnav.control.balancing import BalancingConfig
-from ballbotnav.drivers.sim import PlantConfig, ScriptedForce, SimDriver, SimDriverConfig
+from ballbotnav.control.settings import BalancingConfig
+from ballbotnav.drivers.sim import SimDriver
+from ballbotnav.drivers.settings import PlantConfig, ScriptedForce, SimDriverConfig
 from ballbotnav.model.params import BallbotParams
-from ballbotnav.navigation.driver import Driver, DriverMode, RobotState
-from ballbotnav.navigation.execution import ExecutionConfig, RunResult, TickRecord, execute
-from ballbotnav.navigation.execution_analysis import handover_jumps
-from ballbotnav.navigation.graph import GraphConfig, PolicyGraph, build_graph
-from ballbotnav.navigation.library import Library
-from ballbotnav.navigation.occupancy import OccupancyMap
-from ballbotnav.navigation.planning import Planner, PlanTree
-from ballbotnav.navigation.supervisor import ARRIVAL_SPEED_M_S, Supervisor, SupervisorConfig
+from ballbotnav.runtime.driver import Driver, DriverMode, RobotState
+from ballbotnav.runtime.execution import RunResult, TickRecord, execute
+from ballbotnav.runtime.settings import ExecutionConfig
+from ballbotnav.runtime.execution_analysis import handover_jumps
+from ballbotnav.graph.build import PolicyGraph, build_graph
+from ballbotnav.graph.settings import GraphConfig
+from ballbotnav.library.instances import Library
+from ballbotnav.maps.occupancy import OccupancyMap
+from ballbotnav.planning.planner import Planner, PlanTree
+from ballbotnav.runtime.supervisor import ARRIVAL_SPEED_M_S, Supervisor
+from ballbotnav.runtime.settings import SupervisorConfig
 from ballbotnav.policies.policy import PolicySet
-from ballbotnav.policies.verification import VerificationConfig, verify_at_scale
+from ballbotnav.policies.verification import verify_at_scale
+from ballbotnav.policies.settings import VerificationConfig
 
 LEAN_LIMIT_RAD = math.radians(5.0)
 """Largest body lean allowed in a run (the primitives' lean bound)."""
@@ -343,7 +348,7 @@ def test_lab_scale_verifies(point_runs: list[RunResult], lab_library: Library) -
 def test_frozen_heap_keeps_set_up_objects_out_of_collections_and_restores() -> None:
     import gc
 
-    from ballbotnav.navigation.execution import frozen_heap
+    from ballbotnav.runtime.execution import frozen_heap
 
     before = gc.get_freeze_count()
     with pytest.raises(RuntimeError), frozen_heap():

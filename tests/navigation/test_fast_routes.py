@@ -7,10 +7,10 @@ import pytest
 
 from ballbotnav.bench import arrival
 from ballbotnav.bench.palettes import single_scale
-from ballbotnav.navigation.graph import build_graph
-from ballbotnav.navigation.instantiation import instantiate
-from ballbotnav.navigation.library import InstantiateConfig
-from ballbotnav.navigation.planning import Planner
+from ballbotnav.graph.build import build_graph
+from ballbotnav.library.instantiation import instantiate
+from ballbotnav.library.settings import InstantiateConfig
+from ballbotnav.planning.planner import Planner
 from ballbotnav.policies.policy import PolicySet
 
 COST_RTOL = 1e-12

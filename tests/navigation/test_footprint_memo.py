@@ -9,7 +9,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from ballbotnav.navigation.footprint import (
+from ballbotnav.library.footprint import (
     FootprintRuns,
     Footprints,
     ScaledFootprints,
@@ -17,11 +17,11 @@ from ballbotnav.navigation.footprint import (
     rasterise,
     swept_shadows,
 )
-from ballbotnav.navigation.instantiation import instantiate
-from ballbotnav.navigation.library import InstantiateConfig
-from ballbotnav.navigation.occupancy import OccupancyMap
-from ballbotnav.navigation.scales import ScaledPalette
-from ballbotnav.navigation.templates import TURNS
+from ballbotnav.library.instantiation import instantiate
+from ballbotnav.library.settings import InstantiateConfig
+from ballbotnav.maps.occupancy import OccupancyMap
+from ballbotnav.library.scales import ScaledPalette
+from ballbotnav.library.templates import TURNS
 from ballbotnav.policies.policy import PolicySet
 from ballbotnav.policies.trim_domain import planar_quarter_turn
 

@@ -15,19 +15,21 @@ import networkx as nx
 import numpy as np
 import pytest
 
-from ballbotnav.navigation import graph as graph_module
-from ballbotnav.navigation.graph import GraphConfig, PolicyGraph, build_graph, to_networkx, write_graphml
-from ballbotnav.navigation.instantiation import instantiate
-from ballbotnav.navigation.library import InstantiateConfig, Library
-from ballbotnav.navigation.occupancy import OccupancyMap
-from ballbotnav.navigation.scales import ScaledPalette
+from ballbotnav.graph import build as graph_module
+from ballbotnav.graph.build import PolicyGraph, build_graph, to_networkx, write_graphml
+from ballbotnav.graph.settings import GraphConfig
+from ballbotnav.library.instantiation import instantiate
+from ballbotnav.library.instances import Library
+from ballbotnav.library.settings import InstantiateConfig
+from ballbotnav.maps.occupancy import OccupancyMap
+from ballbotnav.library.scales import ScaledPalette
 from ballbotnav.policies.composition import (
     JunctionArrays,
-    JunctionTolerance,
     gracefully_prepares,
     gracefully_prepares_pairs,
     prepares_pairs,
 )
+from ballbotnav.policies.settings import JunctionTolerance
 from ballbotnav.policies.policy import Policy, PolicySet
 from ballbotnav.policies.trim_domain import trim_coefficients, trim_shape
 

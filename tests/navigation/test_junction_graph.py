@@ -1,6 +1,6 @@
 """The junction-state graph: the same edges, costs, trees and A* paths as the explicit graph.
 
-Brute force is the explicit graph of :func:`~ballbotnav.navigation.graph.build_graph`
+Brute force is the explicit graph of :func:`~ballbotnav.graph.build.build_graph`
 (itself tested against the pairwise predicates in ``test_graph.py``): the
 junction graph expanded through its states must give exactly its edges, on
 the synthetic palette of ``test_graph.py`` (whose near-threshold triples take
@@ -16,20 +16,21 @@ import dataclasses
 import numpy as np
 import pytest
 
-from ballbotnav.navigation.graph import GraphConfig, build_graph
-from ballbotnav.navigation.junction_graph import build_junction_graph, start_classes
-from ballbotnav.navigation.library import Library
-from ballbotnav.navigation.planning import Planner
-from ballbotnav.navigation.policy_graph import PolicyGraph
+from ballbotnav.graph.build import build_graph
+from ballbotnav.graph.settings import GraphConfig
+from ballbotnav.graph.junction import build_junction_graph, start_classes
+from ballbotnav.library.instances import Library
+from ballbotnav.planning.planner import Planner
+from ballbotnav.graph.policy_graph import PolicyGraph
 
 from .test_graph import library, palette, scaled_library  # noqa: F401 - fixtures
 
 @pytest.fixture(scope="module")
 def ladder_library(lab_policies, lab_map) -> Library:
     """The default palette at the rungs of a short ladder on the lab map, refined once: chain states, no direct edges."""
-    from ballbotnav.navigation.instantiation import instantiate
-    from ballbotnav.navigation.library import InstantiateConfig
-    from ballbotnav.navigation.scales import ScaledPalette
+    from ballbotnav.library.instantiation import instantiate
+    from ballbotnav.library.settings import InstantiateConfig
+    from ballbotnav.library.scales import ScaledPalette
 
     from ballbotnav.policies.sizing import rung_scales
 
@@ -120,7 +121,7 @@ def test_trees_and_paths_match_the_explicit_graph(lab_library: Library, lab_grap
 def test_the_state_tree_refuses_a_graph_with_direct_instance_edges(scaled_library) -> None:
     """The synthetic ladder's rungs sit exactly at the threshold, so its junction graph keeps direct instance
     edges: the state tree does not apply there (the planner then runs Dijkstra on the instances)."""
-    from ballbotnav.navigation.junction_tree import StateTree
+    from ballbotnav.planning.junction_tree import StateTree
 
     assert not StateTree.applies(build_junction_graph(scaled_library))
 
@@ -129,7 +130,7 @@ def test_the_state_tree_refuses_a_graph_with_direct_instance_edges(scaled_librar
 def test_state_tree_equals_dijkstra_on_the_instance_graph(request, name: str) -> None:
     from scipy.sparse.csgraph import dijkstra
 
-    from ballbotnav.navigation.junction_tree import StateTree
+    from ballbotnav.planning.junction_tree import StateTree
 
     scaled_library = request.getfixturevalue(name)
     junction = build_junction_graph(scaled_library)

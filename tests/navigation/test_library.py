@@ -17,11 +17,12 @@ import pytest
 
 from ballbotnav.config import parse_section
 from ballbotnav.errors import ConfigError, MapError
-from ballbotnav.navigation.footprint import Footprints, rasterise, swept_shadows
-from ballbotnav.navigation.instantiation import instantiate
-from ballbotnav.navigation.library import InstantiateConfig, Library, heading_to_turns
-from ballbotnav.navigation.occupancy import OccupancyMap
-from ballbotnav.navigation.templates import PaletteTemplates, palette_grid_spacing
+from ballbotnav.library.footprint import Footprints, rasterise, swept_shadows
+from ballbotnav.library.instantiation import instantiate
+from ballbotnav.library.instances import Library, heading_to_turns
+from ballbotnav.library.settings import InstantiateConfig
+from ballbotnav.maps.occupancy import OccupancyMap
+from ballbotnav.library.templates import PaletteTemplates, palette_grid_spacing
 from ballbotnav.policies.policy import Policy, PolicySet, turn_shapes
 from ballbotnav.policies.trim_domain import trim_coefficients, trim_shape
 

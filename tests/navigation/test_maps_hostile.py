@@ -11,7 +11,7 @@ from hypothesis import given
 from hypothesis import strategies as st
 
 from ballbotnav.errors import MapError
-from ballbotnav.navigation.maps import (
+from ballbotnav.maps.ros_map import (
     BYTES_PER_PIXEL,
     MAX_MAP_EXTENT_M,
     MAX_MAP_MEMORY_BYTES,

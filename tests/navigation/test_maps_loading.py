@@ -20,8 +20,8 @@ from hypothesis import strategies as st
 from hypothesis.extra import numpy as hnp
 
 from ballbotnav.errors import MapError
-from ballbotnav.navigation.map_image import Raster, decode_image
-from ballbotnav.navigation.maps import (
+from ballbotnav.maps.image import Raster, decode_image
+from ballbotnav.maps.ros_map import (
     DEFAULT_FREE_THRESH,
     classify_pixels,
     load_image_map,
@@ -29,7 +29,7 @@ from ballbotnav.navigation.maps import (
     read_map_metadata,
     save_map,
 )
-from ballbotnav.navigation.occupancy import OccupancyMap
+from ballbotnav.maps.occupancy import OccupancyMap
 
 COORD_TOL = 1e-9
 """Absolute tolerance (m) on cell-centre coordinates."""

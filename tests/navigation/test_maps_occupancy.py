@@ -15,7 +15,7 @@ from hypothesis import given
 from hypothesis import strategies as st
 from hypothesis.extra import numpy as hnp
 
-from ballbotnav.navigation.occupancy import OccupancyMap, inflate
+from ballbotnav.maps.occupancy import OccupancyMap, inflate
 
 COORD_TOL = 1e-9
 """Absolute tolerance (m) on cell-centre coordinates."""

@@ -9,8 +9,8 @@ import numpy as np
 import pytest
 
 from ballbotnav.bench.obstacles import PERSON_RADIUS_M, PERSON_WALK_M, _scenario_obstacle, solvable, stopping_distance
-from ballbotnav.navigation.obstacle import Obstacle
-from ballbotnav.navigation.occupancy import OccupancyMap
+from ballbotnav.maps.obstacles import Obstacle
+from ballbotnav.maps.occupancy import OccupancyMap
 
 FOOTPRINT_M = 0.25
 RESOLUTION_M = 0.05

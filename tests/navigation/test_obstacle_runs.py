@@ -7,14 +7,14 @@ import pytest
 
 from ballbotnav.drivers.sim import SimDriver
 from ballbotnav.model.params import BallbotParams
-from ballbotnav.navigation.approach import Approach
-from ballbotnav.navigation.execution import RunResult, execute
-from ballbotnav.navigation.library import Library
-from ballbotnav.navigation.obstacle import Obstacle, clearance
-from ballbotnav.navigation.obstacle_watch import ObstacleWatch
-from ballbotnav.navigation.occupancy import OccupancyMap
-from ballbotnav.navigation.planning import Planner, PlanTree
-from ballbotnav.navigation.supervisor import Status, Supervisor
+from ballbotnav.planning.approach import Approach
+from ballbotnav.runtime.execution import RunResult, execute
+from ballbotnav.library.instances import Library
+from ballbotnav.maps.obstacles import Obstacle, clearance
+from ballbotnav.runtime.obstacle_watch import ObstacleWatch
+from ballbotnav.maps.occupancy import OccupancyMap
+from ballbotnav.planning.planner import Planner, PlanTree
+from ballbotnav.runtime.supervisor import Status, Supervisor
 
 START = (0.5, 0.5)
 FOOTPRINT_M = BallbotParams().footprint_radius_m
@@ -67,7 +67,7 @@ def test_a_passing_obstacle_frees_the_tree_again(lab_library, lab_planner, lab_t
 
 
 def test_follow_repaired_leaves_a_blocked_policy_at_once(lab_library, lab_planner, lab_tree) -> None:
-    from ballbotnav.navigation.repair import TreeRepairer
+    from ballbotnav.planning.repair import TreeRepairer
 
     supervisor = Supervisor(lab_library, lab_tree, lookup=lab_planner.lookup)
     start = np.array([*START, 0.0, 0.0])

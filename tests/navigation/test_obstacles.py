@@ -10,11 +10,11 @@ from hypothesis import given
 from hypothesis import strategies as st
 from scipy.sparse.csgraph import dijkstra
 
-from ballbotnav.navigation.blocking import BlockingIndex, template_boxes
-from ballbotnav.navigation.library import Library
-from ballbotnav.navigation.obstacle import Obstacle, segment_box_distance
-from ballbotnav.navigation.planning import Planner, PlanTree
-from ballbotnav.navigation.repair import TreeRepairer
+from ballbotnav.planning.blocking import BlockingIndex, template_boxes
+from ballbotnav.library.instances import Library
+from ballbotnav.maps.obstacles import Obstacle, segment_box_distance
+from ballbotnav.planning.planner import Planner, PlanTree
+from ballbotnav.planning.repair import TreeRepairer
 
 FOOTPRINT_M = 0.25
 COST_RTOL = 1e-12

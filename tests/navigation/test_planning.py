@@ -15,11 +15,10 @@ import pytest
 
 from ballbotnav.config import parse_section
 from ballbotnav.errors import ConfigError, GoalError
-from ballbotnav.navigation.graph import PolicyGraph
-from ballbotnav.navigation.library import Library
-from ballbotnav.navigation.occupancy import OccupancyMap
-from ballbotnav.navigation.planning import (
-    PlanConfig,
+from ballbotnav.graph.build import PolicyGraph
+from ballbotnav.library.instances import Library
+from ballbotnav.maps.occupancy import OccupancyMap
+from ballbotnav.planning.planner import (
     Planner,
     PlanTree,
     as_goal_state,
@@ -27,6 +26,7 @@ from ballbotnav.navigation.planning import (
     plan_path,
     plan_tree,
 )
+from ballbotnav.planning.settings import PlanConfig
 
 COST_RTOL = 1e-9
 """Relative tolerance between costs summed in different orders."""

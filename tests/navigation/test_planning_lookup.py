@@ -6,8 +6,8 @@ import numpy as np
 from hypothesis import given
 from hypothesis import strategies as st
 
-from ballbotnav.navigation.library import Library
-from ballbotnav.navigation.planning_lookup import StartLookup
+from ballbotnav.library.instances import Library
+from ballbotnav.planning.start_lookup import StartLookup
 
 
 def _brute_force(library: Library, state: np.ndarray) -> np.ndarray:

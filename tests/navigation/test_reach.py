@@ -8,13 +8,14 @@ import numpy as np
 import pytest
 
 from ballbotnav.model.params import BallbotParams
-from ballbotnav.navigation.approach import Approach
-from ballbotnav.navigation.coverage import sample_region
-from ballbotnav.navigation.library import Library
-from ballbotnav.navigation.occupancy import OccupancyMap
-from ballbotnav.navigation.planning import PlanTree, ReachConfig
-from ballbotnav.navigation.reach import estimate_reach, reach_index
-from ballbotnav.policies.verification import VerificationConfig
+from ballbotnav.planning.approach import Approach
+from ballbotnav.library.coverage import sample_region
+from ballbotnav.library.instances import Library
+from ballbotnav.maps.occupancy import OccupancyMap
+from ballbotnav.planning.planner import PlanTree
+from ballbotnav.planning.settings import ReachConfig
+from ballbotnav.planning.reach import estimate_reach, reach_index
+from ballbotnav.policies.settings import VerificationConfig
 
 LEVEL_TOL = 1e-9
 SAMPLES = 300

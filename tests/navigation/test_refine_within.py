@@ -6,9 +6,9 @@ import dataclasses
 
 import numpy as np
 
-from ballbotnav.navigation.instantiation import instantiate
-from ballbotnav.navigation.library import InstantiateConfig
-from ballbotnav.navigation.occupancy import inflate
+from ballbotnav.library.instantiation import instantiate
+from ballbotnav.library.settings import InstantiateConfig
+from ballbotnav.maps.occupancy import inflate
 
 CONFIG = InstantiateConfig(max_iterations=2, coverage_samples=2000)
 

@@ -8,13 +8,14 @@ import numpy as np
 import pytest
 
 from ballbotnav.artifacts.library_io import load_library, save_library
-from ballbotnav.navigation.coverage import sample_region
-from ballbotnav.navigation.graph import build_graph
-from ballbotnav.navigation.instantiation import instantiate
-from ballbotnav.navigation.library import InstantiateConfig, Library
-from ballbotnav.navigation.occupancy import OccupancyMap
-from ballbotnav.navigation.scales import ScaledPalette, distinct_rungs, scaled_name
-from ballbotnav.navigation.templates import TURNS
+from ballbotnav.library.coverage import sample_region
+from ballbotnav.graph.build import build_graph
+from ballbotnav.library.instantiation import instantiate
+from ballbotnav.library.instances import Library
+from ballbotnav.library.settings import InstantiateConfig
+from ballbotnav.maps.occupancy import OccupancyMap
+from ballbotnav.library.scales import ScaledPalette, distinct_rungs, scaled_name
+from ballbotnav.library.templates import TURNS
 from ballbotnav.policies.policy import PolicySet
 
 RUNGS_M = (0.3, 0.24, 0.15)
@@ -118,7 +119,7 @@ def test_library_artifact_keeps_scales(library: Library, lab_map: OccupancyMap, 
 
 def test_goal_set_tree_is_the_cheapest_of_single_goal_trees(library: Library, lab_map: OccupancyMap) -> None:
     """Multi-source Dijkstra from the goal set equals, node by node, the best of one tree per goal node."""
-    from ballbotnav.navigation.planning import Planner
+    from ballbotnav.planning.planner import Planner
 
     planner = Planner(library, build_graph(library), occupancy=lab_map)
     goal = np.array([2.0, 2.0, 0.0, 0.0])
@@ -139,7 +140,7 @@ def test_goal_set_tree_is_the_cheapest_of_single_goal_trees(library: Library, la
 
 
 def test_templates_at_scales_equal_templates_of_the_scaled_palette(scaled: ScaledPalette) -> None:
-    from ballbotnav.navigation.templates import PaletteTemplates
+    from ballbotnav.library.templates import PaletteTemplates
 
     factors = [r / scaled.base.domain_scale_m for r in scaled.scales_m]
     fast = PaletteTemplates.from_policies(scaled.base).at_scales(factors, scaled.policies.names)

@@ -11,10 +11,12 @@ import yaml
 from ballbotnav.config import parse_section
 from ballbotnav.drivers.sim import SimDriver
 from ballbotnav.errors import ConfigError, GoalError
-from ballbotnav.navigation.execution import ExecutionConfig, RunResult
-from ballbotnav.navigation.execution_analysis import handover_jumps
-from ballbotnav.navigation.planning import Planner
-from ballbotnav.navigation.surveillance import SurveillanceMission, SurveillanceTask, run_surveillance
+from ballbotnav.runtime.execution import RunResult
+from ballbotnav.runtime.settings import ExecutionConfig
+from ballbotnav.runtime.execution_analysis import handover_jumps
+from ballbotnav.planning.planner import Planner
+from ballbotnav.runtime.surveillance import SurveillanceMission, run_surveillance
+from ballbotnav.runtime.settings import SurveillanceTask
 
 LEAN_LIMIT_RAD = math.radians(5.0)
 """Largest body lean allowed in a run."""

@@ -15,16 +15,17 @@ import math
 import numpy as np
 import pytest
 
-from ballbotnav.drivers.sim import PlantConfig, ScriptedForce, SimDriver, SimDriverConfig
+from ballbotnav.drivers.sim import SimDriver
+from ballbotnav.drivers.settings import PlantConfig, ScriptedForce, SimDriverConfig
 from ballbotnav.model.params import BallbotParams
-from ballbotnav.navigation.driver import DriverMode
-from ballbotnav.navigation.approach import Approach, ApproachConfig
-from ballbotnav.navigation.execution import RunResult, execute
-from ballbotnav.navigation.library import Library
-from ballbotnav.navigation.occupancy import OccupancyMap
-from ballbotnav.navigation.planning import Planner, PlanTree
-from ballbotnav.navigation.supervisor import Status, Supervisor
-from ballbotnav.policies.verification import VerificationConfig
+from ballbotnav.runtime.driver import DriverMode
+from ballbotnav.planning.approach import Approach, ApproachConfig
+from ballbotnav.runtime.execution import RunResult, execute
+from ballbotnav.library.instances import Library
+from ballbotnav.maps.occupancy import OccupancyMap
+from ballbotnav.planning.planner import Planner, PlanTree
+from ballbotnav.runtime.supervisor import Status, Supervisor
+from ballbotnav.policies.settings import VerificationConfig
 
 VERIFIED = VerificationConfig()
 """The default verification: the switch region and the handover box the runs are held to."""
@@ -159,7 +160,7 @@ def test_approach_target_is_the_nearest_free_reachable_rest_node(approach: Appro
 def test_approach_speed_is_bounded() -> None:
     config = ApproachConfig(speed_m_s=0.1)
     assert config.speed_m_s <= 0.5
-    from ballbotnav.navigation.approach import MIN_JERK_PEAK_SPEED, ApproachMove
+    from ballbotnav.planning.approach import MIN_JERK_PEAK_SPEED, ApproachMove
 
     move = ApproachMove(node=0, waypoints=np.array([[0.0, 0.0], [1.0, 0.0], [1.0, 0.5]]), start_s=0.0,
                         leg_s=np.array([10.0, 5.0]), gain=np.zeros((2, 4)))

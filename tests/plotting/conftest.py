@@ -17,18 +17,20 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from ballbotnav.control.balancing import BalancingConfig
+from ballbotnav.control.settings import BalancingConfig
 from ballbotnav.model.params import BallbotParams
-from ballbotnav.navigation.execution import EventTable, RunResult
-from ballbotnav.navigation.graph import PolicyGraph, build_graph
-from ballbotnav.navigation.instantiation import instantiate
-from ballbotnav.navigation.library import InstantiateConfig, Library
-from ballbotnav.navigation.maps import load_map
-from ballbotnav.navigation.occupancy import OccupancyMap
-from ballbotnav.navigation.planning import Planner, PlanTree
-from ballbotnav.navigation.supervisor import Event
+from ballbotnav.runtime.execution import EventTable, RunResult
+from ballbotnav.graph.build import PolicyGraph, build_graph
+from ballbotnav.library.instantiation import instantiate
+from ballbotnav.library.instances import Library
+from ballbotnav.library.settings import InstantiateConfig
+from ballbotnav.maps.ros_map import load_map
+from ballbotnav.maps.occupancy import OccupancyMap
+from ballbotnav.planning.planner import Planner, PlanTree
+from ballbotnav.runtime.supervisor import Event
 from ballbotnav.policies.policy import PolicySet
-from ballbotnav.policies.synthesis import PolicyConfig, synthesize_policies
+from ballbotnav.policies.synthesis import synthesize_policies
+from ballbotnav.policies.settings import PolicyConfig
 from ballbotnav.primitives.design import design_palette
 from ballbotnav.primitives.palette import PaletteConfig, default_primitive_specs
 from ballbotnav.primitives.primitive import PrimitiveSet

@@ -7,7 +7,7 @@ import re
 import numpy as np
 import pytest
 
-from ballbotnav.drivers.sim import ScriptedForce
+from ballbotnav.drivers.settings import ScriptedForce
 from ballbotnav.plotting import (
     animate_run,
     plot_body_angles,

@@ -7,7 +7,7 @@ import pytest
 from hypothesis import given
 from hypothesis import strategies as st
 
-from ballbotnav.navigation.occupancy import OccupancyMap
+from ballbotnav.maps.occupancy import OccupancyMap
 from ballbotnav.plotting.axes import new_figure
 from ballbotnav.plotting.mapview import MARGIN_RGBA, OBSTACLE_RGBA, UNKNOWN_RGBA, draw_map, map_rgba
 from ballbotnav.plotting.shadows import OUTLINE_POINTS, ellipsoid_shadow, policy_shadows, xy_shadows

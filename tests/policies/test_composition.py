@@ -13,7 +13,6 @@ from ballbotnav.policies.composition import (
     JUNCTION_COLUMNS,
     JunctionArrays,
     JunctionData,
-    JunctionTolerance,
     check_junction,
     gains_join,
     gains_match,
@@ -26,6 +25,7 @@ from ballbotnav.policies.composition import (
     prepares_pairs,
     primitives_join,
 )
+from ballbotnav.policies.settings import JunctionTolerance
 from ballbotnav.policies.ellipsoid import Ellipsoid
 from ballbotnav.policies.trim_domain import trim_domain
 

@@ -20,7 +20,8 @@ from ballbotnav.policies.policy import (
     turn_shapes,
     turn_states,
 )
-from ballbotnav.policies.synthesis import PolicyConfig, trim_law
+from ballbotnav.policies.synthesis import trim_law
+from ballbotnav.policies.settings import PolicyConfig
 from ballbotnav.policies.trim_domain import quarter_turn
 
 EXACT = 1e-12

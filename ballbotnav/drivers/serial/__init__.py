@@ -1,0 +1,1 @@
+"""The serial link to a robot: frames, messages, the protocol and the serial driver."""

@@ -1,0 +1,1 @@
+"""The gracefully-prepares graph of a library, explicit or factored through junctions."""

@@ -1,0 +1,481 @@
+"""Stage ``graph``: the gracefully-prepares graph of a library (docs/method.md §8).
+
+Node ``k`` is library instance ``k``; an edge ``i → j`` means ``Φi ≽g Φj``
+(:func:`~ballbotnav.policies.composition.gracefully_prepares`): (i)
+``G_i ⊂ S_j``, (ii) the primitives join gracefully (position, velocity,
+acceleration and shape state continuous), (iii) ``K_i(t_f) = K_j(0)``. The
+``"prepares"`` relation keeps condition (i) only.
+
+**A join, not a double loop.** Everything at a junction except the position
+is a property of the two *templates* (policy and orientation,
+:mod:`~ballbotnav.library.templates`), and instance positions differ from
+template positions by a grid translation. So the graph is built in two
+steps:
+
+1. *Template level* (``T × T`` pairs, vectorised): the non-position junction
+   components and the gains are compared with the tolerances of
+   :class:`~ballbotnav.policies.composition.JunctionTolerance`; the grid
+   offset ``n`` that carries the end position of ``ti`` onto the start
+   position of ``tj`` is ``round((e_ti - s_tj) / h)``; and ``G ⊂ S`` is
+   decided exactly (:func:`~ballbotnav.policies.ellipsoid.containment_batch`,
+   on the distinct shape/offset combinations only). For ``prepares``, every
+   grid offset whose point lies in the bounding box of ``S_tj`` around the
+   end of ``ti`` is a candidate.
+2. *Instance level* (a hash join on the junction's grid cell): every instance
+   ``i`` of template ``ti`` looks up, for each compatible ``(tj, n)``, the
+   instance of ``tj`` at grid index ``lattice_i + n`` in a table keyed by
+   (template, grid index) — one gather per candidate, no test per pair.
+
+The junction position and the containment level depend on the instances only
+through rounding in their centres (~1e-15 m), so both are decided once per
+template triple; triples within :data:`POSITION_SLACK_M` of the position
+tolerance or within :data:`CONTAINMENT_BAND` of the containment threshold are
+re-tested pair by pair on the instances' own centres, with the same
+arithmetic as the pairwise predicates. The result equals the predicates of
+:mod:`~ballbotnav.policies.composition` applied to all ``K²`` pairs (the
+tests check it).
+
+Edges are stored in CSR form (row = from-node, columns sorted); the weight of
+an edge is the cost of executing its *from*-node: its duration (time
+criterion) or its XY path length (distance criterion). Self-loops (a trim
+followed by itself) are kept.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from pathlib import Path
+from typing import TYPE_CHECKING
+
+import numpy as np
+import scipy.sparse
+
+from ballbotnav.graph.settings import GraphConfig
+from ballbotnav.library.instances import Library
+from ballbotnav.graph.policy_graph import JunctionGraph, PolicyGraph
+from ballbotnav.graph.settings import Relation
+from ballbotnav.library.templates import IntArray, PaletteTemplates
+from ballbotnav.library.templates import row_kinds as _row_kinds
+from ballbotnav.paths import atomic_file
+from ballbotnav.policies.settings import JunctionTolerance
+from ballbotnav.policies.ellipsoid import containment_batch
+from ballbotnav.types import FloatArray
+
+if TYPE_CHECKING:
+    import networkx as nx
+
+CONTAINMENT_BAND = 1e-7
+"""Template-level containment levels this close to ``1 + tol`` are re-tested per pair."""
+
+POSITION_SLACK_M = 1e-9
+"""Slack (m) on the template-level position test; the exact test runs per pair."""
+
+_PAIR_BLOCK = 1 << 22
+"""Most candidate pairs expanded at once (bounds memory)."""
+
+_DENSE_TABLE_LIMIT = 1 << 25
+"""Largest (template, grid) lookup table held as a dense array; beyond it a bitmap with ranks is used."""
+
+_WORD_BITS = 64
+"""Keys per word of the bitmap lookup table."""
+
+
+# ====================================================================== template level
+@dataclasses.dataclass(frozen=True, eq=False)
+class _Triples:
+    """Compatible (from-template, to-template, grid offset) triples, sorted by from-template.
+
+    ``certain`` is False where the template-level decision (position match or
+    containment) is too close to its threshold for rounding in the instance
+    centres to be ruled out; those pairs are re-tested one by one.
+    """
+
+    first: IntArray
+    second: IntArray
+    offset: IntArray  # (M, 2) grid steps [nx, ny]
+    certain: np.ndarray
+
+
+def _combined_keys(columns: list[IntArray]) -> IntArray:
+    """(n,) one int64 per row of the non-negative integer ``columns``, equal iff the rows are equal.
+
+    The columns are packed as mixed-radix digits when that fits in 63 bits,
+    else the rows are numbered by :func:`numpy.unique` over the integer matrix.
+    """
+    sizes = [int(c.max(initial=0)) + 1 for c in columns]
+    if float(np.prod(np.asarray(sizes, dtype=float))) < 2.0**62:
+        key = np.zeros(columns[0].size, dtype=np.int64)
+        for column, size in zip(columns, sizes):
+            key = key * np.int64(size) + column
+        return key
+    return np.unique(np.stack(columns, axis=1), axis=0, return_inverse=True)[1].reshape(-1).astype(np.int64)
+
+
+def _groups(key: IntArray) -> tuple[IntArray, IntArray]:
+    """One member of each distinct value of ``key`` (n,) and the group of every entry (an unstable sort)."""
+    order = np.argsort(key)
+    ordered = key[order]
+    new = np.ones(key.size, dtype=bool)
+    new[1:] = ordered[1:] != ordered[:-1]
+    group = np.empty(key.size, dtype=np.int64)
+    group[order] = np.cumsum(new) - 1
+    return order[new], group
+
+
+def _containment_levels(
+    templates: PaletteTemplates, first: IntArray, second: IntArray, offset: IntArray, spacing: float
+) -> FloatArray:
+    """Max level of ``S_second`` (moved by ``offset · h``) over ``G_first``, per triple, deduplicated.
+
+    The level is a function of the two shapes and the centre difference. The
+    triples are grouped first by an integer key (goal shape, start shape, goal
+    centre and start centre of the templates, and the grid offset) — a library
+    at several scales repeats the same few combinations many times — and the
+    groups' float rows are then deduplicated exactly, so
+    :func:`~ballbotnav.policies.ellipsoid.containment_batch` sees each distinct
+    (shapes, centre difference) once.
+    """
+    if first.size == 0:
+        return np.zeros(0)
+    bias = offset.min(axis=0)
+    key = _combined_keys(
+        [
+            _row_kinds(templates.goal_shape)[0][first],
+            _row_kinds(templates.start_shape)[0][second],
+            _row_kinds(templates.goal_center)[0][first],
+            _row_kinds(templates.start_center)[0][second],
+            offset[:, 0] - bias[0],
+            offset[:, 1] - bias[1],
+        ]
+    )
+    group_first, group = _groups(key)
+    first, second, offset = first[group_first], second[group_first], offset[group_first]
+    shift = np.zeros((first.size, 4))
+    shift[:, :2] = offset * spacing
+    goal_c = templates.goal_center[first]
+    start_c = templates.start_center[second] + shift
+    rows = np.concatenate(
+        [goal_c - start_c, templates.goal_shape[first].reshape(-1, 16), templates.start_shape[second].reshape(-1, 16)],
+        axis=1,
+    )
+    unique, inverse = np.unique(rows, axis=0, return_inverse=True)
+    inverse = inverse.reshape(-1)
+    delta = unique[:, :4]
+    levels = containment_batch(
+        unique[:, 20:].reshape(-1, 4, 4), np.zeros_like(delta), unique[:, 4:20].reshape(-1, 4, 4), delta
+    ).max_level
+    return levels[inverse][group]
+
+
+def _junction_compatible(
+    templates: PaletteTemplates, first: IntArray, second: IntArray, tol: JunctionTolerance
+) -> np.ndarray:
+    """(n,) whether the non-position junction components and the gains of each (first, second) agree.
+
+    Decided once per pair of distinct (end, start) junctions — the templates
+    of a palette at several scales share a few — then gathered per pair.
+    """
+    end = np.concatenate([templates.end_vector[:, 2:], templates.end_gain.reshape(len(templates), -1)], axis=1)
+    start = np.concatenate([templates.start_vector[:, 2:], templates.start_gain.reshape(len(templates), -1)], axis=1)
+    end_kind, end_first = _row_kinds(end)
+    start_kind, start_first = _row_kinds(start)
+    end_values, start_values = end[end_first], start[start_first]
+    limit = np.concatenate([tol.vector()[2:], np.full(templates.end_gain[0].size, tol.gain)])
+    table = np.ones((end_values.shape[0], start_values.shape[0]), dtype=bool)
+    for column, bound in enumerate(limit):  # one column at a time: the table stays (ends, starts)
+        table &= np.abs(end_values[:, None, column] - start_values[None, :, column]) <= bound
+    return table[end_kind[first], start_kind[second]]
+
+
+def _graceful_triples(
+    templates: PaletteTemplates, present: IntArray, spacing: float, tol: JunctionTolerance
+) -> tuple[IntArray, IntArray, IntArray, np.ndarray]:
+    first, second = (a.ravel() for a in np.meshgrid(present, present, indexing="ij"))
+    ok = _junction_compatible(templates, first, second, tol)
+    first, second = first[ok], second[ok]
+    gap = templates.goal_center[first, :2] - templates.start_center[second, :2]
+    offset = np.round(gap / spacing).astype(np.int64)
+    residual = np.max(np.abs(gap - offset * spacing), axis=1, initial=0.0)
+    near = residual <= tol.position + POSITION_SLACK_M
+    certain = residual[near] <= tol.position - POSITION_SLACK_M
+    return first[near], second[near], offset[near], certain
+
+
+def _prepares_triples(
+    templates: PaletteTemplates, present: IntArray, spacing: float, tol: JunctionTolerance
+) -> tuple[IntArray, IntArray, IntArray, np.ndarray]:
+    first, second = (a.ravel() for a in np.meshgrid(present, present, indexing="ij"))
+    start_inverse = np.linalg.inv(templates.start_shape[second])
+    half = np.sqrt(np.stack([start_inverse[:, 0, 0], start_inverse[:, 1, 1]], axis=1))
+    gap = templates.goal_center[first, :2] - templates.start_center[second, :2]
+    lo = np.ceil((gap - half) / spacing - 1e-9).astype(np.int64)
+    hi = np.floor((gap + half) / spacing + 1e-9).astype(np.int64)
+    span = np.maximum(hi - lo + 1, 0)
+    count = span[:, 0] * span[:, 1]
+    pair = np.repeat(np.arange(first.size), count)
+    local = np.arange(pair.size) - np.repeat(np.cumsum(count) - count, count)
+    width = np.maximum(span[pair, 0], 1)
+    offset = lo[pair] + np.stack([local % width, local // width], axis=1)
+    first, second = first[pair], second[pair]
+    # necessary for G ⊂ S: the centre of G lies in S (with a margin for rounding)
+    shift = np.zeros((first.size, 4))
+    shift[:, :2] = offset * spacing
+    err = templates.goal_center[first] - templates.start_center[second] - shift
+    level = np.einsum("ni,nij,nj->n", err, templates.start_shape[second], err)
+    keep = level <= 1.0 + tol.containment + CONTAINMENT_BAND
+    return first[keep], second[keep], offset[keep], np.ones(int(np.count_nonzero(keep)), dtype=bool)
+
+
+def _template_triples(
+    templates: PaletteTemplates, present: IntArray, spacing: float, relation: Relation, tol: JunctionTolerance
+) -> _Triples:
+    build = _graceful_triples if relation == "gracefully_prepares" else _prepares_triples
+    first, second, offset, certain = build(templates, present, spacing, tol)
+    level = _containment_levels(templates, first, second, offset, spacing)
+    threshold = 1.0 + tol.containment
+    keep = level <= threshold + CONTAINMENT_BAND
+    certain = certain[keep] & (level[keep] <= threshold - CONTAINMENT_BAND)
+    first, second, offset = first[keep], second[keep], offset[keep]
+    order = np.lexsort((offset[:, 0], offset[:, 1], second, first))
+    return _Triples(first=first[order], second=second[order], offset=offset[order], certain=certain[order])
+
+
+# ====================================================================== instance level
+class _InstanceTable:
+    """Instance id by flat key (template, padded grid row, padded grid column).
+
+    The grid box of the instances is padded by ``pad`` steps on every side so
+    that ``key(i) + key(offset)`` never leaves a template's block. The table
+    is a dense array when small enough; else a bitmap of the occupied keys
+    with a running count per 64-bit word, so that the id of a key is its rank
+    among the sorted keys (one bit per key instead of an id: 1/32 of the dense
+    table, and two gathers per look-up instead of a binary search).
+    """
+
+    def __init__(self, library: Library, pad: int) -> None:
+        lattice = library.lattice
+        self.low = lattice.min(axis=0) - pad
+        self.width = int(lattice[:, 0].max() - self.low[0] + pad + 1)
+        self.height = int(lattice[:, 1].max() - self.low[1] + pad + 1)
+        self.block = self.width * self.height
+        cells = len(library.templates) * self.block
+        self.base = (lattice[:, 1] - self.low[1]) * self.width + (lattice[:, 0] - self.low[0])
+        keys = library.template * self.block + self.base
+        self.dense = cells <= _DENSE_TABLE_LIMIT
+        if self.dense:
+            self.table = np.full(cells, -1, dtype=np.int64 if len(library) >= 2**31 else np.int32)
+            self.table[keys] = np.arange(len(library))
+            return
+        order = np.argsort(keys, kind="stable")
+        sorted_keys = keys[order]
+        if np.any(np.diff(sorted_keys) <= 0):
+            raise ValueError("the library holds an instance twice (same template and grid point)")
+        self.sorted_ids = order.astype(np.int64 if len(library) >= 2**31 else np.int32)  # the edges' dtype
+        self.bits = np.zeros(cells // _WORD_BITS + 1, dtype=np.uint64)
+        word = sorted_keys // _WORD_BITS
+        first = np.flatnonzero(np.diff(word, prepend=-1))
+        bit = np.left_shift(np.uint64(1), (sorted_keys % _WORD_BITS).astype(np.uint64))
+        self.bits[word[first]] = np.bitwise_or.reduceat(bit, first)
+        self.rank = np.zeros(self.bits.size + 1, dtype=np.int64)
+        np.cumsum(np.bitwise_count(self.bits), out=self.rank[1:])
+
+    def offset_keys(self, template: IntArray, offset: IntArray) -> IntArray:
+        """Key increments of (to-template, grid offset) pairs."""
+        return template * self.block + offset[:, 1] * self.width + offset[:, 0]
+
+    def find(self, keys: IntArray) -> IntArray:
+        """Instance ids at the given keys (any shape); -1 where there is none."""
+        if self.dense:
+            return self.table[keys]
+        word = keys // _WORD_BITS
+        bit = (keys % _WORD_BITS).astype(np.uint64)
+        bits = self.bits[word]
+        present = ((bits >> bit) & np.uint64(1)).astype(bool)
+        below = np.bitwise_count(bits & ((np.uint64(1) << bit) - np.uint64(1)))
+        rank = np.minimum(self.rank[word] + below, self.sorted_ids.size - 1)
+        return np.where(present, self.sorted_ids[rank], self.sorted_ids.dtype.type(-1))
+
+
+def _exact_pairs(
+    library: Library, i: IntArray, j: IntArray, relation: Relation, tol: JunctionTolerance
+) -> np.ndarray:
+    """Position match (graceful relation) and ``G_i ⊂ S_j`` on the instances' own centres."""
+    ok = np.ones(i.size, dtype=bool)
+    if relation == "gracefully_prepares":
+        ok = np.all(np.abs(library.goal_center[i, :2] - library.start_center[j, :2]) <= tol.position, axis=1)
+    if np.any(ok):
+        k = np.flatnonzero(ok)
+        levels = containment_batch(
+            library.start_shapes(j[k]), library.start_center[j[k]], library.goal_shapes(i[k]), library.goal_center[i[k]]
+        ).max_level
+        ok[k] = levels <= 1.0 + tol.containment
+    return ok
+
+
+def build_graph(library: Library, config: GraphConfig | None = None) -> PolicyGraph:
+    """Stage function of ``graph``: the (gracefully) prepares graph of a library.
+
+    Parameters
+    ----------
+    library
+        The instantiated library.
+    config
+        Relation and junction tolerances (defaults if None).
+
+    Returns
+    -------
+    PolicyGraph
+        CSR adjacency, row = from-node, with per-node durations and path lengths.
+
+    Raises
+    ------
+    ValueError
+        If the position tolerance is not small against the grid spacing.
+    """
+    cfg = config or GraphConfig()
+    tol = cfg.tolerance
+    count = len(library)
+    if count == 0:
+        return PolicyGraph(np.zeros(1, np.int64), np.zeros(0, np.int64), cfg.relation, np.zeros(0), np.zeros(0))
+    if 2.0 * (tol.position + POSITION_SLACK_M) >= library.grid_spacing_m:
+        raise ValueError(
+            f"junction position tolerance {tol.position:g} m is too coarse "
+            f"for grid spacing {library.grid_spacing_m:g} m"
+        )
+    template = library.template
+    triples = _template_triples(library.templates, np.unique(template), library.grid_spacing_m, cfg.relation, tol)
+    pad = int(np.max(np.abs(triples.offset), initial=0))
+    table = _InstanceTable(library, pad)
+    offset_keys = table.offset_keys(triples.second, triples.offset)
+    instance_keys = template * table.block + table.base
+    # canonical order (by template, then grid row and column, as instantiate makes it): edges come
+    # out row by row with sorted columns, so the CSR arrays are the join's output as it is
+    canonical = bool(np.all(np.diff(instance_keys) > 0))
+    order = np.arange(count) if canonical else np.argsort(template, kind="stable")
+    members = np.searchsorted(template[order], np.arange(len(library.templates) + 1))
+    groups = np.searchsorted(triples.first, np.arange(len(library.templates) + 1))
+    degree = np.zeros(count, dtype=np.int64)
+    cols_out: list[np.ndarray] = []
+    unsure_out: list[np.ndarray] = []
+    emitted = 0
+    # one template at a time: its instances times its triples, a dense (instances, triples) block of look-ups
+    for t in np.flatnonzero((np.diff(members) > 0) & (np.diff(groups) > 0)):
+        inst = order[members[t] : members[t + 1]]
+        z = np.arange(groups[t], groups[t + 1])
+        certain = triples.certain[z]
+        per_block = max(1, _PAIR_BLOCK // z.size)
+        for first in range(0, inst.size, per_block):
+            part = inst[first : first + per_block]
+            found = table.find(table.base[part, None] + offset_keys[None, z])
+            hit = found >= 0
+            degree[part] = np.count_nonzero(hit, axis=1)
+            cols = found[hit]
+            if not np.all(certain):
+                unsure_out.append(emitted + np.flatnonzero(~np.broadcast_to(certain, hit.shape)[hit]))
+            cols_out.append(cols)
+            emitted += cols.size
+    indices = np.concatenate(cols_out).astype(np.int32, copy=False) if cols_out else np.zeros(0, np.int32)
+    indptr = np.zeros(count + 1, dtype=np.int64)
+    np.cumsum(degree, out=indptr[1:])
+    if not canonical:
+        # move each emitted row block to its row's place, then sort the columns
+        emitted_degree = degree[order]
+        owner = np.repeat(order, emitted_degree)
+        local = np.arange(indices.size) - np.repeat(np.cumsum(emitted_degree) - emitted_degree, emitted_degree)
+        position = indptr[owner] + local
+        placed = np.empty_like(indices)
+        placed[position] = indices
+        indices = placed
+        unsure_out = [position[u] for u in unsure_out]
+    if unsure_out:
+        unsure = np.sort(np.concatenate(unsure_out))
+        rows = np.searchsorted(indptr, unsure, side="right") - 1
+        bad = unsure[~_exact_pairs(library, rows, indices[unsure].astype(np.int64), cfg.relation, tol)]
+        if bad.size:
+            keep = np.ones(indices.size, dtype=bool)
+            keep[bad] = False
+            degree -= np.bincount(np.searchsorted(indptr, bad, side="right") - 1, minlength=count)
+            indices = indices[keep]
+            np.cumsum(degree, out=indptr[1:])
+    if not canonical:
+        matrix = scipy.sparse.csr_matrix(
+            (np.ones(indices.size, dtype=np.int8), indices, indptr), shape=(count, count)
+        )
+        matrix.sort_indices()
+        indices = matrix.indices.astype(np.int32, copy=False)
+    return PolicyGraph(
+        indptr=indptr,
+        indices=indices,
+        relation=cfg.relation,
+        node_duration_s=library.duration_s,
+        node_length_m=library.length_m,
+    )
+
+
+# ====================================================================== export
+def to_networkx(graph: PolicyGraph, library: Library) -> nx.DiGraph:
+    """The graph as a ``networkx.DiGraph`` with node and edge attributes.
+
+    Node ``k`` carries ``policy`` (palette name), ``origin_x``, ``origin_y``
+    (m), ``heading`` (rad), ``duration_s`` and ``length_m``; every edge carries
+    ``weight`` (the from-node's duration, s) and ``length_m`` (its path length, m).
+    """
+    import networkx as nx  # noqa: PLC0415 - 0.25 s to import; only the GraphML export needs it
+
+    if graph.nodes != len(library):
+        raise ValueError(f"graph has {graph.nodes} nodes but the library has {len(library)} instances")
+    out = nx.DiGraph(relation=graph.relation)
+    names = library.names
+    heading = library.heading
+    out.add_nodes_from(
+        (
+            k,
+            {
+                "policy": names[k],
+                "origin_x": float(library.origin[k, 0]),
+                "origin_y": float(library.origin[k, 1]),
+                "heading": float(heading[k]),
+                "duration_s": float(library.duration_s[k]),
+                "length_m": float(library.length_m[k]),
+            },
+        )
+        for k in range(graph.nodes)
+    )
+    sources = graph.sources().tolist()
+    targets = graph.indices.tolist()
+    durations = graph.edge_weights("duration").tolist()
+    lengths = graph.edge_weights("distance").tolist()
+    out.add_edges_from(
+        (a, b, {"weight": w, "length_m": d}) for a, b, w, d in zip(sources, targets, durations, lengths)
+    )
+    return out
+
+
+MAX_GRAPHML_EDGES = 5_000_000
+"""Most edges written as GraphML (about 1 KB each, built as networkx objects first)."""
+
+
+def write_graphml(graph: PolicyGraph | JunctionGraph, library: Library, path: str | Path) -> Path:
+    """Write :func:`to_networkx` of the (explicit) graph as GraphML to ``path``, atomically; return the path.
+
+    A junction graph is expanded to its explicit edges first.
+
+    Raises
+    ------
+    ValueError
+        If the graph has more than :data:`MAX_GRAPHML_EDGES` explicit edges.
+    """
+    import networkx as nx  # noqa: PLC0415 - see to_networkx
+
+    edges = graph.explicit_edge_count() if isinstance(graph, JunctionGraph) else graph.edges
+    if edges > MAX_GRAPHML_EDGES:
+        raise ValueError(
+            f"GraphML export: the graph has {edges} edges, more than {MAX_GRAPHML_EDGES}; "
+            "export the graph of a smaller map or library"
+        )
+    if isinstance(graph, JunctionGraph):
+        graph = graph.explicit()
+    target = Path(path)
+    with atomic_file(target) as temporary:
+        nx.write_graphml(to_networkx(graph, library), temporary)
+    return target

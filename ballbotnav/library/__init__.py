@@ -1,0 +1,1 @@
+"""The library: a verified policy palette tiled over a map at its scale ladder."""

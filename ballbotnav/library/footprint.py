@@ -1,0 +1,800 @@
+"""Swept XY footprints of the library templates, rasterised on a map's cell grid.
+
+The footprint of a policy is the XY shadow of the union over time of its
+domains (docs/method.md §7.2). The domains are known at the policy's sample times and
+interpolated linearly in between (:class:`~ballbotnav.policies.policy.Policy`).
+For ``t`` between samples ``k`` and ``k + 1`` the shape
+``P(t) = (1 - w) P_k + w P_{k+1}`` gives a level above 1 wherever both ``P_k``
+and ``P_{k+1}`` do, so ``D(t)`` lies in the union of the two sample domains
+re-centred on ``c(t)``, which is at most ``|c_{k+1} - c_k|`` (in XY) from
+either sample centre. Hence the continuous sweep is covered by
+
+    ∪_k  shadow(D(t_k)) ⊕ disc(m_k),   m_k = the larger XY centre step next to sample k,
+
+and that is what is rasterised. Consecutive samples often differ by a
+fraction of a cell, so :func:`swept_shadows` keeps every s-th one and grows its
+margin to cover those it drops (a support-function bound), with the stride
+chosen so that the extra growth stays within :data:`SWEEP_TOLERANCE_M`.
+Orientations that repeat a smaller one of the same policy (the rest trim's)
+are left out.
+
+**Cell semantics.** A cell is *swept* when its closed square, grown by
+``m_k`` on every side (a superset of the square ⊕ disc), meets the closed
+shadow of sample ``k`` for some ``k``. For a row strip of the grid the set of
+columns met is one interval, found in closed form (the x-extent of an ellipse
+over a band of y is attained at the clipped y of its leftmost and rightmost
+points), so a footprint is stored as row *runs* ``(row, col, length)``
+relative to the *anchor cell* (the cell holding the grid point).
+
+The cells a footprint covers depend on where the grid point sits inside its
+cell, its *phase* ``(φx, φy) ∈ [0, 1)²`` in cell units; with grid points on
+multiples of ``d / 2^k`` there are only a few phases, each rasterised once and
+memoised by :class:`Footprints`.
+
+**Collision test.** With ``F[i, j]`` the number of consecutive free cells from
+``(i, j)`` to the right on the (padded) inflated map, a template anchored at
+cell ``(I, J)`` is clear iff ``F[I + row, J + col] >= length`` for all its
+runs: one gather per run and grid point, for every template at once
+(:func:`clear_templates`). Cells outside the map count as obstacles.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+from collections.abc import Mapping, Sequence
+from typing import Literal
+
+import numpy as np
+from numpy.typing import NDArray
+
+from ballbotnav.library.scales import ScaledPalette
+from ballbotnav.library.templates import TURNS, IntArray, PaletteTemplates
+from ballbotnav.policies.policy import Policy, PolicySet
+from ballbotnav.policies.trim_domain import planar_quarter_turn
+from ballbotnav.types import FloatArray
+
+CollisionDomain = Literal["outer", "domain"]
+"""Which domain a footprint sweeps: the verified outer bound ``D'(t)`` or ``D(t)``."""
+
+EDGE_EPS_CELLS = 1e-9
+"""Outward rounding (cells) of every extent before taking a floor: ties count as touching."""
+
+SWEEP_TOLERANCE_M = 0.005
+"""Default extra growth (m) of the swept shadows allowed for dropping near-identical samples."""
+
+PHASE_DECIMALS = 9
+"""Phases are rounded to this many decimals (of a cell) before they are compared."""
+
+_MASK_CELLS = 1 << 22
+"""Most cells of the rasterisation masks built at once (bounds memory)."""
+
+_GATHER_BLOCK = 1 << 22
+"""Most (grid point, run) gathers evaluated at once in :func:`clear_templates`."""
+
+
+@dataclasses.dataclass(frozen=True, eq=False)
+class SweptShadows:
+    """XY shadows of the sampled domains of some templates (E ellipses in all).
+
+    Attributes
+    ----------
+    template_ids : ndarray (T',) int
+        The templates included, in order; "slot" ``i`` is template ``template_ids[i]``.
+    slot : ndarray (E,) int
+        Slot of each ellipse (non-decreasing).
+    center : ndarray (E, 2)
+        Shadow centre relative to the template's grid point (m).
+    inverse : ndarray (E, 2, 2)
+        Inverse shape of the shadow, the XY block of ``P^{-1}`` (m²).
+    margin : ndarray (E,)
+        Growth covering the motion between samples and the dropped samples (m).
+    """
+
+    template_ids: IntArray
+    slot: IntArray
+    center: FloatArray
+    inverse: FloatArray
+    margin: FloatArray
+
+    @property
+    def slots(self) -> int:
+        """Number of templates included T'."""
+        return int(self.template_ids.size)
+
+
+def _max_eigenvalue_2x2(m: FloatArray) -> FloatArray:
+    a, b, d = m[:, 0, 0], m[:, 0, 1], m[:, 1, 1]
+    return 0.5 * (a + d) + np.sqrt(0.25 * (a - d) ** 2 + b * b)
+
+
+def _decimate(
+    center: FloatArray, inverse: FloatArray, margin: FloatArray, tolerance_m: float
+) -> tuple[IntArray, FloatArray]:
+    """Keep every s-th sample, growing the kept ones to cover the dropped ones.
+
+    For a kept sample ``r`` and a dropped one ``j`` of its block,
+    ``shadow_j ⊂ shadow_r ⊕ disc(|c_j - c_r| + sqrt(λ_max⁺(Σ_j - Σ_r)))``
+    (support functions: ``sqrt(a) - sqrt(b) <= sqrt(a - b)``), so the kept
+    sample's margin becomes the largest of those plus ``m_j`` over its block.
+    The stride is the largest power of two whose extra growth stays within
+    ``tolerance_m``.
+    """
+    n = center.shape[0]
+    best = (np.arange(n, dtype=np.int64), margin)
+    if tolerance_m <= 0.0:
+        return best
+    member = np.arange(n)
+    stride = 2
+    while stride < n:
+        rep = (member // stride) * stride
+        gap = np.linalg.norm(center - center[rep], axis=1)
+        widen = np.sqrt(np.maximum(_max_eigenvalue_2x2(inverse - inverse[rep]), 0.0))
+        kept = np.arange(0, n, stride)
+        grown = np.maximum.reduceat(gap + widen + margin, kept)
+        if np.max(grown - np.maximum.reduceat(margin, kept)) > tolerance_m:
+            break
+        best = (kept.astype(np.int64), grown)
+        stride *= 2
+    return best
+
+
+@dataclasses.dataclass(frozen=True, eq=False)
+class PolicyShadows:
+    """The decimated XY shadows of one policy's sampled domains, unturned (see :func:`swept_shadows`).
+
+    Attributes
+    ----------
+    center : ndarray (n, 2)
+        Shadow centres relative to the policy's start (m).
+    inverse : ndarray (n, 2, 2)
+        XY blocks of the inverse shapes (m²).
+    margin : ndarray (n,)
+        Growth covering the motion between samples and the dropped samples (m).
+    """
+
+    center: FloatArray
+    inverse: FloatArray
+    margin: FloatArray
+
+
+def policy_shadows(
+    policies: Sequence[Policy], domain: CollisionDomain = "outer", tolerance_m: float = SWEEP_TOLERANCE_M
+) -> list[PolicyShadows]:
+    """:class:`PolicyShadows` of each of ``policies`` (one batched inverse for all their samples)."""
+    if domain not in ("outer", "domain"):
+        raise ValueError(f"collision domain must be 'outer' or 'domain', got {domain!r}")
+    if not policies:
+        return []
+    shapes = [p.outer_P if domain == "outer" else p.domain_P for p in policies]
+    inverse = np.linalg.inv(np.concatenate(shapes))[:, :2, :2]
+    inverse = 0.5 * (inverse + np.swapaxes(inverse, 1, 2))
+    out = []
+    for policy, block in zip(policies, np.split(inverse, np.cumsum([s.shape[0] for s in shapes])[:-1])):
+        center = policy.center[:, :2]
+        step = np.linalg.norm(np.diff(center, axis=0), axis=1)
+        margin = np.zeros(center.shape[0])
+        margin[:-1] = step
+        margin[1:] = np.maximum(margin[1:], step)
+        kept, margin = _decimate(center, block, margin, tolerance_m)
+        out.append(PolicyShadows(center=center[kept], inverse=block[kept], margin=margin))
+    return out
+
+
+def _check_template_ids(template_ids: IntArray | None, count: int) -> IntArray:
+    ids = np.arange(count, dtype=np.int64) if template_ids is None else np.asarray(template_ids, dtype=np.int64)
+    if ids.size == 0 or np.any(np.diff(ids) <= 0) or ids[0] < 0 or ids[-1] >= count:
+        raise ValueError(f"template ids must be increasing and lie in 0..{count - 1}")
+    return ids
+
+
+def _turned(center: FloatArray, inverse: FloatArray, turns: int) -> tuple[FloatArray, FloatArray]:
+    """``R c`` and ``R Σ R^T`` for the quarter turn ``R`` (one ±1 per row): a signed permutation of the entries."""
+    rotation = planar_quarter_turn(turns)
+    axis = np.argmax(np.abs(rotation), axis=1)  # (R v)_i = sign_i v_{axis_i}
+    sign = rotation[np.arange(2), axis]
+    return center[:, axis] * sign, inverse[:, axis][:, :, axis] * (sign[:, None] * sign[None, :])
+
+
+def assemble_shadows(template_ids: IntArray, shadows: Mapping[int, PolicyShadows]) -> SweptShadows:
+    """The :class:`SweptShadows` of increasing ``template_ids`` from the per-policy ``shadows`` (by policy index).
+
+    The quarter turns have exact 0/±1 entries, so turning permutes and
+    negates entries exactly; all ellipses of one turn are turned at once.
+    """
+    ids = np.asarray(template_ids, dtype=np.int64)
+    used = np.unique(ids // TURNS)
+    parts = [shadows[int(p)] for p in used]
+    size = np.array([part.center.shape[0] for part in parts], dtype=np.int64)
+    start = np.concatenate([[0], np.cumsum(size)[:-1]])
+    which = np.searchsorted(used, ids // TURNS)
+    count = size[which]
+    ellipse = np.repeat(start[which], count) + np.arange(int(count.sum())) - np.repeat(np.cumsum(count) - count, count)
+    center = np.concatenate([part.center for part in parts])[ellipse]
+    inverse = np.concatenate([part.inverse for part in parts])[ellipse]
+    turn = np.repeat(ids % TURNS, count)
+    for k in range(1, TURNS):
+        members = np.flatnonzero(turn == k)
+        if members.size:
+            center[members], inverse[members] = _turned(center[members], inverse[members], k)
+    return SweptShadows(
+        template_ids=ids,
+        slot=np.repeat(np.arange(ids.size, dtype=np.int64), count),
+        center=center,
+        inverse=inverse,
+        margin=np.concatenate([part.margin for part in parts])[ellipse],
+    )
+
+
+def swept_shadows(
+    policies: PolicySet,
+    domain: CollisionDomain = "outer",
+    template_ids: IntArray | None = None,
+    tolerance_m: float = SWEEP_TOLERANCE_M,
+) -> SweptShadows:
+    """The sampled XY shadows of ``D(t)`` (or ``D'(t)``) of templates of a palette.
+
+    Parameters
+    ----------
+    policies
+        The palette; template ``t`` is policy ``t // 4`` turned by ``t % 4``.
+    domain
+        ``"outer"`` sweeps ``D'(t)``, ``"domain"`` sweeps ``D(t)``.
+    template_ids
+        Increasing template ids to include (all if None).
+    tolerance_m
+        Extra growth (m) allowed for dropping samples (:func:`_decimate`); 0 keeps all.
+    """
+    if domain not in ("outer", "domain"):
+        raise ValueError(f"collision domain must be 'outer' or 'domain', got {domain!r}")
+    ids = _check_template_ids(template_ids, len(policies) * TURNS)
+    used = np.unique(ids // TURNS).tolist()
+    made = policy_shadows([policies.policies[i] for i in used], domain, tolerance_m)
+    return assemble_shadows(ids, dict(zip(used, made)))
+
+
+StripExtents = tuple[IntArray, IntArray, FloatArray, FloatArray]
+"""Output of :func:`_strip_extents`: (slot, row, x_left, x_right) per (ellipse, row strip)."""
+
+
+def _select_segments(ids: IntArray, offsets: IntArray, wanted: IntArray) -> tuple[IntArray, IntArray]:
+    """Items of the segments of ``wanted`` (increasing, each in ``ids``) of a ragged array, and their offsets.
+
+    Segment ``i`` (of template ``ids[i]``) is items ``offsets[i]:offsets[i + 1]``.
+    """
+    slot = np.searchsorted(ids, wanted)
+    if np.any(slot >= ids.size) or np.any(ids[np.minimum(slot, ids.size - 1)] != wanted):
+        raise ValueError("a template was not rasterised")
+    first, count = offsets[slot], offsets[slot + 1] - offsets[slot]
+    item = np.repeat(first - (np.cumsum(count) - count), count) + np.arange(int(count.sum()))
+    return item, np.concatenate([[0], np.cumsum(count)]).astype(np.int64)
+
+
+def _merge_segments(
+    ids_a: IntArray, offsets_a: IntArray, ids_b: IntArray, offsets_b: IntArray
+) -> tuple[IntArray, IntArray, IntArray]:
+    """Two ragged arrays of disjoint templates as one: template ids, order of the concatenated items, offsets."""
+    ids = np.concatenate([ids_a, ids_b])
+    order = np.argsort(ids, kind="stable")
+    if np.any(np.diff(ids[order]) <= 0):
+        raise ValueError("the two sets share a template")
+    per_item = np.concatenate([np.repeat(ids_a, np.diff(offsets_a)), np.repeat(ids_b, np.diff(offsets_b))])
+    item = np.argsort(per_item, kind="stable")
+    offsets = np.concatenate([np.searchsorted(per_item[item], ids[order]), [per_item.size]]).astype(np.int64)
+    return ids[order], item, offsets
+
+
+@dataclasses.dataclass(frozen=True, eq=False)
+class _TemplateStrips:
+    """Strip extents (:func:`_strip_extents`) of some templates at one resolution and y-phase, by template.
+
+    Items ``offsets[i]:offsets[i + 1]`` are the (ellipse, row strip) entries of
+    template ``template_ids[i]``, in the order :func:`_strip_extents` makes them.
+    """
+
+    template_ids: IntArray
+    offsets: IntArray
+    row: IntArray
+    x_left: FloatArray
+    x_right: FloatArray
+
+    @classmethod
+    def of(cls, shadows: SweptShadows, extents: StripExtents) -> _TemplateStrips:
+        slot, row, x_left, x_right = extents
+        offsets = np.searchsorted(slot, np.arange(shadows.slots + 1)).astype(np.int64)
+        return cls(shadows.template_ids, offsets, row, x_left, x_right)
+
+    def extents(self, template_ids: IntArray) -> StripExtents:
+        """The extents of the increasing ``template_ids`` (all held here), slots numbered as in that list."""
+        item, offsets = _select_segments(self.template_ids, self.offsets, template_ids)
+        slot = np.repeat(np.arange(template_ids.size, dtype=np.int64), np.diff(offsets))
+        return slot, self.row[item], self.x_left[item], self.x_right[item]
+
+    def merged(self, other: _TemplateStrips) -> _TemplateStrips:
+        ids, item, offsets = _merge_segments(self.template_ids, self.offsets, other.template_ids, other.offsets)
+        return _TemplateStrips(
+            ids,
+            offsets,
+            np.concatenate([self.row, other.row])[item],
+            np.concatenate([self.x_left, other.x_left])[item],
+            np.concatenate([self.x_right, other.x_right])[item],
+        )
+
+
+@dataclasses.dataclass(frozen=True, eq=False)
+class FootprintRuns:
+    """Rasterised footprints of the templates of a :class:`SweptShadows` at one resolution and phase.
+
+    Runs of slot ``i`` (template ``template_ids[i]``) are ``offsets[i]:offsets[i + 1]``;
+    each is the cells ``(row, col) ... (row, col + length - 1)`` relative to
+    the anchor cell.
+
+    Attributes
+    ----------
+    template_ids : ndarray (T',) int
+    row, col, length : ndarray (R,) int
+    offsets : ndarray (T' + 1,) int
+    resolution_m : float
+    phase : tuple[float, float]
+        Position of the grid point in its anchor cell, in cells.
+    """
+
+    template_ids: IntArray
+    row: IntArray
+    col: IntArray
+    length: IntArray
+    offsets: IntArray
+    resolution_m: float
+    phase: tuple[float, float]
+
+    @property
+    def slots(self) -> int:
+        """Number of templates included T'."""
+        return int(self.offsets.size - 1)
+
+    @property
+    def reach(self) -> int:
+        """Largest distance (cells) of a swept cell from the anchor cell, in rows or columns."""
+        return int(max(np.max(np.abs(self.row)), np.max(np.abs(self.col)), np.max(np.abs(self.col + self.length - 1))))
+
+    def select(self, template_ids: IntArray) -> FootprintRuns:
+        """The runs of the increasing ``template_ids`` only (each must be one of :attr:`template_ids`)."""
+        template_ids = np.asarray(template_ids, dtype=np.int64)
+        if np.array_equal(template_ids, self.template_ids):
+            return self
+        run, offsets = _select_segments(self.template_ids, self.offsets, template_ids)
+        return dataclasses.replace(
+            self, template_ids=template_ids, row=self.row[run], col=self.col[run], length=self.length[run],
+            offsets=offsets,
+        )
+
+    def merged(self, other: FootprintRuns) -> FootprintRuns:
+        """These runs and ``other``'s (other templates, same resolution and phase), by template id."""
+        ids, run, offsets = _merge_segments(self.template_ids, self.offsets, other.template_ids, other.offsets)
+        return dataclasses.replace(
+            self,
+            template_ids=ids,
+            row=np.concatenate([self.row, other.row])[run],
+            col=np.concatenate([self.col, other.col])[run],
+            length=np.concatenate([self.length, other.length])[run],
+            offsets=offsets,
+        )
+
+    def cells(self, slot: int) -> IntArray:
+        """(n, 2) ``[row, col]`` offsets of every swept cell of the template in ``slot``."""
+        lo, hi = int(self.offsets[slot]), int(self.offsets[slot + 1])
+        length = self.length[lo:hi]
+        run = np.repeat(np.arange(hi - lo), length)
+        within = np.arange(run.size) - np.repeat(np.cumsum(length) - length, length)
+        return np.stack([self.row[lo:hi][run], self.col[lo:hi][run] + within], axis=1)
+
+
+def _strip_extents(
+    shadows: SweptShadows, resolution_m: float, phase_y: float, select: np.ndarray
+) -> tuple[IntArray, IntArray, FloatArray, FloatArray]:
+    """Per (ellipse, row strip): slot, row, and the grown x-extent (cells, x-phase 0) met in the strip."""
+    res = resolution_m
+    cx = shadows.center[select, 0] / res
+    cy = shadows.center[select, 1] / res + phase_y
+    sxx = shadows.inverse[select, 0, 0] / res**2
+    sxy = shadows.inverse[select, 0, 1] / res**2
+    syy = shadows.inverse[select, 1, 1] / res**2
+    m = shadows.margin[select] / res
+    hy = np.sqrt(syy)
+    row_lo = np.floor(cy - hy - m - EDGE_EPS_CELLS).astype(np.int64)
+    row_hi = np.floor(cy + hy + m + EDGE_EPS_CELLS).astype(np.int64)
+    rows = row_hi - row_lo + 1
+    # per ellipse: the band [a - m, a + 1 + m] of row a, in dv = v - cy, is [a + lo_c, a + hi_c]
+    # clipped to [-hy, hy]; the rightmost point of the ellipse sits at dv = peak, the leftmost at -peak
+    lo_c, hi_c = -m - cy, 1.0 + m - cy
+    peak = sxy / np.sqrt(sxx)
+    slope = sxy / syy
+    half = np.sqrt(np.maximum(sxx - sxy * slope, 0.0))
+    inv_syy = 1.0 / syy
+    e = np.repeat(np.arange(cx.size), rows)
+    a = np.repeat(row_lo - (np.cumsum(rows) - rows), rows) + np.arange(e.size)
+    hy_e = hy[e]
+    af = a.astype(float)
+    lo = np.maximum(af + lo_c[e], -hy_e)
+    hi = np.maximum(np.minimum(af + hi_c[e], hy_e, out=af), lo, out=af)
+    peak_e, slope_e, half_e, inv_e = peak[e], slope[e], half[e], inv_syy[e]
+    shift = (cx - m)[e]
+    x_right = _extent(np.minimum(np.maximum(peak_e, lo), hi), slope_e, half_e, inv_e, 1.0)
+    x_right += shift + 2.0 * m[e]
+    x_left = _extent(np.minimum(np.maximum(np.negative(peak_e, out=peak_e), lo), hi), slope_e, half_e, inv_e, -1.0)
+    x_left += shift
+    return shadows.slot[select][e], a, x_left, x_right
+
+
+def _extent(dv: FloatArray, slope: FloatArray, half: FloatArray, inv_syy: FloatArray, side: float) -> FloatArray:
+    """``slope dv ± half sqrt(max(1 - dv² / syy, 0))``: the ellipse's x at height ``dv`` on one side (in place on ``dv``)."""
+    root = dv * dv
+    root *= inv_syy
+    np.subtract(1.0, root, out=root)
+    np.maximum(root, 0.0, out=root)
+    np.sqrt(root, out=root)
+    root *= half
+    dv *= slope
+    return np.add(dv, root, out=dv) if side > 0.0 else np.subtract(dv, root, out=dv)
+
+
+def _runs_of(
+    local: IntArray, row: IntArray, col_lo: IntArray, col_hi: IntArray, count: int
+) -> tuple[IntArray, IntArray, IntArray, IntArray]:
+    """Union the column intervals per (local slot, row) into runs: (local slot, row, col, length).
+
+    The union is a difference array over the group's bounding box, summed
+    along the rows of cells; runs come out sorted by slot, row and column.
+    """
+    a0, b0 = int(row.min()), int(col_lo.min())
+    height, width = int(row.max()) - a0 + 1, int(col_hi.max()) - b0 + 2
+    base = (local * height + (row - a0)) * width
+    size = count * height * width
+    diff = np.bincount(base + (col_lo - b0), minlength=size) - np.bincount(base + (col_hi - b0 + 1), minlength=size)
+    mask = np.cumsum(diff.reshape(count, height, width), axis=2, dtype=np.int32) > 0
+    edges = np.diff(mask.view(np.int8), axis=2, prepend=np.int8(0))
+    t_on, r_on, c_on = np.nonzero(edges == 1)
+    c_off = np.nonzero(edges == -1)[2]
+    return t_on, r_on + a0, c_on + b0, c_off - c_on
+
+
+def _reach_m(shadows: SweptShadows | PolicyShadows) -> float:
+    """Largest |x| or |y| (m) of any point of the grown shadows, relative to the grid point."""
+    half = np.sqrt(np.maximum(shadows.inverse[:, 0, 0], shadows.inverse[:, 1, 1]))
+    return float(np.max(np.max(np.abs(shadows.center), axis=1) + half + shadows.margin))
+
+
+def _check_phase(phase: tuple[float, float]) -> tuple[float, float]:
+    if len(phase) != 2 or not all(0.0 <= float(p) < 1.0 for p in phase):
+        raise ValueError(f"phase must lie in [0, 1)², got {phase}")
+    return float(phase[0]), float(phase[1])
+
+
+def rasterise_phases(
+    shadows: SweptShadows,
+    resolution_m: float,
+    phases: list[tuple[float, float]],
+    strips: dict[float, StripExtents] | None = None,
+) -> list[FootprintRuns]:
+    """Rasterise the swept footprints at several phases (see the module docstring).
+
+    The strip extents depend only on the y-phase, so they are computed once
+    per distinct ``φy`` and shifted for every ``φx``. The masks are built per
+    orientation (templates of one turn share a bounding box) in chunks of
+    bounded size.
+
+    Parameters
+    ----------
+    shadows
+        From :func:`swept_shadows`.
+    resolution_m
+        Cell side of the map (m).
+    phases
+        Positions ``(φx, φy)`` of the grid point inside its anchor cell, in cells, each in [0, 1).
+    strips
+        Strip extents already computed at this resolution, by ``φy``; the
+        ones computed here are added to it.
+
+    Returns
+    -------
+    list[FootprintRuns]
+        One per phase, in the order given.
+    """
+    if not resolution_m > 0.0:
+        raise ValueError(f"resolution_m must be > 0, got {resolution_m}")
+    wanted = [_check_phase(p) for p in phases]
+    strips = {} if strips is None else strips
+    span = int(2 * math.ceil(_reach_m(shadows) / resolution_m) + 4)
+    per_chunk = max(1, _MASK_CELLS // (span * (span + 1)))
+    # chunks of slots with the same turn, as a chunk id per slot
+    turns = shadows.template_ids % TURNS
+    chunk_of_slot = np.empty(shadows.slots, dtype=np.int64)
+    local_of_slot = np.empty(shadows.slots, dtype=np.int64)
+    chunk_slots: list[IntArray] = []
+    for k in range(TURNS):
+        members = np.flatnonzero(turns == k)
+        for first in range(0, members.size, per_chunk):
+            part = members[first : first + per_chunk]
+            chunk_of_slot[part] = len(chunk_slots)
+            local_of_slot[part] = np.arange(part.size)
+            chunk_slots.append(part)
+    select = np.arange(shadows.slot.size)
+    runs: dict[tuple[float, float], list[tuple[IntArray, ...]]] = {p: [] for p in wanted}
+    for phase_y in sorted({p[1] for p in wanted}):
+        if phase_y not in strips:
+            strips[phase_y] = _strip_extents(shadows, resolution_m, phase_y, select)
+        slot, row, x_left, x_right = strips[phase_y]
+        order = np.argsort(chunk_of_slot[slot], kind="stable")
+        bounds = np.searchsorted(chunk_of_slot[slot][order], np.arange(len(chunk_slots) + 1))
+        for phase in (p for p in runs if p[1] == phase_y):
+            col_lo = np.floor(x_left + (phase[0] - EDGE_EPS_CELLS)).astype(np.int64)
+            col_hi = np.floor(x_right + (phase[0] + EDGE_EPS_CELLS)).astype(np.int64)
+            for c, members in enumerate(chunk_slots):
+                rows = order[bounds[c] : bounds[c + 1]]
+                local, r, col, length = _runs_of(
+                    local_of_slot[slot[rows]], row[rows], col_lo[rows], col_hi[rows], members.size
+                )
+                runs[phase].append((members[local], r, col, length))
+    out = []
+    for phase in wanted:
+        slot, row, col, length = (np.concatenate(parts) for parts in zip(*runs[phase]))
+        order = np.argsort(slot, kind="stable")
+        out.append(
+            FootprintRuns(
+                template_ids=shadows.template_ids,
+                row=row[order],
+                col=col[order],
+                length=length[order],
+                offsets=np.searchsorted(slot[order], np.arange(shadows.slots + 1)).astype(np.int64),
+                resolution_m=float(resolution_m),
+                phase=phase,
+            )
+        )
+    return out
+
+
+def rasterise(
+    shadows: SweptShadows, resolution_m: float, phase: tuple[float, float] = (0.0, 0.0)
+) -> FootprintRuns:
+    """Rasterise the swept footprints of all templates at one phase (see :func:`rasterise_phases`)."""
+    return rasterise_phases(shadows, resolution_m, [phase])[0]
+
+
+class Footprints:
+    """The swept shadows of a palette's distinct templates and their rasterisations, memoised.
+
+    Rasterising is the costly part of instantiation and depends only on the
+    palette, the collision domain, the map resolution and the grid phase, so
+    one :class:`Footprints` can serve many maps and grid refinements. Pass it
+    to :func:`~ballbotnav.library.instances.instantiate` to reuse it.
+
+    Shadows are computed per policy when first needed, and runs per template
+    and phase when first asked for (:meth:`runs_many` may ask for a subset of
+    the templates): a template's runs do not depend on the other templates
+    rasterised with it, so the memo grows template by template.
+
+    Parameters
+    ----------
+    policies
+        The palette.
+    domain
+        ``"outer"`` (``D'(t)``) or ``"domain"`` (``D(t)``).
+    tolerance_m
+        See :func:`swept_shadows`.
+    templates
+        The palette's templates, if already computed.
+    include
+        Template ids to rasterise (None: all); only the ``distinct`` ones among them are.
+
+    Attributes
+    ----------
+    templates : PaletteTemplates
+        The palette's templates; only the ``distinct`` ones are rasterised.
+    template_ids : ndarray (T',) int
+        The templates this object rasterises: the distinct ones, within ``include``.
+    """
+
+    def __init__(
+        self,
+        policies: PolicySet,
+        domain: CollisionDomain = "outer",
+        tolerance_m: float = SWEEP_TOLERANCE_M,
+        *,
+        templates: PaletteTemplates | None = None,
+        include: IntArray | None = None,
+    ) -> None:
+        if domain not in ("outer", "domain"):
+            raise ValueError(f"collision domain must be 'outer' or 'domain', got {domain!r}")
+        self.policies = policies
+        self.domain: CollisionDomain = domain
+        self.tolerance_m = float(tolerance_m)
+        self.templates = PaletteTemplates.from_policies(policies) if templates is None else templates
+        ids = np.flatnonzero(self.templates.distinct)
+        if include is not None:
+            ids = np.intersect1d(ids, np.asarray(include, dtype=np.int64))
+        self.template_ids = _check_template_ids(ids, len(policies) * TURNS)
+        self._policy_shadows: dict[int, PolicyShadows] = {}
+        self._policy_reach = np.full(len(policies), np.nan)  # _reach_m of each policy's shadows, once computed
+        self._runs: dict[tuple[float, float, float], FootprintRuns] = {}
+        self._strips: dict[tuple[float, float], _TemplateStrips] = {}
+
+    @property
+    def shadows(self) -> SweptShadows:
+        """The :class:`SweptShadows` of every template of :attr:`template_ids`."""
+        return self.shadows_of(self.template_ids)
+
+    def shadows_of(self, template_ids: IntArray) -> SweptShadows:
+        """The :class:`SweptShadows` of the increasing ``template_ids`` (computed per policy once)."""
+        ids = _check_template_ids(template_ids, len(self.policies) * TURNS)
+        self._compute_policies(ids)
+        return assemble_shadows(ids, self._policy_shadows)
+
+    def _compute_policies(self, template_ids: IntArray) -> None:
+        """Compute the :class:`PolicyShadows` of the policies of ``template_ids`` not computed yet."""
+        missing = [int(i) for i in np.unique(template_ids // TURNS) if int(i) not in self._policy_shadows]
+        made = policy_shadows([self.policies.policies[i] for i in missing], self.domain, self.tolerance_m)
+        self._policy_shadows.update(zip(missing, made))
+        self._policy_reach[missing] = [_reach_m(part) for part in made]
+
+    def subset(self, template_ids: IntArray | None) -> IntArray:
+        """:attr:`template_ids` within ``template_ids`` (all of them if None)."""
+        if template_ids is None:
+            return self.template_ids
+        return np.intersect1d(self.template_ids, np.asarray(template_ids, dtype=np.int64))
+
+    def reach_cells(self, resolution_m: float, template_ids: IntArray | None = None) -> int:
+        """Bound on the row and column offsets (cells) of any swept cell, at any phase (of ``template_ids``)."""
+        ids = self.subset(template_ids)
+        if ids.size == 0:
+            return 2
+        self._compute_policies(ids)
+        # a quarter turn swaps and negates x and y exactly, so a policy's reach is that of every turn
+        reach = float(np.max(self._policy_reach[np.unique(ids // TURNS)]))
+        return int(math.ceil(reach / resolution_m)) + 2
+
+    def runs(self, resolution_m: float, phase: tuple[float, float] = (0.0, 0.0)) -> FootprintRuns:
+        """The rasterised footprints at a resolution and phase (computed once, then reused)."""
+        return self.runs_many(resolution_m, [phase])[0]
+
+    def runs_many(
+        self, resolution_m: float, phases: list[tuple[float, float]], template_ids: IntArray | None = None
+    ) -> list[FootprintRuns]:
+        """:meth:`runs` for several phases, of the templates ``template_ids`` (None: all); missing ones rasterised together.
+
+        The returned runs hold :meth:`subset` of ``template_ids``, in order.
+        """
+        ids = self.subset(template_ids)
+        res = round(float(resolution_m), 12)
+        keys = [(res, round(float(p[0]), PHASE_DECIMALS), round(float(p[1]), PHASE_DECIMALS)) for p in phases]
+        if ids.size == 0:
+            return [self._empty_runs(k) for k in keys]
+        # the phases missing the same templates are rasterised in one call
+        pending: dict[bytes, tuple[IntArray, list[tuple[float, float, float]]]] = {}
+        for key in sorted(set(keys)):
+            have = self._runs.get(key)
+            missing = ids if have is None else np.setdiff1d(ids, have.template_ids, assume_unique=True)
+            if missing.size:
+                pending.setdefault(missing.tobytes(), (missing, []))[1].append(key)
+        for missing, group in pending.values():
+            shadows = self.shadows_of(missing)
+            strips = {y: self._strip_extents_of(shadows, res, y) for y in sorted({k[2] for k in group})}
+            made = rasterise_phases(shadows, res, [(k[1], k[2]) for k in group], strips)
+            for key, runs in zip(group, made):
+                have = self._runs.get(key)
+                self._runs[key] = runs if have is None else have.merged(runs)
+        return [self._runs[k].select(ids) for k in keys]
+
+    def _strip_extents_of(self, shadows: SweptShadows, resolution_m: float, phase_y: float) -> StripExtents:
+        """:func:`_strip_extents` of ``shadows`` (templates of this palette), memoised per template."""
+        have = self._strips.get((resolution_m, phase_y))
+        ids = shadows.template_ids
+        known = np.zeros(ids.size, dtype=bool) if have is None else np.isin(ids, have.template_ids)
+        if not np.all(known):
+            new = np.flatnonzero(~known)
+            select = np.flatnonzero(np.isin(shadows.slot, new))
+            slot, row, x_left, x_right = _strip_extents(shadows, resolution_m, phase_y, select)
+            part = _TemplateStrips.of(
+                dataclasses.replace(shadows, template_ids=ids[new]),
+                (np.searchsorted(new, slot), row, x_left, x_right),
+            )
+            have = part if have is None else have.merged(part)
+            self._strips[(resolution_m, phase_y)] = have
+        assert have is not None
+        return have.extents(ids)
+
+    def _empty_runs(self, key: tuple[float, float, float]) -> FootprintRuns:
+        empty = np.zeros(0, dtype=np.int64)
+        return FootprintRuns(empty, empty, empty, empty, np.zeros(1, np.int64), key[0], (key[1], key[2]))
+
+    def matches(self, policies: PolicySet, domain: CollisionDomain) -> bool:
+        """Whether these footprints were made from ``policies`` with ``domain``."""
+        return policies is self.policies and domain == self.domain
+
+
+class ScaledFootprints:
+    """The :class:`Footprints` of a palette at several scales, one per rung, memoised like :class:`Footprints`.
+
+    Pass it to :func:`~ballbotnav.library.instantiation.instantiate` with
+    the :class:`~ballbotnav.library.scales.ScaledPalette` it was made from
+    to reuse the rasterisations between calls.
+
+    Parameters
+    ----------
+    scales
+        The palette at its rungs.
+    domain, tolerance_m
+        As for :class:`Footprints`.
+
+    Attributes
+    ----------
+    base_templates : PaletteTemplates
+        The templates of ``scales.base``.
+    factors : tuple[float, ...]
+        Rung ``r``'s scale over the base palette's domain scale.
+    templates : PaletteTemplates
+        The templates of ``scales.policies`` (:meth:`PaletteTemplates.at_scales`).
+    rungs : list[Footprints]
+        Footprints of rung ``r`` (``scales.scales_m[r]``, largest first), with
+        that rung's templates numbered from 0.
+    """
+
+    def __init__(
+        self, scales: ScaledPalette, domain: CollisionDomain = "outer", tolerance_m: float = SWEEP_TOLERANCE_M
+    ) -> None:
+        block = len(scales.base)
+        names = scales.policies.names
+        self.scales = scales
+        self.domain: CollisionDomain = domain
+        self.base_templates = PaletteTemplates.from_policies(scales.base)
+        self.factors = tuple(rung / scales.base.domain_scale_m for rung in scales.scales_m)
+        self.templates = self.base_templates.at_scales(self.factors, names)
+        self.rungs = [
+            Footprints(
+                scales.policies.subset(names[r * block : (r + 1) * block]),
+                domain,
+                tolerance_m,
+                templates=self.templates.block(r * block, block),
+            )
+            for r in range(scales.rungs)
+        ]
+
+    def matches(self, scales: ScaledPalette, domain: CollisionDomain) -> bool:
+        """Whether these footprints were made from ``scales`` with ``domain``."""
+        return scales is self.scales and domain == self.domain
+
+
+def free_run_lengths(blocked: NDArray[np.bool_]) -> NDArray[np.int32]:
+    """``F[i, j]``: consecutive free cells from ``(i, j)`` rightwards (0 on an obstacle).
+
+    The row's end counts as an obstacle.
+    """
+    rows, cols = blocked.shape
+    column = np.arange(cols, dtype=np.int32)
+    next_blocked = np.where(blocked, column, np.int32(cols))
+    next_blocked = np.minimum.accumulate(next_blocked[:, ::-1], axis=1)[:, ::-1]
+    return (next_blocked - column).astype(np.int32)
+
+
+def clear_templates(free_run: NDArray[np.int32], anchors: IntArray, runs: FootprintRuns) -> NDArray[np.bool_]:
+    """(G, T') whether the template of slot ``i`` anchored at cell ``anchors[g]`` sweeps only free cells.
+
+    Parameters
+    ----------
+    free_run
+        :func:`free_run_lengths` of the padded inflated map; every anchor
+        plus :attr:`FootprintRuns.reach` must stay inside it.
+    anchors
+        (G, 2) ``[row, col]`` of the anchor cells in the padded grid.
+    runs
+        The footprints at the anchors' phase.
+    """
+    anchors = np.asarray(anchors, dtype=np.int64).reshape(-1, 2)
+    out = np.empty((anchors.shape[0], runs.slots), dtype=bool)
+    runs_total = max(int(runs.row.size), 1)
+    block = max(1, _GATHER_BLOCK // runs_total)
+    starts = runs.offsets[:-1]
+    for first in range(0, anchors.shape[0], block):
+        part = anchors[first : first + block]
+        ok = free_run[part[:, :1] + runs.row, part[:, 1:] + runs.col] >= runs.length
+        out[first : first + block] = np.logical_and.reduceat(ok, starts, axis=1)
+    return out

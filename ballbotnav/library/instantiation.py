@@ -1,0 +1,429 @@
+"""The ``instantiate`` algorithm: which (grid point, template) pairs of a palette are clear on a map.
+
+:func:`instantiate` builds a :class:`~ballbotnav.library.instances.Library`;
+the module docstring of :mod:`~ballbotnav.library.instances` describes the
+collision domain, the vectorised template test and the coverage refinement,
+and :class:`_Rungs` how a palette at several scales is tested.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import functools
+import math
+import time
+from typing import TYPE_CHECKING
+
+import numpy as np
+
+from ballbotnav.errors import ConfigError, MapError
+from ballbotnav.model.params import BallbotParams
+from ballbotnav.library.coverage import (
+    StartIndex,
+    StartKinds,
+    sample_region,
+    scaled_families,
+)
+from ballbotnav.library.instances import MAX_GRID_POINTS, TASK, IterationReport, Library
+from ballbotnav.library.settings import InstantiateConfig
+from ballbotnav.maps.occupancy import OccupancyMap
+from ballbotnav.library.scales import ScaledPalette
+from ballbotnav.library.templates import (
+    GRID_MULTIPLE_ATOL,
+    TURNS,
+    IntArray,
+    PaletteTemplates,
+    palette_grid_spacing,
+)
+from ballbotnav.policies.policy import PolicySet
+from ballbotnav.types import FloatArray, ProgressCallback, no_progress
+
+if TYPE_CHECKING:
+    from ballbotnav.library.footprint import CollisionDomain, Footprints, ScaledFootprints
+
+_SNAP_CELLS = 1e-9
+"""Grid points this close (in cells) to a cell corner are taken to sit on it."""
+
+_SCALE_RTOL = 1e-9
+"""A rung this close (relative) to a refinement grid's spacing counts as no larger than it."""
+
+
+@dataclasses.dataclass(frozen=True, eq=False)
+class _Grid:
+    """The inflated map prepared for template tests: padded free-run table and anchors."""
+
+    occupancy: OccupancyMap
+    free_run: np.ndarray
+    pad: int
+
+    @classmethod
+    def build(cls, occupancy: OccupancyMap, pad: int) -> _Grid:
+        from ballbotnav.library.footprint import free_run_lengths
+
+        blocked = np.pad(occupancy.occupied, pad, mode="constant", constant_values=True)
+        return cls(occupancy=occupancy, free_run=free_run_lengths(blocked), pad=pad)
+
+    @functools.cached_property
+    def _distance_cells(self) -> np.ndarray:
+        from scipy import ndimage  # noqa: PLC0415 - 0.3 s to import; only refine_within_m needs it
+
+        return ndimage.distance_transform_edt(~self.occupancy.occupied).astype(np.float32)
+
+    def obstacle_distance_m(self, xy: FloatArray) -> FloatArray:
+        """(n,) distance (m) from the centre of each point's cell to the nearest obstacle cell centre of the map."""
+        occupancy = self.occupancy
+        rows, cols = occupancy.shape
+        cell = np.floor((xy - np.asarray(occupancy.origin_xy)) / occupancy.resolution_m + _SNAP_CELLS).astype(np.int64)
+        col = np.clip(cell[:, 0], 0, cols - 1)
+        row = np.clip(cell[:, 1], 0, rows - 1)
+        return self._distance_cells[row, col] * occupancy.resolution_m
+
+    def points(self, spacing: float, level: int) -> IntArray:
+        """(G, 2) grid indices of this spacing whose point lies in a free map cell.
+
+        ``level`` > 0 keeps only the points that are not on the grid of
+        spacing ``2 h`` (the new points of a refinement).
+        """
+        x0, x1, y0, y1 = self.occupancy.extent
+        first_x, last_x = math.ceil(x0 / spacing - 1e-9), math.floor(x1 / spacing + 1e-9)
+        first_y, last_y = math.ceil(y0 / spacing - 1e-9), math.floor(y1 / spacing + 1e-9)
+        count = max(last_x - first_x + 1, 0) * max(last_y - first_y + 1, 0)
+        if count > MAX_GRID_POINTS:
+            raise ConfigError(
+                f"instantiate: a grid of spacing {spacing:g} m over the map has {count} points, more than "
+                f"{MAX_GRID_POINTS}; use a coarser instantiate.grid_spacing_m or fewer max_iterations"
+            )
+        ix = np.arange(first_x, last_x + 1, dtype=np.int64)
+        iy = np.arange(first_y, last_y + 1, dtype=np.int64)
+        gx, gy = np.meshgrid(ix, iy, indexing="xy")
+        index = np.stack([gx.ravel(), gy.ravel()], axis=1)
+        if level > 0:
+            index = index[(index[:, 0] % 2 == 1) | (index[:, 1] % 2 == 1)]
+        free = self.occupancy.is_free(index * spacing)
+        return index[free]
+
+    def anchors(self, index: IntArray, spacing: float) -> tuple[IntArray, FloatArray]:
+        """Anchor cells (G, 2) ``[row, col]`` in the padded grid and phases (G, 2) ``[φx, φy]``."""
+        from ballbotnav.library.footprint import PHASE_DECIMALS
+
+        res = self.occupancy.resolution_m
+        u = (index * spacing - np.asarray(self.occupancy.origin_xy)) / res
+        snapped = np.round(u)
+        u = np.where(np.abs(u - snapped) <= _SNAP_CELLS, snapped, u)
+        cell = np.floor(u)
+        phase = np.round(u - cell, PHASE_DECIMALS)
+        wrap = phase >= 1.0
+        cell[wrap] += 1.0
+        phase[wrap] = 0.0
+        anchors = cell[:, ::-1].astype(np.int64) + self.pad
+        return anchors, phase
+
+
+@dataclasses.dataclass(frozen=True)
+class _PointBox:
+    """The bounding box of a set of grid indices, for linear-time unique and membership tests.
+
+    Flat keys order the points as :func:`numpy.unique` with ``axis=0`` does
+    (by ``ix``, then ``iy``), so :meth:`unique` returns what it would.
+    """
+
+    low: tuple[int, int]
+    span: tuple[int, int]
+
+    @classmethod
+    def around(cls, points: IntArray) -> _PointBox:
+        if points.shape[0] == 0:
+            return cls((0, 0), (1, 1))
+        low = points.min(axis=0)
+        span = points.max(axis=0) - low + 1
+        return cls((int(low[0]), int(low[1])), (int(span[0]), int(span[1])))
+
+    @property
+    def size(self) -> int:
+        return self.span[0] * self.span[1]
+
+    def keys(self, points: IntArray) -> IntArray:
+        return (points[:, 0] - self.low[0]) * self.span[1] + (points[:, 1] - self.low[1])
+
+    def unique(self, points: IntArray) -> IntArray:
+        """The distinct rows of ``points`` (n, 2) inside the box, sorted by ``ix`` then ``iy``."""
+        mask = np.zeros(self.size, dtype=bool)
+        mask[self.keys(points)] = True
+        flat = np.flatnonzero(mask)
+        ix, iy = np.divmod(flat, self.span[1])
+        return np.stack([ix + self.low[0], iy + self.low[1]], axis=1).astype(np.int64)
+
+    def member(self, kind: IntArray, points: IntArray, of_kind: IntArray, of_points: IntArray) -> np.ndarray:
+        """(n,) whether each (kind, point) pair is one of the (of_kind, of_points) pairs (``np.isin`` of the pairs)."""
+        kinds = int(max(kind.max(initial=-1), of_kind.max(initial=-1))) + 1
+        table = np.zeros(kinds * self.size, dtype=bool)
+        table[of_kind * self.size + self.keys(of_points)] = True
+        return table[kind * self.size + self.keys(points)]
+
+
+def _test_points(
+    grid: _Grid, footprints: Footprints, index: IntArray, spacing: float, template_ids: IntArray | None = None
+) -> tuple[IntArray, IntArray]:
+    """All (grid index, template) pairs that are clear, for the given grid points (and templates; None: all)."""
+    from ballbotnav.library.footprint import clear_templates
+
+    anchors, phase = grid.anchors(index, spacing)
+    keys, group = np.unique(phase, axis=0, return_inverse=True)
+    group = group.reshape(-1)
+    phases = [(float(x), float(y)) for x, y in keys]
+    all_runs = footprints.runs_many(grid.occupancy.resolution_m, phases, template_ids)
+    found_points, found_templates = [], []
+    for g, runs in enumerate(all_runs):
+        members = np.flatnonzero(group == g)
+        clear = clear_templates(grid.free_run, anchors[members], runs)
+        point, slot = np.nonzero(clear)
+        found_points.append(index[members[point]])
+        found_templates.append(runs.template_ids[slot])
+    if not found_points:
+        return np.zeros((0, 2), dtype=np.int64), np.zeros(0, dtype=np.int64)
+    return np.concatenate(found_points), np.concatenate(found_templates)
+
+
+@dataclasses.dataclass(eq=False)
+class _Rungs:
+    """The template tests of a palette at one or several scales, smallest scale first.
+
+    At several scales (a :class:`~ballbotnav.library.scales.ScaledPalette`)
+    every trim domain has the same shape up to its scale, so a policy's swept
+    ``D'(t)`` at one rung lies inside its sweep at the next larger rung: an
+    instance can only be clear where the same template one rung smaller is.
+    The rungs are therefore tested from the smallest up, each only at the
+    (grid point, template) pairs that were clear one rung below, and each
+    larger rung rasterises only those templates. A pair is kept at a rung only
+    if it is clear there *and* at every smaller rung (which the nesting makes
+    the same set; the intersection keeps it so if rasterising rounds
+    differently at two scales).
+
+    On a refinement grid (spacing ``h`` below the first grid's) the rungs no
+    larger than ``h`` (and always the smallest) are tiled; the larger ones,
+    smallest first, only while the library stays within
+    ``instantiate.refined_instance_budget`` instances. Refinement is there to
+    place small domains where the first grid's do not fit, but large domains
+    on the refined sub-lattices raise reach a lot on small maps (lab 28 % ->
+    36 % of free rest states, office 54 % -> 73 %); on a 30 m × 30 m
+    warehouse every rung on every grid made 23.6 M instances (8.9 GB) against
+    3.8 M at one scale, and the budget keeps it at 6.3 M (2.6 GB).
+    """
+
+    templates: PaletteTemplates
+    smallest: Footprints
+    larger: list[Footprints]
+    template_offset: list[int]
+    largest_factor: float
+    domain: CollisionDomain
+    larger_scales_m: tuple[float, ...] = ()
+    start_family: IntArray | None = None
+    start_scale: FloatArray | None = None
+
+    @classmethod
+    def single(cls, footprints: Footprints) -> _Rungs:
+        return cls(footprints.templates, footprints, [], [0], 1.0, footprints.domain)
+
+    @classmethod
+    def of(cls, footprints: ScaledFootprints) -> _Rungs:
+        """The rungs of ``footprints.scales``, reusing (and filling) the memoised rasterisations of ``footprints``."""
+        scales = footprints.scales
+        block = len(scales.base)
+        order = list(reversed(range(scales.rungs)))  # smallest rung first; rung r is policies r P .. (r + 1) P - 1
+        family, scale = scaled_families(footprints.base_templates, np.asarray(footprints.factors))
+        return cls(
+            templates=footprints.templates,
+            smallest=footprints.rungs[order[0]],
+            larger=[footprints.rungs[r] for r in order[1:]],
+            template_offset=[r * block * TURNS for r in order],
+            largest_factor=scales.scales_m[0] / scales.scales_m[-1],
+            domain=footprints.domain,
+            larger_scales_m=tuple(scales.scales_m[r] for r in order[1:]),
+            start_family=family,
+            start_scale=scale,
+        )
+
+    def start_kinds(self) -> StartKinds:
+        """The start kinds of :attr:`templates`, with the rungs of one base start domain as one family."""
+        return StartKinds.from_templates(self.templates, self.start_family, self.start_scale)
+
+    def reach_cells(self, resolution_m: float) -> int:
+        """Bound (cells) on the offsets of any swept cell of any rung (the smallest's, scaled up, plus slack)."""
+        return int(math.ceil(self.largest_factor * self.smallest.reach_cells(resolution_m))) + 2
+
+    def test(
+        self, grid: _Grid, points: IntArray, spacing: float, free_scale_m: float = math.inf, budget: float = math.inf
+    ) -> tuple[IntArray, IntArray, int]:
+        """Clear (grid index, template id) pairs at ``points``, and the pairs tested.
+
+        Every rung up to ``free_scale_m`` (the smallest always) is tiled; a
+        larger rung only if the pairs found so far plus its own stay within
+        ``budget`` (and then the next larger one is tried).
+        """
+        found, found_template = _test_points(grid, self.smallest, points, spacing)
+        tested = int(points.shape[0]) * self.smallest.template_ids.size
+        lattice_parts, template_parts = [found], [found_template + self.template_offset[0]]
+        box = _PointBox.around(points)
+        for rung, footprints in enumerate(self.larger, start=1):
+            if found_template.size == 0:
+                break
+            include = footprints.subset(np.flatnonzero(np.bincount(found_template)))
+            if footprints.reach_cells(grid.occupancy.resolution_m, include) + 2 > grid.pad:
+                raise RuntimeError("instantiate: a larger rung sweeps beyond the padding of the map grid")
+            candidates = box.unique(found)
+            clear, clear_template = _test_points(grid, footprints, candidates, spacing, include)
+            tested += int(candidates.shape[0]) * include.size
+            keep = box.member(clear_template, clear, found_template, found)
+            found, found_template = clear[keep].reshape(-1, 2), clear_template[keep]
+            optional = self.larger_scales_m[rung - 1] > free_scale_m * (1.0 + _SCALE_RTOL)
+            if optional and sum(p.size for p in template_parts) + found_template.size > budget:
+                break
+            lattice_parts.append(found)
+            template_parts.append(found_template + self.template_offset[rung])
+        return np.concatenate(lattice_parts), np.concatenate(template_parts), tested
+
+
+def _ends_on_grid(policies: PolicySet, spacing: float) -> np.ndarray:
+    """(P,) whether each policy's displacement is a multiple of ``spacing``.
+
+    A bridging move of d/4 ends on a grid point only once the refinement has
+    reached spacing d/4; on a coarser library it would end between grid
+    points, where no instance can follow it, so it is not tiled.
+    """
+    displacement = np.array([p.end_state[:2] - p.start_state[:2] for p in policies])
+    steps = displacement / spacing
+    return np.all(np.abs(steps - np.round(steps)) * spacing <= GRID_MULTIPLE_ATOL, axis=1)
+
+
+def instantiate(
+    policies: PolicySet | ScaledPalette,
+    occupancy: OccupancyMap,
+    config: InstantiateConfig | None = None,
+    params: BallbotParams | None = None,
+    *,
+    footprints: Footprints | ScaledFootprints | None = None,
+    progress: ProgressCallback | None = None,
+) -> Library:
+    """Stage function of ``instantiate``: the library of a palette on a map.
+
+    Parameters
+    ----------
+    policies
+        The (verified) palette, or the palette at several scales
+        (:class:`~ballbotnav.library.scales.ScaledPalette`: every policy at
+        every rung is tiled like a policy of its own).
+    occupancy
+        The map. It is inflated here by the footprint radius, less whatever
+        inflation it already carries (``occupancy.inflation_radius_m``).
+    config
+        Grid, coverage and collision settings (defaults if None).
+    params
+        Model parameters, for the default footprint radius.
+    footprints
+        Rasterised footprints to reuse and extend (a
+        :class:`~ballbotnav.library.footprint.Footprints` of a single-scale
+        palette, a :class:`~ballbotnav.library.footprint.ScaledFootprints`
+        of a :class:`~ballbotnav.library.scales.ScaledPalette`); ignored
+        unless made from ``policies`` with ``config.collision_domain``.
+    progress
+        Called as ``progress("instantiate", iteration, max_iterations)``.
+
+    Returns
+    -------
+    Library
+        Instances sorted by template (policy, turns), then by grid row and
+        column; ``coverage``, ``iterations`` and ``history`` filled in.
+
+    Raises
+    ------
+    MapError
+        If the inflated map has no free cell.
+    ValueError
+        If the grid spacing cannot be inferred from the palette.
+    """
+    # The rasterised footprints: only instantiating needs them, not loading or planning on a library.
+    from ballbotnav.library.footprint import Footprints, ScaledFootprints
+
+    cfg = config or InstantiateConfig()
+    report = progress or no_progress
+    scales = policies if isinstance(policies, ScaledPalette) else None
+    if scales is not None:
+        policies = scales.policies
+    radius = cfg.footprint_radius_m
+    if radius is None:
+        radius = (params or BallbotParams()).footprint_radius_m
+    extra = max(radius - occupancy.inflation_radius_m, 0.0)
+    inflated = occupancy.inflated(extra) if extra > 0.0 else occupancy
+    if not np.any(~inflated.occupied):
+        where = occupancy.source or "the map"
+        raise MapError(f"{where}: no free cell is left after inflating the obstacles by {radius:g} m")
+    domain: CollisionDomain = cfg.collision_domain
+    spacing = float(cfg.grid_spacing_m) if cfg.grid_spacing_m is not None else palette_grid_spacing(policies)
+    if scales is None:
+        if not isinstance(footprints, Footprints) or not footprints.matches(policies, domain):
+            footprints = Footprints(policies, domain)
+        rungs = _Rungs.single(footprints)
+    else:
+        if not isinstance(footprints, ScaledFootprints) or not footprints.matches(scales, domain):
+            footprints = ScaledFootprints(scales, domain)
+        rungs = _Rungs.of(footprints)
+    templates = rungs.templates
+    grid = _Grid.build(inflated, rungs.reach_cells(inflated.resolution_m) + 2)
+    samples = sample_region(inflated, cfg.velocity_box_m_s, cfg.coverage_samples, cfg.seed)
+    kinds = rungs.start_kinds()
+    covered = np.zeros(samples.shape[0], dtype=bool)
+    lattice = np.zeros((0, 2), dtype=np.int64)
+    template = np.zeros(0, dtype=np.int64)
+    history: list[IterationReport] = []
+    h = spacing
+    for level in range(cfg.max_iterations):
+        start = time.perf_counter()
+        h = spacing / 2.0**level
+        lattice = lattice * 2
+        new = grid.points(h, level)
+        points = int(new.shape[0]) if level == 0 else int(grid.points(h, 0).shape[0])
+        if level > 0 and cfg.refine_within_m is not None:
+            new = new[grid.obstacle_distance_m(new * h) <= cfg.refine_within_m]
+        if level == 0:
+            found, found_template, tested = rungs.test(grid, new, h)
+        else:
+            budget = cfg.refined_instance_budget - template.size
+            found, found_template, tested = rungs.test(grid, new, h, free_scale_m=h, budget=budget)
+        lattice = np.concatenate([lattice, found])
+        template = np.concatenate([template, found_template])
+        todo = np.flatnonzero(~covered)
+        if todo.size and found_template.size:
+            index = StartIndex.build(kinds, found_template, found, h)
+            covered[todo[index.covered(samples[todo])]] = True
+        fraction = float(np.count_nonzero(covered) / covered.size)
+        history.append(
+            IterationReport(
+                iteration=level + 1,
+                grid_spacing_m=h,
+                grid_points=points,
+                tested=tested,
+                instances=int(template.size),
+                coverage=fraction,
+                seconds=time.perf_counter() - start,
+            )
+        )
+        report(TASK, level + 1, cfg.max_iterations)
+        if fraction >= cfg.coverage_target:
+            break
+    on_grid = _ends_on_grid(policies, h)[template // TURNS]
+    template, lattice = template[on_grid], lattice[on_grid]
+    order = np.lexsort((lattice[:, 0], lattice[:, 1], template))
+    template, lattice = template[order], lattice[order]
+    return Library(
+        policies=policies,
+        policy=template // TURNS,
+        turns=template % TURNS,
+        origin=lattice * h,
+        grid_spacing_m=h,
+        map_sha256=occupancy.sha256,
+        coverage=history[-1].coverage,
+        iterations=len(history),
+        history=tuple(history),
+        templates=templates,
+        scales=scales,
+    )

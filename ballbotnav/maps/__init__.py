@@ -1,0 +1,1 @@
+"""Occupancy maps: the grid, ROS map files, images and dynamic obstacles."""

@@ -1,0 +1,335 @@
+"""Approach moves: from where no policy may be entered, slowly to where one may.
+
+A discrete switch into a policy is verified only from its *switch region*
+(:class:`~ballbotnav.policies.policy.SwitchRegion`): the start domain shrunk
+towards its centre, with a lean close to the plan's. A robot that is balancing
+somewhere else — pushed, dragged, or started off the library's lattice — would
+hold its position there forever. An approach move takes it, at walking pace,
+to the centre of the nearest rest node that reaches the goal:
+
+* the target is the nearest node, by straight-line distance, among the rest
+  trims with a finite cost-to-go whose straight segment from the robot is
+  free in the map inflated by the footprint (checked at half-cell steps);
+* the reference is a minimum-jerk rest-to-rest path along that segment, its
+  duration set by ``speed_m_s`` (the path's mean speed);
+* the lean reference is the rest trim's tracking law about the moving
+  reference, ``K (r(t) - s)`` (the feed-forward of so slow a path is below a
+  tenth of a degree and left out);
+* a move starts only from (near) rest: while the robot is still moving or
+  leaning — just let go after a drag — it balances first.
+
+An approach move is not a verified funnel. It is slow, short and collision
+checked, and the supervisor hands over to a verified policy as soon as the
+state lies in one's switch region.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+
+import numpy as np
+
+from ballbotnav.library.instances import Library
+from ballbotnav.maps.occupancy import OccupancyMap
+from ballbotnav.planning.planner import PlanTree
+from ballbotnav.planning.settings import ApproachConfig
+from ballbotnav.types import FloatArray, PositionState
+
+MIN_JERK_PEAK_SPEED = 1.875
+"""Peak speed of a minimum-jerk rest-to-rest move, in units of its mean speed."""
+
+REST_SPEED_TOL_M_S = 1e-9
+"""A trim whose centre moves slower than this is a rest trim."""
+
+MIN_LEG_S = 1.0
+"""Shortest leg of an approach move (s), however short the leg."""
+
+
+MIN_JERK_PEAK_ACCELERATION = 10.0 / math.sqrt(3.0)
+"""Peak acceleration of a minimum-jerk move of distance d in time T, in units of d / T² (10/√3 ≈ 5.77)."""
+
+
+def min_jerk_phase(tau: FloatArray | float) -> FloatArray:
+    """Fraction of a minimum-jerk move done at normalised time ``tau`` in [0, 1]: ``10 τ³ - 15 τ⁴ + 6 τ⁵``."""
+    tau = np.asarray(tau, dtype=float)
+    return tau**3 * (10.0 - 15.0 * tau + 6.0 * tau**2)
+
+
+@dataclasses.dataclass(frozen=True, eq=False)
+class ApproachMove:
+    """One approach move: rest-to-rest minimum-jerk legs through ``waypoints``.
+
+    Attributes
+    ----------
+    node : int
+        The library node whose start-domain centre is the target.
+    waypoints : ndarray (m + 1, 2)
+        Positions (m): the start, the corners of the route, the target.
+    start_s : float
+        Robot time at the move's start (s).
+    leg_s : ndarray (m,)
+        Duration of each leg (s).
+    gain : ndarray (2, 4)
+        The tracking gain used about the reference (the rest trim's).
+    """
+
+    node: int
+    waypoints: FloatArray
+    start_s: float
+    leg_s: FloatArray
+    gain: FloatArray
+
+    @property
+    def start(self) -> FloatArray:
+        """Where the move starts (m)."""
+        return self.waypoints[0]
+
+    @property
+    def target(self) -> FloatArray:
+        """Where the move ends: the target node's start-domain centre (m)."""
+        return self.waypoints[-1]
+
+    @property
+    def duration_s(self) -> float:
+        """Duration of the whole move (s)."""
+        return float(np.sum(self.leg_s))
+
+    def reference(self, time_s: float) -> PositionState:
+        """The reference position state ``[x, y, x', y']`` at robot time ``time_s``."""
+        elapsed = float(time_s) - self.start_s
+        ends = np.cumsum(self.leg_s)
+        leg = int(np.clip(np.searchsorted(ends, elapsed, side="right"), 0, len(self.leg_s) - 1))
+        begin = ends[leg] - self.leg_s[leg]
+        tau = float(np.clip((elapsed - begin) / self.leg_s[leg], 0.0, 1.0))
+        phase = min_jerk_phase(tau)
+        rate = 30.0 * tau**2 * (1.0 - tau) ** 2 / self.leg_s[leg]
+        step = self.waypoints[leg + 1] - self.waypoints[leg]
+        return np.concatenate([self.waypoints[leg] + phase * step, rate * step])
+
+    def lean_reference(self, time_s: float, state: PositionState) -> FloatArray:
+        """``K (r(t) - s)``: the lean (roll, pitch) the tracking law asks for."""
+        return self.gain @ (self.reference(time_s) - np.asarray(state, dtype=float)[:4])
+
+    def over(self, time_s: float, settle_s: float) -> bool:
+        """Whether the move and its settling time have run out."""
+        return time_s > self.start_s + self.duration_s + settle_s
+
+
+class Approach:
+    """Chooses approach moves on one map for a library and its current tree.
+
+    Parameters
+    ----------
+    library
+        The library the supervisor runs.
+    occupancy
+        The map, inflated by the robot's footprint (``occupancy.inflation_radius_m > 0``
+        is expected; a raw map is used as it is).
+    config
+        Speeds and limits.
+    """
+
+    def __init__(self, library: Library, occupancy: OccupancyMap, config: ApproachConfig | None = None) -> None:
+        self.library = library
+        self.occupancy = occupancy
+        self.config = config if config is not None else ApproachConfig()
+        palette = library.policies
+        rest = np.array(
+            [p.is_trim and float(np.max(np.abs(p.center[0, 2:]))) < REST_SPEED_TOL_M_S for p in palette], dtype=bool
+        )
+        self._rest_nodes = np.flatnonzero(rest[np.asarray(library.policy)])
+        self._cached_tree: PlanTree | None = None  # one tree at a time: surveillance retargets replace it
+        self._targets = np.zeros(0, dtype=np.int64)
+        self._route_field: RouteField | None = None
+
+    @property
+    def rest_nodes(self) -> np.ndarray:
+        """Ids of the library's rest-trim instances (the targets approach moves may end at)."""
+        return self._rest_nodes
+
+    def move_to(self, node: int, waypoints: FloatArray, time_s: float, leg_s: FloatArray) -> ApproachMove:
+        """A move along ``waypoints`` (m + 1, 2) to ``node`` with the given leg durations (s), tracked with its gain."""
+        gain = self.library.instance(int(node)).gain[0]
+        return ApproachMove(
+            node=int(node), waypoints=np.asarray(waypoints, dtype=float).copy(), start_s=float(time_s),
+            leg_s=np.asarray(leg_s, dtype=float), gain=np.asarray(gain, dtype=float),
+        )
+
+    def move(self, tree: PlanTree, time_s: float, state: PositionState) -> ApproachMove | None:
+        """The approach move from ``state`` for ``tree``, or None if no reaching rest node can be approached."""
+        position = np.asarray(state, dtype=float)[:2]
+        nodes = self._reaching_rest_nodes(tree)
+        if nodes.size == 0 or not np.all(np.isfinite(position)):
+            return None
+        centres = np.asarray(self.library.origin)[nodes]
+        distance = np.hypot(*(centres - position).T)
+        near = np.flatnonzero(distance <= self.config.max_distance_m)
+        order = near[np.argsort(distance[near], kind="stable")][: self.config.candidates]
+        for index in order:
+            node = int(nodes[index])
+            if self.segment_free(position, centres[index]):
+                return self._move_to(node, np.stack([position, centres[index]]), time_s)
+        route = self._routes(tree).route(position)
+        if route is None:
+            return None
+        node, waypoints = route
+        return self._move_to(node, waypoints, time_s)
+
+    def can_approach(self, tree: PlanTree, positions: FloatArray) -> np.ndarray:
+        """(n,) whether an approach move exists from each position (n, 2): :meth:`move` is not None, batched.
+
+        The candidates are tried rank by rank (nearest first) for the positions still without a target.
+        """
+        positions = np.asarray(positions, dtype=float).reshape(-1, 2)
+        nodes = self._reaching_rest_nodes(tree)
+        found = np.zeros(positions.shape[0], dtype=bool)
+        finite = np.all(np.isfinite(positions), axis=1)
+        if nodes.size == 0 or not np.any(finite):
+            return found
+        centres = np.asarray(self.library.origin)[nodes]
+        steps = max(2, int(math.ceil(self.config.max_distance_m / (0.5 * self.occupancy.resolution_m))) + 1)
+        fractions = np.linspace(0.0, 1.0, steps)[None, :, None]
+        index = np.flatnonzero(finite)
+        distance = np.hypot(centres[None, :, 0] - positions[index, None, 0], centres[None, :, 1] - positions[index, None, 1])
+        ranked = np.argsort(distance, axis=1, kind="stable")[:, : min(self.config.candidates, nodes.size)]
+        pending = np.ones(index.size, dtype=bool)
+        for rank in range(ranked.shape[1]):
+            rows = np.flatnonzero(pending)
+            if rows.size == 0:
+                break
+            target = ranked[rows, rank]
+            near = distance[rows, target] <= self.config.max_distance_m
+            start = positions[index[rows]][:, None, :]
+            path = start + fractions * (centres[target][:, None, :] - start)
+            free = near & np.all(self.occupancy.is_free(path), axis=1)
+            found[index[rows[free]]] = True
+            pending[rows[free]] = False
+        if np.any(pending):
+            found[index[pending]] = self._routes(tree).connected(positions[index[pending]])
+        return found
+
+    def segment_free(self, start: FloatArray, end: FloatArray) -> bool:
+        """Whether every point of the straight segment is free in the (inflated) map."""
+        length = float(np.hypot(*(np.asarray(end) - np.asarray(start))))
+        steps = max(2, int(math.ceil(length / (0.5 * self.occupancy.resolution_m))) + 1)
+        points = np.linspace(start, end, steps)
+        return bool(np.all(self.occupancy.is_free(points)))
+
+    def _move_to(self, node: int, waypoints: FloatArray, time_s: float) -> ApproachMove:
+        points = np.asarray(waypoints, dtype=float)
+        lengths = np.hypot(*np.diff(points, axis=0).T)
+        legs = np.maximum(lengths / self.config.speed_m_s, MIN_LEG_S)
+        gain = self.library.instance(node).gain[0]
+        return ApproachMove(
+            node=node, waypoints=points.copy(), start_s=float(time_s), leg_s=legs, gain=np.asarray(gain, dtype=float)
+        )
+
+    def _routes(self, tree: PlanTree) -> RouteField:
+        nodes = self._reaching_rest_nodes(tree)
+        if self._route_field is None:
+            self._route_field = RouteField(self.occupancy, nodes, np.asarray(self.library.origin)[nodes], self)
+        return self._route_field
+
+    def _reaching_rest_nodes(self, tree: PlanTree) -> np.ndarray:
+        """The rest nodes with a finite cost-to-go in ``tree``; a new tree drops the cached routes too."""
+        if tree is not self._cached_tree:
+            cost = np.asarray(tree.cost_to_go)[self._rest_nodes]
+            self._targets = self._rest_nodes[np.isfinite(cost)]
+            self._route_field = None
+            self._cached_tree = tree
+        return self._targets
+
+
+class RouteField:
+    """Shortest routes over the free cells to the nearest reaching rest node, for moves no straight line serves.
+
+    One multi-source Dijkstra (:func:`scipy.sparse.csgraph.dijkstra`) over the
+    8-connected free cells of the inflated map, from the cells of the targets'
+    centres, gives every free cell its predecessor towards the nearest target
+    (by route length). A route is simplified to the corners a straight line of
+    sight needs (each leg free in the map, checked like a straight move).
+    """
+
+    def __init__(self, occupancy: OccupancyMap, nodes: np.ndarray, centres: FloatArray, approach: Approach) -> None:
+        import scipy.sparse
+        from scipy.sparse.csgraph import dijkstra
+
+        self.occupancy = occupancy
+        self._approach = approach
+        rows, cols = occupancy.shape
+        free = ~np.asarray(occupancy.occupied)
+        ids = np.full(free.shape, -1, dtype=np.int64)
+        ids[free] = np.arange(int(free.sum()))
+        self._ids = ids
+        self._cells = np.argwhere(free)
+        heads, tails, weights = [], [], []
+        for dr, dc in ((0, 1), (1, 0), (1, 1), (1, -1)):
+            r0, r1 = max(0, -dr), rows - max(0, dr)
+            c0, c1 = max(0, -dc), cols - max(0, dc)
+            a = ids[r0:r1, c0:c1]
+            b = ids[r0 + dr : r1 + dr, c0 + dc : c1 + dc]
+            both = (a >= 0) & (b >= 0)
+            heads.append(a[both])
+            tails.append(b[both])
+            weights.append(np.full(int(both.sum()), np.hypot(dr, dc) * occupancy.resolution_m))
+        head, tail, weight = (np.concatenate(x) if x else np.zeros(0) for x in (heads, tails, weights))
+        count = self._cells.shape[0]
+        graph = scipy.sparse.coo_matrix(
+            (np.concatenate([weight, weight]), (np.concatenate([head, tail]), np.concatenate([tail, head]))),
+            shape=(count, count),
+        ).tocsr()
+        cell = occupancy.world_to_cell(np.asarray(centres, dtype=float).reshape(-1, 2))
+        inside = occupancy.is_free(np.asarray(centres, dtype=float).reshape(-1, 2))
+        source_ids = ids[cell[inside, 0], cell[inside, 1]]
+        self._node_of_source = dict(zip(source_ids.tolist(), np.asarray(nodes)[inside].tolist(), strict=True))
+        self._centre_of_source = dict(zip(source_ids.tolist(), np.asarray(centres)[inside].tolist(), strict=True))
+        if source_ids.size:
+            self._distance, self._predecessor, self._source = dijkstra(
+                graph, directed=False, indices=np.unique(source_ids), min_only=True, return_predecessors=True
+            )
+        else:
+            self._distance = np.full(count, np.inf)
+            self._predecessor = np.full(count, -9999)
+            self._source = np.full(count, -9999)
+
+    def _cell_ids(self, positions: FloatArray) -> np.ndarray:
+        positions = np.asarray(positions, dtype=float).reshape(-1, 2)
+        cell = self.occupancy.world_to_cell(positions)
+        ok = self.occupancy.is_free(positions)
+        out = np.full(positions.shape[0], -1, dtype=np.int64)
+        out[ok] = self._ids[cell[ok, 0], cell[ok, 1]]
+        return out
+
+    def connected(self, positions: FloatArray) -> np.ndarray:
+        """(n,) whether each position's free cell has a route to some target."""
+        ids = self._cell_ids(positions)
+        found = np.zeros(ids.size, dtype=bool)
+        ok = ids >= 0
+        found[ok] = np.isfinite(self._distance[ids[ok]])
+        return found
+
+    def route(self, position: FloatArray) -> tuple[int, FloatArray] | None:
+        """``(node, waypoints)`` from ``position`` to the nearest target by route, or None."""
+        (cell,) = self._cell_ids(position)
+        if cell < 0 or not np.isfinite(self._distance[cell]):
+            return None
+        chain = [int(cell)]
+        while self._predecessor[chain[-1]] >= 0:
+            chain.append(int(self._predecessor[chain[-1]]))
+        source = int(self._source[cell])
+        res = self.occupancy.resolution_m
+        ox, oy = self.occupancy.origin_xy
+        centres = np.array([(ox + (c + 0.5) * res, oy + (r + 0.5) * res) for r, c in self._cells[chain]])
+        centres[-1] = self._centre_of_source[source]
+        points = [np.asarray(position, dtype=float)]
+        at = 0
+        while at < len(centres) - 1:  # the farthest cell centre in line of sight, greedily
+            reach = at + 1
+            for ahead in range(len(centres) - 1, at, -1):
+                if self._approach.segment_free(points[-1], centres[ahead]):
+                    reach = ahead
+                    break
+            points.append(centres[reach])
+            at = reach
+        return self._node_of_source[source], np.stack(points)

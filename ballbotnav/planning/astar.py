@@ -1,0 +1,259 @@
+"""A* in the policy graph, with two consistent heuristics.
+
+The edge weight of ``i → j`` is the cost ``w_i`` of the from-node (its
+duration or path length), so the cost of a path is the sum of the costs of
+every node before its last. :func:`astar` searches from several start nodes
+at once (every node whose start domain contains the start state, at cost 0)
+to one goal node.
+
+Heuristics (both consistent, ``h(i) <= w_i + h(j)`` on every edge, so A*
+with a closed set returns an optimal path):
+
+``"euclidean"`` — :func:`euclidean_heuristic`
+    ``|p_goal - p_i| / v`` with ``p_i`` the XY start of node ``i`` and ``v``
+    the largest start-point displacement per unit of cost over the graph's
+    edges (:func:`heuristic_speed`). For the time criterion on a graceful
+    graph ``v`` is the largest *average* speed of a primitive (a fast lane
+    change: 1.58 m in 3 s, 0.53 m/s — more than the fastest trim, so the
+    largest trim speed would not be admissible).
+
+``"abstraction"`` — :class:`TrimStateAbstraction` (the default)
+    The graph contracted onto the nodes' *start states*: all nodes that start
+    at the same position state (a trim state: a grid point and a trim
+    velocity) become one abstract state, and every edge ``i → j`` an abstract
+    edge ``state(i) → state(j)`` of weight ``w_i`` (the least over merged
+    edges). Every path of the graph maps to an abstract path of no larger
+    cost, so the abstract cost-to-go ``D(state(i))`` — one Dijkstra run from
+    the goal's state on the much smaller abstract graph — is an admissible and
+    consistent heuristic. On a gracefully-prepares graph, whose successors of
+    a node are exactly the nodes starting at its end trim state, it equals the
+    best cost-to-go among the nodes sharing ``i``'s start state, and A*
+    expands little more than the optimal path. On a large warehouse library
+    this is the difference between expanding a third of the graph and a few
+    hundred nodes (see ``ballbotnav bench --suite planning``).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import heapq
+import math
+from collections.abc import Sequence
+from typing import Literal
+
+import numpy as np
+import scipy.sparse
+from scipy.sparse.csgraph import dijkstra
+
+from ballbotnav.library.instances import Library
+from ballbotnav.graph.policy_graph import PolicyGraph
+from ballbotnav.library.templates import IntArray
+from ballbotnav.types import FloatArray
+
+Heuristic = Literal["abstraction", "euclidean"]
+
+STATE_DECIMALS = 9
+"""Start states equal to this many decimals (m, m/s) are one abstract state."""
+
+
+def heuristic_speed(
+    library: Library, graph: PolicyGraph, node_cost: FloatArray, start_center: FloatArray | None = None
+) -> float:
+    """Largest start-point displacement per unit of cost over the graph's edges (inf: no bound, use h = 0).
+
+    ``start_center`` (N, 4): the start state of each graph node, when the
+    graph has more nodes than the library (junction states); default the
+    library's start centres.
+    """
+    if graph.edges == 0:
+        return math.inf
+    source = graph.sources()
+    start = (library.start_center if start_center is None else start_center)[:, :2]
+    step = np.hypot(*(start[graph.indices] - start[source]).T)
+    cost = node_cost[source]
+    moving = step > 0.0
+    if not np.any(moving) or np.any(moving & (cost <= 0.0)):
+        return math.inf
+    return float(np.max(step[moving] / cost[moving]))
+
+
+def euclidean_heuristic(
+    library: Library, goal_node: int, speed: float, start_center: FloatArray | None = None
+) -> FloatArray:
+    """(N,) ``|p_goal - p_i| / speed`` (zeros if the speed is not finite); ``start_center`` as in :func:`heuristic_speed`."""
+    centers = library.start_center if start_center is None else start_center
+    if not math.isfinite(speed):
+        return np.zeros(centers.shape[0])
+    start = centers[:, :2]
+    return np.hypot(*(start - start[int(goal_node)]).T) / speed
+
+
+@dataclasses.dataclass(frozen=True, eq=False)
+class TrimStateAbstraction:
+    """The policy graph contracted onto its nodes' start states (see the module docstring).
+
+    Attributes
+    ----------
+    state : ndarray (K,) int64
+        Abstract state of each node.
+    reversed_graph : scipy.sparse.csr_matrix (S, S)
+        Abstract edges reversed (row = to-state), least weight per pair, explicit zeros kept.
+    """
+
+    state: IntArray
+    reversed_graph: scipy.sparse.csr_matrix
+
+    @classmethod
+    def build(
+        cls, library: Library, graph: PolicyGraph, node_cost: FloatArray, start_center: FloatArray | None = None
+    ) -> TrimStateAbstraction:
+        """Contract ``graph`` (with node costs ``node_cost``) onto the start states of its nodes.
+
+        ``start_center`` (N, 4): the start state of each graph node (default
+        the library's); a junction state has its members' start state.
+        """
+        rows = np.round(library.start_center if start_center is None else start_center, STATE_DECIMALS)
+        _, state = np.unique(rows, axis=0, return_inverse=True)
+        state = state.reshape(-1).astype(np.int64)
+        count = int(state.max()) + 1 if state.size else 0
+        source = graph.sources()
+        key = state[source] * count + state[graph.indices]
+        weight = node_cost[source]
+        order = np.lexsort((weight, key))
+        key, weight = key[order], weight[order]
+        first = np.flatnonzero(np.r_[True, key[1:] != key[:-1]]) if key.size else np.zeros(0, dtype=np.int64)
+        key, weight = key[first], weight[first]
+        frm, to = np.divmod(key, max(count, 1))
+        # reversed: row = to-state; build CSR directly so explicit zero weights stay edges
+        order = np.lexsort((frm, to))
+        indptr = np.zeros(count + 1, dtype=np.int64)
+        np.cumsum(np.bincount(to, minlength=count), out=indptr[1:])
+        matrix = scipy.sparse.csr_matrix((weight[order], frm[order], indptr), shape=(count, count))
+        state.setflags(write=False)
+        return cls(state=state, reversed_graph=matrix)
+
+    @property
+    def states(self) -> int:
+        """Number of abstract states S."""
+        return int(self.reversed_graph.shape[0])
+
+    def heuristic(self, goal_node: int) -> FloatArray:
+        """(K,) abstract cost-to-go of each node's start state towards the goal node's start state."""
+        cost = dijkstra(self.reversed_graph, directed=True, indices=int(self.state[int(goal_node)]))
+        return np.asarray(cost, dtype=float)[self.state]
+
+
+@dataclasses.dataclass(frozen=True, eq=False)
+class AStarWorkspace:
+    """The per-node arrays of :func:`astar`, allocated once and reset after each search.
+
+    A search touches few nodes of a large graph; allocating three arrays of
+    all N nodes per query would cost more than the search.
+    """
+
+    g: FloatArray
+    parent: IntArray
+    closed: np.ndarray
+
+    @classmethod
+    def of(cls, nodes: int) -> AStarWorkspace:
+        """A workspace for a graph of ``nodes`` nodes."""
+        return cls(np.full(nodes, np.inf), np.full(nodes, -1, dtype=np.int64), np.zeros(nodes, dtype=bool))
+
+
+def astar(
+    graph: PolicyGraph,
+    node_cost: FloatArray,
+    starts: Sequence[int] | IntArray,
+    goal: int,
+    heuristic: FloatArray,
+    *,
+    workspace: AStarWorkspace | None = None,
+) -> tuple[IntArray, float, int] | None:
+    """A* over a graph whose edge weight is its from-node's cost, from several starts at cost 0.
+
+    Parameters
+    ----------
+    graph
+        CSR graph (row = from-node).
+    node_cost
+        (K,) cost of each node (>= 0).
+    starts
+        Start nodes (each at cost 0).
+    goal
+        The goal node.
+    heuristic
+        (K,) a consistent lower bound of the cost from each node to the goal
+        (inf where the goal cannot be reached: such nodes are never queued).
+
+    Returns
+    -------
+    (nodes, cost, expanded) or None
+        The path from a start to the goal, its cost, and the number of
+        expanded nodes; None if the goal cannot be reached.
+
+    Notes
+    -----
+    Ties in ``g + h`` go to the larger ``g`` (the node deeper along its path).
+    """
+    if workspace is None:
+        workspace = AStarWorkspace.of(graph.nodes)
+    touched: list[IntArray] = []
+    try:
+        return _search(graph, node_cost, starts, goal, heuristic, workspace, touched)
+    finally:
+        for nodes in touched:
+            workspace.g[nodes] = np.inf
+            workspace.parent[nodes] = -1
+            workspace.closed[nodes] = False
+
+
+def _search(
+    graph: PolicyGraph,
+    node_cost: FloatArray,
+    starts: Sequence[int] | IntArray,
+    goal: int,
+    heuristic: FloatArray,
+    workspace: AStarWorkspace,
+    touched: list[IntArray],
+) -> tuple[IntArray, float, int] | None:
+    """:func:`astar` on the workspace's arrays; every node it writes is listed in ``touched``."""
+    indptr, indices = graph.indptr, graph.indices
+    g, parent, closed = workspace.g, workspace.parent, workspace.closed
+    heap: list[tuple[float, float, int]] = []
+    first = np.unique(np.asarray(starts, dtype=np.int64))
+    touched.append(first)
+    for s in first.tolist():
+        if math.isfinite(heuristic[s]):
+            g[s] = 0.0
+            heap.append((float(heuristic[s]), -0.0, s))
+    heapq.heapify(heap)
+    expanded = 0
+    goal = int(goal)
+    while heap:
+        _, negative, node = heapq.heappop(heap)
+        cost = -negative
+        if closed[node] or cost > g[node]:
+            continue
+        if node == goal:
+            path = [node]
+            while parent[path[-1]] >= 0:
+                path.append(int(parent[path[-1]]))
+            return np.asarray(path[::-1], dtype=np.int64), float(cost), expanded
+        closed[node] = True  # node was queued, so it is in touched
+        expanded += 1
+        successors = indices[indptr[node] : indptr[node + 1]]
+        if successors.size == 0:
+            continue
+        new_cost = cost + float(node_cost[node])
+        estimate = heuristic[successors]
+        better = (new_cost < g[successors]) & ~closed[successors] & np.isfinite(estimate)
+        if not np.any(better):
+            continue
+        chosen = successors[better]
+        touched.append(chosen)
+        g[chosen] = new_cost
+        parent[chosen] = node
+        for succ, f in zip(chosen.tolist(), (estimate[better] + new_cost).tolist()):
+            heapq.heappush(heap, (f, -new_cost, succ))
+    return None

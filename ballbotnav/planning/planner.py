@@ -1,0 +1,609 @@
+"""Planning in the space of motion policies (docs/method.md §9, the ``plan`` stage).
+
+A navigation task is a motion between trim policies. The **goal set** is
+every trim instance whose goal domain contains the goal state; the **goal
+node** is the one of them whose goal-domain centre is nearest to it
+(Euclidean distance in the 4D position state ``[x, y, x', y']``), the tree's
+representative. :meth:`Planner.tree` runs one multi-source Dijkstra from the
+whole goal set over the *reversed* edges of the (gracefully) prepares graph
+(``scipy.sparse.csgraph.dijkstra`` on the transposed weighted adjacency), which
+gives the single-goal optimal tree: every node stores its next node and its
+cost-to-go, so the supervisor never replans when a push moves the robot to
+another policy's domain. :meth:`Planner.path` finds one path from a start
+state by A*, for large maps where only one start matters.
+
+Costs
+-----
+The weight of an edge ``i → j`` is the cost of executing its from-node ``i``:
+its duration (criterion ``"time"``, the default) or its XY path length
+(``"distance"``). So ``cost_to_go[k]`` is the cost of running ``k`` and every
+node after it up to the *start* of the goal node (0 at the goal node), and an
+A* path's cost is the same sum along the path.
+
+A* heuristics
+-------------
+See :mod:`~ballbotnav.planning.astar`: ``"abstraction"`` (default)
+is the exact cost-to-go of the graph contracted onto its nodes' start states,
+``"euclidean"`` the XY distance over the largest displacement per unit cost.
+Both are consistent, so A* returns a path of the same cost as the tree.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+from collections.abc import Mapping
+from functools import cached_property
+from types import MappingProxyType
+
+import numpy as np
+import scipy.sparse
+from numpy.typing import ArrayLike
+from scipy.sparse.csgraph import dijkstra
+
+from ballbotnav.planning.settings import Criterion, PlanConfig
+from ballbotnav.errors import GoalError
+from ballbotnav.model.params import BallbotParams
+from ballbotnav.planning.goal_lookup import GoalLookup, goal_centers
+from ballbotnav.planning.junction_tree import StateTree
+from ballbotnav.library.instances import Library
+from ballbotnav.maps.occupancy import OccupancyMap
+from ballbotnav.planning.astar import (
+    AStarWorkspace,
+    Heuristic,
+    TrimStateAbstraction,
+    astar,
+    euclidean_heuristic,
+    heuristic_speed,
+)
+from ballbotnav.planning.lattice_heuristic import TemplateAbstraction
+from ballbotnav.planning.start_lookup import StartLookup
+from ballbotnav.graph.policy_graph import JunctionGraph, PolicyGraph
+from ballbotnav.library.templates import IntArray
+from ballbotnav.safe_yaml import short_repr
+from ballbotnav.types import FloatArray, PositionState
+
+
+GRAPH_CRITERION: Mapping[str, str] = MappingProxyType({"time": "duration", "distance": "distance"})
+"""The graph's edge-weight name of each planning criterion."""
+
+FOOTPRINT_TOL_M = 1e-9
+"""A goal whose footprint touches an obstacle by less than this (m) is still clear."""
+
+
+def _format(state: FloatArray) -> str:
+    shown = ", ".join(f"{v:g}" for v in state[:_SHOWN_ENTRIES])
+    return f"({shown}{', ...' if len(state) > _SHOWN_ENTRIES else ''})"
+
+
+_SHOWN_ENTRIES = 8
+"""Entries of a state shown in a message (a malformed one may be long)."""
+
+
+def as_goal_state(goal: ArrayLike, what: str = "goal") -> PositionState:
+    """A goal or start given as ``[x, y]`` (at rest) or ``[x, y, x', y']``, as a (4,) state.
+
+    Raises
+    ------
+    GoalError
+        If it has another length or a non-finite entry.
+    """
+    try:
+        values = np.asarray(goal, dtype=float).reshape(-1)
+    except (TypeError, ValueError) as exc:
+        raise GoalError(f"{what} {short_repr(goal)} is not a list of numbers") from exc
+    if values.size not in (2, 4):
+        raise GoalError(f"{what} {_format(values)} must be [x, y] or [x, y, x', y'], got {values.size} numbers")
+    if not np.all(np.isfinite(values)):
+        raise GoalError(f"{what} {_format(values)} has a non-finite entry")
+    return np.concatenate([values, np.zeros(4 - values.size)]) if values.size == 2 else values
+
+
+def footprint_clear(occupancy: OccupancyMap, xy: ArrayLike, radius_m: float) -> bool:
+    """Whether a disc of ``radius_m`` at ``xy`` overlaps no obstacle cell and stays inside the map.
+
+    Cells outside the grid count as obstacles, as in the inflated map. Only
+    the cells under the disc are examined.
+    """
+    x, y = (float(v) for v in np.asarray(xy, dtype=float).reshape(2))
+    x0, x1, y0, y1 = occupancy.extent
+    r = float(radius_m) - FOOTPRINT_TOL_M
+    if x - r < x0 or x + r > x1 or y - r < y0 or y + r > y1:
+        return False
+    res = occupancy.resolution_m
+    ox, oy = occupancy.origin_xy
+    rows, cols = occupancy.shape
+    c_lo, c_hi = max(int(math.floor((x - r - ox) / res)), 0), min(int(math.floor((x + r - ox) / res)), cols - 1)
+    r_lo, r_hi = max(int(math.floor((y - r - oy) / res)), 0), min(int(math.floor((y + r - oy) / res)), rows - 1)
+    window = occupancy.occupied[r_lo : r_hi + 1, c_lo : c_hi + 1]
+    if not np.any(window):
+        return True
+    cx = ox + res * np.arange(c_lo, c_hi + 1)
+    cy = oy + res * np.arange(r_lo, r_hi + 1)
+    dx = np.maximum(np.maximum(cx - x, x - (cx + res)), 0.0)
+    dy = np.maximum(np.maximum(cy - y, y - (cy + res)), 0.0)
+    distance = np.hypot(dx[None, :], dy[:, None])
+    return not bool(np.any(window & (distance < r)))
+
+
+@dataclasses.dataclass(frozen=True, eq=False)
+class PlanTree:
+    """The single-goal optimal tree over a library's K nodes.
+
+    Attributes
+    ----------
+    goal_node : int
+        The goal trim instance nearest to the goal state (one of ``goal_nodes``).
+    goal_state : ndarray (4,)
+        The goal position state ``[x, y, x', y']`` (m, m/s).
+    criterion : {"time", "distance"}
+        What the costs measure (s or m).
+    next : ndarray (K,) int64
+        Next node towards the goal; -1 at the goal node and where the goal is unreachable.
+    cost_to_go : ndarray (K,)
+        Cost from the start of node ``k`` to the start of the goal node (0 at
+        the goal, inf where unreachable).
+    relation : str
+        The graph relation the tree was planned on (``gracefully_prepares`` or ``prepares``).
+    goal_nodes : ndarray (G,) int64
+        The goal set: every trim instance whose goal domain holds the goal
+        state (increasing; ``(goal_node,)`` if not given). Each has ``next =
+        -1`` and cost 0; reaching any of them reaches the goal.
+    """
+
+    goal_node: int
+    goal_state: PositionState
+    criterion: Criterion
+    next: IntArray
+    cost_to_go: FloatArray
+    relation: str = "gracefully_prepares"
+    goal_nodes: IntArray | None = None
+
+    def __post_init__(self) -> None:
+        nxt = np.array(self.next, dtype=np.int64).reshape(-1)
+        cost = np.array(self.cost_to_go, dtype=float).reshape(-1)
+        goal_state = np.array(self.goal_state, dtype=float).reshape(-1)
+        count = nxt.size
+        if cost.size != count:
+            raise ValueError(f"tree cost_to_go has {cost.size} entries but next has {count}")
+        if goal_state.shape != (4,):
+            raise ValueError(f"tree goal_state must have 4 entries, got {goal_state.size}")
+        if self.criterion not in GRAPH_CRITERION:
+            raise ValueError(f"tree criterion must be 'time' or 'distance', got {self.criterion!r}")
+        goal = int(self.goal_node)
+        if not 0 <= goal < count:
+            raise ValueError(f"tree goal_node {goal} out of range 0..{count - 1}")
+        goals = np.unique(np.append(np.asarray(() if self.goal_nodes is None else self.goal_nodes, np.int64), goal))
+        if goals.min() < 0 or goals.max() >= count:
+            raise ValueError(f"tree goal_nodes must lie in 0..{count - 1}")
+        if count and (nxt.min() < -1 or nxt.max() >= count):
+            raise ValueError(f"tree next must lie in -1..{count - 1}")
+        if np.any(nxt[goals] != -1) or np.any(cost[goals] != 0.0):
+            raise ValueError("every goal node must have next = -1 and cost_to_go = 0")
+        is_goal = np.zeros(count, dtype=bool)
+        is_goal[goals] = True
+        if np.any((nxt == -1) & np.isfinite(cost) & ~is_goal):
+            raise ValueError("a node with a finite cost-to-go must have a next node")
+        for name, value in (("next", nxt), ("cost_to_go", cost), ("goal_state", goal_state), ("goal_nodes", goals)):
+            value.setflags(write=False)
+            object.__setattr__(self, name, value)
+        is_goal.setflags(write=False)
+        object.__setattr__(self, "_is_goal", is_goal)
+        object.__setattr__(self, "goal_node", goal)
+
+    def is_goal(self, node: int) -> bool:
+        """Whether ``node`` is in the goal set (reaching it reaches the goal)."""
+        return bool(self._is_goal[int(node)])  # type: ignore[attr-defined]
+
+    @property
+    def nodes(self) -> int:
+        """Number of nodes K."""
+        return int(self.next.size)
+
+    @property
+    def reachable(self) -> np.ndarray:
+        """(K,) bool: the goal can be reached from the node."""
+        return np.isfinite(self.cost_to_go)
+
+    def path_from(self, node: int) -> IntArray:
+        """Nodes from ``node`` to the goal node (both included), following ``next``.
+
+        Raises
+        ------
+        GoalError
+            If the goal cannot be reached from ``node``.
+        IndexError
+            If ``node`` is out of range.
+        """
+        node = int(node)
+        if not 0 <= node < self.nodes:
+            raise IndexError(f"node {node} out of range 0..{self.nodes - 1}")
+        if not np.isfinite(self.cost_to_go[node]):
+            raise GoalError(f"node {node} cannot reach the goal node {self.goal_node}")
+        path = [node]
+        while not self.is_goal(node):
+            node = int(self.next[node])
+            path.append(node)
+            if len(path) > self.nodes:
+                raise ValueError("the tree's next pointers form a cycle")
+        return np.asarray(path, dtype=np.int64)
+
+    def best(self, candidates: ArrayLike) -> int:
+        """The candidate with the lowest finite cost-to-go (lowest id on ties), or -1 if none can reach the goal."""
+        nodes = np.asarray(candidates, dtype=np.int64).reshape(-1)
+        if nodes.size == 0:
+            return -1
+        cost = self.cost_to_go[nodes]
+        if not np.any(np.isfinite(cost)):
+            return -1
+        low = cost.min()
+        return int(nodes[cost == low].min())
+
+
+@dataclasses.dataclass(frozen=True, eq=False)
+class PlanPath:
+    """One path found by A* (:meth:`Planner.path`).
+
+    Attributes
+    ----------
+    nodes : ndarray (n,) int64
+        From the start node to the goal node.
+    cost : float
+        Sum of the costs of every node before the goal (s or m).
+    criterion : {"time", "distance"}
+    expanded : int
+        Nodes A* expanded (closed) to find it.
+    """
+
+    nodes: IntArray
+    cost: float
+    criterion: Criterion
+    expanded: int
+
+    @property
+    def start_node(self) -> int:
+        """First node of the path."""
+        return int(self.nodes[0])
+
+    @property
+    def goal_node(self) -> int:
+        """Last node of the path."""
+        return int(self.nodes[-1])
+
+
+@dataclasses.dataclass(frozen=True, eq=False)
+class Planner:
+    """Goal selection, Dijkstra trees and A* paths on one library and graph.
+
+    Everything that does not depend on the goal (the reversed weighted graph,
+    the start-domain index, the heuristic speed) is computed once on first
+    use and reused by every plan, so replanning for a new goal costs one
+    Dijkstra run.
+
+    Parameters
+    ----------
+    library
+        The instantiated library.
+    graph
+        Its (gracefully) prepares graph.
+    criterion
+        ``"time"`` (default) or ``"distance"``.
+    occupancy
+        The map, for the goal checks (outside the map, inside an inflated
+        obstacle); None skips them.
+    footprint_radius_m
+        Clearance a goal needs from obstacles (m); None: the model's footprint radius.
+    """
+
+    library: Library
+    graph: PolicyGraph | JunctionGraph
+    criterion: Criterion = "time"
+    occupancy: OccupancyMap | None = None
+    footprint_radius_m: float | None = None
+
+    def __post_init__(self) -> None:
+        nodes = self.graph.instances if isinstance(self.graph, JunctionGraph) else self.graph.nodes
+        if nodes != len(self.library):
+            raise ValueError(f"graph has {nodes} nodes but the library has {len(self.library)} instances")
+        if self.criterion not in GRAPH_CRITERION:
+            raise ValueError(f"criterion must be 'time' or 'distance', got {self.criterion!r}")
+        radius = BallbotParams().footprint_radius_m if self.footprint_radius_m is None else self.footprint_radius_m
+        object.__setattr__(self, "footprint_radius_m", float(radius))
+
+    @classmethod
+    def from_config(
+        cls, library: Library, graph: PolicyGraph, config: PlanConfig | None = None, occupancy: OccupancyMap | None = None
+    ) -> Planner:
+        """A planner with the criterion and footprint radius of a ``plan`` config section."""
+        cfg = config or PlanConfig()
+        return cls(library, graph, cfg.criterion, occupancy, cfg.footprint_radius_m)
+
+    # ------------------------------------------------------------------ cached data
+    @property
+    def search_graph(self) -> PolicyGraph:
+        """The graph the searches run on: the policy graph, or a junction graph's instances and states."""
+        return self.graph.graph if isinstance(self.graph, JunctionGraph) else self.graph
+
+    @cached_property
+    def node_start_center(self) -> FloatArray:
+        """(N, 4) start state of every search-graph node (a junction state: its members')."""
+        if not isinstance(self.graph, JunctionGraph):
+            return self.library.start_center
+        return np.concatenate([self.library.start_center, self.library.start_center[self.graph.state_member]])
+
+    @cached_property
+    def node_cost(self) -> FloatArray:
+        """(N,) cost of executing each search-graph node (s or m): the weight of its out-edges (0 at a state)."""
+        if self.criterion == "time":
+            return self.search_graph.node_duration_s
+        return self.search_graph.node_length_m
+
+    @cached_property
+    def reversed_graph(self) -> scipy.sparse.csr_matrix:
+        """The transposed weighted adjacency of the search graph (row = to-node), explicit zero weights kept."""
+        forward = self.search_graph.csr(GRAPH_CRITERION[self.criterion])
+        return forward.transpose().tocsr()
+
+    @cached_property
+    def template_abstraction(self) -> TemplateAbstraction:
+        """A junction graph's trim-state abstraction, built from its templates (for the A* heuristic)."""
+        if not isinstance(self.graph, JunctionGraph):
+            raise TypeError("the template abstraction needs a junction graph")
+        return TemplateAbstraction.build(self.library, self.graph, self.node_cost)
+
+    @cached_property
+    def astar_workspace(self) -> AStarWorkspace:
+        """Search arrays over the search graph, kept between A* queries (reset after each)."""
+        return AStarWorkspace.of(self.search_graph.nodes)
+
+    @cached_property
+    def goal_lookup(self) -> GoalLookup:
+        """The trim instances bucketed by goal-domain centre (for goal sets without a scan of every trim)."""
+        return GoalLookup.build(self.library, self.trim_nodes)
+
+    @cached_property
+    def state_tree(self) -> StateTree | None:
+        """The state graph of a junction graph for trees (None: trees run on the search graph itself)."""
+        if isinstance(self.graph, JunctionGraph) and StateTree.applies(self.graph):
+            return StateTree.build(self.graph, self.node_cost)
+        return None
+
+    @cached_property
+    def lookup(self) -> StartLookup:
+        """The start-domain index of the library."""
+        return StartLookup.build(self.library)
+
+    @cached_property
+    def trim_nodes(self) -> IntArray:
+        """Ids of the trim instances, increasing."""
+        is_trim = np.array([p.is_trim for p in self.library.policies.policies], dtype=bool)
+        return np.flatnonzero(is_trim[self.library.policy]).astype(np.int64)
+
+    @cached_property
+    def heuristic_speed(self) -> float:
+        """Largest start-point displacement per unit of cost over the graph's edges (inf: use h = 0)."""
+        return heuristic_speed(self.library, self.search_graph, self.node_cost, self.node_start_center)
+
+    @cached_property
+    def abstraction(self) -> TrimStateAbstraction:
+        """The graph contracted onto its nodes' start states (for the A* heuristic)."""
+        return TrimStateAbstraction.build(self.library, self.search_graph, self.node_cost, self.node_start_center)
+
+    # ------------------------------------------------------------------ goals
+    def goal_node(self, goal: ArrayLike) -> int:
+        """The goal node of a goal state: the nearest trim instance whose goal domain contains it.
+
+        Parameters
+        ----------
+        goal
+            ``[x, y]`` (at rest) or ``[x, y, x', y']`` (m, m/s).
+
+        Raises
+        ------
+        GoalError
+            If the goal is malformed, outside the map, inside an inflated
+            obstacle, or in no trim instance's goal domain.
+        """
+        return self._goals(as_goal_state(goal))[0]
+
+    def goal_set(self, goal: ArrayLike) -> IntArray:
+        """Every trim instance whose goal domain contains the goal state (increasing ids).
+
+        The nearest of them is :meth:`goal_node`; ending any of them in its
+        goal domain puts the robot at the goal, so a tree has them all as
+        sources (whichever sub-lattice or scale the robot is on).
+
+        Raises
+        ------
+        GoalError
+            As :meth:`goal_node`.
+        """
+        return self._goals(as_goal_state(goal))[1]
+
+    def _goals(self, state: PositionState) -> tuple[int, IntArray]:
+        """The goal node and the goal set of a checked goal state (see :meth:`goal_node`, :meth:`goal_set`)."""
+        self._check_on_map(state)
+        trims = self.trim_nodes
+        where = f" of {self.occupancy.source}" if self.occupancy is not None and self.occupancy.source else ""
+        if trims.size == 0:
+            raise GoalError(f"goal {_format(state)}: the library{where} has no trim policy")
+        lib = self.library
+        candidates, distance = self.goal_lookup.containing(lib, state)
+        if candidates.size:
+            return int(candidates[np.flatnonzero(distance == distance.min()).min()]), candidates
+        error = state - goal_centers(lib, trims)  # only when the lookup found none: the message names the nearest
+        levels = np.einsum("ni,nij,nj->n", error, lib.goal_shapes(trims), error)
+        inside = levels <= 1.0
+        if not np.any(inside):
+            nearest = int(np.argmin(np.linalg.norm(error, axis=1)))
+            raise GoalError(
+                f"goal {_format(state)} is in no trim policy's goal domain of the library{where} "
+                f"(nearest trim goal centre {_format(np.round(lib.goal_center[trims[nearest]], 4))})"
+            )
+        candidates = trims[inside]
+        distance = np.linalg.norm(error[inside], axis=1)
+        return int(candidates[np.flatnonzero(distance == distance.min()).min()]), candidates
+
+    def check_start(self, start: ArrayLike) -> PositionState:
+        """A start state of a run, checked like a goal: on the map and clear of the inflated obstacles.
+
+        Raises
+        ------
+        GoalError
+            If the start is malformed, outside the map or inside an obstacle.
+        """
+        state = as_goal_state(start, "start")
+        self._check_on_map(state, "start")
+        return state
+
+    def _check_on_map(self, state: PositionState, what: str = "goal") -> None:
+        occupancy = self.occupancy
+        if occupancy is None:
+            return
+        name = occupancy.source or "the map"
+        if not bool(occupancy.contains(state[:2])):
+            x0, x1, y0, y1 = occupancy.extent
+            raise GoalError(
+                f"{what} {_format(state)} is outside {name} (x in [{x0:g}, {x1:g}] m, y in [{y0:g}, {y1:g}] m)"
+            )
+        radius = float(self.footprint_radius_m)
+        extra = max(radius - occupancy.inflation_radius_m, 0.0)
+        if not bool(occupancy.is_free(state[:2])) or not footprint_clear(occupancy, state[:2], extra):
+            raise GoalError(
+                f"{what} {_format(state)} is inside an obstacle of {name} inflated by the footprint radius {radius:g} m"
+            )
+
+    # ------------------------------------------------------------------ plans
+    def tree(self, goal: ArrayLike) -> PlanTree:
+        """The single-goal optimal tree towards ``goal`` (Dijkstra over reversed edges).
+
+        Raises
+        ------
+        GoalError
+            As :meth:`goal_node`.
+        """
+        state = as_goal_state(goal)
+        node, goal_set = self._goals(state)
+        return self.tree_to_nodes(node, goal_set, state)
+
+    def tree_to_node(self, goal_node: int, goal_state: ArrayLike | None = None) -> PlanTree:
+        """The optimal tree towards a given goal node (its goal-domain centre if no state is given)."""
+        return self.tree_to_nodes(goal_node, (int(goal_node),), goal_state)
+
+    def tree_to_nodes(
+        self, goal_node: int, goal_nodes: ArrayLike, goal_state: ArrayLike | None = None
+    ) -> PlanTree:
+        """The optimal tree towards a goal set: multi-source Dijkstra from ``goal_nodes`` over reversed edges.
+
+        Every node's cost-to-go is its cost to the nearest (cheapest) goal node;
+        ``goal_node`` (one of the set) is the tree's representative goal.
+        """
+        node = int(goal_node)
+        count = len(self.library)
+        sources = np.unique(np.append(np.asarray(goal_nodes, dtype=np.int64).reshape(-1), node))
+        if sources.min() < 0 or sources.max() >= count:
+            raise GoalError(f"goal node {sources.max() if sources.max() >= count else sources.min()} "
+                            f"is not a node of the library (0..{count - 1})")
+        state = self.library.goal_center[node] if goal_state is None else as_goal_state(goal_state)
+        if self.state_tree is not None:
+            cost, nxt = self.state_tree.tree(sources)
+        else:
+            cost, predecessor, _ = dijkstra(
+                self.reversed_graph, directed=True, indices=sources, return_predecessors=True, min_only=True
+            )
+            nxt = np.where(predecessor < 0, -1, predecessor).astype(np.int64)
+            if isinstance(self.graph, JunctionGraph):  # an instance's next is its junction state's next (a member)
+                via = nxt[:count] >= count
+                nxt = nxt[:count]
+                nxt[via] = predecessor[nxt[via]]
+                cost = cost[:count]
+        nxt[sources] = -1
+        cost = np.asarray(cost, dtype=float)
+        cost[sources] = 0.0
+        return PlanTree(
+            goal_node=node, goal_state=state, criterion=self.criterion, next=nxt, cost_to_go=cost,
+            relation=self.graph.relation, goal_nodes=sources,
+        )
+
+    def start_nodes(self, start: ArrayLike) -> IntArray:
+        """Nodes whose start domain contains a start state ``[x, y]`` or ``[x, y, x', y']``."""
+        return self.lookup.containing(as_goal_state(start, "start"))
+
+    def heuristic(self, goal_node: int, kind: Heuristic = "abstraction") -> FloatArray:
+        """(K,) the A* heuristic ``kind`` towards a goal node (inf where the goal is unreachable)."""
+        if kind == "abstraction" and isinstance(self.graph, JunctionGraph):
+            return self.template_abstraction.heuristic(goal_node)
+        if kind == "abstraction":
+            return self.abstraction.heuristic(goal_node)
+        if kind == "euclidean":
+            return euclidean_heuristic(self.library, goal_node, self.heuristic_speed, self.node_start_center)
+        raise ValueError(f"heuristic must be 'abstraction' or 'euclidean', got {kind!r}")
+
+    def path(self, start: ArrayLike, goal: ArrayLike, heuristic: Heuristic = "abstraction") -> PlanPath:
+        """The optimal path from a start state to a goal state, by A* from every start node.
+
+        Parameters
+        ----------
+        start
+            ``[x, y]`` (at rest) or ``[x, y, x', y']``: the path may begin at
+            any node whose start domain contains it.
+        goal
+            As for :meth:`goal_node`.
+        heuristic
+            ``"abstraction"`` or ``"euclidean"`` (see the module docstring).
+
+        Raises
+        ------
+        GoalError
+            If the goal is invalid, no start domain contains the start, or the
+            goal cannot be reached from it.
+        """
+        start_state = as_goal_state(start, "start")
+        goal_node = self.goal_node(goal)
+        starts = self.lookup.containing(start_state)
+        if starts.size == 0:
+            raise GoalError(f"start {_format(start_state)} is in no policy's start domain")
+        found = astar(
+            self.search_graph, self.node_cost, starts, goal_node, self.heuristic(goal_node, heuristic),
+            workspace=self.astar_workspace,
+        )
+        if found is None:
+            raise GoalError(
+                f"the goal node {goal_node} cannot be reached from the start {_format(start_state)}"
+            )
+        nodes, cost, expanded = found
+        nodes = nodes[nodes < len(self.library)]  # junction states are not policies
+        return PlanPath(nodes=nodes, cost=cost, criterion=self.criterion, expanded=expanded)
+
+
+def plan_tree(
+    library: Library,
+    graph: PolicyGraph,
+    goal: ArrayLike,
+    config: PlanConfig | None = None,
+    occupancy: OccupancyMap | None = None,
+) -> PlanTree:
+    """Stage function of ``plan``: the single-goal optimal tree towards ``goal``.
+
+    See :class:`Planner` (build one to plan repeatedly on the same library).
+
+    Raises
+    ------
+    GoalError
+        If the goal is malformed, outside the map, inside an inflated
+        obstacle, or in no trim policy's goal domain.
+    """
+    return Planner.from_config(library, graph, config, occupancy).tree(goal)
+
+
+def plan_path(
+    library: Library,
+    graph: PolicyGraph,
+    start: ArrayLike,
+    goal: ArrayLike,
+    config: PlanConfig | None = None,
+    occupancy: OccupancyMap | None = None,
+    heuristic: Heuristic = "abstraction",
+) -> PlanPath:
+    """One optimal path from ``start`` to ``goal`` by A*; see :meth:`Planner.path`."""
+    return Planner.from_config(library, graph, config, occupancy).path(start, goal, heuristic)

@@ -1,0 +1,1 @@
+"""Executing a plan: the driver interface, the hybrid supervisor, runs and surveillance."""
