@@ -28,6 +28,8 @@ from ballbotnav.errors import DriverError
 from ballbotnav.model.params import BallbotParams
 from ballbotnav.runtime.driver import DriverMode, RobotState
 
+pytestmark = pytest.mark.realtime  # real pseudo-terminals against the wall clock
+
 PARAMS = BallbotParams()
 TIME_SCALE = 0.5
 SCHEDULING_SLACK_S = 0.05  # how late a thread may wake up on a loaded 2-core machine
@@ -172,7 +174,6 @@ import numpy as np
 from ballbotnav.drivers.serial.driver import SerialDriver
 from ballbotnav.runtime.driver import DriverMode
 
-pytestmark = pytest.mark.realtime  # real pseudo-terminals against the wall clock
 driver = SerialDriver(sys.argv[1])
 while not driver.set_mode(DriverMode.NAVIGATE):
     pass
