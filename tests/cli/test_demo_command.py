@@ -34,3 +34,19 @@ def test_demo_runs_the_experiments_and_reuses_current_artifacts(run_cli, tmp_pat
     second = json.loads(run_cli("demo", "--out", out, "--config", CI_CONFIG, "--no-progress", "--json").stdout)
     reused = {step["name"]: step["reused"] for step in second["steps"]}
     assert all(reused[stage] for stage in PIPELINE_STAGES)
+    _a_library_of_another_map_is_not_current(out)
+
+
+def _a_library_of_another_map_is_not_current(out: Path) -> None:
+    """The map is no artifact: the library's recorded map hash decides whether the library step may be skipped."""
+    from ballbotnav.experiments.demo import _current, map_path
+    from ballbotnav.stages import library as library_stage
+    from ballbotnav.stages.settings import load_config, sections_yaml
+
+    config = load_config(CI_CONFIG)
+    recorded = sections_yaml(config, *library_stage.INSTANTIATE_SECTIONS)
+    library = out / "library.h5"
+    for name, current in ((config.demo.map, True), (config.demo.surveillance_map, False)):
+        occupancy = library_stage.read_map(map_path(name))
+        same_map = lambda artifact, sha=occupancy.sha256: artifact.attr("/", "map_sha256") == sha  # noqa: E731
+        assert _current(library, "library", recorded, [out / "verified.h5"], same_map) is current, name
