@@ -41,8 +41,9 @@ runs: one gather per run and grid point, for every template at once
 from __future__ import annotations
 
 import dataclasses
+import functools
 import math
-from collections.abc import Mapping, Sequence
+from collections.abc import Callable, Mapping, Sequence
 from typing import Literal
 
 import numpy as np
@@ -109,34 +110,53 @@ def _max_eigenvalue_2x2(m: FloatArray) -> FloatArray:
 
 
 def _decimate(
-    center: FloatArray, inverse: FloatArray, margin: FloatArray, tolerance_m: float
-) -> tuple[IntArray, FloatArray]:
-    """Keep every s-th sample, growing the kept ones to cover the dropped ones.
+    center: FloatArray, inverse: FloatArray, margin: FloatArray, sizes: IntArray, tolerance_m: float
+) -> tuple[IntArray, FloatArray, IntArray]:
+    """Keep every s-th sample of each policy, growing the kept ones to cover the dropped ones.
 
     For a kept sample ``r`` and a dropped one ``j`` of its block,
     ``shadow_j ⊂ shadow_r ⊕ disc(|c_j - c_r| + sqrt(λ_max⁺(Σ_j - Σ_r)))``
     (support functions: ``sqrt(a) - sqrt(b) <= sqrt(a - b)``), so the kept
     sample's margin becomes the largest of those plus ``m_j`` over its block.
-    The stride is the largest power of two whose extra growth stays within
-    ``tolerance_m``.
+    A policy's stride is the largest power of two whose extra growth stays
+    within ``tolerance_m``.
+
+    The samples of several policies are decimated at once: ``center`` (N, 2),
+    ``inverse`` (N, 2, 2) and ``margin`` (N,) hold them policy after policy,
+    ``sizes[p]`` samples each. Returns the kept samples (indices into the N),
+    their grown margins and the number kept per policy.
     """
-    n = center.shape[0]
-    best = (np.arange(n, dtype=np.int64), margin)
-    if tolerance_m <= 0.0:
-        return best
-    member = np.arange(n)
-    stride = 2
-    while stride < n:
-        rep = (member // stride) * stride
-        gap = np.linalg.norm(center - center[rep], axis=1)
-        widen = np.sqrt(np.maximum(_max_eigenvalue_2x2(inverse - inverse[rep]), 0.0))
-        kept = np.arange(0, n, stride)
-        grown = np.maximum.reduceat(gap + widen + margin, kept)
-        if np.max(grown - np.maximum.reduceat(margin, kept)) > tolerance_m:
-            break
-        best = (kept.astype(np.int64), grown)
-        stride *= 2
-    return best
+    sizes = np.asarray(sizes, dtype=np.int64)
+    start = np.cumsum(sizes) - sizes
+    owner = np.repeat(np.arange(sizes.size), sizes)
+    local = np.arange(owner.size) - start[owner]
+    kept, grown = np.arange(owner.size, dtype=np.int64), margin
+    if tolerance_m <= 0.0 or owner.size == 0:
+        return kept, grown, sizes.copy()
+    stride = np.ones(sizes.size, dtype=np.int64)  # each policy's best stride so far
+    best_margin = margin.copy()
+    active = sizes > 2
+    step = 2
+    while np.any(active):
+        rows = np.flatnonzero(active[owner])
+        rep = start[owner[rows]] + (local[rows] // step) * step
+        gap = np.linalg.norm(center[rows] - center[rep], axis=1)
+        widen = np.sqrt(np.maximum(_max_eigenvalue_2x2(inverse[rows] - inverse[rep]), 0.0))
+        heads = np.flatnonzero(local[rows] % step == 0)  # the kept samples, first of each block
+        block_grown = np.maximum.reduceat(gap + widen + margin[rows], heads)
+        excess = block_grown - np.maximum.reduceat(margin[rows], heads)
+        members = owner[rows[heads]]
+        first = np.flatnonzero(np.diff(members, prepend=-1))  # first block of each active policy
+        ok = np.maximum.reduceat(excess, first) <= tolerance_m
+        passed = members[first][ok]
+        take = np.isin(members, passed)
+        stride[passed] = step
+        best_margin[rows[heads[take]]] = block_grown[take]
+        active[members[first]] = False
+        active[passed] = step * 2 < sizes[passed]
+        step *= 2
+    keep = local % stride[owner] == 0
+    return np.flatnonzero(keep), best_margin[keep], np.bincount(owner[keep], minlength=sizes.size)
 
 
 @dataclasses.dataclass(frozen=True, eq=False)
@@ -158,27 +178,49 @@ class PolicyShadows:
     margin: FloatArray
 
 
-def policy_shadows(
-    policies: Sequence[Policy], domain: CollisionDomain = "outer", tolerance_m: float = SWEEP_TOLERANCE_M
-) -> list[PolicyShadows]:
-    """:class:`PolicyShadows` of each of ``policies`` (one batched inverse for all their samples)."""
-    if domain not in ("outer", "domain"):
-        raise ValueError(f"collision domain must be 'outer' or 'domain', got {domain!r}")
+def xy_inverses(policies: Sequence[Policy], domain: CollisionDomain = "outer") -> list[FloatArray]:
+    """(n, 2, 2) XY block of ``P^{-1}`` of every sampled domain of each of ``policies``, symmetrised (one batched inverse)."""
     if not policies:
         return []
     shapes = [p.outer_P if domain == "outer" else p.domain_P for p in policies]
     inverse = np.linalg.inv(np.concatenate(shapes))[:, :2, :2]
     inverse = 0.5 * (inverse + np.swapaxes(inverse, 1, 2))
-    out = []
-    for policy, block in zip(policies, np.split(inverse, np.cumsum([s.shape[0] for s in shapes])[:-1])):
-        center = policy.center[:, :2]
-        step = np.linalg.norm(np.diff(center, axis=0), axis=1)
-        margin = np.zeros(center.shape[0])
-        margin[:-1] = step
-        margin[1:] = np.maximum(margin[1:], step)
-        kept, margin = _decimate(center, block, margin, tolerance_m)
-        out.append(PolicyShadows(center=center[kept], inverse=block[kept], margin=margin))
-    return out
+    return np.split(inverse, np.cumsum([s.shape[0] for s in shapes])[:-1])
+
+
+def policy_shadows(
+    policies: Sequence[Policy],
+    domain: CollisionDomain = "outer",
+    tolerance_m: float = SWEEP_TOLERANCE_M,
+    inverses: Sequence[FloatArray] | None = None,
+) -> list[PolicyShadows]:
+    """:class:`PolicyShadows` of each of ``policies``, all decimated at once (:func:`_decimate`).
+
+    ``inverses`` are their :func:`xy_inverses`, if already known (e.g. from
+    the same palette at another scale: ``P / f²`` has the inverse ``f² P^{-1}``).
+    """
+    if domain not in ("outer", "domain"):
+        raise ValueError(f"collision domain must be 'outer' or 'domain', got {domain!r}")
+    if not policies:
+        return []
+    inverse = np.concatenate(xy_inverses(policies, domain) if inverses is None else inverses)
+    sizes = np.array([p.center.shape[0] for p in policies], dtype=np.int64)
+    center = np.concatenate([p.center[:, :2] for p in policies])
+    last = np.cumsum(sizes) - 1
+    # margin: the larger XY centre step next to each sample (within its policy)
+    step = np.linalg.norm(np.diff(center, axis=0), axis=1)
+    inner = np.ones(step.size, dtype=bool)
+    inner[last[:-1]] = False  # no step from one policy's last sample to the next one's first
+    step = np.where(inner, step, 0.0)
+    margin = np.zeros(center.shape[0])
+    margin[:-1] = step
+    margin[1:] = np.maximum(margin[1:], step)
+    kept, grown, count = _decimate(center, inverse, margin, sizes, tolerance_m)
+    bounds = np.cumsum(count)[:-1]
+    return [
+        PolicyShadows(center=c, inverse=i, margin=m)
+        for c, i, m in zip(np.split(center[kept], bounds), np.split(inverse[kept], bounds), np.split(grown, bounds))
+    ]
 
 
 def _check_template_ids(template_ids: IntArray | None, count: int) -> IntArray:
@@ -585,6 +627,9 @@ class Footprints:
         The palette's templates, if already computed.
     include
         Template ids to rasterise (None: all); only the ``distinct`` ones among them are.
+    inverses
+        ``inverses(indices)`` gives the :func:`xy_inverses` of the policies
+        ``indices`` of ``policies`` (None: computed from them).
 
     Attributes
     ----------
@@ -602,10 +647,12 @@ class Footprints:
         *,
         templates: PaletteTemplates | None = None,
         include: IntArray | None = None,
+        inverses: Callable[[list[int]], list[FloatArray]] | None = None,
     ) -> None:
         if domain not in ("outer", "domain"):
             raise ValueError(f"collision domain must be 'outer' or 'domain', got {domain!r}")
         self.policies = policies
+        self._inverses = inverses
         self.domain: CollisionDomain = domain
         self.tolerance_m = float(tolerance_m)
         self.templates = PaletteTemplates.from_policies(policies) if templates is None else templates
@@ -632,7 +679,8 @@ class Footprints:
     def _compute_policies(self, template_ids: IntArray) -> None:
         """Compute the :class:`PolicyShadows` of the policies of ``template_ids`` not computed yet."""
         missing = [int(i) for i in np.unique(template_ids // TURNS) if int(i) not in self._policy_shadows]
-        made = policy_shadows([self.policies.policies[i] for i in missing], self.domain, self.tolerance_m)
+        inverses = None if self._inverses is None or not missing else self._inverses(missing)
+        made = policy_shadows([self.policies.policies[i] for i in missing], self.domain, self.tolerance_m, inverses)
         self._policy_shadows.update(zip(missing, made))
         self._policy_reach[missing] = [_reach_m(part) for part in made]
 
@@ -663,7 +711,24 @@ class Footprints:
 
         The returned runs hold :meth:`subset` of ``template_ids``, in order.
         """
-        ids = self.subset(template_ids)
+        return self._runs_of_ids(self.subset(template_ids), resolution_m, phases)
+
+    def unturned_runs(
+        self, resolution_m: float, phases: list[tuple[float, float]], policies: IntArray
+    ) -> list[FootprintRuns]:
+        """:meth:`runs_many` of the unturned templates ``4 p`` of the increasing palette indices ``policies``.
+
+        Every policy's turn 0 is rasterised, whether :attr:`template_ids`
+        (``include``) holds it or not: :func:`clear_turned` tests any turn of
+        a policy with it.
+        """
+        ids = np.asarray(policies, dtype=np.int64) * TURNS
+        return self._runs_of_ids(_check_template_ids(ids, len(self.policies) * TURNS), resolution_m, phases)
+
+    def _runs_of_ids(
+        self, ids: IntArray, resolution_m: float, phases: list[tuple[float, float]]
+    ) -> list[FootprintRuns]:
+        """The runs of the increasing template ids ``ids`` at each phase (memoised, missing ones rasterised)."""
         res = round(float(resolution_m), 12)
         keys = [(res, round(float(p[0]), PHASE_DECIMALS), round(float(p[1]), PHASE_DECIMALS)) for p in phases]
         if ids.size == 0:
@@ -711,6 +776,27 @@ class Footprints:
         return policies is self.policies and domain == self.domain
 
 
+class _RungInverses:
+    """The :func:`xy_inverses` of a palette's policies at any rung, from the base palette's (each computed once).
+
+    A rung's policy has the shapes ``P / f²`` of its base policy
+    (:meth:`~ballbotnav.policies.policy.Policy.scaled`), so their inverses are
+    ``f² P^{-1}``: one batched inverse per base policy serves every rung.
+    """
+
+    def __init__(self, base: PolicySet, domain: CollisionDomain) -> None:
+        self.base = base
+        self.domain: CollisionDomain = domain
+        self._memo: dict[int, FloatArray] = {}
+
+    def at(self, factor: float, indices: list[int]) -> list[FloatArray]:
+        """The inverses of base policies ``indices`` at scale factor ``factor``."""
+        missing = [i for i in dict.fromkeys(indices) if i not in self._memo]
+        self._memo.update(zip(missing, xy_inverses([self.base.policies[i] for i in missing], self.domain)))
+        square = float(factor) ** 2
+        return [self._memo[i] * square for i in indices]
+
+
 class ScaledFootprints:
     """The :class:`Footprints` of a palette at several scales, one per rung, memoised like :class:`Footprints`.
 
@@ -748,14 +834,16 @@ class ScaledFootprints:
         self.base_templates = PaletteTemplates.from_policies(scales.base)
         self.factors = tuple(rung / scales.base.domain_scale_m for rung in scales.scales_m)
         self.templates = self.base_templates.at_scales(self.factors, names)
+        inverses = _RungInverses(scales.base, domain)
         self.rungs = [
             Footprints(
                 scales.policies.subset(names[r * block : (r + 1) * block]),
                 domain,
                 tolerance_m,
                 templates=self.templates.block(r * block, block),
+                inverses=functools.partial(inverses.at, factor),
             )
-            for r in range(scales.rungs)
+            for r, factor in enumerate(self.factors)
         ]
 
     def matches(self, scales: ScaledPalette, domain: CollisionDomain) -> bool:
@@ -798,3 +886,47 @@ def clear_templates(free_run: NDArray[np.int32], anchors: IntArray, runs: Footpr
         ok = free_run[part[:, :1] + runs.row, part[:, 1:] + runs.col] >= runs.length
         out[first : first + block] = np.logical_and.reduceat(ok, starts, axis=1)
     return out
+
+
+def quarter_turn_anchors(
+    anchors: IntArray, phase: FloatArray, shape: tuple[int, int]
+) -> tuple[IntArray, FloatArray, tuple[int, int]]:
+    """The collision test of a template turned once more, as a test of the template on the turned grid.
+
+    A quarter turn ``(x, y) -> (-y, x)`` about the grid point maps the cell
+    ``(i, j)`` (row, column) of a footprint at phase ``ψ`` onto the cell
+    ``(j, s - 1 - i)`` of the turned footprint at phase ``φ`` with
+    ``ψ = (φy, (1 - φx) mod 1)`` and ``s = 1`` if ``φx > 0`` else 0: cell
+    squares go to cell squares and the grown shadows to the turned ones, so
+    the turned footprint is exactly the turned cell set (the quarter turns
+    of :func:`assemble_shadows` permute and negate entries exactly). Hence a
+    template turned ``k + 1`` times, anchored at cell ``(I, J)`` of a grid of
+    shape ``(H, W)`` at phase ``φ``, sweeps only free cells iff the template
+    turned ``k`` times, anchored at ``(W - J - s, I)`` at phase ``ψ``, does
+    on ``numpy.rot90(grid)`` (shape ``(W, H)``).
+
+    Parameters
+    ----------
+    anchors
+        (G, 2) ``[row, col]`` anchor cells in a grid of shape ``shape``.
+    phase
+        (G, 2) ``[φx, φy]`` of the grid points in their anchor cells, in
+        cells, rounded to :data:`PHASE_DECIMALS`.
+    shape
+        ``(H, W)`` of the grid.
+
+    Returns
+    -------
+    anchors : ndarray (G, 2) int
+        The anchor cells in ``numpy.rot90`` of the grid.
+    phase : ndarray (G, 2)
+        ``ψ``, rounded to :data:`PHASE_DECIMALS`.
+    shape : tuple[int, int]
+        ``(W, H)``.
+    """
+    anchors = np.asarray(anchors, dtype=np.int64).reshape(-1, 2)
+    phase = np.asarray(phase, dtype=float).reshape(-1, 2)
+    wraps = phase[:, 0] > 0.0
+    turned_phase = np.stack([phase[:, 1], np.where(wraps, np.round(1.0 - phase[:, 0], PHASE_DECIMALS), 0.0)], axis=1)
+    turned = np.stack([shape[1] - anchors[:, 1] - wraps, anchors[:, 0]], axis=1)
+    return turned, turned_phase, (int(shape[1]), int(shape[0]))

@@ -55,18 +55,30 @@ _SCALE_RTOL = 1e-9
 
 @dataclasses.dataclass(frozen=True, eq=False)
 class _Grid:
-    """The inflated map prepared for template tests: padded free-run table and anchors."""
+    """The inflated map prepared for template tests: padded free-run tables (per quarter turn) and anchors."""
 
     occupancy: OccupancyMap
+    blocked: np.ndarray
     free_run: np.ndarray
     pad: int
+    _turned: dict[int, np.ndarray] = dataclasses.field(default_factory=dict)
 
     @classmethod
     def build(cls, occupancy: OccupancyMap, pad: int) -> _Grid:
         from ballbotnav.navigation.footprint import free_run_lengths
 
         blocked = np.pad(occupancy.occupied, pad, mode="constant", constant_values=True)
-        return cls(occupancy=occupancy, free_run=free_run_lengths(blocked), pad=pad)
+        return cls(occupancy=occupancy, blocked=blocked, free_run=free_run_lengths(blocked), pad=pad)
+
+    def turned_free_run(self, turns: int) -> np.ndarray:
+        """The free-run table of ``numpy.rot90`` of the padded grid, ``turns`` times (made once per turn)."""
+        from ballbotnav.navigation.footprint import free_run_lengths
+
+        if turns % TURNS == 0:
+            return self.free_run
+        if turns not in self._turned:
+            self._turned[turns] = free_run_lengths(np.ascontiguousarray(np.rot90(self.blocked, turns)))
+        return self._turned[turns]
 
     @functools.cached_property
     def _distance_cells(self) -> np.ndarray:
@@ -169,21 +181,36 @@ class _PointBox:
 def _test_points(
     grid: _Grid, footprints: Footprints, index: IntArray, spacing: float, template_ids: IntArray | None = None
 ) -> tuple[IntArray, IntArray]:
-    """All (grid index, template) pairs that are clear, for the given grid points (and templates; None: all)."""
-    from ballbotnav.navigation.footprint import clear_templates
+    """All (grid index, template) pairs that are clear, for the given grid points (and templates; None: all).
 
+    Only unturned templates are rasterised: a template turned ``k`` times is
+    tested as its policy's unturned one on the grid turned ``k`` times
+    (:func:`~ballbotnav.navigation.footprint.quarter_turn_anchors`), which
+    is the same cell set, so the same decision, at a quarter of the
+    rasterisation.
+    """
+    from ballbotnav.navigation.footprint import clear_templates, quarter_turn_anchors
+
+    ids = footprints.subset(template_ids)
     anchors, phase = grid.anchors(index, spacing)
-    keys, group = np.unique(phase, axis=0, return_inverse=True)
-    group = group.reshape(-1)
-    phases = [(float(x), float(y)) for x, y in keys]
-    all_runs = footprints.runs_many(grid.occupancy.resolution_m, phases, template_ids)
+    shape = grid.blocked.shape
     found_points, found_templates = [], []
-    for g, runs in enumerate(all_runs):
-        members = np.flatnonzero(group == g)
-        clear = clear_templates(grid.free_run, anchors[members], runs)
-        point, slot = np.nonzero(clear)
-        found_points.append(index[members[point]])
-        found_templates.append(runs.template_ids[slot])
+    for turns in range(TURNS):
+        turned = ids[ids % TURNS == turns]
+        if turns:
+            anchors, phase, shape = quarter_turn_anchors(anchors, phase, shape)
+        if turned.size == 0:
+            continue
+        keys, group = np.unique(phase, axis=0, return_inverse=True)
+        group = group.reshape(-1)
+        phases = [(float(x), float(y)) for x, y in keys]
+        free_run = grid.turned_free_run(turns)
+        for g, runs in enumerate(footprints.unturned_runs(grid.occupancy.resolution_m, phases, turned // TURNS)):
+            members = np.flatnonzero(group == g)
+            clear = clear_templates(free_run, anchors[members], runs)
+            point, slot = np.nonzero(clear)
+            found_points.append(index[members[point]])
+            found_templates.append(turned[slot])
     if not found_points:
         return np.zeros((0, 2), dtype=np.int64), np.zeros(0, dtype=np.int64)
     return np.concatenate(found_points), np.concatenate(found_templates)

@@ -13,7 +13,10 @@ from ballbotnav.navigation.footprint import (
     FootprintRuns,
     Footprints,
     ScaledFootprints,
+    clear_templates,
+    free_run_lengths,
     policy_shadows,
+    quarter_turn_anchors,
     rasterise,
     swept_shadows,
 )
@@ -30,6 +33,9 @@ RESOLUTION_M = 0.05
 
 PHASES = [(0.0, 0.0), (0.5, 0.0), (0.25, 0.75)]
 """Grid-point phases asked for."""
+
+INVERSE_RTOL = 1e-12
+"""Difference allowed between ``f² P^{-1}`` and ``(P / f²)^{-1}``, relative to the largest entry (rounding only)."""
 
 
 @pytest.fixture(scope="module")
@@ -92,3 +98,50 @@ def test_scaled_footprints_are_reused_without_changing_the_library(policies: Pol
         assert [r.tested for r in again.history] == [r.tested for r in fresh.history]
     assert len(set(fresh.scale_m.tolist())) == 2
     assert not memo.matches(ScaledPalette.build(policies, [policies.domain_scale_m]), "outer")
+
+
+def test_turned_templates_are_tested_as_unturned_ones_on_the_turned_grid(policies: PolicySet) -> None:
+    """A turned template's clear test, by quarter turns of the grid, equals the test with its own rasterisation."""
+    rng = np.random.default_rng(3)
+    blocked = np.pad(rng.random((70, 90)) < 0.04, 30, constant_values=True)
+    footprints = Footprints(policies, "outer")
+    ids = footprints.template_ids
+    anchors = np.stack([rng.integers(30, 100, 200), rng.integers(30, 120, 200)], axis=1)
+    for phase in [*PHASES, (0.4, 0.9)]:
+        phases = np.tile(np.asarray(phase), (anchors.shape[0], 1))
+        direct = clear_templates(free_run_lengths(blocked), anchors, footprints.runs(RESOLUTION_M, phase))
+        cells, at, shape = anchors, phases, blocked.shape
+        for turns in range(TURNS):
+            if turns:
+                cells, at, shape = quarter_turn_anchors(cells, at, shape)
+            assert np.unique(at, axis=0).shape[0] == 1
+            turned = ids % TURNS == turns
+            if not np.any(turned):
+                continue
+            grid = free_run_lengths(np.ascontiguousarray(np.rot90(blocked, turns)))
+            assert grid.shape == shape
+            runs = footprints.unturned_runs(RESOLUTION_M, [tuple(at[0])], ids[turned] // TURNS)[0]
+            np.testing.assert_array_equal(clear_templates(grid, cells, runs), direct[:, turned], err_msg=f"{turns}")
+
+
+def test_shadows_of_many_policies_equal_one_at_a_time(policies: PolicySet) -> None:
+    """Decimating the samples of several policies at once keeps each policy's own samples and margins."""
+    together = policy_shadows(policies.policies, "outer")
+    for policy, shadow in zip(policies.policies, together):
+        alone = policy_shadows([policy], "outer")[0]
+        for name in ("center", "inverse", "margin"):
+            np.testing.assert_array_equal(getattr(shadow, name), getattr(alone, name), err_msg=name)
+
+
+def test_rungs_rasterise_like_their_own_palettes(policies: PolicySet) -> None:
+    """A rung's footprints (inverses scaled from the base palette's) are those of the rescaled palette."""
+    scales = ScaledPalette.build(policies, [policies.domain_scale_m, 1.7 * policies.domain_scale_m])
+    scaled = ScaledFootprints(scales, "outer")
+    block = len(policies)
+    for rung, footprints in enumerate(scaled.rungs):
+        own = Footprints(scales.policies.subset(scales.policies.names[rung * block : (rung + 1) * block]), "outer")
+        expected = own.shadows.inverse
+        scale = np.abs(expected).max(axis=(1, 2), keepdims=True)
+        np.testing.assert_allclose(footprints.shadows.inverse / scale, expected / scale, rtol=0.0, atol=INVERSE_RTOL)
+        for phase in PHASES:
+            assert_same_runs(footprints.runs(RESOLUTION_M, phase), own.runs(RESOLUTION_M, phase))
