@@ -110,7 +110,12 @@ def _max_eigenvalue_2x2(m: FloatArray) -> FloatArray:
 
 
 def _decimate(
-    center: FloatArray, inverse: FloatArray, margin: FloatArray, sizes: IntArray, tolerance_m: float
+    center: FloatArray,
+    inverse: FloatArray,
+    margin: FloatArray,
+    sizes: IntArray,
+    tolerance_m: float,
+    max_stride: IntArray | None = None,
 ) -> tuple[IntArray, FloatArray, IntArray]:
     """Keep every s-th sample of each policy, growing the kept ones to cover the dropped ones.
 
@@ -119,23 +124,24 @@ def _decimate(
     (support functions: ``sqrt(a) - sqrt(b) <= sqrt(a - b)``), so the kept
     sample's margin becomes the largest of those plus ``m_j`` over its block.
     A policy's stride is the largest power of two whose extra growth stays
-    within ``tolerance_m``.
+    within ``tolerance_m`` (and, if given, within ``max_stride[p]``, a stride
+    known to be the largest that can pass).
 
     The samples of several policies are decimated at once: ``center`` (N, 2),
     ``inverse`` (N, 2, 2) and ``margin`` (N,) hold them policy after policy,
     ``sizes[p]`` samples each. Returns the kept samples (indices into the N),
-    their grown margins and the number kept per policy.
+    their grown margins and each policy's stride.
     """
     sizes = np.asarray(sizes, dtype=np.int64)
+    stride = np.ones(sizes.size, dtype=np.int64)  # each policy's best stride so far
+    if tolerance_m <= 0.0 or sizes.sum() == 0:
+        return np.arange(int(sizes.sum()), dtype=np.int64), margin, stride
+    cap = sizes if max_stride is None else np.minimum(sizes, np.asarray(max_stride, dtype=np.int64))
     start = np.cumsum(sizes) - sizes
     owner = np.repeat(np.arange(sizes.size), sizes)
     local = np.arange(owner.size) - start[owner]
-    kept, grown = np.arange(owner.size, dtype=np.int64), margin
-    if tolerance_m <= 0.0 or owner.size == 0:
-        return kept, grown, sizes.copy()
-    stride = np.ones(sizes.size, dtype=np.int64)  # each policy's best stride so far
     best_margin = margin.copy()
-    active = sizes > 2
+    active = (sizes > 2) & (cap >= 2)
     step = 2
     while np.any(active):
         rows = np.flatnonzero(active[owner])
@@ -153,10 +159,10 @@ def _decimate(
         stride[passed] = step
         best_margin[rows[heads[take]]] = block_grown[take]
         active[members[first]] = False
-        active[passed] = step * 2 < sizes[passed]
+        active[passed] = (step * 2 < sizes[passed]) & (step * 2 <= cap[passed])
         step *= 2
     keep = local % stride[owner] == 0
-    return np.flatnonzero(keep), best_margin[keep], np.bincount(owner[keep], minlength=sizes.size)
+    return np.flatnonzero(keep), best_margin[keep], stride
 
 
 @dataclasses.dataclass(frozen=True, eq=False)
@@ -189,21 +195,24 @@ def xy_inverses(policies: Sequence[Policy], domain: CollisionDomain = "outer") -
 
 
 def policy_shadows(
-    policies: Sequence[Policy],
-    domain: CollisionDomain = "outer",
-    tolerance_m: float = SWEEP_TOLERANCE_M,
-    inverses: Sequence[FloatArray] | None = None,
+    policies: Sequence[Policy], domain: CollisionDomain = "outer", tolerance_m: float = SWEEP_TOLERANCE_M
 ) -> list[PolicyShadows]:
-    """:class:`PolicyShadows` of each of ``policies``, all decimated at once (:func:`_decimate`).
-
-    ``inverses`` are their :func:`xy_inverses`, if already known (e.g. from
-    the same palette at another scale: ``P / f²`` has the inverse ``f² P^{-1}``).
-    """
+    """:class:`PolicyShadows` of each of ``policies``, all decimated at once (:func:`_decimate`)."""
     if domain not in ("outer", "domain"):
         raise ValueError(f"collision domain must be 'outer' or 'domain', got {domain!r}")
+    return _shadows(policies, xy_inverses(policies, domain), tolerance_m)[0]
+
+
+def _shadows(
+    policies: Sequence[Policy],
+    inverses: Sequence[FloatArray],
+    tolerance_m: float,
+    max_stride: IntArray | None = None,
+) -> tuple[list[PolicyShadows], FloatArray, IntArray]:
+    """:func:`policy_shadows` from the policies' :func:`xy_inverses`; also each one's :func:`_reach_m` and stride."""
     if not policies:
-        return []
-    inverse = np.concatenate(xy_inverses(policies, domain) if inverses is None else inverses)
+        return [], np.zeros(0), np.zeros(0, dtype=np.int64)
+    inverse = np.concatenate(inverses)
     sizes = np.array([p.center.shape[0] for p in policies], dtype=np.int64)
     center = np.concatenate([p.center[:, :2] for p in policies])
     last = np.cumsum(sizes) - 1
@@ -215,12 +224,18 @@ def policy_shadows(
     margin = np.zeros(center.shape[0])
     margin[:-1] = step
     margin[1:] = np.maximum(margin[1:], step)
-    kept, grown, count = _decimate(center, inverse, margin, sizes, tolerance_m)
-    bounds = np.cumsum(count)[:-1]
-    return [
+    kept, grown, stride = _decimate(center, inverse, margin, sizes, tolerance_m, max_stride)
+    center, inverse = center[kept], inverse[kept]
+    count = np.bincount(np.repeat(np.arange(sizes.size), sizes)[kept], minlength=sizes.size)
+    first = np.cumsum(count) - count
+    half = np.sqrt(np.maximum(inverse[:, 0, 0], inverse[:, 1, 1]))
+    reach = np.maximum.reduceat(np.max(np.abs(center), axis=1) + half + grown, first)  # _reach_m per policy
+    bounds = first[1:]
+    made = [
         PolicyShadows(center=c, inverse=i, margin=m)
-        for c, i, m in zip(np.split(center[kept], bounds), np.split(inverse[kept], bounds), np.split(grown, bounds))
+        for c, i, m in zip(np.split(center, bounds), np.split(inverse, bounds), np.split(grown, bounds))
     ]
+    return made, reach, stride
 
 
 def _check_template_ids(template_ids: IntArray | None, count: int) -> IntArray:
@@ -627,9 +642,10 @@ class Footprints:
         The palette's templates, if already computed.
     include
         Template ids to rasterise (None: all); only the ``distinct`` ones among them are.
-    inverses
-        ``inverses(indices)`` gives the :func:`xy_inverses` of the policies
-        ``indices`` of ``policies`` (None: computed from them).
+    shadows
+        Where the :class:`PolicyShadows` of policies of ``policies`` come
+        from (a :data:`ShadowSource`, made with ``domain`` and
+        ``tolerance_m``); None: :func:`policy_shadows` of them.
 
     Attributes
     ----------
@@ -647,12 +663,12 @@ class Footprints:
         *,
         templates: PaletteTemplates | None = None,
         include: IntArray | None = None,
-        inverses: Callable[[list[int]], list[FloatArray]] | None = None,
+        shadows: ShadowSource | None = None,
     ) -> None:
         if domain not in ("outer", "domain"):
             raise ValueError(f"collision domain must be 'outer' or 'domain', got {domain!r}")
         self.policies = policies
-        self._inverses = inverses
+        self._source = shadows
         self.domain: CollisionDomain = domain
         self.tolerance_m = float(tolerance_m)
         self.templates = PaletteTemplates.from_policies(policies) if templates is None else templates
@@ -679,10 +695,15 @@ class Footprints:
     def _compute_policies(self, template_ids: IntArray) -> None:
         """Compute the :class:`PolicyShadows` of the policies of ``template_ids`` not computed yet."""
         missing = [int(i) for i in np.unique(template_ids // TURNS) if int(i) not in self._policy_shadows]
-        inverses = None if self._inverses is None or not missing else self._inverses(missing)
-        made = policy_shadows([self.policies.policies[i] for i in missing], self.domain, self.tolerance_m, inverses)
+        if not missing:
+            return
+        if self._source is None:
+            chosen = [self.policies.policies[i] for i in missing]
+            made, reach, _ = _shadows(chosen, xy_inverses(chosen, self.domain), self.tolerance_m)
+        else:
+            made, reach = self._source(missing)
         self._policy_shadows.update(zip(missing, made))
-        self._policy_reach[missing] = [_reach_m(part) for part in made]
+        self._policy_reach[missing] = reach
 
     def subset(self, template_ids: IntArray | None) -> IntArray:
         """:attr:`template_ids` within ``template_ids`` (all of them if None)."""
@@ -776,25 +797,51 @@ class Footprints:
         return policies is self.policies and domain == self.domain
 
 
-class _RungInverses:
-    """The :func:`xy_inverses` of a palette's policies at any rung, from the base palette's (each computed once).
+ShadowSource = Callable[[list[int]], tuple[list[PolicyShadows], FloatArray]]
+"""``source(indices)``: the :class:`PolicyShadows` of policies ``indices`` of a palette and their reach (m)."""
+
+
+class _RungShadows:
+    """The :class:`PolicyShadows` of a palette's policies at any rung, from the base palette's (shared by the rungs).
 
     A rung's policy has the shapes ``P / f²`` of its base policy
-    (:meth:`~ballbotnav.policies.policy.Policy.scaled`), so their inverses are
-    ``f² P^{-1}``: one batched inverse per base policy serves every rung.
+    (:meth:`~ballbotnav.policies.policy.Policy.scaled`) and the same centres,
+    so its inverses are ``f² P^{-1}``: one batched inverse per base policy
+    serves every rung. And the extra growth that decides the decimation
+    stride (:func:`_decimate`) grows with ``f`` (the widening is ``f`` times
+    the base policy's, the centre gaps and steps do not change), so no rung
+    keeps a larger stride than a smaller rung did: a rung's search stops at
+    the stride of the largest smaller rung done so far (most policies keep
+    every sample at the smallest rung already, and then at every rung).
     """
 
-    def __init__(self, base: PolicySet, domain: CollisionDomain) -> None:
+    def __init__(self, base: PolicySet, domain: CollisionDomain, tolerance_m: float) -> None:
         self.base = base
         self.domain: CollisionDomain = domain
-        self._memo: dict[int, FloatArray] = {}
+        self.tolerance_m = float(tolerance_m)
+        self._inverse: dict[int, FloatArray] = {}
+        self._strides: dict[int, list[tuple[float, int]]] = {}  # per base policy: (factor, stride) done
 
-    def at(self, factor: float, indices: list[int]) -> list[FloatArray]:
-        """The inverses of base policies ``indices`` at scale factor ``factor``."""
-        missing = [i for i in dict.fromkeys(indices) if i not in self._memo]
-        self._memo.update(zip(missing, xy_inverses([self.base.policies[i] for i in missing], self.domain)))
-        square = float(factor) ** 2
-        return [self._memo[i] * square for i in indices]
+    def source(self, factor: float) -> ShadowSource:
+        """The :data:`ShadowSource` of the rung at scale factor ``factor``."""
+        return functools.partial(self.at, float(factor))
+
+    def at(self, factor: float, indices: list[int]) -> tuple[list[PolicyShadows], FloatArray]:
+        """The shadows and reach (m) of base policies ``indices`` at scale factor ``factor``."""
+        missing = [i for i in dict.fromkeys(indices) if i not in self._inverse]
+        self._inverse.update(zip(missing, xy_inverses([self.base.policies[i] for i in missing], self.domain)))
+        square = factor**2
+        cap = [min((s for f, s in self._strides.get(i, ()) if f <= factor), default=np.iinfo(np.int64).max)
+               for i in indices]
+        made, reach, stride = _shadows(
+            [self.base.policies[i] for i in indices],
+            [self._inverse[i] * square for i in indices],
+            self.tolerance_m,
+            np.asarray(cap, dtype=np.int64),
+        )
+        for i, s in zip(indices, stride.tolist()):
+            self._strides.setdefault(i, []).append((factor, s))
+        return made, reach
 
 
 class ScaledFootprints:
@@ -834,14 +881,14 @@ class ScaledFootprints:
         self.base_templates = PaletteTemplates.from_policies(scales.base)
         self.factors = tuple(rung / scales.base.domain_scale_m for rung in scales.scales_m)
         self.templates = self.base_templates.at_scales(self.factors, names)
-        inverses = _RungInverses(scales.base, domain)
+        shared = _RungShadows(scales.base, domain, tolerance_m)
         self.rungs = [
             Footprints(
                 scales.policies.subset(names[r * block : (r + 1) * block]),
                 domain,
                 tolerance_m,
                 templates=self.templates.block(r * block, block),
-                inverses=functools.partial(inverses.at, factor),
+                shadows=shared.source(factor),
             )
             for r, factor in enumerate(self.factors)
         ]
