@@ -173,8 +173,9 @@ def _containment_levels(
         [goal_c - start_c, templates.goal_shape[first].reshape(-1, 16), templates.start_shape[second].reshape(-1, 16)],
         axis=1,
     )
-    unique, inverse = np.unique(rows, axis=0, return_inverse=True)
-    inverse = inverse.reshape(-1)
+    # distinct rows by their bits (+ 0.0 turns -0.0 into 0.0, so equal values have equal bits)
+    inverse, unique_first = _row_kinds(rows + 0.0)
+    unique = rows[unique_first]
     delta = unique[:, :4]
     levels = containment_batch(
         unique[:, 20:].reshape(-1, 4, 4), np.zeros_like(delta), unique[:, 4:20].reshape(-1, 4, 4), delta
@@ -182,16 +183,21 @@ def _containment_levels(
     return levels[inverse][group]
 
 
-def _junction_compatible(
-    templates: PaletteTemplates, first: IntArray, second: IntArray, tol: JunctionTolerance
-) -> np.ndarray:
-    """(n,) whether the non-position junction components and the gains of each (first, second) agree.
+def _compatible_pairs(
+    templates: PaletteTemplates, present: IntArray, tol: JunctionTolerance
+) -> tuple[IntArray, IntArray]:
+    """The (first, second) pairs of ``present`` templates whose non-position junction components and gains agree.
 
     Decided once per pair of distinct (end, start) junctions — the templates
-    of a palette at several scales share a few — then gathered per pair.
+    of a palette at several scales share a few — and expanded only for the
+    compatible ones, into the templates of each end and start junction.
     """
-    end = np.concatenate([templates.end_vector[:, 2:], templates.end_gain.reshape(len(templates), -1)], axis=1)
-    start = np.concatenate([templates.start_vector[:, 2:], templates.start_gain.reshape(len(templates), -1)], axis=1)
+    end = np.concatenate(
+        [templates.end_vector[present, 2:], templates.end_gain[present].reshape(present.size, -1)], axis=1
+    )
+    start = np.concatenate(
+        [templates.start_vector[present, 2:], templates.start_gain[present].reshape(present.size, -1)], axis=1
+    )
     end_kind, end_first = _row_kinds(end)
     start_kind, start_first = _row_kinds(start)
     end_values, start_values = end[end_first], start[start_first]
@@ -199,18 +205,25 @@ def _junction_compatible(
     table = np.ones((end_values.shape[0], start_values.shape[0]), dtype=bool)
     for column, bound in enumerate(limit):  # one column at a time: the table stays (ends, starts)
         table &= np.abs(end_values[:, None, column] - start_values[None, :, column]) <= bound
-    return table[end_kind[first], start_kind[second]]
+    # the present templates grouped by start junction
+    by_start = np.argsort(start_kind, kind="stable")
+    size = np.bincount(start_kind, minlength=start_values.shape[0])
+    begin = np.cumsum(size) - size
+    # every (first template, compatible start junction), then every template of that junction
+    first, junction = np.nonzero(table[end_kind])
+    count = size[junction]
+    member = np.repeat(begin[junction] - (np.cumsum(count) - count), count) + np.arange(int(count.sum()))
+    return present[np.repeat(first, count)], present[by_start[member]]
 
 
 def _graceful_triples(
     templates: PaletteTemplates, present: IntArray, spacing: float, tol: JunctionTolerance
 ) -> tuple[IntArray, IntArray, IntArray, np.ndarray]:
-    first, second = (a.ravel() for a in np.meshgrid(present, present, indexing="ij"))
-    ok = _junction_compatible(templates, first, second, tol)
-    first, second = first[ok], second[ok]
-    gap = templates.goal_center[first, :2] - templates.start_center[second, :2]
+    first, second = _compatible_pairs(templates, present, tol)
+    gap = np.take(templates.goal_center[:, :2], first, axis=0) - np.take(templates.start_center[:, :2], second, axis=0)
     offset = np.round(gap / spacing).astype(np.int64)
-    residual = np.max(np.abs(gap - offset * spacing), axis=1, initial=0.0)
+    error = np.abs(gap - offset * spacing)
+    residual = np.maximum(error[:, 0], error[:, 1])
     near = residual <= tol.position + POSITION_SLACK_M
     certain = residual[near] <= tol.position - POSITION_SLACK_M
     return first[near], second[near], offset[near], certain
@@ -251,7 +264,9 @@ def _template_triples(
     keep = level <= threshold + CONTAINMENT_BAND
     certain = certain[keep] & (level[keep] <= threshold - CONTAINMENT_BAND)
     first, second, offset = first[keep], second[keep], offset[keep]
-    order = np.lexsort((offset[:, 0], offset[:, 1], second, first))
+    low = offset.min(axis=0, initial=0)
+    # by first, second, then offset y and x: one argsort of packed keys (unique per triple) instead of a lexsort
+    order = np.argsort(_combined_keys([first, second, offset[:, 1] - low[1], offset[:, 0] - low[0]]), kind="stable")
     return _Triples(first=first[order], second=second[order], offset=offset[order], certain=certain[order])
 
 
