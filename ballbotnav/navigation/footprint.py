@@ -142,12 +142,17 @@ def _decimate(
     local = np.arange(owner.size) - start[owner]
     best_margin = margin.copy()
     active = (sizes > 2) & (cap >= 2)
+    # one contiguous column per entry: gathers of 1-D arrays are much cheaper than of (N, 2, 2) rows
+    cx, cy = center[:, 0].copy(), center[:, 1].copy()
+    sxx, sxy, syy = inverse[:, 0, 0].copy(), inverse[:, 0, 1].copy(), inverse[:, 1, 1].copy()
     step = 2
     while np.any(active):
         rows = np.flatnonzero(active[owner])
         rep = start[owner[rows]] + (local[rows] // step) * step
-        gap = np.linalg.norm(center[rows] - center[rep], axis=1)
-        widen = np.sqrt(np.maximum(_max_eigenvalue_2x2(inverse[rows] - inverse[rep]), 0.0))
+        dx, dy = cx[rows] - cx[rep], cy[rows] - cy[rep]
+        gap = np.sqrt(dx * dx + dy * dy)
+        a, b, d = sxx[rows] - sxx[rep], sxy[rows] - sxy[rep], syy[rows] - syy[rep]
+        widen = np.sqrt(np.maximum(0.5 * (a + d) + np.sqrt(0.25 * (a - d) ** 2 + b * b), 0.0))
         heads = np.flatnonzero(local[rows] % step == 0)  # the kept samples, first of each block
         block_grown = np.maximum.reduceat(gap + widen + margin[rows], heads)
         excess = block_grown - np.maximum.reduceat(margin[rows], heads)
@@ -680,6 +685,9 @@ class Footprints:
         self._policy_reach = np.full(len(policies), np.nan)  # _reach_m of each policy's shadows, once computed
         self._runs: dict[tuple[float, float, float], FootprintRuns] = {}
         self._strips: dict[tuple[float, float], _TemplateStrips] = {}
+        # unturned_runs: (row, col, length) and strip extents per phase key and policy
+        self._unturned: dict[tuple[float, float, float], dict[int, tuple[IntArray, IntArray, IntArray]]] = {}
+        self._unturned_strip: dict[tuple[float, float], dict[int, tuple[IntArray, FloatArray, FloatArray]]] = {}
 
     @property
     def shadows(self) -> SweptShadows:
@@ -737,14 +745,71 @@ class Footprints:
     def unturned_runs(
         self, resolution_m: float, phases: list[tuple[float, float]], policies: IntArray
     ) -> list[FootprintRuns]:
-        """:meth:`runs_many` of the unturned templates ``4 p`` of the increasing palette indices ``policies``.
+        """The runs of the unturned templates ``4 p`` of the increasing palette indices ``policies``, per phase.
 
         Every policy's turn 0 is rasterised, whether :attr:`template_ids`
-        (``include``) holds it or not: :func:`clear_turned` tests any turn of
-        a policy with it.
+        (``include``) holds it or not: instantiation tests every turn of a
+        policy with it (:func:`quarter_turn_anchors`). Memoised per policy and
+        phase (a memo of its own, beside :meth:`runs_many`'s); the returned
+        runs equal those :meth:`runs_many` gives for the same templates.
         """
+        chosen = [int(p) for p in np.asarray(policies, dtype=np.int64).reshape(-1)]
+        ids = _check_template_ids(np.asarray(chosen, dtype=np.int64) * TURNS, len(self.policies) * TURNS)
+        res = round(float(resolution_m), 12)
+        keys = [(res, round(float(p[0]), PHASE_DECIMALS), round(float(p[1]), PHASE_DECIMALS)) for p in phases]
+        # the phases missing the same policies are rasterised in one call
+        pending: dict[tuple[int, ...], list[tuple[float, float, float]]] = {}
+        for key in sorted(set(keys)):
+            have = self._unturned.setdefault(key, {})
+            missing = tuple(p for p in chosen if p not in have)
+            if missing:
+                pending.setdefault(missing, []).append(key)
+        for missing, group in pending.items():
+            shadows = self._unturned_shadows(missing)
+            strips = {y: self._unturned_strips(shadows, missing, res, y) for y in sorted({k[2] for k in group})}
+            for key, runs in zip(group, rasterise_phases(shadows, res, [(k[1], k[2]) for k in group], strips)):
+                cut = runs.offsets[1:-1]
+                parts = zip(np.split(runs.row, cut), np.split(runs.col, cut), np.split(runs.length, cut))
+                self._unturned[key].update(zip(missing, parts))
+        out = []
+        for key in keys:
+            parts = [self._unturned[key][p] for p in chosen]
+            offsets = np.zeros(len(parts) + 1, dtype=np.int64)
+            np.cumsum([part[0].size for part in parts], out=offsets[1:])
+            row, col, length = (np.concatenate(column) for column in zip(*parts))
+            out.append(FootprintRuns(ids, row, col, length, offsets, key[0], (key[1], key[2])))
+        return out
+
+    def _unturned_shadows(self, policies: tuple[int, ...]) -> SweptShadows:
+        """The :class:`SweptShadows` of the unturned templates of ``policies`` (what :meth:`shadows_of` gives)."""
         ids = np.asarray(policies, dtype=np.int64) * TURNS
-        return self._runs_of_ids(_check_template_ids(ids, len(self.policies) * TURNS), resolution_m, phases)
+        self._compute_policies(ids)
+        parts = [self._policy_shadows[p] for p in policies]
+        count = [part.center.shape[0] for part in parts]
+        return SweptShadows(
+            template_ids=ids,
+            slot=np.repeat(np.arange(len(parts), dtype=np.int64), count),
+            center=np.concatenate([part.center for part in parts]),
+            inverse=np.concatenate([part.inverse for part in parts]),
+            margin=np.concatenate([part.margin for part in parts]),
+        )
+
+    def _unturned_strips(
+        self, shadows: SweptShadows, policies: tuple[int, ...], resolution_m: float, phase_y: float
+    ) -> StripExtents:
+        """:func:`_strip_extents` of :meth:`_unturned_shadows` of ``policies``, memoised per policy."""
+        have = self._unturned_strip.setdefault((resolution_m, phase_y), {})
+        new = [slot for slot, p in enumerate(policies) if p not in have]
+        if new:
+            select = np.flatnonzero(np.isin(shadows.slot, new))
+            slot, row, x_left, x_right = _strip_extents(shadows, resolution_m, phase_y, select)
+            cut = np.searchsorted(slot, new[1:])  # the items come slot by slot
+            parts = zip(np.split(row, cut), np.split(x_left, cut), np.split(x_right, cut))
+            have.update(zip((policies[i] for i in new), parts))
+        parts = [have[p] for p in policies]
+        slot = np.repeat(np.arange(len(parts), dtype=np.int64), [part[0].size for part in parts])
+        row, x_left, x_right = (np.concatenate(column) for column in zip(*parts))
+        return slot, row, x_left, x_right
 
     def _runs_of_ids(
         self, ids: IntArray, resolution_m: float, phases: list[tuple[float, float]]

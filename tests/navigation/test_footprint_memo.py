@@ -124,6 +124,16 @@ def test_turned_templates_are_tested_as_unturned_ones_on_the_turned_grid(policie
             np.testing.assert_array_equal(clear_templates(grid, cells, runs), direct[:, turned], err_msg=f"{turns}")
 
 
+def test_unturned_runs_equal_the_template_memo(policies: PolicySet) -> None:
+    """The per-policy memo of the unturned templates holds what :meth:`Footprints.runs_many` rasterises."""
+    footprints = Footprints(policies, "outer")
+    every = np.arange(len(policies))
+    footprints.unturned_runs(RESOLUTION_M, PHASES[:1], every[::2])
+    for phase in PHASES:
+        got = footprints.unturned_runs(RESOLUTION_M, [phase], every)[0]
+        assert_same_runs(got, Footprints(policies, "outer").runs_many(RESOLUTION_M, [phase], every * TURNS)[0])
+
+
 def test_shadows_of_many_policies_equal_one_at_a_time(policies: PolicySet) -> None:
     """Decimating the samples of several policies at once keeps each policy's own samples and margins."""
     together = policy_shadows(policies.policies, "outer")
