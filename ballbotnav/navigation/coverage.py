@@ -442,6 +442,9 @@ class StartIndex:
             return hit
         chunk = np.cumsum(count) // _PAIR_BLOCK  # consecutive rows with about _PAIR_BLOCK candidates in all
         bounds = np.searchsorted(chunk, np.arange(int(chunk[-1]) + 2))
+        # per-axis columns: gathers of 1-D arrays (np.take) are much cheaper than fancy indexing of (n, 2) rows
+        x, y = states[:, 0].copy(), states[:, 1].copy()
+        x_lo, y_lo, x_hi, y_hi = lo[:, 0].copy(), lo[:, 1].copy(), hi[:, 0].copy(), hi[:, 1].copy()
         for first, last in itertools.pairwise(bounds):
             if last == first:
                 continue
@@ -449,19 +452,22 @@ class StartIndex:
             size = count[part]
             key = np.repeat(box[part], size)
             sample = buckets.order[np.repeat(start[part], size) + np.arange(key.size) - np.repeat(np.cumsum(size) - size, size)]
-            position = states[sample, :2]
-            inbox = np.all((position >= lo[key]) & (position <= hi[key]), axis=1)
+            px, py = np.take(x, sample), np.take(y, sample)
+            inbox = (px >= np.take(x_lo, key)) & (py >= np.take(y_lo, key))
+            inbox &= (px <= np.take(x_hi, key)) & (py <= np.take(y_hi, key))
             key, sample = key[inbox], sample[inbox]
-            hit[sample[self._inside(states[sample], keys[key])]] = True
+            hit[sample[self._inside(np.take(states, sample, axis=0), np.take(keys, key))]] = True
         return hit
 
     def _inside(self, states: FloatArray, key: IntArray) -> NDArray[np.bool_]:
         """(m,) whether each state lies in the start domain of the instance of key index ``key`` (full 4D level)."""
-        kind = self.keys[key] >> np.int64(2 * _LATTICE_BITS)
-        grid = self.lattice[key]
-        start = self.kinds.center[kind] + np.concatenate([grid * self.spacing_m, np.zeros(grid.shape)], axis=1)
+        kind = np.take(self.keys, key) >> np.int64(2 * _LATTICE_BITS)
+        grid = np.take(self.lattice, key, axis=0)
+        start = np.take(self.kinds.center, kind, axis=0) + np.concatenate(
+            [grid * self.spacing_m, np.zeros(grid.shape)], axis=1
+        )
         err = states - start
-        return np.einsum("mi,mij,mj->m", err, self.kinds.shape[kind], err) <= 1.0
+        return np.einsum("mi,mij,mj->m", err, np.take(self.kinds.shape, kind, axis=0), err) <= 1.0
 
     def _covered_block(self, states: FloatArray, group: IntArray) -> NDArray[np.bool_]:
         """(n,) whether each state lies in a start domain of one of the kinds ``group`` (indexed ones)."""
@@ -486,9 +492,10 @@ class StartIndex:
         lo = np.ceil((q - half) / h - LATTICE_EPS).astype(np.int64)
         hi = np.floor((q + half) / h + LATTICE_EPS).astype(np.int64)
         pair, grid = self._box_candidates(kind, lo, hi)
-        start = kinds.center[kind[pair]] + np.concatenate([grid * h, np.zeros(grid.shape)], axis=1)
-        err = states[sample[pair]] - start
-        inside = np.einsum("mi,mij,mj->m", err, kinds.shape[kind[pair]], err) <= 1.0
+        of_pair = np.take(kind, pair)
+        start = np.take(kinds.center, of_pair, axis=0) + np.concatenate([grid * h, np.zeros(grid.shape)], axis=1)
+        err = np.take(states, np.take(sample, pair), axis=0) - start
+        inside = np.einsum("mi,mij,mj->m", err, np.take(kinds.shape, of_pair, axis=0), err) <= 1.0
         hit[sample[pair[inside]]] = True
         return hit
 
@@ -511,7 +518,7 @@ class StartIndex:
                     pairs.append(pair)
                     points.append(point)
         point = np.concatenate(points)
-        return np.concatenate(pairs), self.lattice[point]
+        return np.concatenate(pairs), np.take(self.lattice, point, axis=0)
 
     def _row_ranges(
         self, kind: IntArray, lo: IntArray, hi: IntArray, rows: IntArray, part: IntArray

@@ -456,12 +456,13 @@ def _strip_extents(
 ) -> tuple[IntArray, IntArray, FloatArray, FloatArray]:
     """Per (ellipse, row strip): slot, row, and the grown x-extent (cells, x-phase 0) met in the strip."""
     res = resolution_m
-    cx = shadows.center[select, 0] / res
-    cy = shadows.center[select, 1] / res + phase_y
-    sxx = shadows.inverse[select, 0, 0] / res**2
-    sxy = shadows.inverse[select, 0, 1] / res**2
-    syy = shadows.inverse[select, 1, 1] / res**2
-    m = shadows.margin[select] / res
+    # per-ellipse values gathered from 1-D columns, per-strip ones repeated (both much cheaper than fancy indexing)
+    cx = np.take(shadows.center[:, 0], select) / res
+    cy = np.take(shadows.center[:, 1], select) / res + phase_y
+    sxx = np.take(shadows.inverse[:, 0, 0], select) / res**2
+    sxy = np.take(shadows.inverse[:, 0, 1], select) / res**2
+    syy = np.take(shadows.inverse[:, 1, 1], select) / res**2
+    m = np.take(shadows.margin, select) / res
     hy = np.sqrt(syy)
     row_lo = np.floor(cy - hy - m - EDGE_EPS_CELLS).astype(np.int64)
     row_hi = np.floor(cy + hy + m + EDGE_EPS_CELLS).astype(np.int64)
@@ -473,19 +474,19 @@ def _strip_extents(
     slope = sxy / syy
     half = np.sqrt(np.maximum(sxx - sxy * slope, 0.0))
     inv_syy = 1.0 / syy
-    e = np.repeat(np.arange(cx.size), rows)
-    a = np.repeat(row_lo - (np.cumsum(rows) - rows), rows) + np.arange(e.size)
-    hy_e = hy[e]
+    a = np.repeat(row_lo - (np.cumsum(rows) - rows), rows)
+    a += np.arange(a.size)
+    hy_e = np.repeat(hy, rows)
     af = a.astype(float)
-    lo = np.maximum(af + lo_c[e], -hy_e)
-    hi = np.maximum(np.minimum(af + hi_c[e], hy_e, out=af), lo, out=af)
-    peak_e, slope_e, half_e, inv_e = peak[e], slope[e], half[e], inv_syy[e]
-    shift = (cx - m)[e]
+    lo = np.maximum(af + np.repeat(lo_c, rows), np.negative(hy_e))
+    hi = np.maximum(np.minimum(af + np.repeat(hi_c, rows), hy_e, out=af), lo, out=af)
+    peak_e, slope_e, half_e, inv_e = (np.repeat(v, rows) for v in (peak, slope, half, inv_syy))
+    shift = np.repeat(cx - m, rows)
     x_right = _extent(np.minimum(np.maximum(peak_e, lo), hi), slope_e, half_e, inv_e, 1.0)
-    x_right += shift + 2.0 * m[e]
+    x_right += shift + np.repeat(2.0 * m, rows)
     x_left = _extent(np.minimum(np.maximum(np.negative(peak_e, out=peak_e), lo), hi), slope_e, half_e, inv_e, -1.0)
     x_left += shift
-    return shadows.slot[select][e], a, x_left, x_right
+    return np.repeat(np.take(shadows.slot, select), rows), a, x_left, x_right
 
 
 def _extent(dv: FloatArray, slope: FloatArray, half: FloatArray, inv_syy: FloatArray, side: float) -> FloatArray:

@@ -69,8 +69,9 @@ CONTAINMENT_BAND = 1e-7
 POSITION_SLACK_M = 1e-9
 """Slack (m) on the template-level position test; the exact test runs per pair."""
 
-_PAIR_BLOCK = 1 << 22
-"""Most candidate pairs expanded at once (bounds memory)."""
+_PAIR_BLOCK = 1 << 17
+"""Most instance look-ups expanded at once: bounds memory, and keeps the block's arrays in the CPU caches
+(on a 2-core test machine a lab graph took 38 ms in blocks of 2^16-2^18 look-ups, 61 ms in blocks of 2^22)."""
 
 _DENSE_TABLE_LIMIT = 1 << 25
 """Largest (template, grid) lookup table held as a dense array; beyond it a bitmap with ranks is used."""
@@ -373,7 +374,8 @@ def build_graph(library: Library, config: GraphConfig | None = None) -> PolicyGr
             f"for grid spacing {library.grid_spacing_m:g} m"
         )
     template = library.template
-    triples = _template_triples(library.templates, np.unique(template), library.grid_spacing_m, cfg.relation, tol)
+    present = np.flatnonzero(np.bincount(template, minlength=len(library.templates)))  # np.unique(template)
+    triples = _template_triples(library.templates, present, library.grid_spacing_m, cfg.relation, tol)
     pad = int(np.max(np.abs(triples.offset), initial=0))
     table = _InstanceTable(library, pad)
     offset_keys = table.offset_keys(triples.second, triples.offset)
@@ -382,28 +384,35 @@ def build_graph(library: Library, config: GraphConfig | None = None) -> PolicyGr
     # out row by row with sorted columns, so the CSR arrays are the join's output as it is
     canonical = bool(np.all(np.diff(instance_keys) > 0))
     order = np.arange(count) if canonical else np.argsort(template, kind="stable")
-    members = np.searchsorted(template[order], np.arange(len(library.templates) + 1))
     groups = np.searchsorted(triples.first, np.arange(len(library.templates) + 1))
     degree = np.zeros(count, dtype=np.int64)
     cols_out: list[np.ndarray] = []
     unsure_out: list[np.ndarray] = []
     emitted = 0
-    # one template at a time: its instances times its triples, a dense (instances, triples) block of look-ups
-    for t in np.flatnonzero((np.diff(members) > 0) & (np.diff(groups) > 0)):
-        inst = order[members[t] : members[t + 1]]
-        z = np.arange(groups[t], groups[t + 1])
-        certain = triples.certain[z]
-        per_block = max(1, _PAIR_BLOCK // z.size)
-        for first in range(0, inst.size, per_block):
-            part = inst[first : first + per_block]
-            found = table.find(table.base[part, None] + offset_keys[None, z])
-            hit = found >= 0
-            degree[part] = np.count_nonzero(hit, axis=1)
-            cols = found[hit]
-            if not np.all(certain):
-                unsure_out.append(emitted + np.flatnonzero(~np.broadcast_to(certain, hit.shape)[hit]))
-            cols_out.append(cols)
-            emitted += cols.size
+    all_certain = bool(np.all(triples.certain))
+    # every instance (in ``order``) times its template's triples: one look-up each, in blocks of about _PAIR_BLOCK
+    per_instance = np.diff(groups)[template[order]]
+    block_of = np.cumsum(per_instance) // _PAIR_BLOCK
+    bounds = np.searchsorted(block_of, np.arange(int(block_of[-1]) + 2))
+    for first, last in zip(bounds[:-1].tolist(), bounds[1:].tolist()):
+        if last == first:
+            continue
+        part = order[first:last]
+        size = per_instance[first:last]
+        end = np.cumsum(size)
+        z = np.repeat(groups[template[part]] - (end - size), size)
+        z += np.arange(int(end[-1]))
+        keys = np.take(offset_keys, z)
+        keys += np.repeat(np.take(table.base, part), size)
+        found = table.find(keys)
+        hit = found >= 0
+        hits = np.concatenate([[0], np.cumsum(hit)])
+        degree[part] = hits[end] - hits[end - size]
+        cols = found[hit]
+        if not all_certain:
+            unsure_out.append(emitted + np.flatnonzero(~triples.certain[z[hit]]))
+        cols_out.append(cols)
+        emitted += cols.size
     indices = np.concatenate(cols_out).astype(np.int32, copy=False) if cols_out else np.zeros(0, np.int32)
     indptr = np.zeros(count + 1, dtype=np.int64)
     np.cumsum(degree, out=indptr[1:])
