@@ -73,6 +73,9 @@ _MASK_CELLS = 1 << 22
 _GATHER_BLOCK = 1 << 22
 """Most (grid point, run) gathers evaluated at once in :func:`clear_templates`."""
 
+_CHUNK_ITEMS = 1 << 17
+"""About the most strips turned into runs at once: the chunk's arrays stay in the CPU caches."""
+
 
 @dataclasses.dataclass(frozen=True, eq=False)
 class SweptShadows:
@@ -502,23 +505,45 @@ def _extent(dv: FloatArray, slope: FloatArray, half: FloatArray, inv_syy: FloatA
 
 
 def _runs_of(
-    local: IntArray, row: IntArray, col_lo: IntArray, col_hi: IntArray, count: int
-) -> tuple[IntArray, IntArray, IntArray, IntArray]:
-    """Union the column intervals per (local slot, row) into runs: (local slot, row, col, length).
+    local: IntArray, row: IntArray, x_left: FloatArray, x_right: FloatArray, count: int, phases_x: list[float]
+) -> list[tuple[IntArray, IntArray, IntArray, IntArray]]:
+    """Union the column intervals per (local slot, row) into runs, at each x-phase: (local slot, row, col, length).
 
-    The union is a difference array over the group's bounding box, summed
-    along the rows of cells; runs come out sorted by slot, row and column.
+    The strips' columns at x-phase ``φx`` are ``floor(x_left + φx - ε)``
+    to ``floor(x_right + φx + ε)``. The union is a difference array over
+    the group's bounding box (one box for every x-phase, wide enough for
+    all), summed along the rows of cells; runs come out sorted by slot, row
+    and column.
     """
-    a0, b0 = int(row.min()), int(col_lo.min())
-    height, width = int(row.max()) - a0 + 1, int(col_hi.max()) - b0 + 2
-    base = (local * height + (row - a0)) * width
+    a0 = int(row.min())
+    b0 = int(np.floor(x_left.min() - EDGE_EPS_CELLS))  # no column of any x-phase in [0, 1) lies left of it
+    height = int(row.max()) - a0 + 1
+    width = int(np.floor(x_right.max() + 1.0 + EDGE_EPS_CELLS)) - b0 + 2  # and a free column right of every row
     size = count * height * width
-    diff = np.bincount(base + (col_lo - b0), minlength=size) - np.bincount(base + (col_hi - b0 + 1), minlength=size)
-    mask = np.cumsum(diff.reshape(count, height, width), axis=2, dtype=np.int32) > 0
-    edges = np.diff(mask.view(np.int8), axis=2, prepend=np.int8(0))
-    t_on, r_on, c_on = np.nonzero(edges == 1)
-    c_off = np.nonzero(edges == -1)[2]
-    return t_on, r_on + a0, c_on + b0, c_off - c_on
+    # flat cell index of the first column of each strip's row, less b0
+    base = local * height
+    base += row
+    base -= a0
+    base *= width
+    base -= b0
+    out = []
+    for phase_x in phases_x:
+        start = np.floor(x_left + (phase_x - EDGE_EPS_CELLS)).astype(np.int64)
+        start += base
+        stop = np.floor(x_right + (phase_x + EDGE_EPS_CELLS)).astype(np.int64)
+        stop += base
+        stop += 1
+        diff = np.bincount(start, minlength=size)
+        diff -= np.bincount(stop, minlength=size)
+        # every row of the difference array sums to 0, so one running sum over all of them is each row's
+        mask = np.cumsum(diff, dtype=np.int32) > 0
+        edges = np.diff(mask.view(np.int8), prepend=np.int8(0))
+        on = np.flatnonzero(edges == 1)
+        off = np.flatnonzero(edges == -1)
+        t_on, rest = np.divmod(on, height * width)
+        r_on, c_on = np.divmod(rest, width)
+        out.append((t_on, r_on + a0, c_on + b0, off - on))
+    return out
 
 
 def _reach_m(shadows: SweptShadows | PolicyShadows) -> float:
@@ -587,32 +612,47 @@ def rasterise_phases(
         if phase_y not in strips:
             strips[phase_y] = _strip_extents(shadows, resolution_m, phase_y, select)
         slot, row, x_left, x_right = strips[phase_y]
-        order = np.argsort(chunk_of_slot[slot], kind="stable")
-        bounds = np.searchsorted(chunk_of_slot[slot][order], np.arange(len(chunk_slots) + 1))
-        for phase in (p for p in runs if p[1] == phase_y):
-            col_lo = np.floor(x_left + (phase[0] - EDGE_EPS_CELLS)).astype(np.int64)
-            col_hi = np.floor(x_right + (phase[0] + EDGE_EPS_CELLS)).astype(np.int64)
-            for c, members in enumerate(chunk_slots):
-                rows = order[bounds[c] : bounds[c + 1]]
-                local, r, col, length = _runs_of(
-                    local_of_slot[slot[rows]], row[rows], col_lo[rows], col_hi[rows], members.size
-                )
-                runs[phase].append((members[local], r, col, length))
+        phases_x = [p[0] for p in runs if p[1] == phase_y]
+        # the strips come slot by slot: a chunk's items are its slots' ranges
+        first_item = np.searchsorted(slot, np.arange(shadows.slots + 1))
+        for members in _item_chunks(chunk_slots, first_item):
+            if members[-1] - members[0] + 1 == members.size:  # consecutive slots: one range of items
+                items = slice(first_item[members[0]], first_item[members[-1] + 1])
+                local = slot[items] - members[0]
+            else:
+                count = first_item[members + 1] - first_item[members]
+                items = np.repeat(first_item[members] - (np.cumsum(count) - count), count) + np.arange(int(count.sum()))
+                local = np.repeat(np.arange(members.size), count)
+            made = _runs_of(local, row[items], x_left[items], x_right[items], members.size, phases_x)
+            for phase_x, (t, r, col, length) in zip(phases_x, made):
+                runs[(phase_x, phase_y)].append((members[t], r, col, length))
     out = []
     for phase in wanted:
         slot, row, col, length = (np.concatenate(parts) for parts in zip(*runs[phase]))
-        order = np.argsort(slot, kind="stable")
+        if np.any(np.diff(slot) < 0):
+            order = np.argsort(slot, kind="stable")
+            slot, row, col, length = slot[order], row[order], col[order], length[order]
         out.append(
             FootprintRuns(
                 template_ids=shadows.template_ids,
-                row=row[order],
-                col=col[order],
-                length=length[order],
-                offsets=np.searchsorted(slot[order], np.arange(shadows.slots + 1)).astype(np.int64),
+                row=row,
+                col=col,
+                length=length,
+                offsets=np.searchsorted(slot, np.arange(shadows.slots + 1)).astype(np.int64),
                 resolution_m=float(resolution_m),
                 phase=phase,
             )
         )
+    return out
+
+
+def _item_chunks(chunk_slots: list[IntArray], first_item: IntArray) -> list[IntArray]:
+    """``chunk_slots`` split further so that no chunk has more than about :data:`_CHUNK_ITEMS` strips."""
+    out = []
+    for members in chunk_slots:
+        count = first_item[members + 1] - first_item[members]
+        cut = np.flatnonzero(np.diff(np.cumsum(count) // _CHUNK_ITEMS)) + 1
+        out.extend(part for part in np.split(members, cut) if part.size)
     return out
 
 
