@@ -264,12 +264,13 @@ class _SampleBuckets:
     @staticmethod
     def side(positions: FloatArray, side_m: float) -> float:
         """The bucket side: ``side_m``, or larger so that no axis has more than :data:`_BUCKETS_PER_AXIS_MAX`."""
-        return max(float(side_m), float(np.max(np.ptp(positions, axis=0))) / _BUCKETS_PER_AXIS_MAX)
+        spread = max(float(np.ptp(positions[:, 0])), float(np.ptp(positions[:, 1])))
+        return max(float(side_m), spread / _BUCKETS_PER_AXIS_MAX)
 
     @classmethod
     def build(cls, positions: FloatArray, side_m: float) -> _SampleBuckets:
         """Bucket ``positions`` (n, 2) with buckets of :meth:`side` (``side_m``) from their smallest corner."""
-        origin = positions.min(axis=0)
+        origin = np.array([positions[:, 0].min(), positions[:, 1].min()])
         side = cls.side(positions, side_m)
         cell = np.floor((positions - origin) / side).astype(np.int64)
         nx, ny = int(cell[:, 0].max()) + 1, int(cell[:, 1].max()) + 1
@@ -370,7 +371,7 @@ class StartIndex:
             return out
         present = np.flatnonzero(np.diff(self.kind_bounds) > 0)
         side = _SampleBuckets.side(states[:, :2], float(np.min(self.kinds.position_reach[present])))
-        extent = np.maximum(np.ptp(states[:, :2], axis=0), 0.0) + side
+        extent = np.maximum(np.array([np.ptp(states[:, 0]), np.ptp(states[:, 1])]), 0.0) + side
         by_key = self._instance_major(side, float(np.prod(extent)), states.shape[0])
         if np.any(by_key):
             buckets = _SampleBuckets.build(states[:, :2], side)

@@ -42,6 +42,7 @@ from __future__ import annotations
 
 import dataclasses
 import functools
+import itertools
 import math
 from collections.abc import Callable, Mapping, Sequence
 from typing import Literal
@@ -199,7 +200,7 @@ def xy_inverses(policies: Sequence[Policy], domain: CollisionDomain = "outer") -
     shapes = [p.outer_P if domain == "outer" else p.domain_P for p in policies]
     inverse = np.linalg.inv(np.concatenate(shapes))[:, :2, :2]
     inverse = 0.5 * (inverse + np.swapaxes(inverse, 1, 2))
-    return np.split(inverse, np.cumsum([s.shape[0] for s in shapes])[:-1])
+    return _pieces(inverse, np.cumsum([0] + [s.shape[0] for s in shapes]))
 
 
 def policy_shadows(
@@ -237,13 +238,19 @@ def _shadows(
     count = np.bincount(np.repeat(np.arange(sizes.size), sizes)[kept], minlength=sizes.size)
     first = np.cumsum(count) - count
     half = np.sqrt(np.maximum(inverse[:, 0, 0], inverse[:, 1, 1]))
-    reach = np.maximum.reduceat(np.max(np.abs(center), axis=1) + half + grown, first)  # _reach_m per policy
-    bounds = first[1:]
+    far = np.maximum(np.abs(center[:, 0]), np.abs(center[:, 1]))
+    reach = np.maximum.reduceat(far + half + grown, first)  # _reach_m per policy
+    bounds = np.append(first, center.shape[0])
     made = [
         PolicyShadows(center=c, inverse=i, margin=m)
-        for c, i, m in zip(np.split(center, bounds), np.split(inverse, bounds), np.split(grown, bounds))
+        for c, i, m in zip(_pieces(center, bounds), _pieces(inverse, bounds), _pieces(grown, bounds))
     ]
     return made, reach, stride
+
+
+def _pieces(values: np.ndarray, bounds: IntArray) -> list[np.ndarray]:
+    """``values[bounds[i]:bounds[i + 1]]`` for every i (views; cheaper than :func:`numpy.split` for many pieces)."""
+    return [values[a:b] for a, b in itertools.pairwise(np.asarray(bounds).tolist())]
 
 
 def _check_template_ids(template_ids: IntArray | None, count: int) -> IntArray:
@@ -549,7 +556,8 @@ def _runs_of(
 def _reach_m(shadows: SweptShadows | PolicyShadows) -> float:
     """Largest |x| or |y| (m) of any point of the grown shadows, relative to the grid point."""
     half = np.sqrt(np.maximum(shadows.inverse[:, 0, 0], shadows.inverse[:, 1, 1]))
-    return float(np.max(np.max(np.abs(shadows.center), axis=1) + half + shadows.margin))
+    far = np.maximum(np.abs(shadows.center[:, 0]), np.abs(shadows.center[:, 1]))
+    return float(np.max(far + half + shadows.margin))
 
 
 def _check_phase(phase: tuple[float, float]) -> tuple[float, float]:
@@ -651,8 +659,8 @@ def _item_chunks(chunk_slots: list[IntArray], first_item: IntArray) -> list[IntA
     out = []
     for members in chunk_slots:
         count = first_item[members + 1] - first_item[members]
-        cut = np.flatnonzero(np.diff(np.cumsum(count) // _CHUNK_ITEMS)) + 1
-        out.extend(part for part in np.split(members, cut) if part.size)
+        cut = np.concatenate([[0], np.flatnonzero(np.diff(np.cumsum(count) // _CHUNK_ITEMS)) + 1, [members.size]])
+        out.extend(part for part in _pieces(members, cut) if part.size)
     return out
 
 
@@ -809,8 +817,8 @@ class Footprints:
             shadows = self._unturned_shadows(missing)
             strips = {y: self._unturned_strips(shadows, missing, res, y) for y in sorted({k[2] for k in group})}
             for key, runs in zip(group, rasterise_phases(shadows, res, [(k[1], k[2]) for k in group], strips)):
-                cut = runs.offsets[1:-1]
-                parts = zip(np.split(runs.row, cut), np.split(runs.col, cut), np.split(runs.length, cut))
+                cut = runs.offsets
+                parts = zip(_pieces(runs.row, cut), _pieces(runs.col, cut), _pieces(runs.length, cut))
                 self._unturned[key].update(zip(missing, parts))
         out = []
         for key in keys:
@@ -844,8 +852,8 @@ class Footprints:
         if new:
             select = np.flatnonzero(np.isin(shadows.slot, new))
             slot, row, x_left, x_right = _strip_extents(shadows, resolution_m, phase_y, select)
-            cut = np.searchsorted(slot, new[1:])  # the items come slot by slot
-            parts = zip(np.split(row, cut), np.split(x_left, cut), np.split(x_right, cut))
+            cut = np.append(np.searchsorted(slot, new), slot.size)  # the items come slot by slot
+            parts = zip(_pieces(row, cut), _pieces(x_left, cut), _pieces(x_right, cut))
             have.update(zip((policies[i] for i in new), parts))
         parts = [have[p] for p in policies]
         slot = np.repeat(np.arange(len(parts), dtype=np.int64), [part[0].size for part in parts])

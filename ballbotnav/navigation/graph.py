@@ -44,6 +44,7 @@ followed by itself) are kept.
 from __future__ import annotations
 
 import dataclasses
+import itertools
 from pathlib import Path
 from typing import TYPE_CHECKING, Literal
 
@@ -153,7 +154,7 @@ def _containment_levels(
     """
     if first.size == 0:
         return np.zeros(0)
-    bias = offset.min(axis=0)
+    bias = (int(offset[:, 0].min()), int(offset[:, 1].min()))
     key = _combined_keys(
         [
             _row_kinds(templates.goal_shape)[0][first],
@@ -265,7 +266,7 @@ def _template_triples(
     keep = level <= threshold + CONTAINMENT_BAND
     certain = certain[keep] & (level[keep] <= threshold - CONTAINMENT_BAND)
     first, second, offset = first[keep], second[keep], offset[keep]
-    low = offset.min(axis=0, initial=0)
+    low = (int(offset[:, 0].min(initial=0)), int(offset[:, 1].min(initial=0)))
     # by first, second, then offset y and x: one argsort of packed keys (unique per triple) instead of a lexsort
     order = np.argsort(_combined_keys([first, second, offset[:, 1] - low[1], offset[:, 0] - low[0]]), kind="stable")
     return _Triples(first=first[order], second=second[order], offset=offset[order], certain=certain[order])
@@ -285,7 +286,7 @@ class _InstanceTable:
 
     def __init__(self, library: Library, pad: int) -> None:
         lattice = library.lattice
-        self.low = lattice.min(axis=0) - pad
+        self.low = np.array([lattice[:, 0].min(), lattice[:, 1].min()]) - pad
         self.width = int(lattice[:, 0].max() - self.low[0] + pad + 1)
         self.height = int(lattice[:, 1].max() - self.low[1] + pad + 1)
         self.block = self.width * self.height
@@ -394,7 +395,7 @@ def build_graph(library: Library, config: GraphConfig | None = None) -> PolicyGr
     per_instance = np.diff(groups)[template[order]]
     block_of = np.cumsum(per_instance) // _PAIR_BLOCK
     bounds = np.searchsorted(block_of, np.arange(int(block_of[-1]) + 2))
-    for first, last in zip(bounds[:-1].tolist(), bounds[1:].tolist()):
+    for first, last in itertools.pairwise(bounds.tolist()):
         if last == first:
             continue
         part = order[first:last]

@@ -151,8 +151,8 @@ class _PointBox:
     def around(cls, points: IntArray) -> _PointBox:
         if points.shape[0] == 0:
             return cls((0, 0), (1, 1))
-        low = points.min(axis=0)
-        span = points.max(axis=0) - low + 1
+        low = np.array([points[:, 0].min(), points[:, 1].min()])
+        span = np.array([points[:, 0].max(), points[:, 1].max()]) - low + 1
         return cls((int(low[0]), int(low[1])), (int(span[0]), int(span[1])))
 
     @property
