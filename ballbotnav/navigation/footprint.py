@@ -71,8 +71,8 @@ PHASE_DECIMALS = 9
 _MASK_CELLS = 1 << 22
 """Most cells of the rasterisation masks built at once (bounds memory)."""
 
-_GATHER_BLOCK = 1 << 22
-"""Most (grid point, run) gathers evaluated at once in :func:`clear_templates`."""
+_GATHER_BLOCK = 1 << 16
+"""Most (grid point, run) gathers evaluated at once in :func:`clear_templates` (cache-sized blocks)."""
 
 _CHUNK_ITEMS = 1 << 17
 """About the most strips turned into runs at once: the chunk's arrays stay in the CPU caches."""
@@ -998,7 +998,7 @@ class ScaledFootprints:
         shared = _RungShadows(scales.base, domain, tolerance_m)
         self.rungs = [
             Footprints(
-                scales.policies.subset(names[r * block : (r + 1) * block]),
+                dataclasses.replace(scales.policies, policies=scales.policies.policies[r * block : (r + 1) * block]),
                 domain,
                 tolerance_m,
                 templates=self.templates.block(r * block, block),
@@ -1042,9 +1042,13 @@ def clear_templates(free_run: NDArray[np.int32], anchors: IntArray, runs: Footpr
     runs_total = max(int(runs.row.size), 1)
     block = max(1, _GATHER_BLOCK // runs_total)
     starts = runs.offsets[:-1]
+    # flat cell indices: one gather from the raveled table (much cheaper than indexing it with two arrays)
+    width = free_run.shape[1]
+    flat = np.ascontiguousarray(free_run).reshape(-1)
+    anchor = anchors[:, 0] * width + anchors[:, 1]
+    cell = runs.row * width + runs.col
     for first in range(0, anchors.shape[0], block):
-        part = anchors[first : first + block]
-        ok = free_run[part[:, :1] + runs.row, part[:, 1:] + runs.col] >= runs.length
+        ok = np.take(flat, anchor[first : first + block, None] + cell[None, :]) >= runs.length
         out[first : first + block] = np.logical_and.reduceat(ok, starts, axis=1)
     return out
 

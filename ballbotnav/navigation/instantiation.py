@@ -189,8 +189,9 @@ def _test_points(
     is the same cell set, so the same decision, at a quarter of the
     rasterisation.
     """
-    from ballbotnav.navigation.footprint import clear_templates, quarter_turn_anchors
+    from ballbotnav.navigation.footprint import PHASE_DECIMALS, clear_templates, quarter_turn_anchors
 
+    scale = 10**PHASE_DECIMALS  # phases are rounded to PHASE_DECIMALS: times this, they are integers
     ids = footprints.subset(template_ids)
     anchors, phase = grid.anchors(index, spacing)
     shape = grid.blocked.shape
@@ -201,9 +202,12 @@ def _test_points(
             anchors, phase, shape = quarter_turn_anchors(anchors, phase, shape)
         if turned.size == 0:
             continue
-        keys, group = np.unique(phase, axis=0, return_inverse=True)
-        group = group.reshape(-1)
-        phases = [(float(x), float(y)) for x, y in keys]
+        # the distinct phases (rounded to PHASE_DECIMALS, so one integer key each), in the order of np.unique(axis=0)
+        code = np.round(phase * scale).astype(np.int64)
+        code = code[:, 0] * (scale + 1) + code[:, 1]
+        keys, first = np.unique(code, return_index=True)
+        group = np.searchsorted(keys, code)
+        phases = [(float(x), float(y)) for x, y in phase[first]]
         free_run = grid.turned_free_run(turns)
         for g, runs in enumerate(footprints.unturned_runs(grid.occupancy.resolution_m, phases, turned // TURNS)):
             members = np.flatnonzero(group == g)
