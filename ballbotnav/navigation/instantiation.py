@@ -189,7 +189,11 @@ def _test_points(
     is the same cell set, so the same decision, at a quarter of the
     rasterisation.
     """
-    from ballbotnav.navigation.footprint import PHASE_DECIMALS, clear_templates, quarter_turn_anchors
+    from ballbotnav.navigation.footprint import (
+        PHASE_DECIMALS,
+        clear_templates,
+        quarter_turn_anchors,
+    )
 
     scale = 10**PHASE_DECIMALS  # phases are rounded to PHASE_DECIMALS: times this, they are integers
     ids = footprints.subset(template_ids)
