@@ -217,7 +217,7 @@ def _test_points(
             members = np.flatnonzero(group == g)
             clear = clear_templates(free_run, anchors[members], runs)
             point, slot = np.nonzero(clear)
-            found_points.append(index[members[point]])
+            found_points.append(np.take(index, members[point], axis=0))
             found_templates.append(turned[slot])
     if not found_points:
         return np.zeros((0, 2), dtype=np.int64), np.zeros(0, dtype=np.int64)
@@ -335,6 +335,32 @@ def _ends_on_grid(policies: PolicySet, spacing: float) -> np.ndarray:
     return np.all(np.abs(steps - np.round(steps)) * spacing <= GRID_MULTIPLE_ATOL, axis=1)
 
 
+def _sorted_instances(template: IntArray, lattice: IntArray, tiled: np.ndarray) -> tuple[IntArray, IntArray]:
+    """The instances of the tiled policies (``tiled`` (P,) bool), sorted by template, then grid row and column.
+
+    The order of ``numpy.lexsort((ix, iy, template))``, from one sort of
+    packed integer keys (decoded again, so no gather of the (K, 2) grid
+    indices), which is several times faster on millions of instances.
+    """
+    keep = tiled[template // TURNS]
+    template, lattice = template[keep], lattice[keep]
+    if template.size == 0:
+        return template, lattice.reshape(0, 2)
+    x, y = lattice[:, 0], lattice[:, 1]
+    x0, y0 = int(x.min()), int(y.min())
+    width, height = int(x.max()) - x0 + 1, int(y.max()) - y0 + 1
+    if float(template.max() + 1) * width * height >= 2.0**62:
+        order = np.lexsort((x, y, template))
+        return template[order], np.take(lattice, order, axis=0)
+    key = template * (width * height)
+    key += (y - y0) * width
+    key += x - x0
+    key.sort()
+    template, cell = np.divmod(key, width * height)
+    row, col = np.divmod(cell, width)
+    return template, np.stack([col + x0, row + y0], axis=1)
+
+
 def instantiate(
     policies: PolicySet | ScaledPalette,
     occupancy: OccupancyMap,
@@ -450,10 +476,7 @@ def instantiate(
         report(TASK, level + 1, cfg.max_iterations)
         if fraction >= cfg.coverage_target:
             break
-    on_grid = _ends_on_grid(policies, h)[template // TURNS]
-    template, lattice = template[on_grid], lattice[on_grid]
-    order = np.lexsort((lattice[:, 0], lattice[:, 1], template))
-    template, lattice = template[order], lattice[order]
+    template, lattice = _sorted_instances(template, lattice, _ends_on_grid(policies, h))
     return Library(
         policies=policies,
         policy=template // TURNS,
