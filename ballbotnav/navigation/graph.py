@@ -74,6 +74,9 @@ _PAIR_BLOCK = 1 << 17
 """Most instance look-ups expanded at once: bounds memory, and keeps the block's arrays in the CPU caches
 (on a 2-core test machine a lab graph took 38 ms in blocks of 2^16-2^18 look-ups, 61 ms in blocks of 2^22)."""
 
+_DENSE_JOIN_INSTANCES = 256
+"""Templates with at least this many instances are joined as a dense (instances, triples) block of look-ups."""
+
 _DENSE_TABLE_LIMIT = 1 << 25
 """Largest (template, grid) lookup table held as a dense array; beyond it a bitmap with ranks is used."""
 
@@ -274,10 +277,13 @@ def _template_triples(
 
 # ====================================================================== instance level
 class _InstanceTable:
-    """Instance id by flat key (template, padded grid row, padded grid column).
+    """Instance id by flat key (padded grid row, padded grid column, template).
 
     The grid box of the instances is padded by ``pad`` steps on every side so
-    that ``key(i) + key(offset)`` never leaves a template's block. The table
+    that ``key(i) + key(offset)`` never leaves the box. Point-major keys put
+    the templates of one grid point side by side, so the look-ups of one
+    instance (its successors a few grid steps away) touch a few cache lines
+    rather than one per successor template. The table
     is a dense array when small enough; else a bitmap of the occupied keys
     with a running count per 64-bit word, so that the id of a key is its rank
     among the sorted keys (one bit per key instead of an id: 1/32 of the dense
@@ -290,9 +296,11 @@ class _InstanceTable:
         self.width = int(lattice[:, 0].max() - self.low[0] + pad + 1)
         self.height = int(lattice[:, 1].max() - self.low[1] + pad + 1)
         self.block = self.width * self.height
-        cells = len(library.templates) * self.block
-        self.base = (lattice[:, 1] - self.low[1]) * self.width + (lattice[:, 0] - self.low[0])
-        keys = library.template * self.block + self.base
+        self.templates = len(library.templates)
+        cells = self.templates * self.block
+        self.cell = (lattice[:, 1] - self.low[1]) * self.width + (lattice[:, 0] - self.low[0])
+        self.base = self.cell * self.templates  # key of each instance's grid point, template 0
+        keys = self.base + library.template
         self.dense = cells <= _DENSE_TABLE_LIMIT
         if self.dense:
             self.table = np.full(cells, -1, dtype=np.int64 if len(library) >= 2**31 else np.int32)
@@ -313,7 +321,7 @@ class _InstanceTable:
 
     def offset_keys(self, template: IntArray, offset: IntArray) -> IntArray:
         """Key increments of (to-template, grid offset) pairs."""
-        return template * self.block + offset[:, 1] * self.width + offset[:, 0]
+        return (offset[:, 1] * self.width + offset[:, 0]) * self.templates + template
 
     def find(self, keys: IntArray) -> IntArray:
         """Instance ids at the given keys (any shape); -1 where there is none."""
@@ -342,6 +350,78 @@ def _exact_pairs(
         ).max_level
         ok[k] = levels <= 1.0 + tol.containment
     return ok
+
+
+def _join(
+    table: _InstanceTable, offset_keys: IntArray, triples: _Triples, template: IntArray, order: IntArray
+) -> tuple[IntArray, np.ndarray, list[IntArray]]:
+    """Every instance (in ``order``) looks up its template's triples: degrees, edge targets and unsure edges.
+
+    The edges come out instance by instance in ``order``, each instance's in
+    triple order. A template with many instances is joined as a dense
+    (instances, triples) block of look-ups (one add per look-up); the others
+    together, one look-up per (instance, triple) pair listed. Both in blocks of
+    about :data:`_PAIR_BLOCK` look-ups. Returns each instance's degree, the
+    targets (int32) and the positions among them of the edges of uncertain
+    triples.
+    """
+    count = template.size
+    templates = int(table.templates)
+    groups = np.searchsorted(triples.first, np.arange(templates + 1))
+    members = np.searchsorted(template[order], np.arange(templates + 1))
+    width = np.diff(groups)
+    dense = (np.diff(members) >= _DENSE_JOIN_INSTANCES) & (width > 0)
+    all_certain = bool(np.all(triples.certain))
+    degree = np.zeros(count, dtype=np.int64)
+    cols_out: list[np.ndarray] = []
+    unsure_out: list[np.ndarray] = []
+    emitted = 0
+
+    def emit(found: np.ndarray, hit: np.ndarray, certain: np.ndarray | None) -> None:
+        nonlocal emitted
+        cols = found[hit]
+        if certain is not None:
+            unsure_out.append(emitted + np.flatnonzero(~certain[hit]))
+        cols_out.append(cols)
+        emitted += cols.size
+
+    def listed(first: int, last: int) -> None:
+        """The instances at positions first..last - 1 of ``order``, one look-up per (instance, triple)."""
+        per_instance = width[template[order[first:last]]]
+        block_of = np.cumsum(per_instance) // _PAIR_BLOCK
+        bounds = np.searchsorted(block_of, np.arange(int(block_of[-1]) + 2)) if per_instance.size else [0]
+        for a, b in itertools.pairwise(np.asarray(bounds).tolist()):
+            size = per_instance[a:b]
+            if b == a or not size.any():
+                continue
+            part = order[first + a : first + b]
+            end = np.cumsum(size)
+            z = np.repeat(groups[template[part]] - (end - size), size)
+            z += np.arange(int(end[-1]))
+            keys = np.take(offset_keys, z)
+            keys += np.repeat(np.take(table.base, part), size)
+            found = table.find(keys)
+            hit = found >= 0
+            hits = np.concatenate([[0], np.cumsum(hit)])
+            degree[part] = hits[end] - hits[end - size]
+            emit(found, hit, None if all_certain else triples.certain[z])
+
+    pending = 0  # first position of order not joined yet
+    for t in np.flatnonzero(dense).tolist():
+        listed(pending, int(members[t]))
+        z = np.arange(groups[t], groups[t + 1])
+        certain = None if all_certain else np.broadcast_to(triples.certain[z], (1, z.size))
+        rows = max(1, _PAIR_BLOCK // z.size)
+        for first in range(int(members[t]), int(members[t + 1]), rows):
+            part = order[first : min(first + rows, int(members[t + 1]))]
+            found = table.find(np.take(table.base, part)[:, None] + offset_keys[None, z])
+            hit = found >= 0
+            degree[part] = np.count_nonzero(hit, axis=1)
+            emit(found, hit, None if certain is None else np.broadcast_to(certain, hit.shape))
+        pending = int(members[t + 1])
+    listed(pending, count)
+    indices = np.concatenate(cols_out) if cols_out else np.zeros(0, np.int32)
+    return degree, indices.astype(np.int32, copy=False), unsure_out
 
 
 def build_graph(library: Library, config: GraphConfig | None = None) -> PolicyGraph:
@@ -380,41 +460,12 @@ def build_graph(library: Library, config: GraphConfig | None = None) -> PolicyGr
     pad = int(np.max(np.abs(triples.offset), initial=0))
     table = _InstanceTable(library, pad)
     offset_keys = table.offset_keys(triples.second, triples.offset)
-    instance_keys = template * table.block + table.base
+    instance_keys = template * table.block + table.cell
     # canonical order (by template, then grid row and column, as instantiate makes it): edges come
     # out row by row with sorted columns, so the CSR arrays are the join's output as it is
     canonical = bool(np.all(np.diff(instance_keys) > 0))
     order = np.arange(count) if canonical else np.argsort(template, kind="stable")
-    groups = np.searchsorted(triples.first, np.arange(len(library.templates) + 1))
-    degree = np.zeros(count, dtype=np.int64)
-    cols_out: list[np.ndarray] = []
-    unsure_out: list[np.ndarray] = []
-    emitted = 0
-    all_certain = bool(np.all(triples.certain))
-    # every instance (in ``order``) times its template's triples: one look-up each, in blocks of about _PAIR_BLOCK
-    per_instance = np.diff(groups)[template[order]]
-    block_of = np.cumsum(per_instance) // _PAIR_BLOCK
-    bounds = np.searchsorted(block_of, np.arange(int(block_of[-1]) + 2))
-    for first, last in itertools.pairwise(bounds.tolist()):
-        if last == first:
-            continue
-        part = order[first:last]
-        size = per_instance[first:last]
-        end = np.cumsum(size)
-        z = np.repeat(groups[template[part]] - (end - size), size)
-        z += np.arange(int(end[-1]))
-        keys = np.take(offset_keys, z)
-        keys += np.repeat(np.take(table.base, part), size)
-        found = table.find(keys)
-        hit = found >= 0
-        hits = np.concatenate([[0], np.cumsum(hit)])
-        degree[part] = hits[end] - hits[end - size]
-        cols = found[hit]
-        if not all_certain:
-            unsure_out.append(emitted + np.flatnonzero(~triples.certain[z[hit]]))
-        cols_out.append(cols)
-        emitted += cols.size
-    indices = np.concatenate(cols_out).astype(np.int32, copy=False) if cols_out else np.zeros(0, np.int32)
+    degree, indices, unsure_out = _join(table, offset_keys, triples, template, order)
     indptr = np.zeros(count + 1, dtype=np.int64)
     np.cumsum(degree, out=indptr[1:])
     if not canonical:

@@ -178,6 +178,35 @@ def test_bitmap_lookup_gives_the_same_graph(
     np.testing.assert_array_equal(got.indices, graph.indices)
 
 
+WIDE_BAND = 0.5
+"""A containment band so wide that most template triples are decided pair by pair (the unsure path)."""
+
+
+@pytest.mark.parametrize("relation", ["gracefully_prepares", "prepares"])
+def test_dense_and_listed_joins_give_the_same_graph(
+    monkeypatch: pytest.MonkeyPatch, library: Library, relation: str
+) -> None:
+    """Templates joined as dense (instances, triples) blocks or as listed look-ups, in small blocks, any order."""
+    config = GraphConfig(relation=relation)  # type: ignore[arg-type]
+    perm = np.random.default_rng(5).permutation(len(library))
+    shuffled = dataclasses.replace(
+        library, policy=library.policy[perm], turns=library.turns[perm], origin=library.origin[perm]
+    )
+    graphs = []
+    for dense_from, band in ((1, None), (10**9, None), (1, WIDE_BAND), (10**9, WIDE_BAND)):
+        monkeypatch.setattr(graph_module, "_DENSE_JOIN_INSTANCES", dense_from)
+        monkeypatch.setattr(graph_module, "_PAIR_BLOCK", 97)
+        if band is not None:  # every triple near the threshold: its edges re-tested pair by pair
+            monkeypatch.setattr(graph_module, "CONTAINMENT_BAND", band)
+        graphs += [build_graph(library, config), build_graph(shuffled, config)]
+        monkeypatch.undo()
+    expected, expected_shuffled = build_graph(library, config), build_graph(shuffled, config)
+    for got, want in zip(graphs, [expected, expected_shuffled] * 4):
+        np.testing.assert_array_equal(got.indptr, want.indptr)
+        np.testing.assert_array_equal(got.indices, want.indices)
+    assert {(int(perm[i]), int(perm[j])) for i, j in edge_set(expected_shuffled)} == edge_set(expected)
+
+
 def test_csr_rows_are_from_nodes_with_sorted_columns(library: Library, graph: PolicyGraph) -> None:
     assert graph.nodes == len(library)
     matrix = graph.csr()
