@@ -308,6 +308,38 @@ def _largest_per_family(kinds: StartKinds, template: IntArray, lattice: IntArray
     return order[first]
 
 
+def _top_keys(kinds: StartKinds, template: IntArray, lattice: IntArray) -> NDArray[np.int64] | None:
+    """The sorted distinct :func:`lattice_keys` of the instances :func:`_largest_per_family` keeps, or None.
+
+    From one sort of packed (family key, scale rank) integers instead of a
+    lexsort and a gather of the instances: a family's templates of one scale
+    share one start kind, so (family, scale) names the kind kept. None when
+    the packed keys would not fit in 63 bits or some (family, scale) has
+    several kinds (then :func:`_largest_per_family` decides).
+    """
+    scales, rank = np.unique(-kinds.scale, return_inverse=True)  # rank 0: the largest scale
+    rank = rank.reshape(-1)
+    families = int(kinds.family.max(initial=-1)) + 1
+    kind_of = np.full((families, scales.size), -1, dtype=np.int64)
+    kind_of[kinds.family, rank] = kinds.kind
+    if template.size == 0 or np.any(kind_of[kinds.family, rank] != kinds.kind):
+        return None
+    key = lattice_keys(kinds.family[template], lattice)
+    if float(key.max() + 1) * scales.size >= 2.0**63:
+        return None
+    packed = key * scales.size + rank[template]
+    packed.sort()
+    family_key, chosen = np.divmod(packed, scales.size)
+    first = np.ones(packed.size, dtype=bool)
+    first[1:] = family_key[1:] != family_key[:-1]  # the largest scale of each (family, grid point)
+    family_key, chosen = family_key[first], chosen[first]
+    point_bits = np.int64((1 << (2 * _LATTICE_BITS)) - 1)
+    family = family_key >> np.int64(2 * _LATTICE_BITS)
+    keys = (kind_of[family, chosen] << np.int64(2 * _LATTICE_BITS)) | (family_key & point_bits)
+    keys.sort()  # distinct: the kinds of two families differ
+    return keys
+
+
 @dataclasses.dataclass(frozen=True, eq=False)
 class StartIndex:
     """Which start kinds sit at which grid points, for fast coverage queries.
@@ -351,10 +383,12 @@ class StartIndex:
         if lattice.size and (lattice.min() < -limit or lattice.max() >= limit):
             raise ValueError(f"grid index out of range ±{limit}: the map is too large for spacing {spacing_m:g} m")
         template = np.asarray(template, dtype=np.int64).reshape(-1)
-        if kinds.nested:
-            top = _largest_per_family(kinds, template, lattice)
-            template, lattice = template[top], lattice[top]
-        keys = np.unique(lattice_keys(kinds.kind[template], lattice))
+        keys = _top_keys(kinds, template, lattice) if kinds.nested else None
+        if keys is None:
+            if kinds.nested:
+                top = _largest_per_family(kinds, template, lattice)
+                template, lattice = template[top], np.take(lattice, top, axis=0)
+            keys = np.unique(lattice_keys(kinds.kind[template], lattice))
         return cls(kinds=kinds, spacing_m=float(spacing_m), keys=keys)
 
     def covered(self, states: FloatArray) -> NDArray[np.bool_]:

@@ -200,6 +200,19 @@ def test_nested_families_cover_like_every_instance(
     assert 0.05 < expected.mean() < 0.95
 
 
+def test_packed_top_keys_equal_the_largest_per_family(scaled_library: Library) -> None:
+    """The index keys from one sort of packed (family key, scale rank) are those of the lexsort path."""
+    library = scaled_library
+    kinds = scaled_kinds(library)
+    rng = np.random.default_rng(4)
+    for count in (1, 50, len(library)):
+        pick = np.sort(rng.choice(len(library), count, replace=False))
+        template, lattice = library.template[pick], library.lattice[pick]
+        top = coverage_module._largest_per_family(kinds, template, lattice)
+        expected = np.unique(coverage_module.lattice_keys(kinds.kind[template[top]], lattice[top]))
+        np.testing.assert_array_equal(coverage_module._top_keys(kinds, template, lattice), expected)
+
+
 def test_instantiate_coverage_of_a_scaled_palette_is_the_brute_force_fraction(
     scaled_library: Library, room: OccupancyMap
 ) -> None:
