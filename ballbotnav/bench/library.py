@@ -21,11 +21,14 @@ pipeline; 0 keeps the synthesized size). Then, medians of several runs:
   run traced with :mod:`tracemalloc` (numpy reports its buffers to it), target
   <= 4 GB; the process's peak resident size is reported too. With
   ``--warehouse-ladder`` the multi-scale palette is run there too (one timed
-  and one traced run: several GB).
+  and one traced run), with the graph in junction form (``graph.form:
+  junction``, the form for large maps: 14 M stored edges) unless
+  ``--warehouse-ladder-form explicit`` asks for every edge (346 M edges,
+  about 4 GB and half a minute).
 
 Run::
 
-    python -m benchmarks.bench_library  (or: ballbotnav bench --suite library) [--repeat 5] [--iterations N] [--domain-scale 0.15] [--no-ladder] [--warehouse-ladder] [--json]
+    python -m benchmarks.bench_library  (or: ballbotnav bench --suite library) [--repeat 5] [--iterations N] [--domain-scale 0.15] [--no-ladder] [--warehouse-ladder] [--warehouse-ladder-form junction|explicit] [--json]
 """
 
 from __future__ import annotations
@@ -38,7 +41,7 @@ import statistics
 import time
 import tracemalloc
 from collections.abc import Callable
-from typing import Any
+from typing import Any, Literal
 
 from ballbotnav.bench.palettes import synthesized_palette
 from ballbotnav.bench.timing import median_time
@@ -46,6 +49,8 @@ from ballbotnav.resources import bundled_path
 from ballbotnav.navigation.footprint import Footprints, ScaledFootprints
 from ballbotnav.navigation.graph import PolicyGraph, build_graph
 from ballbotnav.navigation.instantiation import instantiate
+from ballbotnav.navigation.junction_graph import build_junction_graph
+from ballbotnav.navigation.policy_graph import JunctionGraph
 from ballbotnav.navigation.library import InstantiateConfig, Library
 from ballbotnav.navigation.maps import load_map
 from ballbotnav.navigation.occupancy import OccupancyMap
@@ -77,20 +82,26 @@ def default_ladder(policies: PolicySet, top_m: float = DEFAULT_LADDER_TOP_M) -> 
     return ScaledPalette.build(policies, rung_scales(max(top_m, base), base, policies.goal_ratio))
 
 
+GraphForm = Literal["explicit", "junction"]
+"""``graph.form`` of a measurement: every edge stored, or through junction states."""
+
+
 def _pipeline(
     policies: PolicySet | ScaledPalette,
     occupancy: OccupancyMap,
     config: InstantiateConfig,
     footprints: Footprints | ScaledFootprints | None,
-) -> tuple[Library, PolicyGraph]:
+    form: GraphForm = "explicit",
+) -> tuple[Library, PolicyGraph | JunctionGraph]:
     library = instantiate(policies, occupancy, config, footprints=footprints)
-    return library, build_graph(library)
+    return library, build_graph(library) if form == "explicit" else build_junction_graph(library)
 
 
-def _summary(library: Library, graph: PolicyGraph) -> dict[str, Any]:
+def _summary(library: Library, graph: PolicyGraph | JunctionGraph) -> dict[str, Any]:
     return {
         "instances": len(library),
         "edges": graph.edges,
+        "graph_form": "junction" if isinstance(graph, JunctionGraph) else "explicit",
         "grid_spacing_m": library.grid_spacing_m,
         "coverage": library.coverage,
         "iterations": [
@@ -145,12 +156,18 @@ def _lab_multi_scale(scales: ScaledPalette, lab: OccupancyMap, config: Instantia
     }
 
 
-def _warehouse(policies: PolicySet | ScaledPalette, hall: OccupancyMap, config: InstantiateConfig, runs: int) -> dict:
-    """Cold instantiate + graph on the warehouse, and the traced peak memory of one more run."""
-    wh_s, (library, graph) = median_time(lambda: _pipeline(policies, hall, config, None), runs)
+def _warehouse(
+    policies: PolicySet | ScaledPalette,
+    hall: OccupancyMap,
+    config: InstantiateConfig,
+    runs: int,
+    form: GraphForm = "explicit",
+) -> dict:
+    """Cold instantiate + graph (of ``form``) on the warehouse, and the traced peak memory of one more run."""
+    wh_s, (library, graph) = median_time(lambda: _pipeline(policies, hall, config, None, form), runs)
     summary = _summary(library, graph)
     del library, graph
-    peak_gb = _traced_peak_gb(lambda: _pipeline(policies, hall, config, None))
+    peak_gb = _traced_peak_gb(lambda: _pipeline(policies, hall, config, None, form))
     return {
         **summary,
         "map_shape": list(hall.shape),
@@ -171,8 +188,9 @@ def run(
     warehouse: bool = True,
     ladder: bool = True,
     warehouse_ladder: bool = False,
+    warehouse_ladder_form: GraphForm = "junction",
 ) -> dict:
-    """Run every measurement and return the figures."""
+    """Run every measurement and return the figures (``warehouse_ladder_form``: the multi-scale warehouse's graph)."""
     start = time.perf_counter()
     policies = default_policies(domain_scale_m)
     setup_s = time.perf_counter() - start
@@ -211,7 +229,7 @@ def run(
         if warehouse:
             figures["warehouse"] = _warehouse(policies, hall, config, max(1, min(repeat, 3)))
         if warehouse_ladder and scales is not None:
-            figures["warehouse_multi_scale"] = _warehouse(scales, hall, config, 1)
+            figures["warehouse_multi_scale"] = _warehouse(scales, hall, config, 1, warehouse_ladder_form)
     figures["load_average"] = list(os.getloadavg())
     figures["process_peak_rss_gb"] = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss * 1024 / 1e9
     return figures
@@ -230,10 +248,15 @@ def main(argv: list[str] | None = None) -> None:
     parser.add_argument(
         "--warehouse-ladder", action="store_true", help="also run the multi-scale palette on the warehouse (slow, GBs)"
     )
+    parser.add_argument(
+        "--warehouse-ladder-form", choices=["junction", "explicit"], default="junction",
+        help="graph form of the multi-scale warehouse (explicit: every edge, ~4 GB)",
+    )
     parser.add_argument("--json", action="store_true", help="print machine-readable JSON")
     args = parser.parse_args(argv)
     figures = run(
-        args.repeat, args.iterations, args.domain_scale, not args.no_warehouse, not args.no_ladder, args.warehouse_ladder
+        args.repeat, args.iterations, args.domain_scale, not args.no_warehouse, not args.no_ladder, args.warehouse_ladder,
+        args.warehouse_ladder_form,
     )
     if args.json:
         print(json.dumps(figures, indent=2))
@@ -249,7 +272,7 @@ def main(argv: list[str] | None = None) -> None:
         grids = ", ".join(
             f"{r['grid_spacing_m']:g} m: {r['instances']} ({100 * r['coverage']:.1f} %)" for r in f["iterations"]
         )
-        print(f"{name}: {f['instances']} instances, {f['edges']} edges; grids {grids}")
+        print(f"{name}: {f['instances']} instances, {f['edges']} edges ({f['graph_form']} graph); grids {grids}")
         if "rungs_m" in f:
             print(
                 f"  rungs {len(f['rungs_m'])}: {f['rungs_m'][-1]:.3g}-{f['rungs_m'][0]:.3g} m; CPU time: "

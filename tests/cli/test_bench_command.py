@@ -76,6 +76,26 @@ def test_library_suite_multi_scale_case_reports_cold_and_warm(default_policies) 
         assert figures[key] >= 0.0
 
 
+def test_library_suite_warehouse_case_reports_its_graph_form(default_policies) -> None:
+    import numpy as np
+
+    from ballbotnav.bench.library import _warehouse, default_ladder
+    from ballbotnav.navigation.library import InstantiateConfig
+    from ballbotnav.navigation.occupancy import OccupancyMap
+
+    policies = default_policies.rescaled(0.15).subset(["rest", "cruise_x_slow", "start_x_slow", "stop_x_slow"])
+    occupied = np.zeros((40, 50), dtype=bool)
+    occupied[15:25, 20:26] = True
+    room = OccupancyMap.from_array(occupied, 0.05, (-0.5, -0.5), source="bench room")
+    config = InstantiateConfig(max_iterations=1, coverage_samples=500)
+    explicit = _warehouse(default_ladder(policies), room, config, 1)
+    junction = _warehouse(default_ladder(policies), room, config, 1, "junction")
+    assert (explicit["graph_form"], junction["graph_form"]) == ("explicit", "junction")
+    assert junction["instances"] == explicit["instances"] > 0
+    assert 0 < junction["edges"] < explicit["edges"]
+    assert junction["traced_peak_gb"] > 0.0
+
+
 def test_bench_palettes_resolve_by_name_or_file(tmp_path) -> None:
     from ballbotnav.bench.palettes import palette_config
     from ballbotnav.errors import ConfigError
