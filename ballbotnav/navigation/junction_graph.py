@@ -49,8 +49,58 @@ from ballbotnav.navigation.library import Library
 from ballbotnav.navigation.policy_graph import JunctionGraph, PolicyGraph
 from ballbotnav.navigation.templates import IntArray, PaletteTemplates, row_kinds, start_classes
 
-_LOOKUP_BLOCK = 1 << 22
-"""Most (instance, successor) look-ups expanded at once (bounds memory)."""
+_LOOKUP_BLOCK = 1 << 17
+"""Most (instance, successor) look-ups expanded at once (bounds memory; cache-sized blocks are the fastest)."""
+
+_DENSE_KEYS = 1 << 25
+"""Largest key range (classes or groups times grid cells) looked up in a dense id table instead of by binary search."""
+
+
+class _KeyIds:
+    """Position of each of some sorted distinct non-negative keys, by key: a dense table or a binary search."""
+
+    def __init__(self, keys: IntArray, size: int) -> None:
+        self.keys = keys
+        self.table: np.ndarray | None = None
+        if size <= _DENSE_KEYS and keys.size < 2**31:
+            self.table = np.full(size, -1, dtype=np.int32)
+            self.table[keys] = np.arange(keys.size, dtype=np.int32)
+
+    def find(self, wanted: IntArray) -> IntArray:
+        """Position of each ``wanted`` key among the keys (any shape, keys in range); -1 where absent."""
+        if self.table is not None:
+            return np.take(self.table, wanted)
+        if self.keys.size == 0:
+            return np.full(wanted.shape, -1, dtype=np.int64)
+        where = np.minimum(np.searchsorted(self.keys, wanted), self.keys.size - 1)
+        return np.where(self.keys[where] == wanted, where, -1)
+
+
+def _unique_rows(rows: IntArray) -> IntArray:
+    """``numpy.unique(rows, axis=0)`` of an integer matrix, from one 1-D unique of packed keys when they fit."""
+    if rows.shape[0] == 0:
+        return rows
+    low = rows.min(axis=0)
+    size = rows.max(axis=0) - low + 1
+    if float(np.prod(size.astype(float))) >= 2.0**62:
+        return np.unique(rows, axis=0)
+    key = np.zeros(rows.shape[0], dtype=np.int64)
+    for column in range(rows.shape[1]):  # mixed radix: the keys sort as the rows do
+        key = key * size[column] + (rows[:, column] - low[column])
+    _, first = np.unique(key, return_index=True)
+    return rows[first]
+
+
+def _member_states(keys: IntArray, size: int) -> tuple[IntArray, IntArray]:
+    """``numpy.unique(keys, return_inverse=True)`` of non-negative keys below ``size`` (a dense mask when small)."""
+    if size > _DENSE_KEYS or keys.size >= 2**31:
+        unique, inverse = np.unique(keys, return_inverse=True)
+        return unique, inverse.reshape(-1)
+    mask = np.zeros(size, dtype=bool)
+    mask[keys] = True
+    unique = np.flatnonzero(mask)
+    rank = np.cumsum(mask, dtype=np.int64)
+    return unique, np.take(rank, keys) - 1
 
 
 def build_junction_graph(library: Library, config: GraphConfig | None = None) -> JunctionGraph:
@@ -85,18 +135,20 @@ def build_junction_graph(library: Library, config: GraphConfig | None = None) ->
     if count == 0:
         graph = PolicyGraph(np.zeros(1, np.int64), np.zeros(0, np.int32), cfg.relation, np.zeros(0), np.zeros(0))
         return JunctionGraph(graph, 0, np.zeros(0, np.int64), np.zeros(0, np.int64))
-    triples = _template_triples(library.templates, np.unique(template), library.grid_spacing_m, cfg.relation, tol)
+    present = np.flatnonzero(np.bincount(template, minlength=len(library.templates)))  # np.unique(template)
+    triples = _template_triples(library.templates, present, library.grid_spacing_m, cfg.relation, tol)
     pad = int(np.max(np.abs(triples.offset), initial=0))
-    low = lattice.min(axis=0) - pad
+    low = np.array([lattice[:, 0].min(), lattice[:, 1].min()]) - pad
     width = int(lattice[:, 0].max() - low[0] + pad + 1)
     height = int(lattice[:, 1].max() - low[1] + pad + 1)
     block = width * height
     base = (lattice[:, 1] - low[1]) * width + (lattice[:, 0] - low[0])
     # member states V: distinct (start class, grid point) of the instances, numbered in key order
-    state_keys, member_state = np.unique(klass[template] * block + base, return_inverse=True)
-    member_state = member_state.reshape(-1)
+    classes = int(klass.max()) + 1
+    state_keys, member_state = _member_states(klass[template] * block + base, classes * block)
     v_states = int(state_keys.size)
-    chains = _Chains.build(library.templates, klass, np.unique(klass[template]), state_keys, block)
+    v_ids = _KeyIds(state_keys, classes * block)
+    chains = _Chains.build(library.templates, klass, np.unique(klass[present]), state_keys, block)
     states = v_states + chains.states
     if count + states >= 2**31:
         raise ValueError(f"the junction graph would have {count + states} nodes; at most 2^31 - 1 are supported")
@@ -117,9 +169,10 @@ def build_junction_graph(library: Library, config: GraphConfig | None = None) ->
         per_block = max(1, _LOOKUP_BLOCK // (zv.size + zu.size))
         for first in range(0, inst.size, per_block):
             part = inst[first : first + per_block]
+            at = np.take(base, part)[:, None]
+            member = v_ids.find(at + zv[None, :])
             found = np.concatenate(
-                [_find(state_keys, base[part, None] + zv[None, :], count),
-                 chains.find(base[part, None] + zu[None, :], ru, count + v_states)],
+                [np.where(member >= 0, member + count, -1), chains.find(at + zu[None, :], ru, count + v_states)],
                 axis=1,
             )
             hit = found >= 0
@@ -154,7 +207,7 @@ def build_junction_graph(library: Library, config: GraphConfig | None = None) ->
     first_member = np.zeros(v_states, dtype=np.int64)
     first_member[member_state[::-1]] = np.arange(count)[::-1]
     top = chains.top_member_state(state_keys)  # (S_U,) the member state of each chain's largest rung
-    every = np.unique(np.stack([triples.first, klass[triples.second], triples.offset[:, 0], triples.offset[:, 1]], 1), axis=0)
+    every = _unique_rows(np.stack([triples.first, klass[triples.second], triples.offset[:, 0], triples.offset[:, 1]], 1))
     return JunctionGraph(
         graph=graph, instances=count,
         state_class=np.concatenate([state_keys // block, state_keys[top] // block]),
@@ -195,6 +248,7 @@ class _Chains:
     top_rank: IntArray  # (n,) highest rank of a member state at each
     start: IntArray  # (n + 1,) first chain state (local) of each
     block: int  # keys are group * block + point
+    ids: _KeyIds  # position of a (group, point) key among keys
 
     @classmethod
     def build(
@@ -218,12 +272,12 @@ class _Chains:
         class_at[group[order], rank[order]] = order
         v_class, v_point = np.divmod(state_keys, block)
         gp = group[v_class] * block + v_point
-        keys, inverse = np.unique(gp, return_inverse=True)
+        keys, inverse = _member_states(gp, max(groups, 1) * block)
         top_rank = np.full(keys.size, -1, dtype=np.int64)
-        np.maximum.at(top_rank, inverse.reshape(-1), rank[v_class])
+        np.maximum.at(top_rank, inverse, rank[v_class])
         start = np.zeros(keys.size + 1, dtype=np.int64)
         np.cumsum(top_rank + 1, out=start[1:])
-        return cls(group, rank, class_at, group_size, keys, top_rank, start, block)
+        return cls(group, rank, class_at, group_size, keys, top_rank, start, block, _KeyIds(keys, max(groups, 1) * block))
 
     @property
     def states(self) -> int:
@@ -237,7 +291,7 @@ class _Chains:
         first = triples.first[certain]
         to_class = klass[triples.second[certain]]
         offset_key = triples.offset[certain, 1] * width + triples.offset[certain, 0]
-        pairs = np.unique(np.stack([first, to_class, offset_key], axis=1), axis=0)
+        pairs = _unique_rows(np.stack([first, to_class, offset_key], axis=1))
         first, to_class, offset_key = pairs[:, 0], pairs[:, 1], pairs[:, 2]
         group, rank = self.group[to_class], self.rank[to_class]
         # one (template, group, offset) run: its lowest rank and its size
@@ -262,9 +316,10 @@ class _Chains:
         """Node id of the chain state ``U(g, rank, p)`` for each wanted (group, point) key; -1 where none."""
         if self.keys.size == 0 or wanted.size == 0:
             return np.full(wanted.shape, -1, dtype=np.int64)
-        where = np.minimum(np.searchsorted(self.keys, wanted), self.keys.size - 1)
-        ok = (self.keys[where] == wanted) & (rank[None, :] <= self.top_rank[where])
-        return np.where(ok, self.start[where] + rank[None, :] + first_id, -1)
+        found = self.ids.find(wanted)
+        where = np.maximum(found, 0)
+        ok = (found >= 0) & (rank[None, :] <= np.take(self.top_rank, where))
+        return np.where(ok, np.take(self.start, where) + rank[None, :] + first_id, -1)
 
     def _layout(self) -> tuple[IntArray, IntArray, IntArray]:
         """(S_U,) (group, point) index, rank, and point of every chain state."""

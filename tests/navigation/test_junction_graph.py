@@ -16,6 +16,7 @@ import dataclasses
 import numpy as np
 import pytest
 
+from ballbotnav.navigation import junction_graph as junction_module
 from ballbotnav.navigation.graph import GraphConfig, build_graph
 from ballbotnav.navigation.junction_graph import build_junction_graph, start_classes
 from ballbotnav.navigation.library import Library
@@ -68,6 +69,22 @@ def test_multi_scale_junction_graph(scaled_library: Library, ladder_library: Lib
     assert_same_graph(junction.explicit(), want)
     assert junction.explicit_edge_count() == want.edges
     assert junction.states > junction.member_states  # the ladder's rungs give chain states
+
+
+@pytest.mark.parametrize("relation", ["gracefully_prepares", "prepares"])
+def test_key_look_ups_by_binary_search_give_the_same_graph(
+    monkeypatch: pytest.MonkeyPatch, ladder_library: Library, relation: str
+) -> None:
+    """States and chain states found by binary search (large maps) as by the dense id tables (small ones)."""
+    config = GraphConfig(relation=relation)
+    want = build_junction_graph(ladder_library, config)
+    monkeypatch.setattr(junction_module, "_DENSE_KEYS", 0)
+    monkeypatch.setattr(junction_module, "_LOOKUP_BLOCK", 101)
+    got = build_junction_graph(ladder_library, config)
+    assert_same_graph(got.graph, want.graph)
+    for name in ("state_class", "state_member", "successor_template", "successor_class", "successor_offset"):
+        np.testing.assert_array_equal(getattr(got, name), getattr(want, name), err_msg=name)
+    assert got.member_states == want.member_states
 
 
 def test_junction_graph_in_any_instance_order(library: Library) -> None:  # noqa: F811
