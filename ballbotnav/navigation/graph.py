@@ -373,17 +373,18 @@ def _join(
     dense = (np.diff(members) >= _DENSE_JOIN_INSTANCES) & (width > 0)
     all_certain = bool(np.all(triples.certain))
     degree = np.zeros(count, dtype=np.int64)
-    cols_out: list[np.ndarray] = []
+    # every look-up may hit: room for all of them, written in place (the pages never written are never touched)
+    indices = np.empty(int(width[template].sum()), dtype=np.int32)
     unsure_out: list[np.ndarray] = []
     emitted = 0
 
     def emit(found: np.ndarray, hit: np.ndarray, certain: np.ndarray | None) -> None:
         nonlocal emitted
-        cols = found[hit]
+        hits = int(np.count_nonzero(hit))
+        np.compress(hit.reshape(-1), found.reshape(-1), out=indices[emitted : emitted + hits])
         if certain is not None:
             unsure_out.append(emitted + np.flatnonzero(~certain[hit]))
-        cols_out.append(cols)
-        emitted += cols.size
+        emitted += hits
 
     def listed(first: int, last: int) -> None:
         """The instances at positions first..last - 1 of ``order``, one look-up per (instance, triple)."""
@@ -420,8 +421,7 @@ def _join(
             emit(found, hit, None if certain is None else np.broadcast_to(certain, hit.shape))
         pending = int(members[t + 1])
     listed(pending, count)
-    indices = np.concatenate(cols_out) if cols_out else np.zeros(0, np.int32)
-    return degree, indices.astype(np.int32, copy=False), unsure_out
+    return degree, indices[:emitted], unsure_out
 
 
 def build_graph(library: Library, config: GraphConfig | None = None) -> PolicyGraph:
