@@ -77,8 +77,10 @@ _PAIR_BLOCK = 1 << 17
 _DENSE_JOIN_INSTANCES = 256
 """Templates with at least this many instances are joined as a dense (instances, triples) block of look-ups."""
 
-_DENSE_TABLE_LIMIT = 1 << 25
-"""Largest (template, grid) lookup table held as a dense array; beyond it a bitmap with ranks is used."""
+_DENSE_TABLE_LIMIT = 1 << 27
+"""Largest (template, grid) lookup table held as a dense array (int32: at most 512 MB); beyond it a bitmap with
+ranks is used (1/32 of the memory, about three times slower per look-up: a nine-rung 30 m warehouse's 1.6 G
+look-ups took 31 s through the bitmap and 12 s through a 400 MB dense table)."""
 
 _WORD_BITS = 64
 """Keys per word of the bitmap lookup table."""
@@ -380,8 +382,9 @@ def _join(
 
     def emit(found: np.ndarray, hit: np.ndarray, certain: np.ndarray | None) -> None:
         nonlocal emitted
-        hits = int(np.count_nonzero(hit))
-        np.compress(hit.reshape(-1), found.reshape(-1), out=indices[emitted : emitted + hits])
+        cols = found[hit]
+        hits = cols.size
+        indices[emitted : emitted + hits] = cols
         if certain is not None:
             unsure_out.append(emitted + np.flatnonzero(~certain[hit]))
         emitted += hits
