@@ -6,7 +6,9 @@ reported but not targets):
 
 * the single-goal tree (Dijkstra) on the lab library (bundled ``lab.yaml``,
   default palette at the test scale 0.15 m, one grid of d = 0.5 m) to
-  (2, 2) m at rest (target: at most 5 ms);
+  (2, 2) m at rest (target: at most 5 ms), and on the lab library of the
+  default configuration: the palette at the rungs of the default scale ladder
+  (:func:`ballbotnav.bench.library.default_ladder`), three grids;
 * one supervisor tick (:meth:`Supervisor.step`), replaying the measured
   states of a simulated point-point run from (0.5, 3) m — the longest of the
   paper's four — through a fresh supervisor (target: median at most 0.2 ms);
@@ -30,6 +32,7 @@ import time
 
 import numpy as np
 
+from ballbotnav.bench.library import default_ladder
 from ballbotnav.bench.timing import median_time
 from ballbotnav.bench.warehouse import warehouse_map
 from ballbotnav.resources import bundled_path
@@ -101,6 +104,11 @@ def run(repeat: int = 5) -> dict[str, object]:
     planner.path(LAB_START, LAB_GOAL)
     lab_astar_s, lab_path = median_time(lambda: planner.path(LAB_START, LAB_GOAL), max(repeat, 5))
     ticks = _tick_times_ms(planner, max(1, repeat // 2))
+    scaled = instantiate(default_ladder(policies), lab, InstantiateConfig())
+    scaled_graph = build_graph(scaled)
+    scaled_planner = Planner(scaled, scaled_graph, occupancy=lab)
+    scaled_planner.tree(LAB_GOAL)
+    scaled_tree_s, _ = median_time(lambda: scaled_planner.tree(LAB_GOAL), max(repeat, 5))
 
     hall = warehouse_map()
     big_build_s, big = median_time(lambda: instantiate(policies, hall, config), 1)
@@ -124,6 +132,10 @@ def run(repeat: int = 5) -> dict[str, object]:
         "lab_tree_ms": 1e3 * tree_s,
         "lab_tree_target_ms": TREE_TARGET_MS,
         "lab_tree_within_target": 1e3 * tree_s <= TREE_TARGET_MS,
+        "lab_multi_scale_instances": len(scaled),
+        "lab_multi_scale_edges": scaled_graph.edges,
+        "lab_multi_scale_tree_ms": 1e3 * scaled_tree_s,
+        "lab_multi_scale_tree_within_target": 1e3 * scaled_tree_s <= TREE_TARGET_MS,
         "lab_astar_ms": 1e3 * lab_astar_s,
         "lab_astar_expanded": lab_path.expanded,
         "tick_median_ms": statistics.median(ticks),

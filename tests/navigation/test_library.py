@@ -278,6 +278,14 @@ def test_instantiation_equals_brute_force(palette: PolicySet, room: OccupancyMap
     assert len(got) > 50
 
 
+def test_instances_are_sorted_by_template_then_grid_row_and_column(room_library: Library) -> None:
+    lattice = room_library.lattice
+    order = np.lexsort((lattice[:, 0], lattice[:, 1], room_library.template))
+    np.testing.assert_array_equal(order, np.arange(len(room_library)))
+    keys = np.stack([room_library.template, lattice[:, 1], lattice[:, 0]], axis=1)
+    assert np.unique(keys, axis=0).shape[0] == len(room_library)  # each (template, grid point) once
+
+
 def test_kept_instances_do_not_touch_obstacles(palette: PolicySet, room: OccupancyMap) -> None:
     rng = np.random.default_rng(7)
     config = InstantiateConfig(max_iterations=3, footprint_radius_m=FOOTPRINT_M, coverage_samples=500)
