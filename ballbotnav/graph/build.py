@@ -44,6 +44,7 @@ followed by itself) are kept.
 from __future__ import annotations
 
 import dataclasses
+import itertools
 from pathlib import Path
 from typing import TYPE_CHECKING
 
@@ -70,11 +71,17 @@ CONTAINMENT_BAND = 1e-7
 POSITION_SLACK_M = 1e-9
 """Slack (m) on the template-level position test; the exact test runs per pair."""
 
-_PAIR_BLOCK = 1 << 22
-"""Most candidate pairs expanded at once (bounds memory)."""
+_PAIR_BLOCK = 1 << 17
+"""Most instance look-ups expanded at once: bounds memory, and keeps the block's arrays in the CPU caches
+(on a 2-core test machine a lab graph took 38 ms in blocks of 2^16-2^18 look-ups, 61 ms in blocks of 2^22)."""
 
-_DENSE_TABLE_LIMIT = 1 << 25
-"""Largest (template, grid) lookup table held as a dense array; beyond it a bitmap with ranks is used."""
+_DENSE_JOIN_INSTANCES = 256
+"""Templates with at least this many instances are joined as a dense (instances, triples) block of look-ups."""
+
+_DENSE_TABLE_LIMIT = 1 << 27
+"""Largest (template, grid) lookup table held as a dense array (int32: at most 512 MB); beyond it a bitmap with
+ranks is used (1/32 of the memory, about three times slower per look-up: a nine-rung 30 m warehouse's 1.6 G
+look-ups took 31 s through the bitmap and 12 s through a 400 MB dense table)."""
 
 _WORD_BITS = 64
 """Keys per word of the bitmap lookup table."""
@@ -137,7 +144,7 @@ def _containment_levels(
     """
     if first.size == 0:
         return np.zeros(0)
-    bias = offset.min(axis=0)
+    bias = (int(offset[:, 0].min()), int(offset[:, 1].min()))
     key = _combined_keys(
         [
             _row_kinds(templates.goal_shape)[0][first],
@@ -158,8 +165,9 @@ def _containment_levels(
         [goal_c - start_c, templates.goal_shape[first].reshape(-1, 16), templates.start_shape[second].reshape(-1, 16)],
         axis=1,
     )
-    unique, inverse = np.unique(rows, axis=0, return_inverse=True)
-    inverse = inverse.reshape(-1)
+    # distinct rows by their bits (+ 0.0 turns -0.0 into 0.0, so equal values have equal bits)
+    inverse, unique_first = _row_kinds(rows + 0.0)
+    unique = rows[unique_first]
     delta = unique[:, :4]
     levels = containment_batch(
         unique[:, 20:].reshape(-1, 4, 4), np.zeros_like(delta), unique[:, 4:20].reshape(-1, 4, 4), delta
@@ -167,16 +175,21 @@ def _containment_levels(
     return levels[inverse][group]
 
 
-def _junction_compatible(
-    templates: PaletteTemplates, first: IntArray, second: IntArray, tol: JunctionTolerance
-) -> np.ndarray:
-    """(n,) whether the non-position junction components and the gains of each (first, second) agree.
+def _compatible_pairs(
+    templates: PaletteTemplates, present: IntArray, tol: JunctionTolerance
+) -> tuple[IntArray, IntArray]:
+    """The (first, second) pairs of ``present`` templates whose non-position junction components and gains agree.
 
     Decided once per pair of distinct (end, start) junctions — the templates
-    of a palette at several scales share a few — then gathered per pair.
+    of a palette at several scales share a few — and expanded only for the
+    compatible ones, into the templates of each end and start junction.
     """
-    end = np.concatenate([templates.end_vector[:, 2:], templates.end_gain.reshape(len(templates), -1)], axis=1)
-    start = np.concatenate([templates.start_vector[:, 2:], templates.start_gain.reshape(len(templates), -1)], axis=1)
+    end = np.concatenate(
+        [templates.end_vector[present, 2:], templates.end_gain[present].reshape(present.size, -1)], axis=1
+    )
+    start = np.concatenate(
+        [templates.start_vector[present, 2:], templates.start_gain[present].reshape(present.size, -1)], axis=1
+    )
     end_kind, end_first = _row_kinds(end)
     start_kind, start_first = _row_kinds(start)
     end_values, start_values = end[end_first], start[start_first]
@@ -184,18 +197,25 @@ def _junction_compatible(
     table = np.ones((end_values.shape[0], start_values.shape[0]), dtype=bool)
     for column, bound in enumerate(limit):  # one column at a time: the table stays (ends, starts)
         table &= np.abs(end_values[:, None, column] - start_values[None, :, column]) <= bound
-    return table[end_kind[first], start_kind[second]]
+    # the present templates grouped by start junction
+    by_start = np.argsort(start_kind, kind="stable")
+    size = np.bincount(start_kind, minlength=start_values.shape[0])
+    begin = np.cumsum(size) - size
+    # every (first template, compatible start junction), then every template of that junction
+    first, junction = np.nonzero(table[end_kind])
+    count = size[junction]
+    member = np.repeat(begin[junction] - (np.cumsum(count) - count), count) + np.arange(int(count.sum()))
+    return present[np.repeat(first, count)], present[by_start[member]]
 
 
 def _graceful_triples(
     templates: PaletteTemplates, present: IntArray, spacing: float, tol: JunctionTolerance
 ) -> tuple[IntArray, IntArray, IntArray, np.ndarray]:
-    first, second = (a.ravel() for a in np.meshgrid(present, present, indexing="ij"))
-    ok = _junction_compatible(templates, first, second, tol)
-    first, second = first[ok], second[ok]
-    gap = templates.goal_center[first, :2] - templates.start_center[second, :2]
+    first, second = _compatible_pairs(templates, present, tol)
+    gap = np.take(templates.goal_center[:, :2], first, axis=0) - np.take(templates.start_center[:, :2], second, axis=0)
     offset = np.round(gap / spacing).astype(np.int64)
-    residual = np.max(np.abs(gap - offset * spacing), axis=1, initial=0.0)
+    error = np.abs(gap - offset * spacing)
+    residual = np.maximum(error[:, 0], error[:, 1])
     near = residual <= tol.position + POSITION_SLACK_M
     certain = residual[near] <= tol.position - POSITION_SLACK_M
     return first[near], second[near], offset[near], certain
@@ -236,16 +256,21 @@ def _template_triples(
     keep = level <= threshold + CONTAINMENT_BAND
     certain = certain[keep] & (level[keep] <= threshold - CONTAINMENT_BAND)
     first, second, offset = first[keep], second[keep], offset[keep]
-    order = np.lexsort((offset[:, 0], offset[:, 1], second, first))
+    low = (int(offset[:, 0].min(initial=0)), int(offset[:, 1].min(initial=0)))
+    # by first, second, then offset y and x: one argsort of packed keys (unique per triple) instead of a lexsort
+    order = np.argsort(_combined_keys([first, second, offset[:, 1] - low[1], offset[:, 0] - low[0]]), kind="stable")
     return _Triples(first=first[order], second=second[order], offset=offset[order], certain=certain[order])
 
 
 # ====================================================================== instance level
 class _InstanceTable:
-    """Instance id by flat key (template, padded grid row, padded grid column).
+    """Instance id by flat key (padded grid row, padded grid column, template).
 
     The grid box of the instances is padded by ``pad`` steps on every side so
-    that ``key(i) + key(offset)`` never leaves a template's block. The table
+    that ``key(i) + key(offset)`` never leaves the box. Point-major keys put
+    the templates of one grid point side by side, so the look-ups of one
+    instance (its successors a few grid steps away) touch a few cache lines
+    rather than one per successor template. The table
     is a dense array when small enough; else a bitmap of the occupied keys
     with a running count per 64-bit word, so that the id of a key is its rank
     among the sorted keys (one bit per key instead of an id: 1/32 of the dense
@@ -254,13 +279,15 @@ class _InstanceTable:
 
     def __init__(self, library: Library, pad: int) -> None:
         lattice = library.lattice
-        self.low = lattice.min(axis=0) - pad
+        self.low = np.array([lattice[:, 0].min(), lattice[:, 1].min()]) - pad
         self.width = int(lattice[:, 0].max() - self.low[0] + pad + 1)
         self.height = int(lattice[:, 1].max() - self.low[1] + pad + 1)
         self.block = self.width * self.height
-        cells = len(library.templates) * self.block
-        self.base = (lattice[:, 1] - self.low[1]) * self.width + (lattice[:, 0] - self.low[0])
-        keys = library.template * self.block + self.base
+        self.templates = len(library.templates)
+        cells = self.templates * self.block
+        self.cell = (lattice[:, 1] - self.low[1]) * self.width + (lattice[:, 0] - self.low[0])
+        self.base = self.cell * self.templates  # key of each instance's grid point, template 0
+        keys = self.base + library.template
         self.dense = cells <= _DENSE_TABLE_LIMIT
         if self.dense:
             self.table = np.full(cells, -1, dtype=np.int64 if len(library) >= 2**31 else np.int32)
@@ -281,7 +308,7 @@ class _InstanceTable:
 
     def offset_keys(self, template: IntArray, offset: IntArray) -> IntArray:
         """Key increments of (to-template, grid offset) pairs."""
-        return template * self.block + offset[:, 1] * self.width + offset[:, 0]
+        return (offset[:, 1] * self.width + offset[:, 0]) * self.templates + template
 
     def find(self, keys: IntArray) -> IntArray:
         """Instance ids at the given keys (any shape); -1 where there is none."""
@@ -310,6 +337,79 @@ def _exact_pairs(
         ).max_level
         ok[k] = levels <= 1.0 + tol.containment
     return ok
+
+
+def _join(
+    table: _InstanceTable, offset_keys: IntArray, triples: _Triples, template: IntArray, order: IntArray
+) -> tuple[IntArray, np.ndarray, list[IntArray]]:
+    """Every instance (in ``order``) looks up its template's triples: degrees, edge targets and unsure edges.
+
+    The edges come out instance by instance in ``order``, each instance's in
+    triple order. A template with many instances is joined as a dense
+    (instances, triples) block of look-ups (one add per look-up); the others
+    together, one look-up per (instance, triple) pair listed. Both in blocks of
+    about :data:`_PAIR_BLOCK` look-ups. Returns each instance's degree, the
+    targets (int32) and the positions among them of the edges of uncertain
+    triples.
+    """
+    count = template.size
+    templates = int(table.templates)
+    groups = np.searchsorted(triples.first, np.arange(templates + 1))
+    members = np.searchsorted(template[order], np.arange(templates + 1))
+    width = np.diff(groups)
+    dense = (np.diff(members) >= _DENSE_JOIN_INSTANCES) & (width > 0)
+    all_certain = bool(np.all(triples.certain))
+    degree = np.zeros(count, dtype=np.int64)
+    # every look-up may hit: room for all of them, written in place (the pages never written are never touched)
+    indices = np.empty(int(width[template].sum()), dtype=np.int32)
+    unsure_out: list[np.ndarray] = []
+    emitted = 0
+
+    def emit(found: np.ndarray, hit: np.ndarray, certain: np.ndarray | None) -> None:
+        nonlocal emitted
+        cols = found[hit]
+        hits = cols.size
+        indices[emitted : emitted + hits] = cols
+        if certain is not None:
+            unsure_out.append(emitted + np.flatnonzero(~certain[hit]))
+        emitted += hits
+
+    def listed(first: int, last: int) -> None:
+        """The instances at positions first..last - 1 of ``order``, one look-up per (instance, triple)."""
+        per_instance = width[template[order[first:last]]]
+        block_of = np.cumsum(per_instance) // _PAIR_BLOCK
+        bounds = np.searchsorted(block_of, np.arange(int(block_of[-1]) + 2)) if per_instance.size else [0]
+        for a, b in itertools.pairwise(np.asarray(bounds).tolist()):
+            size = per_instance[a:b]
+            if b == a or not size.any():
+                continue
+            part = order[first + a : first + b]
+            end = np.cumsum(size)
+            z = np.repeat(groups[template[part]] - (end - size), size)
+            z += np.arange(int(end[-1]))
+            keys = np.take(offset_keys, z)
+            keys += np.repeat(np.take(table.base, part), size)
+            found = table.find(keys)
+            hit = found >= 0
+            hits = np.concatenate([[0], np.cumsum(hit)])
+            degree[part] = hits[end] - hits[end - size]
+            emit(found, hit, None if all_certain else triples.certain[z])
+
+    pending = 0  # first position of order not joined yet
+    for t in np.flatnonzero(dense).tolist():
+        listed(pending, int(members[t]))
+        z = np.arange(groups[t], groups[t + 1])
+        certain = None if all_certain else np.broadcast_to(triples.certain[z], (1, z.size))
+        rows = max(1, _PAIR_BLOCK // z.size)
+        for first in range(int(members[t]), int(members[t + 1]), rows):
+            part = order[first : min(first + rows, int(members[t + 1]))]
+            found = table.find(np.take(table.base, part)[:, None] + offset_keys[None, z])
+            hit = found >= 0
+            degree[part] = np.count_nonzero(hit, axis=1)
+            emit(found, hit, None if certain is None else np.broadcast_to(certain, hit.shape))
+        pending = int(members[t + 1])
+    listed(pending, count)
+    return degree, indices[:emitted], unsure_out
 
 
 def build_graph(library: Library, config: GraphConfig | None = None) -> PolicyGraph:
@@ -343,38 +443,17 @@ def build_graph(library: Library, config: GraphConfig | None = None) -> PolicyGr
             f"for grid spacing {library.grid_spacing_m:g} m"
         )
     template = library.template
-    triples = _template_triples(library.templates, np.unique(template), library.grid_spacing_m, cfg.relation, tol)
+    present = np.flatnonzero(np.bincount(template, minlength=len(library.templates)))  # np.unique(template)
+    triples = _template_triples(library.templates, present, library.grid_spacing_m, cfg.relation, tol)
     pad = int(np.max(np.abs(triples.offset), initial=0))
     table = _InstanceTable(library, pad)
     offset_keys = table.offset_keys(triples.second, triples.offset)
-    instance_keys = template * table.block + table.base
+    instance_keys = template * table.block + table.cell
     # canonical order (by template, then grid row and column, as instantiate makes it): edges come
     # out row by row with sorted columns, so the CSR arrays are the join's output as it is
     canonical = bool(np.all(np.diff(instance_keys) > 0))
     order = np.arange(count) if canonical else np.argsort(template, kind="stable")
-    members = np.searchsorted(template[order], np.arange(len(library.templates) + 1))
-    groups = np.searchsorted(triples.first, np.arange(len(library.templates) + 1))
-    degree = np.zeros(count, dtype=np.int64)
-    cols_out: list[np.ndarray] = []
-    unsure_out: list[np.ndarray] = []
-    emitted = 0
-    # one template at a time: its instances times its triples, a dense (instances, triples) block of look-ups
-    for t in np.flatnonzero((np.diff(members) > 0) & (np.diff(groups) > 0)):
-        inst = order[members[t] : members[t + 1]]
-        z = np.arange(groups[t], groups[t + 1])
-        certain = triples.certain[z]
-        per_block = max(1, _PAIR_BLOCK // z.size)
-        for first in range(0, inst.size, per_block):
-            part = inst[first : first + per_block]
-            found = table.find(table.base[part, None] + offset_keys[None, z])
-            hit = found >= 0
-            degree[part] = np.count_nonzero(hit, axis=1)
-            cols = found[hit]
-            if not np.all(certain):
-                unsure_out.append(emitted + np.flatnonzero(~np.broadcast_to(certain, hit.shape)[hit]))
-            cols_out.append(cols)
-            emitted += cols.size
-    indices = np.concatenate(cols_out).astype(np.int32, copy=False) if cols_out else np.zeros(0, np.int32)
+    degree, indices, unsure_out = _join(table, offset_keys, triples, template, order)
     indptr = np.zeros(count + 1, dtype=np.int64)
     np.cumsum(degree, out=indptr[1:])
     if not canonical:

@@ -264,12 +264,13 @@ class _SampleBuckets:
     @staticmethod
     def side(positions: FloatArray, side_m: float) -> float:
         """The bucket side: ``side_m``, or larger so that no axis has more than :data:`_BUCKETS_PER_AXIS_MAX`."""
-        return max(float(side_m), float(np.max(np.ptp(positions, axis=0))) / _BUCKETS_PER_AXIS_MAX)
+        spread = max(float(np.ptp(positions[:, 0])), float(np.ptp(positions[:, 1])))
+        return max(float(side_m), spread / _BUCKETS_PER_AXIS_MAX)
 
     @classmethod
     def build(cls, positions: FloatArray, side_m: float) -> _SampleBuckets:
         """Bucket ``positions`` (n, 2) with buckets of :meth:`side` (``side_m``) from their smallest corner."""
-        origin = positions.min(axis=0)
+        origin = np.array([positions[:, 0].min(), positions[:, 1].min()])
         side = cls.side(positions, side_m)
         cell = np.floor((positions - origin) / side).astype(np.int64)
         nx, ny = int(cell[:, 0].max()) + 1, int(cell[:, 1].max()) + 1
@@ -305,6 +306,38 @@ def _largest_per_family(kinds: StartKinds, template: IntArray, lattice: IntArray
     first = np.ones(order.size, dtype=bool)
     first[1:] = key[order[1:]] != key[order[:-1]]
     return order[first]
+
+
+def _top_keys(kinds: StartKinds, template: IntArray, lattice: IntArray) -> NDArray[np.int64] | None:
+    """The sorted distinct :func:`lattice_keys` of the instances :func:`_largest_per_family` keeps, or None.
+
+    From one sort of packed (family key, scale rank) integers instead of a
+    lexsort and a gather of the instances: a family's templates of one scale
+    share one start kind, so (family, scale) names the kind kept. None when
+    the packed keys would not fit in 63 bits or some (family, scale) has
+    several kinds (then :func:`_largest_per_family` decides).
+    """
+    scales, rank = np.unique(-kinds.scale, return_inverse=True)  # rank 0: the largest scale
+    rank = rank.reshape(-1)
+    families = int(kinds.family.max(initial=-1)) + 1
+    kind_of = np.full((families, scales.size), -1, dtype=np.int64)
+    kind_of[kinds.family, rank] = kinds.kind
+    if template.size == 0 or np.any(kind_of[kinds.family, rank] != kinds.kind):
+        return None
+    key = lattice_keys(kinds.family[template], lattice)
+    if float(key.max() + 1) * scales.size >= 2.0**63:
+        return None
+    packed = key * scales.size + rank[template]
+    packed.sort()
+    family_key, chosen = np.divmod(packed, scales.size)
+    first = np.ones(packed.size, dtype=bool)
+    first[1:] = family_key[1:] != family_key[:-1]  # the largest scale of each (family, grid point)
+    family_key, chosen = family_key[first], chosen[first]
+    point_bits = np.int64((1 << (2 * _LATTICE_BITS)) - 1)
+    family = family_key >> np.int64(2 * _LATTICE_BITS)
+    keys = (kind_of[family, chosen] << np.int64(2 * _LATTICE_BITS)) | (family_key & point_bits)
+    keys.sort()  # distinct: the kinds of two families differ
+    return keys
 
 
 @dataclasses.dataclass(frozen=True, eq=False)
@@ -350,10 +383,12 @@ class StartIndex:
         if lattice.size and (lattice.min() < -limit or lattice.max() >= limit):
             raise ValueError(f"grid index out of range ±{limit}: the map is too large for spacing {spacing_m:g} m")
         template = np.asarray(template, dtype=np.int64).reshape(-1)
-        if kinds.nested:
-            top = _largest_per_family(kinds, template, lattice)
-            template, lattice = template[top], lattice[top]
-        keys = np.unique(lattice_keys(kinds.kind[template], lattice))
+        keys = _top_keys(kinds, template, lattice) if kinds.nested else None
+        if keys is None:
+            if kinds.nested:
+                top = _largest_per_family(kinds, template, lattice)
+                template, lattice = template[top], np.take(lattice, top, axis=0)
+            keys = np.unique(lattice_keys(kinds.kind[template], lattice))
         return cls(kinds=kinds, spacing_m=float(spacing_m), keys=keys)
 
     def covered(self, states: FloatArray) -> NDArray[np.bool_]:
@@ -370,7 +405,7 @@ class StartIndex:
             return out
         present = np.flatnonzero(np.diff(self.kind_bounds) > 0)
         side = _SampleBuckets.side(states[:, :2], float(np.min(self.kinds.position_reach[present])))
-        extent = np.maximum(np.ptp(states[:, :2], axis=0), 0.0) + side
+        extent = np.maximum(np.array([np.ptp(states[:, 0]), np.ptp(states[:, 1])]), 0.0) + side
         by_key = self._instance_major(side, float(np.prod(extent)), states.shape[0])
         if np.any(by_key):
             buckets = _SampleBuckets.build(states[:, :2], side)
@@ -442,6 +477,9 @@ class StartIndex:
             return hit
         chunk = np.cumsum(count) // _PAIR_BLOCK  # consecutive rows with about _PAIR_BLOCK candidates in all
         bounds = np.searchsorted(chunk, np.arange(int(chunk[-1]) + 2))
+        # per-axis columns: gathers of 1-D arrays (np.take) are much cheaper than fancy indexing of (n, 2) rows
+        x, y = states[:, 0].copy(), states[:, 1].copy()
+        x_lo, y_lo, x_hi, y_hi = lo[:, 0].copy(), lo[:, 1].copy(), hi[:, 0].copy(), hi[:, 1].copy()
         for first, last in itertools.pairwise(bounds):
             if last == first:
                 continue
@@ -449,19 +487,22 @@ class StartIndex:
             size = count[part]
             key = np.repeat(box[part], size)
             sample = buckets.order[np.repeat(start[part], size) + np.arange(key.size) - np.repeat(np.cumsum(size) - size, size)]
-            position = states[sample, :2]
-            inbox = np.all((position >= lo[key]) & (position <= hi[key]), axis=1)
+            px, py = np.take(x, sample), np.take(y, sample)
+            inbox = (px >= np.take(x_lo, key)) & (py >= np.take(y_lo, key))
+            inbox &= (px <= np.take(x_hi, key)) & (py <= np.take(y_hi, key))
             key, sample = key[inbox], sample[inbox]
-            hit[sample[self._inside(states[sample], keys[key])]] = True
+            hit[sample[self._inside(np.take(states, sample, axis=0), np.take(keys, key))]] = True
         return hit
 
     def _inside(self, states: FloatArray, key: IntArray) -> NDArray[np.bool_]:
         """(m,) whether each state lies in the start domain of the instance of key index ``key`` (full 4D level)."""
-        kind = self.keys[key] >> np.int64(2 * _LATTICE_BITS)
-        grid = self.lattice[key]
-        start = self.kinds.center[kind] + np.concatenate([grid * self.spacing_m, np.zeros(grid.shape)], axis=1)
+        kind = np.take(self.keys, key) >> np.int64(2 * _LATTICE_BITS)
+        grid = np.take(self.lattice, key, axis=0)
+        start = np.take(self.kinds.center, kind, axis=0) + np.concatenate(
+            [grid * self.spacing_m, np.zeros(grid.shape)], axis=1
+        )
         err = states - start
-        return np.einsum("mi,mij,mj->m", err, self.kinds.shape[kind], err) <= 1.0
+        return np.einsum("mi,mij,mj->m", err, np.take(self.kinds.shape, kind, axis=0), err) <= 1.0
 
     def _covered_block(self, states: FloatArray, group: IntArray) -> NDArray[np.bool_]:
         """(n,) whether each state lies in a start domain of one of the kinds ``group`` (indexed ones)."""
@@ -486,9 +527,10 @@ class StartIndex:
         lo = np.ceil((q - half) / h - LATTICE_EPS).astype(np.int64)
         hi = np.floor((q + half) / h + LATTICE_EPS).astype(np.int64)
         pair, grid = self._box_candidates(kind, lo, hi)
-        start = kinds.center[kind[pair]] + np.concatenate([grid * h, np.zeros(grid.shape)], axis=1)
-        err = states[sample[pair]] - start
-        inside = np.einsum("mi,mij,mj->m", err, kinds.shape[kind[pair]], err) <= 1.0
+        of_pair = np.take(kind, pair)
+        start = np.take(kinds.center, of_pair, axis=0) + np.concatenate([grid * h, np.zeros(grid.shape)], axis=1)
+        err = np.take(states, np.take(sample, pair), axis=0) - start
+        inside = np.einsum("mi,mij,mj->m", err, np.take(kinds.shape, of_pair, axis=0), err) <= 1.0
         hit[sample[pair[inside]]] = True
         return hit
 
@@ -511,7 +553,7 @@ class StartIndex:
                     pairs.append(pair)
                     points.append(point)
         point = np.concatenate(points)
-        return np.concatenate(pairs), self.lattice[point]
+        return np.concatenate(pairs), np.take(self.lattice, point, axis=0)
 
     def _row_ranges(
         self, kind: IntArray, lo: IntArray, hi: IntArray, rows: IntArray, part: IntArray

@@ -41,8 +41,10 @@ runs: one gather per run and grid point, for every template at once
 from __future__ import annotations
 
 import dataclasses
+import functools
+import itertools
 import math
-from collections.abc import Mapping, Sequence
+from collections.abc import Callable, Mapping, Sequence
 from typing import Literal
 
 import numpy as np
@@ -69,8 +71,11 @@ PHASE_DECIMALS = 9
 _MASK_CELLS = 1 << 22
 """Most cells of the rasterisation masks built at once (bounds memory)."""
 
-_GATHER_BLOCK = 1 << 22
-"""Most (grid point, run) gathers evaluated at once in :func:`clear_templates`."""
+_GATHER_BLOCK = 1 << 16
+"""Most (grid point, run) gathers evaluated at once in :func:`clear_templates` (cache-sized blocks)."""
+
+_CHUNK_ITEMS = 1 << 17
+"""About the most strips turned into runs at once: the chunk's arrays stay in the CPU caches."""
 
 
 @dataclasses.dataclass(frozen=True, eq=False)
@@ -109,34 +114,64 @@ def _max_eigenvalue_2x2(m: FloatArray) -> FloatArray:
 
 
 def _decimate(
-    center: FloatArray, inverse: FloatArray, margin: FloatArray, tolerance_m: float
-) -> tuple[IntArray, FloatArray]:
-    """Keep every s-th sample, growing the kept ones to cover the dropped ones.
+    center: FloatArray,
+    inverse: FloatArray,
+    margin: FloatArray,
+    sizes: IntArray,
+    tolerance_m: float,
+    max_stride: IntArray | None = None,
+) -> tuple[IntArray, FloatArray, IntArray]:
+    """Keep every s-th sample of each policy, growing the kept ones to cover the dropped ones.
 
     For a kept sample ``r`` and a dropped one ``j`` of its block,
     ``shadow_j ⊂ shadow_r ⊕ disc(|c_j - c_r| + sqrt(λ_max⁺(Σ_j - Σ_r)))``
     (support functions: ``sqrt(a) - sqrt(b) <= sqrt(a - b)``), so the kept
     sample's margin becomes the largest of those plus ``m_j`` over its block.
-    The stride is the largest power of two whose extra growth stays within
-    ``tolerance_m``.
+    A policy's stride is the largest power of two whose extra growth stays
+    within ``tolerance_m`` (and, if given, within ``max_stride[p]``, a stride
+    known to be the largest that can pass).
+
+    The samples of several policies are decimated at once: ``center`` (N, 2),
+    ``inverse`` (N, 2, 2) and ``margin`` (N,) hold them policy after policy,
+    ``sizes[p]`` samples each. Returns the kept samples (indices into the N),
+    their grown margins and each policy's stride.
     """
-    n = center.shape[0]
-    best = (np.arange(n, dtype=np.int64), margin)
-    if tolerance_m <= 0.0:
-        return best
-    member = np.arange(n)
-    stride = 2
-    while stride < n:
-        rep = (member // stride) * stride
-        gap = np.linalg.norm(center - center[rep], axis=1)
-        widen = np.sqrt(np.maximum(_max_eigenvalue_2x2(inverse - inverse[rep]), 0.0))
-        kept = np.arange(0, n, stride)
-        grown = np.maximum.reduceat(gap + widen + margin, kept)
-        if np.max(grown - np.maximum.reduceat(margin, kept)) > tolerance_m:
-            break
-        best = (kept.astype(np.int64), grown)
-        stride *= 2
-    return best
+    sizes = np.asarray(sizes, dtype=np.int64)
+    stride = np.ones(sizes.size, dtype=np.int64)  # each policy's best stride so far
+    if tolerance_m <= 0.0 or sizes.sum() == 0:
+        return np.arange(int(sizes.sum()), dtype=np.int64), margin, stride
+    cap = sizes if max_stride is None else np.minimum(sizes, np.asarray(max_stride, dtype=np.int64))
+    start = np.cumsum(sizes) - sizes
+    owner = np.repeat(np.arange(sizes.size), sizes)
+    local = np.arange(owner.size) - start[owner]
+    best_margin = margin.copy()
+    active = (sizes > 2) & (cap >= 2)
+    # one contiguous column per entry: gathers of 1-D arrays are much cheaper than of (N, 2, 2) rows
+    cx, cy = center[:, 0].copy(), center[:, 1].copy()
+    sxx, sxy, syy = inverse[:, 0, 0].copy(), inverse[:, 0, 1].copy(), inverse[:, 1, 1].copy()
+    step = 2
+    while np.any(active):
+        rows = np.flatnonzero(active[owner])
+        rep = start[owner[rows]] + (local[rows] // step) * step
+        dx, dy = cx[rows] - cx[rep], cy[rows] - cy[rep]
+        gap = np.sqrt(dx * dx + dy * dy)
+        a, b, d = sxx[rows] - sxx[rep], sxy[rows] - sxy[rep], syy[rows] - syy[rep]
+        widen = np.sqrt(np.maximum(0.5 * (a + d) + np.sqrt(0.25 * (a - d) ** 2 + b * b), 0.0))
+        heads = np.flatnonzero(local[rows] % step == 0)  # the kept samples, first of each block
+        block_grown = np.maximum.reduceat(gap + widen + margin[rows], heads)
+        excess = block_grown - np.maximum.reduceat(margin[rows], heads)
+        members = owner[rows[heads]]
+        first = np.flatnonzero(np.diff(members, prepend=-1))  # first block of each active policy
+        ok = np.maximum.reduceat(excess, first) <= tolerance_m
+        passed = members[first][ok]
+        take = np.isin(members, passed)
+        stride[passed] = step
+        best_margin[rows[heads[take]]] = block_grown[take]
+        active[members[first]] = False
+        active[passed] = (step * 2 < sizes[passed]) & (step * 2 <= cap[passed])
+        step *= 2
+    keep = local % stride[owner] == 0
+    return np.flatnonzero(keep), best_margin[keep], stride
 
 
 @dataclasses.dataclass(frozen=True, eq=False)
@@ -158,27 +193,64 @@ class PolicyShadows:
     margin: FloatArray
 
 
-def policy_shadows(
-    policies: Sequence[Policy], domain: CollisionDomain = "outer", tolerance_m: float = SWEEP_TOLERANCE_M
-) -> list[PolicyShadows]:
-    """:class:`PolicyShadows` of each of ``policies`` (one batched inverse for all their samples)."""
-    if domain not in ("outer", "domain"):
-        raise ValueError(f"collision domain must be 'outer' or 'domain', got {domain!r}")
+def xy_inverses(policies: Sequence[Policy], domain: CollisionDomain = "outer") -> list[FloatArray]:
+    """(n, 2, 2) XY block of ``P^{-1}`` of every sampled domain of each of ``policies``, symmetrised (one batched inverse)."""
     if not policies:
         return []
     shapes = [p.outer_P if domain == "outer" else p.domain_P for p in policies]
     inverse = np.linalg.inv(np.concatenate(shapes))[:, :2, :2]
     inverse = 0.5 * (inverse + np.swapaxes(inverse, 1, 2))
-    out = []
-    for policy, block in zip(policies, np.split(inverse, np.cumsum([s.shape[0] for s in shapes])[:-1])):
-        center = policy.center[:, :2]
-        step = np.linalg.norm(np.diff(center, axis=0), axis=1)
-        margin = np.zeros(center.shape[0])
-        margin[:-1] = step
-        margin[1:] = np.maximum(margin[1:], step)
-        kept, margin = _decimate(center, block, margin, tolerance_m)
-        out.append(PolicyShadows(center=center[kept], inverse=block[kept], margin=margin))
-    return out
+    return _pieces(inverse, np.cumsum([0] + [s.shape[0] for s in shapes]))
+
+
+def policy_shadows(
+    policies: Sequence[Policy], domain: CollisionDomain = "outer", tolerance_m: float = SWEEP_TOLERANCE_M
+) -> list[PolicyShadows]:
+    """:class:`PolicyShadows` of each of ``policies``, all decimated at once (:func:`_decimate`)."""
+    if domain not in ("outer", "domain"):
+        raise ValueError(f"collision domain must be 'outer' or 'domain', got {domain!r}")
+    return _shadows(policies, xy_inverses(policies, domain), tolerance_m)[0]
+
+
+def _shadows(
+    policies: Sequence[Policy],
+    inverses: Sequence[FloatArray],
+    tolerance_m: float,
+    max_stride: IntArray | None = None,
+) -> tuple[list[PolicyShadows], FloatArray, IntArray]:
+    """:func:`policy_shadows` from the policies' :func:`xy_inverses`; also each one's :func:`_reach_m` and stride."""
+    if not policies:
+        return [], np.zeros(0), np.zeros(0, dtype=np.int64)
+    inverse = np.concatenate(inverses)
+    sizes = np.array([p.center.shape[0] for p in policies], dtype=np.int64)
+    center = np.concatenate([p.center[:, :2] for p in policies])
+    last = np.cumsum(sizes) - 1
+    # margin: the larger XY centre step next to each sample (within its policy)
+    step = np.linalg.norm(np.diff(center, axis=0), axis=1)
+    inner = np.ones(step.size, dtype=bool)
+    inner[last[:-1]] = False  # no step from one policy's last sample to the next one's first
+    step = np.where(inner, step, 0.0)
+    margin = np.zeros(center.shape[0])
+    margin[:-1] = step
+    margin[1:] = np.maximum(margin[1:], step)
+    kept, grown, stride = _decimate(center, inverse, margin, sizes, tolerance_m, max_stride)
+    center, inverse = center[kept], inverse[kept]
+    count = np.bincount(np.repeat(np.arange(sizes.size), sizes)[kept], minlength=sizes.size)
+    first = np.cumsum(count) - count
+    half = np.sqrt(np.maximum(inverse[:, 0, 0], inverse[:, 1, 1]))
+    far = np.maximum(np.abs(center[:, 0]), np.abs(center[:, 1]))
+    reach = np.maximum.reduceat(far + half + grown, first)  # _reach_m per policy
+    bounds = np.append(first, center.shape[0])
+    made = [
+        PolicyShadows(center=c, inverse=i, margin=m)
+        for c, i, m in zip(_pieces(center, bounds), _pieces(inverse, bounds), _pieces(grown, bounds))
+    ]
+    return made, reach, stride
+
+
+def _pieces(values: np.ndarray, bounds: IntArray) -> list[np.ndarray]:
+    """``values[bounds[i]:bounds[i + 1]]`` for every i (views; cheaper than :func:`numpy.split` for many pieces)."""
+    return [values[a:b] for a, b in itertools.pairwise(np.asarray(bounds).tolist())]
 
 
 def _check_template_ids(template_ids: IntArray | None, count: int) -> IntArray:
@@ -394,12 +466,13 @@ def _strip_extents(
 ) -> tuple[IntArray, IntArray, FloatArray, FloatArray]:
     """Per (ellipse, row strip): slot, row, and the grown x-extent (cells, x-phase 0) met in the strip."""
     res = resolution_m
-    cx = shadows.center[select, 0] / res
-    cy = shadows.center[select, 1] / res + phase_y
-    sxx = shadows.inverse[select, 0, 0] / res**2
-    sxy = shadows.inverse[select, 0, 1] / res**2
-    syy = shadows.inverse[select, 1, 1] / res**2
-    m = shadows.margin[select] / res
+    # per-ellipse values gathered from 1-D columns, per-strip ones repeated (both much cheaper than fancy indexing)
+    cx = np.take(shadows.center[:, 0], select) / res
+    cy = np.take(shadows.center[:, 1], select) / res + phase_y
+    sxx = np.take(shadows.inverse[:, 0, 0], select) / res**2
+    sxy = np.take(shadows.inverse[:, 0, 1], select) / res**2
+    syy = np.take(shadows.inverse[:, 1, 1], select) / res**2
+    m = np.take(shadows.margin, select) / res
     hy = np.sqrt(syy)
     row_lo = np.floor(cy - hy - m - EDGE_EPS_CELLS).astype(np.int64)
     row_hi = np.floor(cy + hy + m + EDGE_EPS_CELLS).astype(np.int64)
@@ -411,19 +484,19 @@ def _strip_extents(
     slope = sxy / syy
     half = np.sqrt(np.maximum(sxx - sxy * slope, 0.0))
     inv_syy = 1.0 / syy
-    e = np.repeat(np.arange(cx.size), rows)
-    a = np.repeat(row_lo - (np.cumsum(rows) - rows), rows) + np.arange(e.size)
-    hy_e = hy[e]
+    a = np.repeat(row_lo - (np.cumsum(rows) - rows), rows)
+    a += np.arange(a.size)
+    hy_e = np.repeat(hy, rows)
     af = a.astype(float)
-    lo = np.maximum(af + lo_c[e], -hy_e)
-    hi = np.maximum(np.minimum(af + hi_c[e], hy_e, out=af), lo, out=af)
-    peak_e, slope_e, half_e, inv_e = peak[e], slope[e], half[e], inv_syy[e]
-    shift = (cx - m)[e]
+    lo = np.maximum(af + np.repeat(lo_c, rows), np.negative(hy_e))
+    hi = np.maximum(np.minimum(af + np.repeat(hi_c, rows), hy_e, out=af), lo, out=af)
+    peak_e, slope_e, half_e, inv_e = (np.repeat(v, rows) for v in (peak, slope, half, inv_syy))
+    shift = np.repeat(cx - m, rows)
     x_right = _extent(np.minimum(np.maximum(peak_e, lo), hi), slope_e, half_e, inv_e, 1.0)
-    x_right += shift + 2.0 * m[e]
+    x_right += shift + np.repeat(2.0 * m, rows)
     x_left = _extent(np.minimum(np.maximum(np.negative(peak_e, out=peak_e), lo), hi), slope_e, half_e, inv_e, -1.0)
     x_left += shift
-    return shadows.slot[select][e], a, x_left, x_right
+    return np.repeat(np.take(shadows.slot, select), rows), a, x_left, x_right
 
 
 def _extent(dv: FloatArray, slope: FloatArray, half: FloatArray, inv_syy: FloatArray, side: float) -> FloatArray:
@@ -439,29 +512,52 @@ def _extent(dv: FloatArray, slope: FloatArray, half: FloatArray, inv_syy: FloatA
 
 
 def _runs_of(
-    local: IntArray, row: IntArray, col_lo: IntArray, col_hi: IntArray, count: int
-) -> tuple[IntArray, IntArray, IntArray, IntArray]:
-    """Union the column intervals per (local slot, row) into runs: (local slot, row, col, length).
+    local: IntArray, row: IntArray, x_left: FloatArray, x_right: FloatArray, count: int, phases_x: list[float]
+) -> list[tuple[IntArray, IntArray, IntArray, IntArray]]:
+    """Union the column intervals per (local slot, row) into runs, at each x-phase: (local slot, row, col, length).
 
-    The union is a difference array over the group's bounding box, summed
-    along the rows of cells; runs come out sorted by slot, row and column.
+    The strips' columns at x-phase ``φx`` are ``floor(x_left + φx - ε)``
+    to ``floor(x_right + φx + ε)``. The union is a difference array over
+    the group's bounding box (one box for every x-phase, wide enough for
+    all), summed along the rows of cells; runs come out sorted by slot, row
+    and column.
     """
-    a0, b0 = int(row.min()), int(col_lo.min())
-    height, width = int(row.max()) - a0 + 1, int(col_hi.max()) - b0 + 2
-    base = (local * height + (row - a0)) * width
+    a0 = int(row.min())
+    b0 = int(np.floor(x_left.min() - EDGE_EPS_CELLS))  # no column of any x-phase in [0, 1) lies left of it
+    height = int(row.max()) - a0 + 1
+    width = int(np.floor(x_right.max() + 1.0 + EDGE_EPS_CELLS)) - b0 + 2  # and a free column right of every row
     size = count * height * width
-    diff = np.bincount(base + (col_lo - b0), minlength=size) - np.bincount(base + (col_hi - b0 + 1), minlength=size)
-    mask = np.cumsum(diff.reshape(count, height, width), axis=2, dtype=np.int32) > 0
-    edges = np.diff(mask.view(np.int8), axis=2, prepend=np.int8(0))
-    t_on, r_on, c_on = np.nonzero(edges == 1)
-    c_off = np.nonzero(edges == -1)[2]
-    return t_on, r_on + a0, c_on + b0, c_off - c_on
+    # flat cell index of the first column of each strip's row, less b0
+    base = local * height
+    base += row
+    base -= a0
+    base *= width
+    base -= b0
+    out = []
+    for phase_x in phases_x:
+        start = np.floor(x_left + (phase_x - EDGE_EPS_CELLS)).astype(np.int64)
+        start += base
+        stop = np.floor(x_right + (phase_x + EDGE_EPS_CELLS)).astype(np.int64)
+        stop += base
+        stop += 1
+        diff = np.bincount(start, minlength=size)
+        diff -= np.bincount(stop, minlength=size)
+        # every row of the difference array sums to 0, so one running sum over all of them is each row's
+        mask = np.cumsum(diff, dtype=np.int32) > 0
+        edges = np.diff(mask.view(np.int8), prepend=np.int8(0))
+        on = np.flatnonzero(edges == 1)
+        off = np.flatnonzero(edges == -1)
+        t_on, rest = np.divmod(on, height * width)
+        r_on, c_on = np.divmod(rest, width)
+        out.append((t_on, r_on + a0, c_on + b0, off - on))
+    return out
 
 
 def _reach_m(shadows: SweptShadows | PolicyShadows) -> float:
     """Largest |x| or |y| (m) of any point of the grown shadows, relative to the grid point."""
     half = np.sqrt(np.maximum(shadows.inverse[:, 0, 0], shadows.inverse[:, 1, 1]))
-    return float(np.max(np.max(np.abs(shadows.center), axis=1) + half + shadows.margin))
+    far = np.maximum(np.abs(shadows.center[:, 0]), np.abs(shadows.center[:, 1]))
+    return float(np.max(far + half + shadows.margin))
 
 
 def _check_phase(phase: tuple[float, float]) -> tuple[float, float]:
@@ -524,32 +620,47 @@ def rasterise_phases(
         if phase_y not in strips:
             strips[phase_y] = _strip_extents(shadows, resolution_m, phase_y, select)
         slot, row, x_left, x_right = strips[phase_y]
-        order = np.argsort(chunk_of_slot[slot], kind="stable")
-        bounds = np.searchsorted(chunk_of_slot[slot][order], np.arange(len(chunk_slots) + 1))
-        for phase in (p for p in runs if p[1] == phase_y):
-            col_lo = np.floor(x_left + (phase[0] - EDGE_EPS_CELLS)).astype(np.int64)
-            col_hi = np.floor(x_right + (phase[0] + EDGE_EPS_CELLS)).astype(np.int64)
-            for c, members in enumerate(chunk_slots):
-                rows = order[bounds[c] : bounds[c + 1]]
-                local, r, col, length = _runs_of(
-                    local_of_slot[slot[rows]], row[rows], col_lo[rows], col_hi[rows], members.size
-                )
-                runs[phase].append((members[local], r, col, length))
+        phases_x = [p[0] for p in runs if p[1] == phase_y]
+        # the strips come slot by slot: a chunk's items are its slots' ranges
+        first_item = np.searchsorted(slot, np.arange(shadows.slots + 1))
+        for members in _item_chunks(chunk_slots, first_item):
+            if members[-1] - members[0] + 1 == members.size:  # consecutive slots: one range of items
+                items = slice(first_item[members[0]], first_item[members[-1] + 1])
+                local = slot[items] - members[0]
+            else:
+                count = first_item[members + 1] - first_item[members]
+                items = np.repeat(first_item[members] - (np.cumsum(count) - count), count) + np.arange(int(count.sum()))
+                local = np.repeat(np.arange(members.size), count)
+            made = _runs_of(local, row[items], x_left[items], x_right[items], members.size, phases_x)
+            for phase_x, (t, r, col, length) in zip(phases_x, made):
+                runs[(phase_x, phase_y)].append((members[t], r, col, length))
     out = []
     for phase in wanted:
         slot, row, col, length = (np.concatenate(parts) for parts in zip(*runs[phase]))
-        order = np.argsort(slot, kind="stable")
+        if np.any(np.diff(slot) < 0):
+            order = np.argsort(slot, kind="stable")
+            slot, row, col, length = slot[order], row[order], col[order], length[order]
         out.append(
             FootprintRuns(
                 template_ids=shadows.template_ids,
-                row=row[order],
-                col=col[order],
-                length=length[order],
-                offsets=np.searchsorted(slot[order], np.arange(shadows.slots + 1)).astype(np.int64),
+                row=row,
+                col=col,
+                length=length,
+                offsets=np.searchsorted(slot, np.arange(shadows.slots + 1)).astype(np.int64),
                 resolution_m=float(resolution_m),
                 phase=phase,
             )
         )
+    return out
+
+
+def _item_chunks(chunk_slots: list[IntArray], first_item: IntArray) -> list[IntArray]:
+    """``chunk_slots`` split further so that no chunk has more than about :data:`_CHUNK_ITEMS` strips."""
+    out = []
+    for members in chunk_slots:
+        count = first_item[members + 1] - first_item[members]
+        cut = np.concatenate([[0], np.flatnonzero(np.diff(np.cumsum(count) // _CHUNK_ITEMS)) + 1, [members.size]])
+        out.extend(part for part in _pieces(members, cut) if part.size)
     return out
 
 
@@ -585,6 +696,10 @@ class Footprints:
         The palette's templates, if already computed.
     include
         Template ids to rasterise (None: all); only the ``distinct`` ones among them are.
+    shadows
+        Where the :class:`PolicyShadows` of policies of ``policies`` come
+        from (a :data:`ShadowSource`, made with ``domain`` and
+        ``tolerance_m``); None: :func:`policy_shadows` of them.
 
     Attributes
     ----------
@@ -602,10 +717,12 @@ class Footprints:
         *,
         templates: PaletteTemplates | None = None,
         include: IntArray | None = None,
+        shadows: ShadowSource | None = None,
     ) -> None:
         if domain not in ("outer", "domain"):
             raise ValueError(f"collision domain must be 'outer' or 'domain', got {domain!r}")
         self.policies = policies
+        self._source = shadows
         self.domain: CollisionDomain = domain
         self.tolerance_m = float(tolerance_m)
         self.templates = PaletteTemplates.from_policies(policies) if templates is None else templates
@@ -617,6 +734,9 @@ class Footprints:
         self._policy_reach = np.full(len(policies), np.nan)  # _reach_m of each policy's shadows, once computed
         self._runs: dict[tuple[float, float, float], FootprintRuns] = {}
         self._strips: dict[tuple[float, float], _TemplateStrips] = {}
+        # unturned_runs: (row, col, length) and strip extents per phase key and policy
+        self._unturned: dict[tuple[float, float, float], dict[int, tuple[IntArray, IntArray, IntArray]]] = {}
+        self._unturned_strip: dict[tuple[float, float], dict[int, tuple[IntArray, FloatArray, FloatArray]]] = {}
 
     @property
     def shadows(self) -> SweptShadows:
@@ -632,9 +752,15 @@ class Footprints:
     def _compute_policies(self, template_ids: IntArray) -> None:
         """Compute the :class:`PolicyShadows` of the policies of ``template_ids`` not computed yet."""
         missing = [int(i) for i in np.unique(template_ids // TURNS) if int(i) not in self._policy_shadows]
-        made = policy_shadows([self.policies.policies[i] for i in missing], self.domain, self.tolerance_m)
+        if not missing:
+            return
+        if self._source is None:
+            chosen = [self.policies.policies[i] for i in missing]
+            made, reach, _ = _shadows(chosen, xy_inverses(chosen, self.domain), self.tolerance_m)
+        else:
+            made, reach = self._source(missing)
         self._policy_shadows.update(zip(missing, made))
-        self._policy_reach[missing] = [_reach_m(part) for part in made]
+        self._policy_reach[missing] = reach
 
     def subset(self, template_ids: IntArray | None) -> IntArray:
         """:attr:`template_ids` within ``template_ids`` (all of them if None)."""
@@ -663,7 +789,81 @@ class Footprints:
 
         The returned runs hold :meth:`subset` of ``template_ids``, in order.
         """
-        ids = self.subset(template_ids)
+        return self._runs_of_ids(self.subset(template_ids), resolution_m, phases)
+
+    def unturned_runs(
+        self, resolution_m: float, phases: list[tuple[float, float]], policies: IntArray
+    ) -> list[FootprintRuns]:
+        """The runs of the unturned templates ``4 p`` of the increasing palette indices ``policies``, per phase.
+
+        Every policy's turn 0 is rasterised, whether :attr:`template_ids`
+        (``include``) holds it or not: instantiation tests every turn of a
+        policy with it (:func:`quarter_turn_anchors`). Memoised per policy and
+        phase (a memo of its own, beside :meth:`runs_many`'s); the returned
+        runs equal those :meth:`runs_many` gives for the same templates.
+        """
+        chosen = [int(p) for p in np.asarray(policies, dtype=np.int64).reshape(-1)]
+        ids = _check_template_ids(np.asarray(chosen, dtype=np.int64) * TURNS, len(self.policies) * TURNS)
+        res = round(float(resolution_m), 12)
+        keys = [(res, round(float(p[0]), PHASE_DECIMALS), round(float(p[1]), PHASE_DECIMALS)) for p in phases]
+        # the phases missing the same policies are rasterised in one call
+        pending: dict[tuple[int, ...], list[tuple[float, float, float]]] = {}
+        for key in sorted(set(keys)):
+            have = self._unturned.setdefault(key, {})
+            missing = tuple(p for p in chosen if p not in have)
+            if missing:
+                pending.setdefault(missing, []).append(key)
+        for missing, group in pending.items():
+            shadows = self._unturned_shadows(missing)
+            strips = {y: self._unturned_strips(shadows, missing, res, y) for y in sorted({k[2] for k in group})}
+            for key, runs in zip(group, rasterise_phases(shadows, res, [(k[1], k[2]) for k in group], strips)):
+                cut = runs.offsets
+                parts = zip(_pieces(runs.row, cut), _pieces(runs.col, cut), _pieces(runs.length, cut))
+                self._unturned[key].update(zip(missing, parts))
+        out = []
+        for key in keys:
+            parts = [self._unturned[key][p] for p in chosen]
+            offsets = np.zeros(len(parts) + 1, dtype=np.int64)
+            np.cumsum([part[0].size for part in parts], out=offsets[1:])
+            row, col, length = (np.concatenate(column) for column in zip(*parts))
+            out.append(FootprintRuns(ids, row, col, length, offsets, key[0], (key[1], key[2])))
+        return out
+
+    def _unturned_shadows(self, policies: tuple[int, ...]) -> SweptShadows:
+        """The :class:`SweptShadows` of the unturned templates of ``policies`` (what :meth:`shadows_of` gives)."""
+        ids = np.asarray(policies, dtype=np.int64) * TURNS
+        self._compute_policies(ids)
+        parts = [self._policy_shadows[p] for p in policies]
+        count = [part.center.shape[0] for part in parts]
+        return SweptShadows(
+            template_ids=ids,
+            slot=np.repeat(np.arange(len(parts), dtype=np.int64), count),
+            center=np.concatenate([part.center for part in parts]),
+            inverse=np.concatenate([part.inverse for part in parts]),
+            margin=np.concatenate([part.margin for part in parts]),
+        )
+
+    def _unturned_strips(
+        self, shadows: SweptShadows, policies: tuple[int, ...], resolution_m: float, phase_y: float
+    ) -> StripExtents:
+        """:func:`_strip_extents` of :meth:`_unturned_shadows` of ``policies``, memoised per policy."""
+        have = self._unturned_strip.setdefault((resolution_m, phase_y), {})
+        new = [slot for slot, p in enumerate(policies) if p not in have]
+        if new:
+            select = np.flatnonzero(np.isin(shadows.slot, new))
+            slot, row, x_left, x_right = _strip_extents(shadows, resolution_m, phase_y, select)
+            cut = np.append(np.searchsorted(slot, new), slot.size)  # the items come slot by slot
+            parts = zip(_pieces(row, cut), _pieces(x_left, cut), _pieces(x_right, cut))
+            have.update(zip((policies[i] for i in new), parts))
+        parts = [have[p] for p in policies]
+        slot = np.repeat(np.arange(len(parts), dtype=np.int64), [part[0].size for part in parts])
+        row, x_left, x_right = (np.concatenate(column) for column in zip(*parts))
+        return slot, row, x_left, x_right
+
+    def _runs_of_ids(
+        self, ids: IntArray, resolution_m: float, phases: list[tuple[float, float]]
+    ) -> list[FootprintRuns]:
+        """The runs of the increasing template ids ``ids`` at each phase (memoised, missing ones rasterised)."""
         res = round(float(resolution_m), 12)
         keys = [(res, round(float(p[0]), PHASE_DECIMALS), round(float(p[1]), PHASE_DECIMALS)) for p in phases]
         if ids.size == 0:
@@ -711,6 +911,53 @@ class Footprints:
         return policies is self.policies and domain == self.domain
 
 
+ShadowSource = Callable[[list[int]], tuple[list[PolicyShadows], FloatArray]]
+"""``source(indices)``: the :class:`PolicyShadows` of policies ``indices`` of a palette and their reach (m)."""
+
+
+class _RungShadows:
+    """The :class:`PolicyShadows` of a palette's policies at any rung, from the base palette's (shared by the rungs).
+
+    A rung's policy has the shapes ``P / f²`` of its base policy
+    (:meth:`~ballbotnav.policies.policy.Policy.scaled`) and the same centres,
+    so its inverses are ``f² P^{-1}``: one batched inverse per base policy
+    serves every rung. And the extra growth that decides the decimation
+    stride (:func:`_decimate`) grows with ``f`` (the widening is ``f`` times
+    the base policy's, the centre gaps and steps do not change), so no rung
+    keeps a larger stride than a smaller rung did: a rung's search stops at
+    the stride of the largest smaller rung done so far (most policies keep
+    every sample at the smallest rung already, and then at every rung).
+    """
+
+    def __init__(self, base: PolicySet, domain: CollisionDomain, tolerance_m: float) -> None:
+        self.base = base
+        self.domain: CollisionDomain = domain
+        self.tolerance_m = float(tolerance_m)
+        self._inverse: dict[int, FloatArray] = {}
+        self._strides: dict[int, list[tuple[float, int]]] = {}  # per base policy: (factor, stride) done
+
+    def source(self, factor: float) -> ShadowSource:
+        """The :data:`ShadowSource` of the rung at scale factor ``factor``."""
+        return functools.partial(self.at, float(factor))
+
+    def at(self, factor: float, indices: list[int]) -> tuple[list[PolicyShadows], FloatArray]:
+        """The shadows and reach (m) of base policies ``indices`` at scale factor ``factor``."""
+        missing = [i for i in dict.fromkeys(indices) if i not in self._inverse]
+        self._inverse.update(zip(missing, xy_inverses([self.base.policies[i] for i in missing], self.domain)))
+        square = factor**2
+        cap = [min((s for f, s in self._strides.get(i, ()) if f <= factor), default=np.iinfo(np.int64).max)
+               for i in indices]
+        made, reach, stride = _shadows(
+            [self.base.policies[i] for i in indices],
+            [self._inverse[i] * square for i in indices],
+            self.tolerance_m,
+            np.asarray(cap, dtype=np.int64),
+        )
+        for i, s in zip(indices, stride.tolist()):
+            self._strides.setdefault(i, []).append((factor, s))
+        return made, reach
+
+
 class ScaledFootprints:
     """The :class:`Footprints` of a palette at several scales, one per rung, memoised like :class:`Footprints`.
 
@@ -748,14 +995,16 @@ class ScaledFootprints:
         self.base_templates = PaletteTemplates.from_policies(scales.base)
         self.factors = tuple(rung / scales.base.domain_scale_m for rung in scales.scales_m)
         self.templates = self.base_templates.at_scales(self.factors, names)
+        shared = _RungShadows(scales.base, domain, tolerance_m)
         self.rungs = [
             Footprints(
-                scales.policies.subset(names[r * block : (r + 1) * block]),
+                dataclasses.replace(scales.policies, policies=scales.policies.policies[r * block : (r + 1) * block]),
                 domain,
                 tolerance_m,
                 templates=self.templates.block(r * block, block),
+                shadows=shared.source(factor),
             )
-            for r in range(scales.rungs)
+            for r, factor in enumerate(self.factors)
         ]
 
     def matches(self, scales: ScaledPalette, domain: CollisionDomain) -> bool:
@@ -793,8 +1042,56 @@ def clear_templates(free_run: NDArray[np.int32], anchors: IntArray, runs: Footpr
     runs_total = max(int(runs.row.size), 1)
     block = max(1, _GATHER_BLOCK // runs_total)
     starts = runs.offsets[:-1]
+    # flat cell indices: one gather from the raveled table (much cheaper than indexing it with two arrays)
+    width = free_run.shape[1]
+    flat = np.ascontiguousarray(free_run).reshape(-1)
+    anchor = anchors[:, 0] * width + anchors[:, 1]
+    cell = runs.row * width + runs.col
     for first in range(0, anchors.shape[0], block):
-        part = anchors[first : first + block]
-        ok = free_run[part[:, :1] + runs.row, part[:, 1:] + runs.col] >= runs.length
+        ok = np.take(flat, anchor[first : first + block, None] + cell[None, :]) >= runs.length
         out[first : first + block] = np.logical_and.reduceat(ok, starts, axis=1)
     return out
+
+
+def quarter_turn_anchors(
+    anchors: IntArray, phase: FloatArray, shape: tuple[int, int]
+) -> tuple[IntArray, FloatArray, tuple[int, int]]:
+    """The collision test of a template turned once more, as a test of the template on the turned grid.
+
+    A quarter turn ``(x, y) -> (-y, x)`` about the grid point maps the cell
+    ``(i, j)`` (row, column) of a footprint at phase ``ψ`` onto the cell
+    ``(j, s - 1 - i)`` of the turned footprint at phase ``φ`` with
+    ``ψ = (φy, (1 - φx) mod 1)`` and ``s = 1`` if ``φx > 0`` else 0: cell
+    squares go to cell squares and the grown shadows to the turned ones, so
+    the turned footprint is exactly the turned cell set (the quarter turns
+    of :func:`assemble_shadows` permute and negate entries exactly). Hence a
+    template turned ``k + 1`` times, anchored at cell ``(I, J)`` of a grid of
+    shape ``(H, W)`` at phase ``φ``, sweeps only free cells iff the template
+    turned ``k`` times, anchored at ``(W - J - s, I)`` at phase ``ψ``, does
+    on ``numpy.rot90(grid)`` (shape ``(W, H)``).
+
+    Parameters
+    ----------
+    anchors
+        (G, 2) ``[row, col]`` anchor cells in a grid of shape ``shape``.
+    phase
+        (G, 2) ``[φx, φy]`` of the grid points in their anchor cells, in
+        cells, rounded to :data:`PHASE_DECIMALS`.
+    shape
+        ``(H, W)`` of the grid.
+
+    Returns
+    -------
+    anchors : ndarray (G, 2) int
+        The anchor cells in ``numpy.rot90`` of the grid.
+    phase : ndarray (G, 2)
+        ``ψ``, rounded to :data:`PHASE_DECIMALS`.
+    shape : tuple[int, int]
+        ``(W, H)``.
+    """
+    anchors = np.asarray(anchors, dtype=np.int64).reshape(-1, 2)
+    phase = np.asarray(phase, dtype=float).reshape(-1, 2)
+    wraps = phase[:, 0] > 0.0
+    turned_phase = np.stack([phase[:, 1], np.where(wraps, np.round(1.0 - phase[:, 0], PHASE_DECIMALS), 0.0)], axis=1)
+    turned = np.stack([shape[1] - anchors[:, 1] - wraps, anchors[:, 0]], axis=1)
+    return turned, turned_phase, (int(shape[1]), int(shape[0]))

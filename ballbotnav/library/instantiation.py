@@ -50,18 +50,30 @@ _SCALE_RTOL = 1e-9
 
 @dataclasses.dataclass(frozen=True, eq=False)
 class _Grid:
-    """The inflated map prepared for template tests: padded free-run table and anchors."""
+    """The inflated map prepared for template tests: padded free-run tables (per quarter turn) and anchors."""
 
     occupancy: OccupancyMap
+    blocked: np.ndarray
     free_run: np.ndarray
     pad: int
+    _turned: dict[int, np.ndarray] = dataclasses.field(default_factory=dict)
 
     @classmethod
     def build(cls, occupancy: OccupancyMap, pad: int) -> _Grid:
         from ballbotnav.library.footprint import free_run_lengths
 
         blocked = np.pad(occupancy.occupied, pad, mode="constant", constant_values=True)
-        return cls(occupancy=occupancy, free_run=free_run_lengths(blocked), pad=pad)
+        return cls(occupancy=occupancy, blocked=blocked, free_run=free_run_lengths(blocked), pad=pad)
+
+    def turned_free_run(self, turns: int) -> np.ndarray:
+        """The free-run table of ``numpy.rot90`` of the padded grid, ``turns`` times (made once per turn)."""
+        from ballbotnav.library.footprint import free_run_lengths
+
+        if turns % TURNS == 0:
+            return self.free_run
+        if turns not in self._turned:
+            self._turned[turns] = free_run_lengths(np.ascontiguousarray(np.rot90(self.blocked, turns)))
+        return self._turned[turns]
 
     @functools.cached_property
     def _distance_cells(self) -> np.ndarray:
@@ -134,8 +146,8 @@ class _PointBox:
     def around(cls, points: IntArray) -> _PointBox:
         if points.shape[0] == 0:
             return cls((0, 0), (1, 1))
-        low = points.min(axis=0)
-        span = points.max(axis=0) - low + 1
+        low = np.array([points[:, 0].min(), points[:, 1].min()])
+        span = np.array([points[:, 0].max(), points[:, 1].max()]) - low + 1
         return cls((int(low[0]), int(low[1])), (int(span[0]), int(span[1])))
 
     @property
@@ -164,21 +176,44 @@ class _PointBox:
 def _test_points(
     grid: _Grid, footprints: Footprints, index: IntArray, spacing: float, template_ids: IntArray | None = None
 ) -> tuple[IntArray, IntArray]:
-    """All (grid index, template) pairs that are clear, for the given grid points (and templates; None: all)."""
-    from ballbotnav.library.footprint import clear_templates
+    """All (grid index, template) pairs that are clear, for the given grid points (and templates; None: all).
 
+    Only unturned templates are rasterised: a template turned ``k`` times is
+    tested as its policy's unturned one on the grid turned ``k`` times
+    (:func:`~ballbotnav.library.footprint.quarter_turn_anchors`), which
+    is the same cell set, so the same decision, at a quarter of the
+    rasterisation.
+    """
+    from ballbotnav.library.footprint import (
+        PHASE_DECIMALS,
+        clear_templates,
+        quarter_turn_anchors,
+    )
+
+    scale = 10**PHASE_DECIMALS  # phases are rounded to PHASE_DECIMALS: times this, they are integers
+    ids = footprints.subset(template_ids)
     anchors, phase = grid.anchors(index, spacing)
-    keys, group = np.unique(phase, axis=0, return_inverse=True)
-    group = group.reshape(-1)
-    phases = [(float(x), float(y)) for x, y in keys]
-    all_runs = footprints.runs_many(grid.occupancy.resolution_m, phases, template_ids)
+    shape = grid.blocked.shape
     found_points, found_templates = [], []
-    for g, runs in enumerate(all_runs):
-        members = np.flatnonzero(group == g)
-        clear = clear_templates(grid.free_run, anchors[members], runs)
-        point, slot = np.nonzero(clear)
-        found_points.append(index[members[point]])
-        found_templates.append(runs.template_ids[slot])
+    for turns in range(TURNS):
+        turned = ids[ids % TURNS == turns]
+        if turns:
+            anchors, phase, shape = quarter_turn_anchors(anchors, phase, shape)
+        if turned.size == 0:
+            continue
+        # the distinct phases (rounded to PHASE_DECIMALS, so one integer key each), in the order of np.unique(axis=0)
+        code = np.round(phase * scale).astype(np.int64)
+        code = code[:, 0] * (scale + 1) + code[:, 1]
+        keys, first = np.unique(code, return_index=True)
+        group = np.searchsorted(keys, code)
+        phases = [(float(x), float(y)) for x, y in phase[first]]
+        free_run = grid.turned_free_run(turns)
+        for g, runs in enumerate(footprints.unturned_runs(grid.occupancy.resolution_m, phases, turned // TURNS)):
+            members = np.flatnonzero(group == g)
+            clear = clear_templates(free_run, anchors[members], runs)
+            point, slot = np.nonzero(clear)
+            found_points.append(np.take(index, members[point], axis=0))
+            found_templates.append(turned[slot])
     if not found_points:
         return np.zeros((0, 2), dtype=np.int64), np.zeros(0, dtype=np.int64)
     return np.concatenate(found_points), np.concatenate(found_templates)
@@ -293,6 +328,32 @@ def _ends_on_grid(policies: PolicySet, spacing: float) -> np.ndarray:
     displacement = np.array([p.end_state[:2] - p.start_state[:2] for p in policies])
     steps = displacement / spacing
     return np.all(np.abs(steps - np.round(steps)) * spacing <= GRID_MULTIPLE_ATOL, axis=1)
+
+
+def _sorted_instances(template: IntArray, lattice: IntArray, tiled: np.ndarray) -> tuple[IntArray, IntArray]:
+    """The instances of the tiled policies (``tiled`` (P,) bool), sorted by template, then grid row and column.
+
+    The order of ``numpy.lexsort((ix, iy, template))``, from one sort of
+    packed integer keys (decoded again, so no gather of the (K, 2) grid
+    indices), which is several times faster on millions of instances.
+    """
+    keep = tiled[template // TURNS]
+    template, lattice = template[keep], lattice[keep]
+    if template.size == 0:
+        return template, lattice.reshape(0, 2)
+    x, y = lattice[:, 0], lattice[:, 1]
+    x0, y0 = int(x.min()), int(y.min())
+    width, height = int(x.max()) - x0 + 1, int(y.max()) - y0 + 1
+    if float(template.max() + 1) * width * height >= 2.0**62:
+        order = np.lexsort((x, y, template))
+        return template[order], np.take(lattice, order, axis=0)
+    key = template * (width * height)
+    key += (y - y0) * width
+    key += x - x0
+    key.sort()
+    template, cell = np.divmod(key, width * height)
+    row, col = np.divmod(cell, width)
+    return template, np.stack([col + x0, row + y0], axis=1)
 
 
 def instantiate(
@@ -410,10 +471,7 @@ def instantiate(
         report(TASK, level + 1, cfg.max_iterations)
         if fraction >= cfg.coverage_target:
             break
-    on_grid = _ends_on_grid(policies, h)[template // TURNS]
-    template, lattice = template[on_grid], lattice[on_grid]
-    order = np.lexsort((lattice[:, 0], lattice[:, 1], template))
-    template, lattice = template[order], lattice[order]
+    template, lattice = _sorted_instances(template, lattice, _ends_on_grid(policies, h))
     return Library(
         policies=policies,
         policy=template // TURNS,
