@@ -18,6 +18,7 @@ its motors). STOP -> NAVIGATE is refused, as on the robot.
 from __future__ import annotations
 
 import dataclasses
+import functools
 import math
 import time
 from collections.abc import Sequence
@@ -39,7 +40,10 @@ from ballbotnav.navigation.driver import Driver, DriverMode, RobotState, as_lean
 from ballbotnav.navigation.obstacle import Obstacle, perceive
 from ballbotnav.types import FloatArray, FullState
 
-__all__ = ["ModedRobot", "PlantConfig", "RobotPlant", "ScriptedForce", "SimDriver", "SimDriverConfig", "SimulatedRobot"]
+__all__ = [
+    "ModedRobot", "PlantConfig", "RobotPlant", "ScriptedForce", "SimDriver", "SimDriverConfig", "SimulatedRobot",
+    "closed_loop_simulator",
+]
 
 FALLEN_LEAN_RAD = math.radians(45.0)
 """Beyond this lean the body would be on the floor: the simulation freezes (the model has no floor)."""
@@ -276,6 +280,41 @@ class ModedRobot:
         return force
 
 
+SIMULATOR_CACHE_SIZE = 8
+"""Closed-loop simulators kept by :func:`closed_loop_simulator` (one per model, balancing, period and JIT flag)."""
+
+
+@functools.lru_cache(maxsize=SIMULATOR_CACHE_SIZE)
+def closed_loop_simulator(
+    params: BallbotParams, balancing: BalancingConfig, *, friction: bool, step_s: float, jit: bool
+) -> ClosedLoopSimulator:
+    """The compiled inner loop of a simulated robot, built once and shared by every robot with these settings.
+
+    Building one (the symbolic 3D model, the balancing LQR, the CasADi step
+    function of one outer period) takes about 0.2 s, as long as a short run.
+    The simulator keeps no run state (each step reads its inputs and copies
+    its outputs under a lock), so robots that share it stay independent.
+
+    Parameters
+    ----------
+    params, balancing
+        The physical parameters and the balancing weights (frozen, hashable).
+    friction
+        Ball-drive friction in the plant (and its compensation in the loop).
+    step_s
+        Outer period (s): the time one step advances.
+    jit
+        Compile the step to machine code (:class:`~ballbotnav.control.closed_loop.ClosedLoopSimulator`).
+
+    Returns
+    -------
+    ClosedLoopSimulator
+    """
+    model = Ballbot3D(params, friction=friction)
+    controller = BalancingController(params, balancing, friction=friction)
+    return ClosedLoopSimulator(model, controller, dt=params.inner_period_s, outer_period_s=step_s, jit=jit)
+
+
 class SimulatedRobot(ModedRobot):
     """The 3D ballbot under its inner balancing loop, with modes, forces and noise.
 
@@ -308,11 +347,7 @@ class SimulatedRobot(ModedRobot):
     ) -> None:
         self.params = params
         self.plant = plant
-        model = Ballbot3D(params, friction=plant.friction)
-        controller = BalancingController(params, balancing, friction=plant.friction)
-        self._sim = ClosedLoopSimulator(
-            model, controller, dt=params.inner_period_s, outer_period_s=step_s, jit=plant.jit
-        )
+        self._sim = closed_loop_simulator(params, balancing, friction=plant.friction, step_s=step_s, jit=plant.jit)
         self.step_s = self._sim.outer_period_s
         self._start(np.array(plant.initial_state if initial_state is None else initial_state, dtype=float))
 
@@ -464,9 +499,11 @@ class SimDriver(Driver):
         lean = as_lean(lean)
         if self._robot.mode is not DriverMode.NAVIGATE:
             return
-        self._lean_limited = self._robot.set_lean_reference(lean)
+        limited = self._robot.set_lean_reference(lean)
         self._last_lean_s = self._robot.time_s
-        self._state = self._snapshot()
+        if limited != self._lean_limited:  # the only part of the state a lean reference changes: its flag
+            self._lean_limited = limited
+            self._state = self._snapshot()
 
     def set_mode(self, mode: DriverMode) -> bool:
         """Switch mode at once; False if refused (STOP -> NAVIGATE, tilted or fallen robot)."""

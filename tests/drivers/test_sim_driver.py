@@ -155,6 +155,17 @@ def test_lean_references_are_clipped_to_the_robot_limit() -> None:
     assert "LEAN_LIMITED" not in driver.read_state().faults
 
 
+def test_robots_with_the_same_settings_share_one_compiled_loop_and_stay_independent() -> None:
+    first, second = sim(), sim()
+    assert first.robot._sim is second.robot._sim  # built once: the CasADi step and the LQR take 0.2 s
+    assert sim(plant=PlantConfig(friction=False)).robot._sim is not first.robot._sim
+    first.set_mode(DriverMode.NAVIGATE)
+    ticks(first, 50, lean=(0.0, math.radians(2.0)))
+    ticks(second, 50)
+    assert np.hypot(*first.true_state[:2]) > HOLD_TOL_M
+    np.testing.assert_array_equal(second.true_state, np.zeros(8))
+
+
 def test_watchdog_falls_back_to_balance_when_leans_stop() -> None:
     driver = sim()
     driver.set_mode(DriverMode.NAVIGATE)
