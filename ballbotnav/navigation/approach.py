@@ -34,6 +34,7 @@ from ballbotnav.navigation.library import Library
 from ballbotnav.navigation.occupancy import OccupancyMap
 from ballbotnav.navigation.planning import PlanTree
 from ballbotnav.navigation.supervisor_config import ApproachConfig
+from ballbotnav.navigation.templates import IntArray
 from ballbotnav.types import FloatArray, PositionState
 
 MIN_JERK_PEAK_SPEED = 1.875
@@ -107,6 +108,16 @@ class ApproachMove:
         step = self.waypoints[leg + 1] - self.waypoints[leg]
         return np.concatenate([self.waypoints[leg] + phase * step, rate * step])
 
+    def positions(self, times_s: FloatArray) -> FloatArray:
+        """(n, 2) the reference positions at robot times ``times_s`` (n,): :meth:`reference`'s, for many times at once."""
+        elapsed = np.asarray(times_s, dtype=float).reshape(-1) - self.start_s
+        ends = np.cumsum(self.leg_s)
+        leg = np.clip(np.searchsorted(ends, elapsed, side="right"), 0, len(self.leg_s) - 1)
+        begin = ends[leg] - self.leg_s[leg]
+        tau = np.clip((elapsed - begin) / self.leg_s[leg], 0.0, 1.0)
+        step = self.waypoints[leg + 1] - self.waypoints[leg]
+        return self.waypoints[leg] + min_jerk_phase(tau)[:, None] * step
+
     def lean_reference(self, time_s: float, state: PositionState) -> FloatArray:
         """``K (r(t) - s)``: the lean (roll, pitch) the tracking law asks for."""
         return self.gain @ (self.reference(time_s) - np.asarray(state, dtype=float)[:4])
@@ -114,6 +125,38 @@ class ApproachMove:
     def over(self, time_s: float, settle_s: float) -> bool:
         """Whether the move and its settling time have run out."""
         return time_s > self.start_s + self.duration_s + settle_s
+
+
+def segment_samples(start: FloatArray, ends: FloatArray, spacing_m: float) -> tuple[FloatArray, IntArray]:
+    """The points sampled on segments from ``start`` (2,) to each of ``ends`` (n, 2), all at once.
+
+    Segment ``k`` gets ``max(2, ceil(length / spacing_m) + 1)`` evenly spaced
+    points, computed as :func:`numpy.linspace` computes them (bit for bit:
+    ``i * (delta / div) + start``, or ``(i / div) * delta + start`` when a
+    step component is zero, and the end point exactly), so a batched map
+    query answers as one query per segment would.
+
+    Returns
+    -------
+    points : ndarray (m, 2)
+        The samples, segment after segment.
+    first : ndarray (n,) int64
+        Index of each segment's first sample in ``points``.
+    """
+    origin = np.asarray(start, dtype=float).reshape(2)
+    targets = np.asarray(ends, dtype=float).reshape(-1, 2)
+    delta = targets - origin
+    length = np.hypot(delta[:, 0], delta[:, 1])
+    steps = np.maximum(2, np.ceil(length / spacing_m).astype(np.int64) + 1)
+    first = np.concatenate([[0], np.cumsum(steps)[:-1]]).astype(np.int64)
+    owner = np.repeat(np.arange(steps.size), steps)
+    index = (np.arange(int(steps.sum())) - first[owner]).astype(float)[:, None]
+    div = (steps - 1).astype(float)[:, None]
+    step = delta / div
+    zero = np.any(step == 0.0, axis=1)[owner, None]
+    points = np.where(zero, (index / div[owner]) * delta[owner], index * step[owner]) + origin
+    points[first + steps - 1] = targets  # the end point exactly, as linspace sets it
+    return points, first
 
 
 class Approach:
@@ -142,6 +185,7 @@ class Approach:
         self._cached_tree: PlanTree | None = None  # one tree at a time: surveillance retargets replace it
         self._targets = np.zeros(0, dtype=np.int64)
         self._route_field: RouteField | None = None
+        self._gains: dict[int, FloatArray] = {}  # node -> its start gain, the tracking gain of moves to it
 
     @property
     def rest_nodes(self) -> np.ndarray:
@@ -150,10 +194,9 @@ class Approach:
 
     def move_to(self, node: int, waypoints: FloatArray, time_s: float, leg_s: FloatArray) -> ApproachMove:
         """A move along ``waypoints`` (m + 1, 2) to ``node`` with the given leg durations (s), tracked with its gain."""
-        gain = self.library.instance(int(node)).gain[0]
         return ApproachMove(
             node=int(node), waypoints=np.asarray(waypoints, dtype=float).copy(), start_s=float(time_s),
-            leg_s=np.asarray(leg_s, dtype=float), gain=np.asarray(gain, dtype=float),
+            leg_s=np.asarray(leg_s, dtype=float), gain=self._gain(int(node)),
         )
 
     def move(self, tree: PlanTree, time_s: float, state: PositionState) -> ApproachMove | None:
@@ -166,10 +209,10 @@ class Approach:
         distance = np.hypot(*(centres - position).T)
         near = np.flatnonzero(distance <= self.config.max_distance_m)
         order = near[np.argsort(distance[near], kind="stable")][: self.config.candidates]
-        for index in order:
-            node = int(nodes[index])
-            if self.segment_free(position, centres[index]):
-                return self._move_to(node, np.stack([position, centres[index]]), time_s)
+        free = np.flatnonzero(self.segments_free(position, centres[order]))
+        if free.size:  # the nearest candidate in a straight line of sight
+            index = order[free[0]]
+            return self._move_to(int(nodes[index]), np.stack([position, centres[index]]), time_s)
         route = self._routes(tree).route(position)
         if route is None:
             return None
@@ -216,14 +259,31 @@ class Approach:
         points = np.linspace(start, end, steps)
         return bool(np.all(self.occupancy.is_free(points)))
 
+    def segments_free(self, start: FloatArray, ends: FloatArray) -> np.ndarray:
+        """(n,) :meth:`segment_free` from ``start`` (2,) to each of ``ends`` (n, 2), in one map query.
+
+        Each segment is sampled at exactly the points :meth:`segment_free`
+        samples (:func:`segment_samples`), so the answers are the same.
+        """
+        ends = np.asarray(ends, dtype=float).reshape(-1, 2)
+        if ends.shape[0] == 0:
+            return np.zeros(0, dtype=bool)
+        points, first = segment_samples(start, ends, 0.5 * self.occupancy.resolution_m)
+        return np.logical_and.reduceat(self.occupancy.is_free(points), first)
+
+    def _gain(self, node: int) -> FloatArray:
+        """The start gain of ``node`` (cached: placing the policy to read it costs more than a move)."""
+        gain = self._gains.get(node)
+        if gain is None:
+            gain = np.asarray(self.library.instance(node).gain[0], dtype=float)
+            self._gains[node] = gain
+        return gain
+
     def _move_to(self, node: int, waypoints: FloatArray, time_s: float) -> ApproachMove:
         points = np.asarray(waypoints, dtype=float)
         lengths = np.hypot(*np.diff(points, axis=0).T)
         legs = np.maximum(lengths / self.config.speed_m_s, MIN_LEG_S)
-        gain = self.library.instance(node).gain[0]
-        return ApproachMove(
-            node=node, waypoints=points.copy(), start_s=float(time_s), leg_s=legs, gain=np.asarray(gain, dtype=float)
-        )
+        return ApproachMove(node=node, waypoints=points.copy(), start_s=float(time_s), leg_s=legs, gain=self._gain(node))
 
     def _routes(self, tree: PlanTree) -> RouteField:
         nodes = self._reaching_rest_nodes(tree)
@@ -325,11 +385,9 @@ class RouteField:
         points = [np.asarray(position, dtype=float)]
         at = 0
         while at < len(centres) - 1:  # the farthest cell centre in line of sight, greedily
-            reach = at + 1
-            for ahead in range(len(centres) - 1, at, -1):
-                if self._approach.segment_free(points[-1], centres[ahead]):
-                    reach = ahead
-                    break
+            ahead = np.arange(at + 1, len(centres))
+            seen = np.flatnonzero(self._approach.segments_free(points[-1], centres[ahead]))
+            reach = int(ahead[seen[-1]]) if seen.size else at + 1
             points.append(centres[reach])
             at = reach
         return self._node_of_source[source], np.stack(points)

@@ -127,7 +127,7 @@ class ObstacleWatch:
         start = move.start_s if time_s is None else max(float(time_s), move.start_s)
         end_s = move.start_s + move.duration_s
         when = np.linspace(start, max(end_s, start), MOVE_SAMPLES)
-        robot = np.array([move.reference(t)[:2] for t in when])  # a few samples of one move
+        robot = move.positions(when)
         reach = self.footprint_radius_m + EVADE_MARGIN_M
         for obstacle in self._obstacles:
             gap = np.hypot(*(robot - obstacle.center_at(when)).T) - obstacle.radius_m

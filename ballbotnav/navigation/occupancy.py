@@ -32,6 +32,9 @@ from ballbotnav.types import FloatArray
 BoolGrid = NDArray[np.bool_]
 """(rows, cols) boolean grid, row 0 = lowest y."""
 
+_CELL_LIMIT = float(np.iinfo(np.int64).max // 2)
+"""Cell indices are clipped to this magnitude before the cast to int64 (far points stay far, without overflow)."""
+
 _TIE_TOLERANCE = 1e-9
 """Tolerance (in cells, relative above one cell) under which a distance equal to the radius is a tie (clear)."""
 
@@ -239,8 +242,7 @@ class OccupancyMap:
         with np.errstate(invalid="ignore", over="ignore"):
             scaled = np.floor((points - origin) / self.resolution_m)
         scaled = np.nan_to_num(scaled, nan=-1.0, posinf=-1.0, neginf=-1.0)
-        limit = float(np.iinfo(np.int64).max // 2)
-        col_row = np.clip(scaled, -limit, limit).astype(np.int64)
+        col_row = np.clip(scaled, -_CELL_LIMIT, _CELL_LIMIT).astype(np.int64)
         return col_row[..., ::-1].copy()
 
     def cell_to_world(self, ij: ArrayLike) -> FloatArray:
@@ -304,9 +306,13 @@ class OccupancyMap:
         numpy.ndarray
             (...,) bool; False outside the map and for non-finite points.
         """
-        ij = self.world_to_cell(xy)
-        inside = self.contains(xy)
+        points = np.asarray(xy, dtype=float)
+        ij = self.world_to_cell(points)
         rows, cols = self.shape
+        inside = (  # contains(), without finding the cells twice
+            np.all(np.isfinite(points), axis=-1)
+            & (ij[..., 0] >= 0) & (ij[..., 0] < rows) & (ij[..., 1] >= 0) & (ij[..., 1] < cols)
+        )
         i = np.where(inside, ij[..., 0], 0)
         j = np.where(inside, ij[..., 1], 0)
         return inside & ~self.occupied[np.clip(i, 0, rows - 1), np.clip(j, 0, cols - 1)]

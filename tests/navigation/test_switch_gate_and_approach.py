@@ -18,7 +18,7 @@ import pytest
 from ballbotnav.drivers.sim import PlantConfig, ScriptedForce, SimDriver, SimDriverConfig
 from ballbotnav.model.params import BallbotParams
 from ballbotnav.navigation.driver import DriverMode
-from ballbotnav.navigation.approach import Approach, ApproachConfig
+from ballbotnav.navigation.approach import Approach, ApproachConfig, ApproachMove, segment_samples
 from ballbotnav.navigation.execution import RunResult, execute
 from ballbotnav.navigation.library import Library
 from ballbotnav.navigation.occupancy import OccupancyMap
@@ -154,6 +154,28 @@ def test_approach_target_is_the_nearest_free_reachable_rest_node(approach: Appro
         path = np.array([move.reference(t)[:2] for t in times])
         assert np.all(inflated.is_free(path))
         np.testing.assert_allclose(move.reference(move.start_s + move.duration_s), [*move.target, 0, 0], atol=1e-12)
+
+
+def test_batched_segment_checks_sample_exactly_where_single_ones_do(approach: Approach) -> None:
+    rng = np.random.default_rng(11)
+    occupancy = approach.occupancy
+    for _ in range(20):
+        start = np.round(rng.uniform(0.0, 3.5, 2), int(rng.integers(1, 4)))
+        ends = np.round(rng.uniform(0.0, 3.5, (12, 2)), 2)
+        ends[0, 0], ends[1, 1], ends[2] = start[0], start[1], start  # along an axis, and no length at all
+        points, first = segment_samples(start, ends, 0.5 * occupancy.resolution_m)
+        bounds = np.append(first, len(points))
+        for k, end in enumerate(ends):
+            steps = max(2, math.ceil(float(np.hypot(*(end - start))) / (0.5 * occupancy.resolution_m)) + 1)
+            np.testing.assert_array_equal(points[bounds[k]:bounds[k + 1]], np.linspace(start, end, steps))
+        assert approach.segments_free(start, ends).tolist() == [approach.segment_free(start, end) for end in ends]
+
+
+def test_approach_positions_are_the_references_of_many_times() -> None:
+    move = ApproachMove(node=0, waypoints=np.array([[0.0, 0.0], [1.0, 0.5], [1.2, 2.0]]), start_s=2.0,
+                        leg_s=np.array([1.3, 2.1]), gain=np.zeros((2, 4)))
+    times = np.linspace(0.0, 7.0, 141)
+    np.testing.assert_array_equal(move.positions(times), [move.reference(t)[:2] for t in times])
 
 
 def test_approach_speed_is_bounded() -> None:
