@@ -59,7 +59,9 @@ from ballbotnav.navigation.obstacle_watch import ObstacleWatch
 from ballbotnav.navigation.planning import Planner, PlanTree
 from ballbotnav.navigation.repair import TreeRepairer
 from ballbotnav.navigation.supervisor import Supervisor
+from ballbotnav.navigation.templates import IntArray
 from ballbotnav.resources import bundled_path
+from ballbotnav.types import FloatArray, ProgressCallback, no_progress
 
 GOAL = (2.0, 2.0)
 REPAIR_OBSTACLES = 200
@@ -79,17 +81,50 @@ PERSON_WALK_M = 4.0
 """A crossing person walks this far, square to the route, centred on the crossing point (m)."""
 PATH_STEP_M = 0.05
 """Spacing of the points at which a person's walk is checked against the map (m)."""
+MOVING_SPEED_M_S = 0.05
+"""The robot moves, for placing an obstacle, while faster than this (m/s)."""
+MAX_DRAWS_PER_RUN = 20
+"""Starts drawn per scenario at most, before a map's scenarios are given up (counted in ``drawn``)."""
+CROSSING_STRIDE = 5
+"""Every this many ticks of a route is a candidate point for a person to cross."""
+CROSSING_OFFSETS_S = tuple(np.round(np.arange(-1.5, 1.51, 0.25), 2))
+"""How long before the robot would (after, if negative) a person may pass the crossing point (s)."""
+PERSON_CHECK_S = 0.05
+"""Time step at which a crossing person is checked against the robot's route (s)."""
 
 
-def run(repeat: int = 1, runs: int = RUNS, maps: tuple[str, ...] = tuple(GOALS)) -> dict[str, Any]:
-    """Repair timings (on the lab) and scenario outcomes on ``maps`` (``repeat`` is accepted for the bench interface)."""
+def run(
+    repeat: int = 1, runs: int = RUNS, maps: tuple[str, ...] = tuple(GOALS), progress: ProgressCallback = no_progress,
+) -> dict[str, Any]:
+    """Repair timings (on the lab) and scenario outcomes on ``maps``.
+
+    Parameters
+    ----------
+    repeat
+        Accepted for the bench interface; every figure is already a distribution.
+    runs
+        Scenarios in all, shared evenly by ``maps``.
+    maps
+        Bundled map names (keys of :data:`~ballbotnav.bench.reach.GOALS`).
+    progress
+        Told ``(task, done, total)`` as each map's scenarios are run.
+
+    Returns
+    -------
+    dict
+        ``repair`` (lab), ``maps`` (per map: counts and one row per scenario),
+        ``scenarios`` (all maps) and ``seconds`` (wall time per part).
+    """
     del repeat  # every figure is already a distribution
+    started = time.perf_counter()
     params = BallbotParams()
     policies = single_scale(synthesized_palette(params))
     rng = np.random.default_rng(SEED)
-    figures: dict[str, Any] = {"goal": list(GOALS["lab"]), "maps": {}}
+    figures: dict[str, Any] = {"goal": list(GOALS["lab"]), "maps": {}, "seconds": {}}
+    figures["seconds"]["palette"] = time.perf_counter() - started
     per_map = [runs // len(maps) + (index < runs % len(maps)) for index in range(len(maps))]
     for name, count in zip(maps, per_map, strict=True):
+        started = time.perf_counter()
         occupancy = load_map(bundled_path("maps", f"{name}.yaml"))
         library = instantiate(policies, occupancy, InstantiateConfig(max_iterations=1))
         planner = Planner(library, build_graph(library), occupancy=occupancy)
@@ -98,14 +133,31 @@ def run(repeat: int = 1, runs: int = RUNS, maps: tuple[str, ...] = tuple(GOALS))
         if name == "lab":
             figures["instances"] = len(library)
             figures["repair"] = _repair_figures(planner, tree, inflated, params.footprint_radius_m, rng)
-        figures["maps"][name] = _scenarios(planner, tree, occupancy, inflated, params, count, rng, GOALS[name])
+        figures["maps"][name] = _scenarios(
+            planner, tree, occupancy, inflated, params, count, rng, GOALS[name], progress, f"obstacles {name}"
+        )
+        figures["seconds"][name] = time.perf_counter() - started
     figures["scenarios"] = _totals(list(figures["maps"].values()))
+    figures["seconds"]["total"] = sum(figures["seconds"].values())
     return figures
 
 
 def stopping_distance(speed_m_s: float) -> float:
     """Distance (m) the balancing robot needs to stop from ``speed_m_s``, with margin: the bench's bound."""
     return max(STOPPING_DISTANCE_M, STOPPING_TIME_S * abs(float(speed_m_s)))
+
+
+def braking_distance(speed_m_s: FloatArray, within_s: FloatArray) -> FloatArray:
+    """Least distance (m) the robot covers within ``within_s`` when it brakes from ``speed_m_s``: the bench's model.
+
+    It comes to rest after :func:`stopping_distance`, decelerating evenly
+    over twice :data:`STOPPING_TIME_S` (the distance at half the speed);
+    before then it has covered the part of that distance a uniform
+    deceleration covers.
+    """
+    total = np.maximum(STOPPING_DISTANCE_M, STOPPING_TIME_S * np.abs(np.asarray(speed_m_s, dtype=float)))
+    fraction = np.clip(np.asarray(within_s, dtype=float) / (2.0 * STOPPING_TIME_S), 0.0, 1.0)
+    return total * fraction * (2.0 - fraction)
 
 
 def _percentiles(values: list[float]) -> dict[str, float]:
@@ -162,38 +214,131 @@ def _drive(planner: Planner, tree: PlanTree, approach: Approach, start: np.ndarr
 def _scenario_obstacle(kind: str, route: RunResult, rng: np.random.Generator, walkable: Any) -> Obstacle | None:
     """A static drop ahead of the robot, or a person crossing its route where it will be (None: none fits).
 
-    ``walkable`` is the map inflated by the person's radius: a person walks only where it is free.
+    Every placement the rules allow on ``route`` is found at once and one is
+    drawn uniformly (:func:`_drop_candidates`, :func:`_person_candidates`), so
+    a route is given up only when nothing fits on it. ``walkable`` is the map
+    inflated by the person's radius: a person walks only where it is free.
     """
-    moving = np.flatnonzero(np.hypot(route.state[:, 2], route.state[:, 3]) > 0.05)
+    moving = np.flatnonzero(np.hypot(route.state[:, 2], route.state[:, 3]) > MOVING_SPEED_M_S)
     if moving.size < 10:
         return None
-    when = int(rng.integers(moving[0], moving[moving.size // 2]))
-    radius = float(rng.uniform(0.15, 0.3)) if kind == "drop" else PERSON_RADIUS_M
     travelled = np.concatenate([[0.0], np.cumsum(np.hypot(*np.diff(route.state[:, :2], axis=0).T))])
-    # far enough ahead along the route that the robot can stop short of it
-    speed = float(np.hypot(*route.state[when, 2:4]))
-    reach = travelled[when] + radius + FOOTPRINT_MARGIN_M + stopping_distance(speed)
-    ahead = int(np.searchsorted(travelled, reach))
-    if ahead >= moving[-1]:
-        return None
-    x, y = route.state[ahead, :2]
-    if kind == "drop" and float(np.hypot(*(route.state[when, :2] - (x, y)))) < reach - travelled[when]:
-        return None  # the route bends back towards the robot: too close in a straight line
     if kind == "drop":
-        return Obstacle.disc((float(x), float(y)), radius, appear_s=float(route.t[when]))
-    heading = route.state[ahead, 2:4] / max(float(np.hypot(*route.state[ahead, 2:4])), 1e-9)
-    across = np.array([-heading[1], heading[0]]) * (1.0 if rng.random() < 0.5 else -1.0)
-    lead = PERSON_WALK_M / 2.0  # the person starts 2 m to the side, arriving when the robot would be there
-    start_s = max(float(route.t[ahead]) - lead / PERSON_SPEED_M_S, 0.0)
-    origin = np.array([x, y]) - across * PERSON_SPEED_M_S * (float(route.t[ahead]) - start_s)
-    walk = origin + np.linspace(0.0, PERSON_WALK_M, round(PERSON_WALK_M / PATH_STEP_M) + 1)[:, None] * across
-    if not np.all(walkable.is_free(walk)):
-        return None  # people do not walk through walls
+        radius = float(rng.uniform(0.15, 0.3))
+        when, ahead = _drop_candidates(route, travelled, moving, radius)
+        if when.size == 0:
+            return None
+        pick = int(rng.integers(when.size))
+        x, y = route.state[ahead[pick], :2]
+        return Obstacle.disc((float(x), float(y)), radius, appear_s=float(route.t[when[pick]]))
+    crossing, origin, across, appear, walk = _person_candidates(route, travelled, moving, walkable)
+    if crossing.size == 0:
+        return None
+    pick = int(rng.integers(crossing.size))
+    velocity = across[pick] * PERSON_SPEED_M_S
     return Obstacle.disc(
-        (float(origin[0]), float(origin[1])), PERSON_RADIUS_M, appear_s=start_s,
-        velocity=(float(across[0] * PERSON_SPEED_M_S), float(across[1] * PERSON_SPEED_M_S)),
-        disappear_s=start_s + PERSON_WALK_M / PERSON_SPEED_M_S,
+        (float(origin[pick, 0]), float(origin[pick, 1])), PERSON_RADIUS_M, appear_s=float(appear[pick]),
+        velocity=(float(velocity[0]), float(velocity[1])),
+        disappear_s=float(appear[pick] + walk[pick] / PERSON_SPEED_M_S),
     )
+
+
+def _drop_candidates(
+    route: RunResult, travelled: FloatArray, moving: IntArray, radius: float
+) -> tuple[IntArray, IntArray]:
+    """Every fair drop of ``radius`` on ``route``: the tick it appears and the route point it lands on.
+
+    It appears while the robot moves, in the first half of its motion, and
+    lands on the route beyond the robot's stopping distance
+    (:func:`stopping_distance` at the robot's speed then) from the footprint,
+    along the route and in a straight line (a route that bends back towards
+    the robot does not bring the drop nearer).
+    """
+    when = np.arange(moving[0], moving[moving.size // 2])
+    speed = np.hypot(route.state[when, 2], route.state[when, 3])
+    gap = radius + FOOTPRINT_MARGIN_M + np.maximum(STOPPING_DISTANCE_M, STOPPING_TIME_S * speed)
+    ahead = np.searchsorted(travelled, travelled[when] + gap)
+    fits = ahead < moving[-1]
+    ahead = np.minimum(ahead, moving[-1])
+    straight = np.hypot(*(route.state[ahead, :2] - route.state[when, :2]).T)
+    fits &= straight >= gap
+    return when[fits], ahead[fits]
+
+
+def _person_candidates(
+    route: RunResult, travelled: FloatArray, moving: IntArray, walkable: Any
+) -> tuple[IntArray, FloatArray, FloatArray, FloatArray, FloatArray]:
+    """Every fair crossing of ``route`` by a person: where, from where, which way, when, how far.
+
+    A person crosses the route at a route point the robot passes while
+    moving (every :data:`CROSSING_STRIDE` ticks), square to the route's
+    heading there, at :data:`PERSON_SPEED_M_S`. They walk where ``walkable``
+    is free, from up to half of :data:`PERSON_WALK_M` to one side (from
+    nearer where a wall or an obstacle is nearer: they step out from behind
+    it) to up to as far beyond, at least their size and the footprint's
+    beyond the route (they leave the robot's lane before they go), and they
+    appear when they start walking. They pass the crossing point
+    :data:`CROSSING_OFFSETS_S` before the robot would (after, for a negative
+    offset). A crossing is kept when it is a threat and can be avoided:
+
+    * the robot driving on along its route would touch them (footprint and
+      person overlap);
+    * a robot that brakes along its route from the moment they appear
+      (:func:`braking_distance`) would not.
+
+    Both are checked every :data:`PERSON_CHECK_S` while the person walks.
+    Returns, per candidate: the crossing tick, the start point (n, 2), the
+    unit direction (n, 2), the start time and the length walked (m).
+    """
+    steps = np.arange(round(PERSON_WALK_M / 2.0 / PATH_STEP_M) + 1) * PATH_STEP_M  # along the walk from the route
+    reach = PERSON_RADIUS_M + FOOTPRINT_MARGIN_M
+    crossing = moving[:-1][::CROSSING_STRIDE]
+    velocity = route.state[crossing, 2:4]
+    normal = np.stack([-velocity[:, 1], velocity[:, 0]], axis=1) / np.hypot(*velocity.T)[:, None]
+    crossing = np.repeat(crossing, 2)
+    across = np.stack([normal, -normal], axis=1).reshape(-1, 2)  # both sides of every crossing point
+    point = route.state[crossing, :2]
+
+    def free_length(direction: FloatArray) -> FloatArray:
+        """How far from the crossing point along ``direction`` (n, 2) the map stays walkable (m, capped)."""
+        free = walkable.is_free(point[:, None, :] + steps[None, :, None] * direction[:, None, :])
+        first = np.where(np.all(free, axis=1), steps.size, np.argmin(free, axis=1))
+        return steps[np.maximum(first - 1, 0)] * (first > 0)
+
+    side, beyond = free_length(-across), free_length(across)
+    keep = beyond >= reach
+    crossing, across, point, side, beyond = crossing[keep], across[keep], point[keep], side[keep], beyond[keep]
+    # every crossing point and side with every offset
+    count, offsets = crossing.size, np.asarray(CROSSING_OFFSETS_S, dtype=float)
+    crossing, across, point, beyond = (np.repeat(v, offsets.size, axis=0) for v in (crossing, across, point, beyond))
+    passing = route.t[crossing] - np.tile(offsets, count)  # the person at the crossing point
+    lead = np.minimum(np.repeat(side, offsets.size), passing * PERSON_SPEED_M_S)
+    appear = passing - lead / PERSON_SPEED_M_S
+    walk = lead + beyond
+    keep = (lead > 0.0) & (appear >= 0.0)
+    crossing, across, point, passing, lead, appear, walk = (
+        v[keep] for v in (crossing, across, point, passing, lead, appear, walk)
+    )
+    origin = point - across * lead[:, None]
+    # where the person is, and where the robot would be, every PERSON_CHECK_S while the person walks
+    when = appear[:, None] + np.arange(math.ceil(PERSON_WALK_M / PERSON_SPEED_M_S / PERSON_CHECK_S) + 1) * (
+        PERSON_CHECK_S
+    )
+    walking = when <= (appear + walk / PERSON_SPEED_M_S)[:, None]
+    person = origin[:, None, :] + ((when - appear[:, None]) * PERSON_SPEED_M_S)[..., None] * across[:, None, :]
+    driving = np.stack([np.interp(when, route.t, route.state[:, axis]) for axis in range(2)], axis=-1)
+    start = np.minimum(np.searchsorted(route.t, appear), route.t.size - 1)
+    speed = np.hypot(route.state[start, 2], route.state[start, 3])
+    along = np.minimum(travelled[start][:, None] + braking_distance(speed[:, None], when - appear[:, None]),
+                       travelled[-1])
+    braking = np.stack([np.interp(along, travelled, route.state[:, axis]) for axis in range(2)], axis=-1)
+
+    def touches(robot: FloatArray) -> np.ndarray:
+        """(n,) whether the robot at ``robot`` (n, times, 2) ever comes within reach of the walking person."""
+        return np.any(walking & (np.hypot(*np.moveaxis(robot - person, -1, 0)) < reach), axis=1)
+
+    fits = touches(driving) & ~touches(braking)
+    return crossing[fits], origin[fits], across[fits], appear[fits], walk[fits]
 
 
 def solvable(inflated: Any, obstacle: Obstacle, robot_xy: np.ndarray, goal_xy: tuple[float, float],
@@ -223,20 +368,25 @@ def solvable(inflated: Any, obstacle: Obstacle, robot_xy: np.ndarray, goal_xy: t
 
 def _scenarios(
     planner: Planner, tree: PlanTree, occupancy: Any, inflated: Any, params: BallbotParams, runs: int,
-    rng: np.random.Generator, goal: tuple[float, float],
+    rng: np.random.Generator, goal: tuple[float, float], progress: ProgressCallback = no_progress, task: str = "",
 ) -> dict[str, Any]:
     approach = Approach(planner.library, inflated)
     clear = inflated.inflated(START_MARGIN_M)
     walkable = occupancy.inflated(PERSON_RADIUS_M)
     rows = []
-    while len(rows) < runs:
+    drawn = {"starts": 0, "not_reached": 0, "no_fit": 0}
+    progress(task, 0, runs)
+    while len(rows) < runs and drawn["starts"] < MAX_DRAWS_PER_RUN * runs:
+        drawn["starts"] += 1
         start = sample_region(clear, (0.0, 0.0), 1, rng)[0]
         route = _drive(planner, tree, approach, start, [])
         if route.outcome != "reached_goal":
+            drawn["not_reached"] += 1
             continue  # only starts the tree serves undisturbed
         kind = "drop" if len(rows) % 2 == 0 else "person"
         obstacle = _scenario_obstacle(kind, route, rng, walkable)
         if obstacle is None:
+            drawn["no_fit"] += 1
             continue
         result = _drive(planner, tree, approach, start, [obstacle])
         gap = clearance([obstacle], result.t, result.state[:, :2]) - params.footprint_radius_m
@@ -247,10 +397,13 @@ def _scenarios(
             "contact": bool(np.any(gap < 0.0)), "min_clearance_m": float(gap.min()),
             "peak_lean_deg": math.degrees(float(np.max(np.hypot(result.state[:, 4], result.state[:, 5])))),
             "blocked_events": int(result.events.count("blocked")),
+            "duration_s": result.duration_s, "undisturbed_s": route.duration_s,
             "obstacle": {"center": list(obstacle.center), "radius_m": obstacle.half_size[0],
-                         "appear_s": obstacle.appear_s, "velocity": list(obstacle.velocity)},
+                         "appear_s": obstacle.appear_s, "disappear_s": obstacle.disappear_s,
+                         "velocity": list(obstacle.velocity)},
         })
-    return _totals([{"rows": rows}])
+        progress(task, len(rows), runs)
+    return {**_totals([{"rows": rows}]), "drawn": drawn}
 
 
 def _totals(parts: list[dict[str, Any]]) -> dict[str, Any]:

@@ -2,15 +2,21 @@
 
 from __future__ import annotations
 
+import contextlib
 import inspect
 import json as json_module
 import os
 import platform
+import sys
+import time
+from collections.abc import Iterator
 from typing import Annotated
 
 import typer
 
+from ballbotnav.cli.common import progress_bar
 from ballbotnav.errors import ConfigError
+from ballbotnav.types import ProgressCallback, no_progress
 
 MAX_REPEAT = 1_000
 """Most runs per measurement."""
@@ -24,6 +30,14 @@ def bench(
         int, typer.Option("--repeat", "-r", min=1, max=MAX_REPEAT, help="Runs per measurement (median).")
     ] = 3,
     json: Annotated[bool, typer.Option("--json", help="Print machine-readable JSON.")] = False,
+    progress: Annotated[
+        bool,
+        typer.Option(
+            "--progress/--no-progress",
+            help="Report the progress of the suites that take long (obstacles) on stderr: a bar on a terminal, "
+            "else a line per step.",
+        ),
+    ] = True,
     palette: Annotated[
         list[str] | None,
         typer.Option(
@@ -43,18 +57,20 @@ def bench(
         raise ConfigError(f"--suite: unknown suite '{unknown[0]}' (known: {', '.join(available)})")
     palettes = list(palette) if palette else []
     results = {}
-    for name in chosen:
-        runner = available[name]
-        if not palettes or "palette" not in inspect.signature(runner).parameters:
-            if not json:
-                typer.echo(f"running {name} ...", err=True)
-            results[name] = runner(repeat=repeat)
-            continue
-        for chosen_palette in palettes:
-            key = name if len(palettes) == 1 else f"{name}[{chosen_palette}]"
-            if not json:
-                typer.echo(f"running {key} ...", err=True)
-            results[key] = runner(repeat=repeat, palette=chosen_palette)
+    with _progress(progress) as report:
+        for name in chosen:
+            runner = available[name]
+            extra = {"progress": report} if "progress" in inspect.signature(runner).parameters else {}
+            if not palettes or "palette" not in inspect.signature(runner).parameters:
+                if not json:
+                    typer.echo(f"running {name} ...", err=True)
+                results[name] = runner(repeat=repeat, **extra)
+                continue
+            for chosen_palette in palettes:
+                key = name if len(palettes) == 1 else f"{name}[{chosen_palette}]"
+                if not json:
+                    typer.echo(f"running {key} ...", err=True)
+                results[key] = runner(repeat=repeat, palette=chosen_palette, **extra)
     report = {
         "machine": {"python": platform.python_version(), "processor": platform.machine(), "cpus": _cpus()},
         "repeat": repeat,
@@ -73,6 +89,24 @@ def bench(
                     typer.echo("    " + ", ".join(f"{k} {_shown(v)}" for k, v in row.items()))
                 continue
             typer.echo(f"  {key:<{width}}  {_shown(value)}")
+
+
+@contextlib.contextmanager
+def _progress(enabled: bool) -> Iterator[ProgressCallback]:
+    """A progress bar on a terminal; elsewhere (a log file, a pipe) one line on stderr per report."""
+    if not enabled:
+        yield no_progress
+        return
+    if sys.stderr.isatty():
+        with progress_bar() as bar:
+            yield bar
+        return
+    started = time.monotonic()
+
+    def line(task: str, done: int, total: int) -> None:
+        typer.echo(f"{task}: {done}/{total} ({time.monotonic() - started:.0f} s)", err=True)
+
+    yield line
 
 
 def _is_table(value: object) -> bool:

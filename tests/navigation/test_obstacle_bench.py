@@ -8,8 +8,17 @@ import types
 import numpy as np
 import pytest
 
-from ballbotnav.bench.obstacles import PERSON_RADIUS_M, PERSON_WALK_M, _scenario_obstacle, solvable, stopping_distance
-from ballbotnav.navigation.obstacle import Obstacle
+from ballbotnav.bench.obstacles import (
+    PATH_STEP_M,
+    PERSON_RADIUS_M,
+    PERSON_SPEED_M_S,
+    PERSON_WALK_M,
+    _scenario_obstacle,
+    braking_distance,
+    solvable,
+    stopping_distance,
+)
+from ballbotnav.navigation.obstacle import Obstacle, clearance
 from ballbotnav.navigation.occupancy import OccupancyMap
 
 FOOTPRINT_M = 0.25
@@ -57,17 +66,64 @@ def _straight_route(y: float) -> types.SimpleNamespace:
     return types.SimpleNamespace(t=t, state=state)
 
 
+def _walk(person: Obstacle) -> np.ndarray:
+    """Points of a person's walk, every PATH_STEP_M."""
+    length = (person.disappear_s - person.appear_s) * PERSON_SPEED_M_S
+    steps = np.arange(round(length / PATH_STEP_M) + 1)[:, None] * PATH_STEP_M
+    return np.asarray(person.center) + steps * np.asarray(person.velocity) / PERSON_SPEED_M_S
+
+
+def _gap_to_route(person: Obstacle, route: types.SimpleNamespace) -> float:
+    """Least distance between the person and the robot driving on along ``route``, less both sizes."""
+    return float(np.min(clearance([person], route.t, route.state[:, :2]))) - FOOTPRINT_M
+
+
 @pytest.mark.parametrize("seed", range(6))
 def test_a_crossing_person_walks_square_to_the_route_and_never_through_a_wall(seed: int) -> None:
     open_room = OccupancyMap.from_array(np.zeros((120, 240), dtype=bool), RESOLUTION_M)  # 12 m x 6 m
     rng = np.random.default_rng(seed)
-    person = _scenario_obstacle("person", _straight_route(3.0), rng, open_room.inflated(PERSON_RADIUS_M))
+    walkable = open_room.inflated(PERSON_RADIUS_M)
+    person = _scenario_obstacle("person", _straight_route(3.0), rng, walkable)
     assert person is not None and person.velocity[0] == pytest.approx(0.0, abs=1e-9)
-    assert abs(person.velocity[1]) == pytest.approx(1.0)
-    assert person.disappear_s - person.appear_s == pytest.approx(PERSON_WALK_M)
+    assert abs(person.velocity[1]) == pytest.approx(PERSON_SPEED_M_S)
+    assert person.disappear_s - person.appear_s == pytest.approx(PERSON_WALK_M), "2 m to each side in the open"
     narrow = OccupancyMap.from_array(np.zeros((40, 240), dtype=bool), RESOLUTION_M)  # 2 m high: walls 1 m away
     walkable = narrow.inflated(PERSON_RADIUS_M)
-    assert _scenario_obstacle("person", _straight_route(1.0), np.random.default_rng(seed), walkable) is None
+    person = _scenario_obstacle("person", _straight_route(1.0), np.random.default_rng(seed), walkable)
+    assert person is not None, "a corridor narrower than the walk still has crossings"
+    assert np.all(walkable.is_free(_walk(person))), "they step out from the wall, not through it"
+    assert person.disappear_s - person.appear_s < PERSON_WALK_M
+
+
+def test_people_cross_rooms_smaller_than_their_walk() -> None:
+    """A 3.5 m room (the lab's size) is narrower than a 4 m walk: crossings start and end at its walls."""
+    room = OccupancyMap.from_array(np.zeros((70, 70), dtype=bool), RESOLUTION_M)
+    t = np.arange(0.0, 5.0, 0.01)
+    state = np.zeros((t.size, 8))
+    state[:, 0], state[:, 1], state[:, 2] = 0.5 + 0.5 * t, 1.75, 0.5
+    found = [_scenario_obstacle("person", types.SimpleNamespace(t=t, state=state), np.random.default_rng(seed),
+                                room.inflated(PERSON_RADIUS_M)) for seed in range(4)]
+    assert all(person is not None for person in found)
+
+
+@pytest.mark.parametrize("seed", range(4))
+def test_a_crossing_person_is_a_threat_that_braking_avoids(seed: int) -> None:
+    route = _straight_route(3.0)
+    room = OccupancyMap.from_array(np.zeros((120, 240), dtype=bool), RESOLUTION_M)
+    person = _scenario_obstacle("person", route, np.random.default_rng(seed), room.inflated(PERSON_RADIUS_M))
+    assert person is not None
+    assert _gap_to_route(person, route) < 0.0, "driving on, the robot would touch them"
+    appear = int(np.searchsorted(route.t, person.appear_s))
+    braked = route.state.copy()
+    braked[appear:, 0] = route.state[appear, 0] + braking_distance(0.5, route.t[appear:] - route.t[appear])
+    assert _gap_to_route(person, types.SimpleNamespace(t=route.t, state=braked)) >= 0.0, "braking, it would not"
+
+
+def test_braking_covers_the_stopping_distance_and_no_more() -> None:
+    times = np.linspace(0.0, 10.0, 101)
+    covered = braking_distance(0.6, times)
+    assert covered[0] == 0.0 and np.all(np.diff(covered) >= 0.0)
+    assert covered[-1] == pytest.approx(stopping_distance(0.6))
 
 
 def test_a_drop_lands_beyond_the_stopping_distance() -> None:
