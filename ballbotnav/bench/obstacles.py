@@ -36,6 +36,7 @@ Run::
 from __future__ import annotations
 
 import math
+import os
 import time
 from typing import Any
 
@@ -44,6 +45,7 @@ from scipy.sparse.csgraph import dijkstra
 
 from ballbotnav.bench.palettes import single_scale, synthesized_palette
 from ballbotnav.bench.reach import GOALS, START_MARGIN_M
+from ballbotnav.bench.warehouse import warehouse_map
 from ballbotnav.drivers.sim import SimDriver
 from ballbotnav.model.params import BallbotParams
 from ballbotnav.navigation.approach import Approach
@@ -71,6 +73,14 @@ PERSON_SPEED_M_S = 1.0
 SEED = 0
 REPAIR_MEDIAN_TARGET_MS = 1.0
 REPAIR_P99_TARGET_MS = 5.0
+WAREHOUSE_M = 30.0
+"""Side of the warehouse hall of the repair figures (m): :func:`~ballbotnav.bench.warehouse.warehouse_map`."""
+WAREHOUSE_RESOLUTION_M = 0.05
+WAREHOUSE_GOAL = (WAREHOUSE_M - 1.5, WAREHOUSE_M - 1.5)
+"""The warehouse tree's goal (m): the far corner of the perimeter aisle, as in the planning bench."""
+WAREHOUSE_REPAIR_MEDIAN_TARGET_MS = 10.0
+"""No median target is set for the warehouse; this one is ours (ms)."""
+WAREHOUSE_REPAIR_P99_TARGET_MS = 50.0
 SUCCESS_TARGET = 0.95
 FOOTPRINT_MARGIN_M = BallbotParams().footprint_radius_m
 STOPPING_DISTANCE_M = 0.5
@@ -95,6 +105,7 @@ PERSON_CHECK_S = 0.05
 
 def run(
     repeat: int = 1, runs: int = RUNS, maps: tuple[str, ...] = tuple(GOALS), progress: ProgressCallback = no_progress,
+    warehouse: bool = True,
 ) -> dict[str, Any]:
     """Repair timings (on the lab) and scenario outcomes on ``maps``.
 
@@ -108,12 +119,15 @@ def run(
         Bundled map names (keys of :data:`~ballbotnav.bench.reach.GOALS`).
     progress
         Told ``(task, done, total)`` as each map's scenarios are run.
+    warehouse
+        Also time the repair on the 30 m x 30 m warehouse library (against its full Dijkstra).
 
     Returns
     -------
     dict
-        ``repair`` (lab), ``maps`` (per map: counts and one row per scenario),
-        ``scenarios`` (all maps) and ``seconds`` (wall time per part).
+        ``repair`` (lab), ``repair_warehouse``, ``maps`` (per map: counts and
+        one row per scenario), ``scenarios`` (all maps) and ``seconds`` (wall
+        time per part).
     """
     del repeat  # every figure is already a distribution
     started = time.perf_counter()
@@ -138,6 +152,18 @@ def run(
         )
         figures["seconds"][name] = time.perf_counter() - started
     figures["scenarios"] = _totals(list(figures["maps"].values()))
+    if warehouse:
+        started = time.perf_counter()
+        hall = warehouse_map(WAREHOUSE_M, WAREHOUSE_M, WAREHOUSE_RESOLUTION_M, seed=0)
+        library = instantiate(policies, hall, InstantiateConfig(max_iterations=1))
+        planner = Planner(library, build_graph(library), occupancy=hall)
+        tree = planner.tree(WAREHOUSE_GOAL)
+        figures["warehouse_instances"] = len(library)
+        figures["repair_warehouse"] = _repair_figures(
+            planner, tree, hall.inflated(params.footprint_radius_m), params.footprint_radius_m,
+            np.random.default_rng(SEED), WAREHOUSE_REPAIR_MEDIAN_TARGET_MS, WAREHOUSE_REPAIR_P99_TARGET_MS,
+        )
+        figures["seconds"]["warehouse"] = time.perf_counter() - started
     figures["seconds"]["total"] = sum(figures["seconds"].values())
     return figures
 
@@ -166,13 +192,20 @@ def _percentiles(values: list[float]) -> dict[str, float]:
 
 
 def _repair_figures(
-    planner: Planner, tree: PlanTree, inflated: Any, radius: float, rng: np.random.Generator
+    planner: Planner, tree: PlanTree, inflated: Any, radius: float, rng: np.random.Generator,
+    median_target_ms: float = REPAIR_MEDIAN_TARGET_MS, p99_target_ms: float = REPAIR_P99_TARGET_MS,
 ) -> dict[str, Any]:
+    """Blocking, repair and a full Dijkstra after each of :data:`REPAIR_OBSTACLES` seeded discs, one at a time.
+
+    The full Dijkstra is the comparison the issue asks for: the graph
+    without the blocked nodes is cut out and solved from the free goal nodes
+    (both timed, as a planner without a repair would have to).
+    """
     started = time.perf_counter()
     repairer = TreeRepairer.build(planner, tree)
     build_s = time.perf_counter() - started
     index = BlockingIndex.build(planner.library, radius)
-    block_ms, repair_ms, full_ms, blocked_counts = [], [], [], []
+    block_ms, repair_ms, full_ms, blocked_counts, affected_counts = [], [], [], [], []
     reversed_graph = planner.reversed_graph
     for center in sample_region(inflated, (0.0, 0.0), REPAIR_OBSTACLES, rng)[:, :2]:
         obstacle = Obstacle.disc((float(center[0]), float(center[1])), float(rng.uniform(0.15, 0.4)))
@@ -181,6 +214,7 @@ def _repair_figures(
         block_ms.append(1e3 * (time.perf_counter() - started))
         repair = repairer.repair(blocked)
         repair_ms.append(1e3 * repair.seconds)
+        affected_counts.append(repair.affected)
         started = time.perf_counter()
         keep = np.flatnonzero(~blocked)
         local = np.full(tree.nodes, -1)
@@ -197,8 +231,11 @@ def _repair_figures(
         "blocking_ms": _percentiles(block_ms),
         "repair_ms": _percentiles(repair_ms),
         "full_dijkstra_ms": _percentiles(full_ms),
-        "repair_median_target_ms": REPAIR_MEDIAN_TARGET_MS,
-        "repair_p99_target_ms": REPAIR_P99_TARGET_MS,
+        "affected_nodes_median": float(np.median(affected_counts)),
+        "nodes": tree.nodes,
+        "repair_median_target_ms": median_target_ms,
+        "repair_p99_target_ms": p99_target_ms,
+        "load_average": list(os.getloadavg()),
     }
 
 
