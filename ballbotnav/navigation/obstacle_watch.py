@@ -13,6 +13,13 @@ comes back unchanged. Events: ``obstacle`` (the perceived set changed),
 ``repair`` (nodes blocked, nodes re-planned, milliseconds), and the
 supervisor's ``blocked``.
 
+An approach move under way is no library instance, so no repair concerns
+it: while obstacles are perceived it is checked against them at every
+recompute, and one that would now come too near is given up
+(:meth:`Supervisor.follow_repaired
+<ballbotnav.navigation.supervisor.Supervisor.follow_repaired>` searches
+again: another move, a policy, or balancing).
+
 A perceived obstacle is assumed to keep its velocity and to stay; the
 repair is redone as it moves, so a crossing person blocks the part of the
 route ahead of them and frees it behind.
@@ -21,6 +28,7 @@ route ahead of them and frees it behind.
 from __future__ import annotations
 
 import dataclasses
+import math
 
 import numpy as np
 
@@ -48,7 +56,14 @@ EVADE_ACCELERATION_M_S2 = 0.5
 GAP_TOL_M = 1e-3
 """A move from closer than the margin may come this much nearer than where it starts (m)."""
 MOVE_SAMPLES = 25
-"""Instants at which a step aside is checked against a moving obstacle."""
+"""Fewest instants at which a move is checked against a moving obstacle."""
+MOVE_CHECK_S = 0.05
+"""A move is checked against a moving obstacle at least this often (s): a walker at 1 m/s goes 5 cm in between."""
+
+
+def check_samples(duration_s: float) -> int:
+    """Instants at which a move of ``duration_s`` is checked: :data:`MOVE_SAMPLES`, more for a long move."""
+    return max(MOVE_SAMPLES, math.ceil(max(float(duration_s), 0.0) / MOVE_CHECK_S) + 1)
 
 
 @dataclasses.dataclass(frozen=True)
@@ -99,6 +114,7 @@ class ObstacleWatch:
         self._index: BlockingIndex | None = None  # built when the first obstacle is seen
         self._base: PlanTree | None = None
         self._current: PlanTree | None = None
+        self._repaired: PlanTree | None = None  # the last repair's tree (None: no goal node free)
         self._repairer: TreeRepairer | None = None
         self._blocked = np.zeros(len(planner.library), dtype=bool)
         self._any_blocked = False
@@ -118,7 +134,7 @@ class ObstacleWatch:
         """Whether an approach move keeps the footprint clear of every perceived obstacle, from ``time_s`` on.
 
         The robot is taken where the move's reference puts it at
-        :data:`MOVE_SAMPLES` instants of what is left of the move, each
+        :func:`check_samples` instants of what is left of the move, each
         obstacle where its velocity takes it then; after the move, its target
         must stay clear of the obstacle's path for :data:`EVADE_HORIZON_S`.
         """
@@ -126,7 +142,7 @@ class ObstacleWatch:
             return True
         start = move.start_s if time_s is None else max(float(time_s), move.start_s)
         end_s = move.start_s + move.duration_s
-        when = np.linspace(start, max(end_s, start), MOVE_SAMPLES)
+        when = np.linspace(start, max(end_s, start), check_samples(end_s - start))
         robot = move.positions(when)
         reach = self.footprint_radius_m + EVADE_MARGIN_M
         for obstacle in self._obstacles:
@@ -159,7 +175,7 @@ class ObstacleWatch:
         """Events of this tick, and the supervisor's new answer if the tree changed (else None)."""
         tree = supervisor.tree
         if tree is not self._current and tree is not self._base:  # a new goal: repair from its tree
-            self._base, self._current, self._repairer = tree, tree, None
+            self._base, self._current, self._repairer, self._repaired = tree, tree, None, tree
             self._blocked = np.zeros(tree.nodes, dtype=bool)
             self._any_blocked = False
         assert self._base is not None
@@ -182,7 +198,11 @@ class ObstacleWatch:
             self.index.blocked(obstacles, time_s, self.config.standstill_s)
             if obstacles else np.zeros(self._base.nodes, dtype=bool)
         )
+        reason = f"blocked by an obstacle ({'; '.join(describe(o) for o in obstacles)})"
         if np.array_equal(blocked, self._blocked):
+            if obstacles and supervisor.status is Status.APPROACHING:
+                # an approach move under way is no library instance: check it against what is perceived now
+                return events, supervisor.follow_repaired(self._repaired, time_s, state, reason)
             return events, None
         self._blocked = blocked
         self._any_blocked = bool(blocked.any())
@@ -204,7 +224,7 @@ class ObstacleWatch:
                 f"{reach}",
             ))
         self._current = repaired if repaired is not None else self._base
-        reason = f"blocked by an obstacle ({'; '.join(describe(o) for o in obstacles)})"
+        self._repaired = repaired
         out = supervisor.follow_repaired(repaired, time_s, state, reason)
         return events, out
 
@@ -247,9 +267,9 @@ class ObstacleWatch:
     ) -> np.ndarray:
         """(n,) least distance, less the obstacle's size, between the robot on its minimum-jerk moves and the obstacle.
 
-        Sampled at :data:`MOVE_SAMPLES` instants of each move; the obstacle is where its velocity takes it then.
+        Sampled at :func:`check_samples` instants of the longest move; the obstacle is where its velocity takes it then.
         """
-        tau = np.linspace(0.0, 1.0, MOVE_SAMPLES)
+        tau = np.linspace(0.0, 1.0, check_samples(float(np.max(duration, initial=0.0))))
         robot = here + min_jerk_phase(tau)[None, :, None] * (targets - here)[:, None, :]  # (n, samples, 2)
         when = time_s + tau[None, :] * duration[:, None]
         centre = obstacle.center_at(when)  # (n, samples, 2)

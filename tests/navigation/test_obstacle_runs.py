@@ -95,3 +95,46 @@ def test_a_person_walking_at_the_balancing_robot_is_stepped_around(lab_library, 
     reasons = [str(r) for k, r in zip(result.events.kind, result.events.reason) if k == "approach"]
     assert any(r.startswith("getting out of the way") for r in reasons), reasons
     assert np.min(clearance([person], result.t, result.state[:, :2])) >= FOOTPRINT_M
+
+
+def test_a_long_approach_move_is_refused_if_a_walker_crosses_it_between_coarse_samples(lab_planner) -> None:
+    """A 40 s move sampled 25 times is checked 1.7 s apart; a walker at 1 m/s crosses its path in 0.5 s."""
+    from ballbotnav.navigation.approach import ApproachMove
+    from ballbotnav.navigation.obstacle_watch import MOVE_SAMPLES, check_samples
+
+    move = ApproachMove(node=0, waypoints=np.array([[0.5, 0.5], [0.5, 2.5]]), start_s=0.0,
+                        leg_s=np.array([40.0]), gain=np.zeros((2, 4)))
+    coarse = np.linspace(0.0, 40.0, MOVE_SAMPLES)
+    crossing_s = 0.5 * (coarse[12] + coarse[13])  # between two coarse samples
+    at = move.positions(np.array([crossing_s]))[0]
+    walker = Obstacle.disc((float(at[0]) - crossing_s, float(at[1])), 0.25, velocity=(1.0, 0.0))
+    gaps = np.hypot(*(move.positions(coarse) - walker.center_at(coarse)).T) - 0.25
+    assert np.min(gaps) > FOOTPRINT_M + 0.1, "the coarse samples never see the walker near the path"
+    assert check_samples(move.duration_s) > MOVE_SAMPLES
+    watch = ObstacleWatch(lab_planner, FOOTPRINT_M)
+    watch._obstacles = (walker,)  # as perceived at t = 0
+    assert not watch.clear_of_obstacles(move, 0.0)
+
+
+def test_an_approach_move_under_way_is_given_up_for_an_obstacle_that_blocks_no_instance(
+    lab_library, lab_planner, lab_tree, lab_map
+) -> None:
+    """No repair concerns an approach move: the watch checks it against every newly perceived obstacle."""
+    from ballbotnav.navigation.driver import DriverMode, RobotState
+
+    approach = Approach(lab_library, lab_map.inflated(FOOTPRINT_M))
+    supervisor = Supervisor(lab_library, lab_tree, lookup=lab_planner.lookup, approach=approach)
+    here = np.array([1.75, 0.5, 0.0, 0.0])  # between grid points: in no start domain
+    first = supervisor.step(0.0, np.concatenate([here, np.zeros(4)]))
+    assert first.status is Status.APPROACHING
+    move = supervisor._move
+    target = move.target
+    on_target = Obstacle.disc((float(target[0]), float(target[1])), 0.1, appear_s=0.1)
+    watch = ObstacleWatch(lab_planner, FOOTPRINT_M)
+    watch._index = type("NothingBlocked", (), {"blocked": staticmethod(lambda *_: np.zeros(len(lab_library), bool))})()
+    state = RobotState(time_s=0.1, position=here, shape=np.zeros(4), mode=DriverMode.NAVIGATE, link_ok=True,
+                       faults=frozenset(), obstacles=(on_target,))
+    events, out = watch.update(0.1, state, supervisor)
+    assert [e.kind for e in events] == ["obstacle"]
+    assert out is not None and supervisor._move is not move, "the move into the obstacle is given up"
+    assert supervisor.status is Status.BALANCING or supervisor._move.node != move.node
