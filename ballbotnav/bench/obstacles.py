@@ -87,6 +87,10 @@ STOPPING_DISTANCE_M = 0.5
 """Least distance (m) between a dropped obstacle's edge and the robot's footprint along the route."""
 STOPPING_TIME_S = 1.4
 """The balancing robot stops from speed v within about v times this (m): it must lean back before it brakes."""
+REACTION_S = 0.5
+"""A crossing is fair if the robot could avoid it driving on as before for this long, then braking (s): a
+robot accelerating when it is blocked speeds up for a few tenths of a second more (seen in the bench: 0.32 to
+0.64 m/s in 0.1 s after a block)."""
 PERSON_WALK_M = 4.0
 """A crossing person walks this far, square to the route, centred on the crossing point (m)."""
 PATH_STEP_M = 0.05
@@ -320,8 +324,10 @@ def _person_candidates(
 
     * the robot driving on along its route would touch them (footprint and
       person overlap);
-    * a robot that brakes along its route from the moment they appear
-      (:func:`braking_distance`) would not.
+    * a robot that brakes along its route when they appear would not: it
+      goes on as it drove for :data:`REACTION_S` (a balancing robot that
+      leans forward must lean back before it slows down), then stops from
+      the speed it has then (:func:`braking_distance`).
 
     Both are checked every :data:`PERSON_CHECK_S` while the person walks.
     Returns, per candidate: the crossing tick, the start point (n, 2), the
@@ -364,10 +370,15 @@ def _person_candidates(
     walking = when <= (appear + walk / PERSON_SPEED_M_S)[:, None]
     person = origin[:, None, :] + ((when - appear[:, None]) * PERSON_SPEED_M_S)[..., None] * across[:, None, :]
     driving = np.stack([np.interp(when, route.t, route.state[:, axis]) for axis in range(2)], axis=-1)
-    start = np.minimum(np.searchsorted(route.t, appear), route.t.size - 1)
+    # braking: as driving for REACTION_S (the lean must turn round first), then stopping from the speed then
+    react = appear + REACTION_S
+    start = np.minimum(np.searchsorted(route.t, react), route.t.size - 1)
     speed = np.hypot(route.state[start, 2], route.state[start, 3])
-    along = np.minimum(travelled[start][:, None] + braking_distance(speed[:, None], when - appear[:, None]),
-                       travelled[-1])
+    along = np.where(
+        when <= react[:, None], np.interp(when, route.t, travelled),
+        np.interp(react, route.t, travelled)[:, None] + braking_distance(speed[:, None], when - react[:, None]),
+    )
+    along = np.minimum(along, travelled[-1])
     braking = np.stack([np.interp(along, travelled, route.state[:, axis]) for axis in range(2)], axis=-1)
 
     def touches(robot: FloatArray) -> np.ndarray:
@@ -467,3 +478,58 @@ def _totals(parts: list[dict[str, Any]]) -> dict[str, Any]:
         "peak_lean_deg": max((r["peak_lean_deg"] for r in rows), default=0.0),
         "rows": rows,
     }
+
+
+def scenario_figure(name: str, row: dict[str, Any], path: str) -> RunResult:
+    """Run one bench scenario again (a ``row`` of map ``name`` from the bench's figures) and save its run figure.
+
+    The figure is :func:`~ballbotnav.plotting.runs.plot_run`'s: the obstacle
+    outlined when perceived, the ``blocked`` event, the route the tree planned
+    before the block (dotted) and the path the repaired tree took. The run is
+    deterministic, so it is the run the bench measured.
+
+    Returns
+    -------
+    RunResult
+        The run drawn.
+    """
+    from ballbotnav.plotting import plot_run
+    from ballbotnav.plotting.save import save_figure
+
+    params = BallbotParams()
+    policies = single_scale(synthesized_palette(params))
+    occupancy = load_map(bundled_path("maps", f"{name}.yaml"))
+    library = instantiate(policies, occupancy, InstantiateConfig(max_iterations=1))
+    planner = Planner(library, build_graph(library), occupancy=occupancy)
+    tree = planner.tree(GOALS[name])
+    inflated = occupancy.inflated(params.footprint_radius_m)
+    spec = row["obstacle"]
+    obstacle = Obstacle.disc(
+        tuple(spec["center"]), spec["radius_m"], appear_s=spec["appear_s"],
+        disappear_s=spec.get("disappear_s", math.inf), velocity=tuple(spec["velocity"]),
+    )
+    start = np.array([*row["start"], 0.0, 0.0])
+    result = _drive(planner, tree, Approach(library, inflated), start, [obstacle])
+    save_figure(plot_run(result, library, occupancy, tree=tree, footprint_radius_m=params.footprint_radius_m), path)
+    return result
+
+
+def main(argv: list[str] | None = None) -> int:
+    """``python -m ballbotnav.bench.obstacles --figure BENCH.json MAP ROW OUT.png``: draw one measured scenario."""
+    import argparse
+    import json
+
+    parser = argparse.ArgumentParser(description="Draw one scenario of a `bench --suite obstacles --json` report.")
+    parser.add_argument("--figure", nargs=4, metavar=("BENCH_JSON", "MAP", "ROW", "OUT_PNG"), required=True)
+    args = parser.parse_args(argv)
+    report, name, index, out = args.figure
+    with open(report, encoding="utf-8") as handle:
+        figures = json.load(handle)
+    row = figures["suites"]["obstacles"]["maps"][name]["rows"][int(index)]
+    result = scenario_figure(name, row, out)
+    print(f"{name} row {index} ({row['kind']}): {result.outcome}, figure {out}")
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

@@ -13,6 +13,7 @@ from ballbotnav.bench.obstacles import (
     PERSON_RADIUS_M,
     PERSON_SPEED_M_S,
     PERSON_WALK_M,
+    REACTION_S,
     _scenario_obstacle,
     braking_distance,
     solvable,
@@ -87,9 +88,9 @@ def test_a_crossing_person_walks_square_to_the_route_and_never_through_a_wall(se
     assert person is not None and person.velocity[0] == pytest.approx(0.0, abs=1e-9)
     assert abs(person.velocity[1]) == pytest.approx(PERSON_SPEED_M_S)
     assert person.disappear_s - person.appear_s == pytest.approx(PERSON_WALK_M), "2 m to each side in the open"
-    narrow = OccupancyMap.from_array(np.zeros((40, 240), dtype=bool), RESOLUTION_M)  # 2 m high: walls 1 m away
+    narrow = OccupancyMap.from_array(np.zeros((60, 240), dtype=bool), RESOLUTION_M)  # 3 m high: walls 1.5 m away
     walkable = narrow.inflated(PERSON_RADIUS_M)
-    person = _scenario_obstacle("person", _straight_route(1.0), np.random.default_rng(seed), walkable)
+    person = _scenario_obstacle("person", _straight_route(1.5), np.random.default_rng(seed), walkable)
     assert person is not None, "a corridor narrower than the walk still has crossings"
     assert np.all(walkable.is_free(_walk(person))), "they step out from the wall, not through it"
     assert person.disappear_s - person.appear_s < PERSON_WALK_M
@@ -108,14 +109,15 @@ def test_people_cross_rooms_smaller_than_their_walk() -> None:
 
 @pytest.mark.parametrize("seed", range(4))
 def test_a_crossing_person_is_a_threat_that_braking_avoids(seed: int) -> None:
+    """Driving on would touch them; going on for the reaction time, then braking, would not."""
     route = _straight_route(3.0)
     room = OccupancyMap.from_array(np.zeros((120, 240), dtype=bool), RESOLUTION_M)
     person = _scenario_obstacle("person", route, np.random.default_rng(seed), room.inflated(PERSON_RADIUS_M))
     assert person is not None
     assert _gap_to_route(person, route) < 0.0, "driving on, the robot would touch them"
-    appear = int(np.searchsorted(route.t, person.appear_s))
+    react = int(np.searchsorted(route.t, person.appear_s + REACTION_S))
     braked = route.state.copy()
-    braked[appear:, 0] = route.state[appear, 0] + braking_distance(0.5, route.t[appear:] - route.t[appear])
+    braked[react:, 0] = route.state[react, 0] + braking_distance(0.5, route.t[react:] - route.t[react])
     assert _gap_to_route(person, types.SimpleNamespace(t=route.t, state=braked)) >= 0.0, "braking, it would not"
 
 
