@@ -36,6 +36,7 @@ Run::
 from __future__ import annotations
 
 import math
+import os
 import time
 from typing import Any
 
@@ -44,6 +45,7 @@ from scipy.sparse.csgraph import dijkstra
 
 from ballbotnav.bench.palettes import single_scale, synthesized_palette
 from ballbotnav.bench.reach import GOALS, START_MARGIN_M
+from ballbotnav.bench.warehouse import warehouse_map
 from ballbotnav.drivers.sim import SimDriver
 from ballbotnav.model.params import BallbotParams
 from ballbotnav.planning.approach import Approach
@@ -59,7 +61,9 @@ from ballbotnav.runtime.obstacle_watch import ObstacleWatch
 from ballbotnav.planning.planner import Planner, PlanTree
 from ballbotnav.planning.repair import TreeRepairer
 from ballbotnav.runtime.supervisor import Supervisor
+from ballbotnav.library.templates import IntArray
 from ballbotnav.resources import bundled_path
+from ballbotnav.types import FloatArray, ProgressCallback, no_progress
 
 GOAL = (2.0, 2.0)
 REPAIR_OBSTACLES = 200
@@ -69,27 +73,76 @@ PERSON_SPEED_M_S = 1.0
 SEED = 0
 REPAIR_MEDIAN_TARGET_MS = 1.0
 REPAIR_P99_TARGET_MS = 5.0
+WAREHOUSE_M = 30.0
+"""Side of the warehouse hall of the repair figures (m): :func:`~ballbotnav.bench.warehouse.warehouse_map`."""
+WAREHOUSE_RESOLUTION_M = 0.05
+WAREHOUSE_GOAL = (WAREHOUSE_M - 1.5, WAREHOUSE_M - 1.5)
+"""The warehouse tree's goal (m): the far corner of the perimeter aisle, as in the planning bench."""
+WAREHOUSE_REPAIR_MEDIAN_TARGET_MS = 10.0
+"""No median target is set for the warehouse; this one is ours (ms)."""
+WAREHOUSE_REPAIR_P99_TARGET_MS = 50.0
 SUCCESS_TARGET = 0.95
 FOOTPRINT_MARGIN_M = BallbotParams().footprint_radius_m
 STOPPING_DISTANCE_M = 0.5
 """Least distance (m) between a dropped obstacle's edge and the robot's footprint along the route."""
 STOPPING_TIME_S = 1.4
 """The balancing robot stops from speed v within about v times this (m): it must lean back before it brakes."""
+REACTION_S = 0.5
+"""A crossing is fair if the robot could avoid it driving on as before for this long, then braking (s): a
+robot accelerating when it is blocked speeds up for a few tenths of a second more (seen in the bench: 0.32 to
+0.64 m/s in 0.1 s after a block)."""
 PERSON_WALK_M = 4.0
 """A crossing person walks this far, square to the route, centred on the crossing point (m)."""
 PATH_STEP_M = 0.05
 """Spacing of the points at which a person's walk is checked against the map (m)."""
+MOVING_SPEED_M_S = 0.05
+"""The robot moves, for placing an obstacle, while faster than this (m/s)."""
+MAX_DRAWS_PER_RUN = 20
+"""Starts drawn per scenario at most, before a map's scenarios are given up (counted in ``drawn``)."""
+CROSSING_STRIDE = 5
+"""Every this many ticks of a route is a candidate point for a person to cross."""
+CROSSING_OFFSETS_S = tuple(np.round(np.arange(-1.5, 1.51, 0.25), 2))
+"""How long before the robot would (after, if negative) a person may pass the crossing point (s)."""
+PERSON_CHECK_S = 0.05
+"""Time step at which a crossing person is checked against the robot's route (s)."""
 
 
-def run(repeat: int = 1, runs: int = RUNS, maps: tuple[str, ...] = tuple(GOALS)) -> dict[str, Any]:
-    """Repair timings (on the lab) and scenario outcomes on ``maps`` (``repeat`` is accepted for the bench interface)."""
+def run(
+    repeat: int = 1, runs: int = RUNS, maps: tuple[str, ...] = tuple(GOALS), progress: ProgressCallback = no_progress,
+    warehouse: bool = True,
+) -> dict[str, Any]:
+    """Repair timings (on the lab) and scenario outcomes on ``maps``.
+
+    Parameters
+    ----------
+    repeat
+        Accepted for the bench interface; every figure is already a distribution.
+    runs
+        Scenarios in all, shared evenly by ``maps``.
+    maps
+        Bundled map names (keys of :data:`~ballbotnav.bench.reach.GOALS`).
+    progress
+        Told ``(task, done, total)`` as each map's scenarios are run.
+    warehouse
+        Also time the repair on the 30 m x 30 m warehouse library (against its full Dijkstra).
+
+    Returns
+    -------
+    dict
+        ``repair`` (lab), ``repair_warehouse``, ``maps`` (per map: counts and
+        one row per scenario), ``scenarios`` (all maps) and ``seconds`` (wall
+        time per part).
+    """
     del repeat  # every figure is already a distribution
+    started = time.perf_counter()
     params = BallbotParams()
     policies = single_scale(synthesized_palette(params))
     rng = np.random.default_rng(SEED)
-    figures: dict[str, Any] = {"goal": list(GOALS["lab"]), "maps": {}}
+    figures: dict[str, Any] = {"goal": list(GOALS["lab"]), "maps": {}, "seconds": {}}
+    figures["seconds"]["palette"] = time.perf_counter() - started
     per_map = [runs // len(maps) + (index < runs % len(maps)) for index in range(len(maps))]
     for name, count in zip(maps, per_map, strict=True):
+        started = time.perf_counter()
         occupancy = load_map(bundled_path("maps", f"{name}.yaml"))
         library = instantiate(policies, occupancy, InstantiateConfig(max_iterations=1))
         planner = Planner(library, build_graph(library), occupancy=occupancy)
@@ -98,8 +151,24 @@ def run(repeat: int = 1, runs: int = RUNS, maps: tuple[str, ...] = tuple(GOALS))
         if name == "lab":
             figures["instances"] = len(library)
             figures["repair"] = _repair_figures(planner, tree, inflated, params.footprint_radius_m, rng)
-        figures["maps"][name] = _scenarios(planner, tree, occupancy, inflated, params, count, rng, GOALS[name])
+        figures["maps"][name] = _scenarios(
+            planner, tree, occupancy, inflated, params, count, rng, GOALS[name], progress, f"obstacles {name}"
+        )
+        figures["seconds"][name] = time.perf_counter() - started
     figures["scenarios"] = _totals(list(figures["maps"].values()))
+    if warehouse:
+        started = time.perf_counter()
+        hall = warehouse_map(WAREHOUSE_M, WAREHOUSE_M, WAREHOUSE_RESOLUTION_M, seed=0)
+        library = instantiate(policies, hall, InstantiateConfig(max_iterations=1))
+        planner = Planner(library, build_graph(library), occupancy=hall)
+        tree = planner.tree(WAREHOUSE_GOAL)
+        figures["warehouse_instances"] = len(library)
+        figures["repair_warehouse"] = _repair_figures(
+            planner, tree, hall.inflated(params.footprint_radius_m), params.footprint_radius_m,
+            np.random.default_rng(SEED), WAREHOUSE_REPAIR_MEDIAN_TARGET_MS, WAREHOUSE_REPAIR_P99_TARGET_MS,
+        )
+        figures["seconds"]["warehouse"] = time.perf_counter() - started
+    figures["seconds"]["total"] = sum(figures["seconds"].values())
     return figures
 
 
@@ -108,19 +177,39 @@ def stopping_distance(speed_m_s: float) -> float:
     return max(STOPPING_DISTANCE_M, STOPPING_TIME_S * abs(float(speed_m_s)))
 
 
+def braking_distance(speed_m_s: FloatArray, within_s: FloatArray) -> FloatArray:
+    """Least distance (m) the robot covers within ``within_s`` when it brakes from ``speed_m_s``: the bench's model.
+
+    It comes to rest after :func:`stopping_distance`, decelerating evenly
+    over twice :data:`STOPPING_TIME_S` (the distance at half the speed);
+    before then it has covered the part of that distance a uniform
+    deceleration covers.
+    """
+    total = np.maximum(STOPPING_DISTANCE_M, STOPPING_TIME_S * np.abs(np.asarray(speed_m_s, dtype=float)))
+    fraction = np.clip(np.asarray(within_s, dtype=float) / (2.0 * STOPPING_TIME_S), 0.0, 1.0)
+    return total * fraction * (2.0 - fraction)
+
+
 def _percentiles(values: list[float]) -> dict[str, float]:
     array = np.asarray(values, dtype=float)
     return {"median": float(np.median(array)), "p99": float(np.percentile(array, 99)), "max": float(array.max())}
 
 
 def _repair_figures(
-    planner: Planner, tree: PlanTree, inflated: Any, radius: float, rng: np.random.Generator
+    planner: Planner, tree: PlanTree, inflated: Any, radius: float, rng: np.random.Generator,
+    median_target_ms: float = REPAIR_MEDIAN_TARGET_MS, p99_target_ms: float = REPAIR_P99_TARGET_MS,
 ) -> dict[str, Any]:
+    """Blocking, repair and a full Dijkstra after each of :data:`REPAIR_OBSTACLES` seeded discs, one at a time.
+
+    The full Dijkstra is the comparison the issue asks for: the graph
+    without the blocked nodes is cut out and solved from the free goal nodes
+    (both timed, as a planner without a repair would have to).
+    """
     started = time.perf_counter()
     repairer = TreeRepairer.build(planner, tree)
     build_s = time.perf_counter() - started
     index = BlockingIndex.build(planner.library, radius)
-    block_ms, repair_ms, full_ms, blocked_counts = [], [], [], []
+    block_ms, repair_ms, full_ms, blocked_counts, affected_counts = [], [], [], [], []
     reversed_graph = planner.reversed_graph
     for center in sample_region(inflated, (0.0, 0.0), REPAIR_OBSTACLES, rng)[:, :2]:
         obstacle = Obstacle.disc((float(center[0]), float(center[1])), float(rng.uniform(0.15, 0.4)))
@@ -129,6 +218,7 @@ def _repair_figures(
         block_ms.append(1e3 * (time.perf_counter() - started))
         repair = repairer.repair(blocked)
         repair_ms.append(1e3 * repair.seconds)
+        affected_counts.append(repair.affected)
         started = time.perf_counter()
         keep = np.flatnonzero(~blocked)
         local = np.full(tree.nodes, -1)
@@ -145,8 +235,11 @@ def _repair_figures(
         "blocking_ms": _percentiles(block_ms),
         "repair_ms": _percentiles(repair_ms),
         "full_dijkstra_ms": _percentiles(full_ms),
-        "repair_median_target_ms": REPAIR_MEDIAN_TARGET_MS,
-        "repair_p99_target_ms": REPAIR_P99_TARGET_MS,
+        "affected_nodes_median": float(np.median(affected_counts)),
+        "nodes": tree.nodes,
+        "repair_median_target_ms": median_target_ms,
+        "repair_p99_target_ms": p99_target_ms,
+        "load_average": list(os.getloadavg()),
     }
 
 
@@ -162,38 +255,138 @@ def _drive(planner: Planner, tree: PlanTree, approach: Approach, start: np.ndarr
 def _scenario_obstacle(kind: str, route: RunResult, rng: np.random.Generator, walkable: Any) -> Obstacle | None:
     """A static drop ahead of the robot, or a person crossing its route where it will be (None: none fits).
 
-    ``walkable`` is the map inflated by the person's radius: a person walks only where it is free.
+    Every placement the rules allow on ``route`` is found at once and one is
+    drawn uniformly (:func:`_drop_candidates`, :func:`_person_candidates`), so
+    a route is given up only when nothing fits on it. ``walkable`` is the map
+    inflated by the person's radius: a person walks only where it is free.
     """
-    moving = np.flatnonzero(np.hypot(route.state[:, 2], route.state[:, 3]) > 0.05)
+    moving = np.flatnonzero(np.hypot(route.state[:, 2], route.state[:, 3]) > MOVING_SPEED_M_S)
     if moving.size < 10:
         return None
-    when = int(rng.integers(moving[0], moving[moving.size // 2]))
-    radius = float(rng.uniform(0.15, 0.3)) if kind == "drop" else PERSON_RADIUS_M
     travelled = np.concatenate([[0.0], np.cumsum(np.hypot(*np.diff(route.state[:, :2], axis=0).T))])
-    # far enough ahead along the route that the robot can stop short of it
-    speed = float(np.hypot(*route.state[when, 2:4]))
-    reach = travelled[when] + radius + FOOTPRINT_MARGIN_M + stopping_distance(speed)
-    ahead = int(np.searchsorted(travelled, reach))
-    if ahead >= moving[-1]:
-        return None
-    x, y = route.state[ahead, :2]
-    if kind == "drop" and float(np.hypot(*(route.state[when, :2] - (x, y)))) < reach - travelled[when]:
-        return None  # the route bends back towards the robot: too close in a straight line
     if kind == "drop":
-        return Obstacle.disc((float(x), float(y)), radius, appear_s=float(route.t[when]))
-    heading = route.state[ahead, 2:4] / max(float(np.hypot(*route.state[ahead, 2:4])), 1e-9)
-    across = np.array([-heading[1], heading[0]]) * (1.0 if rng.random() < 0.5 else -1.0)
-    lead = PERSON_WALK_M / 2.0  # the person starts 2 m to the side, arriving when the robot would be there
-    start_s = max(float(route.t[ahead]) - lead / PERSON_SPEED_M_S, 0.0)
-    origin = np.array([x, y]) - across * PERSON_SPEED_M_S * (float(route.t[ahead]) - start_s)
-    walk = origin + np.linspace(0.0, PERSON_WALK_M, round(PERSON_WALK_M / PATH_STEP_M) + 1)[:, None] * across
-    if not np.all(walkable.is_free(walk)):
-        return None  # people do not walk through walls
+        radius = float(rng.uniform(0.15, 0.3))
+        when, ahead = _drop_candidates(route, travelled, moving, radius)
+        if when.size == 0:
+            return None
+        pick = int(rng.integers(when.size))
+        x, y = route.state[ahead[pick], :2]
+        return Obstacle.disc((float(x), float(y)), radius, appear_s=float(route.t[when[pick]]))
+    crossing, origin, across, appear, walk = _person_candidates(route, travelled, moving, walkable)
+    if crossing.size == 0:
+        return None
+    pick = int(rng.integers(crossing.size))
+    velocity = across[pick] * PERSON_SPEED_M_S
     return Obstacle.disc(
-        (float(origin[0]), float(origin[1])), PERSON_RADIUS_M, appear_s=start_s,
-        velocity=(float(across[0] * PERSON_SPEED_M_S), float(across[1] * PERSON_SPEED_M_S)),
-        disappear_s=start_s + PERSON_WALK_M / PERSON_SPEED_M_S,
+        (float(origin[pick, 0]), float(origin[pick, 1])), PERSON_RADIUS_M, appear_s=float(appear[pick]),
+        velocity=(float(velocity[0]), float(velocity[1])),
+        disappear_s=float(appear[pick] + walk[pick] / PERSON_SPEED_M_S),
     )
+
+
+def _drop_candidates(
+    route: RunResult, travelled: FloatArray, moving: IntArray, radius: float
+) -> tuple[IntArray, IntArray]:
+    """Every fair drop of ``radius`` on ``route``: the tick it appears and the route point it lands on.
+
+    It appears while the robot moves, in the first half of its motion, and
+    lands on the route beyond the robot's stopping distance
+    (:func:`stopping_distance` at the robot's speed then) from the footprint,
+    along the route and in a straight line (a route that bends back towards
+    the robot does not bring the drop nearer).
+    """
+    when = np.arange(moving[0], moving[moving.size // 2])
+    speed = np.hypot(route.state[when, 2], route.state[when, 3])
+    gap = radius + FOOTPRINT_MARGIN_M + np.maximum(STOPPING_DISTANCE_M, STOPPING_TIME_S * speed)
+    ahead = np.searchsorted(travelled, travelled[when] + gap)
+    fits = ahead < moving[-1]
+    ahead = np.minimum(ahead, moving[-1])
+    straight = np.hypot(*(route.state[ahead, :2] - route.state[when, :2]).T)
+    fits &= straight >= gap
+    return when[fits], ahead[fits]
+
+
+def _person_candidates(
+    route: RunResult, travelled: FloatArray, moving: IntArray, walkable: Any
+) -> tuple[IntArray, FloatArray, FloatArray, FloatArray, FloatArray]:
+    """Every fair crossing of ``route`` by a person: where, from where, which way, when, how far.
+
+    A person crosses the route at a route point the robot passes while
+    moving (every :data:`CROSSING_STRIDE` ticks), square to the route's
+    heading there, at :data:`PERSON_SPEED_M_S`. They walk where ``walkable``
+    is free, from up to half of :data:`PERSON_WALK_M` to one side (from
+    nearer where a wall or an obstacle is nearer: they step out from behind
+    it) to up to as far beyond, at least their size and the footprint's
+    beyond the route (they leave the robot's lane before they go), and they
+    appear when they start walking. They pass the crossing point
+    :data:`CROSSING_OFFSETS_S` before the robot would (after, for a negative
+    offset). A crossing is kept when it is a threat and can be avoided:
+
+    * the robot driving on along its route would touch them (footprint and
+      person overlap);
+    * a robot that brakes along its route when they appear would not: it
+      goes on as it drove for :data:`REACTION_S` (a balancing robot that
+      leans forward must lean back before it slows down), then stops from
+      the speed it has then (:func:`braking_distance`).
+
+    Both are checked every :data:`PERSON_CHECK_S` while the person walks.
+    Returns, per candidate: the crossing tick, the start point (n, 2), the
+    unit direction (n, 2), the start time and the length walked (m).
+    """
+    steps = np.arange(round(PERSON_WALK_M / 2.0 / PATH_STEP_M) + 1) * PATH_STEP_M  # along the walk from the route
+    reach = PERSON_RADIUS_M + FOOTPRINT_MARGIN_M
+    crossing = moving[:-1][::CROSSING_STRIDE]
+    velocity = route.state[crossing, 2:4]
+    normal = np.stack([-velocity[:, 1], velocity[:, 0]], axis=1) / np.hypot(*velocity.T)[:, None]
+    crossing = np.repeat(crossing, 2)
+    across = np.stack([normal, -normal], axis=1).reshape(-1, 2)  # both sides of every crossing point
+    point = route.state[crossing, :2]
+
+    def free_length(direction: FloatArray) -> FloatArray:
+        """How far from the crossing point along ``direction`` (n, 2) the map stays walkable (m, capped)."""
+        free = walkable.is_free(point[:, None, :] + steps[None, :, None] * direction[:, None, :])
+        first = np.where(np.all(free, axis=1), steps.size, np.argmin(free, axis=1))
+        return steps[np.maximum(first - 1, 0)] * (first > 0)
+
+    side, beyond = free_length(-across), free_length(across)
+    keep = beyond >= reach
+    crossing, across, point, side, beyond = crossing[keep], across[keep], point[keep], side[keep], beyond[keep]
+    # every crossing point and side with every offset
+    count, offsets = crossing.size, np.asarray(CROSSING_OFFSETS_S, dtype=float)
+    crossing, across, point, beyond = (np.repeat(v, offsets.size, axis=0) for v in (crossing, across, point, beyond))
+    passing = route.t[crossing] - np.tile(offsets, count)  # the person at the crossing point
+    lead = np.minimum(np.repeat(side, offsets.size), passing * PERSON_SPEED_M_S)
+    appear = passing - lead / PERSON_SPEED_M_S
+    walk = lead + beyond
+    keep = (lead > 0.0) & (appear >= 0.0)
+    crossing, across, point, passing, lead, appear, walk = (
+        v[keep] for v in (crossing, across, point, passing, lead, appear, walk)
+    )
+    origin = point - across * lead[:, None]
+    # where the person is, and where the robot would be, every PERSON_CHECK_S while the person walks
+    when = appear[:, None] + np.arange(math.ceil(PERSON_WALK_M / PERSON_SPEED_M_S / PERSON_CHECK_S) + 1) * (
+        PERSON_CHECK_S
+    )
+    walking = when <= (appear + walk / PERSON_SPEED_M_S)[:, None]
+    person = origin[:, None, :] + ((when - appear[:, None]) * PERSON_SPEED_M_S)[..., None] * across[:, None, :]
+    driving = np.stack([np.interp(when, route.t, route.state[:, axis]) for axis in range(2)], axis=-1)
+    # braking: as driving for REACTION_S (the lean must turn round first), then stopping from the speed then
+    react = appear + REACTION_S
+    start = np.minimum(np.searchsorted(route.t, react), route.t.size - 1)
+    speed = np.hypot(route.state[start, 2], route.state[start, 3])
+    along = np.where(
+        when <= react[:, None], np.interp(when, route.t, travelled),
+        np.interp(react, route.t, travelled)[:, None] + braking_distance(speed[:, None], when - react[:, None]),
+    )
+    along = np.minimum(along, travelled[-1])
+    braking = np.stack([np.interp(along, travelled, route.state[:, axis]) for axis in range(2)], axis=-1)
+
+    def touches(robot: FloatArray) -> np.ndarray:
+        """(n,) whether the robot at ``robot`` (n, times, 2) ever comes within reach of the walking person."""
+        return np.any(walking & (np.hypot(*np.moveaxis(robot - person, -1, 0)) < reach), axis=1)
+
+    fits = touches(driving) & ~touches(braking)
+    return crossing[fits], origin[fits], across[fits], appear[fits], walk[fits]
 
 
 def solvable(inflated: Any, obstacle: Obstacle, robot_xy: np.ndarray, goal_xy: tuple[float, float],
@@ -223,20 +416,25 @@ def solvable(inflated: Any, obstacle: Obstacle, robot_xy: np.ndarray, goal_xy: t
 
 def _scenarios(
     planner: Planner, tree: PlanTree, occupancy: Any, inflated: Any, params: BallbotParams, runs: int,
-    rng: np.random.Generator, goal: tuple[float, float],
+    rng: np.random.Generator, goal: tuple[float, float], progress: ProgressCallback = no_progress, task: str = "",
 ) -> dict[str, Any]:
     approach = Approach(planner.library, inflated)
     clear = inflated.inflated(START_MARGIN_M)
     walkable = occupancy.inflated(PERSON_RADIUS_M)
     rows = []
-    while len(rows) < runs:
+    drawn = {"starts": 0, "not_reached": 0, "no_fit": 0}
+    progress(task, 0, runs)
+    while len(rows) < runs and drawn["starts"] < MAX_DRAWS_PER_RUN * runs:
+        drawn["starts"] += 1
         start = sample_region(clear, (0.0, 0.0), 1, rng)[0]
         route = _drive(planner, tree, approach, start, [])
         if route.outcome != "reached_goal":
+            drawn["not_reached"] += 1
             continue  # only starts the tree serves undisturbed
         kind = "drop" if len(rows) % 2 == 0 else "person"
         obstacle = _scenario_obstacle(kind, route, rng, walkable)
         if obstacle is None:
+            drawn["no_fit"] += 1
             continue
         result = _drive(planner, tree, approach, start, [obstacle])
         gap = clearance([obstacle], result.t, result.state[:, :2]) - params.footprint_radius_m
@@ -247,10 +445,13 @@ def _scenarios(
             "contact": bool(np.any(gap < 0.0)), "min_clearance_m": float(gap.min()),
             "peak_lean_deg": math.degrees(float(np.max(np.hypot(result.state[:, 4], result.state[:, 5])))),
             "blocked_events": int(result.events.count("blocked")),
+            "duration_s": result.duration_s, "undisturbed_s": route.duration_s,
             "obstacle": {"center": list(obstacle.center), "radius_m": obstacle.half_size[0],
-                         "appear_s": obstacle.appear_s, "velocity": list(obstacle.velocity)},
+                         "appear_s": obstacle.appear_s, "disappear_s": obstacle.disappear_s,
+                         "velocity": list(obstacle.velocity)},
         })
-    return _totals([{"rows": rows}])
+        progress(task, len(rows), runs)
+    return {**_totals([{"rows": rows}]), "drawn": drawn}
 
 
 def _totals(parts: list[dict[str, Any]]) -> dict[str, Any]:
@@ -277,3 +478,58 @@ def _totals(parts: list[dict[str, Any]]) -> dict[str, Any]:
         "peak_lean_deg": max((r["peak_lean_deg"] for r in rows), default=0.0),
         "rows": rows,
     }
+
+
+def scenario_figure(name: str, row: dict[str, Any], path: str) -> RunResult:
+    """Run one bench scenario again (a ``row`` of map ``name`` from the bench's figures) and save its run figure.
+
+    The figure is :func:`~ballbotnav.plotting.runs.plot_run`'s: the obstacle
+    outlined when perceived, the ``blocked`` event, the route the tree planned
+    before the block (dotted) and the path the repaired tree took. The run is
+    deterministic, so it is the run the bench measured.
+
+    Returns
+    -------
+    RunResult
+        The run drawn.
+    """
+    from ballbotnav.plotting import plot_run
+    from ballbotnav.plotting.save import save_figure
+
+    params = BallbotParams()
+    policies = single_scale(synthesized_palette(params))
+    occupancy = load_map(bundled_path("maps", f"{name}.yaml"))
+    library = instantiate(policies, occupancy, InstantiateConfig(max_iterations=1))
+    planner = Planner(library, build_graph(library), occupancy=occupancy)
+    tree = planner.tree(GOALS[name])
+    inflated = occupancy.inflated(params.footprint_radius_m)
+    spec = row["obstacle"]
+    obstacle = Obstacle.disc(
+        tuple(spec["center"]), spec["radius_m"], appear_s=spec["appear_s"],
+        disappear_s=spec.get("disappear_s", math.inf), velocity=tuple(spec["velocity"]),
+    )
+    start = np.array([*row["start"], 0.0, 0.0])
+    result = _drive(planner, tree, Approach(library, inflated), start, [obstacle])
+    save_figure(plot_run(result, library, occupancy, tree=tree, footprint_radius_m=params.footprint_radius_m), path)
+    return result
+
+
+def main(argv: list[str] | None = None) -> int:
+    """``python -m ballbotnav.bench.obstacles --figure BENCH.json MAP ROW OUT.png``: draw one measured scenario."""
+    import argparse
+    import json
+
+    parser = argparse.ArgumentParser(description="Draw one scenario of a `bench --suite obstacles --json` report.")
+    parser.add_argument("--figure", nargs=4, metavar=("BENCH_JSON", "MAP", "ROW", "OUT_PNG"), required=True)
+    args = parser.parse_args(argv)
+    report, name, index, out = args.figure
+    with open(report, encoding="utf-8") as handle:
+        figures = json.load(handle)
+    row = figures["suites"]["obstacles"]["maps"][name]["rows"][int(index)]
+    result = scenario_figure(name, row, out)
+    print(f"{name} row {index} ({row['kind']}): {result.outcome}, figure {out}")
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
