@@ -13,7 +13,7 @@ pipeline; 0 keeps the synthesized size). Then, medians of several runs:
   (:data:`DEFAULT_LADDER_TOP_M` down to the domain scale, a goal ratio apart,
   :func:`~ballbotnav.policies.sizing.rung_scales`; the default
   ``instantiate.scales: ladder`` tiles them all) with the default
-  :class:`~ballbotnav.library.instances.InstantiateConfig`, cold and warm (a
+  :class:`~ballbotnav.library.settings.InstantiateConfig`, cold and warm (a
   :class:`~ballbotnav.library.footprint.ScaledFootprints` kept), target
   <= 0.5 s (issue #14);
 * warehouse (:func:`ballbotnav.bench.warehouse.warehouse_map`, 30 m x 30 m, 0.05 m

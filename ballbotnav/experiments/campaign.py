@@ -7,7 +7,7 @@ draws the same pushes on both.
 A campaign first runs the tree once, unpushed, from every start (the *nominal*
 runs, which fix how long a run lasts), then makes ``runs`` pushed runs, the
 starts taken in turn. Every push is one step-shaped horizontal force on the
-body (:class:`~ballbotnav.drivers.sim.ScriptedForce`, no ramp) drawn from a
+body (:class:`~ballbotnav.drivers.settings.ScriptedForce`, no ramp) drawn from a
 ``numpy`` generator seeded with the campaign's seed, all draws made up front:
 
 * magnitude uniform in ``[0, max_force]`` N, direction uniform in ``[0, 2π)``;

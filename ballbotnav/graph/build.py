@@ -14,7 +14,7 @@ steps:
 
 1. *Template level* (``T × T`` pairs, vectorised): the non-position junction
    components and the gains are compared with the tolerances of
-   :class:`~ballbotnav.policies.composition.JunctionTolerance`; the grid
+   :class:`~ballbotnav.policies.settings.JunctionTolerance`; the grid
    offset ``n`` that carries the end position of ``ti`` onto the start
    position of ``tj`` is ``round((e_ti - s_tj) / h)``; and ``G ⊂ S`` is
    decided exactly (:func:`~ballbotnav.policies.ellipsoid.containment_batch`,

@@ -30,7 +30,7 @@ Rules
   contains the state again — a robot that was dragged off its funnel and let
   go picks its task up again once it settles near the library's trims; with
   it off, balancing ends the task, as in the paper. The execution layer
-  decides how long to wait (:class:`~ballbotnav.runtime.execution.ExecutionConfig`).
+  decides how long to wait (:class:`~ballbotnav.runtime.settings.ExecutionConfig`).
 * **Goal.** A goal node (a trim of the tree's goal set) reaches the goal
   when the state is in its goal domain and, for a goal at rest, as soon as
   that holds with the robot at rest (speed below :data:`ARRIVAL_SPEED_M_S`):
