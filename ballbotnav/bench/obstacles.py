@@ -5,32 +5,42 @@ verified scale 0.15 m and the default verification's switch region on one
 grid of d = 0.5 m (as :mod:`ballbotnav.bench.reach`'s ``single_scale``):
 
 * **Repair.** :data:`REPAIR_OBSTACLES` seeded discs (radius 0.15–0.4 m) at
-  free positions: the blocked nodes
+  free positions, one at a time: the blocked nodes
   (:class:`~ballbotnav.navigation.blocking.BlockingIndex`), the repair
   (:class:`~ballbotnav.navigation.repair.TreeRepairer`) and, for comparison,
   a full Dijkstra on the graph without the blocked nodes. Median and p99 in
-  ms; targets: repair median <= 1 ms, p99 <= 5 ms.
+  ms; targets: repair median <= 1 ms, p99 <= 5 ms. The same on the 30 m x
+  30 m warehouse library (:func:`~ballbotnav.bench.warehouse.warehouse_map`,
+  one grid, goal in the far corner; target p99 <= 50 ms).
 * **Scenarios** (``runs`` in all, shared evenly by the bundled maps and their
   goals (:data:`~ballbotnav.bench.reach.GOALS`), half of each kind, seeded):
   from a random free start, the robot's undisturbed route is simulated; then
-  either a static disc (radius 0.15–0.3 m) is dropped on the route ahead of
-  the robot at a random time, its edge at least the robot's stopping
-  distance beyond its footprint along the route (:func:`stopping_distance`),
-  or a person (disc of 0.25 m) crosses the route at 1 m/s, square to it,
-  from 2 m to its side to 2 m beyond, so as to meet the robot where it would
-  be; a person walks only where the map is free (a path through a wall is
-  drawn again). A scenario is *solvable* when the goal stays connected to the
-  robot's position around the obstacle on the map inflated by the footprint
-  (a grid flood fill: a dropped disc that closes the only corridor, or covers
-  the goal, leaves nothing to find; a person is gone after 4 s, so every
-  person scenario is solvable). Reported per map and in all: reached the
-  goal (of all, and of the solvable), *contacts* (the footprint ever
-  overlapping an obstacle — must be 0), falls, the other outcomes, and the
-  peak lean.
+  every fair placement of an obstacle on it is found at once and one is drawn:
+  either a static disc (radius 0.15–0.3 m) dropped on the route ahead of the
+  robot, at a random time in the first half of its motion, its edge at least
+  the robot's stopping distance beyond its footprint along the route and in
+  a straight line (:func:`stopping_distance`); or a person (disc of 0.25 m)
+  crossing the route at 1 m/s, square to it, from up to 2 m to its side (from
+  where a wall or an obstacle is nearer: stepping out from behind it) to up
+  to 2 m beyond, in free space only, passing the crossing point up to 1.5 s
+  before or after the robot would, such that the robot driving on would touch
+  them and the robot braking would not (:func:`_person_candidates`). A route
+  on which nothing fits is drawn again (counted in ``drawn``). A scenario is
+  *solvable* when the goal stays connected to the robot's position around the
+  obstacle on the map inflated by the footprint (a grid flood fill: a dropped
+  disc that closes the only corridor, or covers the goal, leaves nothing to
+  find; a person goes, so every person scenario is solvable). Solvable on the
+  map is not solvable for the library: where the library has one corridor
+  (the lab's left column reaches the goal only along the bottom row), a drop
+  there leaves no route however free the map is. Reported per map and in
+  all: reached the goal (of all, and of the solvable), *contacts* (the
+  footprint ever overlapping an obstacle — must be 0), falls, the other
+  outcomes, the peak lean, and one row per scenario.
 
 Run::
 
-    ballbotnav bench --suite obstacles [--json]
+    ballbotnav bench --suite obstacles [--json] [--no-progress]
+    python -m ballbotnav.bench.obstacles --figure BENCH.json MAP ROW OUT.png   # draw one measured scenario
 """
 
 from __future__ import annotations

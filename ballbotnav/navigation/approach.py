@@ -27,10 +27,12 @@ from __future__ import annotations
 
 import dataclasses
 import math
+from collections.abc import Sequence
 
 import numpy as np
 
 from ballbotnav.navigation.library import Library
+from ballbotnav.navigation.obstacle import Obstacle, box_distance
 from ballbotnav.navigation.occupancy import OccupancyMap
 from ballbotnav.navigation.planning import PlanTree
 from ballbotnav.navigation.supervisor_config import ApproachConfig
@@ -176,6 +178,8 @@ class Approach:
     def __init__(self, library: Library, occupancy: OccupancyMap, config: ApproachConfig | None = None) -> None:
         self.library = library
         self.occupancy = occupancy
+        self._map = occupancy  # without the standing obstacles of avoid()
+        self._avoided: tuple[object, ...] = ()
         self.config = config if config is not None else ApproachConfig()
         palette = library.policies
         rest = np.array(
@@ -186,6 +190,41 @@ class Approach:
         self._targets = np.zeros(0, dtype=np.int64)
         self._route_field: RouteField | None = None
         self._gains: dict[int, FloatArray] = {}  # node -> its start gain, the tracking gain of moves to it
+
+    def avoid(self, obstacles: Sequence[Obstacle], margin_m: float) -> None:
+        """Plan approach moves around these standing obstacles too; with none, on the map alone again.
+
+        Every obstacle that does not move is stamped into the map grown by
+        ``margin_m`` (the footprint and a clearance: the map itself is already
+        inflated), so straight moves and routes go around it. Moving ones are
+        not: they stand nowhere, and the caller checks moves against their
+        paths. Cheap when nothing changed (the obstacles are compared first).
+
+        Parameters
+        ----------
+        obstacles
+            The obstacles perceived now.
+        margin_m
+            How far from an obstacle's edge a move's path must stay (m).
+        """
+        standing = tuple(o for o in obstacles if not (o.velocity[0] or o.velocity[1]))
+        key = (tuple((o.center, o.half_size, o.box) for o in standing), float(margin_m))
+        if key == self._avoided or (not standing and not self._avoided):
+            return
+        self._avoided = key if standing else ()
+        self._route_field = None
+        if not standing:
+            self.occupancy = self._map
+            return
+        centres = self._map.cell_centres()
+        grid = np.array(self._map.occupied, dtype=bool)
+        for obstacle in standing:  # a handful, each over the whole grid at once
+            center, half = np.asarray(obstacle.center), np.asarray(obstacle.half_size)
+            if obstacle.box:
+                grid |= box_distance(centres, center - half, center + half) <= margin_m
+            else:
+                grid |= np.hypot(*np.moveaxis(centres - center, -1, 0)) <= half[0] + margin_m
+        self.occupancy = dataclasses.replace(self._map, occupied=grid)
 
     @property
     def rest_nodes(self) -> np.ndarray:

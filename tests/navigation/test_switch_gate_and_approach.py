@@ -215,3 +215,31 @@ def test_drag_recovers_through_verified_entries(gated: Library, lab_tree: PlanTr
     assert result.events.count("domain_exit") >= 1
     worst = _assert_entries_were_verified(result, gated)
     assert worst["switch_level"] <= 1.0 and worst["handover_shape"] <= 1.0
+
+
+def test_approach_moves_go_around_standing_obstacles_and_back_to_the_map_alone(
+    approach: Approach, lab_tree: PlanTree
+) -> None:
+    from ballbotnav.navigation.obstacle import Obstacle, clearance
+
+    here = np.array([2.75, 2.25, 0.0, 0.0])  # between four rest nodes
+    plain = approach.move(lab_tree, 0.0, here)
+    assert plain is not None and len(plain.waypoints) == 2
+    middle = 0.5 * (plain.start + plain.target)
+    standing = Obstacle.disc((float(middle[0]), float(middle[1])), 0.05)
+    margin = 0.1
+    times = plain.start_s + np.linspace(0.0, plain.duration_s, 400)
+    assert np.min(clearance([standing], times, plain.positions(times))) < margin, "the plain move runs through it"
+    try:
+        approach.avoid([standing], margin)
+        around = approach.move(lab_tree, 0.0, here)
+        assert around is not None
+        times = around.start_s + np.linspace(0.0, around.duration_s, 400)
+        gap = clearance([standing], times, around.positions(times))
+        assert np.min(gap) >= margin - approach.occupancy.resolution_m, "the move keeps its distance"
+        walker = Obstacle.disc((float(middle[0]), float(middle[1])), 0.05, velocity=(1.0, 0.0))
+        approach.avoid([walker], margin)  # a moving obstacle stands nowhere: the map alone
+        np.testing.assert_array_equal(approach.move(lab_tree, 0.0, here).waypoints, plain.waypoints)
+    finally:
+        approach.avoid([], margin)
+    np.testing.assert_array_equal(approach.move(lab_tree, 0.0, here).waypoints, plain.waypoints)
