@@ -375,8 +375,10 @@ def _join(
     dense = (np.diff(members) >= _DENSE_JOIN_INSTANCES) & (width > 0)
     all_certain = bool(np.all(triples.certain))
     degree = np.zeros(count, dtype=np.int64)
-    # every look-up may hit: room for all of them, written in place (the pages never written are never touched)
-    indices = np.empty(int(width[template].sum()), dtype=np.int32)
+    # edge targets written in place into a buffer grown by realloc (no pieces to concatenate: one copy of the
+    # edges in memory, not two), starting from a quarter of the look-ups
+    lookups = int(width[template].sum())
+    indices = np.empty(max(lookups // 4, 1), dtype=np.int32)
     unsure_out: list[np.ndarray] = []
     emitted = 0
 
@@ -384,6 +386,8 @@ def _join(
         nonlocal emitted
         cols = found[hit]
         hits = cols.size
+        if emitted + hits > indices.size:
+            indices.resize(max(emitted + hits, indices.size + indices.size // 2), refcheck=False)
         indices[emitted : emitted + hits] = cols
         if certain is not None:
             unsure_out.append(emitted + np.flatnonzero(~certain[hit]))
@@ -424,7 +428,8 @@ def _join(
             emit(found, hit, None if certain is None else np.broadcast_to(certain, hit.shape))
         pending = int(members[t + 1])
     listed(pending, count)
-    return degree, indices[:emitted], unsure_out
+    indices.resize(emitted, refcheck=False)  # no view of it exists: realloc shrinks it in place
+    return degree, indices, unsure_out
 
 
 def build_graph(library: Library, config: GraphConfig | None = None) -> PolicyGraph:
