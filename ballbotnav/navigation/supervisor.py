@@ -237,6 +237,8 @@ class Supervisor:
         self.config = config or SupervisorConfig()
         self.lookup = lookup if lookup is not None else StartLookup.build(library)
         self.approach = approach if self.config.approach.enabled else None
+        if self.approach is not None:  # a shared Approach may still avoid the last run's obstacles
+            self.approach.avoid((), 0.0)
         self._region = library.policies.switch_region if self.config.switch_gate == "region" else None
         self._tree = tree
         self._status = Status.IDLE

@@ -243,3 +243,16 @@ def test_approach_moves_go_around_standing_obstacles_and_back_to_the_map_alone(
     finally:
         approach.avoid([], margin)
     np.testing.assert_array_equal(approach.move(lab_tree, 0.0, here).waypoints, plain.waypoints)
+
+
+def test_a_new_supervisor_plans_approach_moves_on_the_map_alone(
+    approach: Approach, gated: Library, lab_tree: PlanTree, lab_planner: Planner
+) -> None:
+    """A shared Approach left avoiding the last run's obstacles does not leak them into the next run."""
+    from ballbotnav.navigation.obstacle import Obstacle
+
+    plain = approach.occupancy
+    approach.avoid([Obstacle.disc((2.5, 2.0), 0.1)], 0.1)
+    assert approach.occupancy is not plain
+    Supervisor(gated, lab_tree, lookup=lab_planner.lookup, approach=approach)
+    assert approach.occupancy is plain
