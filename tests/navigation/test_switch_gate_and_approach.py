@@ -250,7 +250,7 @@ def test_a_new_supervisor_plans_approach_moves_on_the_map_alone(
     approach: Approach, gated: Library, lab_tree: PlanTree, lab_planner: Planner
 ) -> None:
     """A shared Approach left avoiding the last run's obstacles does not leak them into the next run."""
-    from ballbotnav.navigation.obstacle import Obstacle
+    from ballbotnav.maps.obstacles import Obstacle
 
     plain = approach.occupancy
     approach.avoid([Obstacle.disc((2.5, 2.0), 0.1)], 0.1)
