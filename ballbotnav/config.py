@@ -33,22 +33,21 @@ T = TypeVar("T")
 _META_KEY = "ballbotnav"
 
 from ballbotnav.bounds import (  # noqa: F401  (re-exported: the settings and other modules name them)
-    MAX_WORKERS,
-    MAX_SAMPLES,
+    MAX_BAUD_RATE,
     MAX_BISECTION_STEPS,
     MAX_COVERAGE_SAMPLES,
+    MAX_DISTANCE_PARAMETER_M,
+    MAX_DURATION_S,
+    MAX_HISTORY,
     MAX_LIST_ITEMS,
     MAX_LOOPS,
-    MAX_HISTORY,
-    MAX_BAUD_RATE,
-    MAX_RATE_HZ,
-    MAX_DURATION_S,
     MAX_MESH_INTERVALS,
+    MAX_RATE_HZ,
+    MAX_SAMPLES,
     MAX_SAMPLES_PER_INTERVAL,
     MAX_SOLVER_ITERATIONS,
-    MAX_DISTANCE_PARAMETER_M,
+    MAX_WORKERS,
 )
-
 
 
 @dataclasses.dataclass(frozen=True)

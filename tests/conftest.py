@@ -17,8 +17,8 @@ from ballbotnav.cli.app import main
 from ballbotnav.control.settings import BalancingConfig
 from ballbotnav.model.params import BallbotParams
 from ballbotnav.policies.policy import PolicySet
-from ballbotnav.policies.synthesis import synthesize_policies
 from ballbotnav.policies.settings import PolicyConfig
+from ballbotnav.policies.synthesis import synthesize_policies
 from ballbotnav.primitives.design import design_palette
 from ballbotnav.primitives.palette import PaletteConfig
 from ballbotnav.primitives.primitive import PrimitiveSet

@@ -15,13 +15,22 @@ import numpy as np
 
 from ballbotnav.artifacts import fields
 from ballbotnav.artifacts.policy_set_io import read_policy_set, write_policy_set
-from ballbotnav.artifacts.store import Artifact, InputRecord, open_artifact, write_artifact
-from ballbotnav.artifacts.validate import refuse_output, require_fresh_inputs, upstream_path
+from ballbotnav.artifacts.store import (
+    Artifact,
+    InputRecord,
+    open_artifact,
+    write_artifact,
+)
+from ballbotnav.artifacts.validate import (
+    refuse_output,
+    require_fresh_inputs,
+    upstream_path,
+)
 from ballbotnav.errors import ArtifactError
 from ballbotnav.graph.policy_graph import JunctionGraph, PolicyGraph
 from ballbotnav.library.instances import IterationReport, Library
-from ballbotnav.maps.occupancy import OccupancyMap
 from ballbotnav.library.scales import SCALE_RTOL, ScaledPalette
+from ballbotnav.maps.occupancy import OccupancyMap
 from ballbotnav.types import POSITION_COLUMNS
 
 _GRAPH_WEIGHTS = ("node_duration_s", "node_length_m")

@@ -16,7 +16,13 @@ import numpy as np
 
 from ballbotnav.artifacts import fields
 from ballbotnav.artifacts.policy_set_io import read_policy_set, write_policy_set
-from ballbotnav.artifacts.store import Artifact, ArtifactWriter, InputRecord, open_artifact, write_artifact
+from ballbotnav.artifacts.store import (
+    Artifact,
+    ArtifactWriter,
+    InputRecord,
+    open_artifact,
+    write_artifact,
+)
 from ballbotnav.artifacts.validate import require_fresh_inputs
 from ballbotnav.config import dump_yaml, parse_section, to_plain
 from ballbotnav.errors import ArtifactError, ConfigError
@@ -24,9 +30,9 @@ from ballbotnav.model.params import BallbotParams
 from ballbotnav.policies.funnel import SampleOutcome, SampleSet
 from ballbotnav.policies.policy import PolicySet
 from ballbotnav.policies.robustness import SweepResult
+from ballbotnav.policies.settings import VerificationConfig
 from ballbotnav.policies.tasks import CONFIDENCE, PolicyReport
 from ballbotnav.policies.verification import ScaleTrial, VerificationResult
-from ballbotnav.policies.settings import VerificationConfig
 from ballbotnav.types import FULL_COLUMNS, SHAPE_COLUMNS
 
 __all__ = [

@@ -7,7 +7,12 @@ from collections.abc import Sequence
 from pathlib import Path
 
 from ballbotnav.artifacts import fields
-from ballbotnav.artifacts.store import Artifact, InputRecord, open_artifact, write_artifact
+from ballbotnav.artifacts.store import (
+    Artifact,
+    InputRecord,
+    open_artifact,
+    write_artifact,
+)
 from ballbotnav.artifacts.validate import require_fresh_inputs
 from ballbotnav.errors import ArtifactError
 from ballbotnav.primitives.primitive import Primitive, PrimitiveSet, SolveReport

@@ -34,13 +34,18 @@ import numpy as np
 
 from ballbotnav import __version__
 from ballbotnav.artifacts.schema import KINDS, OLDEST_READABLE_VERSION, SCHEMA_VERSION
-from ballbotnav.paths import check_target, temporaries_of, temporary_sibling, write_failure
 from ballbotnav.errors import (
     ArtifactError,
     CorruptArtifactError,
     MissingDataError,
     SchemaVersionError,
     WrongKindError,
+)
+from ballbotnav.paths import (
+    check_target,
+    temporaries_of,
+    temporary_sibling,
+    write_failure,
 )
 
 _HDF5_SIGNATURE = b"\x89HDF\r\n\x1a\n"

@@ -8,9 +8,18 @@ from pathlib import Path
 import numpy as np
 
 from ballbotnav.artifacts import fields
-from ballbotnav.artifacts.store import Artifact, InputRecord, open_artifact, write_artifact
 from ballbotnav.artifacts.library_io import PlanningInputs, load_graph_and_library
-from ballbotnav.artifacts.validate import refuse_output, require_fresh_inputs, upstream_path
+from ballbotnav.artifacts.store import (
+    Artifact,
+    InputRecord,
+    open_artifact,
+    write_artifact,
+)
+from ballbotnav.artifacts.validate import (
+    refuse_output,
+    require_fresh_inputs,
+    upstream_path,
+)
 from ballbotnav.errors import ArtifactError
 from ballbotnav.graph.policy_graph import PolicyGraph
 from ballbotnav.planning.planner import PlanTree

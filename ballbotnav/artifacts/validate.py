@@ -12,7 +12,13 @@ from __future__ import annotations
 from pathlib import Path
 
 from ballbotnav.artifacts.schema import SCHEMAS
-from ballbotnav.artifacts.store import Artifact, file_sha256, open_artifact, resolve_input, text_sha256
+from ballbotnav.artifacts.store import (
+    Artifact,
+    file_sha256,
+    open_artifact,
+    resolve_input,
+    text_sha256,
+)
 from ballbotnav.errors import ArtifactError, CorruptArtifactError, StaleInputError
 from ballbotnav.paths import check_target
 from ballbotnav.safe_yaml import YamlProblem, load_yaml

@@ -16,7 +16,18 @@ Suite = Callable[..., dict[str, Any]]
 def suites() -> dict[str, Suite]:
     """Every benchmark suite by name, in pipeline order (imported lazily)."""
     from ballbotnav.bench import (
-        arrival, library, limit, model, obstacles, planning, primitives, reach, scale, sim2sim, startup, verify,
+        arrival,
+        library,
+        limit,
+        model,
+        obstacles,
+        planning,
+        primitives,
+        reach,
+        scale,
+        sim2sim,
+        startup,
+        verify,
     )
 
     return {

@@ -74,19 +74,19 @@ from ballbotnav.bench.palettes import (
     synthesized_palette,
 )
 from ballbotnav.drivers.sim import SimDriver
-from ballbotnav.model.params import BallbotParams
-from ballbotnav.runtime.execution import RunResult, execute
 from ballbotnav.graph.build import build_graph
-from ballbotnav.library.instantiation import instantiate
 from ballbotnav.library.instances import Library
+from ballbotnav.library.instantiation import instantiate
 from ballbotnav.library.settings import InstantiateConfig
-from ballbotnav.maps.ros_map import load_map
 from ballbotnav.maps.occupancy import OccupancyMap
+from ballbotnav.maps.ros_map import load_map
+from ballbotnav.model.params import BallbotParams
 from ballbotnav.planning.planner import Planner, PlanTree
-from ballbotnav.runtime.supervisor import ARRIVAL_SPEED_M_S, Supervisor
 from ballbotnav.policies.policy import PolicySet
 from ballbotnav.primitives.minimum_time import MinimumTimeProblem, MinimumTimeSolver
 from ballbotnav.resources import bundled_path
+from ballbotnav.runtime.execution import RunResult, execute
+from ballbotnav.runtime.supervisor import ARRIVAL_SPEED_M_S, Supervisor
 from ballbotnav.stages.scenario import DemoConfig
 from ballbotnav.types import FloatArray
 

@@ -45,20 +45,20 @@ from typing import Any, Literal
 
 from ballbotnav.bench.palettes import synthesized_palette
 from ballbotnav.bench.timing import median_time
-from ballbotnav.resources import bundled_path
-from ballbotnav.library.footprint import Footprints, ScaledFootprints
+from ballbotnav.bench.warehouse import warehouse_map
 from ballbotnav.graph.build import PolicyGraph, build_graph
-from ballbotnav.library.instantiation import instantiate
 from ballbotnav.graph.junction import build_junction_graph
 from ballbotnav.graph.policy_graph import JunctionGraph
+from ballbotnav.library.footprint import Footprints, ScaledFootprints
 from ballbotnav.library.instances import Library
-from ballbotnav.library.settings import InstantiateConfig
-from ballbotnav.maps.ros_map import load_map
-from ballbotnav.maps.occupancy import OccupancyMap
+from ballbotnav.library.instantiation import instantiate
 from ballbotnav.library.scales import ScaledPalette
+from ballbotnav.library.settings import InstantiateConfig
+from ballbotnav.maps.occupancy import OccupancyMap
+from ballbotnav.maps.ros_map import load_map
 from ballbotnav.policies.policy import PolicySet
 from ballbotnav.policies.sizing import rung_scales
-from ballbotnav.bench.warehouse import warehouse_map
+from ballbotnav.resources import bundled_path
 
 LAB_MAP = ("maps", "lab.yaml")
 """The bundled lab map (resolved when a suite runs, see :func:`ballbotnav.resources.bundled_path`)."""

@@ -57,22 +57,22 @@ from ballbotnav.bench.palettes import single_scale, synthesized_palette
 from ballbotnav.bench.reach import GOALS, START_MARGIN_M
 from ballbotnav.bench.warehouse import warehouse_map
 from ballbotnav.drivers.sim import SimDriver
+from ballbotnav.graph.build import build_graph
+from ballbotnav.library.coverage import sample_region
+from ballbotnav.library.instantiation import instantiate
+from ballbotnav.library.settings import InstantiateConfig
+from ballbotnav.library.templates import IntArray
+from ballbotnav.maps.obstacles import Obstacle, clearance
+from ballbotnav.maps.ros_map import load_map
 from ballbotnav.model.params import BallbotParams
 from ballbotnav.planning.approach import Approach
 from ballbotnav.planning.blocking import BlockingIndex
-from ballbotnav.library.coverage import sample_region
-from ballbotnav.runtime.execution import RunResult, execute
-from ballbotnav.graph.build import build_graph
-from ballbotnav.library.instantiation import instantiate
-from ballbotnav.library.settings import InstantiateConfig
-from ballbotnav.maps.ros_map import load_map
-from ballbotnav.maps.obstacles import Obstacle, clearance
-from ballbotnav.runtime.obstacle_watch import ObstacleWatch
 from ballbotnav.planning.planner import Planner, PlanTree
 from ballbotnav.planning.repair import TreeRepairer
-from ballbotnav.runtime.supervisor import Supervisor
-from ballbotnav.library.templates import IntArray
 from ballbotnav.resources import bundled_path
+from ballbotnav.runtime.execution import RunResult, execute
+from ballbotnav.runtime.obstacle_watch import ObstacleWatch
+from ballbotnav.runtime.supervisor import Supervisor
 from ballbotnav.types import FloatArray, ProgressCallback, no_progress
 
 GOAL = (2.0, 2.0)

@@ -20,9 +20,8 @@ from typing import TYPE_CHECKING
 from ballbotnav.control.settings import BalancingConfig
 from ballbotnav.model.params import BallbotParams
 from ballbotnav.policies.policy import PolicySet
+from ballbotnav.policies.settings import PolicyConfig, VerificationConfig
 from ballbotnav.policies.synthesis import synthesize_policies
-from ballbotnav.policies.settings import PolicyConfig
-from ballbotnav.policies.settings import VerificationConfig
 from ballbotnav.primitives.design import design_palette
 from ballbotnav.primitives.palette import PaletteConfig
 

@@ -35,22 +35,22 @@ import numpy as np
 from ballbotnav.bench.library import default_ladder
 from ballbotnav.bench.timing import median_time
 from ballbotnav.bench.warehouse import warehouse_map
-from ballbotnav.resources import bundled_path
 from ballbotnav.control.settings import BalancingConfig
 from ballbotnav.drivers.sim import SimDriver
-from ballbotnav.model.params import BallbotParams
-from ballbotnav.runtime.execution import execute
 from ballbotnav.graph.build import build_graph
 from ballbotnav.library.instantiation import instantiate
 from ballbotnav.library.settings import InstantiateConfig
 from ballbotnav.maps.ros_map import load_map
+from ballbotnav.model.params import BallbotParams
 from ballbotnav.planning.planner import Planner
-from ballbotnav.runtime.supervisor import Supervisor
 from ballbotnav.policies.policy import PolicySet
-from ballbotnav.policies.synthesis import synthesize_policies
 from ballbotnav.policies.settings import PolicyConfig
+from ballbotnav.policies.synthesis import synthesize_policies
 from ballbotnav.primitives.design import design_palette
 from ballbotnav.primitives.palette import PaletteConfig
+from ballbotnav.resources import bundled_path
+from ballbotnav.runtime.execution import execute
+from ballbotnav.runtime.supervisor import Supervisor
 
 TREE_TARGET_MS = 5.0
 TICK_TARGET_MS = 0.2

@@ -26,7 +26,12 @@ import numpy as np
 from ballbotnav.bench.timing import median_time
 from ballbotnav.model.dynamics3d import Ballbot3D
 from ballbotnav.model.params import BallbotParams
-from ballbotnav.primitives import PaletteConfig, PrimitiveSet, ShapePlanner, design_palette
+from ballbotnav.primitives import (
+    PaletteConfig,
+    PrimitiveSet,
+    ShapePlanner,
+    design_palette,
+)
 from ballbotnav.primitives.planner import Boundary
 
 PALETTE_TARGET_S = 60.0

@@ -27,8 +27,8 @@ from pathlib import Path
 
 import numpy as np
 
-from ballbotnav.maps.ros_map import save_map
 from ballbotnav.maps.occupancy import OccupancyMap
+from ballbotnav.maps.ros_map import save_map
 
 WALL_M = 0.1
 """Thickness of the wall around the interior (m), as in the bundled maps."""

@@ -38,22 +38,22 @@ import numpy as np
 from ballbotnav.bench.palettes import SCALE_M, single_scale, synthesized_palette
 from ballbotnav.control.settings import BalancingConfig
 from ballbotnav.drivers.sim import SimDriver
-from ballbotnav.model.params import BallbotParams
-from ballbotnav.planning.approach import Approach
-from ballbotnav.library.coverage import sample_region
-from ballbotnav.runtime.execution import execute
 from ballbotnav.graph.build import build_graph
+from ballbotnav.library.coverage import sample_region
 from ballbotnav.library.instantiation import instantiate
+from ballbotnav.library.scales import ScaledPalette
 from ballbotnav.library.settings import InstantiateConfig
 from ballbotnav.maps.ros_map import load_map
+from ballbotnav.model.params import BallbotParams
+from ballbotnav.planning.approach import Approach
 from ballbotnav.planning.planner import Planner
-from ballbotnav.planning.settings import ReachConfig
 from ballbotnav.planning.reach import estimate_reach
-from ballbotnav.library.scales import ScaledPalette
-from ballbotnav.runtime.supervisor import Supervisor
-from ballbotnav.policies.verification import verify_policies
+from ballbotnav.planning.settings import ReachConfig
 from ballbotnav.policies.settings import VerificationConfig
+from ballbotnav.policies.verification import verify_policies
 from ballbotnav.resources import bundled_path
+from ballbotnav.runtime.execution import execute
+from ballbotnav.runtime.supervisor import Supervisor
 
 GOALS: dict[str, tuple[float, float]] = {
     "lab": (2.0, 2.0),

@@ -180,13 +180,13 @@ def measure_case(case: ScaleCase) -> dict[str, Any]:
     """Build, query and time one case in this process (see the module docstring); figures as a dict."""
     from ballbotnav.bench.random_map import random_obstacle_map
     from ballbotnav.errors import GoalError
-    from ballbotnav.model.params import BallbotParams
     from ballbotnav.graph.build import build_graph
-    from ballbotnav.maps.grid_reach import GridComponents
-    from ballbotnav.library.instantiation import instantiate
     from ballbotnav.graph.junction import build_junction_graph
+    from ballbotnav.library.instantiation import instantiate
     from ballbotnav.library.settings import InstantiateConfig
+    from ballbotnav.maps.grid_reach import GridComponents
     from ballbotnav.maps.occupancy import inflate
+    from ballbotnav.model.params import BallbotParams
     from ballbotnav.planning.planner import Planner
 
     palette, design = _palette(case)

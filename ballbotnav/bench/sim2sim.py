@@ -20,14 +20,14 @@ import importlib.util
 from typing import Any
 
 from ballbotnav.bench.palettes import SCALE_M, single_scale, synthesized_palette
-from ballbotnav.model.params import BallbotParams
+from ballbotnav.experiments import sim2sim
 from ballbotnav.graph.build import build_graph
 from ballbotnav.library.instantiation import instantiate
 from ballbotnav.library.settings import InstantiateConfig
 from ballbotnav.maps.ros_map import load_map
+from ballbotnav.model.params import BallbotParams
 from ballbotnav.planning.planner import Planner
 from ballbotnav.resources import bundled_path
-from ballbotnav.experiments import sim2sim
 from ballbotnav.stages.settings import Config
 
 PUSHES = 50

@@ -28,10 +28,9 @@ import json
 from ballbotnav.bench.timing import median_time
 from ballbotnav.control.settings import BalancingConfig
 from ballbotnav.model.params import BallbotParams
+from ballbotnav.policies.settings import PolicyConfig, VerificationConfig
 from ballbotnav.policies.synthesis import synthesize_policies
-from ballbotnav.policies.settings import PolicyConfig
 from ballbotnav.policies.verification import VerificationResult, verify_policies
-from ballbotnav.policies.settings import VerificationConfig
 from ballbotnav.primitives.design import design_palette
 from ballbotnav.primitives.palette import PaletteConfig
 

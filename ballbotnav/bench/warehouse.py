@@ -31,8 +31,8 @@ from pathlib import Path
 
 import numpy as np
 
-from ballbotnav.maps.ros_map import format_map_yaml, load_map, map_to_pgm
 from ballbotnav.maps.occupancy import OccupancyMap, inflate
+from ballbotnav.maps.ros_map import format_map_yaml, load_map, map_to_pgm
 
 WALL_M = 0.5
 """Thickness of the outer wall (m)."""

@@ -8,9 +8,16 @@ from typing import TYPE_CHECKING, Annotated, Literal
 
 import typer
 
-from ballbotnav.cli.common import ConfigOption, JsonOption, ProgressOption, config_from, emit, progress_bar
-from ballbotnav.tables import table
+from ballbotnav.cli.common import (
+    ConfigOption,
+    JsonOption,
+    ProgressOption,
+    config_from,
+    emit,
+    progress_bar,
+)
 from ballbotnav.errors import ConfigError
+from ballbotnav.tables import table
 
 if TYPE_CHECKING:
     from ballbotnav.experiments.campaign import CampaignReport

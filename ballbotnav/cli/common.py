@@ -11,9 +11,7 @@ import contextlib
 import json as json_module
 from collections.abc import Iterator
 from pathlib import Path
-from typing import Annotated, Any
-
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, Annotated, Any
 
 import typer
 
@@ -97,7 +95,13 @@ def check_artifact_output(path: Path, *inputs: Path | None) -> Path:
 def progress_bar(enabled: bool = True) -> Iterator[ProgressCallback]:
     """A :data:`ProgressCallback` that drives a rich progress bar on stderr."""
     from rich.console import Console
-    from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn
+    from rich.progress import (
+        BarColumn,
+        MofNCompleteColumn,
+        Progress,
+        TextColumn,
+        TimeElapsedColumn,
+    )
 
     console = Console(stderr=True)
     if not enabled or not console.is_terminal:

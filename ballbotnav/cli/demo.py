@@ -7,7 +7,14 @@ from typing import Annotated
 
 import typer
 
-from ballbotnav.cli.common import ConfigOption, JsonOption, ProgressOption, config_from, emit, progress_bar
+from ballbotnav.cli.common import (
+    ConfigOption,
+    JsonOption,
+    ProgressOption,
+    config_from,
+    emit,
+    progress_bar,
+)
 from ballbotnav.tables import table
 
 

@@ -7,6 +7,7 @@ from typing import Annotated
 
 import typer
 
+from ballbotnav.bounds import MAX_WORKERS
 from ballbotnav.cli.common import (
     ConfigOption,
     JsonOption,
@@ -17,7 +18,6 @@ from ballbotnav.cli.common import (
     output_option,
     progress_bar,
 )
-from ballbotnav.bounds import MAX_WORKERS
 
 
 def design_primitives_command(

@@ -18,6 +18,7 @@ import typer
 
 from ballbotnav.cli.common import ConfigOption, config_from
 
+
 def robot_emulator(
     config: ConfigOption = None,
     time_scale: Annotated[

@@ -24,10 +24,10 @@ if TYPE_CHECKING:
     from collections.abc import Callable
 
     from ballbotnav.drivers.settings import ScriptedForce
-    from ballbotnav.runtime.driver import Driver
-    from ballbotnav.runtime.execution import RunResult, TickRecord
     from ballbotnav.maps.obstacles import Obstacle
     from ballbotnav.planning.planner import Planner
+    from ballbotnav.runtime.driver import Driver
+    from ballbotnav.runtime.execution import RunResult, TickRecord
     from ballbotnav.stages.settings import Config
 
 TreeArgument = Annotated[Path, typer.Argument(metavar="TREE", help="tree.h5 from plan.")]

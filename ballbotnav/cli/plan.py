@@ -7,7 +7,13 @@ from typing import Annotated, Literal
 
 import typer
 
-from ballbotnav.cli.common import ConfigOption, JsonOption, check_artifact_output, emit, output_option
+from ballbotnav.cli.common import (
+    ConfigOption,
+    JsonOption,
+    check_artifact_output,
+    emit,
+    output_option,
+)
 from ballbotnav.errors import GoalError
 
 

@@ -8,6 +8,7 @@ from typing import TYPE_CHECKING, Annotated
 
 import typer
 
+from ballbotnav.bounds import MAX_WORKERS
 from ballbotnav.cli.common import (
     ConfigOption,
     JsonOption,
@@ -18,7 +19,6 @@ from ballbotnav.cli.common import (
     output_option,
     progress_bar,
 )
-from ballbotnav.bounds import MAX_WORKERS
 from ballbotnav.errors import ConfigError
 
 if TYPE_CHECKING:

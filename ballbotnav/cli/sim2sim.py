@@ -17,8 +17,8 @@ from ballbotnav.cli.common import (
     emit,
     progress_bar,
 )
-from ballbotnav.tables import table
 from ballbotnav.errors import ConfigError
+from ballbotnav.tables import table
 
 if TYPE_CHECKING:
     from ballbotnav.experiments.sim2sim import Sim2SimReport
@@ -46,8 +46,8 @@ def sim2sim(
     from ballbotnav.artifacts.library_io import load_graph_and_library
     from ballbotnav.artifacts.tree_io import load_tree_with_graph
     from ballbotnav.experiments import campaign as campaign_stage
-    from ballbotnav.stages import plan as plan_stage
     from ballbotnav.experiments import sim2sim as stage
+    from ballbotnav.stages import plan as plan_stage
 
     if pushes < 0 or pushes > campaign_stage.MAX_RUNS:
         raise ConfigError(f"--pushes {pushes}: need between 0 and {campaign_stage.MAX_RUNS} runs")

@@ -24,8 +24,8 @@ import casadi as ca
 import numpy as np
 
 from ballbotnav.control.balancing import BalancingController
-from ballbotnav.control.settings import SensorNoise
 from ballbotnav.control.native import NativeCompileError, compile_native
+from ballbotnav.control.settings import SensorNoise
 from ballbotnav.model.dynamics3d import Ballbot3D
 from ballbotnav.model.integrate import rk4_step
 from ballbotnav.types import FloatArray

@@ -52,8 +52,8 @@ import math
 import casadi as ca
 import numpy as np
 
-from ballbotnav.control.settings import TrackingConfig
 from ballbotnav.control.balancing import BalancingController
+from ballbotnav.control.settings import TrackingConfig
 from ballbotnav.control.turns import lean_quarter_turn  # noqa: F401  (re-exported: its home before the split)
 from ballbotnav.model.dynamics3d import Ballbot3D
 from ballbotnav.types import FloatArray

@@ -37,12 +37,12 @@ from ballbotnav.drivers.mujoco_model import (
     rotate_lean,
     rotate_xy,
 )
-from ballbotnav.drivers.sim import FALLEN_LEAN_RAD, ModedRobot, SimDriver
 from ballbotnav.drivers.settings import PlantConfig, SimDriverConfig
+from ballbotnav.drivers.sim import FALLEN_LEAN_RAD, ModedRobot, SimDriver
 from ballbotnav.errors import DriverError
+from ballbotnav.maps.obstacles import Obstacle
 from ballbotnav.model.params import BallbotParams
 from ballbotnav.runtime.driver import DriverMode
-from ballbotnav.maps.obstacles import Obstacle
 from ballbotnav.types import FloatArray, FullState
 
 __all__ = ["MujocoDriver", "MujocoPlant", "MujocoRobot", "SlipRecord", "import_mujoco"]

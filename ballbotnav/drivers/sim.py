@@ -26,14 +26,14 @@ from typing import Protocol
 import numpy as np
 
 from ballbotnav.control.balancing import BalancingController
-from ballbotnav.control.settings import BalancingConfig
 from ballbotnav.control.closed_loop import ClosedLoopSimulator
+from ballbotnav.control.settings import BalancingConfig
 from ballbotnav.drivers.settings import PlantConfig, SimDriverConfig
 from ballbotnav.errors import DriverError
+from ballbotnav.maps.obstacles import Obstacle, perceive
 from ballbotnav.model.dynamics3d import Ballbot3D
 from ballbotnav.model.params import BallbotParams
 from ballbotnav.runtime.driver import Driver, DriverMode, RobotState, as_lean
-from ballbotnav.maps.obstacles import Obstacle, perceive
 from ballbotnav.types import FloatArray, FullState
 
 __all__ = ["ModedRobot", "RobotPlant", "SimDriver", "SimulatedRobot", "closed_loop_simulator"]

@@ -37,8 +37,7 @@ from collections.abc import Sequence
 import numpy as np
 
 from ballbotnav.control.settings import BalancingConfig
-from ballbotnav.emulator.link_faults import FaultInjector, InjectorStats
-from ballbotnav.emulator.settings import EmulatorConfig
+from ballbotnav.drivers.serial.messages import U16_LIMIT
 from ballbotnav.drivers.serial.protocol import (
     BLOCKING_FAULTS,
     ROBOT_WATCHDOG_TIMEOUT_S,
@@ -62,11 +61,12 @@ from ballbotnav.drivers.serial.protocol import (
     StateReport,
     encode,
 )
-from ballbotnav.drivers.serial.messages import U16_LIMIT
 from ballbotnav.drivers.sim import SimulatedRobot
+from ballbotnav.emulator.link_faults import FaultInjector, InjectorStats
+from ballbotnav.emulator.settings import EmulatorConfig
+from ballbotnav.maps.obstacles import Obstacle, perceive
 from ballbotnav.model.params import BallbotParams
 from ballbotnav.runtime.driver import DriverMode
-from ballbotnav.maps.obstacles import Obstacle, perceive
 from ballbotnav.types import FloatArray
 
 __all__ = ["EmulatorConfig", "EmulatorHistory", "EmulatorStatus", "RobotEmulator", "RobotFirmware"]

@@ -37,10 +37,10 @@ import numpy as np
 from ballbotnav.drivers.settings import MAX_FORCE_N, ScriptedForce
 from ballbotnav.errors import ConfigError, GoalError
 from ballbotnav.library.coverage import StartIndex, StartKinds
-from ballbotnav.runtime.execution import RunResult
 from ballbotnav.library.instances import Library
 from ballbotnav.maps.occupancy import OccupancyMap
 from ballbotnav.planning.planner import PlanTree
+from ballbotnav.runtime.execution import RunResult
 from ballbotnav.stages import execute
 from ballbotnav.stages.settings import Config
 from ballbotnav.types import FloatArray, ProgressCallback

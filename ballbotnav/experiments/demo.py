@@ -21,15 +21,15 @@ from ballbotnav.artifacts import Artifact, file_sha256, open_artifact
 from ballbotnav.artifacts.library_io import load_graph, load_library
 from ballbotnav.artifacts.policies_io import load_policies
 from ballbotnav.artifacts.primitives_io import load_primitives
+from ballbotnav.artifacts.store import text_sha256
+from ballbotnav.errors import ArtifactError
 from ballbotnav.graph.policy_graph import PolicyGraph
 from ballbotnav.library.instances import Library
 from ballbotnav.maps.occupancy import OccupancyMap
 from ballbotnav.planning.planner import PlanTree
-from ballbotnav.artifacts.store import text_sha256
-from ballbotnav.errors import ArtifactError
+from ballbotnav.resources import bundled_path
 from ballbotnav.runtime.execution import RunResult
 from ballbotnav.runtime.surveillance import run_surveillance
-from ballbotnav.resources import bundled_path
 from ballbotnav.stages import design_primitives, execute, synthesize_policies, verify
 from ballbotnav.stages import library as library_stage
 from ballbotnav.stages import plan as plan_stage

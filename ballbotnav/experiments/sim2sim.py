@@ -24,11 +24,11 @@ from typing import Any
 import numpy as np
 
 from ballbotnav.drivers.settings import ScriptedForce
-from ballbotnav.runtime.execution import RunResult
+from ballbotnav.experiments import campaign
 from ballbotnav.library.instances import Library
 from ballbotnav.maps.occupancy import OccupancyMap
 from ballbotnav.planning.planner import Planner, PlanTree
-from ballbotnav.experiments import campaign
+from ballbotnav.runtime.execution import RunResult
 from ballbotnav.stages import execute
 from ballbotnav.stages.settings import Config
 from ballbotnav.types import FloatArray, ProgressCallback

@@ -51,15 +51,14 @@ from typing import TYPE_CHECKING
 import numpy as np
 import scipy.sparse
 
-from ballbotnav.graph.settings import GraphConfig
-from ballbotnav.library.instances import Library
 from ballbotnav.graph.policy_graph import JunctionGraph, PolicyGraph
-from ballbotnav.graph.settings import Relation
+from ballbotnav.graph.settings import GraphConfig, Relation
+from ballbotnav.library.instances import Library
 from ballbotnav.library.templates import IntArray, PaletteTemplates
 from ballbotnav.library.templates import row_kinds as _row_kinds
 from ballbotnav.paths import atomic_file
-from ballbotnav.policies.settings import JunctionTolerance
 from ballbotnav.policies.ellipsoid import containment_batch
+from ballbotnav.policies.settings import JunctionTolerance
 from ballbotnav.types import FloatArray
 
 if TYPE_CHECKING:

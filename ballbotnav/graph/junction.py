@@ -40,10 +40,15 @@ import dataclasses
 import numpy as np
 
 from ballbotnav.graph.build import POSITION_SLACK_M, _exact_pairs, _template_triples
+from ballbotnav.graph.policy_graph import JunctionGraph, PolicyGraph
 from ballbotnav.graph.settings import GraphConfig
 from ballbotnav.library.instances import Library
-from ballbotnav.graph.policy_graph import JunctionGraph, PolicyGraph
-from ballbotnav.library.templates import IntArray, PaletteTemplates, row_kinds, start_classes
+from ballbotnav.library.templates import (
+    IntArray,
+    PaletteTemplates,
+    row_kinds,
+    start_classes,
+)
 
 _LOOKUP_BLOCK = 1 << 17
 """Most (instance, successor) look-ups expanded at once (bounds memory; cache-sized blocks are the fastest)."""

@@ -13,7 +13,6 @@ from typing import Literal
 from ballbotnav.config import setting
 from ballbotnav.policies.settings import JunctionTolerance
 
-
 Relation = Literal["gracefully_prepares", "prepares"]
 
 

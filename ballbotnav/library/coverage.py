@@ -51,8 +51,8 @@ from functools import cached_property
 import numpy as np
 from numpy.typing import NDArray
 
-from ballbotnav.maps.occupancy import OccupancyMap
 from ballbotnav.library.templates import IntArray, PaletteTemplates
+from ballbotnav.maps.occupancy import OccupancyMap
 from ballbotnav.types import FloatArray
 
 LATTICE_EPS = 1e-9

@@ -17,7 +17,6 @@ from typing import TYPE_CHECKING
 import numpy as np
 
 from ballbotnav.errors import ConfigError, MapError
-from ballbotnav.model.params import BallbotParams
 from ballbotnav.library.coverage import (
     StartIndex,
     StartKinds,
@@ -25,9 +24,8 @@ from ballbotnav.library.coverage import (
     scaled_families,
 )
 from ballbotnav.library.instances import MAX_GRID_POINTS, TASK, IterationReport, Library
-from ballbotnav.library.settings import InstantiateConfig
-from ballbotnav.maps.occupancy import OccupancyMap
 from ballbotnav.library.scales import ScaledPalette
+from ballbotnav.library.settings import InstantiateConfig
 from ballbotnav.library.templates import (
     GRID_MULTIPLE_ATOL,
     TURNS,
@@ -35,11 +33,17 @@ from ballbotnav.library.templates import (
     PaletteTemplates,
     palette_grid_spacing,
 )
+from ballbotnav.maps.occupancy import OccupancyMap
+from ballbotnav.model.params import BallbotParams
 from ballbotnav.policies.policy import PolicySet
 from ballbotnav.types import FloatArray, ProgressCallback, no_progress
 
 if TYPE_CHECKING:
-    from ballbotnav.library.footprint import CollisionDomain, Footprints, ScaledFootprints
+    from ballbotnav.library.footprint import (
+        CollisionDomain,
+        Footprints,
+        ScaledFootprints,
+    )
 
 _SNAP_CELLS = 1e-9
 """Grid points this close (in cells) to a cell corner are taken to sit on it."""

@@ -12,7 +12,6 @@ from typing import Literal
 
 from ballbotnav.config import MAX_COVERAGE_SAMPLES, setting
 
-
 MAX_INSTANCE_BUDGET = 1_000_000_000
 """Largest ``refined_instance_budget`` accepted."""
 

@@ -52,10 +52,10 @@ import numpy as np
 import yaml
 from numpy.typing import NDArray
 
-from ballbotnav.safe_yaml import YamlProblem, load_yaml, short_repr
 from ballbotnav.errors import MapError
 from ballbotnav.maps.image import Raster, decode_image, encode_pgm
 from ballbotnav.maps.occupancy import BoolGrid, OccupancyMap
+from ballbotnav.safe_yaml import YamlProblem, load_yaml, short_repr
 
 MapMode = Literal["trinary", "scale", "raw"]
 MAP_MODES: tuple[str, ...] = get_args(MapMode)

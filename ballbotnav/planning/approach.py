@@ -32,11 +32,11 @@ from collections.abc import Sequence
 import numpy as np
 
 from ballbotnav.library.instances import Library
+from ballbotnav.library.templates import IntArray
 from ballbotnav.maps.obstacles import Obstacle, box_distance
 from ballbotnav.maps.occupancy import OccupancyMap
 from ballbotnav.planning.planner import PlanTree
 from ballbotnav.planning.settings import ApproachConfig
-from ballbotnav.library.templates import IntArray
 from ballbotnav.types import FloatArray, PositionState
 
 MIN_JERK_PEAK_SPEED = 1.875

@@ -45,8 +45,8 @@ import numpy as np
 import scipy.sparse
 from scipy.sparse.csgraph import dijkstra
 
-from ballbotnav.library.instances import Library
 from ballbotnav.graph.policy_graph import PolicyGraph
+from ballbotnav.library.instances import Library
 from ballbotnav.library.templates import IntArray
 from ballbotnav.types import FloatArray
 

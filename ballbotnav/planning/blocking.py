@@ -30,8 +30,8 @@ from collections.abc import Sequence
 import numpy as np
 
 from ballbotnav.library.instances import Library
-from ballbotnav.maps.obstacles import Obstacle, clearance, segment_box_distance
 from ballbotnav.library.templates import IntArray
+from ballbotnav.maps.obstacles import Obstacle, clearance, segment_box_distance
 from ballbotnav.policies.trim_domain import planar_quarter_turn
 from ballbotnav.types import FloatArray
 

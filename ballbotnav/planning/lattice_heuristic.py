@@ -27,8 +27,8 @@ import numpy as np
 import scipy.sparse
 from scipy.sparse.csgraph import dijkstra
 
-from ballbotnav.library.instances import Library
 from ballbotnav.graph.policy_graph import JunctionGraph
+from ballbotnav.library.instances import Library
 from ballbotnav.library.templates import IntArray, row_kinds, start_classes
 from ballbotnav.types import FloatArray
 

@@ -41,13 +41,12 @@ import scipy.sparse
 from numpy.typing import ArrayLike
 from scipy.sparse.csgraph import dijkstra
 
-from ballbotnav.planning.settings import Criterion, PlanConfig
 from ballbotnav.errors import GoalError
-from ballbotnav.model.params import BallbotParams
-from ballbotnav.planning.goal_lookup import GoalLookup, goal_centers
-from ballbotnav.planning.junction_tree import StateTree
+from ballbotnav.graph.policy_graph import JunctionGraph, PolicyGraph
 from ballbotnav.library.instances import Library
+from ballbotnav.library.templates import IntArray
 from ballbotnav.maps.occupancy import OccupancyMap
+from ballbotnav.model.params import BallbotParams
 from ballbotnav.planning.astar import (
     AStarWorkspace,
     Heuristic,
@@ -56,13 +55,13 @@ from ballbotnav.planning.astar import (
     euclidean_heuristic,
     heuristic_speed,
 )
+from ballbotnav.planning.goal_lookup import GoalLookup, goal_centers
+from ballbotnav.planning.junction_tree import StateTree
 from ballbotnav.planning.lattice_heuristic import TemplateAbstraction
+from ballbotnav.planning.settings import Criterion, PlanConfig
 from ballbotnav.planning.start_lookup import StartLookup
-from ballbotnav.graph.policy_graph import JunctionGraph, PolicyGraph
-from ballbotnav.library.templates import IntArray
 from ballbotnav.safe_yaml import short_repr
 from ballbotnav.types import FloatArray, PositionState
-
 
 GRAPH_CRITERION: Mapping[str, str] = MappingProxyType({"time": "duration", "distance": "distance"})
 """The graph's edge-weight name of each planning criterion."""

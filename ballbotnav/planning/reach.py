@@ -33,10 +33,10 @@ import dataclasses
 
 import numpy as np
 
-from ballbotnav.planning.approach import Approach
 from ballbotnav.library.coverage import StartIndex, StartKinds, sample_region
 from ballbotnav.library.instances import Library
 from ballbotnav.maps.occupancy import OccupancyMap
+from ballbotnav.planning.approach import Approach
 from ballbotnav.planning.planner import PlanTree
 from ballbotnav.planning.settings import ReachConfig
 from ballbotnav.types import FloatArray

@@ -31,8 +31,8 @@ import numpy as np
 import scipy.sparse
 from scipy.sparse.csgraph import depth_first_order, dijkstra
 
-from ballbotnav.planning.planner import Planner, PlanTree
 from ballbotnav.library.templates import IntArray
+from ballbotnav.planning.planner import Planner, PlanTree
 from ballbotnav.types import FloatArray
 
 

@@ -21,17 +21,17 @@ from pathlib import Path
 import matplotlib
 import numpy as np
 from matplotlib.animation import FFMpegWriter, FuncAnimation
-from PIL import Image
 from matplotlib.axes import Axes
 from matplotlib.figure import Figure
 from matplotlib.lines import Line2D
 from matplotlib.patches import Circle, Patch, Polygon, Rectangle
+from PIL import Image
 
 from ballbotnav.errors import ConfigError
-from ballbotnav.model.params import BallbotParams
 from ballbotnav.library.instances import Library
 from ballbotnav.maps.obstacles import ObstacleLog
 from ballbotnav.maps.occupancy import OccupancyMap
+from ballbotnav.model.params import BallbotParams
 from ballbotnav.plotting.axes import GOAL_COLOR, label_plane, new_figure
 from ballbotnav.plotting.mapview import draw_map
 from ballbotnav.plotting.run_data import RunArrays, RunLike

@@ -9,9 +9,20 @@ from matplotlib.figure import Figure
 from matplotlib.lines import Line2D
 from matplotlib.patches import Patch, Polygon
 
-from ballbotnav.plotting.axes import GOAL_COLOR, START_COLOR, figure_and_axes, label_plane
+from ballbotnav.plotting.axes import (
+    GOAL_COLOR,
+    START_COLOR,
+    figure_and_axes,
+    label_plane,
+)
 from ballbotnav.plotting.shadows import policy_shadows, sample_times
-from ballbotnav.plotting.style import MAP_FIGSIZE, OKABE_ITO, legend_outside, set_title, styled
+from ballbotnav.plotting.style import (
+    MAP_FIGSIZE,
+    OKABE_ITO,
+    legend_outside,
+    set_title,
+    styled,
+)
 from ballbotnav.policies.policy import Policy
 
 SWEEP_SHADOWS = 60

@@ -11,7 +11,14 @@ from matplotlib.patches import Patch
 
 from ballbotnav.library.instances import Library
 from ballbotnav.maps.occupancy import OccupancyMap
-from ballbotnav.plotting.axes import ORIENTATION_MARKERS, START_COLOR, label_plane, new_figure, path_color, root_figure
+from ballbotnav.plotting.axes import (
+    ORIENTATION_MARKERS,
+    START_COLOR,
+    label_plane,
+    new_figure,
+    path_color,
+    root_figure,
+)
 from ballbotnav.plotting.mapview import draw_map
 from ballbotnav.plotting.shadows import xy_shadows
 from ballbotnav.plotting.style import legend_outside, set_title, styled

@@ -15,8 +15,8 @@ from matplotlib.figure import Figure
 from matplotlib.image import AxesImage
 from matplotlib.patches import Patch
 
-from ballbotnav.model.params import BallbotParams
 from ballbotnav.maps.occupancy import OccupancyMap
+from ballbotnav.model.params import BallbotParams
 from ballbotnav.plotting.axes import figure_and_axes
 from ballbotnav.plotting.style import MAP_FIGSIZE
 

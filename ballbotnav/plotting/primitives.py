@@ -10,7 +10,12 @@ from matplotlib.figure import Figure
 from matplotlib.lines import Line2D
 from matplotlib.ticker import MultipleLocator
 
-from ballbotnav.plotting.axes import TRIM_COLOR, figure_and_axes, label_plane, new_figure
+from ballbotnav.plotting.axes import (
+    TRIM_COLOR,
+    figure_and_axes,
+    label_plane,
+    new_figure,
+)
 from ballbotnav.plotting.style import (
     LABEL_SIZE,
     LEGEND_SIZE,

@@ -16,7 +16,13 @@ from ballbotnav.library.instances import Library
 from ballbotnav.maps.obstacles import Obstacle, ObstacleLog
 from ballbotnav.maps.occupancy import OccupancyMap
 from ballbotnav.planning.planner import PlanTree
-from ballbotnav.plotting.axes import GOAL_COLOR, START_COLOR, format_xy, label_plane, path_color
+from ballbotnav.plotting.axes import (
+    GOAL_COLOR,
+    START_COLOR,
+    format_xy,
+    label_plane,
+    path_color,
+)
 from ballbotnav.plotting.mapview import map_figure
 from ballbotnav.plotting.run_data import ForceLike, RunArrays, RunLike
 from ballbotnav.plotting.shadows import ellipsoid_shadow, policy_shadows

@@ -16,7 +16,13 @@ from ballbotnav.library.instances import Library
 from ballbotnav.maps.occupancy import OccupancyMap
 from ballbotnav.planning.planner import PlanTree, as_goal_state
 from ballbotnav.planning.reach import reach_index
-from ballbotnav.plotting.axes import COST_UNITS, GOAL_COLOR, format_xy, label_plane, path_color
+from ballbotnav.plotting.axes import (
+    COST_UNITS,
+    GOAL_COLOR,
+    format_xy,
+    label_plane,
+    path_color,
+)
 from ballbotnav.plotting.mapview import map_figure, margin_radius
 from ballbotnav.plotting.shadows import ellipsoid_shadow, policy_shadows, sample_times
 from ballbotnav.plotting.style import OKABE_ITO, legend_outside, set_title, styled

@@ -26,8 +26,8 @@ from collections.abc import Callable, Sequence
 import numpy as np
 from numpy.typing import ArrayLike
 
-from ballbotnav.policies.settings import JunctionTolerance
 from ballbotnav.policies.ellipsoid import Ellipsoid, containment, containment_batch
+from ballbotnav.policies.settings import JunctionTolerance
 from ballbotnav.types import FloatArray, frozen_array
 
 JUNCTION_COLUMNS = (

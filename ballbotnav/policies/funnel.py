@@ -35,14 +35,13 @@ import zlib
 
 import numpy as np
 
-from ballbotnav.policies.settings import SwitchSampling
 from ballbotnav.control.balancing import BalancingController
-from ballbotnav.control.settings import BalancingConfig
 from ballbotnav.control.closed_loop import ClosedLoopSimulator
-from ballbotnav.control.settings import SensorNoise
+from ballbotnav.control.settings import BalancingConfig, SensorNoise
 from ballbotnav.model.dynamics3d import Ballbot3D
 from ballbotnav.model.params import BallbotParams
 from ballbotnav.policies.policy import Policy
+from ballbotnav.policies.settings import SwitchSampling
 from ballbotnav.types import FloatArray, frozen_array
 
 AXIS, SURFACE, INTERIOR, SWITCH = 0, 1, 2, 3

@@ -18,9 +18,9 @@ from ballbotnav.control.settings import BalancingConfig
 from ballbotnav.errors import ConfigError
 from ballbotnav.model.params import BallbotParams
 from ballbotnav.policies.policy import PolicySet
+from ballbotnav.policies.settings import VerificationConfig
 from ballbotnav.policies.tasks import Executor, PolicyReport
 from ballbotnav.policies.verification import verify_at_scale
-from ballbotnav.policies.settings import VerificationConfig
 from ballbotnav.types import ProgressCallback
 
 

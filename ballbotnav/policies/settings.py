@@ -176,7 +176,9 @@ class VerificationConfig:
         """The switch region a passing verification certifies (None without a switch family)."""
         if self.switch_samples <= 0:
             return None
-        from ballbotnav.policies.policy import SwitchRegion  # the policy module is heavier than a config needs
+        from ballbotnav.policies.policy import (
+            SwitchRegion,  # the policy module is heavier than a config needs
+        )
 
         return SwitchRegion(
             ratio=self.switch_ratio,

@@ -42,9 +42,8 @@ from collections.abc import Callable
 import casadi as ca
 import numpy as np
 
-from ballbotnav.policies.settings import PolicyConfig
 from ballbotnav.control.balancing import BalancingController
-from ballbotnav.control.settings import BalancingConfig
+from ballbotnav.control.settings import BalancingConfig, TrackingConfig
 from ballbotnav.control.tracking import (
     design_tracking_law,
     feedforward_lean,
@@ -54,11 +53,11 @@ from ballbotnav.control.tracking import (
     reduced_jacobians_function,
     trim_jacobians,
 )
-from ballbotnav.control.settings import TrackingConfig
 from ballbotnav.errors import InfeasibleError
 from ballbotnav.model.dynamics3d import Ballbot3D
 from ballbotnav.model.params import BallbotParams
 from ballbotnav.policies.policy import Policy, PolicySet, turn_gains, turn_shapes
+from ballbotnav.policies.settings import PolicyConfig
 from ballbotnav.primitives import hermite
 from ballbotnav.primitives.primitive import Primitive, PrimitiveSet
 from ballbotnav.types import FloatArray, ProgressCallback, no_progress

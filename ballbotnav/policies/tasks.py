@@ -35,7 +35,6 @@ from ballbotnav.policies.policy import Policy
 from ballbotnav.types import FloatArray, ProgressCallback
 from ballbotnav.workers import process_pool
 
-
 CONFIDENCE = 0.95
 """Confidence level of the failure-probability bounds verification reports."""
 

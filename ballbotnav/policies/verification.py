@@ -52,7 +52,6 @@ from collections.abc import Callable, Iterator, Sequence
 
 import numpy as np
 
-from ballbotnav.policies.settings import AXIS_SAMPLES, VerificationConfig
 from ballbotnav.control.settings import BalancingConfig
 from ballbotnav.errors import InfeasibleError
 from ballbotnav.model.params import BallbotParams
@@ -64,7 +63,13 @@ from ballbotnav.policies.funnel import (
     simulate_samples,
 )
 from ballbotnav.policies.policy import Policy, PolicySet
-from ballbotnav.policies.sizing import SizingBounds, ladder, largest_passing_scale, same_scale
+from ballbotnav.policies.settings import AXIS_SAMPLES, VerificationConfig
+from ballbotnav.policies.sizing import (
+    SizingBounds,
+    ladder,
+    largest_passing_scale,
+    same_scale,
+)
 from ballbotnav.policies.tasks import (
     Executor,
     PolicyReport,

@@ -16,7 +16,13 @@ from typing import ClassVar, Literal
 
 import numpy as np
 
-from ballbotnav.types import FloatArray, NamedCollection, PositionState, SampledMotion, frozen_array
+from ballbotnav.types import (
+    FloatArray,
+    NamedCollection,
+    PositionState,
+    SampledMotion,
+    frozen_array,
+)
 
 Role = Literal["trim", "maneuver"]
 

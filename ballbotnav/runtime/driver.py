@@ -51,7 +51,13 @@ from typing import Protocol, runtime_checkable
 import numpy as np
 
 from ballbotnav.maps.obstacles import Obstacle
-from ballbotnav.types import FloatArray, FullState, PositionState, ShapeState, frozen_array
+from ballbotnav.types import (
+    FloatArray,
+    FullState,
+    PositionState,
+    ShapeState,
+    frozen_array,
+)
 
 __all__ = ["Driver", "DriverMode", "RobotState", "as_lean"]
 

@@ -40,11 +40,11 @@ from typing import Literal, Protocol
 
 import numpy as np
 
-from ballbotnav.runtime.settings import ExecutionConfig
-from ballbotnav.runtime.driver import Driver, DriverMode, RobotState
 from ballbotnav.maps.obstacles import Obstacle, ObstacleLog
-from ballbotnav.runtime.obstacle_watch import ObstacleWatch
 from ballbotnav.planning.planner import PlanTree
+from ballbotnav.runtime.driver import Driver, DriverMode, RobotState
+from ballbotnav.runtime.obstacle_watch import ObstacleWatch
+from ballbotnav.runtime.settings import ExecutionConfig
 from ballbotnav.runtime.supervisor import (
     NO_NODE,
     Event,

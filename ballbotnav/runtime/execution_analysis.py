@@ -27,9 +27,9 @@ import dataclasses
 
 import numpy as np
 
-from ballbotnav.runtime.execution import RunResult
 from ballbotnav.library.instances import Library
 from ballbotnav.policies.policy import Policy
+from ballbotnav.runtime.execution import RunResult
 from ballbotnav.types import FloatArray
 
 

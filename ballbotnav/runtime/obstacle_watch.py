@@ -33,16 +33,16 @@ import math
 import numpy as np
 
 from ballbotnav.config import setting
+from ballbotnav.maps.obstacles import Obstacle, segment_box_distance
 from ballbotnav.planning.approach import (
     MIN_JERK_PEAK_ACCELERATION,
     ApproachMove,
     min_jerk_phase,
 )
 from ballbotnav.planning.blocking import BlockingIndex
-from ballbotnav.runtime.driver import RobotState
-from ballbotnav.maps.obstacles import Obstacle, segment_box_distance
 from ballbotnav.planning.planner import Planner, PlanTree
 from ballbotnav.planning.repair import TreeRepairer
+from ballbotnav.runtime.driver import RobotState
 from ballbotnav.runtime.supervisor import Event, Status, Supervisor, SupervisorOutput
 
 EVADE_HORIZON_S = 3.0

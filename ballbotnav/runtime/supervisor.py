@@ -75,14 +75,14 @@ from typing import Literal, get_args
 import numpy as np
 from numpy.typing import ArrayLike
 
-from ballbotnav.planning.approach import Approach, ApproachMove
-from ballbotnav.runtime.driver import DriverMode, RobotState
 from ballbotnav.library.instances import Library
+from ballbotnav.planning.approach import Approach, ApproachMove
 from ballbotnav.planning.planner import PlanTree
 from ballbotnav.planning.start_lookup import StartLookup
-from ballbotnav.runtime.settings import SupervisorConfig
 from ballbotnav.policies.composition import JUNCTION_COLUMNS
 from ballbotnav.policies.policy import Policy
+from ballbotnav.runtime.driver import DriverMode, RobotState
+from ballbotnav.runtime.settings import SupervisorConfig
 from ballbotnav.types import FloatArray, PositionState
 
 _SHAPE_COLUMNS = slice(JUNCTION_COLUMNS.index("roll"), JUNCTION_COLUMNS.index("pitch_rate") + 1)

@@ -20,16 +20,18 @@ from collections.abc import Callable
 
 import numpy as np
 
-from ballbotnav.runtime.settings import SurveillanceTask
 from ballbotnav.errors import GoalError
+from ballbotnav.planning.approach import Approach
+from ballbotnav.planning.planner import Planner, PlanTree
 from ballbotnav.runtime.driver import Driver
 from ballbotnav.runtime.execution import RunResult, TickRecord, execute
-from ballbotnav.runtime.settings import ExecutionConfig
 from ballbotnav.runtime.obstacle_watch import ObstacleWatch
-from ballbotnav.planning.planner import PlanTree, Planner
-from ballbotnav.planning.approach import Approach
+from ballbotnav.runtime.settings import (
+    ExecutionConfig,
+    SupervisorConfig,
+    SurveillanceTask,
+)
 from ballbotnav.runtime.supervisor import Supervisor
-from ballbotnav.runtime.settings import SupervisorConfig
 
 
 class SurveillanceMission:

@@ -18,22 +18,24 @@ import numpy as np
 from ballbotnav.artifacts import Artifact, input_record, open_artifact
 from ballbotnav.artifacts.run_io import RunLogWriter
 from ballbotnav.config import parse_section, read_yaml
-from ballbotnav.drivers.sim import SimDriver
 from ballbotnav.drivers.settings import ScriptedForce
+from ballbotnav.drivers.sim import SimDriver
 from ballbotnav.errors import ConfigError
-from ballbotnav.planning.approach import Approach
-from ballbotnav.runtime.driver import Driver
-from ballbotnav.runtime.execution import RunResult, TickRecord, execute, frozen_heap
-from ballbotnav.runtime.settings import ExecutionConfig
 from ballbotnav.library.instances import Library
 from ballbotnav.maps.obstacles import Obstacle
-from ballbotnav.runtime.obstacle_watch import ObstacleWatch
 from ballbotnav.maps.occupancy import OccupancyMap
+from ballbotnav.planning.approach import Approach
 from ballbotnav.planning.planner import Planner, PlanTree
+from ballbotnav.runtime.driver import Driver
+from ballbotnav.runtime.execution import RunResult, TickRecord, execute, frozen_heap
+from ballbotnav.runtime.obstacle_watch import ObstacleWatch
+from ballbotnav.runtime.settings import (
+    ExecutionConfig,
+    SupervisorConfig,
+    SurveillanceTask,
+)
 from ballbotnav.runtime.supervisor import Supervisor
-from ballbotnav.runtime.settings import SupervisorConfig
 from ballbotnav.runtime.surveillance import SurveillanceMission, run_surveillance
-from ballbotnav.runtime.settings import SurveillanceTask
 from ballbotnav.safe_yaml import short_repr
 from ballbotnav.stages.sections import sections_yaml
 from ballbotnav.stages.settings import Config

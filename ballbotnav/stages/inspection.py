@@ -15,13 +15,18 @@ from typing import Any
 import numpy as np
 import scipy.sparse
 
-from ballbotnav.artifacts import Artifact, open_artifact, provenance_problems, structure_problems
+from ballbotnav.artifacts import (
+    Artifact,
+    open_artifact,
+    provenance_problems,
+    structure_problems,
+)
 from ballbotnav.artifacts.library_io import read_graph, read_library, read_library_map
 from ballbotnav.artifacts.policies_io import read_policy_set, read_verification
+from ballbotnav.artifacts.primitives_io import read_primitives
 from ballbotnav.artifacts.run_io import read_run
 from ballbotnav.artifacts.tree_io import read_tree, upstream_path
 from ballbotnav.errors import ArtifactError
-from ballbotnav.artifacts.primitives_io import read_primitives
 from ballbotnav.stages import design_primitives, run_audit, verify
 from ballbotnav.stages.settings import Config, sections_from_yaml
 

@@ -12,15 +12,21 @@ from ballbotnav.artifacts.library_io import load_library, save_graph, save_libra
 from ballbotnav.artifacts.policies_io import load_verified
 from ballbotnav.errors import MapError
 from ballbotnav.graph.build import PolicyGraph, build_graph, write_graphml
-from ballbotnav.library.instantiation import instantiate
 from ballbotnav.graph.junction import build_junction_graph
-from ballbotnav.library.instances import Library
-from ballbotnav.maps.ros_map import YAML_SUFFIXES, load_map, read_map_metadata
-from ballbotnav.maps.occupancy import OccupancyMap
 from ballbotnav.graph.policy_graph import JunctionGraph
+from ballbotnav.library.instances import Library
+from ballbotnav.library.instantiation import instantiate
 from ballbotnav.library.scales import ScaledPalette
+from ballbotnav.maps.occupancy import OccupancyMap
+from ballbotnav.maps.ros_map import YAML_SUFFIXES, load_map, read_map_metadata
 from ballbotnav.policies.policy import PolicySet
-from ballbotnav.stages.pipeline import StageOutcome, Summary, run_stage, upstream, with_recorded_model
+from ballbotnav.stages.pipeline import (
+    StageOutcome,
+    Summary,
+    run_stage,
+    upstream,
+    with_recorded_model,
+)
 from ballbotnav.stages.settings import Config
 from ballbotnav.tables import table
 from ballbotnav.types import ProgressCallback

@@ -86,7 +86,9 @@ class Upstream(Generic[U]):
 
     def recorded_config(self) -> Config:
         """The configuration the input was made with (the sections its provenance records)."""
-        from ballbotnav.stages.settings import sections_from_yaml  # every section: not needed by ``plan``
+        from ballbotnav.stages.settings import (
+            sections_from_yaml,  # every section: not needed by ``plan``
+        )
 
         return sections_from_yaml(self.artifact.provenance.config_yaml, source=f"{self.path} (recorded config)")
 

@@ -13,8 +13,8 @@ from ballbotnav.artifacts.library_io import PlanningInputs, load_graph_and_libra
 from ballbotnav.artifacts.tree_io import save_tree
 from ballbotnav.config import setting
 from ballbotnav.errors import GoalError
-from ballbotnav.model.params import BallbotParams
 from ballbotnav.library.settings import InstantiateConfig
+from ballbotnav.model.params import BallbotParams
 from ballbotnav.planning.planner import Planner, PlanPath, PlanTree
 from ballbotnav.planning.settings import PlanConfig
 from ballbotnav.runtime.settings import SupervisorConfig
@@ -22,9 +22,9 @@ from ballbotnav.stages.pipeline import StageOutcome, Summary, Upstream, run_stag
 from ballbotnav.types import FloatArray
 
 if TYPE_CHECKING:
+    from ballbotnav.graph.policy_graph import PolicyGraph
     from ballbotnav.library.instances import Library
     from ballbotnav.maps.occupancy import OccupancyMap
-    from ballbotnav.graph.policy_graph import PolicyGraph
     from ballbotnav.planning.reach import ReachReport
     from ballbotnav.stages.settings import Config
 

@@ -11,22 +11,27 @@ from __future__ import annotations
 import dataclasses
 from pathlib import Path
 
-from ballbotnav.config import describe_fields, dump_yaml, parse_section, read_yaml, setting, setting_info, to_plain
+from ballbotnav.config import (
+    describe_fields,
+    dump_yaml,
+    parse_section,
+    read_yaml,
+    setting,
+    setting_info,
+    to_plain,
+)
 from ballbotnav.control.settings import BalancingConfig
-from ballbotnav.emulator.settings import EmulatorConfig
 from ballbotnav.drivers.mujoco_model import MujocoConfig
-from ballbotnav.drivers.settings import SerialDriverConfig
-from ballbotnav.drivers.settings import SimDriverConfig
-from ballbotnav.model.params import BallbotParams
+from ballbotnav.drivers.settings import SerialDriverConfig, SimDriverConfig
+from ballbotnav.emulator.settings import EmulatorConfig
+from ballbotnav.errors import ConfigError
 from ballbotnav.graph.settings import GraphConfig
 from ballbotnav.library.settings import InstantiateConfig
-from ballbotnav.runtime.settings import ExecutionConfig
+from ballbotnav.model.params import BallbotParams
 from ballbotnav.planning.settings import PlanConfig
-from ballbotnav.runtime.settings import SupervisorConfig
-from ballbotnav.policies.settings import PolicyConfig
-from ballbotnav.policies.settings import VerificationConfig
-from ballbotnav.errors import ConfigError
+from ballbotnav.policies.settings import PolicyConfig, VerificationConfig
 from ballbotnav.primitives.palette import PaletteConfig
+from ballbotnav.runtime.settings import ExecutionConfig, SupervisorConfig
 from ballbotnav.safe_yaml import YamlProblem, load_yaml
 from ballbotnav.stages.scenario import DemoConfig
 from ballbotnav.stages.sections import sections_yaml  # noqa: F401  (re-exported: the stages record sections)

@@ -11,7 +11,13 @@ from ballbotnav.policies.junction_steps import junction_lean_steps
 from ballbotnav.policies.policy import PolicySet
 from ballbotnav.policies.synthesis import synthesize_policies
 from ballbotnav.primitives.primitive import PrimitiveSet
-from ballbotnav.stages.pipeline import StageOutcome, Summary, run_stage, upstream, with_recorded_model
+from ballbotnav.stages.pipeline import (
+    StageOutcome,
+    Summary,
+    run_stage,
+    upstream,
+    with_recorded_model,
+)
 from ballbotnav.stages.settings import Config
 from ballbotnav.tables import table
 from ballbotnav.types import ProgressCallback

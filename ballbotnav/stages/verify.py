@@ -24,12 +24,16 @@ from ballbotnav.artifacts.policies_io import load_policies, save_policies
 from ballbotnav.config import parse_section, read_yaml, to_plain
 from ballbotnav.errors import ConfigError
 from ballbotnav.model.params import BallbotParams
-from ballbotnav.policies.policy import PolicySet
 from ballbotnav.policies import robustness
 from ballbotnav.policies.funnel import SWITCH
+from ballbotnav.policies.policy import PolicySet
 from ballbotnav.policies.robustness import PlantVariation, SweepResult
 from ballbotnav.policies.tasks import CONFIDENCE, PolicyReport
-from ballbotnav.policies.verification import VerificationResult, resimulate, verify_policies
+from ballbotnav.policies.verification import (
+    VerificationResult,
+    resimulate,
+    verify_policies,
+)
 from ballbotnav.stages.pipeline import StageOutcome, Summary, run_stage, upstream
 from ballbotnav.stages.settings import Config
 from ballbotnav.tables import table

@@ -8,12 +8,12 @@ import pytest
 from ballbotnav.artifacts.library_io import read_graph, read_planning_graph, save_graph
 from ballbotnav.artifacts.store import open_artifact
 from ballbotnav.graph.build import build_graph, write_graphml
+from ballbotnav.graph.junction import build_junction_graph
+from ballbotnav.graph.policy_graph import JunctionGraph, PolicyGraph
 from ballbotnav.graph.settings import GraphConfig
 from ballbotnav.library.instantiation import instantiate
-from ballbotnav.graph.junction import build_junction_graph
 from ballbotnav.library.settings import InstantiateConfig
 from ballbotnav.maps.occupancy import OccupancyMap
-from ballbotnav.graph.policy_graph import JunctionGraph, PolicyGraph
 
 
 @pytest.fixture(scope="module")

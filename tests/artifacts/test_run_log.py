@@ -10,10 +10,15 @@ import time
 from pathlib import Path
 
 import numpy as np
+from subprocess_io import read_line
 
 from ballbotnav.artifacts import open_artifact, structure_problems
-from ballbotnav.artifacts.run_io import PARTIAL_SUFFIX, RUNNING, RunLogWriter, read_events
-from subprocess_io import read_line
+from ballbotnav.artifacts.run_io import (
+    PARTIAL_SUFFIX,
+    RUNNING,
+    RunLogWriter,
+    read_events,
+)
 
 WRITER_TIMEOUT_S = 60.0
 

@@ -13,6 +13,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from subprocess_io import read_line
 
 from ballbotnav.artifacts import (
     InputRecord,
@@ -32,7 +33,6 @@ from ballbotnav.errors import (
     StaleInputError,
     WrongKindError,
 )
-from subprocess_io import read_line
 
 WRITER_START_TIMEOUT_S = 60.0
 

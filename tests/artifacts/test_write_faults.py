@@ -20,8 +20,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from ballbotnav.artifacts import file_sha256, open_artifact, write_artifact
-from ballbotnav.artifacts import store
+from ballbotnav.artifacts import file_sha256, open_artifact, store, write_artifact
 from ballbotnav.artifacts.run_io import RunLogWriter
 from ballbotnav.errors import ArtifactError
 

@@ -59,7 +59,12 @@ def test_limit_suite_reports_the_minimum_times_beside_the_issue_s(run_cli) -> No
 def test_library_suite_multi_scale_case_reports_cold_and_warm(default_policies) -> None:
     import numpy as np
 
-    from ballbotnav.bench.library import DEFAULT_LADDER_TOP_M, LAB_MULTI_SCALE_TARGET_S, _lab_multi_scale, default_ladder
+    from ballbotnav.bench.library import (
+        DEFAULT_LADDER_TOP_M,
+        LAB_MULTI_SCALE_TARGET_S,
+        _lab_multi_scale,
+        default_ladder,
+    )
     from ballbotnav.library.settings import InstantiateConfig
     from ballbotnav.maps.occupancy import OccupancyMap
 

@@ -66,7 +66,10 @@ def test_bad_limits_exit_2_with_one_line(run_cli, args: tuple[str, ...], names: 
 
 def test_the_command_default_lean_rate_is_the_solver_s() -> None:
     from ballbotnav.cli.limit import DEFAULT_LEAN_RATE_DEG_S
-    from ballbotnav.primitives.minimum_time import DEFAULT_LEAN_RATE_LIMIT_DEG_S, MinimumTimeProblem
+    from ballbotnav.primitives.minimum_time import (
+        DEFAULT_LEAN_RATE_LIMIT_DEG_S,
+        MinimumTimeProblem,
+    )
 
     assert DEFAULT_LEAN_RATE_DEG_S == DEFAULT_LEAN_RATE_LIMIT_DEG_S
     assert MinimumTimeProblem(1.0, 0.1).lean_rate_limit_rad_s == math.radians(DEFAULT_LEAN_RATE_DEG_S)

@@ -16,11 +16,11 @@ import pytest
 
 from ballbotnav.artifacts import open_artifact
 from ballbotnav.artifacts.run_io import PARTIAL_SUFFIX, RUNNING
-from ballbotnav.emulator.firmware import RobotEmulator
-from ballbotnav.emulator.settings import EmulatorConfig
 from ballbotnav.drivers.serial.messages import Mode
 from ballbotnav.drivers.serial.protocol import ROBOT_WATCHDOG_TIMEOUT_S
 from ballbotnav.drivers.settings import PlantConfig
+from ballbotnav.emulator.firmware import RobotEmulator
+from ballbotnav.emulator.settings import EmulatorConfig
 from ballbotnav.maps.obstacles import Obstacle
 
 pytestmark = pytest.mark.realtime  # real pseudo-terminals against the wall clock
@@ -139,8 +139,8 @@ OBSTACLE_ON_ROUTE = Obstacle.disc((2.45, 2.0), 0.1, appear_s=0.5, disappear_s=4.
 def test_an_obstacle_reported_over_the_link_is_waited_for_and_never_touched(
     run_cli, tree: Path, tmp_path: Path
 ) -> None:
-    from ballbotnav.model.params import BallbotParams
     from ballbotnav.maps.obstacles import clearance
+    from ballbotnav.model.params import BallbotParams
 
     initial = (*START, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0)
     config = EmulatorConfig(plant=dataclasses.replace(PlantConfig(), initial_state=initial))

@@ -12,8 +12,8 @@ import pytest
 from ballbotnav.artifacts import open_artifact
 from ballbotnav.artifacts.policies_io import read_verification
 from ballbotnav.model.params import BallbotParams
-from ballbotnav.policies.tasks import failure_bound
 from ballbotnav.policies.settings import VerificationConfig
+from ballbotnav.policies.tasks import failure_bound
 
 EXIT_USER_ERROR = 2
 HEAVY_FACTOR = 1.4

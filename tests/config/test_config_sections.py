@@ -10,7 +10,14 @@ import yaml
 from hypothesis import given
 from hypothesis import strategies as st
 
-from ballbotnav.config import dump_yaml, override, parse_section, read_yaml, setting, to_plain
+from ballbotnav.config import (
+    dump_yaml,
+    override,
+    parse_section,
+    read_yaml,
+    setting,
+    to_plain,
+)
 from ballbotnav.errors import ConfigError
 
 

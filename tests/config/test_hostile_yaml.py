@@ -14,7 +14,13 @@ from hypothesis import strategies as st
 
 from ballbotnav.config import read_yaml
 from ballbotnav.errors import ConfigError
-from ballbotnav.safe_yaml import MAX_SHOWN_CHARS, MAX_YAML_NODES, YamlProblem, load_yaml, short_repr
+from ballbotnav.safe_yaml import (
+    MAX_SHOWN_CHARS,
+    MAX_YAML_NODES,
+    YamlProblem,
+    load_yaml,
+    short_repr,
+)
 from ballbotnav.stages.execute import parse_force
 from ballbotnav.stages.settings import load_config
 

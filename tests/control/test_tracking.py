@@ -7,12 +7,13 @@ import math
 import control
 import numpy as np
 import pytest
+import reference_numbers as ref
 import scipy.integrate
 import scipy.linalg
-import reference_numbers as ref
 
 from ballbotnav.config import parse_section
 from ballbotnav.control.balancing import BalancingController
+from ballbotnav.control.settings import TrackingConfig
 from ballbotnav.control.tracking import (
     design_tracking_law,
     feedforward_lean,
@@ -24,7 +25,6 @@ from ballbotnav.control.tracking import (
     smoothstep_down,
     trim_jacobians,
 )
-from ballbotnav.control.settings import TrackingConfig
 from ballbotnav.errors import ConfigError
 from ballbotnav.model.dynamics3d import Ballbot3D
 from ballbotnav.model.params import BallbotParams

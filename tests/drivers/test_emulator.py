@@ -15,10 +15,8 @@ import numpy as np
 import pytest
 
 from ballbotnav.cli.emulator import robot_emulator
-from ballbotnav.stages.settings import load_config
 from ballbotnav.config import parse_section
-from ballbotnav.emulator.firmware import RobotEmulator
-from ballbotnav.emulator.settings import EmulatorConfig
+from ballbotnav.drivers.serial.driver import SerialDriver
 from ballbotnav.drivers.serial.protocol import (
     STATE_REPORT_MAX_PERIOD_S,
     Ack,
@@ -31,11 +29,13 @@ from ballbotnav.drivers.serial.protocol import (
     StateReport,
     encode,
 )
-from ballbotnav.drivers.serial.driver import SerialDriver
 from ballbotnav.drivers.settings import SerialDriverConfig
+from ballbotnav.emulator.firmware import RobotEmulator
+from ballbotnav.emulator.settings import EmulatorConfig
 from ballbotnav.errors import ConfigError, DriverError
 from ballbotnav.model.params import BallbotParams
 from ballbotnav.runtime.driver import DriverMode
+from ballbotnav.stages.settings import load_config
 
 pytestmark = pytest.mark.realtime  # real pseudo-terminals against the wall clock
 

@@ -8,7 +8,6 @@ import numpy as np
 import pytest
 
 from ballbotnav.control.settings import BalancingConfig
-from ballbotnav.emulator.firmware import RobotFirmware
 from ballbotnav.drivers.serial.protocol import (
     ROBOT_WATCHDOG_TIMEOUT_S,
     Ack,
@@ -27,8 +26,9 @@ from ballbotnav.drivers.serial.protocol import (
     StateReport,
     encode,
 )
-from ballbotnav.drivers.sim import SimulatedRobot
 from ballbotnav.drivers.settings import PlantConfig
+from ballbotnav.drivers.sim import SimulatedRobot
+from ballbotnav.emulator.firmware import RobotFirmware
 from ballbotnav.model.params import BallbotParams
 from ballbotnav.runtime.driver import DriverMode
 

@@ -8,9 +8,14 @@ import numpy as np
 import pytest
 
 from ballbotnav.config import parse_section
+from ballbotnav.drivers.serial.protocol import (
+    Direction,
+    FrameDecoder,
+    LeanCommand,
+    encode,
+)
 from ballbotnav.emulator.link_faults import FaultInjector, parse_fault_spec
 from ballbotnav.emulator.settings import Blackout, LinkFaults
-from ballbotnav.drivers.serial.protocol import Direction, FrameDecoder, LeanCommand, encode
 from ballbotnav.errors import ConfigError
 
 BINOMIAL_SIGMAS = 5.0  # statistical checks allow this many standard deviations

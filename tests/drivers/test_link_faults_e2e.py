@@ -18,12 +18,16 @@ from collections.abc import Callable, Iterator
 import numpy as np
 import pytest
 
-from ballbotnav.emulator.firmware import RobotEmulator
-from ballbotnav.emulator.settings import EmulatorConfig
-from ballbotnav.emulator.settings import LinkFaults
-from ballbotnav.drivers.serial.protocol import HOST_LINK_TIMEOUT_S, ROBOT_WATCHDOG_TIMEOUT_S, FaultFlag, Mode
 from ballbotnav.drivers.serial.driver import SerialDriver
+from ballbotnav.drivers.serial.protocol import (
+    HOST_LINK_TIMEOUT_S,
+    ROBOT_WATCHDOG_TIMEOUT_S,
+    FaultFlag,
+    Mode,
+)
 from ballbotnav.drivers.settings import SerialDriverConfig
+from ballbotnav.emulator.firmware import RobotEmulator
+from ballbotnav.emulator.settings import EmulatorConfig, LinkFaults
 from ballbotnav.errors import DriverError
 from ballbotnav.model.params import BallbotParams
 from ballbotnav.runtime.driver import DriverMode, RobotState

@@ -16,8 +16,8 @@ import reference_numbers as ref
 
 from ballbotnav.control.settings import SensorNoise
 from ballbotnav.drivers.mujoco_model import MujocoConfig
-from ballbotnav.drivers.sim import SimDriver
 from ballbotnav.drivers.settings import PlantConfig, ScriptedForce, SimDriverConfig
+from ballbotnav.drivers.sim import SimDriver
 from ballbotnav.errors import DriverError
 from ballbotnav.model.params import BallbotParams
 from ballbotnav.runtime.driver import Driver, DriverMode

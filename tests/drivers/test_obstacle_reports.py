@@ -10,15 +10,14 @@ import numpy as np
 import pytest
 
 from ballbotnav.control.settings import BalancingConfig
+from ballbotnav.drivers.serial.driver import SerialDriver
+from ballbotnav.drivers.serial.messages import ObstacleReport, ObstacleShape
+from ballbotnav.drivers.settings import PlantConfig, SerialDriverConfig
+from ballbotnav.drivers.sim import SimulatedRobot
 from ballbotnav.emulator.firmware import RobotEmulator, RobotFirmware
 from ballbotnav.emulator.settings import EmulatorConfig
-from ballbotnav.drivers.serial.messages import ObstacleReport, ObstacleShape
-from ballbotnav.drivers.serial.driver import SerialDriver
-from ballbotnav.drivers.settings import SerialDriverConfig
-from ballbotnav.drivers.sim import SimulatedRobot
-from ballbotnav.drivers.settings import PlantConfig
-from ballbotnav.model.params import BallbotParams
 from ballbotnav.maps.obstacles import Obstacle, perceive
+from ballbotnav.model.params import BallbotParams
 
 FLOAT32_TOL = 1e-6
 """Positions and sizes travel as float32: about 1e-7 relative at a few metres."""

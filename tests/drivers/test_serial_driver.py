@@ -18,8 +18,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from ballbotnav.emulator.firmware import RobotEmulator
-from ballbotnav.emulator.settings import EmulatorConfig
+from ballbotnav.drivers.serial.driver import SerialDriver
 from ballbotnav.drivers.serial.protocol import (
     HOST_LINK_TIMEOUT_S,
     MODE_MAX_ATTEMPTS,
@@ -29,8 +28,9 @@ from ballbotnav.drivers.serial.protocol import (
     ModeCommand,
     encode,
 )
-from ballbotnav.drivers.serial.driver import SerialDriver
 from ballbotnav.drivers.settings import SerialDriverConfig
+from ballbotnav.emulator.firmware import RobotEmulator
+from ballbotnav.emulator.settings import EmulatorConfig
 from ballbotnav.errors import DriverError
 from ballbotnav.model.params import BallbotParams
 from ballbotnav.runtime.driver import Driver, DriverMode

@@ -12,8 +12,8 @@ import reference_numbers as ref
 
 from ballbotnav.config import parse_section
 from ballbotnav.control.settings import SensorNoise
-from ballbotnav.drivers.sim import SimDriver
 from ballbotnav.drivers.settings import PlantConfig, ScriptedForce, SimDriverConfig
+from ballbotnav.drivers.sim import SimDriver
 from ballbotnav.errors import ConfigError, DriverError
 from ballbotnav.model.params import BallbotParams
 from ballbotnav.runtime.driver import Driver, DriverMode, RobotState, as_lean

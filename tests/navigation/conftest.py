@@ -26,25 +26,24 @@ sub-lattices are not tiled on it (test_bridging.py covers them).
 
 from __future__ import annotations
 
-from pathlib import Path
-
 import dataclasses
+from pathlib import Path
 
 import pytest
 
 from ballbotnav.control.settings import BalancingConfig
-from ballbotnav.model.params import BallbotParams
 from ballbotnav.graph.build import PolicyGraph, build_graph
 from ballbotnav.graph.settings import GraphConfig
-from ballbotnav.library.instantiation import instantiate
 from ballbotnav.library.instances import Library
+from ballbotnav.library.instantiation import instantiate
 from ballbotnav.library.settings import InstantiateConfig
-from ballbotnav.maps.ros_map import load_map
 from ballbotnav.maps.occupancy import OccupancyMap
+from ballbotnav.maps.ros_map import load_map
+from ballbotnav.model.params import BallbotParams
 from ballbotnav.planning.planner import Planner, PlanTree
 from ballbotnav.policies.policy import PolicySet
-from ballbotnav.policies.synthesis import synthesize_policies
 from ballbotnav.policies.settings import PolicyConfig
+from ballbotnav.policies.synthesis import synthesize_policies
 from ballbotnav.primitives.design import design_palette
 from ballbotnav.primitives.palette import PaletteConfig, PlannerSettings
 

@@ -11,9 +11,9 @@ import numpy as np
 import pytest
 
 from ballbotnav.bench import arrival
-from ballbotnav.model.params import BallbotParams
 from ballbotnav.library.instances import Library
 from ballbotnav.maps.occupancy import OccupancyMap
+from ballbotnav.model.params import BallbotParams
 from ballbotnav.planning.planner import Planner, PlanTree
 from ballbotnav.primitives.minimum_time import MinimumTimeSolver, bang_bang_time
 

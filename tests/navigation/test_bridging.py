@@ -6,12 +6,12 @@ import numpy as np
 import pytest
 
 from ballbotnav.graph.build import build_graph
-from ballbotnav.library.instantiation import instantiate
 from ballbotnav.library.instances import Library
+from ballbotnav.library.instantiation import instantiate
 from ballbotnav.library.settings import InstantiateConfig
+from ballbotnav.library.templates import palette_grid_spacing
 from ballbotnav.maps.occupancy import OccupancyMap
 from ballbotnav.planning.planner import Planner
-from ballbotnav.library.templates import palette_grid_spacing
 from ballbotnav.policies.policy import PolicySet
 
 MOVES = ("rest", "move_x1", "move_diag1")

@@ -13,12 +13,12 @@ from ballbotnav.library.coverage import (
     sample_region,
     scaled_families,
 )
-from ballbotnav.library.instantiation import instantiate
 from ballbotnav.library.instances import Library
-from ballbotnav.library.settings import InstantiateConfig
-from ballbotnav.maps.occupancy import OccupancyMap
+from ballbotnav.library.instantiation import instantiate
 from ballbotnav.library.scales import ScaledPalette
+from ballbotnav.library.settings import InstantiateConfig
 from ballbotnav.library.templates import PaletteTemplates
+from ballbotnav.maps.occupancy import OccupancyMap
 from ballbotnav.policies.policy import Policy, PolicySet
 from ballbotnav.policies.trim_domain import trim_coefficients, trim_shape
 

@@ -16,23 +16,22 @@ import numpy as np
 import pytest
 
 from ballbotnav.control.settings import BalancingConfig
-from ballbotnav.drivers.sim import SimDriver
 from ballbotnav.drivers.settings import PlantConfig, ScriptedForce, SimDriverConfig
-from ballbotnav.model.params import BallbotParams
-from ballbotnav.runtime.driver import Driver, DriverMode, RobotState
-from ballbotnav.runtime.execution import RunResult, TickRecord, execute
-from ballbotnav.runtime.settings import ExecutionConfig
-from ballbotnav.runtime.execution_analysis import handover_jumps
+from ballbotnav.drivers.sim import SimDriver
 from ballbotnav.graph.build import PolicyGraph, build_graph
 from ballbotnav.graph.settings import GraphConfig
 from ballbotnav.library.instances import Library
 from ballbotnav.maps.occupancy import OccupancyMap
+from ballbotnav.model.params import BallbotParams
 from ballbotnav.planning.planner import Planner, PlanTree
-from ballbotnav.runtime.supervisor import ARRIVAL_SPEED_M_S, Supervisor
-from ballbotnav.runtime.settings import SupervisorConfig
 from ballbotnav.policies.policy import PolicySet
-from ballbotnav.policies.verification import verify_at_scale
 from ballbotnav.policies.settings import VerificationConfig
+from ballbotnav.policies.verification import verify_at_scale
+from ballbotnav.runtime.driver import Driver, DriverMode, RobotState
+from ballbotnav.runtime.execution import RunResult, TickRecord, execute
+from ballbotnav.runtime.execution_analysis import handover_jumps
+from ballbotnav.runtime.settings import ExecutionConfig, SupervisorConfig
+from ballbotnav.runtime.supervisor import ARRIVAL_SPEED_M_S, Supervisor
 
 LEAN_LIMIT_RAD = math.radians(5.0)
 """Largest body lean allowed in a run (the primitives' lean bound)."""

@@ -21,10 +21,10 @@ from ballbotnav.library.footprint import (
     swept_shadows,
 )
 from ballbotnav.library.instantiation import instantiate
-from ballbotnav.library.settings import InstantiateConfig
-from ballbotnav.maps.occupancy import OccupancyMap
 from ballbotnav.library.scales import ScaledPalette
+from ballbotnav.library.settings import InstantiateConfig
 from ballbotnav.library.templates import TURNS
+from ballbotnav.maps.occupancy import OccupancyMap
 from ballbotnav.policies.policy import PolicySet
 from ballbotnav.policies.trim_domain import planar_quarter_turn
 

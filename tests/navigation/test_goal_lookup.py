@@ -4,8 +4,8 @@ from __future__ import annotations
 
 import numpy as np
 
-from ballbotnav.planning.goal_lookup import GoalLookup
 from ballbotnav.library.instances import Library
+from ballbotnav.planning.goal_lookup import GoalLookup
 
 
 def _scan(library: Library, trims: np.ndarray, state: np.ndarray) -> np.ndarray:

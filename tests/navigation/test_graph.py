@@ -18,19 +18,19 @@ import pytest
 from ballbotnav.graph import build as graph_module
 from ballbotnav.graph.build import PolicyGraph, build_graph, to_networkx, write_graphml
 from ballbotnav.graph.settings import GraphConfig
-from ballbotnav.library.instantiation import instantiate
 from ballbotnav.library.instances import Library
+from ballbotnav.library.instantiation import instantiate
+from ballbotnav.library.scales import ScaledPalette
 from ballbotnav.library.settings import InstantiateConfig
 from ballbotnav.maps.occupancy import OccupancyMap
-from ballbotnav.library.scales import ScaledPalette
 from ballbotnav.policies.composition import (
     JunctionArrays,
     gracefully_prepares,
     gracefully_prepares_pairs,
     prepares_pairs,
 )
-from ballbotnav.policies.settings import JunctionTolerance
 from ballbotnav.policies.policy import Policy, PolicySet
+from ballbotnav.policies.settings import JunctionTolerance
 from ballbotnav.policies.trim_domain import trim_coefficients, trim_shape
 
 D = 0.5

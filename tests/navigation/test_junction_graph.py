@@ -18,21 +18,21 @@ import pytest
 
 from ballbotnav.graph import junction as junction_module
 from ballbotnav.graph.build import build_graph
-from ballbotnav.graph.settings import GraphConfig
 from ballbotnav.graph.junction import build_junction_graph, start_classes
+from ballbotnav.graph.policy_graph import PolicyGraph
+from ballbotnav.graph.settings import GraphConfig
 from ballbotnav.library.instances import Library
 from ballbotnav.planning.planner import Planner
-from ballbotnav.graph.policy_graph import PolicyGraph
 
 from .test_graph import library, palette, scaled_library  # noqa: F401 - fixtures
+
 
 @pytest.fixture(scope="module")
 def ladder_library(lab_policies, lab_map) -> Library:
     """The default palette at the rungs of a short ladder on the lab map, refined once: chain states, no direct edges."""
     from ballbotnav.library.instantiation import instantiate
-    from ballbotnav.library.settings import InstantiateConfig
     from ballbotnav.library.scales import ScaledPalette
-
+    from ballbotnav.library.settings import InstantiateConfig
     from ballbotnav.policies.sizing import rung_scales
 
     base = lab_policies.domain_scale_m

@@ -18,11 +18,11 @@ import pytest
 from ballbotnav.config import parse_section
 from ballbotnav.errors import ConfigError, MapError
 from ballbotnav.library.footprint import Footprints, rasterise, swept_shadows
-from ballbotnav.library.instantiation import instantiate
 from ballbotnav.library.instances import Library, heading_to_turns
+from ballbotnav.library.instantiation import instantiate
 from ballbotnav.library.settings import InstantiateConfig
-from ballbotnav.maps.occupancy import OccupancyMap
 from ballbotnav.library.templates import PaletteTemplates, palette_grid_spacing
+from ballbotnav.maps.occupancy import OccupancyMap
 from ballbotnav.policies.policy import Policy, PolicySet, turn_shapes
 from ballbotnav.policies.trim_domain import trim_coefficients, trim_shape
 

@@ -15,17 +15,17 @@ import numpy as np
 import pytest
 
 from ballbotnav.control.settings import BalancingConfig
-from ballbotnav.model.params import BallbotParams
 from ballbotnav.graph.build import build_graph
-from ballbotnav.library.instantiation import instantiate
 from ballbotnav.library.instances import Library
+from ballbotnav.library.instantiation import instantiate
 from ballbotnav.library.settings import InstantiateConfig
-from ballbotnav.maps.ros_map import load_map
 from ballbotnav.maps.occupancy import OccupancyMap
+from ballbotnav.maps.ros_map import load_map
+from ballbotnav.model.params import BallbotParams
 from ballbotnav.policies.composition import gracefully_prepares
 from ballbotnav.policies.policy import PolicySet
-from ballbotnav.policies.synthesis import synthesize_policies
 from ballbotnav.policies.settings import PolicyConfig
+from ballbotnav.policies.synthesis import synthesize_policies
 from ballbotnav.primitives.design import design_palette
 from ballbotnav.primitives.palette import PaletteConfig, default_primitive_specs
 

@@ -16,8 +16,8 @@ import numpy as np
 import pytest
 from scipy import ndimage
 
-from ballbotnav.maps.ros_map import load_map, read_map_metadata
 from ballbotnav.maps.occupancy import OccupancyMap, inflate
+from ballbotnav.maps.ros_map import load_map, read_map_metadata
 
 REPO = Path(__file__).resolve().parents[2]
 MAPS = REPO / "maps"

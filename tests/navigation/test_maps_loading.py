@@ -21,6 +21,7 @@ from hypothesis.extra import numpy as hnp
 
 from ballbotnav.errors import MapError
 from ballbotnav.maps.image import Raster, decode_image
+from ballbotnav.maps.occupancy import OccupancyMap
 from ballbotnav.maps.ros_map import (
     DEFAULT_FREE_THRESH,
     classify_pixels,
@@ -29,7 +30,6 @@ from ballbotnav.maps.ros_map import (
     read_map_metadata,
     save_map,
 )
-from ballbotnav.maps.occupancy import OccupancyMap
 
 COORD_TOL = 1e-9
 """Absolute tolerance (m) on cell-centre coordinates."""

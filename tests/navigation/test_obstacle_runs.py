@@ -6,14 +6,14 @@ import numpy as np
 import pytest
 
 from ballbotnav.drivers.sim import SimDriver
-from ballbotnav.model.params import BallbotParams
-from ballbotnav.planning.approach import Approach
-from ballbotnav.runtime.execution import RunResult, execute
 from ballbotnav.library.instances import Library
 from ballbotnav.maps.obstacles import Obstacle, clearance
-from ballbotnav.runtime.obstacle_watch import ObstacleWatch
 from ballbotnav.maps.occupancy import OccupancyMap
+from ballbotnav.model.params import BallbotParams
+from ballbotnav.planning.approach import Approach
 from ballbotnav.planning.planner import Planner, PlanTree
+from ballbotnav.runtime.execution import RunResult, execute
+from ballbotnav.runtime.obstacle_watch import ObstacleWatch
 from ballbotnav.runtime.supervisor import Status, Supervisor
 
 START = (0.5, 0.5)

@@ -10,9 +10,9 @@ from hypothesis import given
 from hypothesis import strategies as st
 from scipy.sparse.csgraph import dijkstra
 
-from ballbotnav.planning.blocking import BlockingIndex, template_boxes
 from ballbotnav.library.instances import Library
 from ballbotnav.maps.obstacles import Obstacle, segment_box_distance
+from ballbotnav.planning.blocking import BlockingIndex, template_boxes
 from ballbotnav.planning.planner import Planner, PlanTree
 from ballbotnav.planning.repair import TreeRepairer
 

@@ -7,14 +7,14 @@ import dataclasses
 import numpy as np
 import pytest
 
-from ballbotnav.model.params import BallbotParams
-from ballbotnav.planning.approach import Approach
 from ballbotnav.library.coverage import sample_region
 from ballbotnav.library.instances import Library
 from ballbotnav.maps.occupancy import OccupancyMap
+from ballbotnav.model.params import BallbotParams
+from ballbotnav.planning.approach import Approach
 from ballbotnav.planning.planner import PlanTree
-from ballbotnav.planning.settings import ReachConfig
 from ballbotnav.planning.reach import estimate_reach, reach_index
+from ballbotnav.planning.settings import ReachConfig
 from ballbotnav.policies.settings import VerificationConfig
 
 LEVEL_TOL = 1e-9

@@ -8,8 +8,8 @@ import pytest
 from ballbotnav.bench.random_map import MARGIN_M, random_obstacle_map, write_random_map
 from ballbotnav.bench.scale import draw_pairs
 from ballbotnav.maps.grid_reach import GridComponents
-from ballbotnav.maps.ros_map import load_map
 from ballbotnav.maps.occupancy import OccupancyMap, inflate
+from ballbotnav.maps.ros_map import load_map
 
 DENSITY_ATOL = 0.02
 """Largest excess of the drawn density over the requested one (one obstacle of at most 2 m × 2 m on 10 m × 10 m)."""

@@ -8,14 +8,14 @@ import numpy as np
 import pytest
 
 from ballbotnav.artifacts.library_io import load_library, save_library
-from ballbotnav.library.coverage import sample_region
 from ballbotnav.graph.build import build_graph
-from ballbotnav.library.instantiation import instantiate
+from ballbotnav.library.coverage import sample_region
 from ballbotnav.library.instances import Library
-from ballbotnav.library.settings import InstantiateConfig
-from ballbotnav.maps.occupancy import OccupancyMap
+from ballbotnav.library.instantiation import instantiate
 from ballbotnav.library.scales import ScaledPalette, distinct_rungs, scaled_name
+from ballbotnav.library.settings import InstantiateConfig
 from ballbotnav.library.templates import TURNS
+from ballbotnav.maps.occupancy import OccupancyMap
 from ballbotnav.policies.policy import PolicySet
 
 RUNGS_M = (0.3, 0.24, 0.15)

@@ -11,11 +11,11 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from ballbotnav.runtime.driver import DriverMode, RobotState
 from ballbotnav.library.instances import Library
 from ballbotnav.planning.planner import Planner, PlanTree, as_goal_state
-from ballbotnav.runtime.supervisor import NO_NODE, Status, Supervisor, SupervisorOutput
+from ballbotnav.runtime.driver import DriverMode, RobotState
 from ballbotnav.runtime.settings import SupervisorConfig
+from ballbotnav.runtime.supervisor import NO_NODE, Status, Supervisor, SupervisorOutput
 
 DT = 0.01
 """Tick period of the scripted runs (s)."""

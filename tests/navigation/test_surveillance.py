@@ -11,12 +11,11 @@ import yaml
 from ballbotnav.config import parse_section
 from ballbotnav.drivers.sim import SimDriver
 from ballbotnav.errors import ConfigError, GoalError
-from ballbotnav.runtime.execution import RunResult
-from ballbotnav.runtime.settings import ExecutionConfig
-from ballbotnav.runtime.execution_analysis import handover_jumps
 from ballbotnav.planning.planner import Planner
+from ballbotnav.runtime.execution import RunResult
+from ballbotnav.runtime.execution_analysis import handover_jumps
+from ballbotnav.runtime.settings import ExecutionConfig, SurveillanceTask
 from ballbotnav.runtime.surveillance import SurveillanceMission, run_surveillance
-from ballbotnav.runtime.settings import SurveillanceTask
 
 LEAN_LIMIT_RAD = math.radians(5.0)
 """Largest body lean allowed in a run."""

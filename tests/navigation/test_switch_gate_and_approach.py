@@ -15,17 +15,22 @@ import math
 import numpy as np
 import pytest
 
-from ballbotnav.drivers.sim import SimDriver
 from ballbotnav.drivers.settings import PlantConfig, ScriptedForce, SimDriverConfig
-from ballbotnav.model.params import BallbotParams
-from ballbotnav.runtime.driver import DriverMode
-from ballbotnav.planning.approach import Approach, ApproachConfig, ApproachMove, segment_samples
-from ballbotnav.runtime.execution import RunResult, execute
+from ballbotnav.drivers.sim import SimDriver
 from ballbotnav.library.instances import Library
 from ballbotnav.maps.occupancy import OccupancyMap
+from ballbotnav.model.params import BallbotParams
+from ballbotnav.planning.approach import (
+    Approach,
+    ApproachConfig,
+    ApproachMove,
+    segment_samples,
+)
 from ballbotnav.planning.planner import Planner, PlanTree
-from ballbotnav.runtime.supervisor import Status, Supervisor
 from ballbotnav.policies.settings import VerificationConfig
+from ballbotnav.runtime.driver import DriverMode
+from ballbotnav.runtime.execution import RunResult, execute
+from ballbotnav.runtime.supervisor import Status, Supervisor
 
 VERIFIED = VerificationConfig()
 """The default verification: the switch region and the handover box the runs are held to."""

@@ -18,22 +18,22 @@ import numpy as np
 import pytest
 
 from ballbotnav.control.settings import BalancingConfig
-from ballbotnav.model.params import BallbotParams
-from ballbotnav.runtime.execution import EventTable, RunResult
 from ballbotnav.graph.build import PolicyGraph, build_graph
-from ballbotnav.library.instantiation import instantiate
 from ballbotnav.library.instances import Library
+from ballbotnav.library.instantiation import instantiate
 from ballbotnav.library.settings import InstantiateConfig
-from ballbotnav.maps.ros_map import load_map
 from ballbotnav.maps.occupancy import OccupancyMap
+from ballbotnav.maps.ros_map import load_map
+from ballbotnav.model.params import BallbotParams
 from ballbotnav.planning.planner import Planner, PlanTree
-from ballbotnav.runtime.supervisor import Event
 from ballbotnav.policies.policy import PolicySet
-from ballbotnav.policies.synthesis import synthesize_policies
 from ballbotnav.policies.settings import PolicyConfig
+from ballbotnav.policies.synthesis import synthesize_policies
 from ballbotnav.primitives.design import design_palette
 from ballbotnav.primitives.palette import PaletteConfig, default_primitive_specs
 from ballbotnav.primitives.primitive import PrimitiveSet
+from ballbotnav.runtime.execution import EventTable, RunResult
+from ballbotnav.runtime.supervisor import Event
 
 LAB = Path(__file__).resolve().parents[2] / "maps" / "lab.yaml"
 PALETTE = ("rest", "cruise_x_slow", "move_x1", "start_x_slow", "stop_x_slow", "turn_left_slow")

@@ -11,11 +11,11 @@ from matplotlib.patches import Circle, Rectangle
 
 from ballbotnav.artifacts import open_artifact, structure_problems
 from ballbotnav.artifacts.run_io import RunLogWriter, read_run
-from ballbotnav.runtime.execution import EventTable
 from ballbotnav.maps.obstacles import Obstacle, ObstacleLog
-from ballbotnav.runtime.supervisor import Event
 from ballbotnav.plotting import animate_run, plot_run
 from ballbotnav.plotting.style import OBSTACLE_COLOR
+from ballbotnav.runtime.execution import EventTable
+from ballbotnav.runtime.supervisor import Event
 
 CENTRE_TOL_M = 1e-9
 

@@ -9,10 +9,10 @@ import pytest
 from matplotlib.collections import LineCollection, PathCollection, PolyCollection
 from matplotlib.patches import Polygon, Rectangle
 
-from ballbotnav.runtime.supervisor import Event
 from ballbotnav.plotting import plot_body_angles, plot_run, save_figure
 from ballbotnav.plotting.run_data import RunArrays, event_columns
 from ballbotnav.policies.ellipsoid import Ellipsoid
+from ballbotnav.runtime.supervisor import Event
 
 from .conftest import BALANCING_S, RUN_DT_S, FakeRun
 

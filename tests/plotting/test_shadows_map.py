@@ -9,8 +9,19 @@ from hypothesis import strategies as st
 
 from ballbotnav.maps.occupancy import OccupancyMap
 from ballbotnav.plotting.axes import new_figure
-from ballbotnav.plotting.mapview import MARGIN_RGBA, OBSTACLE_RGBA, UNKNOWN_RGBA, draw_map, map_rgba
-from ballbotnav.plotting.shadows import OUTLINE_POINTS, ellipsoid_shadow, policy_shadows, xy_shadows
+from ballbotnav.plotting.mapview import (
+    MARGIN_RGBA,
+    OBSTACLE_RGBA,
+    UNKNOWN_RGBA,
+    draw_map,
+    map_rgba,
+)
+from ballbotnav.plotting.shadows import (
+    OUTLINE_POINTS,
+    ellipsoid_shadow,
+    policy_shadows,
+    xy_shadows,
+)
 from ballbotnav.policies.ellipsoid import Ellipsoid
 
 LEVEL_TOL = 1e-9

@@ -25,8 +25,8 @@ from ballbotnav.policies.composition import (
     prepares_pairs,
     primitives_join,
 )
-from ballbotnav.policies.settings import JunctionTolerance
 from ballbotnav.policies.ellipsoid import Ellipsoid
+from ballbotnav.policies.settings import JunctionTolerance
 from ballbotnav.policies.trim_domain import trim_domain
 
 TOL = JunctionTolerance()

@@ -7,7 +7,11 @@ import dataclasses
 import numpy as np
 import pytest
 
-from ballbotnav.control.tracking import design_tracking_law, linearize_reduced, lean_quarter_turn
+from ballbotnav.control.tracking import (
+    design_tracking_law,
+    lean_quarter_turn,
+    linearize_reduced,
+)
 from ballbotnav.model.dynamics3d import Ballbot3D
 from ballbotnav.policies.composition import JunctionData
 from ballbotnav.policies.policy import (
@@ -20,8 +24,8 @@ from ballbotnav.policies.policy import (
     turn_shapes,
     turn_states,
 )
-from ballbotnav.policies.synthesis import trim_law
 from ballbotnav.policies.settings import PolicyConfig
+from ballbotnav.policies.synthesis import trim_law
 from ballbotnav.policies.trim_domain import quarter_turn
 
 EXACT = 1e-12

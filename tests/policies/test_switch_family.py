@@ -8,11 +8,15 @@ import math
 import numpy as np
 import pytest
 
-from ballbotnav.policies.funnel import SWITCH, SWITCH_CORNERS, initial_states, make_samples
-from ballbotnav.policies.settings import SwitchSampling
+from ballbotnav.policies.funnel import (
+    SWITCH,
+    SWITCH_CORNERS,
+    initial_states,
+    make_samples,
+)
 from ballbotnav.policies.policy import PolicySet, SwitchRegion
+from ballbotnav.policies.settings import SwitchSampling, VerificationConfig
 from ballbotnav.policies.verification import verify_at_scale, verify_policies
-from ballbotnav.policies.settings import VerificationConfig
 
 SCALE_M = 0.15
 LEVEL_TOL = 1e-9

@@ -10,17 +10,19 @@ import numpy as np
 import pytest
 
 from ballbotnav.config import parse_section
-from ballbotnav.control.tracking import trim_jacobians
 from ballbotnav.control.settings import TrackingConfig
+from ballbotnav.control.tracking import trim_jacobians
 from ballbotnav.errors import ConfigError
 from ballbotnav.model.dynamics3d import Ballbot3D
 from ballbotnav.policies.composition import check_junction
-from ballbotnav.policies.settings import JunctionTolerance
 from ballbotnav.policies.ellipsoid import containment
 from ballbotnav.policies.policy import PolicySet, turn_gains, turn_states
+from ballbotnav.policies.settings import DomainConfig, JunctionTolerance, PolicyConfig
 from ballbotnav.policies.synthesis import level_schedule, synthesize_policies
-from ballbotnav.policies.settings import DomainConfig, PolicyConfig
-from ballbotnav.policies.trim_domain import is_quarter_turn_invariant, planar_quarter_turn
+from ballbotnav.policies.trim_domain import (
+    is_quarter_turn_invariant,
+    planar_quarter_turn,
+)
 
 GAIN_JOIN_TOL = 1e-9  # the K1(t_f) = K2(0) tolerance
 ARE_RTOL = 1e-9

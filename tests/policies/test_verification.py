@@ -10,11 +10,21 @@ import pytest
 
 from ballbotnav.config import parse_section
 from ballbotnav.errors import ConfigError, InfeasibleError
-from ballbotnav.policies.funnel import AXIS, INTERIOR, SURFACE, initial_states, make_samples
+from ballbotnav.policies.funnel import (
+    AXIS,
+    INTERIOR,
+    SURFACE,
+    initial_states,
+    make_samples,
+)
 from ballbotnav.policies.policy import PolicySet
-from ballbotnav.policies.tasks import PolicyReport
-from ballbotnav.policies.verification import resimulate, verify_at_scale, verify_policies
 from ballbotnav.policies.settings import VerificationConfig
+from ballbotnav.policies.tasks import PolicyReport
+from ballbotnav.policies.verification import (
+    resimulate,
+    verify_at_scale,
+    verify_policies,
+)
 
 SCALE_M = 0.2
 """A trim-domain scale at which the small palette verifies (its limit is above 0.5 m)."""

@@ -6,7 +6,13 @@ import pytest
 from hypothesis import given
 from hypothesis import strategies as st
 
-from ballbotnav.policies.sizing import SizingBounds, ladder, largest_passing_scale, rung_scales, same_scale
+from ballbotnav.policies.sizing import (
+    SizingBounds,
+    ladder,
+    largest_passing_scale,
+    rung_scales,
+    same_scale,
+)
 
 BOUNDS = SizingBounds(min_scale_m=0.02, max_scale_m=1.0, factor=2.0, steps=4)
 

@@ -21,7 +21,11 @@ from scipy.integrate import solve_ivp
 
 from ballbotnav.model.params import BallbotParams
 from ballbotnav.model.planar import PlanarBallbot
-from ballbotnav.primitives.minimum_time import MinimumTimeProblem, MinimumTimeSolution, MinimumTimeSolver
+from ballbotnav.primitives.minimum_time import (
+    MinimumTimeProblem,
+    MinimumTimeSolution,
+    MinimumTimeSolver,
+)
 
 LEAN = math.radians(5.0)
 RATE = math.radians(20.0)

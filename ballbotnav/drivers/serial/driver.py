@@ -61,8 +61,8 @@ from ballbotnav.drivers.serial.protocol import (
 )
 from ballbotnav.drivers.settings import SerialDriverConfig
 from ballbotnav.errors import DriverError
-from ballbotnav.runtime.driver import Driver, DriverMode, RobotState, as_lean
 from ballbotnav.maps.obstacles import Obstacle
+from ballbotnav.runtime.driver import Driver, DriverMode, RobotState, as_lean
 from ballbotnav.types import FloatArray
 
 __all__ = ["SerialDriver", "SerialLinkStats"]

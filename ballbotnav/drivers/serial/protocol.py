@@ -30,6 +30,7 @@ from ballbotnav.drivers.serial.messages import (
     BLOCKING_FAULTS,
     FAULT_MASK,
     MESSAGE_CLASSES,
+    U16_LIMIT,
     Ack,
     AckStatus,
     Direction,
@@ -44,7 +45,6 @@ from ballbotnav.drivers.serial.messages import (
     ObstacleReport,
     ObstacleShape,
     StateReport,
-    U16_LIMIT,
     check_u16,
 )
 
