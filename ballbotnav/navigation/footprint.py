@@ -35,7 +35,10 @@ memoised by :class:`Footprints`.
 ``(i, j)`` to the right on the (padded) inflated map, a template anchored at
 cell ``(I, J)`` is clear iff ``F[I + row, J + col] >= length`` for all its
 runs: one gather per run and grid point, for every template at once
-(:func:`clear_templates`). Cells outside the map count as obstacles.
+(:func:`clear_templates`). Cells outside the map count as obstacles. A
+template turned ``k`` times is tested with its policy's unturned runs on the
+grid turned ``k`` times (:func:`quarter_turn_anchors`), so instantiation
+rasterises unturned templates only (:meth:`Footprints.unturned_runs`).
 """
 
 from __future__ import annotations

@@ -20,7 +20,10 @@ cell grid (union of the sampled XY shadows, grown to cover the motion between
 samples; :mod:`~ballbotnav.navigation.footprint`), as row runs. The test of
 all templates at all grid points is then one gather per run in a table of
 free-run lengths of the inflated map — a correlation of the obstacle grid with
-each template's mask, evaluated only at the grid points. The rasterisations
+each template's mask, evaluated only at the grid points. Only unturned
+templates are rasterised: a turned one is tested as its policy's unturned one
+on the map turned by the same quarter turns (the same cell set,
+:func:`~ballbotnav.navigation.footprint.quarter_turn_anchors`). The rasterisations
 are memoised per resolution, grid phase and template in a
 :class:`~ballbotnav.navigation.footprint.Footprints` (one per rung in a
 :class:`~ballbotnav.navigation.footprint.ScaledFootprints` for a palette at
