@@ -97,6 +97,10 @@ STOPPING_DISTANCE_M = 0.5
 """Least distance (m) between a dropped obstacle's edge and the robot's footprint along the route."""
 STOPPING_TIME_S = 1.4
 """The balancing robot stops from speed v within about v times this (m): it must lean back before it brakes."""
+FAIR_MARGIN_M = 0.1
+"""A braking robot must miss a crossing person by this much for the crossing to be fair (m): the braking model
+follows the route, the robot leaves it by centimetres, so a crossing the model only just avoids cannot be
+(without it, three bench crossings the model missed by less than this touched by 5-29 mm)."""
 REACTION_S = 0.5
 """A crossing is fair if the robot could avoid it driving on as before for this long, then braking (s): a
 robot accelerating when it is blocked speeds up for a few tenths of a second more (seen in the bench: 0.32 to
@@ -334,10 +338,10 @@ def _person_candidates(
 
     * the robot driving on along its route would touch them (footprint and
       person overlap);
-    * a robot that brakes along its route when they appear would not: it
-      goes on as it drove for :data:`REACTION_S` (a balancing robot that
-      leans forward must lean back before it slows down), then stops from
-      the speed it has then (:func:`braking_distance`).
+    * a robot that brakes along its route when they appear would not, by
+      :data:`FAIR_MARGIN_M`: it goes on as it drove for :data:`REACTION_S`
+      (a balancing robot that leans forward must lean back before it slows
+      down), then stops from the speed it has then (:func:`braking_distance`).
 
     Both are checked every :data:`PERSON_CHECK_S` while the person walks.
     Returns, per candidate: the crossing tick, the start point (n, 2), the
@@ -391,11 +395,11 @@ def _person_candidates(
     along = np.minimum(along, travelled[-1])
     braking = np.stack([np.interp(along, travelled, route.state[:, axis]) for axis in range(2)], axis=-1)
 
-    def touches(robot: FloatArray) -> np.ndarray:
-        """(n,) whether the robot at ``robot`` (n, times, 2) ever comes within reach of the walking person."""
-        return np.any(walking & (np.hypot(*np.moveaxis(robot - person, -1, 0)) < reach), axis=1)
+    def touches(robot: FloatArray, margin_m: float) -> np.ndarray:
+        """(n,) whether the robot at ``robot`` (n, times, 2) ever comes within reach (plus a margin) of the person."""
+        return np.any(walking & (np.hypot(*np.moveaxis(robot - person, -1, 0)) < reach + margin_m), axis=1)
 
-    fits = touches(driving) & ~touches(braking)
+    fits = touches(driving, 0.0) & ~touches(braking, FAIR_MARGIN_M)
     return crossing[fits], origin[fits], across[fits], appear[fits], walk[fits]
 
 

@@ -9,6 +9,7 @@ import numpy as np
 import pytest
 
 from ballbotnav.bench.obstacles import (
+    FAIR_MARGIN_M,
     PATH_STEP_M,
     PERSON_RADIUS_M,
     PERSON_SPEED_M_S,
@@ -88,20 +89,26 @@ def test_a_crossing_person_walks_square_to_the_route_and_never_through_a_wall(se
     assert person is not None and person.velocity[0] == pytest.approx(0.0, abs=1e-9)
     assert abs(person.velocity[1]) == pytest.approx(PERSON_SPEED_M_S)
     assert person.disappear_s - person.appear_s == pytest.approx(PERSON_WALK_M), "2 m to each side in the open"
-    narrow = OccupancyMap.from_array(np.zeros((60, 240), dtype=bool), RESOLUTION_M)  # 3 m high: walls 1.5 m away
+    narrow = OccupancyMap.from_array(np.zeros((80, 240), dtype=bool), RESOLUTION_M)  # 4 m high: walls 2 m away
     walkable = narrow.inflated(PERSON_RADIUS_M)
-    person = _scenario_obstacle("person", _straight_route(1.5), np.random.default_rng(seed), walkable)
+    person = _scenario_obstacle("person", _straight_route(2.0), np.random.default_rng(seed), walkable)
     assert person is not None, "a corridor narrower than the walk still has crossings"
     assert np.all(walkable.is_free(_walk(person))), "they step out from the wall, not through it"
     assert person.disappear_s - person.appear_s < PERSON_WALK_M
 
 
 def test_people_cross_rooms_smaller_than_their_walk() -> None:
-    """A 3.5 m room (the lab's size) is narrower than a 4 m walk: crossings start and end at its walls."""
+    """A 3.5 m room (the lab's size) is narrower than a 4 m walk: crossings start and end at its walls.
+
+    The robot starts from rest, as the bench's routes do (at a steady 0.5 m/s a person stepping out 1.5 m to
+    the side comes too late for it to brake clear, and there is no fair crossing).
+    """
     room = OccupancyMap.from_array(np.zeros((70, 70), dtype=bool), RESOLUTION_M)
     t = np.arange(0.0, 5.0, 0.01)
     state = np.zeros((t.size, 8))
-    state[:, 0], state[:, 1], state[:, 2] = 0.5 + 0.5 * t, 1.75, 0.5
+    speed = np.minimum(0.5, 0.5 * t)  # from rest to 0.5 m/s in 1 s
+    state[:, 0] = 0.5 + np.concatenate([[0.0], np.cumsum(speed[:-1]) * 0.01])
+    state[:, 1], state[:, 2] = 1.75, speed
     found = [_scenario_obstacle("person", types.SimpleNamespace(t=t, state=state), np.random.default_rng(seed),
                                 room.inflated(PERSON_RADIUS_M)) for seed in range(4)]
     assert all(person is not None for person in found)
@@ -118,7 +125,7 @@ def test_a_crossing_person_is_a_threat_that_braking_avoids(seed: int) -> None:
     react = int(np.searchsorted(route.t, person.appear_s + REACTION_S))
     braked = route.state.copy()
     braked[react:, 0] = route.state[react, 0] + braking_distance(0.5, route.t[react:] - route.t[react])
-    assert _gap_to_route(person, types.SimpleNamespace(t=route.t, state=braked)) >= 0.0, "braking, it would not"
+    assert _gap_to_route(person, types.SimpleNamespace(t=route.t, state=braked)) >= FAIR_MARGIN_M, "braking: not"
 
 
 def test_braking_covers_the_stopping_distance_and_no_more() -> None:
