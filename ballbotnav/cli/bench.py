@@ -10,13 +10,15 @@ import platform
 import sys
 import time
 from collections.abc import Iterator
-from typing import Annotated
+from typing import TYPE_CHECKING, Annotated
 
 import typer
 
 from ballbotnav.cli.common import progress_bar
 from ballbotnav.errors import ConfigError
-from ballbotnav.types import ProgressCallback, no_progress
+
+if TYPE_CHECKING:
+    from ballbotnav.types import ProgressCallback
 
 MAX_REPEAT = 1_000
 """Most runs per measurement."""
@@ -95,7 +97,7 @@ def bench(
 def _progress(enabled: bool) -> Iterator[ProgressCallback]:
     """A progress bar on a terminal; elsewhere (a log file, a pipe) one line on stderr per report."""
     if not enabled:
-        yield no_progress
+        yield lambda task, done, total: None
         return
     if sys.stderr.isatty():
         with progress_bar() as bar:
