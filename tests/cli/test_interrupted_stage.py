@@ -11,6 +11,7 @@ import signal
 import subprocess
 import sys
 import time
+from collections.abc import Callable
 from pathlib import Path
 
 import numpy as np
@@ -27,6 +28,8 @@ RANDOM_DELAY_S = (0.3, 1.5)
 RUN_START_S = 2.5
 """A run's set-up (imports, loading the tree and library) before the robot moves."""
 WAIT_TIMEOUT_S = 60.0
+HANGUP_GRACE_S = 1.0
+"""How long a command with SIGHUP ignored must run on after a hang-up."""
 ORPHAN_EXIT_TIMEOUT_S = 10.0
 
 
@@ -55,15 +58,33 @@ def _alive(pid: int) -> bool:
     return state != "Z"
 
 
+def _default_hangup() -> None:
+    """In the child before exec: SIGHUP back to its default, whatever this test process inherited.
+
+    A suite started under ``nohup`` passes an ignored SIGHUP to every child, and the command line
+    rightly keeps it ignored (:func:`test_hangup_stays_ignored_under_nohup`); the matrix tests the handler.
+    """
+    signal.signal(signal.SIGHUP, signal.SIG_DFL)
+
+
+def _ignore_hangup() -> None:
+    """In the child before exec: SIGHUP ignored, as ``nohup`` leaves it."""
+    signal.signal(signal.SIGHUP, signal.SIG_IGN)
+
+
+def _start(command: list[str], folder: Path, preexec: Callable[[], None]) -> subprocess.Popen[str]:
+    return subprocess.Popen(
+        [sys.executable, "-m", "ballbotnav", *command], cwd=folder,
+        stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True, preexec_fn=preexec,
+    )
+
+
 def _interrupt(command: list[str], folder: Path, signum: int, *, pool: bool, delay_s: float) -> tuple[int, str, list[int]]:
     """Start ``ballbotnav COMMAND`` in ``folder``, signal it once it runs (and its pool is up), wait for it.
 
     Returns the exit status, stderr and the child processes it had when signalled.
     """
-    stage = subprocess.Popen(
-        [sys.executable, "-m", "ballbotnav", *command], cwd=folder,
-        stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True,
-    )
+    stage = _start(command, folder, _default_hangup)
     try:
         deadline = time.monotonic() + POOL_START_TIMEOUT_S
         time.sleep(delay_s)
@@ -116,6 +137,30 @@ def test_interrupted_verify(small_pipeline, tmp_path: Path, signum: int, workers
     _assert_clean_interrupt(status, stderr, children, signum)
     assert file_sha256(previous) == before
     assert _leftovers(tmp_path, {"long.yaml", "policies.h5", "primitives.h5", "verified.h5"}, signum) == []
+
+
+@pytest.mark.slow
+def test_hangup_stays_ignored_under_nohup(small_pipeline, tmp_path: Path) -> None:
+    """A command started with SIGHUP ignored (``nohup``) runs on through a hang-up; SIGTERM still ends it."""
+    for name in ("primitives.h5", "policies.h5"):
+        shutil.copy(small_pipeline.folder / name, tmp_path / name)
+    (tmp_path / "long.yaml").write_text("verification:\n  surface_samples: 400\n  workers: 1\n")
+    stage = _start(
+        ["verify", "policies.h5", "-o", "verified.h5", "--config", "long.yaml", "--no-progress"], tmp_path, _ignore_hangup
+    )
+    try:
+        time.sleep(RUNNING_BEFORE_SIGNAL_S)
+        assert stage.poll() is None, "verify finished before the hang-up"
+        stage.send_signal(signal.SIGHUP)
+        time.sleep(HANGUP_GRACE_S)
+        assert stage.poll() is None, "an ignored SIGHUP ended the command"
+        stage.send_signal(signal.SIGTERM)
+        stage.wait(timeout=WAIT_TIMEOUT_S)
+    finally:
+        if stage.poll() is None:
+            stage.kill()
+    assert stage.returncode == 128 + signal.SIGTERM
+    assert not (tmp_path / "verified.h5").exists()
 
 
 SLOW_PALETTE = """\
