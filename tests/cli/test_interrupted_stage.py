@@ -11,7 +11,6 @@ import signal
 import subprocess
 import sys
 import time
-from collections.abc import Callable
 from pathlib import Path
 
 import numpy as np
@@ -58,25 +57,21 @@ def _alive(pid: int) -> bool:
     return state != "Z"
 
 
-def _default_hangup() -> None:
-    """In the child before exec: SIGHUP back to its default, whatever this test process inherited.
+def _start(command: list[str], folder: Path, hangup: signal.Handlers = signal.SIG_DFL) -> subprocess.Popen[str]:
+    """Start ``ballbotnav COMMAND`` in ``folder`` with SIGHUP's disposition ``hangup`` (inherited at exec).
 
-    A suite started under ``nohup`` passes an ignored SIGHUP to every child, and the command line
-    rightly keeps it ignored (:func:`test_hangup_stays_ignored_under_nohup`); the matrix tests the handler.
+    A suite started under ``nohup`` would pass an ignored SIGHUP to every child, and the command line
+    rightly keeps it ignored (:func:`test_hangup_stays_ignored_under_nohup`); so the disposition is set
+    here, for the moment of the fork, whatever this test process inherited.
     """
-    signal.signal(signal.SIGHUP, signal.SIG_DFL)
-
-
-def _ignore_hangup() -> None:
-    """In the child before exec: SIGHUP ignored, as ``nohup`` leaves it."""
-    signal.signal(signal.SIGHUP, signal.SIG_IGN)
-
-
-def _start(command: list[str], folder: Path, preexec: Callable[[], None]) -> subprocess.Popen[str]:
-    return subprocess.Popen(
-        [sys.executable, "-m", "ballbotnav", *command], cwd=folder,
-        stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True, preexec_fn=preexec,
-    )
+    before = signal.signal(signal.SIGHUP, hangup)
+    try:
+        return subprocess.Popen(
+            [sys.executable, "-m", "ballbotnav", *command], cwd=folder,
+            stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True,
+        )
+    finally:
+        signal.signal(signal.SIGHUP, before)
 
 
 def _interrupt(command: list[str], folder: Path, signum: int, *, pool: bool, delay_s: float) -> tuple[int, str, list[int]]:
@@ -84,7 +79,7 @@ def _interrupt(command: list[str], folder: Path, signum: int, *, pool: bool, del
 
     Returns the exit status, stderr and the child processes it had when signalled.
     """
-    stage = _start(command, folder, _default_hangup)
+    stage = _start(command, folder)
     try:
         deadline = time.monotonic() + POOL_START_TIMEOUT_S
         time.sleep(delay_s)
@@ -146,7 +141,7 @@ def test_hangup_stays_ignored_under_nohup(small_pipeline, tmp_path: Path) -> Non
         shutil.copy(small_pipeline.folder / name, tmp_path / name)
     (tmp_path / "long.yaml").write_text("verification:\n  surface_samples: 400\n  workers: 1\n")
     stage = _start(
-        ["verify", "policies.h5", "-o", "verified.h5", "--config", "long.yaml", "--no-progress"], tmp_path, _ignore_hangup
+        ["verify", "policies.h5", "-o", "verified.h5", "--config", "long.yaml", "--no-progress"], tmp_path, signal.SIG_IGN
     )
     try:
         time.sleep(RUNNING_BEFORE_SIGNAL_S)
