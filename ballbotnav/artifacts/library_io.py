@@ -53,6 +53,10 @@ def save_library(
             out.dataset("palette_scale_m", np.asarray(library.scales.scales_m), units="m")
         out.attrs("map", resolution_m=occupancy.resolution_m, origin_xy=list(occupancy.origin_xy), source=occupancy.source, sha256=occupancy.sha256)
         out.dataset("map/occupied", occupancy.occupied.astype(np.uint8), units="1 (row 0 = lowest y)", compress=True)
+        inflated = library.inflated_map
+        if inflated is not None and inflated.occupied.shape == occupancy.occupied.shape:
+            out.attrs("map", inflation_radius_m=inflated.inflation_radius_m)
+            out.dataset("map/inflated", inflated.occupied.astype(np.uint8), units="1 (row 0 = lowest y)", compress=True)
         out.attrs(
             map_sha256=library.map_sha256,
             grid_spacing_m=library.grid_spacing_m,
@@ -126,6 +130,7 @@ def read_library(artifact: Artifact) -> Library:
             iterations=int(artifact.attr("/", "iterations")),
             history=history,
             scales=scales,
+            inflated_map=read_inflated_map(artifact),
         )
     except ArtifactError:
         raise
@@ -149,6 +154,30 @@ def read_library_map(artifact: Artifact) -> OccupancyMap:
     except (KeyError, ValueError) as exc:
         raise ArtifactError(f"{artifact.path}: stored map is unusable: {exc}") from None
     return dataclasses.replace(occupancy, sha256=str(attrs.get("sha256", occupancy.sha256)))
+
+
+@fields.reader
+def read_inflated_map(artifact: Artifact) -> OccupancyMap | None:
+    """The map inflated by the footprint that the library's instances were tested on; None if not stored.
+
+    It must have the stored map's grid and contain every obstacle of it
+    (inflating never frees a cell), else the artifact is refused.
+    """
+    if "inflated" not in artifact.members("map"):
+        return None
+    occupancy = read_library_map(artifact)
+    inflated = artifact.read("map/inflated").astype(bool)
+    radius = float(artifact.attr("map", "inflation_radius_m"))
+    if inflated.shape != occupancy.occupied.shape:
+        raise ArtifactError(
+            f"{artifact.path}: map/inflated is {inflated.shape[0]}×{inflated.shape[1]} cells but map/occupied is "
+            f"{occupancy.occupied.shape[0]}×{occupancy.occupied.shape[1]}"
+        )
+    if np.any(occupancy.occupied & ~inflated):
+        raise ArtifactError(f"{artifact.path}: map/inflated frees cells that map/occupied blocks")
+    if not (np.isfinite(radius) and radius >= 0.0):
+        raise ArtifactError(f"{artifact.path}: map attribute inflation_radius_m must be finite and >= 0, got {radius}")
+    return dataclasses.replace(occupancy, occupied=inflated, inflation_radius_m=radius)
 
 
 def save_graph(

@@ -48,6 +48,7 @@ import numpy as np
 from ballbotnav.library.coverage import StartIndex, StartKinds
 from ballbotnav.library.scales import ScaledPalette
 from ballbotnav.library.templates import TURNS, IntArray, PaletteTemplates
+from ballbotnav.maps.occupancy import OccupancyMap
 from ballbotnav.policies.ellipsoid import Ellipsoid
 from ballbotnav.policies.policy import Policy, PolicySet
 from ballbotnav.types import FloatArray, frozen_array
@@ -146,6 +147,11 @@ class Library:
     scales : ScaledPalette or None
         When the palette is a verified palette at several scales (its
         ``policies`` is ``scales.policies``); None for a single-scale palette.
+    inflated_map : OccupancyMap or None
+        The map inflated by the footprint that the instances were tested on
+        (its ``inflation_radius_m`` is the footprint radius), so that planning
+        and runs on this library need not inflate the map again; None when
+        not known (a library built by hand or read from an older artifact).
     """
 
     policies: PolicySet
@@ -159,6 +165,7 @@ class Library:
     history: tuple[IterationReport, ...] = ()
     templates: PaletteTemplates | None = dataclasses.field(default=None, repr=False)
     scales: ScaledPalette | None = dataclasses.field(default=None, repr=False)
+    inflated_map: OccupancyMap | None = dataclasses.field(default=None, repr=False)
 
     def __post_init__(self) -> None:
         if self.scales is not None and self.scales.policies is not self.policies:

@@ -488,4 +488,5 @@ def instantiate(
         history=tuple(history),
         templates=templates,
         scales=scales,
+        inflated_map=inflated,
     )

@@ -37,6 +37,7 @@ from ballbotnav.runtime.settings import (
 from ballbotnav.runtime.supervisor import Supervisor
 from ballbotnav.runtime.surveillance import SurveillanceMission, run_surveillance
 from ballbotnav.safe_yaml import short_repr
+from ballbotnav.stages.footprint_map import footprint_map
 from ballbotnav.stages.sections import sections_yaml
 from ballbotnav.stages.settings import Config
 from ballbotnav.types import FloatArray
@@ -260,17 +261,11 @@ def patrol(
     )
 
 
-def approach_map(config: Config, occupancy: OccupancyMap) -> OccupancyMap:
-    """The map approach moves are checked on: inflated by the footprint the library was instantiated with."""
-    radius = config.instantiate.footprint_radius_m
-    return occupancy.inflated(config.model.footprint_radius_m if radius is None else radius)
-
-
 def approach_for(config: Config, library: Library, occupancy: OccupancyMap | None) -> Approach | None:
     """Approach moves on the library's map, inflated by the footprint (None without a map or when disabled)."""
     if occupancy is None or not config.supervisor.approach.enabled:
         return None
-    return Approach(library, approach_map(config, occupancy), config.supervisor.approach)
+    return Approach(library, footprint_map(config, occupancy, library), config.supervisor.approach)
 
 
 def supervise(
@@ -359,13 +354,13 @@ __all__ = [
     "SIMULATORS",
     "ExecutionConfig",
     "SimulatorName",
-    "parse_obstacle",
     "SupervisorConfig",
     "TaskFile",
     "check_task",
     "load_task",
     "logged_run",
     "parse_force",
+    "parse_obstacle",
     "patrol",
     "sections_for",
     "sim_driver",

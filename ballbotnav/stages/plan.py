@@ -92,9 +92,9 @@ def reach(config: Config | PlanSettings, planner_: Planner, tree: PlanTree) -> R
     # The supervisor's modules: only the estimate needs them.
     from ballbotnav.planning.approach import Approach
     from ballbotnav.planning.reach import estimate_reach
-    from ballbotnav.stages.execute import approach_map
+    from ballbotnav.stages.footprint_map import footprint_map
 
-    inflated = approach_map(config, occupancy)  # the map the runs' approach moves use
+    inflated = footprint_map(config, occupancy, planner_.library)  # the map the runs' approach moves use
     approach = Approach(planner_.library, inflated, config.supervisor.approach)
     return estimate_reach(planner_.library, tree, inflated, config.plan.reach, approach=approach)
 

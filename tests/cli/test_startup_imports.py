@@ -124,6 +124,29 @@ def test_plan_runs_without_the_other_stages(small_library: tuple[Path, Path], tm
     assert output.is_file()
 
 
+NOT_FOR_PLAN_WITH_REACH = (*NOT_FOR_PLAN, "scipy.ndimage")
+"""``plan`` with the reach estimate also inflates no map: the library stores the one it was tested on."""
+
+
+def test_plan_with_reach_takes_the_footprint_map_from_the_library(small_library: tuple[Path, Path], tmp_path: Path) -> None:
+    _, graph = small_library
+    output = tmp_path / "tree.h5"
+    args = ["plan", str(graph), "--goal", "2,2", "-o", str(output), "--json"]
+    statement = (
+        "import contextlib, io, json\n"
+        "from ballbotnav.cli.app import main\n"
+        "text = io.StringIO()\n"
+        "with contextlib.redirect_stdout(text):\n"
+        "    try:\n"
+        f"        main({args!r})\n"
+        "    except SystemExit as exc:\n"
+        "        assert exc.code in (0, None), exc.code\n"
+        "assert json.loads(text.getvalue())['reach']['samples'] > 0"
+    )
+    assert _heavy_modules_after(statement, NOT_FOR_PLAN_WITH_REACH) == []
+    assert output.is_file()
+
+
 def test_a_command_after_another_in_one_process_sees_every_command(run_cli) -> None:
     """``plan`` registers itself alone; the root help after it still lists every command, in pipeline order."""
     from ballbotnav.cli.commands import NAMES
