@@ -511,11 +511,8 @@ class Planner:
                 self.reversed_graph, directed=True, indices=sources, return_predecessors=True, min_only=True
             )
             nxt = np.where(predecessor < 0, -1, predecessor).astype(np.int64)
-            if isinstance(self.graph, JunctionGraph):  # an instance's next is its junction state's next (a member)
-                via = nxt[:count] >= count
-                nxt = nxt[:count]
-                nxt[via] = predecessor[nxt[via]]
-                cost = cost[:count]
+            if isinstance(self.graph, JunctionGraph):
+                nxt, cost = _through_states(nxt, count), cost[:count]
         nxt[sources] = -1
         cost = np.asarray(cost, dtype=float)
         cost[sources] = 0.0
@@ -606,3 +603,18 @@ def plan_path(
 ) -> PlanPath:
     """One optimal path from ``start`` to ``goal`` by A*; see :meth:`Planner.path`."""
     return Planner.from_config(library, graph, config, occupancy).path(start, goal, heuristic)
+
+
+def _through_states(nxt: IntArray, count: int) -> IntArray:
+    """Each instance's next instance, following a junction graph's next pointers through its states.
+
+    ``nxt`` (over instances and states) comes from Dijkstra on the junction
+    graph; an instance's next may be a junction state, whose next may be
+    another (a chain state leads to states), and so on until an instance.
+    """
+    instance_next = nxt[:count].copy()
+    via = np.flatnonzero(instance_next >= count)
+    while via.size:
+        instance_next[via] = nxt[instance_next[via]]
+        via = via[instance_next[via] >= count]
+    return instance_next

@@ -187,3 +187,24 @@ def test_template_abstraction_is_consistent_and_admissible(lab_library: Library,
         k = len(lab_library)
         assert np.all(values[:k] <= tree.cost_to_go + CONSISTENCY_ATOL)
         assert np.all(np.isfinite(values[:k][np.isfinite(tree.cost_to_go)]))
+
+
+def test_trees_through_chain_states_with_direct_edges_match_the_explicit_graph(scaled_library) -> None:  # noqa: F811
+    """With direct instance edges the planner runs Dijkstra on the junction graph itself; an instance's next
+    then leads through a chain of states (one per rung) before it reaches an instance."""
+    junction = build_junction_graph(scaled_library)
+    assert junction.member_states < junction.states  # chain states exist
+    explicit_graph = build_graph(scaled_library)
+    explicit, factored = Planner(scaled_library, explicit_graph), Planner(scaled_library, junction)
+    assert factored.state_tree is None  # the direct edges keep the state tree out
+    trims = explicit.trim_nodes
+    for goal in scaled_library.goal_center[trims[:: max(1, trims.size // 4)], :2]:
+        want, got = explicit.tree(goal), factored.tree(goal)
+        np.testing.assert_allclose(got.cost_to_go, want.cost_to_go, rtol=0.0, atol=COST_ATOL)
+        step = np.flatnonzero(got.next >= 0)
+        assert step.size and np.all(got.next < len(scaled_library))
+        assert all(int(got.next[i]) in explicit_graph.successors(int(i)) for i in step)
+        np.testing.assert_allclose(
+            got.cost_to_go[step], scaled_library.duration_s[step] + got.cost_to_go[got.next[step]],
+            rtol=0.0, atol=COST_ATOL,
+        )
