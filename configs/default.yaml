@@ -408,6 +408,7 @@ verification:
   size_domains: true
   ladder: true
   ladder_max_scale_m: 1.0
+  ladder_min_scale_m: 0.05
   workers: 2
 instantiate:
   grid_spacing_m: null

@@ -238,6 +238,14 @@ class _Rungs:
     the same set; the intersection keeps it so if rasterising rounds
     differently at two scales).
 
+    Rungs *below* the verified scale (a ladder that descends: domains that
+    fit nearer to obstacles) are tiled only at the (grid point, template)
+    pairs where the verified scale itself is not: elsewhere the verified
+    domain holds every state the smaller ones would (they nest), and a chain
+    arriving with a small goal domain is taken over by the larger start
+    domain there. That keeps them to the margins of the free space (lab:
+    1.5 k of 21 k instances for one rung below), where they raise reach.
+
     On a refinement grid (spacing ``h`` below the first grid's) the rungs no
     larger than ``h`` (and always the smallest) are tiled; the larger ones,
     smallest first, only while the library stays within
@@ -258,6 +266,8 @@ class _Rungs:
     larger_scales_m: tuple[float, ...] = ()
     start_family: IntArray | None = None
     start_scale: FloatArray | None = None
+    verified_rung: int = 0
+    """Position (smallest first) of the verified scale among the rungs; the ones before it are below it."""
 
     @classmethod
     def single(cls, footprints: Footprints) -> _Rungs:
@@ -270,6 +280,8 @@ class _Rungs:
         block = len(scales.base)
         order = list(reversed(range(scales.rungs)))  # smallest rung first; rung r is policies r P .. (r + 1) P - 1
         family, scale = scaled_families(footprints.base_templates, np.asarray(footprints.factors))
+        verified = scales.base.domain_scale_m
+        below = sum(1 for r in order if scales.scales_m[r] < verified * (1.0 - _SCALE_RTOL))
         return cls(
             templates=footprints.templates,
             smallest=footprints.rungs[order[0]],
@@ -280,6 +292,7 @@ class _Rungs:
             larger_scales_m=tuple(scales.scales_m[r] for r in order[1:]),
             start_family=family,
             start_scale=scale,
+            verified_rung=below,
         )
 
     def start_kinds(self) -> StartKinds:
@@ -319,7 +332,20 @@ class _Rungs:
                 break
             lattice_parts.append(found)
             template_parts.append(found_template + self.template_offset[rung])
+        self._drop_below_verified(box, lattice_parts, template_parts)
         return np.concatenate(lattice_parts), np.concatenate(template_parts), tested
+
+    def _drop_below_verified(self, box: _PointBox, lattice_parts: list[IntArray], template_parts: list[IntArray]) -> None:
+        """Remove, in place, the pairs of the rungs below the verified scale where the verified rung is tiled."""
+        v = self.verified_rung
+        if v == 0 or len(template_parts) <= v:  # no rung below, or the verified rung was not tiled here
+            return
+        verified_template = template_parts[v] - self.template_offset[v]
+        for rung in range(v):
+            template = template_parts[rung] - self.template_offset[rung]
+            keep = ~box.member(template, lattice_parts[rung], verified_template, lattice_parts[v])
+            lattice_parts[rung] = lattice_parts[rung][keep]
+            template_parts[rung] = template_parts[rung][keep]
 
 
 def _ends_on_grid(policies: PolicySet, spacing: float) -> np.ndarray:

@@ -147,9 +147,15 @@ class VerificationConfig:
     ladder: bool = setting(
         True,
         doc="after verifying at the chosen scale, search the largest scale that verifies (up to ladder_max_scale_m) "
-        "and verify every rung between them, evenly spaced and at most 1/goal_ratio apart",
+        "and the smallest (down to ladder_min_scale_m), and verify every rung between them, evenly spaced and at "
+        "most 1/goal_ratio apart",
     )
     ladder_max_scale_m: float = setting(1.0, unit="m", gt=0.0, doc="largest scale the ladder search tries")
+    ladder_min_scale_m: float = setting(
+        0.05, unit="m", gt=0.0,
+        doc="smallest scale the ladder search tries below the chosen scale (small domains fit near obstacles); "
+        "at or above the chosen scale: no rungs below it",
+    )
     workers: int = setting(2, le=MAX_WORKERS, ge=1, doc="local worker processes (1: run in this process)")
 
     def __post_init__(self) -> None:

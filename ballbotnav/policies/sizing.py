@@ -157,6 +157,7 @@ def ladder(
     goal_ratio: float,
     bounds: SizingBounds,
     known: dict[float, bool] | None = None,
+    floor: float | None = None,
 ) -> list[tuple[float, bool]]:
     """The rungs from the largest passing scale above ``base`` down to ``base``, with their full trials.
 
@@ -164,7 +165,9 @@ def ladder(
     (started one bracketing factor above ``base``); from it down to ``base``
     the rungs are :func:`rung_scales`: evenly spaced in ratio and never more
     than ``1 / goal_ratio`` apart, so a goal domain of one rung fits the start
-    domain of the next smaller one.
+    domain of the next smaller one. With a ``floor`` below ``base`` the ladder
+    also descends: to the smallest passing scale in ``[floor, base]``
+    (:func:`smallest_passing_scale`), with rungs spaced the same way.
     Every rung gets a full trial; no full trial runs twice at one scale.
 
     Parameters
@@ -180,11 +183,14 @@ def ladder(
         factor, bisection steps, screening) is used as given.
     known
         Full-trial results already known, by scale (e.g. ``{base: True}``).
+    floor
+        Smallest scale the descent tries (m); None or not below ``base``: no
+        rungs below ``base``.
 
     Returns
     -------
     list of (float, bool)
-        ``(scale, passed)`` per rung, top first.
+        ``(scale, passed)`` per rung, top first (``base`` among them).
     """
     if not 0.0 < goal_ratio < 1.0:
         raise ValueError(f"goal_ratio must lie in (0, 1), got {goal_ratio}")
@@ -204,7 +210,58 @@ def ladder(
     if not same_scale(ceiling, base):
         climb = dataclasses.replace(bounds, min_scale_m=base, max_scale_m=ceiling)
         top = largest_passing_scale(once, min(base * bounds.factor, ceiling), climb) or base
-    return [(rung, once(rung, False)) for rung in rung_scales(top, base, goal_ratio)]
+    rungs = rung_scales(top, base, goal_ratio)
+    if floor is not None and floor < base and not same_scale(floor, base):
+        descent = dataclasses.replace(bounds, min_scale_m=floor, max_scale_m=base)
+        bottom = smallest_passing_scale(once, base, descent)
+        rungs += rung_scales(base, bottom, goal_ratio)[1:]
+    return [(rung, once(rung, False)) for rung in rungs]
+
+
+def smallest_passing_scale(trial: Trial, base: float, bounds: SizingBounds) -> float:
+    """The smallest scale found in ``[bounds.min_scale_m, base]`` whose full trial passes (``base`` itself passes).
+
+    The mirror of :func:`largest_passing_scale` below a passing scale (domains
+    too small fail for sensor noise and the nominal tracking error, which do
+    not shrink with them): screens ``base / f^k`` downwards until one fails
+    (or the minimum), bisects between the smallest screened pass and that
+    failure ``steps`` times, then runs full trials from the result upwards in
+    steps of the resolution until one passes — at worst ``base``.
+
+    Parameters
+    ----------
+    trial
+        ``trial(scale, screen) -> passed``; ``trial(base, False)`` is known to pass.
+    base
+        A passing scale (m), the top of the search.
+    bounds
+        Its ``min_scale_m`` is the floor; factor, steps and screening as in
+        :func:`largest_passing_scale` (``max_scale_m`` is not used).
+    """
+    lo = bounds.min_scale_m
+    passed, failed = base, None
+    candidate = base
+    while failed is None and not same_scale(candidate, lo):
+        candidate = max(candidate / bounds.factor, lo)
+        if trial(candidate, True):
+            passed = candidate
+        else:
+            failed = candidate
+    if failed is not None:
+        for _ in range(bounds.steps):
+            middle = math.sqrt(passed * failed)
+            if trial(middle, True):
+                passed = middle
+            else:
+                failed = middle
+    if not bounds.screening:
+        return passed
+    candidate = passed
+    while not same_scale(candidate, base):
+        if trial(candidate, False):
+            return candidate
+        candidate = min(candidate * bounds.resolution, base)
+    return base
 
 
 def rung_scales(top: float, base: float, goal_ratio: float) -> list[float]:

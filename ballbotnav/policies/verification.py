@@ -141,8 +141,9 @@ class VerificationResult:
         The simulated robot when it differed from the design (None: the design itself).
     ladder : tuple[ScaleTrial, ...]
         With ``ladder``: the rungs from the largest verified scale down to
-        the chosen one, each ``goal_ratio`` smaller than the one above, each a
-        full trial (passed or not).
+        the chosen one and on down to the smallest verified one (top first),
+        neighbours at most ``1 / goal_ratio`` apart, each a full trial (passed
+        or not).
     largest_scale_m : tuple[float, ...]
         Per policy (palette order), the largest scale at which all its samples
         passed in a complete trial (0 if none; only meaningful with ``ladder``).
@@ -425,7 +426,7 @@ def _climb_ladder(
         steps=config.bisection_steps, screening=screening,
     )
     known = {t.scale_m: t.passed for t in trials if not t.screening}
-    rungs = ladder(trial, base, goal_ratio, bounds, known=known)
+    rungs = ladder(trial, base, goal_ratio, bounds, known=known, floor=config.ladder_min_scale_m)
     full = [t for t in trials if not t.screening]
     return [next(t for t in reversed(full) if same_scale(t.scale_m, scale)) for scale, _ in rungs]
 

@@ -197,3 +197,39 @@ def test_refinement_budget_admits_a_larger_rung_only_within_it(scaled: ScaledPal
     short = instantiate(scaled, lab_map, dataclasses.replace(CONFIG, refined_instance_budget=len(every) - 1))
     assert _instances(exact, np.ones(len(exact), dtype=bool)) == _instances(every, np.ones(len(every), dtype=bool))
     assert _instances(short, np.ones(len(short), dtype=bool)) == _instances(none, np.ones(len(none), dtype=bool))
+
+
+BELOW_M = 0.12
+"""A rung below the verified scale (0.15 m) of the test palette."""
+
+
+def test_rungs_below_the_verified_scale_fill_only_where_it_does_not_fit(
+    base: PolicySet, lab_map: OccupancyMap
+) -> None:
+    """Against each rung tiled alone: a rung below the verified scale keeps exactly the (point, template)
+    pairs where the verified scale's domain is not clear; the verified rung and those above are unchanged."""
+    scaled = ScaledPalette.build(base, (0.24, base.domain_scale_m, BELOW_M))
+    library = instantiate(scaled, lab_map, CONFIG)
+
+    def alone(rung: float) -> set[tuple[int, int, int, int]]:
+        tiled = instantiate(base.rescaled(rung), lab_map, CONFIG)
+        assert tiled.grid_spacing_m == library.grid_spacing_m
+        return _instances(tiled, np.ones(len(tiled), dtype=bool))
+
+    def mine(rung: float) -> set[tuple[int, int, int, int]]:
+        return _instances(library, np.abs(library.scale_m - rung) < SCALE_ATOL)
+
+    verified = alone(base.domain_scale_m)
+    assert mine(base.domain_scale_m) == verified and mine(0.24) == alone(0.24)
+    below = mine(BELOW_M)
+    assert below and below == alone(BELOW_M) - verified
+    # and what they add is reach near obstacles: states no verified-scale domain holds
+    only_small = dataclasses.replace(
+        library, policy=library.policy[library.scale_m < BELOW_M + SCALE_ATOL],
+        turns=library.turns[library.scale_m < BELOW_M + SCALE_ATOL],
+        origin=library.origin[library.scale_m < BELOW_M + SCALE_ATOL],
+    )
+    states = sample_region(lab_map.inflated(0.25), (0.0, 0.0), 2000, 5)
+    without = instantiate(ScaledPalette.build(base, (0.24, base.domain_scale_m)), lab_map, CONFIG)
+    gained = only_small.start_index().covered(states) & ~without.start_index().covered(states)
+    assert np.any(gained)

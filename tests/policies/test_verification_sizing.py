@@ -143,3 +143,30 @@ def test_ladder_without_room_is_the_base() -> None:
     assert ladder(trial, 0.15, GOAL_RATIO, capped, known={0.15: True}) == [(0.15, True)]
     with pytest.raises(ValueError):
         ladder(trial, 0.15, 1.0, BOUNDS)
+
+
+@pytest.mark.parametrize("low", [0.02, 0.06, 0.11, 0.149])
+def test_ladder_descends_to_the_smallest_passing_scale(low: float) -> None:
+    """Below the base the window's lower edge is found like the upper one, and the rungs down to it are spaced alike."""
+    trial = Window(low, 0.33)
+    floor = 0.04
+    rungs = ladder(trial, 0.15, GOAL_RATIO, BOUNDS, known={0.15: True}, floor=floor)
+    scales = [scale for scale, _ in rungs]
+    assert scales == sorted(scales, reverse=True) and 0.15 in scales
+    bottom = scales[-1]
+    edge = max(low, floor)
+    assert edge - RATIO_TOL <= bottom <= max(edge * BOUNDS.resolution, 0.15) + RATIO_TOL  # within one resolution step
+    below = scales[scales.index(0.15):]
+    ratios = [lower / upper for upper, lower in zip(below[:-1], below[1:])]
+    assert all(GOAL_RATIO - RATIO_TOL <= r < 1.0 for r in ratios)
+    assert all(passed for _, passed in rungs)
+    full = [scale for scale, screen in trial.calls if not screen]
+    assert len(full) == len(set(round(s, 12) for s in full))
+
+
+def test_ladder_without_a_floor_below_the_base_does_not_descend() -> None:
+    trial = Window(0.02, 0.33)
+    for floor in (None, 0.15, 0.2):
+        rungs = ladder(trial, 0.15, GOAL_RATIO, BOUNDS, known={0.15: True}, floor=floor)
+        assert rungs[-1] == (0.15, True)
+    assert all(scale >= 0.15 - RATIO_TOL for scale, _ in trial.calls)
