@@ -36,7 +36,7 @@ import gc
 import math
 import time
 from collections.abc import Callable, Iterator
-from typing import Literal, Protocol
+from typing import Literal, Protocol, TypeVar
 
 import numpy as np
 
@@ -54,6 +54,8 @@ from ballbotnav.runtime.supervisor import (
     SupervisorOutput,
 )
 from ballbotnav.types import FloatArray
+
+_T = TypeVar("_T")
 
 Outcome = Literal["reached_goal", "balancing", "stopped", "timeout", "fell"]
 
@@ -354,100 +356,13 @@ def execute(
     """
     cfg = config or ExecutionConfig()
     plan = mission if mission is not None else PointToPoint(supervisor.tree)
-    record = _Recorder(on_tick)
-    state = driver.read_state()
-    t_begin = state.time_s
-    pending: list[Event] = []
+    run = _Run(driver, supervisor, plan, cfg, _Recorder(on_tick), driver.read_state(), stop, fall_lean_rad, obstacles)
     if mission is not None:
-        wall = time.perf_counter()
-        tree = plan.first_tree()
-        wall = time.perf_counter() - wall
-        record.replans.append((t_begin, wall, tree.goal_node))
-        pending.append(_plan_event(t_begin, tree, wall, "planned"))
-        supervisor.reset(tree)
-    mode: DriverMode | None = None
-    balancing_since: float | None = None
-    outcome: Outcome | None = None
-    message = ""
-    hold: _Hold | None = None
-    halt = False
-    while outcome is None:
-        t = state.time_s
-        events, pending = pending, []
-        if record.ticks > 0 and mode is DriverMode.NAVIGATE and not state.navigating:
-            why = "the link to the robot was lost" if not state.link_ok else (
-                f"the robot left navigation (mode {state.mode.value}, "
-                f"flags {', '.join(sorted(state.faults)) or 'none'})"
-            )
-            if hold is not None:  # the goal is reached already: the hold ends, the outcome stands
-                outcome, message = "reached_goal", f"{hold.message}; the hold ended early: {why}"
-            else:
-                outcome, message = "stopped", f"{why} at t = {t - t_begin:.2f} s"
-                events.append(Event(t, "stopped", supervisor.node, message))
-            record.tick(state, np.zeros(2), NO_NODE, float("nan"), state.mode, events)
-            break
-        if fall_lean_rad is not None and _fallen(state, fall_lean_rad):
-            outcome, message = "fell", _fall_message(state, fall_lean_rad, t - t_begin)
-            events.append(Event(t, "fell", supervisor.node, message))
-            record.tick(state, np.zeros(2), NO_NODE, float("nan"), state.mode, events)
-            break
-        out = supervisor.step(t, state)
-        events.extend(out.events)
-        if hold is not None:  # the last goal is reached: the hold, recorded until the supervisor asks for BALANCE
-            if stop is not None and stop():
-                outcome, message, halt = "reached_goal", f"{hold.message}; stop requested during the hold", True
-            elif out.mode is not DriverMode.NAVIGATE:
-                outcome, message = "reached_goal", hold.message
-            elif t - t_begin >= cfg.timeout_s:
-                outcome, message = "reached_goal", f"{hold.message}; the hold ended at the {cfg.timeout_s:g} s timeout"
-            else:
-                driver.send_lean_reference(out.lean_reference)
-            record.tick(state, np.array(out.lean_reference), out.node, out.policy_time_s, out.mode, events)
-            if outcome is None:
-                state = driver.wait_next_tick()
-            continue
-        if obstacles is not None and not out.reached_goal:
-            seen, repaired = obstacles.update(t, state, supervisor)
-            events.extend(seen)
-            if repaired is not None:
-                out = repaired
-                events.extend(out.events)
-        while out.reached_goal:
-            record.goals += 1
-            record.arrivals.append(t)
-            wall = time.perf_counter()
-            following = plan.next_tree()
-            wall = time.perf_counter() - wall
-            if following is None:
-                hold = _Hold(f"goal reached at t = {t - t_begin:.2f} s ({record.goals} goal(s))")
-                if out.mode is not DriverMode.NAVIGATE:  # a moving goal, or a goal trim run out: no hold
-                    outcome, message = "reached_goal", hold.message
-                break
-            record.replans.append((t, wall, following.goal_node))
-            events.append(_plan_event(t, following, wall, "replanned"))
-            out = supervisor.retarget(following, t, state)
-            events.extend(out.events)
-        if outcome is None and out.mode is not mode:
-            mode = out.mode
-            if not driver.set_mode(out.mode):
-                refused = f"the robot refused mode {out.mode.value} at t = {t - t_begin:.2f} s"
-                if hold is not None:  # at the goal already: no hold, the goal stays reached
-                    outcome, message = "reached_goal", f"{hold.message}; {refused}, so no hold"
-                else:
-                    outcome, message = "stopped", refused
-                    events.append(Event(t, "stopped", out.node, message))
-        if outcome is None and out.mode is DriverMode.NAVIGATE:
-            driver.send_lean_reference(out.lean_reference)
-        balancing_since = None if out.node != NO_NODE else (t if balancing_since is None else balancing_since)
-        if outcome is None and hold is None:
-            outcome, message = _check_end(cfg, supervisor, out, t - t_begin, balancing_since, t, stop)
-            if outcome is not None:
-                events.append(Event(t, "timeout" if outcome == "timeout" else "stopped", out.node, message))
-        record.tick(state, np.array(out.lean_reference), out.node, out.policy_time_s, out.mode, events)
-        if outcome is None:
-            state = driver.wait_next_tick()
-    _leave(driver, halt or outcome == "stopped")
-    return record.result(outcome, message)
+        run.plan_first()
+    while run.outcome is None:
+        run.tick()
+    _leave(driver, run.halt or run.outcome == "stopped")
+    return run.record.result(run.outcome, run.message)
 
 
 @dataclasses.dataclass(frozen=True)
@@ -455,6 +370,174 @@ class _Hold:
     """The goal trim's hold after the last goal's arrival: the run's message once it ends."""
 
     message: str
+
+
+def _timed_plan(make: Callable[[], _T]) -> tuple[_T, float]:
+    """A tree from ``make`` and the wall-clock seconds it took."""
+    wall = time.perf_counter()
+    tree = make()
+    wall = time.perf_counter() - wall
+    return tree, wall
+
+
+class _Run:
+    """The loop of one :func:`execute` call: the current state, the mode sent, the hold and the outcome.
+
+    :meth:`tick` handles one tick and waits for the next one unless the run has ended
+    (:attr:`outcome` set).
+    """
+
+    def __init__(
+        self,
+        driver: Driver,
+        supervisor: Supervisor,
+        plan: Mission,
+        cfg: ExecutionConfig,
+        record: _Recorder,
+        state: RobotState,
+        stop: Callable[[], bool] | None,
+        fall_lean_rad: float | None,
+        obstacles: ObstacleWatch | None,
+    ) -> None:
+        self.driver = driver
+        self.supervisor = supervisor
+        self.plan = plan
+        self.cfg = cfg
+        self.record = record
+        self.stop = stop
+        self.fall_lean_rad = fall_lean_rad
+        self.obstacles = obstacles
+        self.state = state
+        self.t_begin = state.time_s
+        self.pending: list[Event] = []
+        self.mode: DriverMode | None = None
+        self.balancing_since: float | None = None
+        self.outcome: Outcome | None = None
+        self.message = ""
+        self.hold: _Hold | None = None
+        self.halt = False
+
+    def plan_first(self) -> None:
+        """Plan the mission's first tree (timed, logged as ``planned``) and reset the supervisor to it."""
+        tree, wall = _timed_plan(self.plan.first_tree)
+        self.record.replans.append((self.t_begin, wall, tree.goal_node))
+        self.pending.append(_plan_event(self.t_begin, tree, wall, "planned"))
+        self.supervisor.reset(tree)
+
+    def tick(self) -> None:
+        """One tick: judge the state, step the supervisor, drive the robot, record; then wait for the next."""
+        state, t = self.state, self.state.time_s
+        events, self.pending = self.pending, []
+        if self._ended_before_step(state, t, events):
+            return
+        out = self.supervisor.step(t, state)
+        events.extend(out.events)
+        if self.hold is not None:  # the last goal is reached: the hold, recorded until the supervisor asks for BALANCE
+            self._hold_tick(out, t, events)
+        else:
+            self._navigate_tick(out, t, events)
+        if self.outcome is None:
+            self.state = self.driver.wait_next_tick()
+
+    def _ended_before_step(self, state: RobotState, t: float, events: list[Event]) -> bool:
+        """End the run (and record the tick) if the robot left navigation or fell."""
+        if self.record.ticks > 0 and self.mode is DriverMode.NAVIGATE and not state.navigating:
+            self._left_navigation(state, t, events)
+        elif self.fall_lean_rad is not None and _fallen(state, self.fall_lean_rad):
+            self.outcome, self.message = "fell", _fall_message(state, self.fall_lean_rad, t - self.t_begin)
+            events.append(Event(t, "fell", self.supervisor.node, self.message))
+        else:
+            return False
+        self.record.tick(state, np.zeros(2), NO_NODE, float("nan"), state.mode, events)
+        return True
+
+    def _left_navigation(self, state: RobotState, t: float, events: list[Event]) -> None:
+        why = "the link to the robot was lost" if not state.link_ok else (
+            f"the robot left navigation (mode {state.mode.value}, "
+            f"flags {', '.join(sorted(state.faults)) or 'none'})"
+        )
+        if self.hold is not None:  # the goal is reached already: the hold ends, the outcome stands
+            self.outcome, self.message = "reached_goal", f"{self.hold.message}; the hold ended early: {why}"
+        else:
+            self.outcome, self.message = "stopped", f"{why} at t = {t - self.t_begin:.2f} s"
+            events.append(Event(t, "stopped", self.supervisor.node, self.message))
+
+    def _hold_tick(self, out: SupervisorOutput, t: float, events: list[Event]) -> None:
+        """A tick of the hold after the last goal: it ends on a stop, on BALANCE or at the timeout."""
+        assert self.hold is not None
+        if self.stop is not None and self.stop():
+            self.outcome, self.message = "reached_goal", f"{self.hold.message}; stop requested during the hold"
+            self.halt = True
+        elif out.mode is not DriverMode.NAVIGATE:
+            self.outcome, self.message = "reached_goal", self.hold.message
+        elif t - self.t_begin >= self.cfg.timeout_s:
+            self.outcome, self.message = (
+                "reached_goal", f"{self.hold.message}; the hold ended at the {self.cfg.timeout_s:g} s timeout"
+            )
+        else:
+            self.driver.send_lean_reference(out.lean_reference)
+        self.record.tick(self.state, np.array(out.lean_reference), out.node, out.policy_time_s, out.mode, events)
+
+    def _navigate_tick(self, out: SupervisorOutput, t: float, events: list[Event]) -> None:
+        """A tick before the last goal's arrival: obstacles, goals, the mode, the reference, the end checks."""
+        out = self._watch_obstacles(out, t, events)
+        out = self._reach_goals(out, t, events)
+        if self.outcome is None and out.mode is not self.mode:
+            self._switch_mode(out, t, events)
+        if self.outcome is None and out.mode is DriverMode.NAVIGATE:
+            self.driver.send_lean_reference(out.lean_reference)
+        if out.node != NO_NODE:
+            self.balancing_since = None
+        elif self.balancing_since is None:
+            self.balancing_since = t
+        if self.outcome is None and self.hold is None:
+            self.outcome, self.message = _check_end(
+                self.cfg, self.supervisor, out, t - self.t_begin, self.balancing_since, t, self.stop
+            )
+            if self.outcome is not None:
+                kind: EventKind = "timeout" if self.outcome == "timeout" else "stopped"
+                events.append(Event(t, kind, out.node, self.message))
+        self.record.tick(self.state, np.array(out.lean_reference), out.node, out.policy_time_s, out.mode, events)
+
+    def _watch_obstacles(self, out: SupervisorOutput, t: float, events: list[Event]) -> SupervisorOutput:
+        """The supervisor's output after the obstacle watch (a repaired tree's output if it repaired one)."""
+        if self.obstacles is None or out.reached_goal:
+            return out
+        seen, repaired = self.obstacles.update(t, self.state, self.supervisor)
+        events.extend(seen)
+        if repaired is None:
+            return out
+        events.extend(repaired.events)
+        return repaired
+
+    def _reach_goals(self, out: SupervisorOutput, t: float, events: list[Event]) -> SupervisorOutput:
+        """Count each goal reached and retarget to the mission's next tree; after the last one, the hold."""
+        while out.reached_goal:
+            self.record.goals += 1
+            self.record.arrivals.append(t)
+            following, wall = _timed_plan(self.plan.next_tree)
+            if following is None:
+                self.hold = _Hold(f"goal reached at t = {t - self.t_begin:.2f} s ({self.record.goals} goal(s))")
+                if out.mode is not DriverMode.NAVIGATE:  # a moving goal, or a goal trim run out: no hold
+                    self.outcome, self.message = "reached_goal", self.hold.message
+                break
+            self.record.replans.append((t, wall, following.goal_node))
+            events.append(_plan_event(t, following, wall, "replanned"))
+            out = self.supervisor.retarget(following, t, self.state)
+            events.extend(out.events)
+        return out
+
+    def _switch_mode(self, out: SupervisorOutput, t: float, events: list[Event]) -> None:
+        """Ask the robot for the supervisor's new mode; a refusal ends the run."""
+        self.mode = out.mode
+        if self.driver.set_mode(out.mode):
+            return
+        refused = f"the robot refused mode {out.mode.value} at t = {t - self.t_begin:.2f} s"
+        if self.hold is not None:  # at the goal already: no hold, the goal stays reached
+            self.outcome, self.message = "reached_goal", f"{self.hold.message}; {refused}, so no hold"
+        else:
+            self.outcome, self.message = "stopped", refused
+            events.append(Event(t, "stopped", out.node, self.message))
 
 
 class _Recorder:
