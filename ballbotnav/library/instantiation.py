@@ -406,14 +406,38 @@ def instantiate(
     ValueError
         If the grid spacing cannot be inferred from the palette.
     """
-    # The rasterised footprints: only instantiating needs them, not loading or planning on a library.
-    from ballbotnav.library.footprint import Footprints, ScaledFootprints
-
     cfg = config or InstantiateConfig()
-    report = progress or no_progress
     scales = policies if isinstance(policies, ScaledPalette) else None
     if scales is not None:
         policies = scales.policies
+    inflated = _inflated_map(occupancy, cfg, params)
+    spacing = float(cfg.grid_spacing_m) if cfg.grid_spacing_m is not None else palette_grid_spacing(policies)
+    rungs = _footprint_rungs(policies, scales, footprints, cfg.collision_domain)
+    template, lattice, h, history = _tile_and_refine(inflated, rungs, cfg, spacing, progress or no_progress)
+    template, lattice = _sorted_instances(template, lattice, _ends_on_grid(policies, h))
+    return Library(
+        policies=policies,
+        policy=template // TURNS,
+        turns=template % TURNS,
+        origin=lattice * h,
+        grid_spacing_m=h,
+        map_sha256=occupancy.sha256,
+        coverage=history[-1].coverage,
+        iterations=len(history),
+        history=tuple(history),
+        templates=rungs.templates,
+        scales=scales,
+    )
+
+
+def _inflated_map(occupancy: OccupancyMap, cfg: InstantiateConfig, params: BallbotParams | None) -> OccupancyMap:
+    """The map inflated by the footprint radius, less the inflation it already carries.
+
+    Raises
+    ------
+    MapError
+        If the inflated map has no free cell.
+    """
     radius = cfg.footprint_radius_m
     if radius is None:
         radius = (params or BallbotParams()).footprint_radius_m
@@ -422,17 +446,36 @@ def instantiate(
     if not np.any(~inflated.occupied):
         where = occupancy.source or "the map"
         raise MapError(f"{where}: no free cell is left after inflating the obstacles by {radius:g} m")
-    domain: CollisionDomain = cfg.collision_domain
-    spacing = float(cfg.grid_spacing_m) if cfg.grid_spacing_m is not None else palette_grid_spacing(policies)
+    return inflated
+
+
+def _footprint_rungs(
+    policies: PolicySet,
+    scales: ScaledPalette | None,
+    footprints: Footprints | ScaledFootprints | None,
+    domain: CollisionDomain,
+) -> _Rungs:
+    """The template tests of the palette, reusing ``footprints`` if they were made from it for ``domain``."""
+    # The rasterised footprints: only instantiating needs them, not loading or planning on a library.
+    from ballbotnav.library.footprint import Footprints, ScaledFootprints
+
     if scales is None:
         if not isinstance(footprints, Footprints) or not footprints.matches(policies, domain):
             footprints = Footprints(policies, domain)
-        rungs = _Rungs.single(footprints)
-    else:
-        if not isinstance(footprints, ScaledFootprints) or not footprints.matches(scales, domain):
-            footprints = ScaledFootprints(scales, domain)
-        rungs = _Rungs.of(footprints)
-    templates = rungs.templates
+        return _Rungs.single(footprints)
+    if not isinstance(footprints, ScaledFootprints) or not footprints.matches(scales, domain):
+        footprints = ScaledFootprints(scales, domain)
+    return _Rungs.of(footprints)
+
+
+def _tile_and_refine(
+    inflated: OccupancyMap, rungs: _Rungs, cfg: InstantiateConfig, spacing: float, report: ProgressCallback
+) -> tuple[IntArray, IntArray, float, list[IterationReport]]:
+    """Tile the templates on ever finer grids until the coverage target or the last iteration.
+
+    Returns the instances' templates and lattice points (unsorted, in units of
+    the last grid's spacing), that spacing and one report per iteration.
+    """
     grid = _Grid.build(inflated, rungs.reach_cells(inflated.resolution_m) + 2)
     samples = sample_region(inflated, cfg.velocity_box_m_s, cfg.coverage_samples, cfg.seed)
     kinds = rungs.start_kinds()
@@ -445,15 +488,7 @@ def instantiate(
         start = time.perf_counter()
         h = spacing / 2.0**level
         lattice = lattice * 2
-        new = grid.points(h, level)
-        points = int(new.shape[0]) if level == 0 else int(grid.points(h, 0).shape[0])
-        if level > 0 and cfg.refine_within_m is not None:
-            new = new[grid.obstacle_distance_m(new * h) <= cfg.refine_within_m]
-        if level == 0:
-            found, found_template, tested = rungs.test(grid, new, h)
-        else:
-            budget = cfg.refined_instance_budget - template.size
-            found, found_template, tested = rungs.test(grid, new, h, free_scale_m=h, budget=budget)
+        found, found_template, tested, points = _level_instances(grid, rungs, cfg, level, h, template.size)
         lattice = np.concatenate([lattice, found])
         template = np.concatenate([template, found_template])
         todo = np.flatnonzero(~covered)
@@ -475,17 +510,25 @@ def instantiate(
         report(TASK, level + 1, cfg.max_iterations)
         if fraction >= cfg.coverage_target:
             break
-    template, lattice = _sorted_instances(template, lattice, _ends_on_grid(policies, h))
-    return Library(
-        policies=policies,
-        policy=template // TURNS,
-        turns=template % TURNS,
-        origin=lattice * h,
-        grid_spacing_m=h,
-        map_sha256=occupancy.sha256,
-        coverage=history[-1].coverage,
-        iterations=len(history),
-        history=tuple(history),
-        templates=templates,
-        scales=scales,
-    )
+    return template, lattice, h, history
+
+
+def _level_instances(
+    grid: _Grid, rungs: _Rungs, cfg: InstantiateConfig, level: int, h: float, instances: int
+) -> tuple[IntArray, IntArray, int, int]:
+    """The clear (grid index, template id) pairs new at iteration ``level`` (grid spacing ``h``).
+
+    Also returns the pairs tested and the grid's free points. Past the first
+    grid only the new points near obstacles (``refine_within_m``) are tested,
+    within the budget left by the ``instances`` found so far.
+    """
+    new = grid.points(h, level)
+    points = int(new.shape[0]) if level == 0 else int(grid.points(h, 0).shape[0])
+    if level > 0 and cfg.refine_within_m is not None:
+        new = new[grid.obstacle_distance_m(new * h) <= cfg.refine_within_m]
+    if level == 0:
+        found, found_template, tested = rungs.test(grid, new, h)
+    else:
+        budget = cfg.refined_instance_budget - instances
+        found, found_template, tested = rungs.test(grid, new, h, free_scale_m=h, budget=budget)
+    return found, found_template, tested, points
