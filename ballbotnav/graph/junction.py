@@ -39,7 +39,12 @@ import dataclasses
 
 import numpy as np
 
-from ballbotnav.graph.build import POSITION_SLACK_M, _exact_pairs, _template_triples
+from ballbotnav.graph.build import (
+    POSITION_SLACK_M,
+    _exact_pairs,
+    _template_triples,
+    _Triples,
+)
 from ballbotnav.graph.policy_graph import JunctionGraph, PolicyGraph
 from ballbotnav.graph.settings import GraphConfig
 from ballbotnav.library.instances import Library
@@ -131,32 +136,83 @@ def build_junction_graph(library: Library, config: GraphConfig | None = None) ->
             f"junction position tolerance {tol.position:g} m is too coarse for grid spacing {library.grid_spacing_m:g} m"
         )
     template = library.template
-    lattice = library.lattice
     klass = start_classes(library.templates)
     if count == 0:
         graph = PolicyGraph(np.zeros(1, np.int64), np.zeros(0, np.int32), cfg.relation, np.zeros(0), np.zeros(0))
         return JunctionGraph(graph, 0, np.zeros(0, np.int64), np.zeros(0, np.int64))
     present = np.flatnonzero(np.bincount(template, minlength=len(library.templates)))  # np.unique(template)
     triples = _template_triples(library.templates, present, library.grid_spacing_m, cfg.relation, tol)
+    block, width, base = _padded_grid(library.lattice, triples)
+    # member states V: distinct (start class, grid point) of the instances, numbered in key order
+    classes = int(klass.max()) + 1
+    state_keys, member_state = _member_states(klass[template] * block + base, classes * block)
+    layout = _Layout(block, width, base, count, int(state_keys.size))
+    v_ids = _KeyIds(state_keys, classes * block)
+    chains = _Chains.build(library.templates, klass, np.unique(klass[present]), state_keys, block)
+    states = layout.v_states + chains.states
+    if count + states >= 2**31:
+        raise ValueError(f"the junction graph would have {count + states} nodes; at most 2^31 - 1 are supported")
+    cols, degree = _instance_rows(library, layout, triples, klass, chains, v_ids)
+    indptr_inst = np.zeros(count + 1, dtype=np.int64)
+    np.cumsum(degree, out=indptr_inst[1:])
+    # direct edges of the uncertain triples, tested pair by pair
+    direct = _direct_edges(library, triples, block, width, base, cfg)
+    if direct is not None:
+        cols, indptr_inst = _merge_direct(cols, indptr_inst, *direct)
+    indptr, indices = _with_state_rows(layout, cols, indptr_inst, member_state, chains.rows(state_keys, count))
+    zeros = np.zeros(states)
+    graph = PolicyGraph(
+        indptr=indptr,
+        indices=indices,
+        relation=cfg.relation,
+        node_duration_s=np.concatenate([library.duration_s, zeros]),
+        node_length_m=np.concatenate([library.length_m, zeros]),
+    )
+    return _junction_graph(graph, layout, state_keys, member_state, chains, triples, klass)
+
+
+@dataclasses.dataclass(frozen=True, eq=False)
+class _Layout:
+    """The node numbering of a junction graph over the library's padded grid.
+
+    Nodes ``0 .. count - 1`` are the instances, ``count .. count + v_states - 1``
+    the member states, then the chain states. A grid point's key is
+    ``row * width + column`` on the grid padded by the largest successor
+    offset; ``block`` is the number of its points.
+    """
+
+    block: int
+    width: int
+    base: IntArray  # (K,) grid key of each instance's lattice point
+    count: int  # instances
+    v_states: int  # member states
+
+
+def _padded_grid(lattice: IntArray, triples: _Triples) -> tuple[int, int, IntArray]:
+    """(points, width, key of each instance) of the library's grid padded by the largest successor offset."""
     pad = int(np.max(np.abs(triples.offset), initial=0))
     low = np.array([lattice[:, 0].min(), lattice[:, 1].min()]) - pad
     width = int(lattice[:, 0].max() - low[0] + pad + 1)
     height = int(lattice[:, 1].max() - low[1] + pad + 1)
     block = width * height
     base = (lattice[:, 1] - low[1]) * width + (lattice[:, 0] - low[0])
-    # member states V: distinct (start class, grid point) of the instances, numbered in key order
-    classes = int(klass.max()) + 1
-    state_keys, member_state = _member_states(klass[template] * block + base, classes * block)
-    v_states = int(state_keys.size)
-    v_ids = _KeyIds(state_keys, classes * block)
-    chains = _Chains.build(library.templates, klass, np.unique(klass[present]), state_keys, block)
-    states = v_states + chains.states
-    if count + states >= 2**31:
-        raise ValueError(f"the junction graph would have {count + states} nodes; at most 2^31 - 1 are supported")
-    v_first, v_key, u_first, u_key, u_rank = chains.successors(triples, klass, block, width)
+    return block, width, base
+
+
+def _instance_rows(
+    library: Library,
+    layout: _Layout,
+    triples: _Triples,
+    klass: IntArray,
+    chains: _Chains,
+    v_ids: _KeyIds,
+) -> tuple[np.ndarray, IntArray]:
+    """The junction-state successors of every instance (in row order) and each instance's degree."""
+    template, count = library.template, layout.count
+    v_first, v_key, u_first, u_key, u_rank = chains.successors(triples, klass, layout.block, layout.width)
     v_groups = np.searchsorted(v_first, np.arange(len(library.templates) + 1))
     u_groups = np.searchsorted(u_first, np.arange(len(library.templates) + 1))
-    canonical = bool(np.all(np.diff(template * block + base) > 0))
+    canonical = bool(np.all(np.diff(template * layout.block + layout.base) > 0))
     order = np.arange(count) if canonical else np.argsort(template, kind="stable")
     members = np.searchsorted(template[order], np.arange(len(library.templates) + 1))
     degree = np.zeros(count, dtype=np.int64)
@@ -167,45 +223,79 @@ def build_junction_graph(library: Library, config: GraphConfig | None = None) ->
         zv = v_key[v_groups[t] : v_groups[t + 1]]
         zu = u_key[u_groups[t] : u_groups[t + 1]]
         ru = u_rank[u_groups[t] : u_groups[t + 1]]
-        per_block = max(1, _LOOKUP_BLOCK // (zv.size + zu.size))
-        for first in range(0, inst.size, per_block):
-            part = inst[first : first + per_block]
-            at = np.take(base, part)[:, None]
-            member = v_ids.find(at + zv[None, :])
-            found = np.concatenate(
-                [np.where(member >= 0, member + count, -1), chains.find(at + zu[None, :], ru, count + v_states)],
-                axis=1,
-            )
-            hit = found >= 0
-            degree[part] = np.count_nonzero(hit, axis=1)
-            cols_out.append(found[hit].astype(np.int32))
+        _look_up_successors(layout, inst, zv, zu, ru, chains, v_ids, degree, cols_out)
     cols = np.concatenate(cols_out) if cols_out else np.zeros(0, np.int32)
     if not canonical:
         cols = _to_row_order(cols, degree, order)
-    indptr_inst = np.zeros(count + 1, dtype=np.int64)
-    np.cumsum(degree, out=indptr_inst[1:])
-    # direct edges of the uncertain triples, tested pair by pair
-    direct = _direct_edges(library, triples, block, width, base, cfg)
-    if direct is not None:
-        cols, indptr_inst = _merge_direct(cols, indptr_inst, *direct)
-    # member-state rows (the members of each, increasing), then chain-state rows
+    return cols, degree
+
+
+def _look_up_successors(
+    layout: _Layout,
+    inst: IntArray,
+    zv: IntArray,
+    zu: IntArray,
+    ru: IntArray,
+    chains: _Chains,
+    v_ids: _KeyIds,
+    degree: IntArray,
+    cols_out: list[np.ndarray],
+) -> None:
+    """Find the successor states of the instances ``inst`` of one template, in blocks of bounded size.
+
+    ``zv`` are the template's member-state key offsets, ``zu`` and ``ru`` its
+    chain-state key offsets and ranks. Fills ``degree[inst]`` and appends each
+    block's node ids to ``cols_out``.
+    """
+    count = layout.count
+    per_block = max(1, _LOOKUP_BLOCK // (zv.size + zu.size))
+    for first in range(0, inst.size, per_block):
+        part = inst[first : first + per_block]
+        at = np.take(layout.base, part)[:, None]
+        member = v_ids.find(at + zv[None, :])
+        found = np.concatenate(
+            [np.where(member >= 0, member + count, -1), chains.find(at + zu[None, :], ru, count + layout.v_states)],
+            axis=1,
+        )
+        hit = found >= 0
+        degree[part] = np.count_nonzero(hit, axis=1)
+        cols_out.append(found[hit].astype(np.int32))
+
+
+def _with_state_rows(
+    layout: _Layout,
+    cols: np.ndarray,
+    indptr_inst: IntArray,
+    member_state: IntArray,
+    chain_rows: tuple[IntArray, IntArray],
+) -> tuple[IntArray, np.ndarray]:
+    """(indptr, indices) of the whole graph: the instance rows, the member-state rows, the chain-state rows.
+
+    A member state's row holds its members, increasing.
+    """
+    count, v_states = layout.count, layout.v_states
     member_order = np.argsort(member_state, kind="stable").astype(np.int32)
-    chain_indptr, chain_cols = chains.rows(state_keys, count)
-    indptr = np.empty(count + states + 1, dtype=np.int64)
+    chain_indptr, chain_cols = chain_rows
+    indptr = np.empty(count + v_states + (chain_indptr.size - 1) + 1, dtype=np.int64)
     indptr[: count + 1] = indptr_inst
     np.cumsum(np.bincount(member_state, minlength=v_states), out=indptr[count + 1 : count + v_states + 1])
     indptr[count + 1 : count + v_states + 1] += indptr_inst[-1]
     indptr[count + v_states + 1 :] = chain_indptr[1:] + indptr[count + v_states]
-    indices = np.concatenate([cols, member_order, chain_cols])
-    zeros = np.zeros(states)
-    graph = PolicyGraph(
-        indptr=indptr,
-        indices=indices,
-        relation=cfg.relation,
-        node_duration_s=np.concatenate([library.duration_s, zeros]),
-        node_length_m=np.concatenate([library.length_m, zeros]),
-    )
-    first_member = np.zeros(v_states, dtype=np.int64)
+    return indptr, np.concatenate([cols, member_order, chain_cols])
+
+
+def _junction_graph(
+    graph: PolicyGraph,
+    layout: _Layout,
+    state_keys: IntArray,
+    member_state: IntArray,
+    chains: _Chains,
+    triples: _Triples,
+    klass: IntArray,
+) -> JunctionGraph:
+    """The :class:`JunctionGraph` of ``graph``: each state's class and first member, the successor table."""
+    count, block = layout.count, layout.block
+    first_member = np.zeros(layout.v_states, dtype=np.int64)
     first_member[member_state[::-1]] = np.arange(count)[::-1]
     top = chains.top_member_state(state_keys)  # (S_U,) the member state of each chain's largest rung
     every = _unique_rows(np.stack([triples.first, klass[triples.second], triples.offset[:, 0], triples.offset[:, 1]], 1))
@@ -214,7 +304,7 @@ def build_junction_graph(library: Library, config: GraphConfig | None = None) ->
         state_class=np.concatenate([state_keys // block, state_keys[top] // block]),
         state_member=np.concatenate([first_member, first_member[top]]),
         successor_template=every[:, 0], successor_class=every[:, 1], successor_offset=every[:, 2:],
-        member_states=v_states,
+        member_states=layout.v_states,
     )
 
 
