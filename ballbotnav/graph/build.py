@@ -351,35 +351,57 @@ def _join(
     targets (int32) and the positions among them of the edges of uncertain
     triples.
     """
-    count = template.size
-    templates = int(table.templates)
-    groups = np.searchsorted(triples.first, np.arange(templates + 1))
-    members = np.searchsorted(template[order], np.arange(templates + 1))
-    width = np.diff(groups)
-    dense = (np.diff(members) >= _DENSE_JOIN_INSTANCES) & (width > 0)
-    all_certain = bool(np.all(triples.certain))
-    degree = np.zeros(count, dtype=np.int64)
-    # edge targets written in place into a buffer grown by realloc (no pieces to concatenate: one copy of the
-    # edges in memory, not two), starting from a quarter of the look-ups
-    lookups = int(width[template].sum())
-    indices = np.empty(max(lookups // 4, 1), dtype=np.int32)
-    unsure_out: list[np.ndarray] = []
-    emitted = 0
+    join = _Join(table, offset_keys, triples, template, order)
+    pending = 0  # first position of order not joined yet
+    for t in np.flatnonzero(join.dense).tolist():
+        join.listed(pending, int(join.members[t]))
+        join.block(t)
+        pending = int(join.members[t + 1])
+    join.listed(pending, template.size)
+    join.indices.resize(join.emitted, refcheck=False)  # no view of it exists: realloc shrinks it in place
+    return join.degree, join.indices, join.unsure_out
 
-    def emit(found: np.ndarray, hit: np.ndarray, certain: np.ndarray | None) -> None:
-        nonlocal emitted
+
+class _Join:
+    """One :func:`_join` under way: the look-up groups, the degrees so far and the growing edge buffer."""
+
+    def __init__(
+        self, table: _InstanceTable, offset_keys: IntArray, triples: _Triples, template: IntArray, order: IntArray
+    ) -> None:
+        self.table = table
+        self.offset_keys = offset_keys
+        self.triples = triples
+        self.template = template
+        self.order = order
+        templates = int(table.templates)
+        self.groups = np.searchsorted(triples.first, np.arange(templates + 1))
+        self.members = np.searchsorted(template[order], np.arange(templates + 1))
+        self.width = np.diff(self.groups)
+        self.dense = (np.diff(self.members) >= _DENSE_JOIN_INSTANCES) & (self.width > 0)
+        self.all_certain = bool(np.all(triples.certain))
+        self.degree = np.zeros(template.size, dtype=np.int64)
+        # edge targets written in place into a buffer grown by realloc (no pieces to concatenate: one copy of the
+        # edges in memory, not two), starting from a quarter of the look-ups
+        lookups = int(self.width[template].sum())
+        self.indices = np.empty(max(lookups // 4, 1), dtype=np.int32)
+        self.unsure_out: list[np.ndarray] = []
+        self.emitted = 0
+
+    def emit(self, found: np.ndarray, hit: np.ndarray, certain: np.ndarray | None) -> None:
+        """Append the targets ``found[hit]`` to the buffer (and the positions of those not ``certain``)."""
         cols = found[hit]
         hits = cols.size
-        if emitted + hits > indices.size:
-            indices.resize(max(emitted + hits, indices.size + indices.size // 2), refcheck=False)
-        indices[emitted : emitted + hits] = cols
+        if self.emitted + hits > self.indices.size:
+            self.indices.resize(max(self.emitted + hits, self.indices.size + self.indices.size // 2), refcheck=False)
+        self.indices[self.emitted : self.emitted + hits] = cols
         if certain is not None:
-            unsure_out.append(emitted + np.flatnonzero(~certain[hit]))
-        emitted += hits
+            self.unsure_out.append(self.emitted + np.flatnonzero(~certain[hit]))
+        self.emitted += hits
 
-    def listed(first: int, last: int) -> None:
+    def listed(self, first: int, last: int) -> None:
         """The instances at positions first..last - 1 of ``order``, one look-up per (instance, triple)."""
-        per_instance = width[template[order[first:last]]]
+        template, order, groups = self.template, self.order, self.groups
+        per_instance = self.width[template[order[first:last]]]
         block_of = np.cumsum(per_instance) // _PAIR_BLOCK
         bounds = np.searchsorted(block_of, np.arange(int(block_of[-1]) + 2)) if per_instance.size else [0]
         for a, b in itertools.pairwise(np.asarray(bounds).tolist()):
@@ -390,30 +412,25 @@ def _join(
             end = np.cumsum(size)
             z = np.repeat(groups[template[part]] - (end - size), size)
             z += np.arange(int(end[-1]))
-            keys = np.take(offset_keys, z)
-            keys += np.repeat(np.take(table.base, part), size)
-            found = table.find(keys)
+            keys = np.take(self.offset_keys, z)
+            keys += np.repeat(np.take(self.table.base, part), size)
+            found = self.table.find(keys)
             hit = found >= 0
             hits = np.concatenate([[0], np.cumsum(hit)])
-            degree[part] = hits[end] - hits[end - size]
-            emit(found, hit, None if all_certain else triples.certain[z])
+            self.degree[part] = hits[end] - hits[end - size]
+            self.emit(found, hit, None if self.all_certain else self.triples.certain[z])
 
-    pending = 0  # first position of order not joined yet
-    for t in np.flatnonzero(dense).tolist():
-        listed(pending, int(members[t]))
-        z = np.arange(groups[t], groups[t + 1])
-        certain = None if all_certain else np.broadcast_to(triples.certain[z], (1, z.size))
+    def block(self, t: int) -> None:
+        """The instances of the dense template ``t``: (instances, triples) blocks of look-ups."""
+        z = np.arange(self.groups[t], self.groups[t + 1])
+        certain = None if self.all_certain else np.broadcast_to(self.triples.certain[z], (1, z.size))
         rows = max(1, _PAIR_BLOCK // z.size)
-        for first in range(int(members[t]), int(members[t + 1]), rows):
-            part = order[first : min(first + rows, int(members[t + 1]))]
-            found = table.find(np.take(table.base, part)[:, None] + offset_keys[None, z])
+        for first in range(int(self.members[t]), int(self.members[t + 1]), rows):
+            part = self.order[first : min(first + rows, int(self.members[t + 1]))]
+            found = self.table.find(np.take(self.table.base, part)[:, None] + self.offset_keys[None, z])
             hit = found >= 0
-            degree[part] = np.count_nonzero(hit, axis=1)
-            emit(found, hit, None if certain is None else np.broadcast_to(certain, hit.shape))
-        pending = int(members[t + 1])
-    listed(pending, count)
-    indices.resize(emitted, refcheck=False)  # no view of it exists: realloc shrinks it in place
-    return degree, indices, unsure_out
+            self.degree[part] = np.count_nonzero(hit, axis=1)
+            self.emit(found, hit, None if certain is None else np.broadcast_to(certain, hit.shape))
 
 
 def build_graph(library: Library, config: GraphConfig | None = None) -> PolicyGraph:
@@ -461,31 +478,11 @@ def build_graph(library: Library, config: GraphConfig | None = None) -> PolicyGr
     indptr = np.zeros(count + 1, dtype=np.int64)
     np.cumsum(degree, out=indptr[1:])
     if not canonical:
-        # move each emitted row block to its row's place, then sort the columns
-        emitted_degree = degree[order]
-        owner = np.repeat(order, emitted_degree)
-        local = np.arange(indices.size) - np.repeat(np.cumsum(emitted_degree) - emitted_degree, emitted_degree)
-        position = indptr[owner] + local
-        placed = np.empty_like(indices)
-        placed[position] = indices
-        indices = placed
-        unsure_out = [position[u] for u in unsure_out]
+        indices, unsure_out = _to_row_places(indices, unsure_out, degree, indptr, order)
     if unsure_out:
-        unsure = np.sort(np.concatenate(unsure_out))
-        rows = np.searchsorted(indptr, unsure, side="right") - 1
-        bad = unsure[~_exact_pairs(library, rows, indices[unsure].astype(np.int64), cfg.relation, tol)]
-        if bad.size:
-            keep = np.ones(indices.size, dtype=bool)
-            keep[bad] = False
-            degree -= np.bincount(np.searchsorted(indptr, bad, side="right") - 1, minlength=count)
-            indices = indices[keep]
-            np.cumsum(degree, out=indptr[1:])
+        indices = _drop_inexact(library, cfg, indices, unsure_out, degree, indptr)
     if not canonical:
-        matrix = scipy.sparse.csr_matrix(
-            (np.ones(indices.size, dtype=np.int8), indices, indptr), shape=(count, count)
-        )
-        matrix.sort_indices()
-        indices = matrix.indices.astype(np.int32, copy=False)
+        indices = _sorted_columns(indices, indptr, count)
     return PolicyGraph(
         indptr=indptr,
         indices=indices,
@@ -493,6 +490,50 @@ def build_graph(library: Library, config: GraphConfig | None = None) -> PolicyGr
         node_duration_s=library.duration_s,
         node_length_m=library.length_m,
     )
+
+
+def _to_row_places(
+    indices: np.ndarray, unsure_out: list[IntArray], degree: IntArray, indptr: IntArray, order: IntArray
+) -> tuple[np.ndarray, list[IntArray]]:
+    """Move each row block, emitted in ``order``, to its row's place (and the unsure edges' positions with it)."""
+    emitted_degree = degree[order]
+    owner = np.repeat(order, emitted_degree)
+    local = np.arange(indices.size) - np.repeat(np.cumsum(emitted_degree) - emitted_degree, emitted_degree)
+    position = indptr[owner] + local
+    placed = np.empty_like(indices)
+    placed[position] = indices
+    return placed, [position[u] for u in unsure_out]
+
+
+def _drop_inexact(
+    library: Library,
+    cfg: GraphConfig,
+    indices: np.ndarray,
+    unsure_out: list[IntArray],
+    degree: IntArray,
+    indptr: IntArray,
+) -> np.ndarray:
+    """The edges without those of uncertain triples that fail the pairwise test.
+
+    ``degree`` and ``indptr`` are updated in place.
+    """
+    unsure = np.sort(np.concatenate(unsure_out))
+    rows = np.searchsorted(indptr, unsure, side="right") - 1
+    bad = unsure[~_exact_pairs(library, rows, indices[unsure].astype(np.int64), cfg.relation, cfg.tolerance)]
+    if bad.size:
+        keep = np.ones(indices.size, dtype=bool)
+        keep[bad] = False
+        degree -= np.bincount(np.searchsorted(indptr, bad, side="right") - 1, minlength=degree.size)
+        indices = indices[keep]
+        np.cumsum(degree, out=indptr[1:])
+    return indices
+
+
+def _sorted_columns(indices: np.ndarray, indptr: IntArray, count: int) -> np.ndarray:
+    """The CSR column indices with every row's columns sorted (int32)."""
+    matrix = scipy.sparse.csr_matrix((np.ones(indices.size, dtype=np.int8), indices, indptr), shape=(count, count))
+    matrix.sort_indices()
+    return matrix.indices.astype(np.int32, copy=False)
 
 
 # ====================================================================== export
