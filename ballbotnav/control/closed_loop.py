@@ -321,37 +321,18 @@ class ClosedLoopSimulator:
         """Simulate from ``x0`` for ``t_final`` seconds; see :func:`simulate`."""
         x0 = np.asarray(x0, dtype=float)
         single = x0.ndim == 1
-        x = np.atleast_2d(x0).copy()
-        if x.ndim != 2 or x.shape[1] != 8:
-            raise ValueError(f"x0 must have shape (8,) or (n, 8), got {x0.shape}")
-        if not np.all(np.isfinite(x)):
-            raise ValueError("x0 must be finite")
-        if not (t_final >= 0 and math.isfinite(t_final)):
-            raise ValueError(f"t_final must be finite and >= 0, got {t_final}")
-        if record_stride < 1:
-            raise ValueError(f"record_stride must be >= 1, got {record_stride}")
+        x = _checked_start(x0, t_final, record_stride)
         n, m, dt = x.shape[0], self.inner_steps, self.dt
         n_outer = int(math.ceil(t_final / self.outer_period_s - _GRID_TOL))
         n_steps = n_outer * m
-        if lean_reference is None:
-            hold_xy = x[:, :2].copy() if hold is None else np.broadcast_to(np.asarray(hold, float), (n, 2))
-        else:
-            hold_xy = None if hold is None else np.broadcast_to(np.asarray(hold, float), (n, 2))
-        step_t = dt * np.arange(n_steps)
-        forces = np.zeros((n_steps, 2))
-        for push in pushes:
-            forces += push.mean_force(step_t, dt)
+        hold_xy = _hold_positions(x, lean_reference, hold)
+        forces = _push_forces(pushes, n_steps, dt)
         rng = np.random.default_rng(seed)
         std = None if noise is None else noise.std
         if std is not None and not np.any(std > 0):
             std = None
 
-        n_rec = n_steps // record_stride + 1
-        t_rec = dt * record_stride * np.arange(n_rec)
-        state_rec = np.empty((n, n_rec, 8))
-        torque_rec = np.empty((n, n_rec, 2))
-        ref_rec = np.empty((n, n_rec, 2))
-        state_rec[:, 0] = x
+        record = _Recording(x, n_steps, record_stride, dt)
         ref = np.zeros((n, 2))
         for j in range(n_outer):
             noise_block = None if std is None else rng.normal(size=(n, m, 8)) * std
@@ -361,24 +342,81 @@ class ClosedLoopSimulator:
             states, torques = self.step(
                 x, ref, hold=hold_xy, force=forces[j * m : (j + 1) * m], noise=noise_block
             )
-            k = np.arange(j * m, (j + 1) * m)  # global index of the step start
-            start = k % record_stride == 0
-            torque_rec[:, k[start] // record_stride] = torques[:, start]
-            ref_rec[:, k[start] // record_stride] = ref[:, None, :]
-            end = (k + 1) % record_stride == 0
-            state_rec[:, (k[end] + 1) // record_stride] = states[:, end]
+            record.outer_step(j * m, states, torques, ref)
             x = states[:, -1]
         if n_steps % record_stride == 0:  # the last sample is the final state: what would act next
             if lean_reference is not None and n_outer > 0:
                 measured = x if std is None else x + rng.normal(size=(n, 8)) * std
                 ref = _check_reference(lean_reference(n_outer * self.outer_period_s, measured), n)
-            ref_rec[:, -1] = ref
-            torque_rec[:, -1] = self.controller.torque(x, ref, hold_xy)
-        balanced, message = _assess(state_rec, t_rec, self.controller.lean_limit_rad())
+            record.ref[:, -1] = ref
+            record.torque[:, -1] = self.controller.torque(x, ref, hold_xy)
+        return record.result(single, self.controller.lean_limit_rad())
+
+
+def _checked_start(x0: FloatArray, t_final: float, record_stride: int) -> FloatArray:
+    """The (n, 8) start states (a copy) once the arguments of :meth:`ClosedLoopSimulator.run` are checked."""
+    x = np.atleast_2d(x0).copy()
+    if x.ndim != 2 or x.shape[1] != 8:
+        raise ValueError(f"x0 must have shape (8,) or (n, 8), got {x0.shape}")
+    if not np.all(np.isfinite(x)):
+        raise ValueError("x0 must be finite")
+    if not (t_final >= 0 and math.isfinite(t_final)):
+        raise ValueError(f"t_final must be finite and >= 0, got {t_final}")
+    if record_stride < 1:
+        raise ValueError(f"record_stride must be >= 1, got {record_stride}")
+    return x
+
+
+def _hold_positions(
+    x: FloatArray, lean_reference: LeanReference | None, hold: FloatArray | None
+) -> FloatArray | None:
+    """(n, 2) positions to hold: ``hold``, or in balancing mode by default the start positions."""
+    n = x.shape[0]
+    if lean_reference is None:
+        return x[:, :2].copy() if hold is None else np.broadcast_to(np.asarray(hold, float), (n, 2))
+    return None if hold is None else np.broadcast_to(np.asarray(hold, float), (n, 2))
+
+
+def _push_forces(pushes: Sequence[Push], n_steps: int, dt: float) -> FloatArray:
+    """(n_steps, 2) mean push force over each inner step (N)."""
+    step_t = dt * np.arange(n_steps)
+    forces = np.zeros((n_steps, 2))
+    for push in pushes:
+        forces += push.mean_force(step_t, dt)
+    return forces
+
+
+class _Recording:
+    """The samples of a :meth:`ClosedLoopSimulator.run`, one every ``stride`` inner steps."""
+
+    def __init__(self, x: FloatArray, n_steps: int, stride: int, dt: float) -> None:
+        n = x.shape[0]
+        n_rec = n_steps // stride + 1
+        self.stride = stride
+        self.t = dt * stride * np.arange(n_rec)
+        self.state = np.empty((n, n_rec, 8))
+        self.torque = np.empty((n, n_rec, 2))
+        self.ref = np.empty((n, n_rec, 2))
+        self.state[:, 0] = x
+
+    def outer_step(self, first: int, states: FloatArray, torques: FloatArray, ref: FloatArray) -> None:
+        """Record one outer period: inner steps ``first ..`` with their states, torques and reference."""
+        stride = self.stride
+        k = np.arange(first, first + states.shape[1])  # global index of the step start
+        start = k % stride == 0
+        self.torque[:, k[start] // stride] = torques[:, start]
+        self.ref[:, k[start] // stride] = ref[:, None, :]
+        end = (k + 1) % stride == 0
+        self.state[:, (k[end] + 1) // stride] = states[:, end]
+
+    def result(self, single: bool, lean_limit_rad: float) -> SimulationResult:
+        """The :class:`SimulationResult` (one robot's arrays if ``single``)."""
+        state_rec, torque_rec, ref_rec = self.state, self.torque, self.ref
+        balanced, message = _assess(state_rec, self.t, lean_limit_rad)
         if single:
             state_rec, torque_rec, ref_rec = state_rec[0], torque_rec[0], ref_rec[0]
         return SimulationResult(
-            t=t_rec,
+            t=self.t,
             state=state_rec,
             torque=torque_rec,
             lean_ref=ref_rec,
