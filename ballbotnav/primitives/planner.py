@@ -173,76 +173,18 @@ class _Transcription:
         self.intervals = n
         nodes, weights = hermite.radau_iia()
         self.nodes = nodes
-        b0, b1, b2, b3, b4 = (hermite.basis(nodes, k) for k in range(5))
+        basis = tuple(hermite.basis(nodes, k) for k in range(5))
 
         z = ca.MX.sym("z", 3 * _VARIABLES, n + 1)  # scaled [value; rate; acceleration]
         duration = ca.MX.sym("T")
         desired = ca.MX.sym("desired", 6, COLLOCATION_POINTS * n)  # [x, y, x', y', x'', y''] at the nodes
-        h = duration / n
-        value = ca.diag(ca.DM(_SCALE_VALUE)) @ z[0:4, :]
-        rate = ca.diag(ca.DM(_SCALE_RATE)) @ z[4:8, :]
-        acc = ca.diag(ca.DM(_SCALE_ACC)) @ z[8:12, :]
-        ends = (
-            value[:, :-1], h * rate[:, :-1], h**2 * acc[:, :-1],
-            value[:, 1:], h * rate[:, 1:], h**2 * acc[:, 1:],
-        )
-
-        def at(weights_row: FloatArray) -> ca.MX:
-            return sum(float(weights_row[m]) * ends[m] for m in range(6))
-
-        q = ca.horzcat(*[at(b0[i]) for i in range(COLLOCATION_POINTS)])
-        qd = ca.horzcat(*[at(b1[i]) for i in range(COLLOCATION_POINTS)]) / h
-        qdd = ca.horzcat(*[at(b2[i]) for i in range(COLLOCATION_POINTS)]) / h**2
-        qddd = ca.horzcat(*[at(b3[i]) for i in range(COLLOCATION_POINTS)]) / h**3
-        # column order: all intervals at node 0, then node 1, then node 2
-        x_full = ca.vertcat(q[_POS, :], qd[_POS, :], q[_SHAPE, :], qd[_SHAPE, :])
-        xdot_full = ca.vertcat(qd[_POS, :], qdd[_POS, :], qd[_SHAPE, :], qdd[_SHAPE, :])
-        # The last node of the last interval is the final knot, a fixed trim state that
-        # satisfies the shape rows by itself; leave it out (its constraint has no gradient).
-        keep = np.arange(COLLOCATION_POINTS * n) != COLLOCATION_POINTS * n - 1
-        columns = [int(i) for i in np.flatnonzero(keep)]
-        residual = model.shape_residual.map(COLLOCATION_POINTS * n)(x_full, xdot_full)
-        residual = residual[:, columns] / model.gravity_torque_scale
-        # Lean bound on a uniform grid of LEAN_CHECKS points per interval (the last is the knot).
-        checks = hermite.basis(np.arange(1, LEAN_CHECKS + 1) / LEAN_CHECKS, 0)
-        knot_shape = value[_SHAPE, :] if settings.end_conditions == "free" else value[_SHAPE, 1:-1]
-        shape = ca.horzcat(*[at(checks[i])[_SHAPE, :] for i in range(LEAN_CHECKS - 1)], knot_shape)
-        bound2 = (lean_bound_rad * (1.0 - LEAN_MARGIN)) ** 2
-        lean = (shape[0, :] ** 2 + shape[1, :] ** 2) / bound2
-
-        w = np.repeat(weights, n)  # matches the column order of q
-        error = q[_POS, :] - desired[0:2, :]
-        velocity_error = qd[_POS, :] - desired[2:4, :]
-        integrand = (
-            settings.tracking_weight * ca.sum1(error**2)
-            + settings.velocity_tracking_weight * ca.sum1(velocity_error**2)
-            + settings.acceleration_tracking_weight * ca.sum1((qdd[_POS, :] - desired[4:6, :]) ** 2)
-            + settings.lean_weight * ca.sum1(q[_SHAPE, :] ** 2)
-            + settings.lean_rate_weight * ca.sum1(qd[_SHAPE, :] ** 2)
-            + settings.lean_acceleration_weight * ca.sum1(qdd[_SHAPE, :] ** 2)
-            + settings.lean_jerk_weight * ca.sum1(qddd[_SHAPE, :] ** 2)
-        )
-        if settings.snap_weight > 0.0:
-            snap = ca.horzcat(*[at(b4[i])[_POS, :] for i in range(COLLOCATION_POINTS)]) / h**4
-            integrand = integrand + settings.snap_weight * ca.sum1(snap**2)
-        cost = ca.dot(ca.DM(w), integrand.T) / n
+        spline = _Spline(z, duration / n, basis)
+        residual = _shape_rows(model, spline, n)
+        lean = _lean_ratio(spline, settings, lean_bound_rad)
+        cost = _tracking_cost(spline, desired, settings, weights, n)
 
         inequalities = [ca.vec(lean)]
-        equalities = [ca.vec(residual)]
-        if settings.end_conditions == "smooth":
-            # C³ ball trajectory: its jerk is continuous at the interior knots and zero at both ends.
-            jerk_left = at(hermite.basis(np.zeros(1), 3)[0])  # (4, n) h³ × jerk at each interval's start
-            jerk_right = at(hermite.basis(np.ones(1), 3)[0])  # (4, n) h³ × jerk at each interval's end
-            equalities.append(ca.vec(jerk_right[_POS, :-1] - jerk_left[_POS, 1:]))
-            equalities.append(jerk_left[_POS, 0])
-            equalities.append(jerk_right[_POS, n - 1])
-        elif settings.end_conditions == "free":
-            # The end knots are not trims: collocate the first one too (the last is a Radau point).
-            first = ca.vertcat(value[_POS, 0], rate[_POS, 0], value[_SHAPE, 0], rate[_SHAPE, 0])
-            first_dot = ca.vertcat(rate[_POS, 0], acc[_POS, 0], rate[_SHAPE, 0], acc[_SHAPE, 0])
-            last = COLLOCATION_POINTS * n - 1
-            equalities.append(model.shape_residual(first, first_dot) / model.gravity_torque_scale)
-            equalities.append(model.shape_residual(x_full[:, last], xdot_full[:, last]) / model.gravity_torque_scale)
+        equalities = [ca.vec(residual), *_end_equalities(model, spline, settings, n)]
         equality, inequality = ca.vertcat(*equalities), ca.vertcat(*inequalities)
         g = ca.vertcat(equality, inequality)
         self.lbg = np.concatenate([np.zeros(equality.numel()), np.full(inequality.numel(), -np.inf)])
@@ -279,6 +221,108 @@ class _Transcription:
             pinned = _TRIM_ROWS if self.end_conditions != "free" else _POSITION_STATE_ROWS
             lower[pinned, column] = upper[pinned, column] = fixed[pinned] / self.scale[pinned]
         return lower.reshape(-1, order="F"), upper.reshape(-1, order="F")
+
+
+class _Spline:
+    """The C² piecewise quintic of the scaled knot variables ``z`` (mesh step ``h``), as CasADi expressions.
+
+    ``q``, ``qd``, ``qdd`` and ``qddd`` are the configuration and its first
+    three time derivatives at the Radau nodes (``basis`` holds the Hermite
+    basis at the nodes for derivatives 0 to 4), columns ordered all intervals
+    at node 0, then node 1, then node 2.
+    """
+
+    def __init__(self, z: ca.MX, h: ca.MX, basis: tuple[FloatArray, ...]) -> None:
+        self.h = h
+        self.basis = basis
+        self.value = ca.diag(ca.DM(_SCALE_VALUE)) @ z[0:4, :]
+        self.rate = ca.diag(ca.DM(_SCALE_RATE)) @ z[4:8, :]
+        self.acc = ca.diag(ca.DM(_SCALE_ACC)) @ z[8:12, :]
+        value, rate, acc = self.value, self.rate, self.acc
+        self.ends = (
+            value[:, :-1], h * rate[:, :-1], h**2 * acc[:, :-1],
+            value[:, 1:], h * rate[:, 1:], h**2 * acc[:, 1:],
+        )
+        b0, b1, b2, b3, _ = basis
+        self.q = ca.horzcat(*[self.at(b0[i]) for i in range(COLLOCATION_POINTS)])
+        self.qd = ca.horzcat(*[self.at(b1[i]) for i in range(COLLOCATION_POINTS)]) / h
+        self.qdd = ca.horzcat(*[self.at(b2[i]) for i in range(COLLOCATION_POINTS)]) / h**2
+        self.qddd = ca.horzcat(*[self.at(b3[i]) for i in range(COLLOCATION_POINTS)]) / h**3
+        # column order: all intervals at node 0, then node 1, then node 2
+        q, qd, qdd = self.q, self.qd, self.qdd
+        self.x_full = ca.vertcat(q[_POS, :], qd[_POS, :], q[_SHAPE, :], qd[_SHAPE, :])
+        self.xdot_full = ca.vertcat(qd[_POS, :], qdd[_POS, :], qd[_SHAPE, :], qdd[_SHAPE, :])
+
+    def at(self, weights_row: FloatArray) -> ca.MX:
+        """(4, N) the quintic of every interval at one point, given the six Hermite weights there."""
+        return sum(float(weights_row[m]) * self.ends[m] for m in range(6))
+
+
+def _shape_rows(model: Ballbot3D, spline: _Spline, n: int) -> ca.MX:
+    """The shape rows of the equations of motion at the collocation nodes (scaled by the gravity torque)."""
+    # The last node of the last interval is the final knot, a fixed trim state that
+    # satisfies the shape rows by itself; leave it out (its constraint has no gradient).
+    keep = np.arange(COLLOCATION_POINTS * n) != COLLOCATION_POINTS * n - 1
+    columns = [int(i) for i in np.flatnonzero(keep)]
+    residual = model.shape_residual.map(COLLOCATION_POINTS * n)(spline.x_full, spline.xdot_full)
+    return residual[:, columns] / model.gravity_torque_scale
+
+
+def _lean_ratio(spline: _Spline, settings: PlannerSettings, lean_bound_rad: float) -> ca.MX:
+    """Squared lean over the squared bound (less the margin) at the check points; the NLP keeps it <= 1."""
+    # Lean bound on a uniform grid of LEAN_CHECKS points per interval (the last is the knot).
+    checks = hermite.basis(np.arange(1, LEAN_CHECKS + 1) / LEAN_CHECKS, 0)
+    value = spline.value
+    knot_shape = value[_SHAPE, :] if settings.end_conditions == "free" else value[_SHAPE, 1:-1]
+    shape = ca.horzcat(*[spline.at(checks[i])[_SHAPE, :] for i in range(LEAN_CHECKS - 1)], knot_shape)
+    bound2 = (lean_bound_rad * (1.0 - LEAN_MARGIN)) ** 2
+    return (shape[0, :] ** 2 + shape[1, :] ** 2) / bound2
+
+
+def _tracking_cost(
+    spline: _Spline, desired: ca.MX, settings: PlannerSettings, weights: FloatArray, n: int
+) -> ca.MX:
+    """The cost: the tracking and lean penalties (and the ball snap), integrated by the Radau rule."""
+    q, qd, qdd, qddd, h = spline.q, spline.qd, spline.qdd, spline.qddd, spline.h
+    w = np.repeat(weights, n)  # matches the column order of q
+    error = q[_POS, :] - desired[0:2, :]
+    velocity_error = qd[_POS, :] - desired[2:4, :]
+    integrand = (
+        settings.tracking_weight * ca.sum1(error**2)
+        + settings.velocity_tracking_weight * ca.sum1(velocity_error**2)
+        + settings.acceleration_tracking_weight * ca.sum1((qdd[_POS, :] - desired[4:6, :]) ** 2)
+        + settings.lean_weight * ca.sum1(q[_SHAPE, :] ** 2)
+        + settings.lean_rate_weight * ca.sum1(qd[_SHAPE, :] ** 2)
+        + settings.lean_acceleration_weight * ca.sum1(qdd[_SHAPE, :] ** 2)
+        + settings.lean_jerk_weight * ca.sum1(qddd[_SHAPE, :] ** 2)
+    )
+    if settings.snap_weight > 0.0:
+        b4 = spline.basis[4]
+        snap = ca.horzcat(*[spline.at(b4[i])[_POS, :] for i in range(COLLOCATION_POINTS)]) / h**4
+        integrand = integrand + settings.snap_weight * ca.sum1(snap**2)
+    return ca.dot(ca.DM(w), integrand.T) / n
+
+
+def _end_equalities(model: Ballbot3D, spline: _Spline, settings: PlannerSettings, n: int) -> list[ca.MX]:
+    """The equality constraints of the end conditions: a C³ ball (``smooth``), collocated ends (``free``)."""
+    equalities = []
+    if settings.end_conditions == "smooth":
+        # C³ ball trajectory: its jerk is continuous at the interior knots and zero at both ends.
+        jerk_left = spline.at(hermite.basis(np.zeros(1), 3)[0])  # (4, n) h³ × jerk at each interval's start
+        jerk_right = spline.at(hermite.basis(np.ones(1), 3)[0])  # (4, n) h³ × jerk at each interval's end
+        equalities.append(ca.vec(jerk_right[_POS, :-1] - jerk_left[_POS, 1:]))
+        equalities.append(jerk_left[_POS, 0])
+        equalities.append(jerk_right[_POS, n - 1])
+    elif settings.end_conditions == "free":
+        # The end knots are not trims: collocate the first one too (the last is a Radau point).
+        value, rate, acc = spline.value, spline.rate, spline.acc
+        first = ca.vertcat(value[_POS, 0], rate[_POS, 0], value[_SHAPE, 0], rate[_SHAPE, 0])
+        first_dot = ca.vertcat(rate[_POS, 0], acc[_POS, 0], rate[_SHAPE, 0], acc[_SHAPE, 0])
+        last = COLLOCATION_POINTS * n - 1
+        x_full, xdot_full = spline.x_full, spline.xdot_full
+        equalities.append(model.shape_residual(first, first_dot) / model.gravity_torque_scale)
+        equalities.append(model.shape_residual(x_full[:, last], xdot_full[:, last]) / model.gravity_torque_scale)
+    return equalities
 
 
 class ShapePlanner:
