@@ -34,6 +34,7 @@ from ballbotnav.maps.obstacles import Obstacle, perceive
 from ballbotnav.model.dynamics3d import Ballbot3D
 from ballbotnav.model.params import BallbotParams
 from ballbotnav.runtime.driver import Driver, DriverMode, RobotState, as_lean
+from ballbotnav.runtime.pacing import Clock, Sleep, TickPacer
 from ballbotnav.types import FloatArray, FullState
 
 __all__ = ["ModedRobot", "RobotPlant", "SimDriver", "SimulatedRobot", "closed_loop_simulator"]
@@ -340,6 +341,10 @@ class SimDriver(Driver):
         The simulated robot to drive instead of the Lagrangian-model
         :class:`SimulatedRobot` built from the other arguments (the ``mujoco``
         driver passes its MuJoCo robot); it must step ``config.outer_period_s``.
+    clock, sleep
+        The wall clock that ``config.real_time`` paces the ticks to, and how a
+        tick waits on it (default ``time.monotonic`` and ``time.sleep``; tests
+        pass a fake clock).
 
     Notes
     -----
@@ -360,6 +365,8 @@ class SimDriver(Driver):
         initial_state: FullState | None = None,
         obstacles: Sequence[Obstacle] = (),
         robot: RobotPlant | None = None,
+        clock: Clock = time.monotonic,
+        sleep: Sleep = time.sleep,
     ) -> None:
         self.config = SimDriverConfig() if config is None else config
         self._obstacles = tuple(obstacles)
@@ -373,8 +380,7 @@ class SimDriver(Driver):
         self._last_lean_s = 0.0
         self._watchdog = False
         self._lean_limited = False
-        self._deadline: float | None = None
-        self._overruns = 0
+        self._pacer = TickPacer(clock, sleep)
         self._closed = False
         self._state = self._snapshot(self._robot.measure())
 
@@ -427,7 +433,7 @@ class SimDriver(Driver):
             self._watchdog = True
         robot.advance()
         if self.config.real_time:
-            self._pace()
+            self._pacer.wait(self.period_s)
         self._state = self._snapshot(robot.measure())
         return self._state
 
@@ -457,25 +463,12 @@ class SimDriver(Driver):
     @property
     def overruns(self) -> int:
         """Real-time ticks that started late by more than one period."""
-        return self._overruns
+        return self._pacer.overruns
 
     # ------------------------------------------------------------- internal
     def _check_open(self) -> None:
         if self._closed:
             raise DriverError("sim driver: used after close()")
-
-    def _pace(self) -> None:
-        now = time.monotonic()
-        period = self.period_s
-        if self._deadline is None:
-            self._deadline = now
-        self._deadline += period
-        delay = self._deadline - now
-        if delay > 0:
-            time.sleep(delay)
-        elif -delay > period:
-            self._overruns += 1
-            self._deadline = now
 
     def _snapshot(self, measured: FullState | None = None) -> RobotState:
         robot = self._robot

@@ -63,6 +63,7 @@ from ballbotnav.drivers.settings import SerialDriverConfig
 from ballbotnav.errors import DriverError
 from ballbotnav.maps.obstacles import Obstacle
 from ballbotnav.runtime.driver import Driver, DriverMode, RobotState, as_lean
+from ballbotnav.runtime.pacing import Clock, Sleep, TickPacer
 from ballbotnav.types import FloatArray
 
 __all__ = ["SerialDriver", "SerialLinkStats"]
@@ -76,7 +77,7 @@ JOIN_TIMEOUT_S = 2.0
 
 @dataclasses.dataclass(frozen=True)
 class SerialLinkStats:
-    """Counters and events of a :class:`SerialDriver`'s link (host clock: ``time.monotonic``)."""
+    """Counters and events of a :class:`SerialDriver`'s link (host clock: the driver's ``clock``)."""
 
     decoder: DecoderStats
     reports: int
@@ -141,6 +142,12 @@ class SerialDriver(Driver):
         Device path or pyserial URL; default ``config.port``.
     config
         Rates and timeouts.
+    clock, sleep
+        The host clock that every timer of the driver reads (the link-loss
+        timeout, mode retries, heartbeats, tick pacing, the connect timeout)
+        and how :meth:`wait_next_tick` waits on it; default ``time.monotonic``
+        and ``time.sleep``. A test's fake clock must move for the connect
+        timeout and :meth:`set_mode`'s give-up bound to expire.
 
     Raises
     ------
@@ -149,8 +156,16 @@ class SerialDriver(Driver):
         arrives within ``config.connect_timeout_s``.
     """
 
-    def __init__(self, port: str | None = None, config: SerialDriverConfig | None = None) -> None:
+    def __init__(
+        self,
+        port: str | None = None,
+        config: SerialDriverConfig | None = None,
+        *,
+        clock: Clock = time.monotonic,
+        sleep: Sleep = time.sleep,
+    ) -> None:
         self.config = SerialDriverConfig() if config is None else config
+        self._clock = clock
         self.port = self.config.port if port is None else port
         if not self.port:
             raise DriverError("serial driver: no port given (set serial.port to the robot's device)")
@@ -187,8 +202,7 @@ class SerialDriver(Driver):
         self._last_tx = 0.0
         self._counts = {"leans": 0, "heartbeats": 0, "modes": 0, "write_timeouts": 0}
         self._rtt: float | None = None
-        self._next_tick: float | None = None
-        self._overruns = 0
+        self._pacer = TickPacer(clock, sleep)
         self._closing = threading.Event()
         self._closed = False
         self._thread = threading.Thread(target=self._run, name=f"serial-driver {self.port}", daemon=True)
@@ -196,10 +210,10 @@ class SerialDriver(Driver):
         self._connect()
 
     def _connect(self) -> None:
-        deadline = time.monotonic() + self.config.connect_timeout_s
+        deadline = self._clock() + self.config.connect_timeout_s
         with self._cond:
             while self._report is None and self._failure is None:
-                left = deadline - time.monotonic()
+                left = deadline - self._clock()
                 if left <= 0:
                     break
                 self._cond.wait(left)
@@ -221,7 +235,7 @@ class SerialDriver(Driver):
         with self._cond:
             self._check()
             if not self._pending():  # bytes waiting are the I/O thread's to decode first
-                self._watch_link(time.monotonic())
+                self._watch_link(self._clock())
             report = self._report
             assert report is not None  # set before __init__ returns
             return RobotState(
@@ -240,7 +254,7 @@ class SerialDriver(Driver):
         with self._cond:
             self._check()
             if self._commanded is DriverMode.NAVIGATE and not self._link_lost:
-                self._send(LeanCommand(time.monotonic(), lean))
+                self._send(LeanCommand(self._clock(), lean))
                 self._counts["leans"] += 1
 
     def set_mode(self, mode: DriverMode) -> bool:
@@ -254,13 +268,13 @@ class SerialDriver(Driver):
         """
         if not isinstance(mode, DriverMode):
             raise ValueError(f"mode must be a DriverMode, got {mode!r}")
-        give_up = time.monotonic() + (MODE_MAX_ATTEMPTS + 1) * MODE_RETRY_PERIOD_S + HOST_LINK_TIMEOUT_S + 1.0
+        give_up = self._clock() + (MODE_MAX_ATTEMPTS + 1) * MODE_RETRY_PERIOD_S + HOST_LINK_TIMEOUT_S + 1.0
         with self._cond:
             self._check()
-            request = self._start_request(mode, best_effort=False, now=time.monotonic())
+            request = self._start_request(mode, best_effort=False, now=self._clock())
             while not request.done:
                 self._check()
-                left = give_up - time.monotonic()
+                left = give_up - self._clock()
                 if left <= 0:  # the I/O thread is not keeping time (machine stalled): treat as lost
                     self._finish(request, None)
                     break
@@ -269,17 +283,7 @@ class SerialDriver(Driver):
 
     def wait_next_tick(self) -> RobotState:
         """Sleep until the next tick of the host clock and return the newest state."""
-        now = time.monotonic()
-        period = self.period_s
-        if self._next_tick is None:
-            self._next_tick = now
-        self._next_tick += period
-        delay = self._next_tick - now
-        if delay > 0:
-            time.sleep(delay)
-        elif -delay > period:
-            self._overruns += 1
-            self._next_tick = now
+        self._pacer.wait(self.period_s)
         return self.read_state()
 
     def close(self) -> None:
@@ -311,7 +315,7 @@ class SerialDriver(Driver):
                 fallbacks=self._fallbacks,
                 round_trip_s=self._rtt,
                 obstacle_reports=self._obstacle_reports,
-                overruns=self._overruns,
+                overruns=self._pacer.overruns,
             )
 
     @property
@@ -339,7 +343,7 @@ class SerialDriver(Driver):
                     with self._cond:
                         self._fail(exc)
                 return
-            now = time.monotonic()
+            now = self._clock()
             with self._cond:
                 try:
                     for frame in self._decoder.feed(data):
@@ -421,7 +425,7 @@ class SerialDriver(Driver):
             self._commanded = mode  # the robot fell back on its own: follow it
             self._fallbacks += 1
         elif mode is DriverMode.NAVIGATE:
-            self._start_request(self._commanded, best_effort=True, now=time.monotonic())
+            self._start_request(self._commanded, best_effort=True, now=self._clock())
         else:
             self._commanded = mode  # BALANCE versus STOP (e.g. the robot restarted): its mode is the truth
 
@@ -448,7 +452,7 @@ class SerialDriver(Driver):
         return request
 
     def _send_mode(self, request: _ModeRequest, now: float) -> None:
-        seq = self._send(ModeCommand(time.monotonic(), Mode[request.mode.name]))
+        seq = self._send(ModeCommand(self._clock(), Mode[request.mode.name]))
         request.seqs.add(seq)
         request.attempts += 1
         request.next_send = now + MODE_RETRY_PERIOD_S
@@ -485,14 +489,14 @@ class SerialDriver(Driver):
         except (serial.SerialException, OSError) as exc:
             self._fail(exc)
             raise DriverError(str(self._failure)) from None
-        self._last_tx = time.monotonic()
+        self._last_tx = self._clock()
         return seq
 
     def _fail(self, exc: BaseException) -> None:
         if self._failure is None:
             self._failure = DriverError(f"serial port {self.port}: failed or vanished: {_one_line(exc)}")
             self._link_lost = True
-            self._losses.append((self._report_rx, time.monotonic()))
+            self._losses.append((self._report_rx, self._clock()))
         self._cond.notify_all()
 
     def _pending(self) -> bool:
