@@ -67,6 +67,7 @@ from ballbotnav.emulator.settings import EmulatorConfig
 from ballbotnav.maps.obstacles import Obstacle, perceive
 from ballbotnav.model.params import BallbotParams
 from ballbotnav.runtime.driver import DriverMode
+from ballbotnav.runtime.pacing import Clock
 from ballbotnav.types import FloatArray
 
 __all__ = ["EmulatorConfig", "EmulatorHistory", "EmulatorStatus", "RobotEmulator", "RobotFirmware"]
@@ -91,7 +92,7 @@ class EmulatorHistory:
     mode_commands : tuple of (int, Mode, AckStatus)
         ``(seq, requested mode, status)`` of every ModeCommand processed.
     watchdog_trips : tuple of (float, float)
-        ``(last lean command, fallback)`` wall-clock times (s, ``time.monotonic``).
+        ``(last lean command, fallback)`` wall-clock times (s, the emulator's clock).
     """
 
     applied_leans: tuple[tuple[int, tuple[float, float]], ...]
@@ -327,6 +328,14 @@ class RobotEmulator:
         Balancing LQR weights.
     config
         Clocks, report period, plant and link faults.
+    obstacles
+        Dynamic obstacles the robot perceives and reports.
+    clock
+        The wall clock the emulator serves on (default ``time.monotonic``):
+        the robot clock (``time_scale``), report periods, the watchdog, link
+        faults and blackouts all read it. A test passes a fake clock to check
+        them exactly; the waits between passes stay real but short
+        (at most ``MAX_SLEEP_S``).
 
     Examples
     --------
@@ -346,8 +355,11 @@ class RobotEmulator:
         balancing: BalancingConfig | None = None,
         config: EmulatorConfig | None = None,
         obstacles: Sequence[Obstacle] = (),
+        *,
+        clock: Clock = time.monotonic,
     ) -> None:
         self.config = EmulatorConfig() if config is None else config
+        self._clock = clock
         self.obstacles = tuple(obstacles)
         if len(self.obstacles) > U16_LIMIT:
             raise ValueError(f"at most {U16_LIMIT} obstacles (track numbers are u16), got {len(self.obstacles)}")
@@ -432,7 +444,7 @@ class RobotEmulator:
         """Black out the link from now for ``duration_s`` (``action`` 'delay' or 'drop')."""
         if direction not in ("both", "to_robot", "to_host"):
             raise ValueError(f"direction must be 'both', 'to_robot' or 'to_host', got {direction!r}")
-        now = time.monotonic()
+        now = self._clock()
         with self._lock:
             if direction in ("both", "to_robot"):
                 if self._splitter is None:
@@ -486,11 +498,11 @@ class RobotEmulator:
         stop_events = (self._stop,) if stop is None else (self._stop, stop)
         scale = self.config.time_scale
         dt = self.robot.step_s
-        origin = time.monotonic() - self.robot.time_s / scale  # wall time of robot time 0
-        next_report = next_obstacles = time.monotonic()
+        origin = self._clock() - self.robot.time_s / scale  # wall time of robot time 0
+        next_report = next_obstacles = self._clock()
         try:
             while not any(event.is_set() for event in stop_events):
-                now = time.monotonic()
+                now = self._clock()
                 if self._should_vanish(now):
                     self._close_pty()
                     return
@@ -517,7 +529,7 @@ class RobotEmulator:
                         )
                         if t is not None
                     )
-                timeout = min(max(wake - time.monotonic(), 0.0), MAX_SLEEP_S)
+                timeout = min(max(wake - self._clock(), 0.0), MAX_SLEEP_S)
                 master = self._master
                 if master is None:
                     return

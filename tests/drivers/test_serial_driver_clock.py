@@ -19,14 +19,13 @@ The only real waiting is for the I/O thread to take its turn
 
 from __future__ import annotations
 
-import math
 import threading
 import time
 from collections.abc import Iterator
 from dataclasses import dataclass
 
 import pytest
-from fake_clock import FakeClock
+from fake_clock import FakeClock, after, before
 
 import ballbotnav.drivers.serial.driver as serial_driver
 from ballbotnav.drivers.serial.driver import SerialDriver
@@ -57,15 +56,6 @@ READ_BLOCK_S = 0.001
 """How long a read of the fake port blocks when there is nothing to read (a real port blocks up to its timeout)."""
 CONFIG = SerialDriverConfig(heartbeat_period_s=0.02, obstacle_timeout_s=0.5)
 NO_FAULTS = FaultFlag(0)
-
-
-def before(t: float) -> float:
-    """The last float before ``t``: the latest instant a rule due at ``t`` must not have fired yet."""
-    return math.nextafter(t, -math.inf)
-
-
-def after(t: float) -> float:
-    return math.nextafter(t, math.inf)
 
 
 class FakePort:
