@@ -138,13 +138,19 @@ def _screened(screen: Callable[[float], bool], start: float, bounds: SizingBound
         else:
             upper = candidate
     if upper is not None:
-        for _ in range(bounds.steps):
-            middle = math.sqrt(lower * upper)
-            if screen(middle):
-                lower = middle
-            else:
-                upper = middle
+        lower = _bisect(screen, lower, upper, bounds.steps)
     return lower
+
+
+def _bisect(screen: Callable[[float], bool], passing: float, failing: float, steps: int) -> float:
+    """The passing end of the bracket ``[passing, failing]`` (either order) after ``steps`` geometric bisections."""
+    for _ in range(steps):
+        middle = math.sqrt(passing * failing)
+        if screen(middle):
+            passing = middle
+        else:
+            failing = middle
+    return passing
 
 
 LADDER_RTOL = 1e-6
@@ -248,12 +254,7 @@ def smallest_passing_scale(trial: Trial, base: float, bounds: SizingBounds) -> f
         else:
             failed = candidate
     if failed is not None:
-        for _ in range(bounds.steps):
-            middle = math.sqrt(passed * failed)
-            if trial(middle, True):
-                passed = middle
-            else:
-                failed = middle
+        passed = _bisect(lambda scale: trial(scale, True), passed, failed, bounds.steps)
     if not bounds.screening:
         return passed
     candidate = passed
