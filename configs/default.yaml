@@ -161,6 +161,20 @@ primitives:
     end_velocity: [0.0, 0.0]
     duration_s: 1.75
     divisor: 4
+  - name: bridge_x_eighth
+    role: maneuver
+    steps: [1, 0]
+    start_velocity: [0.0, 0.0]
+    end_velocity: [0.0, 0.0]
+    duration_s: 1.25
+    divisor: 8
+  - name: bridge_diag_eighth
+    role: maneuver
+    steps: [1, 1]
+    start_velocity: [0.0, 0.0]
+    end_velocity: [0.0, 0.0]
+    duration_s: 1.4
+    divisor: 8
   - name: start_x_slow
     role: maneuver
     steps: [1, 0]
@@ -421,6 +435,7 @@ instantiate:
   footprint_radius_m: null
   scales: ladder
   refine_within_m: null
+  margin_within_m: 0.2
   refined_instance_budget: 2000000
 graph:
   relation: gracefully_prepares

@@ -304,16 +304,23 @@ class _Rungs:
         return int(math.ceil(self.largest_factor * self.smallest.reach_cells(resolution_m))) + 2
 
     def test(
-        self, grid: _Grid, points: IntArray, spacing: float, free_scale_m: float = math.inf, budget: float = math.inf
+        self,
+        grid: _Grid,
+        points: IntArray,
+        spacing: float,
+        free_scale_m: float = math.inf,
+        budget: float = math.inf,
+        template_ids: IntArray | None = None,
     ) -> tuple[IntArray, IntArray, int]:
         """Clear (grid index, template id) pairs at ``points``, and the pairs tested.
 
         Every rung up to ``free_scale_m`` (the smallest always) is tiled; a
         larger rung only if the pairs found so far plus its own stay within
-        ``budget`` (and then the next larger one is tried).
+        ``budget`` (and then the next larger one is tried). ``template_ids``
+        (ids within one rung's block; None: all) limits the templates tested.
         """
-        found, found_template = _test_points(grid, self.smallest, points, spacing)
-        tested = int(points.shape[0]) * self.smallest.template_ids.size
+        found, found_template = _test_points(grid, self.smallest, points, spacing, template_ids)
+        tested = int(points.shape[0]) * self.smallest.subset(template_ids).size
         lattice_parts, template_parts = [found], [found_template + self.template_offset[0]]
         box = _PointBox.around(points)
         for rung, footprints in enumerate(self.larger, start=1):
@@ -439,7 +446,8 @@ def instantiate(
     inflated = _inflated_map(occupancy, cfg, params)
     spacing = float(cfg.grid_spacing_m) if cfg.grid_spacing_m is not None else palette_grid_spacing(policies)
     rungs = _footprint_rungs(policies, scales, footprints, cfg.collision_domain)
-    template, lattice, h, history = _tile_and_refine(inflated, rungs, cfg, spacing, progress or no_progress)
+    base = scales.base if scales is not None else policies
+    template, lattice, h, history = _tile_and_refine(inflated, rungs, cfg, spacing, base, progress or no_progress)
     template, lattice = _sorted_instances(template, lattice, _ends_on_grid(policies, h))
     return Library(
         policies=policies,
@@ -496,13 +504,22 @@ def _footprint_rungs(
 
 
 def _tile_and_refine(
-    inflated: OccupancyMap, rungs: _Rungs, cfg: InstantiateConfig, spacing: float, report: ProgressCallback
+    inflated: OccupancyMap,
+    rungs: _Rungs,
+    cfg: InstantiateConfig,
+    spacing: float,
+    base: PolicySet,
+    report: ProgressCallback,
 ) -> tuple[IntArray, IntArray, float, list[IterationReport]]:
-    """Tile the templates on ever finer grids until the coverage target or the last iteration.
+    """Tile the templates on ever finer grids until the coverage target or the last iteration, then the margin grid.
 
+    ``base`` is the palette at one scale (its policies' order is every rung's).
     Returns the instances' templates and lattice points (unsorted, in units of
     the last grid's spacing), that spacing and one report per iteration.
     """
+    finest = spacing / 2.0 ** (cfg.max_iterations - 1)
+    margin = _margin_templates(base, finest / 2.0) if cfg.margin_within_m is not None else None
+    regular = None if margin is None else _templates_of(_ends_on_grid(base, finest))
     grid = _Grid.build(inflated, rungs.reach_cells(inflated.resolution_m) + 2)
     samples = sample_region(inflated, cfg.velocity_box_m_s, cfg.coverage_samples, cfg.seed)
     kinds = rungs.start_kinds()
@@ -511,11 +528,17 @@ def _tile_and_refine(
     template = np.zeros(0, dtype=np.int64)
     history: list[IterationReport] = []
     h = spacing
-    for level in range(cfg.max_iterations):
+    levels = cfg.max_iterations + (margin is not None)
+    for level in range(levels):
         start = time.perf_counter()
         h = spacing / 2.0**level
         lattice = lattice * 2
-        found, found_template, tested, points = _level_instances(grid, rungs, cfg, level, h, template.size)
+        if level < cfg.max_iterations:
+            found, found_template, tested, points = _level_instances(
+                grid, rungs, cfg, level, h, template.size, regular
+            )
+        else:
+            found, found_template, tested, points = _margin_instances(grid, rungs, cfg, level, h, margin)
         lattice = np.concatenate([lattice, found])
         template = np.concatenate([template, found_template])
         todo = np.flatnonzero(~covered)
@@ -534,28 +557,84 @@ def _tile_and_refine(
                 seconds=time.perf_counter() - start,
             )
         )
-        report(TASK, level + 1, cfg.max_iterations)
+        report(TASK, level + 1, levels)
         if fraction >= cfg.coverage_target:
             break
     return template, lattice, h, history
 
 
 def _level_instances(
-    grid: _Grid, rungs: _Rungs, cfg: InstantiateConfig, level: int, h: float, instances: int
+    grid: _Grid,
+    rungs: _Rungs,
+    cfg: InstantiateConfig,
+    level: int,
+    h: float,
+    instances: int,
+    template_ids: IntArray | None = None,
 ) -> tuple[IntArray, IntArray, int, int]:
     """The clear (grid index, template id) pairs new at iteration ``level`` (grid spacing ``h``).
 
     Also returns the pairs tested and the grid's free points. Past the first
     grid only the new points near obstacles (``refine_within_m``) are tested,
-    within the budget left by the ``instances`` found so far.
+    within the budget left by the ``instances`` found so far. ``template_ids``
+    limits the templates (None: all).
     """
     new = grid.points(h, level)
     points = int(new.shape[0]) if level == 0 else int(grid.points(h, 0).shape[0])
     if level > 0 and cfg.refine_within_m is not None:
         new = new[grid.obstacle_distance_m(new * h) <= cfg.refine_within_m]
     if level == 0:
-        found, found_template, tested = rungs.test(grid, new, h)
+        found, found_template, tested = rungs.test(grid, new, h, template_ids=template_ids)
     else:
         budget = cfg.refined_instance_budget - instances
-        found, found_template, tested = rungs.test(grid, new, h, free_scale_m=h, budget=budget)
+        found, found_template, tested = rungs.test(
+            grid, new, h, free_scale_m=h, budget=budget, template_ids=template_ids
+        )
     return found, found_template, tested, points
+
+
+def _margin_instances(
+    grid: _Grid, rungs: _Rungs, cfg: InstantiateConfig, level: int, h: float, template_ids: IntArray
+) -> tuple[IntArray, IntArray, int, int]:
+    """The margin grid's clear pairs: its new points near obstacles, the margin templates only, every rung."""
+    new = grid.points(h, level)
+    points = int(grid.points(h, 0).shape[0])
+    within = cfg.margin_within_m if cfg.margin_within_m is not None else math.inf
+    new = new[grid.obstacle_distance_m(new * h) <= within]
+    found, found_template, tested = rungs.test(grid, new, h, template_ids=template_ids)
+    return found, found_template, tested, points
+
+
+def _templates_of(policies: np.ndarray) -> IntArray:
+    """The template ids (policy ``p`` turned ``k`` times: ``TURNS p + k``) of the policies ``policies`` (P,) bool."""
+    return np.flatnonzero(np.repeat(np.asarray(policies, dtype=bool), TURNS)).astype(np.int64)
+
+
+def _margin_templates(policies: PolicySet, spacing: float) -> IntArray | None:
+    """The templates tiled on the margin grid of ``spacing``, or None when there is no margin grid.
+
+    Those are the rest trims (they hold the robot where larger domains do not
+    fit) and the rest-to-rest moves of one step of that grid along an axis or
+    the diagonal (bridges that take it onto the grid above, so that those
+    rest instances are joined to the rest of the library). The margin grid
+    is the grid the palette's finest bridges were made for: there is none
+    unless some policy is such a bridge and every policy ends on that grid
+    (so a library of one or two grids, whose margin grid would be of d/2 or
+    d/4, keeps the d/8 bridges of the default palette out and has none).
+    """
+    if not np.all(_ends_on_grid(policies, spacing)):
+        return None
+    at_rest = np.array(
+        [np.allclose(p.start_state[2:], 0.0) and np.allclose(p.end_state[2:], 0.0) for p in policies], dtype=bool
+    )
+    steps = np.array([p.end_state[:2] - p.start_state[:2] for p in policies]) / spacing
+    rounded = np.round(steps)
+    whole = np.all(np.abs(steps - rounded) * spacing <= GRID_MULTIPLE_ATOL, axis=1)
+    size = np.abs(rounded)
+    still = whole & np.all(size == 0, axis=1)
+    one_step = whole & np.all(size <= 1, axis=1) & np.any(size == 1, axis=1)
+    is_trim = np.array([p.is_trim for p in policies], dtype=bool)
+    bridges = at_rest & one_step & ~is_trim
+    if not np.any(bridges):
+        return None
+    return _templates_of((at_rest & still & is_trim) | bridges)

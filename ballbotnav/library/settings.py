@@ -53,6 +53,13 @@ class InstantiateConfig:
         doc="on a refinement grid, test only the new points this close to an obstacle of the inflated map (large "
         "maps: open space keeps the first grid's large domains); absent: every new point",
     )
+    margin_within_m: float | None = setting(
+        0.2, unit="m", ge=0.0,
+        doc="after the last grid, one more of half its spacing at the points this close to an obstacle of the "
+        "inflated map, for the rest trims and the rest-to-rest moves of one step of it only (bridges onto the grid "
+        "above); only when the palette's finest bridges are made for it (default palette: d/8, after three grids); "
+        "absent: no margin grid",
+    )
     refined_instance_budget: int = setting(
         2_000_000, ge=0, le=MAX_INSTANCE_BUDGET,
         doc="on a refinement grid, rungs larger than its spacing are tiled, smallest first, only while the library "

@@ -1,0 +1,102 @@
+"""The margin grid: rest trims and one-step bridges at d/8, near obstacles only, joined to the library."""
+
+from __future__ import annotations
+
+import dataclasses
+
+import numpy as np
+import pytest
+
+from ballbotnav.graph.build import build_graph
+from ballbotnav.library.coverage import sample_region
+from ballbotnav.library.instances import Library
+from ballbotnav.library.instantiation import instantiate
+from ballbotnav.library.settings import InstantiateConfig
+from ballbotnav.maps.occupancy import OccupancyMap
+from ballbotnav.planning.planner import Planner
+from ballbotnav.policies.policy import PolicySet
+
+D_M = 0.5
+"""The default palette's grid step d (m)."""
+MARGIN_M = D_M / 8
+THREE_GRIDS = InstantiateConfig(coverage_samples=3000)
+"""The default instantiation: three grids, then the margin grid within 0.2 m of obstacles."""
+NO_MARGIN = dataclasses.replace(THREE_GRIDS, margin_within_m=None)
+GOAL = (2.0, 2.0)
+FOOTPRINT_M = 0.25
+DISTANCE_SLACK_M = 1e-9
+EIGHTH_BRIDGES = ("bridge_x_eighth", "bridge_diag_eighth")
+
+
+@pytest.fixture(scope="module")
+def with_margin(lab_policies: PolicySet, lab_map: OccupancyMap) -> Library:
+    return instantiate(lab_policies, lab_map, THREE_GRIDS)
+
+
+@pytest.fixture(scope="module")
+def without_margin(lab_policies: PolicySet, lab_map: OccupancyMap) -> Library:
+    return instantiate(lab_policies, lab_map, NO_MARGIN)
+
+
+def _on_margin_only(library: Library) -> np.ndarray:
+    """Instances whose grid point lies on the margin grid but not on the d/4 grid."""
+    steps = np.round(library.origin / MARGIN_M).astype(np.int64)
+    return np.any(steps % 2 == 1, axis=1)
+
+
+def test_the_margin_grid_holds_rest_trims_and_eighth_bridges_near_obstacles(
+    with_margin: Library, without_margin: Library, lab_map: OccupancyMap
+) -> None:
+    assert with_margin.grid_spacing_m == pytest.approx(MARGIN_M) and without_margin.grid_spacing_m == pytest.approx(
+        2 * MARGIN_M
+    )
+    margin = _on_margin_only(with_margin)
+    names = np.array(with_margin.palette)[with_margin.policy]
+    kinds = set(names[margin])
+    assert margin.any() and kinds <= {"rest", *EIGHTH_BRIDGES} and "rest" in kinds and kinds & set(EIGHTH_BRIDGES)
+    assert not np.isin(names[~margin], EIGHTH_BRIDGES).any()  # the eighth bridges start on the margin grid only
+    inflated = lab_map.inflated(FOOTPRINT_M)
+    clearance = np.sqrt(_squared_distance_to_obstacles(inflated, with_margin.origin[margin]))
+    assert np.all(clearance <= THREE_GRIDS.margin_within_m + inflated.resolution_m * np.sqrt(2) + DISTANCE_SLACK_M)
+    # the other instances are exactly the library without the margin grid
+    rest_of_it = {(tuple(np.round(o, 9)), p, t) for o, p, t in zip(
+        with_margin.origin[~margin], names[~margin], with_margin.turns[~margin])}
+    before = {(tuple(np.round(o, 9)), p, t) for o, p, t in zip(
+        without_margin.origin, np.array(without_margin.palette)[without_margin.policy], without_margin.turns)}
+    assert rest_of_it == before
+
+
+def test_the_margin_grid_adds_reach(with_margin: Library, without_margin: Library, lab_map: OccupancyMap) -> None:
+    """Its rest instances reach the goal through the eighth bridges, and hold rest states nothing else did."""
+    states = sample_region(lab_map.inflated(FOOTPRINT_M), (0.0, 0.0), 2000, 7)
+    reach = {}
+    for name, library in (("with", with_margin), ("without", without_margin)):
+        tree = Planner(library, build_graph(library), occupancy=lab_map).tree(GOAL)
+        reaching = np.flatnonzero(tree.reachable)
+        sub = dataclasses.replace(
+            library, policy=library.policy[reaching], turns=library.turns[reaching], origin=library.origin[reaching]
+        )
+        reach[name] = sub.start_index().covered(states)
+        if name == "with":
+            margin_rest = _on_margin_only(library) & (np.array(library.palette)[library.policy] == "rest")
+            assert np.mean(tree.reachable[margin_rest]) > 0.5  # joined to the library, not islands
+    assert np.all(reach["with"] | ~reach["without"])  # nothing lost
+    assert np.mean(reach["with"]) > np.mean(reach["without"])
+
+
+def test_no_margin_grid_without_bridges_made_for_it(lab_policies: PolicySet, lab_map: OccupancyMap) -> None:
+    """A palette without the eighth bridges, or a library of one grid, gets no margin grid."""
+    no_eighths = lab_policies.subset([n for n in lab_policies.names if n not in EIGHTH_BRIDGES])
+    library = instantiate(no_eighths, lab_map, THREE_GRIDS)
+    assert library.grid_spacing_m == pytest.approx(2 * MARGIN_M) and not _on_margin_only(library).any()
+    one_grid = instantiate(lab_policies, lab_map, InstantiateConfig(max_iterations=1, coverage_samples=1000))
+    assert one_grid.grid_spacing_m == pytest.approx(D_M)
+
+
+def _squared_distance_to_obstacles(occupancy: OccupancyMap, points: np.ndarray) -> np.ndarray:
+    """Brute force: squared distance from each point to the nearest occupied cell centre (m²)."""
+    rows, cols = np.nonzero(occupancy.occupied)
+    centres = np.stack([cols, rows], axis=1) * occupancy.resolution_m + np.asarray(occupancy.origin_xy) + (
+        0.5 * occupancy.resolution_m
+    )
+    return np.min(np.sum((points[:, None, :] - centres[None, :, :]) ** 2, axis=2), axis=1)
