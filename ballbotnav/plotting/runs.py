@@ -35,6 +35,7 @@ from ballbotnav.plotting.style import (
     REFERENCE_COLOR,
     SERIES_COLORS,
     legend_outside,
+    sectioned,
     set_title,
     styled,
 )
@@ -161,6 +162,7 @@ def plot_run(
     """
     data = [RunArrays.of(run) for run in _as_list(runs)]
     figure, ax, handles = map_figure(ax, occupancy, footprint_radius_m)
+    sections = [(0, "Map"), (len(handles), "Path")]
     single = len(data) == 1
     for index, run in enumerate(data):
         if single and loop_goals:
@@ -182,6 +184,7 @@ def plot_run(
             ax.plot(planned[:, 0], planned[:, 1], "--", color=REFERENCE_COLOR, linewidth=1.0, zorder=4.5)
         handles.append(Line2D([], [], color=REFERENCE_COLOR, linestyle="--", linewidth=1.0,
                               label="planned: active policy's centre c(τ)"))
+    sections.append((len(handles), "Domains"))
     show_domains = domains and library is not None
     if show_domains:
         for index, run in enumerate(data):
@@ -189,6 +192,7 @@ def plot_run(
         _draw_start_goal(ax, data, library, tree, handles)  # type: ignore[arg-type]
     elif tree is not None:
         ax.plot(*tree.goal_state[:2], marker="*", color=GOAL_COLOR, markersize=12, linestyle="", zorder=6)
+    sections.append((len(handles), "Goals, pushes and events"))
     if goal_states is not None:
         _draw_goal_states(ax, np.atleast_2d(np.asarray(goal_states, dtype=float)), handles)
     for force in forces:
@@ -204,7 +208,7 @@ def plot_run(
     if view_margin_m is not None:
         _zoom(ax, data, tree, float(view_margin_m))
     label_plane(ax)
-    legend_outside(ax, handles)
+    legend_outside(ax, sectioned(handles, sections))
     set_title(ax, _title(data, tree, loop_goals))
     return figure
 

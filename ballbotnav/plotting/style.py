@@ -17,6 +17,7 @@ from typing import Any, TypeVar
 import matplotlib
 from matplotlib.axes import Axes
 from matplotlib.legend import Legend
+from matplotlib.lines import Line2D
 
 OKABE_ITO = {
     "black": "#000000",
@@ -95,6 +96,26 @@ def styled(function: F) -> F:
     return wrapper  # type: ignore[return-value]
 
 
+SECTION_GID = "legend-section"
+"""Marks a legend entry that titles a section (:func:`sectioned`)."""
+
+
+def sectioned(handles: Sequence[Any], starts: Sequence[tuple[int, str]]) -> list[Any]:
+    """``handles`` in titled sections: ``starts`` gives (first index, title) of each, in order; empty ones are left out.
+
+    The titles are entries without a symbol; :func:`legend_outside` sets them in bold.
+    """
+    bounds = [index for index, _ in starts] + [len(handles)]
+    out: list[Any] = []
+    for (first, title), end in zip(starts, bounds[1:], strict=True):
+        if end > first:
+            heading = Line2D([], [], linestyle="", marker="", label=title)
+            heading.set_gid(SECTION_GID)
+            out.append(heading)
+            out.extend(handles[first:end])
+    return out
+
+
 def legend_outside(ax: Axes, handles: Sequence[Any], *, where: str = "right", title: str | None = None,
                    ncols: int = 1) -> Legend | None:
     """A legend beside the axes (``where`` = "right") or below it ("below"), outside the data area.
@@ -122,10 +143,15 @@ def legend_outside(ax: Axes, handles: Sequence[Any], *, where: str = "right", ti
     # A map (equal aspect) shrinks inside its slot: keep it at the slot's left, so the legend beside it fits.
     ax.set_anchor("W" if where == "right" else "N")
     if where == "below":
-        return ax.legend(handles=list(handles), loc="upper center", bbox_to_anchor=(0.5, -0.16),
-                         ncols=ncols, title=title, borderaxespad=0.0)
-    return ax.legend(handles=list(handles), loc="upper left", bbox_to_anchor=(1.0 + LEGEND_GAP, 1.0),
-                     ncols=ncols, title=title, borderaxespad=0.0)
+        legend = ax.legend(handles=list(handles), loc="upper center", bbox_to_anchor=(0.5, -0.16),
+                           ncols=ncols, title=title, borderaxespad=0.0)
+    else:
+        legend = ax.legend(handles=list(handles), loc="upper left", bbox_to_anchor=(1.0 + LEGEND_GAP, 1.0),
+                           ncols=ncols, title=title, borderaxespad=0.0)
+    for handle, text in zip(handles, legend.get_texts(), strict=True):
+        if isinstance(handle, Line2D) and handle.get_gid() == SECTION_GID:
+            text.set_fontweight("bold")
+    return legend
 
 
 

@@ -32,8 +32,10 @@ def _room() -> OccupancyMap:
 
 
 def _config(levels: int) -> InstantiateConfig:
+    """``levels`` regular grids and no margin grid (tests/navigation/test_margin_grid.py has that)."""
     return InstantiateConfig(
-        grid_spacing_m=D_M, max_iterations=levels, coverage_samples=2000, refined_instance_budget=10**9
+        grid_spacing_m=D_M, max_iterations=levels, coverage_samples=2000, refined_instance_budget=10**9,
+        margin_within_m=None,
     )
 
 

@@ -100,3 +100,15 @@ def _squared_distance_to_obstacles(occupancy: OccupancyMap, points: np.ndarray) 
         0.5 * occupancy.resolution_m
     )
     return np.min(np.sum((points[:, None, :] - centres[None, :, :]) ** 2, axis=2), axis=1)
+
+
+def test_the_margin_grid_follows_the_finest_bridges(lab_policies: PolicySet, lab_map: OccupancyMap) -> None:
+    """A palette whose finest bridges are of d/4 gets its margin grid at d/4, after two grids."""
+    quarter = lab_policies.subset([n for n in lab_policies.names if n not in EIGHTH_BRIDGES])
+    two_grids = dataclasses.replace(THREE_GRIDS, max_iterations=2)
+    library = instantiate(quarter, lab_map, two_grids)
+    assert library.grid_spacing_m == pytest.approx(2 * MARGIN_M)
+    names = np.array(library.palette)[library.policy]
+    steps = np.round(library.origin / (2 * MARGIN_M)).astype(np.int64)
+    on_margin = np.any(steps % 2 == 1, axis=1)
+    assert on_margin.any() and set(names[on_margin]) <= {"rest", "bridge_x_quarter", "bridge_diag_quarter"}

@@ -180,3 +180,17 @@ def test_without_a_tree_every_planned_or_reached_goal_is_drawn(run_result, fake_
     np.testing.assert_allclose(centres, expected, atol=1e-9)
     only_events = plot_run(fake_run, library).axes[0]
     assert len([p for p in only_events.patches if isinstance(p, Polygon)]) == 2
+
+
+def test_run_legend_in_titled_sections(fake_run, library, lab, tree) -> None:
+    """Map, path, domains, then goals and events: each section titled in bold, empty sections left out."""
+    legend = plot_run(fake_run, library, lab, tree=tree).axes[0].get_legend()
+    texts = legend.get_texts()
+    titles = [t.get_text() for t in texts if t.get_fontweight() == "bold"]
+    assert titles == ["Map", "Path", "Domains", "Goals, pushes and events"]
+    labels = [t.get_text() for t in texts]
+    assert labels.index("obstacle") < labels.index("Path") < labels.index("start") < labels.index("Domains")
+    assert labels.index("Domains") < labels.index("goal domain") < labels.index("Goals, pushes and events")
+    assert labels.index("Goals, pushes and events") < labels.index("domain exit (1)")
+    bare = plot_run(fake_run).axes[0].get_legend()  # no map, no library: no map or domain section
+    assert [t.get_text() for t in bare.get_texts() if t.get_fontweight() == "bold"][0] == "Path"

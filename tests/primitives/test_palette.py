@@ -43,14 +43,14 @@ def test_moving_trims_cover_one_grid_step() -> None:
 
 
 def test_bridging_moves_join_every_refinement_sub_lattice() -> None:
-    """Rest-to-rest moves of d/2 and d/4 along both axis directions (by the four turns) and the diagonal."""
+    """Rest-to-rest moves of d/2, d/4 and d/8 along both axis directions (by the four turns) and the diagonal."""
     config = PaletteConfig()
     bridges = [s for s in config.primitives if s.divisor > 1]
-    assert {s.divisor for s in bridges} == {2, 4}
+    assert {s.divisor for s in bridges} == {2, 4, 8}
     for spec in bridges:
         assert spec.role == "maneuver" and spec.speed == 0.0 and not any(spec.end_velocity)
     steps = {tuple(config.displacement_of(s) / config.distance_parameter_m) for s in bridges}
-    assert {(0.5, 0.0), (0.25, 0.0), (0.5, 0.5), (0.25, 0.25)} <= steps
+    assert {(0.5, 0.0), (0.25, 0.0), (0.125, 0.0), (0.5, 0.5), (0.25, 0.25), (0.125, 0.125)} <= steps
 
 
 def test_round_trips_through_yaml() -> None:
