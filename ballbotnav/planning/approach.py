@@ -274,7 +274,7 @@ class Approach:
         fractions = np.linspace(0.0, 1.0, steps)[None, :, None]
         index = np.flatnonzero(finite)
         distance = np.hypot(centres[None, :, 0] - positions[index, None, 0], centres[None, :, 1] - positions[index, None, 1])
-        ranked = np.argsort(distance, axis=1, kind="stable")[:, : min(self.config.candidates, nodes.size)]
+        ranked = nearest_first(distance, min(self.config.candidates, nodes.size))
         pending = np.ones(index.size, dtype=bool)
         for rank in range(ranked.shape[1]):
             rows = np.flatnonzero(pending)
@@ -430,3 +430,28 @@ class RouteField:
             points.append(centres[reach])
             at = reach
         return self._node_of_source[source], np.stack(points)
+
+
+def nearest_first(distance: FloatArray, count: int) -> IntArray:
+    """Per row of ``distance`` (n, m), the columns of its ``count`` smallest entries, nearest first.
+
+    Exactly ``numpy.argsort(distance, axis=1, kind="stable")[:, :count]`` (ties
+    go to the lower column), without sorting whole rows: a partition finds
+    each row's ``count``-th smallest value, the entries below it and the first
+    ones equal to it are taken, and only those are sorted. Several times
+    faster when ``count`` is much less than ``m``.
+    """
+    distance = np.asarray(distance, dtype=float)
+    rows, columns = distance.shape
+    if count <= 0 or rows == 0:
+        return np.zeros((rows, max(0, min(count, columns))), dtype=np.int64)
+    if count >= columns:
+        return np.argsort(distance, axis=1, kind="stable")
+    kth = np.partition(distance, count - 1, axis=1)[:, count - 1 : count]
+    below = distance < kth
+    tied = distance == kth
+    room = count - np.count_nonzero(below, axis=1)
+    chosen = below | (tied & (np.cumsum(tied, axis=1) <= room[:, None]))
+    picked = np.nonzero(chosen)[1].reshape(rows, count)  # row by row, columns increasing
+    order = np.argsort(np.take_along_axis(distance, picked, axis=1), axis=1, kind="stable")
+    return np.take_along_axis(picked, order, axis=1)
