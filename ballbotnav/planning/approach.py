@@ -451,7 +451,10 @@ def nearest_first(distance: FloatArray, count: int) -> IntArray:
     below = distance < kth
     tied = distance == kth
     room = count - np.count_nonzero(below, axis=1)
-    chosen = below | (tied & (np.cumsum(tied, axis=1) <= room[:, None]))
+    chosen = below | tied
+    crowded = np.flatnonzero(np.count_nonzero(tied, axis=1) > room)  # more ties than room: the first ones
+    if crowded.size:
+        chosen[crowded] = below[crowded] | (tied[crowded] & (np.cumsum(tied[crowded], axis=1) <= room[crowded, None]))
     picked = np.nonzero(chosen)[1].reshape(rows, count)  # row by row, columns increasing
     order = np.argsort(np.take_along_axis(distance, picked, axis=1), axis=1, kind="stable")
     return np.take_along_axis(picked, order, axis=1)
