@@ -135,17 +135,24 @@ def test_check_resimulates_switch_samples(run_cli, small_pipeline, tmp_path: Pat
     assert result.code == 1 and "re-simulating" in result.stdout + result.stderr
 
 
+GOAL_RATIO = 0.8
+"""The default policies' goal-domain ratio: neighbouring rungs are at most 1 / GOAL_RATIO apart."""
+
+
 @pytest.mark.slow
-def test_ladder_records_verified_rungs_above_the_chosen_scale(run_cli, small_pipeline, tmp_path: Path) -> None:
+def test_ladder_records_verified_rungs_around_the_chosen_scale(run_cli, small_pipeline, tmp_path: Path) -> None:
+    """Rungs above the chosen 0.15 m up to the largest passing scale, and below it down to the smallest."""
     policies = _copy_inputs(small_pipeline, tmp_path)
     config = _fast(tmp_path)
-    config.write_text(config.read_text() + "  ladder_max_scale_m: 0.3\n")
+    config.write_text(config.read_text() + "  ladder_max_scale_m: 0.3\n  ladder_min_scale_m: 0.08\n")
     output = tmp_path / "verified.h5"
     result = run_cli("verify", policies, "-c", config, "--ladder", "-o", output, "--json")
     assert result.code == 0, result.stderr
     summary = json.loads(result.stdout)
     rungs = [row["scale_m"] for row in summary["ladder"]]
-    assert rungs[0] > 0.15 and rungs[-1] == pytest.approx(0.15) and rungs == sorted(rungs, reverse=True)
+    assert rungs[0] > 0.15 and rungs == sorted(rungs, reverse=True)
+    assert any(r == pytest.approx(0.15) for r in rungs) and 0.08 - 1e-9 <= rungs[-1] < 0.15
+    assert all(b / a >= GOAL_RATIO - 1e-9 for a, b in zip(rungs, rungs[1:]))  # a goal domain fits the next rung
     assert all(row["passed"] for row in summary["ladder"])
     with h5py.File(output, "r") as handle:
         stored = handle["ladder"][()]
