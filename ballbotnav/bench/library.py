@@ -10,7 +10,7 @@ pipeline; 0 keeps the synthesized size). Then, medians of several runs:
   and with one kept from a previous run ("warm"); target <= 0.25 s (the paper:
   2.5 s for 4521 policies on the robot's dual-core computer);
 * lab map, multi-scale: the palette at the rungs of the default scale ladder
-  (:data:`DEFAULT_LADDER_TOP_M` down to the domain scale, a goal ratio apart,
+  (:data:`DEFAULT_LADDER_TOP_M` down to :data:`DEFAULT_LADDER_BOTTOM_M`, a goal ratio apart,
   :func:`~ballbotnav.policies.sizing.rung_scales`; the default
   ``instantiate.scales: ladder`` tiles them all) with the default
   :class:`~ballbotnav.library.settings.InstantiateConfig`, cold and warm (a
@@ -69,6 +69,8 @@ WAREHOUSE_MEMORY_TARGET_GB = 4.0
 
 DEFAULT_LADDER_TOP_M = 0.727
 """Top rung of the scale ladder ``verify`` finds for the default palette (m): nine rungs down to 0.15 m."""
+DEFAULT_LADDER_BOTTOM_M = 0.106
+"""Bottom rung of that ladder (m): two rungs below 0.15 m (0.126, 0.106), tiled where 0.15 m does not fit."""
 
 
 def default_policies(domain_scale_m: float) -> PolicySet:
@@ -77,10 +79,18 @@ def default_policies(domain_scale_m: float) -> PolicySet:
     return policies.rescaled(domain_scale_m) if domain_scale_m > 0.0 else policies
 
 
-def default_ladder(policies: PolicySet, top_m: float = DEFAULT_LADDER_TOP_M) -> ScaledPalette:
-    """``policies`` at the rungs from ``top_m`` (at least their domain scale) down to their domain scale."""
+def default_ladder(
+    policies: PolicySet, top_m: float = DEFAULT_LADDER_TOP_M, bottom_m: float = DEFAULT_LADDER_BOTTOM_M
+) -> ScaledPalette:
+    """``policies`` at the rungs from ``top_m`` down to their domain scale and on down to ``bottom_m``.
+
+    Spaced as ``verify`` spaces them (:func:`~ballbotnav.policies.sizing.rung_scales`
+    on either side of the domain scale).
+    """
     base = policies.domain_scale_m
-    return ScaledPalette.build(policies, rung_scales(max(top_m, base), base, policies.goal_ratio))
+    up = rung_scales(max(top_m, base), base, policies.goal_ratio)
+    down = rung_scales(base, min(bottom_m, base), policies.goal_ratio)[1:]
+    return ScaledPalette.build(policies, up + down)
 
 
 GraphForm = Literal["explicit", "junction"]

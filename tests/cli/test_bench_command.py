@@ -60,6 +60,7 @@ def test_library_suite_multi_scale_case_reports_cold_and_warm(default_policies) 
     import numpy as np
 
     from ballbotnav.bench.library import (
+        DEFAULT_LADDER_BOTTOM_M,
         DEFAULT_LADDER_TOP_M,
         LAB_MULTI_SCALE_TARGET_S,
         _lab_multi_scale,
@@ -70,7 +71,8 @@ def test_library_suite_multi_scale_case_reports_cold_and_warm(default_policies) 
 
     policies = default_policies.rescaled(0.15).subset(["rest", "cruise_x_slow", "start_x_slow", "stop_x_slow"])
     scales = default_ladder(policies)
-    assert scales.scales_m[0] == pytest.approx(DEFAULT_LADDER_TOP_M) and scales.scales_m[-1] == pytest.approx(0.15)
+    assert scales.scales_m[0] == pytest.approx(DEFAULT_LADDER_TOP_M)
+    assert scales.scales_m[-1] == pytest.approx(DEFAULT_LADDER_BOTTOM_M) and 0.15 in scales.scales_m
     occupied = np.zeros((40, 50), dtype=bool)
     occupied[15:25, 20:26] = True
     room = OccupancyMap.from_array(occupied, 0.05, (-0.5, -0.5), source="bench room")
