@@ -36,5 +36,5 @@ MAX_SOLVER_ITERATIONS = 100_000
 """Most iterations of the NLP solver."""
 MAX_DISTANCE_PARAMETER_M = 100.0
 """Largest grid spacing d of a palette (m)."""
-BRIDGE_DIVISORS = (1, 2, 4, 8)
+BRIDGE_DIVISORS = (1, 2, 4, 8, 16)
 """Allowed grid divisors of a primitive: its steps are of d / divisor (> 1: a bridging move between refined grids)."""

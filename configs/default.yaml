@@ -175,6 +175,20 @@ primitives:
     end_velocity: [0.0, 0.0]
     duration_s: 1.4
     divisor: 8
+  - name: bridge_x_sixteenth
+    role: maneuver
+    steps: [1, 0]
+    start_velocity: [0.0, 0.0]
+    end_velocity: [0.0, 0.0]
+    duration_s: 1.0
+    divisor: 16
+  - name: bridge_diag_sixteenth
+    role: maneuver
+    steps: [1, 1]
+    start_velocity: [0.0, 0.0]
+    end_velocity: [0.0, 0.0]
+    duration_s: 1.15
+    divisor: 16
   - name: start_x_slow
     role: maneuver
     steps: [1, 0]

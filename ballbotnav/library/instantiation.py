@@ -51,6 +51,9 @@ _SNAP_CELLS = 1e-9
 _SCALE_RTOL = 1e-9
 """A rung this close (relative) to a refinement grid's spacing counts as no larger than it."""
 
+MARGIN_AFTER_DIVISOR = 4
+"""Margin grids follow the regular grids only once these reach d / this (the default three grids)."""
+
 
 @dataclasses.dataclass(frozen=True, eq=False)
 class _Grid:
@@ -518,8 +521,8 @@ def _tile_and_refine(
     the last grid's spacing), that spacing and one report per iteration.
     """
     finest = spacing / 2.0 ** (cfg.max_iterations - 1)
-    margin = _margin_templates(base, finest / 2.0) if cfg.margin_within_m is not None else None
-    regular = None if margin is None else _templates_of(_ends_on_grid(base, finest))
+    margins = _margin_levels(base, finest) if cfg.margin_within_m is not None else []
+    regular = _templates_of(_ends_on_grid(base, finest)) if margins else None
     grid = _Grid.build(inflated, rungs.reach_cells(inflated.resolution_m) + 2)
     samples = sample_region(inflated, cfg.velocity_box_m_s, cfg.coverage_samples, cfg.seed)
     kinds = rungs.start_kinds()
@@ -528,7 +531,7 @@ def _tile_and_refine(
     template = np.zeros(0, dtype=np.int64)
     history: list[IterationReport] = []
     h = spacing
-    levels = cfg.max_iterations + (margin is not None)
+    levels = cfg.max_iterations + len(margins)
     for level in range(levels):
         start = time.perf_counter()
         h = spacing / 2.0**level
@@ -538,7 +541,9 @@ def _tile_and_refine(
                 grid, rungs, cfg, level, h, template.size, regular
             )
         else:
-            found, found_template, tested, points = _margin_instances(grid, rungs, cfg, level, h, margin)
+            found, found_template, tested, points = _margin_instances(
+                grid, rungs, cfg, level, h, margins[level - cfg.max_iterations]
+            )
         lattice = np.concatenate([lattice, found])
         template = np.concatenate([template, found_template])
         todo = np.flatnonzero(~covered)
@@ -610,20 +615,41 @@ def _templates_of(policies: np.ndarray) -> IntArray:
     return np.flatnonzero(np.repeat(np.asarray(policies, dtype=bool), TURNS)).astype(np.int64)
 
 
+def _margin_levels(policies: PolicySet, finest: float) -> list[IntArray]:
+    """The templates of each margin grid after a last regular grid of spacing ``finest`` (none: ``[]``).
+
+    Margin grids come only once the regular grids reach d/4 (d the
+    palette's grid step): then one of half the spacing of the one before for
+    as long as the palette has a bridge of one step of it (the default
+    palette: d/8 and d/16), each tiling the rest trims and those bridges
+    (:func:`_margin_templates`), and only if every policy ends on the last of
+    them. A library of one or two grids has none.
+    """
+    try:
+        step_m = palette_grid_spacing(policies)
+    except ValueError:  # no moving policy: no bridges either
+        return []
+    if finest > step_m / MARGIN_AFTER_DIVISOR * (1.0 + _SCALE_RTOL):
+        return []
+    levels: list[IntArray] = []
+    spacing = finest / 2.0
+    while (templates := _margin_templates(policies, spacing)) is not None:
+        levels.append(templates)
+        spacing /= 2.0
+    if levels and not np.all(_ends_on_grid(policies, 2.0 * spacing)):
+        return []
+    return levels
+
+
 def _margin_templates(policies: PolicySet, spacing: float) -> IntArray | None:
-    """The templates tiled on the margin grid of ``spacing``, or None when there is no margin grid.
+    """The templates tiled on the margin grid of ``spacing``, or None when the palette has no bridge for it.
 
     Those are the rest trims (they hold the robot where larger domains do not
     fit) and the rest-to-rest moves of one step of that grid along an axis or
     the diagonal (bridges that take it onto the grid above, so that those
-    rest instances are joined to the rest of the library). The margin grid
-    is the grid the palette's finest bridges were made for: there is none
-    unless some policy is such a bridge and every policy ends on that grid
-    (so a library of one or two grids, whose margin grid would be of d/2 or
-    d/4, keeps the d/8 bridges of the default palette out and has none).
+    rest instances are joined to the rest of the library). Without such a
+    bridge the rest instances there could reach nothing.
     """
-    if not np.all(_ends_on_grid(policies, spacing)):
-        return None
     at_rest = np.array(
         [np.allclose(p.start_state[2:], 0.0) and np.allclose(p.end_state[2:], 0.0) for p in policies], dtype=bool
     )

@@ -55,10 +55,10 @@ class InstantiateConfig:
     )
     margin_within_m: float | None = setting(
         0.2, unit="m", ge=0.0,
-        doc="after the last grid, one more of half its spacing at the points this close to an obstacle of the "
-        "inflated map, for the rest trims and the rest-to-rest moves of one step of it only (bridges onto the grid "
-        "above); only when the palette's finest bridges are made for it (default palette: d/8, after three grids); "
-        "absent: no margin grid",
+        doc="after the last grid (once the grids reach d/4), margin grids of half the spacing of the one before, "
+        "at the points this close to an obstacle of the inflated map, for the rest trims and the rest-to-rest moves "
+        "of one step of each (bridges onto the grid above) only, for as long as the palette has such bridges "
+        "(default palette: d/8 and d/16); absent: no margin grids",
     )
     refined_instance_budget: int = setting(
         2_000_000, ge=0, le=MAX_INSTANCE_BUDGET,

@@ -238,13 +238,13 @@ def palette_grid_spacing(policies: PolicySet, atol: float = GRID_MULTIPLE_ATOL) 
     non-zero displacement component (|Δx| or |Δy|) of the moving trims; a
     palette without moving trims takes it over all policies (so one with
     bridging moves and no moving trim needs the spacing given). Every
-    displacement must be a multiple of ``d / 8`` (the finest steps a bridging
+    displacement must be a multiple of ``d / 16`` (the finest steps a bridging
     move may take, :data:`~ballbotnav.bounds.BRIDGE_DIVISORS`).
 
     Raises
     ------
     ValueError
-        If no policy moves, or a displacement is not a multiple of ``d / 8``;
+        If no policy moves, or a displacement is not a multiple of ``d / 16``;
         give the grid spacing explicitly then.
     """
     displacement = np.array([p.end_state[:2] - p.start_state[:2] for p in policies])

@@ -2,19 +2,20 @@
 
 A palette is a list of :class:`PrimitiveSpec`, each a trim or a maneuver in
 the first quadrant, with a displacement of whole grid steps of the distance
-parameter d. The default palette (:func:`default_primitive_specs`) has 48
+parameter d. The default palette (:func:`default_primitive_specs`) has 50
 primitives: rest and cruise trims along +x and the diagonal at two speeds,
 rest-to-rest moves (straight, diagonal, knight), starts, stops, speed changes,
-90° and 45° turns, U-turns and lane changes, and six *bridging* moves.
+90° and 45° turns, U-turns and lane changes, and eight *bridging* moves.
 
-**Bridging moves** are short rest-to-rest moves of d/2, d/4 and d/8
-(``divisor`` 2, 4 and 8) along +x and the diagonal. Every other primitive
+**Bridging moves** are short rest-to-rest moves of d/2, d/4, d/8 and d/16
+(``divisor`` 2, 4, 8 and 16) along +x and the diagonal. Every other primitive
 moves by whole multiples of d, so an instance placed on a refinement grid of
 spacing d/2 or d/4 (where the grid refinement of ``instantiate`` puts small
 domains near obstacles) could otherwise only ever reach goals on its own
 sub-lattice; a bridging move joins the sub-lattices, so every instance can
-reach a goal on any of them. The d/8 ones serve the margin grid (spacing d/8,
-rest trims near obstacles only), taking a robot held there onto the d/4 grid.
+reach a goal on any of them. The d/8 and d/16 ones serve the margin grids
+(spacings d/8 and d/16, rest trims near obstacles only), taking a robot held
+there onto the next coarser grid.
 
 Velocities are given in m/s, so a palette is tied to its distance parameter:
 the checks in :class:`PaletteConfig` reject a moving trim that does not cover
@@ -74,7 +75,7 @@ class PrimitiveSpec:
         None, le=MAX_DURATION_S, unit="s", gt=0.0, doc="length; required for maneuvers, derived for trims if absent"
     )
     divisor: int = setting(
-        1, ge=1, le=max(BRIDGE_DIVISORS), doc="steps are of d / divisor (1, 2, 4 or 8; > 1: a rest-to-rest bridging move)"
+        1, ge=1, le=max(BRIDGE_DIVISORS), doc="steps are of d / divisor (1, 2, 4, 8 or 16; > 1: a rest-to-rest bridging move)"
     )
 
     def __post_init__(self) -> None:
@@ -233,13 +234,15 @@ def _default_palette() -> tuple[PrimitiveSpec, ...]:
         PrimitiveSpec("move_diag2", m, (2, 2), zero, zero, 4.5),
         PrimitiveSpec("move_knight_x", m, (2, 1), zero, zero, 3.5),
         PrimitiveSpec("move_knight_y", m, (1, 2), zero, zero, 3.5),
-        # bridging moves onto the refinement grids' sub-lattices (d/2, d/4) and from the margin grid (d/8)
+        # bridging moves onto the refinement grids' sub-lattices (d/2, d/4) and from the margin grids (d/8, d/16)
         PrimitiveSpec("bridge_x_half", m, (1, 0), zero, zero, 2.0, divisor=2),
         PrimitiveSpec("bridge_x_quarter", m, (1, 0), zero, zero, 1.5, divisor=4),
         PrimitiveSpec("bridge_diag_half", m, (1, 1), zero, zero, 2.25, divisor=2),
         PrimitiveSpec("bridge_diag_quarter", m, (1, 1), zero, zero, 1.75, divisor=4),
         PrimitiveSpec("bridge_x_eighth", m, (1, 0), zero, zero, 1.25, divisor=8),
         PrimitiveSpec("bridge_diag_eighth", m, (1, 1), zero, zero, 1.4, divisor=8),
+        PrimitiveSpec("bridge_x_sixteenth", m, (1, 0), zero, zero, 1.0, divisor=16),
+        PrimitiveSpec("bridge_diag_sixteenth", m, (1, 1), zero, zero, 1.15, divisor=16),
         # starts (rest -> moving) and stops (moving -> rest): distance = mean speed x time
         PrimitiveSpec("start_x_slow", m, (1, 0), zero, x(slow), 2 * d / slow),
         PrimitiveSpec("start_x_fast", m, (2, 0), zero, x(fast), 4 * d / fast),

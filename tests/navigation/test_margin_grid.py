@@ -1,4 +1,4 @@
-"""The margin grid: rest trims and one-step bridges at d/8, near obstacles only, joined to the library."""
+"""The margin grids: rest trims and one-step bridges at d/8 and d/16, near obstacles only, joined to the library."""
 
 from __future__ import annotations
 
@@ -18,14 +18,19 @@ from ballbotnav.policies.policy import PolicySet
 
 D_M = 0.5
 """The default palette's grid step d (m)."""
-MARGIN_M = D_M / 8
+REGULAR_M = D_M / 4
+"""The last regular grid of three."""
+MARGIN_M = D_M / 16
+"""The finest margin grid of the default palette (its d/16 bridges)."""
 THREE_GRIDS = InstantiateConfig(coverage_samples=3000)
-"""The default instantiation: three grids, then the margin grid within 0.2 m of obstacles."""
+"""The default instantiation: three grids, then the margin grids within 0.2 m of obstacles."""
 NO_MARGIN = dataclasses.replace(THREE_GRIDS, margin_within_m=None)
 GOAL = (2.0, 2.0)
 FOOTPRINT_M = 0.25
 DISTANCE_SLACK_M = 1e-9
 EIGHTH_BRIDGES = ("bridge_x_eighth", "bridge_diag_eighth")
+SIXTEENTH_BRIDGES = ("bridge_x_sixteenth", "bridge_diag_sixteenth")
+MARGIN_BRIDGES = (*EIGHTH_BRIDGES, *SIXTEENTH_BRIDGES)
 
 
 @pytest.fixture(scope="module")
@@ -38,23 +43,25 @@ def without_margin(lab_policies: PolicySet, lab_map: OccupancyMap) -> Library:
     return instantiate(lab_policies, lab_map, NO_MARGIN)
 
 
-def _on_margin_only(library: Library) -> np.ndarray:
-    """Instances whose grid point lies on the margin grid but not on the d/4 grid."""
-    steps = np.round(library.origin / MARGIN_M).astype(np.int64)
-    return np.any(steps % 2 == 1, axis=1)
+def _on_margin_only(library: Library, regular_m: float = REGULAR_M) -> np.ndarray:
+    """Instances whose grid point lies on a margin grid but not on the last regular grid."""
+    steps = np.round(library.origin / regular_m, 6)
+    return np.any(np.abs(steps - np.round(steps)) > 1e-6, axis=1)
 
 
-def test_the_margin_grid_holds_rest_trims_and_eighth_bridges_near_obstacles(
+def test_the_margin_grids_hold_rest_trims_and_their_bridges_near_obstacles(
     with_margin: Library, without_margin: Library, lab_map: OccupancyMap
 ) -> None:
-    assert with_margin.grid_spacing_m == pytest.approx(MARGIN_M) and without_margin.grid_spacing_m == pytest.approx(
-        2 * MARGIN_M
-    )
+    assert with_margin.grid_spacing_m == pytest.approx(MARGIN_M)
+    assert without_margin.grid_spacing_m == pytest.approx(REGULAR_M)
     margin = _on_margin_only(with_margin)
     names = np.array(with_margin.palette)[with_margin.policy]
     kinds = set(names[margin])
-    assert margin.any() and kinds <= {"rest", *EIGHTH_BRIDGES} and "rest" in kinds and kinds & set(EIGHTH_BRIDGES)
-    assert not np.isin(names[~margin], EIGHTH_BRIDGES).any()  # the eighth bridges start on the margin grid only
+    assert margin.any() and kinds <= {"rest", *MARGIN_BRIDGES} and "rest" in kinds
+    assert kinds & set(EIGHTH_BRIDGES) and kinds & set(SIXTEENTH_BRIDGES)
+    assert not np.isin(names[~margin], MARGIN_BRIDGES).any()  # the margin bridges start on margin grids only
+    sixteenth = np.isin(names, SIXTEENTH_BRIDGES)
+    assert not np.any(sixteenth & ~_on_margin_only(with_margin, D_M / 8))  # and those of d/16 on the d/16 grid
     inflated = lab_map.inflated(FOOTPRINT_M)
     clearance = np.sqrt(_squared_distance_to_obstacles(inflated, with_margin.origin[margin]))
     assert np.all(clearance <= THREE_GRIDS.margin_within_m + inflated.resolution_m * np.sqrt(2) + DISTANCE_SLACK_M)
@@ -85,12 +92,17 @@ def test_the_margin_grid_adds_reach(with_margin: Library, without_margin: Librar
 
 
 def test_no_margin_grid_without_bridges_made_for_it(lab_policies: PolicySet, lab_map: OccupancyMap) -> None:
-    """A palette without the eighth bridges, or a library of one grid, gets no margin grid."""
+    """Without the d/8 bridges there is none (the d/16 ones alone cannot reach the d/4 grid); one or two
+    regular grids get none; with the d/8 bridges alone there is one, of d/8."""
     no_eighths = lab_policies.subset([n for n in lab_policies.names if n not in EIGHTH_BRIDGES])
     library = instantiate(no_eighths, lab_map, THREE_GRIDS)
-    assert library.grid_spacing_m == pytest.approx(2 * MARGIN_M) and not _on_margin_only(library).any()
-    one_grid = instantiate(lab_policies, lab_map, InstantiateConfig(max_iterations=1, coverage_samples=1000))
-    assert one_grid.grid_spacing_m == pytest.approx(D_M)
+    assert library.grid_spacing_m == pytest.approx(REGULAR_M) and not _on_margin_only(library).any()
+    for grids in (1, 2):
+        fewer = instantiate(lab_policies, lab_map, InstantiateConfig(max_iterations=grids, coverage_samples=1000))
+        assert fewer.grid_spacing_m == pytest.approx(D_M / 2 ** (grids - 1))
+    only_eighths = lab_policies.subset([n for n in lab_policies.names if n not in SIXTEENTH_BRIDGES])
+    one_margin = instantiate(only_eighths, lab_map, THREE_GRIDS)
+    assert one_margin.grid_spacing_m == pytest.approx(D_M / 8) and _on_margin_only(one_margin).any()
 
 
 def _squared_distance_to_obstacles(occupancy: OccupancyMap, points: np.ndarray) -> np.ndarray:
@@ -100,15 +112,3 @@ def _squared_distance_to_obstacles(occupancy: OccupancyMap, points: np.ndarray) 
         0.5 * occupancy.resolution_m
     )
     return np.min(np.sum((points[:, None, :] - centres[None, :, :]) ** 2, axis=2), axis=1)
-
-
-def test_the_margin_grid_follows_the_finest_bridges(lab_policies: PolicySet, lab_map: OccupancyMap) -> None:
-    """A palette whose finest bridges are of d/4 gets its margin grid at d/4, after two grids."""
-    quarter = lab_policies.subset([n for n in lab_policies.names if n not in EIGHTH_BRIDGES])
-    two_grids = dataclasses.replace(THREE_GRIDS, max_iterations=2)
-    library = instantiate(quarter, lab_map, two_grids)
-    assert library.grid_spacing_m == pytest.approx(2 * MARGIN_M)
-    names = np.array(library.palette)[library.policy]
-    steps = np.round(library.origin / (2 * MARGIN_M)).astype(np.int64)
-    on_margin = np.any(steps % 2 == 1, axis=1)
-    assert on_margin.any() and set(names[on_margin]) <= {"rest", "bridge_x_quarter", "bridge_diag_quarter"}

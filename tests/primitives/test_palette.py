@@ -43,14 +43,15 @@ def test_moving_trims_cover_one_grid_step() -> None:
 
 
 def test_bridging_moves_join_every_refinement_sub_lattice() -> None:
-    """Rest-to-rest moves of d/2, d/4 and d/8 along both axis directions (by the four turns) and the diagonal."""
+    """Rest-to-rest moves of d/2, d/4, d/8 and d/16 along both axis directions (by the four turns) and the diagonal."""
     config = PaletteConfig()
     bridges = [s for s in config.primitives if s.divisor > 1]
-    assert {s.divisor for s in bridges} == {2, 4, 8}
+    assert {s.divisor for s in bridges} == {2, 4, 8, 16}
     for spec in bridges:
         assert spec.role == "maneuver" and spec.speed == 0.0 and not any(spec.end_velocity)
     steps = {tuple(config.displacement_of(s) / config.distance_parameter_m) for s in bridges}
-    assert {(0.5, 0.0), (0.25, 0.0), (0.125, 0.0), (0.5, 0.5), (0.25, 0.25), (0.125, 0.125)} <= steps
+    assert {(0.5, 0.0), (0.25, 0.0), (0.125, 0.0), (0.0625, 0.0)} <= steps
+    assert {(0.5, 0.5), (0.25, 0.25), (0.125, 0.125), (0.0625, 0.0625)} <= steps
 
 
 def test_round_trips_through_yaml() -> None:
@@ -95,8 +96,8 @@ def _with(*specs: dict) -> dict:
         (_with({"name": "cruise_y", "role": "trim", "steps": [0, 1], "start_velocity": [0, 0.5],
                 "end_velocity": [0, 0.5]}), "rotation"),
         ({"primitives": [{"name": "m", "steps": [1, 0], "duration_s": 2}]}, "at least one trim"),
-        (_with({"name": "b", "steps": [1, 0], "duration_s": 2, "divisor": 3}), "must be one of [1, 2, 4, 8]"),
-        (_with({"name": "b", "steps": [1, 0], "duration_s": 2, "divisor": 16}), "must be <= 8"),
+        (_with({"name": "b", "steps": [1, 0], "duration_s": 2, "divisor": 3}), "must be one of [1, 2, 4, 8, 16]"),
+        (_with({"name": "b", "steps": [1, 0], "duration_s": 2, "divisor": 32}), "must be <= 16"),
         (_with({"name": "b", "steps": [1, 0], "end_velocity": [0.5, 0], "duration_s": 2, "divisor": 2}),
          "only a rest-to-rest maneuver may use divisor 2"),
         (_with({"name": "a", "steps": [1, 0], "duration_s": 2}, {"name": "b", "steps": [2, 0], "duration_s": 2,
