@@ -601,13 +601,29 @@ def _level_instances(
 def _margin_instances(
     grid: _Grid, rungs: _Rungs, cfg: InstantiateConfig, level: int, h: float, template_ids: IntArray
 ) -> tuple[IntArray, IntArray, int, int]:
-    """The margin grid's clear pairs: its new points near obstacles, the margin templates only, every rung."""
+    """The margin grid's clear pairs: its new points near obstacles, the margin templates only, every rung.
+
+    Points nearer to an obstacle than any margin template's start domain
+    reaches (at the smallest rung) cannot hold one and are not tested; the
+    report counts the points tested.
+    """
     new = grid.points(h, level)
-    points = int(grid.points(h, 0).shape[0])
     within = cfg.margin_within_m if cfg.margin_within_m is not None else math.inf
-    new = new[grid.obstacle_distance_m(new * h) <= within]
+    distance = grid.obstacle_distance_m(new * h)
+    # the point is at most half a cell diagonal from its cell's centre, where the distance is measured
+    reach = distance + 0.5 * math.sqrt(2.0) * grid.occupancy.resolution_m
+    new = new[(distance <= within) & (reach >= _smallest_start_radius(rungs.smallest, template_ids))]
     found, found_template, tested = rungs.test(grid, new, h, template_ids=template_ids)
-    return found, found_template, tested, points
+    return found, found_template, tested, int(new.shape[0])
+
+
+def _smallest_start_radius(footprints: Footprints, template_ids: IntArray) -> float:
+    """The least XY semi-axis (m) of the swept start domains of these templates: no obstacle may be nearer."""
+    from ballbotnav.library.footprint import xy_inverses
+
+    policies = [footprints.policies.policies[int(p)] for p in np.unique(template_ids // TURNS)]
+    starts = np.array([inverse[0] for inverse in xy_inverses(policies, footprints.domain)])
+    return float(np.sqrt(np.min(np.linalg.eigvalsh(starts)))) if starts.size else 0.0
 
 
 def _templates_of(policies: np.ndarray) -> IntArray:

@@ -112,3 +112,19 @@ def _squared_distance_to_obstacles(occupancy: OccupancyMap, points: np.ndarray) 
         0.5 * occupancy.resolution_m
     )
     return np.min(np.sum((points[:, None, :] - centres[None, :, :]) ** 2, axis=2), axis=1)
+
+
+def test_points_too_near_an_obstacle_are_skipped_without_losing_an_instance(
+    with_margin: Library, lab_policies: PolicySet, lab_map: OccupancyMap, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    """The margin grids skip points nearer to an obstacle than any start domain reaches: testing them all
+    gives the same library."""
+    from ballbotnav.library import instantiation
+
+    monkeypatch.setattr(instantiation, "_smallest_start_radius", lambda footprints, template_ids: 0.0)
+    every_point = instantiate(lab_policies, lab_map, THREE_GRIDS)
+    np.testing.assert_array_equal(every_point.policy, with_margin.policy)
+    np.testing.assert_array_equal(every_point.turns, with_margin.turns)
+    np.testing.assert_allclose(every_point.origin, with_margin.origin, rtol=0.0, atol=0.0)
+    tested = [h.tested for h in every_point.history]
+    assert tested[-1] > with_margin.history[-1].tested  # the skip did leave points out
