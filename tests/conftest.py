@@ -1,6 +1,6 @@
 """Shared fixtures: run the command line in-process and capture what it prints; the default palette.
 
-The default palette (48 primitives) is designed once per session, with a
+The default palette (50 primitives) is designed once per session, with a
 worker pool and its progress recorded (``tests/primitives/test_design.py``
 checks both), and synthesized into policies once: the policy, navigation and
 primitive tests all use these same objects.
@@ -111,7 +111,7 @@ def default_palette_design() -> DesignedPalette:
 
 @pytest.fixture(scope="session")
 def default_primitives(default_palette_design: DesignedPalette) -> PrimitiveSet:
-    """The designed default palette (48 primitives)."""
+    """The designed default palette (50 primitives)."""
     return default_palette_design.primitives
 
 

@@ -41,7 +41,7 @@ FAMILIES = (
     ("bend", "bend (x/y to diagonal)"),
     ("uturn", "U-turn"),
     ("lane", "lane change"),
-    ("bridge", "bridge (rest to rest, d/2, d/4 or d/8)"),
+    ("bridge", "bridge (rest to rest, d/2 to d/16)"),
 )
 """Maneuver family of a primitive by its name's first word, and the family's legend label."""
 

@@ -1,6 +1,6 @@
 """Session fixtures for the navigation tests: the default palette tiled over the bundled lab maps.
 
-The default palette (48 primitives, ``tests/conftest.py``) is designed and synthesized once per
+The default palette (50 primitives, ``tests/conftest.py``) is designed and synthesized once per
 session (about 8 s) and rescaled to :data:`LAB_SCALE_M`, the trim-domain
 radius used by every planning, supervision and execution test.
 
