@@ -101,12 +101,23 @@ def largest_passing_scale(trial: Trial, start: float, bounds: SizingBounds) -> f
         return lo if trial(lo, False) else None
     if not bounds.screening:
         return found
-    candidate = found
-    while not same_scale(candidate, lo):
+    passed = _first_full_pass(trial, found, lo, lambda scale: max(scale / bounds.resolution, lo))
+    if passed is not None:
+        return passed
+    return lo if trial(lo, False) else None
+
+
+def _first_full_pass(trial: Trial, start: float, stop: float, step: Callable[[float], float]) -> float | None:
+    """Full trials from ``start`` on towards ``stop`` (``step`` gives the next scale): the first that passes.
+
+    None if none passes before ``stop`` (which is not tried).
+    """
+    candidate = start
+    while not same_scale(candidate, stop):
         if trial(candidate, False):
             return candidate
-        candidate = max(candidate / bounds.resolution, lo)
-    return lo if trial(lo, False) else None
+        candidate = step(candidate)
+    return None
 
 
 def _screened(screen: Callable[[float], bool], start: float, bounds: SizingBounds) -> float | None:
@@ -257,12 +268,8 @@ def smallest_passing_scale(trial: Trial, base: float, bounds: SizingBounds) -> f
         passed = _bisect(lambda scale: trial(scale, True), passed, failed, bounds.steps)
     if not bounds.screening:
         return passed
-    candidate = passed
-    while not same_scale(candidate, base):
-        if trial(candidate, False):
-            return candidate
-        candidate = min(candidate * bounds.resolution, base)
-    return base
+    found = _first_full_pass(trial, passed, base, lambda scale: min(scale * bounds.resolution, base))
+    return base if found is None else found
 
 
 def rung_scales(top: float, base: float, goal_ratio: float) -> list[float]:
