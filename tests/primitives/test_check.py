@@ -123,7 +123,7 @@ def _moved_start(p: Primitive) -> dict:
         ("turn_left_fast", _shifted_end, "not at its displacement"),
         ("turn_left_fast", _off_grid, "not a multiple of d"),
         ("turn_left_fast", _half_step, "only rest-to-rest bridging moves may take finer steps"),
-        ("bridge_x_quarter", _off_grid, "not a multiple of d / 8"),
+        ("bridge_x_quarter", _off_grid, "not a multiple of d / 16"),
         ("turn_left_fast", _moved_start, "does not start at the origin"),
         ("start_x_fast", _lean_at_end, "not zero at the ends"),
         ("start_x_fast", _acceleration_step, "not one continuous trajectory"),
