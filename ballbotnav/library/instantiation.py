@@ -514,7 +514,7 @@ def _tile_and_refine(
     base: PolicySet,
     report: ProgressCallback,
 ) -> tuple[IntArray, IntArray, float, list[IterationReport]]:
-    """Tile the templates on ever finer grids until the coverage target or the last iteration, then the margin grid.
+    """Tile the templates on ever finer grids until the coverage target or the last iteration, then the margin grids.
 
     ``base`` is the palette at one scale (its policies' order is every rung's).
     Returns the instances' templates and lattice points (unsorted, in units of
