@@ -25,6 +25,8 @@ from typing import Any
 
 PARENT_POLL_S = 0.5
 """How often a worker checks that the process that started it is still alive."""
+MANAGER_JOIN_TIMEOUT_S = 5.0
+"""Longest wait (s) for a terminated pool's manager thread to wind up."""
 
 
 def process_pool(
@@ -70,6 +72,7 @@ def _pool(
 def terminate(pool: concurrent.futures.ProcessPoolExecutor) -> None:
     """Stop a pool now: cancel queued work and terminate every worker process."""
     processes = list((getattr(pool, "_processes", None) or {}).values())
+    manager = getattr(pool, "_executor_manager_thread", None)  # shutdown() drops the reference
     pool.shutdown(wait=False, cancel_futures=True)
     for process in processes:
         with contextlib.suppress(Exception):
@@ -77,6 +80,12 @@ def terminate(pool: concurrent.futures.ProcessPoolExecutor) -> None:
     for process in processes:
         with contextlib.suppress(Exception):
             process.join(timeout=5.0)
+    # The pool's manager thread notices the dead workers and closes its wake-up pipe. Let it finish now:
+    # at interpreter exit concurrent.futures wakes every manager, and on Python 3.11 a pipe the thread closes
+    # at that same moment raises "Bad file descriptor" (printed as a traceback after the command's own line).
+    if manager is not None:
+        with contextlib.suppress(Exception):
+            manager.join(timeout=MANAGER_JOIN_TIMEOUT_S)
 
 
 def _initialise_worker(parent_pid: int, initializer: Callable[..., Any] | None, initargs: tuple[Any, ...]) -> None:
