@@ -165,19 +165,29 @@ def read_inflated_map(artifact: Artifact) -> OccupancyMap | None:
     """
     if "inflated" not in artifact.members("map"):
         return None
-    occupancy = read_library_map(artifact)
+    occupied = artifact.read("map/occupied").astype(bool)
     inflated = artifact.read("map/inflated").astype(bool)
+    attrs = artifact.attrs("map")
     radius = float(artifact.attr("map", "inflation_radius_m"))
-    if inflated.shape != occupancy.occupied.shape:
+    if inflated.shape != occupied.shape:
         raise ArtifactError(
             f"{artifact.path}: map/inflated is {inflated.shape[0]}×{inflated.shape[1]} cells but map/occupied is "
-            f"{occupancy.occupied.shape[0]}×{occupancy.occupied.shape[1]}"
+            f"{occupied.shape[0]}×{occupied.shape[1]}"
         )
-    if np.any(occupancy.occupied & ~inflated):
+    if np.any(occupied & ~inflated):
         raise ArtifactError(f"{artifact.path}: map/inflated frees cells that map/occupied blocks")
     if not (np.isfinite(radius) and radius >= 0.0):
         raise ArtifactError(f"{artifact.path}: map attribute inflation_radius_m must be finite and >= 0, got {radius}")
-    return dataclasses.replace(occupancy, occupied=inflated, inflation_radius_m=radius)
+    # the stored map's identity, as read_library_map gives it (no second hash of the grid when it is recorded)
+    sha256 = str(attrs["sha256"]) if "sha256" in attrs else read_library_map(artifact).sha256
+    return OccupancyMap(
+        occupied=inflated,
+        resolution_m=float(attrs["resolution_m"]),
+        origin_xy=tuple(float(v) for v in attrs["origin_xy"]),  # type: ignore[arg-type]
+        sha256=sha256,
+        source=str(attrs.get("source", "")),
+        inflation_radius_m=radius,
+    )
 
 
 def save_graph(

@@ -479,8 +479,7 @@ def _inflated_map(occupancy: OccupancyMap, cfg: InstantiateConfig, params: Ballb
     radius = cfg.footprint_radius_m
     if radius is None:
         radius = (params or BallbotParams()).footprint_radius_m
-    extra = max(radius - occupancy.inflation_radius_m, 0.0)
-    inflated = occupancy.inflated(extra) if extra > 0.0 else occupancy
+    inflated = occupancy.inflated_to(radius)
     if not np.any(~inflated.occupied):
         where = occupancy.source or "the map"
         raise MapError(f"{where}: no free cell is left after inflating the obstacles by {radius:g} m")

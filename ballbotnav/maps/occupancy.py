@@ -334,6 +334,16 @@ class OccupancyMap:
         """This map with obstacles grown by a footprint radius; see :func:`inflate`."""
         return inflate(self, radius_m)
 
+    def inflated_to(self, radius_m: float) -> OccupancyMap:
+        """This map inflated so that its total inflation is ``radius_m``: grown by the rest only (or unchanged).
+
+        A map that already carries some inflation (``inflation_radius_m``) is
+        grown by ``radius_m - inflation_radius_m``; one that carries as much or
+        more is returned as it is.
+        """
+        extra = max(float(radius_m) - self.inflation_radius_m, 0.0)
+        return inflate(self, extra) if extra > 0.0 else self
+
 
 def _square_distance_cells2(occupied: BoolGrid) -> FloatArray:
     """Squared square-to-square distance (in cells²) to the nearest obstacle.

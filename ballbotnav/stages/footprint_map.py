@@ -57,5 +57,4 @@ def footprint_map(config: Config | PlanSettings, occupancy: OccupancyMap, librar
         and abs(stored.inflation_radius_m - radius) <= RADIUS_ATOL_M
     ):
         return stored
-    extra = max(radius - occupancy.inflation_radius_m, 0.0)
-    return occupancy.inflated(extra) if extra > 0.0 else occupancy
+    return occupancy.inflated_to(radius)

@@ -73,3 +73,12 @@ def test_an_inconsistent_stored_map_is_refused(
         f["map/inflated"] = damage(inflated)
     with pytest.raises(ArtifactError, match=message):
         load_library(path)
+
+
+def test_inflated_to_grows_by_what_is_missing(lab_map: OccupancyMap) -> None:
+    once = lab_map.inflated(0.1)
+    assert once.inflated_to(0.1) is once and once.inflated_to(0.05) is once
+    topped = once.inflated_to(FOOTPRINT_RADIUS_M)
+    assert topped.inflation_radius_m == pytest.approx(FOOTPRINT_RADIUS_M)
+    np.testing.assert_array_equal(topped.occupied, once.inflated(FOOTPRINT_RADIUS_M - 0.1).occupied)
+    np.testing.assert_array_equal(lab_map.inflated_to(FOOTPRINT_RADIUS_M).occupied, lab_map.inflated(FOOTPRINT_RADIUS_M).occupied)
