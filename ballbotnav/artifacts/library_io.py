@@ -287,18 +287,26 @@ def check_graph_fits(graph: PolicyGraph | JunctionGraph, graph_path: Path, libra
     fields.same_count(graph_path, "nodes", graph.nodes, library_path, "instances", len(library))
 
 
-def load_library(path: str | Path) -> tuple[Library, OccupancyMap, Artifact]:
-    """Open, validate (kind, freshness) and read a ``library`` artifact and its map."""
-    with open_artifact(path, "library") as artifact:
+def load_library(path: str | Path, *, sha256: str | None = None) -> tuple[Library, OccupancyMap, Artifact]:
+    """Open, validate (kind, freshness) and read a ``library`` artifact and its map.
+
+    ``sha256``: the file's hash if the caller has just computed it (see :func:`open_artifact`).
+    """
+    with open_artifact(path, "library", sha256=sha256) as artifact:
         require_fresh_inputs(artifact)
         return read_library(artifact), read_library_map(artifact), artifact
 
 
 def load_graph(path: str | Path, *, junction: bool = False) -> tuple[PolicyGraph | JunctionGraph, Artifact]:
     """Open, validate (kind, freshness) and read a ``graph`` artifact (``junction``: keep a junction form as is)."""
+    graph, artifact, _ = _load_graph(path, junction)
+    return graph, artifact
+
+
+def _load_graph(path: str | Path, junction: bool) -> tuple[PolicyGraph | JunctionGraph, Artifact, dict[Path, str]]:
     with open_artifact(path, "graph") as artifact:
-        require_fresh_inputs(artifact)
-        return (read_planning_graph(artifact) if junction else read_graph(artifact)), artifact
+        hashes = require_fresh_inputs(artifact)
+        return (read_planning_graph(artifact) if junction else read_graph(artifact)), artifact, hashes
 
 
 @dataclasses.dataclass(frozen=True, eq=False)
@@ -328,9 +336,10 @@ def load_graph_and_library(
         Keep a junction-form graph as it is (the planner runs on it); else it
         is expanded to its explicit edges (see :func:`read_graph`).
     """
-    graph, graph_artifact = load_graph(graph_path, junction=junction)
+    graph, graph_artifact, hashes = _load_graph(graph_path, junction)
     refuse_output(output, graph_artifact)
-    library, occupancy, library_artifact = load_library(upstream_path(graph_artifact, "library"))
+    library_path = upstream_path(graph_artifact, "library")
+    library, occupancy, library_artifact = load_library(library_path, sha256=hashes.get(library_path))
     refuse_output(output, library_artifact)
     check_graph_fits(graph, graph_artifact.path, library, library_artifact.path)
     return PlanningInputs(graph, graph_artifact, library, occupancy, library_artifact)

@@ -491,7 +491,7 @@ def _first_line(exc: BaseException) -> str:
     return text.splitlines()[0] if text else type(exc).__name__
 
 
-def open_artifact(path: str | Path, kind: str | Sequence[str] | None = None) -> Artifact:
+def open_artifact(path: str | Path, kind: str | Sequence[str] | None = None, *, sha256: str | None = None) -> Artifact:
     """Open and validate an artifact.
 
     Parameters
@@ -500,6 +500,10 @@ def open_artifact(path: str | Path, kind: str | Sequence[str] | None = None) -> 
         The HDF5 file.
     kind
         The kind (or kinds) the caller accepts; None accepts any known kind.
+    sha256
+        The file's hash when the caller has just computed it (the freshness
+        check of a downstream artifact hashes its inputs): it is not read
+        again. None: hashed here.
 
     Returns
     -------
@@ -524,7 +528,7 @@ def open_artifact(path: str | Path, kind: str | Sequence[str] | None = None) -> 
     try:
         provenance = _read_provenance(path, handle)
         _check_kind(path, provenance, kind)
-        sha = file_sha256(path)
+        sha = file_sha256(path) if sha256 is None else sha256
     except BaseException:
         handle.close()
         raise

@@ -91,19 +91,30 @@ def recorded_inputs(artifact: Artifact) -> list[Path]:
     return [resolve_input(artifact.path, record) for record in artifact.provenance.inputs]
 
 
-def require_fresh_inputs(artifact: Artifact) -> None:
+def require_fresh_inputs(artifact: Artifact) -> dict[Path, str]:
     """Raise :class:`StaleInputError` if an upstream artifact that still exists has changed.
 
     Inputs that are no longer present are tolerated (artifacts may be copied
     elsewhere on their own); ``ballbotnav check`` reports them.
+
+    Returns
+    -------
+    dict
+        The hash of every input found (where it is now → its sha256), for a
+        caller that opens one of them next (:func:`open_artifact`'s ``sha256``).
     """
+    hashes: dict[Path, str] = {}
     for record in artifact.provenance.inputs:
         upstream = resolve_input(artifact.path, record)
-        if upstream.exists() and file_sha256(upstream) != record.sha256:
+        if not upstream.exists():
+            continue
+        hashes[upstream] = file_sha256(upstream)
+        if hashes[upstream] != record.sha256:
             raise StaleInputError(
                 f"{artifact.path}: stale — its input {record.path} ({record.kind}) has changed since it was made; "
                 "re-run the stage that made it"
             )
+    return hashes
 
 
 def refuse_output(output: Path | None, *artifacts: Artifact) -> None:

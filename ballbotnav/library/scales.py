@@ -24,7 +24,7 @@ from collections.abc import Sequence
 import numpy as np
 
 from ballbotnav.library.templates import IntArray, PaletteTemplates
-from ballbotnav.policies.policy import PolicySet
+from ballbotnav.policies.policy import PolicySet, scaled_policies
 from ballbotnav.types import FloatArray
 
 SCALE_RTOL = 1e-6
@@ -84,10 +84,13 @@ class ScaledPalette:
     def build(cls, base: PolicySet, scales_m: Sequence[float]) -> ScaledPalette:
         """The palette ``base`` at every scale of ``scales_m`` (sorted, duplicates dropped)."""
         rungs = distinct_rungs(scales_m)
-        policies = [
-            p.scaled(rung / base.domain_scale_m, name=scaled_name(p.name, rung)) for rung in rungs for p in base
-        ]
-        return cls(base=base, scales_m=rungs, policies=dataclasses.replace(base, policies=tuple(policies)))
+        blocks = scaled_policies(
+            base.policies,
+            [rung / base.domain_scale_m for rung in rungs],
+            [[scaled_name(p.name, rung) for p in base] for rung in rungs],
+        )
+        policies = tuple(policy for block in blocks for policy in block)
+        return cls(base=base, scales_m=rungs, policies=dataclasses.replace(base, policies=policies))
 
     def templates(self) -> PaletteTemplates:
         """The templates of :attr:`policies`, from the base palette's (:meth:`PaletteTemplates.at_scales`)."""

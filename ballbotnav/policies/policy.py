@@ -304,18 +304,21 @@ class Policy(SampledMotion):
         positive number keeps them valid. (A library at nine scales of a
         46-policy palette makes 414 of these on every load.)
         """
-        factor = float(factor)
-        if not factor > 0.0 or not np.isfinite(factor):
-            raise ValueError(f"policy domain scale factor must be finite and > 0, got {factor}")
+        factor = _scale_factor(factor)
+        resized = {}
+        for field in _DOMAIN_FIELDS:
+            with np.errstate(all="ignore"):  # a non-finite result is refused below
+                resized[field] = getattr(self, field) / factor**2
+            if not np.all(np.isfinite(resized[field])):
+                raise ValueError(f"policy '{self.name}': scaling by {factor:g} makes {field} non-finite")
+            resized[field].setflags(write=False)
+        return self._with_domains(resized, name)
+
+    def _with_domains(self, domains: dict[str, FloatArray], name: str | None) -> Policy:
+        """A copy sharing every array but ``domains`` (read-only, already checked), optionally renamed."""
         copy = object.__new__(type(self))
         copy.__dict__.update(self.__dict__)
-        for field in ("domain_P", "outer_P"):
-            with np.errstate(all="ignore"):  # a non-finite result is refused below
-                resized = getattr(self, field) / factor**2
-            if not np.all(np.isfinite(resized)):
-                raise ValueError(f"policy '{self.name}': scaling by {factor:g} makes {field} non-finite")
-            resized.setflags(write=False)
-            copy.__dict__[field] = resized
+        copy.__dict__.update(domains)
         if name is not None:
             copy.__dict__["name"] = str(name)
         return copy
@@ -323,6 +326,74 @@ class Policy(SampledMotion):
     def with_gain(self, gain: ArrayLike) -> Policy:
         """The same policy with another gain schedule (N, 2, 4) (e.g. for robustness studies)."""
         return dataclasses.replace(self, gain=np.asarray(gain, dtype=float))
+
+
+_DOMAIN_FIELDS = ("domain_P", "outer_P")
+"""The fields that :meth:`Policy.scaled` resizes."""
+
+
+def _scale_factor(factor: float) -> float:
+    factor = float(factor)
+    if not factor > 0.0 or not np.isfinite(factor):
+        raise ValueError(f"policy domain scale factor must be finite and > 0, got {factor}")
+    return factor
+
+
+def scaled_policies(
+    policies: Sequence[Policy], factors: Sequence[float], names: Sequence[Sequence[str]] | None = None
+) -> list[list[Policy]]:
+    """``[[p.scaled(f, name) for p in policies] for f in factors]``, the arrays of all made at once.
+
+    Each resized field of every copy is a read-only view into one array per
+    field (made by one division), instead of one small array per policy and
+    factor: a library of eleven rungs of a 50-policy palette makes 550 copies
+    on every load, and one large allocation costs a fraction of 1100 small
+    ones (page faults). The copies are equal to :meth:`Policy.scaled`'s.
+
+    Parameters
+    ----------
+    policies
+        The policies to resize.
+    factors
+        Semi-axis factors (each finite and > 0), one block of copies per factor.
+    names
+        Optional new names, ``names[i][k]`` for policy ``k`` at factor ``i``.
+
+    Raises
+    ------
+    ValueError
+        If a factor is not finite and > 0, a result would not be finite, or
+        ``names`` does not match.
+    """
+    factor = np.array([_scale_factor(f) for f in factors], dtype=float)
+    policies = list(policies)
+    if names is not None and (len(names) != factor.size or any(len(row) != len(policies) for row in names)):
+        raise ValueError(f"names must give {len(policies)} names for each of {factor.size} factors")
+    if not policies or not factor.size:
+        return [[] for _ in range(factor.size)]
+    bounds = np.cumsum([0] + [p.t.size for p in policies])
+    stacked = {}
+    for field in _DOMAIN_FIELDS:
+        joined = np.concatenate([getattr(p, field) for p in policies])
+        with np.errstate(all="ignore"):
+            largest = np.abs(joined).max() / factor.min() ** 2
+        if not np.isfinite(largest):
+            # some copy would overflow: let Policy.scaled name it
+            for f in factor:
+                for p in policies:
+                    p.scaled(f)
+        stacked[field] = joined[None] / np.square(factor)[:, None, None, None]
+        stacked[field].setflags(write=False)
+    return [
+        [
+            p._with_domains(
+                {field: stacked[field][i, bounds[k] : bounds[k + 1]] for field in _DOMAIN_FIELDS},
+                None if names is None else names[i][k],
+            )
+            for k, p in enumerate(policies)
+        ]
+        for i in range(factor.size)
+    ]
 
 
 @dataclasses.dataclass(frozen=True)
@@ -429,7 +500,7 @@ class PolicySet(NamedCollection[Policy]):
         """All domains resized so that the trim domains have position radius ``domain_scale_m`` (m)."""
         factor = float(domain_scale_m) / self.domain_scale_m
         return dataclasses.replace(
-            self, policies=tuple(p.scaled(factor) for p in self.policies), domain_scale_m=float(domain_scale_m)
+            self, policies=tuple(scaled_policies(self.policies, [factor])[0]), domain_scale_m=float(domain_scale_m)
         )
 
     def subset(self, names: Sequence[str]) -> PolicySet:

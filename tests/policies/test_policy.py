@@ -17,6 +17,7 @@ from ballbotnav.policies.composition import JunctionData
 from ballbotnav.policies.policy import (
     Policy,
     PolicySet,
+    scaled_policies,
     turn_accelerations,
     turn_gains,
     turn_leans,
@@ -156,6 +157,29 @@ def test_scaling_resizes_every_domain(small_policies: PolicySet) -> None:
     np.testing.assert_allclose(trim.project([0, 1]).radii, [bigger.domain_scale_m] * 2, rtol=1e-12)
     with pytest.raises(ValueError, match="scale factor"):
         small_policies["rest"].scaled(0.0)
+
+
+def test_batched_scaling_equals_one_policy_at_a_time(small_policies: PolicySet) -> None:
+    factors = [0.5, 1.0, 3.0]
+    names = [[f"{p.name}@{f}" for p in small_policies] for f in factors]
+    blocks = scaled_policies(small_policies.policies, factors, names)
+    assert len(blocks) == len(factors)
+    for factor, block, row in zip(factors, blocks, names, strict=True):
+        for old, new, name in zip(small_policies, block, row, strict=True):
+            one = old.scaled(factor, name=name)
+            assert new.name == one.name == name
+            np.testing.assert_array_equal(new.domain_P, one.domain_P)
+            np.testing.assert_array_equal(new.outer_P, one.outer_P)
+            assert not new.domain_P.flags.writeable and not new.outer_P.flags.writeable
+            assert new.gain is old.gain and new.t is old.t
+    unnamed = scaled_policies(small_policies.policies, [2.0])[0]
+    assert [p.name for p in unnamed] == list(small_policies.names)
+    with pytest.raises(ValueError, match="scale factor"):
+        scaled_policies(small_policies.policies, [1.0, -1.0])
+    with pytest.raises(ValueError, match="non-finite"):
+        scaled_policies(small_policies.policies, [1e-200])
+    with pytest.raises(ValueError, match="names"):
+        scaled_policies(small_policies.policies, [1.0], [["rest"]])
 
 
 def test_policy_set_access_and_validation(small_policies: PolicySet) -> None:
