@@ -289,8 +289,11 @@ class _InstanceTable:
         keys = self.base + library.template
         self.dense = cells <= _DENSE_TABLE_LIMIT
         if self.dense:
-            self.table = np.full(cells, -1, dtype=np.int64 if len(library) >= 2**31 else np.int32)
-            self.table[keys] = np.arange(len(library))
+            # id + 1, 0 where there is none: zeros come from the kernel's zero pages on demand, where
+            # filling with -1 would write every page of a table that is mostly empty (67 MB for the lab's
+            # eleven rungs on the d/16 grid, 0.2 % of it used)
+            self.table = np.zeros(cells, dtype=np.int64 if len(library) >= 2**31 - 1 else np.int32)
+            self.table[keys] = np.arange(1, len(library) + 1)
             return
         order = np.argsort(keys, kind="stable")
         sorted_keys = keys[order]
@@ -312,7 +315,7 @@ class _InstanceTable:
     def find(self, keys: IntArray) -> IntArray:
         """Instance ids at the given keys (any shape); -1 where there is none."""
         if self.dense:
-            return self.table[keys]
+            return self.table[keys] - 1
         word = keys // _WORD_BITS
         bit = (keys % _WORD_BITS).astype(np.uint64)
         bits = self.bits[word]
