@@ -39,7 +39,10 @@ Palette: the default palette (or, with ``palette``, the fast one of
 designed and synthesized once, rescaled to :data:`SCALE_M` with the default
 verification's switch region (as ``bench --suite reach``'s ``single_scale``:
 the full default verification passes with it, and so does the fast
-palette's, see CHANGELOG), tiled on one grid (d = 0.5 m).
+palette's, see CHANGELOG). The room is tiled on one grid (d = 0.5 m): in
+open space every move fits there. The lab is tiled as the default pipeline
+tiles it (:func:`lab_library`: the scale ladder and every grid), because its
+passages admit most moves only at the rungs below 0.15 m.
 
 Reported per run: arrival, minimum time, ratio, the issue's own arrival
 measure (first tick within 2 cm of the goal at < 2 cm/s, during the run or
@@ -67,6 +70,7 @@ import numpy as np
 import scipy.sparse
 from scipy.sparse.csgraph import dijkstra
 
+from ballbotnav.bench.library import default_ladder
 from ballbotnav.bench.palettes import (
     palette_config,
     single_scale,
@@ -432,11 +436,25 @@ def room_runs(policies: PolicySet, limits: _Limits, pairs: int = RANDOM_PAIRS, s
     return runs
 
 
+def lab_library(policies: PolicySet) -> tuple[Library, OccupancyMap]:
+    """The lab map tiled as the default pipeline tiles it, and the map.
+
+    The palette at the scale ladder that the default verification finds for
+    the default palette (:func:`~ballbotnav.bench.library.default_ladder`:
+    0.727 m down to 0.106 m, spaced as ``verify`` spaces them) on every grid
+    of the default instantiation (three grids, then the margin grids). The
+    lab's passages are narrower than the 0.15 m rung's outer domain allows
+    for most moves: on one grid at one scale a run from (0.5, 3) m went all
+    the way round the room (ratio 4.8 with the fast palette, 2.3 this way).
+    """
+    lab = load_map(bundled_path("maps", DemoConfig().map))
+    return instantiate(default_ladder(policies), lab, InstantiateConfig()), lab
+
+
 def lab_runs(policies: PolicySet, limits: _Limits) -> list[dict[str, Any]]:
-    """The lab's four demo starts to the demo goal."""
+    """The lab's four demo starts to the demo goal, on :func:`lab_library`."""
     demo = DemoConfig()
-    lab = load_map(bundled_path("maps", demo.map))
-    library = instantiate(policies, lab, InstantiateConfig(max_iterations=1))
+    library, lab = lab_library(policies)
     planner = Planner(library, build_graph(library), occupancy=lab)
     tree = planner.tree(demo.goal)
     return [
@@ -475,6 +493,7 @@ def run(repeat: int = 1, pairs: int = RANDOM_PAIRS, palette: str = "default") ->
         "palette": palette,
         "policies": len(policies.policies),
         "scale_m": SCALE_M,
+        "lab_rungs_m": list(default_ladder(policies).scales_m),
         "lean_limit_deg": math.degrees(params.primitive_lean_limit_rad),
         "lean_rate_limit_deg_s": math.degrees(MinimumTimeProblem(1.0, params.primitive_lean_limit_rad)
                                               .lean_rate_limit_rad_s),

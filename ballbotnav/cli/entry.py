@@ -21,7 +21,6 @@ from collections.abc import MutableMapping
 from ballbotnav.cli.signals import interrupt_policy, report_interrupt
 from ballbotnav.errors import Interrupted
 
-
 BLAS_THREAD_VARIABLES = ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS")
 """Thread-count variables of the BLAS builds NumPy and SciPy ship with (OpenBLAS, OpenMP, MKL)."""
 

@@ -11,10 +11,13 @@ import numpy as np
 import pytest
 
 from ballbotnav.bench import arrival
+from ballbotnav.bench.library import default_ladder
 from ballbotnav.library.instances import Library
+from ballbotnav.library.settings import InstantiateConfig
 from ballbotnav.maps.occupancy import OccupancyMap
 from ballbotnav.model.params import BallbotParams
 from ballbotnav.planning.planner import Planner, PlanTree
+from ballbotnav.policies.policy import PolicySet
 from ballbotnav.primitives.minimum_time import MinimumTimeSolver, bang_bang_time
 
 LENGTH_ATOL_M = 1e-9
@@ -82,6 +85,15 @@ def test_one_lab_run_is_measured_against_the_limit(
     assert 0.0 < row["peak_lean_deg"] <= arrival.LEAN_LIMIT_DEG
     assert row["max_handover_step_deg"] <= arrival.HANDOVER_STEP_LIMIT_DEG
     assert limits.minimum_s(row["route_m"]) == row["minimum_s"] and len(limits.cache) == 1  # solved once
+
+
+def test_the_lab_is_tiled_as_the_default_pipeline_tiles_it(lab_policies: PolicySet) -> None:
+    library, lab = arrival.lab_library(lab_policies)
+    assert lab.shape == (90, 90)
+    assert library.scales is not None
+    assert library.scales.scales_m == default_ladder(lab_policies).scales_m
+    assert len(library.history) == InstantiateConfig().max_iterations + 2  # then the margin grids d/8, d/16
+    assert library.scale_m.min() < lab_policies.domain_scale_m < library.scale_m.max()
 
 
 def test_random_pairs_are_rest_points_that_reach_each_other(lab_library: Library, lab_planner: Planner) -> None:
