@@ -79,6 +79,17 @@ MAX_STEPS_PER_PASS = 10
 READ_CHUNK = 4096
 
 
+def next_due(due: float, period: float, now: float) -> float:
+    """When a periodic message sent now, due at ``due``, is due next: one period on, or one after ``now`` if late.
+
+    A firmware loop that overran (a stall) sends the late message once and
+    starts its schedule again from then; it does not send the periods it
+    missed, nor a second message at once to catch up.
+    """
+    following = due + period
+    return following if following > now else now + period
+
+
 @dataclasses.dataclass(frozen=True)
 class EmulatorHistory:
     """What the robot did, newest last (bounded by ``history_limit``).
@@ -512,10 +523,10 @@ class RobotEmulator:
                     self.firmware.poll(now)
                     if now >= next_report:
                         self.firmware.report(self._decoder.stats.bytes_dropped)
-                        next_report = max(next_report + self.config.report_period_s, now)
+                        next_report = next_due(next_report, self.config.report_period_s, now)
                     if self.obstacles and now >= next_obstacles:
                         self.firmware.report_obstacles(self.obstacles, self.config.detection_range_m)
-                        next_obstacles = max(next_obstacles + self.config.obstacle_report_period_s, now)
+                        next_obstacles = next_due(next_obstacles, self.config.obstacle_report_period_s, now)
                     self._transmit(now)
                     wake = min(
                         t

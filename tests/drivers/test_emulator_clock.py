@@ -117,11 +117,11 @@ def test_state_reports_go_out_every_report_period_and_restart_after_a_stall(link
     link.at(START + 5.5 * PERIOD)  # a stall of three and a half periods
     link.settle()
     link.settle()
-    assert link.reports() == 4  # the late one and the one due at the stall, not the three missed
+    assert link.reports() == 3  # the late one only: not the three missed, nor a second one at once
     link.at(before(START + 6.5 * PERIOD))  # the schedule restarted at the stall
-    assert link.reports() == 4
+    assert link.reports() == 3
     link.at(START + 6.5 * PERIOD)
-    assert link.reports() == 5
+    assert link.reports() == 4
 
 
 def test_the_robot_clock_follows_the_scaled_clock_and_slips_past_the_lag_bound(link: Emulated) -> None:
