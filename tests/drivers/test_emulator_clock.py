@@ -24,7 +24,7 @@ from fake_clock import FakeClock, before, first_instant
 
 from ballbotnav.drivers.serial.messages import Heartbeat, Message, Mode, ModeCommand
 from ballbotnav.drivers.serial.protocol import ROBOT_WATCHDOG_TIMEOUT_S, encode
-from ballbotnav.emulator.firmware import RobotEmulator
+from ballbotnav.emulator.firmware import RobotEmulator, next_due
 from ballbotnav.emulator.settings import EmulatorConfig, LinkFaults
 
 WAIT_S = 10.0
@@ -175,3 +175,9 @@ def test_the_port_vanishes_exactly_vanish_after_s_into_the_session(vanishing_lin
     assert not link.emulator.status().vanished
     link.clock.set(started + 0.25)
     link.wait_for(lambda: link.emulator.status().vanished, "the port did not vanish")
+
+
+def test_a_late_message_restarts_the_schedule_and_an_early_one_keeps_it() -> None:
+    assert next_due(1.0, 0.1, 1.001) == pytest.approx(1.1)  # sent a little late: the schedule holds
+    assert next_due(1.0, 0.1, 1.35) == pytest.approx(1.45)  # after a stall: one period from now
+    assert next_due(1.0, 0.1, 1.1) == pytest.approx(1.2)  # due again right now: not twice at once
