@@ -58,13 +58,65 @@ class Repair:
     seconds: float
 
 
+ENTRIES_PER_SLICE_MIN = 256
+"""The affected preorder ranges' rows are copied slice by slice (a memory copy each, about a microsecond of
+Python per range) when they hold this many entries per range on average; otherwise by one vectorised gather
+(a few nanoseconds per entry)."""
+
+
+@dataclasses.dataclass(frozen=True, eq=False)
+class _Layout:
+    """The graph renumbered in preorder of the base tree, so that every subtree's rows are contiguous.
+
+    Node ``k`` is row ``position[k]``; ``forward_*`` are its successors and
+    ``reversed_*`` its predecessors (with their costs ``reversed_weight``),
+    all as preorder positions (int32).
+    """
+
+    forward_indptr: IntArray
+    forward_indices: IntArray
+    reversed_indptr: IntArray
+    reversed_indices: IntArray
+    reversed_weight: FloatArray
+    weight: FloatArray  # (K,) node cost, in preorder
+    cost: FloatArray  # (K,) base cost-to-go, in preorder
+    free_cost: FloatArray  # (K,) buffer: the base cost, inf at the affected nodes while a repair runs
+
+    @classmethod
+    def build(cls, indptr: IntArray, indices: IntArray, weight: FloatArray, cost: FloatArray,
+              preorder: IntArray, position: IntArray) -> _Layout:
+        count = preorder.size
+        degree = np.diff(indptr)[preorder]
+        forward_indptr = np.zeros(count + 1, dtype=np.int64)
+        np.cumsum(degree, out=forward_indptr[1:])
+        forward_indices = position[indices[_concatenated_ranges(indptr[preorder], degree)]].astype(np.int32)
+        weight_p = np.asarray(weight, dtype=float)[preorder]
+        # transposed by scipy's counting sort: row = successor, entries = its predecessors with their costs
+        forward = scipy.sparse.csr_matrix(
+            (np.repeat(weight_p, degree), forward_indices, forward_indptr), shape=(count, count)
+        )
+        backward = forward.transpose().tocsr()
+        cost_p = np.asarray(cost, dtype=float)[preorder]
+        return cls(
+            forward_indptr=forward_indptr, forward_indices=forward_indices,
+            reversed_indptr=np.asarray(backward.indptr, dtype=np.int64),
+            reversed_indices=np.asarray(backward.indices, dtype=np.int32),
+            reversed_weight=np.asarray(backward.data, dtype=float), weight=weight_p, cost=cost_p,
+            free_cost=cost_p.copy(),
+        )
+
+
 @dataclasses.dataclass(frozen=True, eq=False)
 class TreeRepairer:
     """Repairs one base tree for any set of blocked nodes (module docstring).
 
-    Build it once per tree (:meth:`build`: one depth-first pass); each
-    :meth:`repair` then costs time in proportion to the affected nodes and
-    their edges.
+    Build it once per tree (:meth:`build`: one depth-first pass, and the
+    graph renumbered in that preorder, forward and reversed, with 32-bit
+    indices); each :meth:`repair` then costs time in proportion to the
+    affected nodes and their edges: the affected subtrees are contiguous
+    ranges of rows, copied as slices, and the repair's Dijkstra runs on
+    them as they are (no renumbering, no sorting of edges). A repairer keeps
+    a buffer between repairs and is not to be shared between threads.
     """
 
     planner: Planner
@@ -72,10 +124,11 @@ class TreeRepairer:
     preorder: IntArray
     position: IntArray
     subtree_size: IntArray
+    _layout: _Layout = dataclasses.field(repr=False)
 
     @classmethod
     def build(cls, planner: Planner, tree: PlanTree) -> TreeRepairer:
-        """Precompute the preorder and subtree sizes of ``tree`` (a tree of ``planner``)."""
+        """Precompute the preorder and subtree sizes of ``tree`` (a tree of ``planner``) and the renumbered graph."""
         count = tree.nodes
         root = count  # a virtual root above every goal node (and every node that cannot reach the goal)
         parent = np.where(tree.next >= 0, tree.next, root)
@@ -93,23 +146,29 @@ class TreeRepairer:
         for nodes in np.split(deepest_first, level_start[1:]):  # one vectorised step per level, not per node
             nodes = nodes[tree.next[nodes] >= 0]
             np.add.at(size, tree.next[nodes], size[nodes])
-        return cls(planner=planner, base=tree, preorder=preorder, position=position, subtree_size=size)
+        graph = planner.graph
+        layout = _Layout.build(
+            np.asarray(graph.indptr, dtype=np.int64), np.asarray(graph.indices), planner.node_cost,
+            tree.cost_to_go, preorder, position,
+        )
+        return cls(planner=planner, base=tree, preorder=preorder, position=position, subtree_size=size,
+                   _layout=layout)
 
-    def affected(self, blocked: np.ndarray) -> IntArray:
-        """Nodes whose base route passes through a blocked node (the blocked ones included), increasing."""
+    def _ranges(self, blocked: np.ndarray) -> tuple[IntArray, IntArray]:
+        """Disjoint, increasing preorder ranges ``[start, end)`` covering the subtrees of the ``blocked`` nodes."""
         roots = np.flatnonzero(blocked)
-        if roots.size == 0:
-            return roots
         start = self.position[roots]
         end = start + self.subtree_size[roots]
         order = np.argsort(start)
         start, end = start[order], end[order]
         covered = np.concatenate([[-1], np.maximum.accumulate(end)[:-1]])
         keep = start >= covered  # drop ranges inside an earlier one
-        start, end = start[keep], end[keep]
-        lengths = end - start
-        offsets = np.repeat(start - np.concatenate([[0], np.cumsum(lengths)[:-1]]), lengths)
-        return np.sort(self.preorder[np.arange(int(lengths.sum())) + offsets])
+        return start[keep], end[keep]
+
+    def affected(self, blocked: np.ndarray) -> IntArray:
+        """Nodes whose base route passes through a blocked node (the blocked ones included), increasing."""
+        start, end = self._ranges(np.asarray(blocked, dtype=bool).reshape(-1))
+        return np.sort(self.preorder[_concatenated_ranges(start, end - start)])
 
     def repair(self, blocked: np.ndarray) -> Repair:
         """The tree with the nodes ``blocked`` (K,) bool removed."""
@@ -121,60 +180,121 @@ class TreeRepairer:
         goals = base.goal_nodes[~blocked[base.goal_nodes]]
         if goals.size == 0:
             return Repair(None, blocked, base.nodes, time.perf_counter() - started)
-        affected = self.affected(blocked & np.isfinite(base.cost_to_go))
+        start, end = self._ranges(blocked & np.isfinite(base.cost_to_go))
         cost = np.array(base.cost_to_go, dtype=float)
         nxt = np.array(base.next, dtype=np.int64)
         cost[blocked] = np.inf
         nxt[blocked] = -1
-        open_nodes = affected[~blocked[affected]]
-        if open_nodes.size:
-            new_cost, new_next = self._dijkstra(open_nodes, blocked, affected)
-            cost[open_nodes], nxt[open_nodes] = new_cost, new_next
+        affected = int((end - start).sum())
+        if affected:
+            rows = _concatenated_ranges(start, end - start)  # preorder positions of the affected nodes
+            nodes = self.preorder[rows]
+            new_cost, new_next = self._dijkstra(start, end, rows, blocked[nodes])
+            new_cost[blocked[nodes]] = np.inf
+            new_next[blocked[nodes]] = -1
+            cost[nodes], nxt[nodes] = new_cost, new_next
         goal_node = base.goal_node if not blocked[base.goal_node] else int(goals[0])
         tree = PlanTree(
             goal_node=goal_node, goal_state=base.goal_state, criterion=base.criterion, next=nxt, cost_to_go=cost,
             relation=base.relation, goal_nodes=goals,
         )
-        return Repair(tree, blocked, int(affected.size), time.perf_counter() - started)
+        return Repair(tree, blocked, affected, time.perf_counter() - started)
 
-    def _dijkstra(self, nodes: IntArray, blocked: np.ndarray, affected: IntArray) -> tuple[FloatArray, IntArray]:
-        """Costs and next pointers of the affected, unblocked ``nodes`` in the reduced graph."""
-        base = self.base
-        graph = self.planner.graph
-        weight = self.planner.node_cost
-        in_affected = np.zeros(base.nodes, dtype=bool)
-        in_affected[affected] = True
-        first, counts = graph.indptr[nodes], graph.indptr[nodes + 1] - graph.indptr[nodes]
-        row_of = np.repeat(np.arange(nodes.size), counts)
-        successor = graph.indices[np.arange(int(counts.sum())) + np.repeat(first - np.cumsum(counts) + counts, counts)]
-        outside = ~in_affected[successor] & ~blocked[successor]
-        seed = np.full(nodes.size, np.inf)
-        seed_next = np.full(nodes.size, -1, dtype=np.int64)
-        if np.any(outside):
-            value = weight[nodes[row_of[outside]]] + base.cost_to_go[successor[outside]]
-            first = np.lexsort((successor[outside], value, row_of[outside]))  # cheapest, lowest id on ties
-            best_row = row_of[outside][first]
-            take = np.concatenate([[True], best_row[1:] != best_row[:-1]])
-            seed[best_row[take]] = value[first][take]
-            seed_next[best_row[take]] = successor[outside][first][take]
-        local = np.full(base.nodes, -1, dtype=np.int64)
-        local[nodes] = np.arange(nodes.size)
-        inside = local[successor] >= 0
-        source = nodes.size  # the virtual source
-        # reversed edges among the open nodes: successor -> node, weight = the node's cost
-        sub_from = np.concatenate([local[successor[inside]], np.full(np.count_nonzero(np.isfinite(seed)), source)])
-        sub_to = np.concatenate([row_of[inside], np.flatnonzero(np.isfinite(seed))])
-        sub_weight = np.concatenate([weight[nodes[row_of[inside]]], seed[np.isfinite(seed)]])
-        # one edge per (node, successor) pair and one seed per node: no duplicates to merge; zero weights stay edges
-        reduced = scipy.sparse.csr_matrix((sub_weight, (sub_from, sub_to)), shape=(source + 1, source + 1))
-        distance, predecessor = dijkstra(reduced, directed=True, indices=source, return_predecessors=True)
-        distance = np.asarray(distance[:source], dtype=float)
-        predecessor = np.asarray(predecessor[:source], dtype=np.int64)
-        inner = (predecessor >= 0) & (predecessor < source)
-        nxt = np.where(predecessor == source, seed_next, -1)
-        nxt[inner] = nodes[predecessor[inner]]
+    def _dijkstra(
+        self, start: IntArray, end: IntArray, rows: IntArray, removed: np.ndarray
+    ) -> tuple[FloatArray, IntArray]:
+        """New costs and next nodes of the affected preorder ``rows`` (ranges ``[start, end)``), ``removed`` blocked.
+
+        The Dijkstra runs over the reversed edges of the affected rows, in
+        preorder numbering, from a virtual source (row K) joined to every
+        affected node with a free successor by its seed cost ``w + min
+        cost(successor)``. Unaffected nodes have no row there, so reaching
+        one goes no further; a blocked node's edges get an infinite weight,
+        so nothing is reached through it.
+        """
+        layout = self._layout
+        count = self.base.nodes
+        free_cost = layout.free_cost
+        free_cost[rows] = np.inf
+        try:
+            (successor,) = _rows_of((layout.forward_indices,), layout.forward_indptr, start, end)
+            outward = free_cost[successor]
+        finally:
+            free_cost[rows] = layout.cost[rows]
+        forward_degree = layout.forward_indptr[rows + 1] - layout.forward_indptr[rows]
+        forward_first = np.cumsum(forward_degree) - forward_degree
+        least = np.full(rows.size, np.inf)
+        some = forward_degree > 0
+        if outward.size:
+            least[some] = np.minimum.reduceat(outward, forward_first[some])
+        seed = layout.weight[rows] + least
+        seed[removed] = np.inf
+        seeded = np.flatnonzero(np.isfinite(seed))
+        # the source's row (the seeds) goes last, so the entries are copied once, into arrays with room for it
+        predecessor, weight = _rows_of(
+            (layout.reversed_indices, layout.reversed_weight), layout.reversed_indptr, start, end, extra=seeded.size
+        )
+        predecessor[predecessor.size - seeded.size :] = rows[seeded]
+        weight[weight.size - seeded.size :] = seed[seeded]
+        reversed_degree = (layout.reversed_indptr[rows + 1] - layout.reversed_indptr[rows]).astype(np.int32)
+        if np.any(removed):
+            gone = np.flatnonzero(removed)
+            weight[_concatenated_ranges((np.cumsum(reversed_degree) - reversed_degree)[gone],
+                                        reversed_degree[gone])] = np.inf
+        source = count
+        indptr = np.zeros(count + 2, dtype=np.int32)  # int32 throughout: a cast in the cumulative sum costs ms
+        indptr[rows + 1] = reversed_degree
+        indptr[source + 1] = seeded.size
+        np.cumsum(indptr, out=indptr)
+        indices, data = predecessor, weight
+        # one edge per (node, successor) pair and one seed per node: no duplicates; zero weights stay edges
+        reduced = scipy.sparse.csr_matrix((data, indices, indptr), shape=(count + 1, count + 1))
+        distance, came_from = dijkstra(reduced, directed=True, indices=source, return_predecessors=True)
+        distance = np.asarray(distance[rows], dtype=float)
+        came_from = np.asarray(came_from[rows], dtype=np.int64)
+        nxt = np.full(rows.size, -1, dtype=np.int64)
+        inner = (came_from >= 0) & (came_from < source)
+        nxt[inner] = self.preorder[came_from[inner]]
+        from_seed = np.flatnonzero(came_from == source)
+        if from_seed.size:  # the cheapest free successor, the lowest node id on ties
+            entries = _concatenated_ranges(forward_first[from_seed], forward_degree[from_seed])
+            lengths_seed = forward_degree[from_seed]
+            best = outward[entries] == np.repeat(least[from_seed], lengths_seed)
+            candidate = np.where(best, self.preorder[successor[entries]], np.iinfo(np.int64).max)
+            nxt[from_seed] = np.minimum.reduceat(candidate, np.cumsum(lengths_seed) - lengths_seed)
         nxt[~np.isfinite(distance)] = -1
         return distance, nxt
+
+
+def _rows_of(
+    arrays: tuple[np.ndarray, ...], indptr: IntArray, start: IntArray, end: IntArray, extra: int = 0
+) -> list[np.ndarray]:
+    """The entries of rows ``[start, end)`` (disjoint, increasing ranges) of CSR ``arrays``, concatenated.
+
+    Each result has ``extra`` more entries at its end, left uninitialised.
+    """
+    first, last = indptr[start], indptr[end]
+    total = int((last - first).sum())
+    out = [np.empty(total + extra, dtype=array.dtype) for array in arrays]
+    if total >= ENTRIES_PER_SLICE_MIN * start.size:
+        bounds = list(zip(first.tolist(), last.tolist(), strict=True))
+        for array, result in zip(arrays, out, strict=True):
+            np.concatenate([array[f:l] for f, l in bounds], out=result[:total])
+    else:
+        entries = _concatenated_ranges(first, last - first)
+        for array, result in zip(arrays, out, strict=True):
+            np.take(array, entries, out=result[:total])
+    return out
+
+
+def _concatenated_ranges(first: IntArray, counts: IntArray) -> IntArray:
+    """``concatenate([arange(f, f + c) for f, c in zip(first, counts)])``, vectorised."""
+    counts = np.asarray(counts, dtype=np.int64)
+    total = int(counts.sum())
+    if total == 0:
+        return np.zeros(0, dtype=np.int64)
+    shift = np.asarray(first, dtype=np.int64) - (np.cumsum(counts) - counts)
+    return np.arange(total, dtype=np.int64) + np.repeat(shift, counts)
 
 
 def _depths(nxt: IntArray) -> IntArray:
