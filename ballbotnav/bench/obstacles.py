@@ -29,7 +29,10 @@ grid of d = 0.5 m (as :mod:`ballbotnav.bench.reach`'s ``single_scale``):
   *solvable* when the goal stays connected to the robot's position around the
   obstacle on the map inflated by the footprint (a grid flood fill: a dropped
   disc that closes the only corridor, or covers the goal, leaves nothing to
-  find; a person goes, so every person scenario is solvable). Solvable on the
+  find; a person goes, so every person scenario is solvable) and some goal
+  node of the tree stays unblocked (:func:`goal_nodes_free`: a disc a few
+  centimetres beyond the goal's footprint still meets the goal's rest funnels,
+  and nothing verified ends at the goal then). Solvable on the
   map is not solvable for the library: where the library has one corridor
   (the lab's left column reaches the goal only along the bottom row), a drop
   there leaves no route however free the map is. Reported per map and in
@@ -428,11 +431,27 @@ def solvable(inflated: Any, obstacle: Obstacle, robot_xy: np.ndarray, goal_xy: t
     return bool(free[ri, rj] and free[gi, gj] and labels[ri, rj] == labels[gi, gj])
 
 
+def goal_nodes_free(index: BlockingIndex, tree: PlanTree, obstacle: Obstacle) -> bool:
+    """Whether some goal node of ``tree`` stays unblocked by ``obstacle`` once it is there (:class:`BlockingIndex`).
+
+    A standing obstacle next to the goal can block every goal node while the
+    map leaves room for the footprint: the goal's verified rest funnels
+    (their outer domains, grown by the footprint) meet it, and the library
+    has no way left to end at the goal. A moving obstacle that goes frees
+    them again.
+    """
+    if math.isfinite(obstacle.disappear_s):
+        return True
+    blocked = index.blocked([obstacle], obstacle.appear_s)
+    return not bool(np.all(blocked[np.asarray(tree.goal_nodes)]))
+
+
 def _scenarios(
     planner: Planner, tree: PlanTree, occupancy: Any, inflated: Any, params: BallbotParams, runs: int,
     rng: np.random.Generator, goal: tuple[float, float], progress: ProgressCallback = no_progress, task: str = "",
 ) -> dict[str, Any]:
     approach = Approach(planner.library, inflated)
+    index = BlockingIndex.build(planner.library, params.footprint_radius_m)
     clear = inflated.inflated(START_MARGIN_M)
     walkable = occupancy.inflated(PERSON_RADIUS_M)
     rows = []
@@ -453,9 +472,11 @@ def _scenarios(
         result = _drive(planner, tree, approach, start, [obstacle])
         gap = clearance([obstacle], result.t, result.state[:, :2]) - params.footprint_radius_m
         at_drop = route.state[int(np.searchsorted(route.t, obstacle.appear_s)), :2]
+        goal_free = goal_nodes_free(index, tree, obstacle)
         rows.append({
             "kind": kind, "start": start[:2].tolist(), "outcome": result.outcome,
-            "solvable": solvable(inflated, obstacle, at_drop, goal, params.footprint_radius_m),
+            "solvable": goal_free and solvable(inflated, obstacle, at_drop, goal, params.footprint_radius_m),
+            "goal_nodes_free": goal_free,
             "contact": bool(np.any(gap < 0.0)), "min_clearance_m": float(gap.min()),
             "peak_lean_deg": math.degrees(float(np.max(np.hypot(result.state[:, 4], result.state[:, 5])))),
             "blocked_events": int(result.events.count("blocked")),

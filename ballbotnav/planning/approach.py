@@ -33,7 +33,7 @@ import numpy as np
 
 from ballbotnav.library.instances import Library
 from ballbotnav.library.templates import IntArray
-from ballbotnav.maps.obstacles import Obstacle, box_distance
+from ballbotnav.maps.obstacles import Obstacle, box_distance, segment_box_distance
 from ballbotnav.maps.occupancy import OccupancyMap
 from ballbotnav.planning.planner import PlanTree
 from ballbotnav.planning.settings import ApproachConfig
@@ -47,6 +47,12 @@ REST_SPEED_TOL_M_S = 1e-9
 
 MIN_LEG_S = 1.0
 """Shortest leg of an approach move (s), however short the leg."""
+
+STAMP_SLACK_M = 0.01
+"""A standing obstacle is stamped into the approach map this much beyond the clearance its moves keep (m): the
+route field's chains of cell centres then keep the clearance between neighbouring centres too (the chord
+between two centres 0.07 m apart sags towards a disc by about a millimetre). The segments themselves are
+checked against the obstacles exactly (:meth:`Approach.segments_free`), so this slack is all a route loses."""
 
 
 MIN_JERK_PEAK_ACCELERATION = 10.0 / math.sqrt(3.0)
@@ -180,6 +186,8 @@ class Approach:
         self.occupancy = occupancy
         self._map = occupancy  # without the standing obstacles of avoid()
         self._avoided: tuple[object, ...] = ()
+        self._standing: tuple[Obstacle, ...] = ()  # the standing obstacles of avoid(), and their margin
+        self._standing_margin_m = 0.0
         self.config = config if config is not None else ApproachConfig()
         palette = library.policies
         rest = np.array(
@@ -196,9 +204,13 @@ class Approach:
 
         Every obstacle that does not move is stamped into the map grown by
         ``margin_m`` (the footprint and a clearance: the map itself is already
-        inflated), so straight moves and routes go around it. Moving ones are
-        not: they stand nowhere, and the caller checks moves against their
-        paths. Cheap when nothing changed (the obstacles are compared first).
+        inflated) and :data:`STAMP_SLACK_M`, so routes go around it, and
+        every straight segment a move may take (:meth:`segments_free`) must
+        keep ``margin_m`` from its edge, tested exactly: a gap the robot can
+        pass with that clearance is not closed by the map's cells. Moving
+        ones are not: they stand nowhere, and the caller checks moves
+        against their paths. Cheap when nothing changed (the obstacles are
+        compared first).
 
         Parameters
         ----------
@@ -212,19 +224,40 @@ class Approach:
         if key == self._avoided or (not standing and not self._avoided):
             return
         self._avoided = key if standing else ()
+        self._standing = standing
+        self._standing_margin_m = float(margin_m)
         self._route_field = None
         if not standing:
             self.occupancy = self._map
             return
         centres = self._map.cell_centres()
         grid = np.array(self._map.occupied, dtype=bool)
+        stamp = margin_m + STAMP_SLACK_M
         for obstacle in standing:  # a handful, each over the whole grid at once
             center, half = np.asarray(obstacle.center), np.asarray(obstacle.half_size)
             if obstacle.box:
-                grid |= box_distance(centres, center - half, center + half) <= margin_m
+                grid |= box_distance(centres, center - half, center + half) <= stamp
             else:
-                grid |= np.hypot(*np.moveaxis(centres - center, -1, 0)) <= half[0] + margin_m
+                grid |= np.hypot(*np.moveaxis(centres - center, -1, 0)) <= half[0] + stamp
         self.occupancy = dataclasses.replace(self._map, occupied=grid)
+
+    def clear_of_standing(self, starts: FloatArray, ends: FloatArray) -> np.ndarray:
+        """(n,) whether segments ``starts``–``ends`` (n, 2) keep the :meth:`avoid` margin from every standing obstacle.
+
+        Exact (the distance from each segment to each disc's centre or box);
+        all True when no standing obstacle is avoided.
+        """
+        ends = np.asarray(ends, dtype=float).reshape(-1, 2)
+        starts = np.broadcast_to(np.asarray(starts, dtype=float).reshape(-1, 2), ends.shape)
+        clear = np.ones(ends.shape[0], dtype=bool)
+        for obstacle in self._standing:
+            center, half = np.asarray(obstacle.center), np.asarray(obstacle.half_size)
+            if obstacle.box:
+                gap = segment_box_distance(starts, ends, center - half, center + half)
+            else:
+                gap = segment_box_distance(starts, ends, center, center) - half[0]
+            clear &= gap >= self._standing_margin_m
+        return clear
 
     @property
     def rest_nodes(self) -> np.ndarray:
@@ -285,6 +318,7 @@ class Approach:
             start = positions[index[rows]][:, None, :]
             path = start + fractions * (centres[target][:, None, :] - start)
             free = near & np.all(self.occupancy.is_free(path), axis=1)
+            free &= self.clear_of_standing(positions[index[rows]], centres[target])
             found[index[rows[free]]] = True
             pending[rows[free]] = False
         if np.any(pending):
@@ -296,19 +330,21 @@ class Approach:
         length = float(np.hypot(*(np.asarray(end) - np.asarray(start))))
         steps = max(2, int(math.ceil(length / (0.5 * self.occupancy.resolution_m))) + 1)
         points = np.linspace(start, end, steps)
-        return bool(np.all(self.occupancy.is_free(points)))
+        return bool(np.all(self.occupancy.is_free(points))) and bool(self.clear_of_standing(start, end)[0])
 
     def segments_free(self, start: FloatArray, ends: FloatArray) -> np.ndarray:
         """(n,) :meth:`segment_free` from ``start`` (2,) to each of ``ends`` (n, 2), in one map query.
 
         Each segment is sampled at exactly the points :meth:`segment_free`
-        samples (:func:`segment_samples`), so the answers are the same.
+        samples (:func:`segment_samples`), so the answers are the same; and
+        each must keep clear of the standing obstacles avoided
+        (:meth:`clear_of_standing`).
         """
         ends = np.asarray(ends, dtype=float).reshape(-1, 2)
         if ends.shape[0] == 0:
             return np.zeros(0, dtype=bool)
         points, first = segment_samples(start, ends, 0.5 * self.occupancy.resolution_m)
-        return np.logical_and.reduceat(self.occupancy.is_free(points), first)
+        return np.logical_and.reduceat(self.occupancy.is_free(points), first) & self.clear_of_standing(start, ends)
 
     def _gain(self, node: int) -> FloatArray:
         """The start gain of ``node`` (cached: placing the policy to read it costs more than a move)."""

@@ -55,9 +55,6 @@ EVADE_ACCELERATION_M_S2 = 0.5
 """Peak acceleration of the minimum-jerk step aside (about 3.4° of lean): its duration is sqrt(5.77 d / a)."""
 GAP_TOL_M = 1e-3
 """A move from closer than the margin may come this much nearer than where it starts (m)."""
-AVOID_CELL_M = 0.05
-"""Added to the clearance an approach route keeps from a standing obstacle (m): a map cell, as routes run
-through cell centres and the check is on the path itself."""
 MOVE_SAMPLES = 25
 """Fewest instants at which a move is checked against a moving obstacle."""
 MOVE_CHECK_S = 0.05
@@ -185,7 +182,8 @@ class ObstacleWatch:
         obstacles = state.obstacles
         self._obstacles = obstacles
         if supervisor.approach is not None:  # approach moves go around standing obstacles (a no-op if none changed)
-            supervisor.approach.avoid(obstacles, self.footprint_radius_m + EVADE_MARGIN_M + AVOID_CELL_M)
+            # the clearance the guard asks of a move: the approach checks its segments against it exactly
+            supervisor.approach.avoid(obstacles, self.footprint_radius_m + EVADE_MARGIN_M)
         if supervisor.approach_guard is None:
             supervisor.approach_guard = self.clear_of_obstacles
         events: list[Event] = []

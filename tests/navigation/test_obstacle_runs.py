@@ -138,3 +138,51 @@ def test_an_approach_move_under_way_is_given_up_for_an_obstacle_that_blocks_no_i
     assert [e.kind for e in events] == ["obstacle"]
     assert out is not None and supervisor._move is not move, "the move into the obstacle is given up"
     assert supervisor.status is Status.BALANCING or supervisor._move.node != move.node
+
+
+def test_an_approach_route_passes_a_standing_obstacle_with_the_clearance_its_guard_asks(
+    lab_library, lab_planner
+) -> None:
+    """A disc in a doorway leaves a gap the robot passes with the guard's 0.1 m, and the approach finds it.
+
+    The bench's office drop (row 12): a disc before the only doorway to the
+    goal, passable with 0.11 m to spare. Stamped into the approach map a map
+    cell wider than that clearance, it closed the doorway, no route was found
+    and the robot balanced for good. Now a route keeps exactly the clearance
+    the guard checks (the segments against the disc itself), and the guard
+    accepts the move.
+    """
+    from ballbotnav.maps.occupancy import OccupancyMap
+    from ballbotnav.planning.approach import STAMP_SLACK_M
+    from ballbotnav.runtime.obstacle_watch import EVADE_MARGIN_M
+
+    cells = np.zeros((80, 80), dtype=bool)  # a 4 m room, a wall at x = 2.2-2.3 m, a doorway at y = 1.5-2.5 m
+    cells[[0, -1], :] = cells[:, [0, -1]] = True
+    cells[:, 44:46] = True
+    cells[30:50, 44:46] = False
+    room = OccupancyMap.from_array(cells, 0.05).inflated(FOOTPRINT_M)
+    disc = Obstacle.disc((2.25, 1.7), 0.15)  # in the doorway: the centre's window there is y = 2.2-2.25 m
+    margin = FOOTPRINT_M + EVADE_MARGIN_M
+    rest = Approach(lab_library, room).rest_nodes
+    beyond = rest[lab_library.origin[rest, 0] >= 2.9]  # the goal side of the wall
+    cost = np.full(len(lab_library), np.inf)
+    cost[beyond] = 0.0
+    tree = PlanTree(goal_node=int(beyond[0]), goal_state=np.zeros(4), criterion="time",
+                    next=np.full(len(lab_library), -1), cost_to_go=cost, goal_nodes=beyond)
+    here = np.array([1.0, 1.0, 0.0, 0.0])
+
+    closed = Approach(lab_library, room)  # the old stamp: a cell beyond the clearance
+    closed.avoid((disc,), margin + 0.05 - STAMP_SLACK_M)
+    assert closed.move(tree, 0.0, here) is None, "a doorway the old margin closed"
+
+    approach = Approach(lab_library, room)
+    approach.avoid((disc,), margin)
+    move = approach.move(tree, 0.0, here)
+    assert move is not None and move.target[0] >= 2.9
+    legs = np.asarray(move.waypoints)
+    assert approach.clear_of_standing(legs[:-1], legs[1:]).all()
+    watch = ObstacleWatch(lab_planner, FOOTPRINT_M)
+    watch._obstacles = (disc,)  # as perceived
+    assert watch.clear_of_obstacles(move, 0.0), "the guard accepts the route"
+    along = move.positions(np.linspace(move.start_s, move.start_s + move.duration_s, 2000))
+    assert np.min(np.hypot(*(along - disc.center).T)) - 0.15 >= margin - 1e-9
