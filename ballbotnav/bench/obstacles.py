@@ -439,6 +439,19 @@ def goal_nodes_free(index: BlockingIndex, tree: PlanTree, obstacle: Obstacle) ->
     (their outer domains, grown by the footprint) meet it, and the library
     has no way left to end at the goal. A moving obstacle that goes frees
     them again.
+
+    Parameters
+    ----------
+    index
+        The blocking index of the tree's library (the robot's footprint).
+    tree
+        The tree the robot follows.
+    obstacle
+        The scenario's obstacle, tested at its appearance.
+
+    Returns
+    -------
+    bool
     """
     if math.isfinite(obstacle.disappear_s):
         return True

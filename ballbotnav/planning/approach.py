@@ -242,10 +242,21 @@ class Approach:
         self.occupancy = dataclasses.replace(self._map, occupied=grid)
 
     def clear_of_standing(self, starts: FloatArray, ends: FloatArray) -> np.ndarray:
-        """(n,) whether segments ``starts``–``ends`` (n, 2) keep the :meth:`avoid` margin from every standing obstacle.
+        """Whether segments keep the :meth:`avoid` margin from every standing obstacle.
 
         Exact (the distance from each segment to each disc's centre or box);
         all True when no standing obstacle is avoided.
+
+        Parameters
+        ----------
+        starts
+            (n, 2) or (2,) segment starts (m).
+        ends
+            (n, 2) segment ends (m).
+
+        Returns
+        -------
+        ndarray (n,) bool
         """
         ends = np.asarray(ends, dtype=float).reshape(-1, 2)
         starts = np.broadcast_to(np.asarray(starts, dtype=float).reshape(-1, 2), ends.shape)

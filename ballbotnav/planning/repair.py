@@ -16,6 +16,17 @@ nodes alone, seeded from their unaffected successors:
    seed cost, over the reversed edges among the affected nodes, gives their
    costs and next pointers.
 
+The graph is renumbered in that preorder once per tree (forward and reversed
+CSR, 32-bit indices), so the affected nodes' rows are contiguous too: a
+repair copies a few slices of rows instead of gathering edges node by node,
+takes the seeds as segmented minima (``numpy.minimum.reduceat``) over the
+forward rows, and hands the reversed rows to
+:func:`scipy.sparse.csgraph.dijkstra` as they are, in the preorder numbering
+— an unaffected node has no row there (reaching one goes no further) and a
+blocked node's edges weigh infinity (nothing is reached through it), so
+nothing is renumbered or sorted per repair. On large trees the Dijkstra is
+most of a repair's time.
+
 The repaired costs equal a fresh multi-source Dijkstra on the graph without
 the blocked nodes (tested on random blocked sets, with the next pointers
 checked to realise those costs). Blocked goal nodes leave the goal set; with
@@ -128,7 +139,20 @@ class TreeRepairer:
 
     @classmethod
     def build(cls, planner: Planner, tree: PlanTree) -> TreeRepairer:
-        """Precompute the preorder and subtree sizes of ``tree`` (a tree of ``planner``) and the renumbered graph."""
+        """Precompute the preorder and subtree sizes of ``tree`` and the graph renumbered in that preorder.
+
+        Parameters
+        ----------
+        planner
+            The planner ``tree`` was planned with (an explicit policy graph: its ``graph.indptr`` and
+            ``graph.indices``, and its ``node_cost``).
+        tree
+            The base tree, without obstacles.
+
+        Returns
+        -------
+        TreeRepairer
+        """
         count = tree.nodes
         root = count  # a virtual root above every goal node (and every node that cannot reach the goal)
         parent = np.where(tree.next >= 0, tree.next, root)
@@ -166,12 +190,39 @@ class TreeRepairer:
         return start[keep], end[keep]
 
     def affected(self, blocked: np.ndarray) -> IntArray:
-        """Nodes whose base route passes through a blocked node (the blocked ones included), increasing."""
+        """Nodes whose base route passes through a blocked node (the blocked ones included).
+
+        Parameters
+        ----------
+        blocked
+            (K,) bool, the blocked nodes.
+
+        Returns
+        -------
+        ndarray (A,) int64
+            The affected nodes, increasing.
+        """
         start, end = self._ranges(np.asarray(blocked, dtype=bool).reshape(-1))
         return np.sort(self.preorder[_concatenated_ranges(start, end - start)])
 
     def repair(self, blocked: np.ndarray) -> Repair:
-        """The tree with the nodes ``blocked`` (K,) bool removed."""
+        """The tree with the ``blocked`` nodes removed: equal to a fresh Dijkstra on the reduced graph.
+
+        Parameters
+        ----------
+        blocked
+            (K,) bool, the nodes to remove.
+
+        Returns
+        -------
+        Repair
+            The repaired tree (None when every goal node is blocked), the affected count and the wall time.
+
+        Raises
+        ------
+        ValueError
+            If ``blocked`` does not have one entry per node.
+        """
         started = time.perf_counter()
         base = self.base
         blocked = np.asarray(blocked, dtype=bool).reshape(-1)

@@ -17,6 +17,7 @@ from ballbotnav.bench.obstacles import (
     REACTION_S,
     _scenario_obstacle,
     braking_distance,
+    goal_nodes_free,
     solvable,
     stopping_distance,
 )
@@ -144,3 +145,16 @@ def test_a_drop_lands_beyond_the_stopping_distance() -> None:
         robot_x = float(np.interp(drop.appear_s, route.t, route.state[:, 0]))
         edge_gap = drop.center[0] - drop.half_size[0] - (robot_x + FOOTPRINT_M)
         assert edge_gap >= stopping_distance(0.5) - 0.01
+
+
+def test_a_drop_just_beyond_the_goal_footprint_blocks_every_goal_node(lab_library, lab_tree) -> None:
+    """The lab_loop drop of the bench (row 4): room for the footprint at the goal, none for its rest funnels."""
+    from ballbotnav.planning.blocking import BlockingIndex
+
+    index = BlockingIndex.build(lab_library, FOOTPRINT_M)
+    goal = np.asarray(lab_tree.goal_state[:2])
+    near = Obstacle.disc((float(goal[0]), float(goal[1]) + FOOTPRINT_M + 0.04 + 0.2), 0.2)
+    assert np.hypot(*(np.asarray(near.center) - goal)) - 0.2 > FOOTPRINT_M, "the footprint fits at the goal"
+    assert not goal_nodes_free(index, lab_tree, near)
+    assert goal_nodes_free(index, lab_tree, Obstacle.disc((float(goal[0]), float(goal[1]) + 1.5), 0.2))
+    assert goal_nodes_free(index, lab_tree, Obstacle.disc(near.center, 0.2, disappear_s=3.0)), "a person goes"
