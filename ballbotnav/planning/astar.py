@@ -147,18 +147,20 @@ class TrimStateAbstraction:
 class AStarWorkspace:
     """The per-node arrays of :func:`astar`, allocated once and reset after each search.
 
-    A search touches few nodes of a large graph; allocating three arrays of
-    all N nodes per query would cost more than the search.
+    A search touches few nodes of a large graph; allocating its arrays over
+    all N nodes per query would cost more than the search. ``g`` is ``inf``
+    where not reached and ``-inf`` where closed; ``parent`` is int32 below
+    2^31 nodes (half the memory of int64 on a building-sized graph).
     """
 
     g: FloatArray
     parent: IntArray
-    closed: np.ndarray
 
     @classmethod
     def of(cls, nodes: int) -> AStarWorkspace:
         """A workspace for a graph of ``nodes`` nodes."""
-        return cls(np.full(nodes, np.inf), np.full(nodes, -1, dtype=np.int64), np.zeros(nodes, dtype=bool))
+        index = np.int32 if nodes < 2**31 else np.int64
+        return cls(np.full(nodes, np.inf), np.full(nodes, -1, dtype=index))
 
 
 def astar(
@@ -169,6 +171,7 @@ def astar(
     heuristic: FloatArray,
     *,
     workspace: AStarWorkspace | None = None,
+    lookahead_below: int = 0,
 ) -> tuple[IntArray, float, int] | None:
     """A* over a graph whose edge weight is its from-node's cost, from several starts at cost 0.
 
@@ -185,6 +188,9 @@ def astar(
     heuristic
         (K,) a consistent lower bound of the cost from each node to the goal
         (inf where the goal cannot be reached: such nodes are never queued).
+    lookahead_below
+        Nodes below this id (a junction graph's instances) are ranked by the
+        one-step look-ahead of the heuristic instead (:func:`lookahead`).
 
     Returns
     -------
@@ -200,12 +206,11 @@ def astar(
         workspace = AStarWorkspace.of(graph.nodes)
     touched: list[IntArray] = []
     try:
-        return _search(graph, node_cost, starts, goal, heuristic, workspace, touched)
+        return _search(graph, node_cost, starts, goal, heuristic, workspace, touched, lookahead_below)
     finally:
         for nodes in touched:
             workspace.g[nodes] = np.inf
             workspace.parent[nodes] = -1
-            workspace.closed[nodes] = False
 
 
 def _search(
@@ -216,44 +221,123 @@ def _search(
     heuristic: FloatArray,
     workspace: AStarWorkspace,
     touched: list[IntArray],
+    lookahead_below: int = 0,
 ) -> tuple[IntArray, float, int] | None:
-    """:func:`astar` on the workspace's arrays; every node it writes is listed in ``touched``."""
+    """:func:`astar` on the workspace's arrays; every node it writes is listed in ``touched``.
+
+    The successors a node improves are one *batch*, sorted by ``f``; the heap
+    holds one entry per batch (its next unpopped node), so a node queued and
+    never reached costs no heap operation. A closed node's ``g`` is set to
+    ``-inf``: no new cost improves it and its queued entries are stale.
+    Ties in ``f`` go to the larger ``g``, then to the batch queued last
+    (depth first along a plateau of equal ``f``).
+    """
     indptr, indices = graph.indptr, graph.indices
-    g, parent, closed = workspace.g, workspace.parent, workspace.closed
-    heap: list[tuple[float, float, int]] = []
+    g, parent = workspace.g, workspace.parent
     first = np.unique(np.asarray(starts, dtype=np.int64))
     touched.append(first)
-    for s in first.tolist():
-        if math.isfinite(heuristic[s]):
-            g[s] = 0.0
-            heap.append((float(heuristic[s]), -0.0, s))
-    heapq.heapify(heap)
-    expanded = 0
+    if first.size == 0:
+        return None
     goal = int(goal)
+    estimate = _estimate(graph, node_cost, heuristic, first, goal, lookahead_below)
+    first, estimate = first[np.isfinite(estimate)], estimate[np.isfinite(estimate)]
+    if first.size == 0:
+        return None
+    g[first] = 0.0
+    order = np.argsort(estimate, kind="stable")
+    batches: list[tuple[list[int], list[float]]] = [(first[order].tolist(), estimate[order].tolist())]
+    heap: list[tuple[float, float, int, int, int]] = [(batches[0][1][0], -0.0, 0, 0, 0)]
+    pop, push = heapq.heappop, heapq.heappush
+    inf = math.inf
+    tag = 0
+    expanded = 0
     while heap:
-        _, negative, node = heapq.heappop(heap)
+        _, negative, label, batch, at = pop(heap)
+        nodes, priority = batches[batch]
+        if at + 1 < len(nodes):
+            push(heap, (priority[at + 1], negative, label, batch, at + 1))
+        node = nodes[at]
         cost = -negative
-        if closed[node] or cost > g[node]:
+        if cost > g[node]:  # improved since it was queued, or closed (g = -inf)
             continue
         if node == goal:
             path = [node]
             while parent[path[-1]] >= 0:
                 path.append(int(parent[path[-1]]))
             return np.asarray(path[::-1], dtype=np.int64), float(cost), expanded
-        closed[node] = True  # node was queued, so it is in touched
+        g[node] = -inf  # closed
         expanded += 1
-        successors = indices[indptr[node] : indptr[node + 1]]
-        if successors.size == 0:
+        lo, hi = indptr[node], indptr[node + 1]
+        if hi == lo:
             continue
+        successors = indices[lo:hi]
         new_cost = cost + float(node_cost[node])
-        estimate = heuristic[successors]
-        better = (new_cost < g[successors]) & ~closed[successors] & np.isfinite(estimate)
-        if not np.any(better):
-            continue
-        chosen = successors[better]
+        if lookahead_below > 0:
+            chosen = successors[g[successors] > new_cost]
+            if chosen.size == 0:
+                continue
+            f = _estimate(graph, node_cost, heuristic, chosen, goal, lookahead_below) + new_cost
+            better = f < inf
+        else:
+            chosen, f = successors, heuristic[successors] + new_cost
+            better = (g[successors] > new_cost) & (f < inf)
+        if not better.all():
+            if not better.any():
+                continue
+            chosen, f = chosen[better], f[better]
         touched.append(chosen)
         g[chosen] = new_cost
         parent[chosen] = node
-        for succ, f in zip(chosen.tolist(), (estimate[better] + new_cost).tolist()):
-            heapq.heappush(heap, (f, -new_cost, succ))
+        if f.size > 1:
+            order = f.argsort(kind="stable")
+            chosen, f = chosen[order], f[order]
+        tag -= 1
+        f_list = f.tolist()
+        batches.append((chosen.tolist(), f_list))
+        push(heap, (f_list[0], -new_cost, tag, len(batches) - 1, 0))
     return None
+
+
+def lookahead(
+    graph: PolicyGraph, node_cost: FloatArray, heuristic: FloatArray, nodes: IntArray, goal: int
+) -> FloatArray:
+    """The heuristic looked one step ahead: ``h1(i) = w_i + min over successors j of h(j)`` (0 at the goal).
+
+    With ``h`` consistent, so is ``h1`` on the nodes it is used for (and
+    ``h`` elsewhere): on an edge ``i → j``, ``h1(i) <= w_i + h(j) <= w_i +
+    h1(j)`` because ``h(j) <= h1(j)``; into such a node ``m``, ``h(s) <= h(m)
+    <= h1(m)``. It is never below ``h`` and ranks apart the members of a
+    junction state, which share one abstract state and so one ``h``: a
+    member that leads away from the goal is not expanded (inf: no
+    successor can reach the goal).
+    """
+    indptr, indices = graph.indptr, graph.indices
+    first, stop = indptr[nodes], indptr[nodes + 1]
+    counts = stop - first
+    out = np.full(nodes.size, np.inf)
+    total = int(counts.sum())
+    if total:
+        ends = np.cumsum(counts)
+        begin = ends - counts
+        slots = np.repeat(first - begin, counts) + np.arange(total)
+        values = np.asarray(heuristic[indices[slots]], dtype=float)
+        some = counts > 0
+        out[some] = np.minimum.reduceat(values, begin[some])
+    out += node_cost[nodes]
+    out[nodes == goal] = 0.0
+    return out
+
+
+def _estimate(
+    graph: PolicyGraph, node_cost: FloatArray, heuristic: FloatArray, nodes: IntArray, goal: int, below: int
+) -> FloatArray:
+    """The search's estimate at ``nodes``: :func:`lookahead` below node id ``below``, ``heuristic`` above."""
+    if below <= 0:
+        return np.asarray(heuristic[nodes], dtype=float)
+    low = nodes < below
+    if low.all():
+        return lookahead(graph, node_cost, heuristic, nodes, goal)
+    out = np.array(heuristic[nodes], dtype=float)
+    if low.any():
+        out[low] = lookahead(graph, node_cost, heuristic, nodes[low], goal)
+    return out

@@ -25,6 +25,7 @@ import dataclasses
 
 import numpy as np
 import scipy.sparse
+from numpy.typing import ArrayLike
 from scipy.sparse.csgraph import dijkstra
 
 from ballbotnav.graph.policy_graph import JunctionGraph
@@ -61,6 +62,10 @@ class TemplateAbstraction:
 
     node_state: IntArray
     reversed_graph: scipy.sparse.csr_matrix
+    kinds: int = 1
+    point_xy: FloatArray = dataclasses.field(default_factory=lambda: np.zeros((0, 2)), repr=False)
+    speed: float = np.inf
+    spacing_m: float = 1.0
 
     @classmethod
     def build(cls, library: Library, junction: JunctionGraph, node_cost: FloatArray) -> TemplateAbstraction:
@@ -113,14 +118,118 @@ class TemplateAbstraction:
         state_state = ((state_lattice[:, 1] - low[1]) * width + (state_lattice[:, 0] - low[0])) * kinds + klass_of[
             junction.state_class
         ]
-        node_state = np.concatenate([instance_state, state_state]).astype(np.int64)
+        index = np.int32 if size < 2**31 else np.int64
+        node_state = np.concatenate([instance_state, state_state]).astype(index)
         node_state.setflags(write=False)
-        return cls(node_state=node_state, reversed_graph=matrix)
+        grid = np.arange(points)
+        point_xy = np.stack([grid % width + low[0], grid // width + low[1]], axis=1) * float(library.grid_spacing_m)
+        speed = _largest_speed(matrix, point_xy, kinds)
+        point_xy.setflags(write=False)
+        return cls(
+            node_state=node_state, reversed_graph=matrix, kinds=kinds, point_xy=point_xy, speed=speed,
+            spacing_m=float(library.grid_spacing_m),
+        )
 
-    def heuristic(self, goal_node: int) -> LazyHeuristic:
-        """The abstract cost-to-go towards ``goal_node``'s abstract state, read per node."""
-        cost = dijkstra(self.reversed_graph, directed=True, indices=int(self.node_state[int(goal_node)]))
-        return LazyHeuristic(np.asarray(cost, dtype=float), self.node_state)
+    def heuristic(self, goal_node: int, start_xy: ArrayLike | None = None) -> LazyHeuristic:
+        """The abstract cost-to-go towards ``goal_node``'s abstract state, read per node.
+
+        With ``start_xy`` (the start position, m) the Dijkstra runs on the
+        abstract states inside an ellipse around the start and the goal only
+        (:meth:`bounded_cost`), as A* from there needs; without, on all of them.
+        """
+        goal_state = int(self.node_state[int(goal_node)])
+        if start_xy is None or not np.isfinite(self.speed) or self.point_xy.shape[0] == 0:
+            cost = np.asarray(dijkstra(self.reversed_graph, directed=True, indices=goal_state), dtype=float)
+        else:
+            cost = self.bounded_cost(goal_state, np.asarray(start_xy, dtype=float).reshape(2))
+        return LazyHeuristic(cost, self.node_state)
+
+    def bounded_cost(self, goal_state: int, start_xy: FloatArray) -> FloatArray:
+        """(A,) ``h(x) = min(D(x), L - q(x))``, a consistent heuristic that equals ``D`` where A* needs it.
+
+        ``D`` is the abstract cost-to-go, ``q(x) = |x - start| / v`` with
+        ``v`` the largest displacement per unit cost of an abstract edge
+        (:attr:`speed`), and ``L`` a bound on the cost of the query. A state
+        on a path from ``x`` to the goal of cost at most ``L - q(x)`` lies in
+        the ellipse ``|y - goal| + |y - start| <= v L`` (``D(y) >= |y -
+        goal| / v`` and ``q(y) <= q(x) + cost(x → y)``), so one Dijkstra on
+        the states of that ellipse gives ``D`` wherever ``D(x) + q(x) <= L``;
+        everywhere else ``D(x) > L - q(x)``. ``min(D, L - q)`` is consistent
+        (``D`` is, and ``|q(y) - q(x)| <= w`` on an edge of weight ``w``) and
+        admissible. ``L`` starts at :data:`ELLIPSE_START` times the
+        straight-line cost at full speed; once the start's states are reached
+        it is kept if it exceeds their cost-to-go by :data:`ELLIPSE_MARGIN`,
+        else set to that (grown by :data:`ELLIPSE_GROWTH` while they are not
+        reached; past the map's extent a plain Dijkstra). A* expands nodes
+        with ``f`` up to the optimal cost, within ``L`` unless the
+        abstraction is looser than the margin there: a low ``L`` costs
+        expansions, never optimality. The Dijkstra runs on the reversed
+        graph with the rows outside the ellipse emptied (:meth:`_rows_within`).
+        """
+        kinds, xy, v = self.kinds, self.point_xy, self.speed
+        goal_xy = xy[goal_state // kinds]
+        to_start = np.hypot(*(xy - start_xy).T)
+        span = np.hypot(*(xy - goal_xy).T) + to_start
+        start_states = int(np.argmin(to_start)) * kinds + np.arange(kinds)
+        bound = ELLIPSE_START * max(float(np.hypot(*(goal_xy - start_xy))), self.spacing_m) / v
+        largest = float(span.max(initial=0.0)) / v
+        while bound < largest:
+            cost = np.asarray(
+                dijkstra(self._rows_within(span <= v * bound), directed=True, indices=goal_state), dtype=float
+            )
+            reached = float(cost[start_states].min())
+            if ELLIPSE_MARGIN * reached <= bound:
+                cap = bound - np.repeat(to_start, kinds) / v
+                return np.minimum(cost, cap, out=cost)
+            bound = ELLIPSE_MARGIN * reached if np.isfinite(reached) else ELLIPSE_GROWTH * bound
+        return np.asarray(dijkstra(self.reversed_graph, directed=True, indices=goal_state), dtype=float)
+
+    def _rows_within(self, points: np.ndarray) -> scipy.sparse.csr_matrix:
+        """The reversed graph with the rows (out-edges of the search) of the states outside ``points`` emptied.
+
+        A search on it enters a state outside but never leaves it; the
+        states of one point are consecutive and the points inside an ellipse
+        form one run per grid row, so the kept edges are a few slices.
+        """
+        m, kinds = self.reversed_graph, self.kinds
+        inside = np.flatnonzero(points)
+        if inside.size == 0:
+            return scipy.sparse.csr_matrix(m.shape)
+        breaks = np.flatnonzero(np.diff(inside) != 1)
+        lo = inside[np.r_[0, breaks + 1]] * kinds
+        hi = (inside[np.r_[breaks, inside.size - 1]] + 1) * kinds
+        indptr = m.indptr
+        slices = [slice(int(indptr[a]), int(indptr[b])) for a, b in zip(lo.tolist(), hi.tolist())]
+        counts = np.diff(indptr)
+        counts[~np.repeat(points, kinds)] = 0
+        new_indptr = np.zeros(indptr.size, dtype=indptr.dtype)
+        np.cumsum(counts, out=new_indptr[1:])
+        data = np.concatenate([m.data[k] for k in slices])
+        indices = np.concatenate([m.indices[k] for k in slices])
+        return scipy.sparse.csr_matrix((data, indices, new_indptr), shape=m.shape)
+
+
+ELLIPSE_START = 1.3
+"""First bound of :meth:`TemplateAbstraction.bounded_cost`: this many times the straight-line cost at full speed."""
+ELLIPSE_MARGIN = 1.1
+"""The bound is kept once the start's abstract cost-to-go is at most the bound over this (else it becomes that)."""
+ELLIPSE_GROWTH = 1.5
+"""Factor of the bound while the start is not reached."""
+
+
+def _largest_speed(matrix: scipy.sparse.csr_matrix, point_xy: FloatArray, kinds: int) -> float:
+    """Largest displacement (m) per unit weight over the abstract edges (inf if some edge moves at weight 0)."""
+    if matrix.nnz == 0:
+        return np.inf
+    to = np.repeat(np.arange(matrix.shape[0]), np.diff(matrix.indptr)) // kinds
+    frm = matrix.indices // kinds
+    step = np.hypot(*(point_xy[to] - point_xy[frm]).T)
+    moving = step > 0.0
+    if not np.any(moving):
+        return np.inf
+    if np.any(matrix.data[moving] <= 0.0):
+        return np.inf
+    return float(np.max(step[moving] / matrix.data[moving]))
 
 
 def _class_velocity(junction: JunctionGraph, library: Library, velocity: IntArray) -> IntArray:

@@ -525,10 +525,16 @@ class Planner:
         """Nodes whose start domain contains a start state ``[x, y]`` or ``[x, y, x', y']``."""
         return self.lookup.containing(as_goal_state(start, "start"))
 
-    def heuristic(self, goal_node: int, kind: Heuristic = "abstraction") -> FloatArray:
-        """(K,) the A* heuristic ``kind`` towards a goal node (inf where the goal is unreachable)."""
+    def heuristic(self, goal_node: int, kind: Heuristic = "abstraction", start: ArrayLike | None = None) -> FloatArray:
+        """(K,) the A* heuristic ``kind`` towards a goal node (inf where the goal is unreachable).
+
+        ``start`` (a position, m): the query's start, which bounds a junction
+        graph's abstract Dijkstra to the region A* from there can need
+        (:meth:`TemplateAbstraction.bounded_cost`); None: every state.
+        """
         if kind == "abstraction" and isinstance(self.graph, JunctionGraph):
-            return self.template_abstraction.heuristic(goal_node)
+            xy = None if start is None else np.asarray(start, dtype=float).reshape(-1)[:2]
+            return self.template_abstraction.heuristic(goal_node, xy)
         if kind == "abstraction":
             return self.abstraction.heuristic(goal_node)
         if kind == "euclidean":
@@ -560,8 +566,9 @@ class Planner:
         if starts.size == 0:
             raise GoalError(f"start {_format(start_state)} is in no policy's start domain")
         found = astar(
-            self.search_graph, self.node_cost, starts, goal_node, self.heuristic(goal_node, heuristic),
+            self.search_graph, self.node_cost, starts, goal_node, self.heuristic(goal_node, heuristic, start_state),
             workspace=self.astar_workspace,
+            lookahead_below=len(self.library) if isinstance(self.graph, JunctionGraph) else 0,
         )
         if found is None:
             raise GoalError(
