@@ -26,7 +26,8 @@ RSS, pairs connectable by the grid planner, found by A* (and of those the
 grid planner connects), the same for a grid planner that also keeps the
 smallest verified outer domain clear (the room an instance needs at a point:
 ``grid_connectable_with_domain``), why the others failed, A* median / p95 / max time
-(of found pairs), path duration median, and the tree times, with the
+(of found pairs), path duration median, A* expansions, each pair's path cost
+(``path_costs``, None where not found), and the tree times, with the
 targets of issue #22. The machine's load average is reported too: the cores
 are shared.
 
@@ -217,6 +218,8 @@ def measure_case(case: ScaleCase) -> dict[str, Any]:
     setup_s = time.perf_counter() - begin
     times: list[float] = []
     durations: list[float] = []
+    costs: list[float | None] = [None] * len(starts)
+    expanded: list[int] = []
     found = np.zeros(len(starts), dtype=bool)
     failures: dict[str, int] = {}
     for k, (start, goal) in enumerate(zip(starts, goals)):
@@ -231,6 +234,8 @@ def measure_case(case: ScaleCase) -> dict[str, Any]:
             continue
         times.append(time.perf_counter() - begin)
         durations.append(path.cost)
+        costs[k] = path.cost
+        expanded.append(path.expanded)
         found[k] = True
     tree_times = []
     tree_goal = goals[int(np.flatnonzero(found)[0])] if np.any(found) else None
@@ -267,6 +272,9 @@ def measure_case(case: ScaleCase) -> dict[str, Any]:
         "astar_p95_s": _quantile(times, 0.95),
         "astar_max_s": max(times) if times else None,
         "path_duration_median_s": statistics.median(durations) if durations else None,
+        "expanded_median": statistics.median(expanded) if expanded else None,
+        "expanded_max": max(expanded) if expanded else None,
+        "path_costs": costs,
         "planner_setup_s": setup_s,
         "tree_first_s": tree_times[0] if tree_times else None,
         "tree_s": tree_times[1] if tree_times else None,

@@ -208,9 +208,9 @@ def astar(
     try:
         return _search(graph, node_cost, starts, goal, heuristic, workspace, touched, lookahead_below)
     finally:
-        for nodes in touched:
-            workspace.g[nodes] = np.inf
-            workspace.parent[nodes] = -1
+        nodes = np.concatenate(touched) if touched else np.zeros(0, dtype=np.int64)
+        workspace.g[nodes] = np.inf
+        workspace.parent[nodes] = -1
 
 
 def _search(
@@ -232,13 +232,31 @@ def _search(
     Ties in ``f`` go to the larger ``g``, then to the batch queued last
     (depth first along a plateau of equal ``f``).
     """
-    indptr, indices = graph.indptr, graph.indices
-    g, parent = workspace.g, workspace.parent
     first = np.unique(np.asarray(starts, dtype=np.int64))
     touched.append(first)
+    single: list[int] = []  # nodes written one at a time, listed in touched at the end
+    try:
+        return _loop(graph, node_cost, first, int(goal), heuristic, workspace, touched, single, lookahead_below)
+    finally:
+        touched.append(np.asarray(single, dtype=np.int64))
+
+
+def _loop(
+    graph: PolicyGraph,
+    node_cost: FloatArray,
+    first: IntArray,
+    goal: int,
+    heuristic: FloatArray,
+    workspace: AStarWorkspace,
+    touched: list[IntArray],
+    single: list[int],
+    lookahead_below: int,
+) -> tuple[IntArray, float, int] | None:
+    """The search loop of :func:`_search` (nodes written in batches go to ``touched``, one by one to ``single``)."""
+    indptr, indices = graph.indptr, graph.indices
+    g, parent = workspace.g, workspace.parent
     if first.size == 0:
         return None
-    goal = int(goal)
     estimate = _estimate(graph, node_cost, heuristic, first, goal, lookahead_below)
     first, estimate = first[np.isfinite(estimate)], estimate[np.isfinite(estimate)]
     if first.size == 0:
@@ -267,11 +285,31 @@ def _search(
             return np.asarray(path[::-1], dtype=np.int64), float(cost), expanded
         g[node] = -inf  # closed
         expanded += 1
-        lo, hi = indptr[node], indptr[node + 1]
+        lo, hi = int(indptr[node]), int(indptr[node + 1])
         if hi == lo:
             continue
-        successors = indices[lo:hi]
         new_cost = cost + float(node_cost[node])
+        if hi - lo == 1:  # one successor (an instance's target state): scalars, no array operations
+            succ = int(indices[lo])
+            if not g[succ] > new_cost:
+                continue
+            if succ < lookahead_below:
+                estimate_one = _estimate_one(indptr, indices, node_cost, heuristic, succ, goal)
+                if estimate_one is None:
+                    estimate_one = float(_estimate(graph, node_cost, heuristic, np.array([succ]), goal, lookahead_below)[0])
+            else:
+                estimate_one = float(heuristic[succ])
+            f_one = estimate_one + new_cost
+            if not f_one < inf:
+                continue
+            single.append(succ)
+            g[succ] = new_cost
+            parent[succ] = node
+            tag -= 1
+            batches.append(([succ], [f_one]))
+            push(heap, (f_one, -new_cost, tag, len(batches) - 1, 0))
+            continue
+        successors = indices[lo:hi]
         if lookahead_below > 0:
             chosen = successors[g[successors] > new_cost]
             if chosen.size == 0:
@@ -314,6 +352,16 @@ def lookahead(
     indptr, indices = graph.indptr, graph.indices
     first, stop = indptr[nodes], indptr[nodes + 1]
     counts = stop - first
+    if counts.size and counts.max() <= 1:  # at most one successor each (instances leading to one state)
+        if counts.all():
+            out = np.array(heuristic[indices[first]], dtype=float)
+        else:
+            out = np.full(nodes.size, np.inf)
+            one = counts == 1
+            out[one] = heuristic[indices[first[one]]]
+        out += node_cost[nodes]
+        out[nodes == goal] = 0.0
+        return out
     out = np.full(nodes.size, np.inf)
     total = int(counts.sum())
     if total:
@@ -326,6 +374,20 @@ def lookahead(
     out += node_cost[nodes]
     out[nodes == goal] = 0.0
     return out
+
+
+def _estimate_one(
+    indptr: IntArray, indices: IntArray, node_cost: FloatArray, heuristic: FloatArray, node: int, goal: int
+) -> float | None:
+    """:func:`lookahead` at one node with at most one successor, in scalars (None: it has more)."""
+    if node == goal:
+        return 0.0
+    lo, hi = int(indptr[node]), int(indptr[node + 1])
+    if hi == lo:
+        return math.inf
+    if hi - lo > 1:
+        return None
+    return float(heuristic[int(indices[lo])]) + float(node_cost[node])
 
 
 def _estimate(

@@ -149,23 +149,37 @@ def _resolve_chains(graph, k: int, v: int, s: int, state_cost: FloatArray) -> In
     return np.where(resolved >= 0, resolved, 0)
 
 
+ROW_CHUNK = 1 << 21
+"""Rows of a CSR block handled at once by :func:`_row_minimum` (bounds its temporaries)."""
+
+
 def _row_minimum(start: IntArray, stop: IntArray, value) -> tuple[FloatArray, IntArray]:  # noqa: ANN001
     """Per row ``start..stop`` of a CSR: the least ``value(position)`` (inf if empty) and its first position (-1).
 
-    Done in passes over the slots (rows have a few entries), so nothing as
-    large as the edge list is allocated.
+    The rows are consecutive (``stop[i] == start[i + 1]``); they are done in
+    chunks of :data:`ROW_CHUNK` rows, each one gather and one
+    ``minimum.reduceat``, so nothing as large as the edge list is allocated.
+    A row whose values are all inf has position -1, as an empty row.
     """
     rows = start.size
     best = np.full(rows, np.inf)
     where = np.full(rows, -1, dtype=np.int64)
-    todo = np.flatnonzero(stop > start)
-    slot = 0
-    while todo.size:
-        at = start[todo] + slot
-        got = value(at)
-        better = got < best[todo]
-        best[todo[better]] = got[better]
-        where[todo[better]] = at[better]
-        slot += 1
-        todo = todo[start[todo] + slot < stop[todo]]
+    for r0 in range(0, rows, ROW_CHUNK):
+        r1 = min(r0 + ROW_CHUNK, rows)
+        lo, hi = int(start[r0]), int(stop[r1 - 1])
+        if hi <= lo:
+            continue
+        counts = (stop[r0:r1] - start[r0:r1]).astype(np.int64)
+        some = np.flatnonzero(counts)
+        got = np.asarray(value(np.arange(lo, hi)), dtype=float)
+        least = np.minimum.reduceat(got, (start[r0:r1][some] - lo).astype(np.int64))
+        # the first position of each row's least value
+        row_of = np.repeat(np.arange(some.size), counts[some])
+        at = np.flatnonzero(got == least[row_of])
+        first = at[np.r_[True, row_of[at[1:]] != row_of[at[:-1]]]] if at.size else at
+        del got, row_of
+        finite = np.isfinite(least)
+        rows_some = some + r0
+        best[rows_some] = least
+        where[rows_some[finite]] = first[finite] + lo
     return best, where

@@ -130,21 +130,27 @@ class TemplateAbstraction:
             spacing_m=float(library.grid_spacing_m),
         )
 
-    def heuristic(self, goal_node: int, start_xy: ArrayLike | None = None) -> LazyHeuristic:
+    def heuristic(
+        self, goal_node: int, start_xy: ArrayLike | None = None, start_nodes: ArrayLike | None = None
+    ) -> LazyHeuristic:
         """The abstract cost-to-go towards ``goal_node``'s abstract state, read per node.
 
         With ``start_xy`` (the start position, m) the Dijkstra runs on the
         abstract states inside an ellipse around the start and the goal only
-        (:meth:`bounded_cost`), as A* from there needs; without, on all of them.
+        (:meth:`bounded_cost`), as A* from there needs; without, on all of
+        them. ``start_nodes``: the search's start nodes (default: the states
+        of the grid point nearest to ``start_xy``), whose cost-to-go sets the
+        ellipse.
         """
         goal_state = int(self.node_state[int(goal_node)])
         if start_xy is None or not np.isfinite(self.speed) or self.point_xy.shape[0] == 0:
             cost = np.asarray(dijkstra(self.reversed_graph, directed=True, indices=goal_state), dtype=float)
         else:
-            cost = self.bounded_cost(goal_state, np.asarray(start_xy, dtype=float).reshape(2))
+            states = None if start_nodes is None else np.unique(self.node_state[np.asarray(start_nodes, dtype=np.int64)])
+            cost = self.bounded_cost(goal_state, np.asarray(start_xy, dtype=float).reshape(2), states)
         return LazyHeuristic(cost, self.node_state)
 
-    def bounded_cost(self, goal_state: int, start_xy: FloatArray) -> FloatArray:
+    def bounded_cost(self, goal_state: int, start_xy: FloatArray, start_states: IntArray | None = None) -> FloatArray:
         """(A,) ``h(x) = min(D(x), L - q(x))``, a consistent heuristic that equals ``D`` where A* needs it.
 
         ``D`` is the abstract cost-to-go, ``q(x) = |x - start| / v`` with
@@ -158,7 +164,8 @@ class TemplateAbstraction:
         (``D`` is, and ``|q(y) - q(x)| <= w`` on an edge of weight ``w``) and
         admissible. ``L`` starts at :data:`ELLIPSE_START` times the
         straight-line cost at full speed; once the start's states are reached
-        it is kept if it exceeds their cost-to-go by :data:`ELLIPSE_MARGIN`,
+        it is kept if it exceeds their least ``D + q`` by :data:`ELLIPSE_MARGIN`
+        (so ``h = D`` at the start's best state),
         else set to that (grown by :data:`ELLIPSE_GROWTH` while they are not
         reached; past the map's extent a plain Dijkstra). A* expands nodes
         with ``f`` up to the optimal cost, within ``L`` unless the
@@ -170,14 +177,16 @@ class TemplateAbstraction:
         goal_xy = xy[goal_state // kinds]
         to_start = np.hypot(*(xy - start_xy).T)
         span = np.hypot(*(xy - goal_xy).T) + to_start
-        start_states = int(np.argmin(to_start)) * kinds + np.arange(kinds)
+        if start_states is None or start_states.size == 0:
+            start_states = int(np.argmin(to_start)) * kinds + np.arange(kinds)
+        start_q = to_start[start_states // kinds] / v
         bound = ELLIPSE_START * max(float(np.hypot(*(goal_xy - start_xy))), self.spacing_m) / v
         largest = float(span.max(initial=0.0)) / v
         while bound < largest:
             cost = np.asarray(
                 dijkstra(self._rows_within(span <= v * bound), directed=True, indices=goal_state), dtype=float
             )
-            reached = float(cost[start_states].min())
+            reached = float(np.min(cost[start_states] + start_q))
             if ELLIPSE_MARGIN * reached <= bound:
                 cap = bound - np.repeat(to_start, kinds) / v
                 return np.minimum(cost, cap, out=cost)

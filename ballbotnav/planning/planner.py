@@ -525,16 +525,21 @@ class Planner:
         """Nodes whose start domain contains a start state ``[x, y]`` or ``[x, y, x', y']``."""
         return self.lookup.containing(as_goal_state(start, "start"))
 
-    def heuristic(self, goal_node: int, kind: Heuristic = "abstraction", start: ArrayLike | None = None) -> FloatArray:
+    def heuristic(
+        self, goal_node: int, kind: Heuristic = "abstraction", start: ArrayLike | None = None,
+        start_nodes: ArrayLike | None = None,
+    ) -> FloatArray:
         """(K,) the A* heuristic ``kind`` towards a goal node (inf where the goal is unreachable).
 
-        ``start`` (a position, m): the query's start, which bounds a junction
-        graph's abstract Dijkstra to the region A* from there can need
-        (:meth:`TemplateAbstraction.bounded_cost`); None: every state.
+        ``start`` (a position, m) and optionally its ``start_nodes``: the
+        query's start, which bounds a junction graph's abstract Dijkstra to
+        the region A* from there can need
+        (:meth:`TemplateAbstraction.bounded_cost`; finite, below the
+        cost-to-go, far from it); None: every state.
         """
         if kind == "abstraction" and isinstance(self.graph, JunctionGraph):
             xy = None if start is None else np.asarray(start, dtype=float).reshape(-1)[:2]
-            return self.template_abstraction.heuristic(goal_node, xy)
+            return self.template_abstraction.heuristic(goal_node, xy, start_nodes)
         if kind == "abstraction":
             return self.abstraction.heuristic(goal_node)
         if kind == "euclidean":
@@ -566,7 +571,7 @@ class Planner:
         if starts.size == 0:
             raise GoalError(f"start {_format(start_state)} is in no policy's start domain")
         found = astar(
-            self.search_graph, self.node_cost, starts, goal_node, self.heuristic(goal_node, heuristic, start_state),
+            self.search_graph, self.node_cost, starts, goal_node, self.heuristic(goal_node, heuristic, start_state, starts),
             workspace=self.astar_workspace,
             lookahead_below=len(self.library) if isinstance(self.graph, JunctionGraph) else 0,
         )
