@@ -108,8 +108,8 @@ class StateTree:
         indices = g.indices
         # per instance: its cheapest target (first on ties), in passes over the row slots (no E-sized temporaries)
         target_cost = lambda at: state_cost[indices[at] - k]  # noqa: E731
-        best, first_edge = _row_minimum(g.indptr[:k], g.indptr[1 : k + 1], target_cost)
-        cost = self.node_cost + best
+        cost, first_edge = _row_minimum(g.indptr[:k], g.indptr[1 : k + 1], target_cost)
+        cost += self.node_cost  # w_j + its cheapest target's cost (in place: one K-sized array less)
         cost[sources] = 0.0
         # per member state: its cheapest member (lowest id on ties)
         v, s = self.junction.member_states, self.junction.states
@@ -119,11 +119,13 @@ class StateTree:
         leader[:v] = np.where(first_member >= 0, indices[np.maximum(first_member, 0)], -1)
         leader[v:] = leader[_resolve_chains(g, k, v, s, state_cost)]
         nxt = np.full(k, -1, dtype=np.int64)
-        reach = first_edge >= 0
+        reach = np.flatnonzero(first_edge >= 0)
         nxt[reach] = leader[indices[first_edge[reach]] - k]
+        del reach, first_edge, leader
         nxt[sources] = -1
-        cost[~np.isfinite(cost)] = np.inf
-        nxt[~np.isfinite(cost)] = -1
+        unreachable = ~np.isfinite(cost)
+        cost[unreachable] = np.inf
+        nxt[unreachable] = -1
         return cost, nxt
 
 

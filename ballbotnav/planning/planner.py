@@ -66,8 +66,22 @@ from ballbotnav.types import FloatArray, PositionState
 GRAPH_CRITERION: Mapping[str, str] = MappingProxyType({"time": "duration", "distance": "distance"})
 """The graph's edge-weight name of each planning criterion."""
 
+GOAL_SCAN_CHUNK = 1 << 20
+"""Trims tested at once by the goal scan behind a failed look-up (bounds its (n, 4, 4) shapes: 128 MB)."""
+
 FOOTPRINT_TOL_M = 1e-9
 """A goal whose footprint touches an obstacle by less than this (m) is still clear."""
+
+
+def _owned(value: ArrayLike, dtype: type) -> np.ndarray:
+    """``value`` as a 1-D array of ``dtype`` that no one else writes: a copy, unless it already is a read-only one.
+
+    A tree's arrays are as large as the library (0.5 GB on a building);
+    :meth:`Planner.tree_to_nodes` hands over read-only arrays, others get copied.
+    """
+    if isinstance(value, np.ndarray) and value.ndim == 1 and value.dtype == dtype and not value.flags.writeable:
+        return value
+    return np.array(value, dtype=dtype).reshape(-1)
 
 
 def _format(state: FloatArray) -> str:
@@ -159,8 +173,8 @@ class PlanTree:
     goal_nodes: IntArray | None = None
 
     def __post_init__(self) -> None:
-        nxt = np.array(self.next, dtype=np.int64).reshape(-1)
-        cost = np.array(self.cost_to_go, dtype=float).reshape(-1)
+        nxt = _owned(self.next, np.int64)
+        cost = _owned(self.cost_to_go, np.float64)
         goal_state = np.array(self.goal_state, dtype=float).reshape(-1)
         count = nxt.size
         if cost.size != count:
@@ -430,17 +444,28 @@ class Planner:
         candidates, distance = self.goal_lookup.containing(lib, state)
         if candidates.size:
             return int(candidates[np.flatnonzero(distance == distance.min()).min()]), candidates
-        error = state - goal_centers(lib, trims)  # only when the lookup found none: the message names the nearest
-        levels = np.einsum("ni,nij,nj->n", error, lib.goal_shapes(trims), error)
-        inside = levels <= 1.0
-        if not np.any(inside):
-            nearest = int(np.argmin(np.linalg.norm(error, axis=1)))
+        # only when the lookup found none (the message names the nearest): a scan of every trim, in chunks
+        inside_parts, distance_parts = [], []
+        nearest, nearest_distance = -1, np.inf
+        for begin in range(0, trims.size, GOAL_SCAN_CHUNK):
+            chunk = trims[begin : begin + GOAL_SCAN_CHUNK]
+            error = state - goal_centers(lib, chunk)
+            levels = np.einsum("ni,nij,nj->n", error, lib.goal_shapes(chunk), error)
+            distance = np.linalg.norm(error, axis=1)
+            inside = levels <= 1.0
+            inside_parts.append(chunk[inside])
+            distance_parts.append(distance[inside])
+            at = int(np.argmin(distance))
+            if distance[at] < nearest_distance:
+                nearest, nearest_distance = int(chunk[at]), float(distance[at])
+        candidates = np.concatenate(inside_parts)
+        if candidates.size == 0:
+            centre = goal_centers(lib, np.array([nearest], dtype=np.int64))[0]
             raise GoalError(
                 f"goal {_format(state)} is in no trim policy's goal domain of the library{where} "
-                f"(nearest trim goal centre {_format(np.round(lib.goal_center[trims[nearest]], 4))})"
+                f"(nearest trim goal centre {_format(np.round(centre, 4))})"
             )
-        candidates = trims[inside]
-        distance = np.linalg.norm(error[inside], axis=1)
+        distance = np.concatenate(distance_parts)
         return int(candidates[np.flatnonzero(distance == distance.min()).min()]), candidates
 
     def check_start(self, start: ArrayLike) -> PositionState:
@@ -513,9 +538,12 @@ class Planner:
             nxt = np.where(predecessor < 0, -1, predecessor).astype(np.int64)
             if isinstance(self.graph, JunctionGraph):
                 nxt, cost = _through_states(nxt, count), cost[:count]
+        nxt = np.asarray(nxt, dtype=np.int64)
         nxt[sources] = -1
         cost = np.asarray(cost, dtype=float)
         cost[sources] = 0.0
+        nxt.setflags(write=False)  # handed over without a copy (PlanTree keeps read-only arrays as they are)
+        cost.setflags(write=False)
         return PlanTree(
             goal_node=node, goal_state=state, criterion=self.criterion, next=nxt, cost_to_go=cost,
             relation=self.graph.relation, goal_nodes=sources,
