@@ -267,6 +267,8 @@ def _loop(
     heap: list[tuple[float, float, int, int, int]] = [(batches[0][1][0], -0.0, 0, 0, 0)]
     pop, push = heapq.heappop, heapq.heappush
     inf = math.inf
+    lazy = hasattr(heuristic, "cost") and hasattr(heuristic, "state")  # a LazyHeuristic: read its arrays directly
+    h_cost, h_state = (heuristic.cost, heuristic.state) if lazy else (None, None)
     tag = 0
     expanded = 0
     while heap:
@@ -289,25 +291,41 @@ def _loop(
         if hi == lo:
             continue
         new_cost = cost + float(node_cost[node])
-        if hi - lo == 1:  # one successor (an instance's target state): scalars, no array operations
-            succ = int(indices[lo])
-            if not g[succ] > new_cost:
+        if hi - lo <= SCALAR_ROW:  # a few successors (an instance's target, a chain state's two): scalars
+            items: list[tuple[float, int]] = []
+            for slot in range(lo, hi):
+                succ = int(indices[slot])
+                if not g[succ] > new_cost:
+                    continue
+                if succ >= lookahead_below:
+                    estimate_one = float(h_cost[h_state[succ]]) if lazy else float(heuristic[succ])
+                elif succ == goal:
+                    estimate_one = 0.0
+                else:  # the look-ahead at one node (lookahead(), in scalars when it has one successor)
+                    a, b = int(indptr[succ]), int(indptr[succ + 1])
+                    if b == a:
+                        continue
+                    if b - a == 1:
+                        after = int(indices[a])
+                        estimate_one = (float(h_cost[h_state[after]]) if lazy else float(heuristic[after])) + float(
+                            node_cost[succ]
+                        )
+                    else:
+                        estimate_one = float(lookahead(graph, node_cost, heuristic, np.array([succ]), goal)[0])
+                f_one = estimate_one + new_cost
+                if f_one < inf:
+                    items.append((f_one, succ))
+            if not items:
                 continue
-            if succ < lookahead_below:
-                estimate_one = _estimate_one(indptr, indices, node_cost, heuristic, succ, goal)
-                if estimate_one is None:
-                    estimate_one = float(_estimate(graph, node_cost, heuristic, np.array([succ]), goal, lookahead_below)[0])
-            else:
-                estimate_one = float(heuristic[succ])
-            f_one = estimate_one + new_cost
-            if not f_one < inf:
-                continue
-            single.append(succ)
-            g[succ] = new_cost
-            parent[succ] = node
+            if len(items) > 1:
+                items.sort()
+            for _, succ in items:
+                single.append(succ)
+                g[succ] = new_cost
+                parent[succ] = node
             tag -= 1
-            batches.append(([succ], [f_one]))
-            push(heap, (f_one, -new_cost, tag, len(batches) - 1, 0))
+            batches.append(([succ for _, succ in items], [f_one for f_one, _ in items]))
+            push(heap, (items[0][0], -new_cost, tag, len(batches) - 1, 0))
             continue
         successors = indices[lo:hi]
         if lookahead_below > 0:
@@ -334,6 +352,11 @@ def _loop(
         batches.append((chosen.tolist(), f_list))
         push(heap, (f_list[0], -new_cost, tag, len(batches) - 1, 0))
     return None
+
+
+SCALAR_ROW = 64
+"""Rows of at most this many successors are expanded in scalars: a numpy call costs more than a few entries
+(a junction state has up to ~50 members; 16 to 1000 measured alike, 3 slower on a 30 m hall)."""
 
 
 def lookahead(
@@ -374,20 +397,6 @@ def lookahead(
     out += node_cost[nodes]
     out[nodes == goal] = 0.0
     return out
-
-
-def _estimate_one(
-    indptr: IntArray, indices: IntArray, node_cost: FloatArray, heuristic: FloatArray, node: int, goal: int
-) -> float | None:
-    """:func:`lookahead` at one node with at most one successor, in scalars (None: it has more)."""
-    if node == goal:
-        return 0.0
-    lo, hi = int(indptr[node]), int(indptr[node + 1])
-    if hi == lo:
-        return math.inf
-    if hi - lo > 1:
-        return None
-    return float(heuristic[int(indices[lo])]) + float(node_cost[node])
 
 
 def _estimate(
