@@ -173,13 +173,16 @@ def _row_minimum(start: IntArray, stop: IntArray, value) -> tuple[FloatArray, In
             continue
         counts = (stop[r0:r1] - start[r0:r1]).astype(np.int64)
         some = np.flatnonzero(counts)
+        begin = (start[r0:r1][some] - lo).astype(np.int64)
         got = np.asarray(value(np.arange(lo, hi)), dtype=float)
-        least = np.minimum.reduceat(got, (start[r0:r1][some] - lo).astype(np.int64))
-        # the first position of each row's least value
-        row_of = np.repeat(np.arange(some.size), counts[some])
-        at = np.flatnonzero(got == least[row_of])
-        first = at[np.r_[True, row_of[at[1:]] != row_of[at[:-1]]]] if at.size else at
-        del got, row_of
+        if counts.max() == 1:  # one entry per row that has one (an instance's single target)
+            least, first = got, begin
+        else:
+            least = np.minimum.reduceat(got, begin)
+            # the first position of each row's least value: the first match at or after the row's start
+            at = np.flatnonzero(got == np.repeat(least, counts[some]))
+            first = at[np.searchsorted(at, begin)]
+        del got
         finite = np.isfinite(least)
         rows_some = some + r0
         best[rows_some] = least
