@@ -218,7 +218,7 @@ class TemplateAbstraction:
         return scipy.sparse.csr_matrix((data, indices, new_indptr), shape=m.shape)
 
 
-ELLIPSE_START = 1.6
+ELLIPSE_START = 1.3
 """First bound of :meth:`TemplateAbstraction.bounded_cost`: this many times the straight-line cost at full speed."""
 ELLIPSE_MARGIN = 1.1
 """The bound is kept once the start's abstract cost-to-go is at most the bound over this (else it becomes that)."""
