@@ -108,8 +108,8 @@ class StateTree:
         indices = g.indices
         # per instance: its cheapest target (first on ties), in passes over the row slots (no E-sized temporaries)
         target_cost = lambda at: state_cost[indices[at] - k]  # noqa: E731
-        best, first_edge = _row_minimum(g.indptr[:k], g.indptr[1 : k + 1], target_cost)
-        cost = self.node_cost + best
+        cost, first_edge = _row_minimum(g.indptr[:k], g.indptr[1 : k + 1], target_cost)
+        cost += self.node_cost  # w_j + its cheapest target's cost (in place: one K-sized array less)
         cost[sources] = 0.0
         # per member state: its cheapest member (lowest id on ties)
         v, s = self.junction.member_states, self.junction.states
@@ -119,11 +119,13 @@ class StateTree:
         leader[:v] = np.where(first_member >= 0, indices[np.maximum(first_member, 0)], -1)
         leader[v:] = leader[_resolve_chains(g, k, v, s, state_cost)]
         nxt = np.full(k, -1, dtype=np.int64)
-        reach = first_edge >= 0
+        reach = np.flatnonzero(first_edge >= 0)
         nxt[reach] = leader[indices[first_edge[reach]] - k]
+        del reach, first_edge, leader
         nxt[sources] = -1
-        cost[~np.isfinite(cost)] = np.inf
-        nxt[~np.isfinite(cost)] = -1
+        unreachable = ~np.isfinite(cost)
+        cost[unreachable] = np.inf
+        nxt[unreachable] = -1
         return cost, nxt
 
 
@@ -149,23 +151,40 @@ def _resolve_chains(graph, k: int, v: int, s: int, state_cost: FloatArray) -> In
     return np.where(resolved >= 0, resolved, 0)
 
 
+ROW_CHUNK = 1 << 21
+"""Rows of a CSR block handled at once by :func:`_row_minimum` (bounds its temporaries)."""
+
+
 def _row_minimum(start: IntArray, stop: IntArray, value) -> tuple[FloatArray, IntArray]:  # noqa: ANN001
     """Per row ``start..stop`` of a CSR: the least ``value(position)`` (inf if empty) and its first position (-1).
 
-    Done in passes over the slots (rows have a few entries), so nothing as
-    large as the edge list is allocated.
+    The rows are consecutive (``stop[i] == start[i + 1]``); they are done in
+    chunks of :data:`ROW_CHUNK` rows, each one gather and one
+    ``minimum.reduceat``, so nothing as large as the edge list is allocated.
+    A row whose values are all inf has position -1, as an empty row.
     """
     rows = start.size
     best = np.full(rows, np.inf)
     where = np.full(rows, -1, dtype=np.int64)
-    todo = np.flatnonzero(stop > start)
-    slot = 0
-    while todo.size:
-        at = start[todo] + slot
-        got = value(at)
-        better = got < best[todo]
-        best[todo[better]] = got[better]
-        where[todo[better]] = at[better]
-        slot += 1
-        todo = todo[start[todo] + slot < stop[todo]]
+    for r0 in range(0, rows, ROW_CHUNK):
+        r1 = min(r0 + ROW_CHUNK, rows)
+        lo, hi = int(start[r0]), int(stop[r1 - 1])
+        if hi <= lo:
+            continue
+        counts = (stop[r0:r1] - start[r0:r1]).astype(np.int64)
+        some = np.flatnonzero(counts)
+        begin = (start[r0:r1][some] - lo).astype(np.int64)
+        got = np.asarray(value(np.arange(lo, hi)), dtype=float)
+        if counts.max() == 1:  # one entry per row that has one (an instance's single target)
+            least, first = got, begin
+        else:
+            least = np.minimum.reduceat(got, begin)
+            # the first position of each row's least value: the first match at or after the row's start
+            at = np.flatnonzero(got == np.repeat(least, counts[some]))
+            first = at[np.searchsorted(at, begin)]
+        del got
+        finite = np.isfinite(least)
+        rows_some = some + r0
+        best[rows_some] = least
+        where[rows_some[finite]] = first[finite] + lo
     return best, where
