@@ -245,6 +245,8 @@ class TreeRepairer:
             new_next[blocked[nodes]] = -1
             cost[nodes], nxt[nodes] = new_cost, new_next
         goal_node = base.goal_node if not blocked[base.goal_node] else int(goals[0])
+        for made in (cost, nxt):  # this repair's own arrays: read-only, the tree takes them without a copy
+            made.setflags(write=False)
         tree = PlanTree(
             goal_node=goal_node, goal_state=base.goal_state, criterion=base.criterion, next=nxt, cost_to_go=cost,
             relation=base.relation, goal_nodes=goals,
