@@ -54,6 +54,14 @@ route field's chains of cell centres then keep the clearance between neighbourin
 between two centres 0.07 m apart sags towards a disc by about a millimetre). The segments themselves are
 checked against the obstacles exactly (:meth:`Approach.segments_free`), so this slack is all a route loses."""
 
+NEARER_TOL_M = 1e-3
+"""A move that starts nearer than the margin to a standing obstacle may come this much nearer still (m).
+
+Such a robot may leave, as long as it gets no nearer (the guard of approach moves asks the same)."""
+
+ESCAPE_REACH_CELLS = 3
+"""A robot inside an obstacle's stamp looks this many cells beyond the stamp for a free cell to leave to."""
+
 
 MIN_JERK_PEAK_ACCELERATION = 10.0 / math.sqrt(3.0)
 """Peak acceleration of a minimum-jerk move of distance d in time T, in units of d / T² (10/√3 ≈ 5.77)."""
@@ -245,7 +253,9 @@ class Approach:
         """Whether segments keep the :meth:`avoid` margin from every standing obstacle.
 
         Exact (the distance from each segment to each disc's centre or box);
-        all True when no standing obstacle is avoided.
+        all True when no standing obstacle is avoided. A segment that starts
+        nearer than the margin (a robot that stopped there) passes if it
+        comes no nearer than its start, less :data:`NEARER_TOL_M`: it leaves.
 
         Parameters
         ----------
@@ -263,11 +273,13 @@ class Approach:
         clear = np.ones(ends.shape[0], dtype=bool)
         for obstacle in self._standing:
             center, half = np.asarray(obstacle.center), np.asarray(obstacle.half_size)
-            if obstacle.box:
-                gap = segment_box_distance(starts, ends, center - half, center + half)
-            else:
-                gap = segment_box_distance(starts, ends, center, center) - half[0]
-            clear &= gap >= self._standing_margin_m
+            lo, hi = (center - half, center + half) if obstacle.box else (center, center)
+            size = 0.0 if obstacle.box else float(half[0])
+            gap = segment_box_distance(starts, ends, lo, hi) - size
+            # from nearer than the margin, a segment may leave but not come nearer: the distance to a convex
+            # obstacle along a segment has no maximum inside it, so then its least distance is the start's
+            start_gap = segment_box_distance(starts, starts, lo, hi) - size
+            clear &= gap >= np.minimum(self._standing_margin_m, start_gap - NEARER_TOL_M)
         return clear
 
     @property
@@ -337,11 +349,15 @@ class Approach:
         return found
 
     def segment_free(self, start: FloatArray, end: FloatArray) -> bool:
-        """Whether every point of the straight segment is free in the (inflated) map."""
+        """Whether every point of the straight segment is free in the (inflated) map and clear of standing obstacles.
+
+        The map is the one without the obstacles' stamps: the segment is
+        tested against the obstacles themselves (:meth:`clear_of_standing`).
+        """
         length = float(np.hypot(*(np.asarray(end) - np.asarray(start))))
         steps = max(2, int(math.ceil(length / (0.5 * self.occupancy.resolution_m))) + 1)
         points = np.linspace(start, end, steps)
-        return bool(np.all(self.occupancy.is_free(points))) and bool(self.clear_of_standing(start, end)[0])
+        return bool(np.all(self._map.is_free(points))) and bool(self.clear_of_standing(start, end)[0])
 
     def segments_free(self, start: FloatArray, ends: FloatArray) -> np.ndarray:
         """(n,) :meth:`segment_free` from ``start`` (2,) to each of ``ends`` (n, 2), in one map query.
@@ -355,7 +371,7 @@ class Approach:
         if ends.shape[0] == 0:
             return np.zeros(0, dtype=bool)
         points, first = segment_samples(start, ends, 0.5 * self.occupancy.resolution_m)
-        return np.logical_and.reduceat(self.occupancy.is_free(points), first) & self.clear_of_standing(start, ends)
+        return np.logical_and.reduceat(self._map.is_free(points), first) & self.clear_of_standing(start, ends)
 
     def _gain(self, node: int) -> FloatArray:
         """The start gain of ``node`` (cached: placing the policy to read it costs more than a move)."""
@@ -456,9 +472,22 @@ class RouteField:
         return found
 
     def route(self, position: FloatArray) -> tuple[int, FloatArray] | None:
-        """``(node, waypoints)`` from ``position`` to the nearest target by route, or None."""
+        """``(node, waypoints)`` from ``position`` to the nearest target by route, or None.
+
+        A robot inside a standing obstacle's stamp (it stopped nearer than the
+        margin) first leaves it for the nearest free cell with a route that a
+        straight segment reaches without coming nearer (:meth:`_escape`).
+        """
+        position = np.asarray(position, dtype=float).reshape(2)
         (cell,) = self._cell_ids(position)
-        if cell < 0 or not np.isfinite(self._distance[cell]):
+        points = [position]
+        if cell < 0:
+            escape = self._escape(position)
+            if escape is None:
+                return None
+            cell = escape
+            points.append(self._centres([cell])[0])
+        if not np.isfinite(self._distance[cell]):
             return None
         chain = [int(cell)]
         while self._predecessor[chain[-1]] >= 0:
@@ -468,7 +497,6 @@ class RouteField:
         ox, oy = self.occupancy.origin_xy
         centres = np.array([(ox + (c + 0.5) * res, oy + (r + 0.5) * res) for r, c in self._cells[chain]])
         centres[-1] = self._centre_of_source[source]
-        points = [np.asarray(position, dtype=float)]
         at = 0
         while at < len(centres) - 1:  # the farthest cell centre in line of sight, greedily
             ahead = np.arange(at + 1, len(centres))
@@ -477,6 +505,35 @@ class RouteField:
             points.append(centres[reach])
             at = reach
         return self._node_of_source[source], np.stack(points)
+
+    def _centres(self, cells: np.ndarray) -> FloatArray:
+        """(n, 2) centres (m) of the free cells ``cells`` (ids)."""
+        row_col = self._cells[np.asarray(cells, dtype=np.int64)]
+        return np.asarray(self.occupancy.origin_xy) + (row_col[:, ::-1] + 0.5) * self.occupancy.resolution_m
+
+    def _escape(self, position: FloatArray) -> int | None:
+        """The nearest free cell with a route, within the stamp's reach, that a leaving segment reaches (None: none).
+
+        Only for a position free in the map without the stamps: a robot in a
+        wall has nowhere to go.
+        """
+        approach = self._approach
+        if not bool(approach._map.is_free(position[None])[0]):
+            return None
+        res = self.occupancy.resolution_m
+        reach = approach._standing_margin_m + STAMP_SLACK_M + ESCAPE_REACH_CELLS * res
+        span = int(math.ceil(reach / res))
+        row, col = (int(v) for v in self.occupancy.world_to_cell(position[None])[0])
+        rows, cols = self._ids.shape
+        window = self._ids[max(row - span, 0) : min(row + span + 1, rows), max(col - span, 0) : min(col + span + 1, cols)]
+        cells = window[window >= 0]
+        cells = cells[np.isfinite(self._distance[cells])]
+        if cells.size == 0:
+            return None
+        centres = self._centres(cells)
+        order = np.argsort(np.hypot(*(centres - position).T), kind="stable")
+        free = np.flatnonzero(approach.segments_free(position, centres[order]))
+        return int(cells[order[free[0]]]) if free.size else None
 
 
 def nearest_first(distance: FloatArray, count: int) -> IntArray:

@@ -36,6 +36,7 @@ from ballbotnav.config import setting
 from ballbotnav.maps.obstacles import Obstacle, segment_box_distance
 from ballbotnav.planning.approach import (
     MIN_JERK_PEAK_ACCELERATION,
+    NEARER_TOL_M,
     ApproachMove,
     min_jerk_phase,
 )
@@ -53,8 +54,8 @@ EVADE_RANGE_M = 1.2
 """Farthest rest node the robot steps aside to (m)."""
 EVADE_ACCELERATION_M_S2 = 0.5
 """Peak acceleration of the minimum-jerk step aside (about 3.4° of lean): its duration is sqrt(5.77 d / a)."""
-GAP_TOL_M = 1e-3
-"""A move from closer than the margin may come this much nearer than where it starts (m)."""
+GAP_TOL_M = NEARER_TOL_M
+"""A move from closer than the margin may come this much nearer than where it starts (m): as approach moves do."""
 MOVE_SAMPLES = 25
 """Fewest instants at which a move is checked against a moving obstacle."""
 MOVE_CHECK_S = 0.05

@@ -186,3 +186,53 @@ def test_an_approach_route_passes_a_standing_obstacle_with_the_clearance_its_gua
     assert watch.clear_of_obstacles(move, 0.0), "the guard accepts the route"
     along = move.positions(np.linspace(move.start_s, move.start_s + move.duration_s, 2000))
     assert np.min(np.hypot(*(along - disc.center).T)) - 0.15 >= margin - 1e-9
+
+
+NEARER_SLACK_M = 2e-3
+"""How much nearer than its start a leaving move may sample (the tolerance plus the sampling of the check)."""
+
+
+@pytest.mark.parametrize("walled", [False, True], ids=["line of sight", "round a wall"])
+def test_a_robot_stopped_inside_the_clearance_leaves_without_coming_nearer(
+    lab_library, lab_planner, walled: bool
+) -> None:
+    """A robot that stopped 0.05 m inside a standing disc's clearance still gets an approach move.
+
+    Its cell lies in the disc's stamp and every segment from it starts nearer
+    than the margin, so before, no straight move and no route was found and it
+    balanced for good. Now it may leave as long as it comes no nearer (what the
+    guard allows too): straight to a target, or, behind a wall, first to the
+    nearest cell outside the stamp and then along the route.
+    """
+    from ballbotnav.runtime.obstacle_watch import EVADE_MARGIN_M
+
+    cells = np.zeros((80, 80), dtype=bool)  # a 4 m room
+    cells[[0, -1], :] = cells[:, [0, -1]] = True
+    if walled:
+        cells[:60, 44:46] = True  # a wall at x = 2.2-2.3 m up to y = 3 m
+    room = OccupancyMap.from_array(cells, 0.05).inflated(FOOTPRINT_M)
+    disc = Obstacle.disc((1.0, 2.0), 0.15)
+    margin = FOOTPRINT_M + EVADE_MARGIN_M
+    here = np.array([1.0 + 0.15 + margin - 0.05, 2.0, 0.0, 0.0])  # 0.05 m inside the clearance
+    rest = Approach(lab_library, room).rest_nodes
+    origin = lab_library.origin[rest]
+    beyond = rest[(origin[:, 0] >= 2.9) & (origin[:, 1] <= 2.5) & room.is_free(origin)]
+    cost = np.full(len(lab_library), np.inf)
+    cost[beyond] = 0.0
+    tree = PlanTree(goal_node=int(beyond[0]), goal_state=np.zeros(4), criterion="time",
+                    next=np.full(len(lab_library), -1), cost_to_go=cost, goal_nodes=beyond)
+
+    approach = Approach(lab_library, room)
+    approach.avoid((disc,), margin)
+    assert not approach.occupancy.is_free(here[None, :2])[0], "the robot stands in the disc's stamp"
+    move = approach.move(tree, 0.0, here)
+    assert move is not None and int(move.node) in set(beyond.tolist())
+    legs = np.asarray(move.waypoints)
+    assert len(legs) > (2 if walled else 1)
+    along = move.positions(np.linspace(move.start_s, move.start_s + move.duration_s, 4000))
+    gap = np.hypot(*(along - disc.center).T) - 0.15
+    assert np.min(gap) >= gap[0] - NEARER_SLACK_M, "it never comes nearer than where it stopped"
+    assert np.all(room.is_free(along)), "nor into a wall"
+    watch = ObstacleWatch(lab_planner, FOOTPRINT_M)
+    watch._obstacles = (disc,)
+    assert watch.clear_of_obstacles(move, 0.0), "the guard accepts the move"
