@@ -33,7 +33,9 @@ are shared.
 
 Run::
 
-    python -m ballbotnav.bench.scale [--size 100] [--densities 0.1 0.2] [--verified verified.h5] [--json]
+    python -m ballbotnav.bench.scale [--size 100] [--densities 0.1 0.2] [--verified verified.h5]
+
+It prints its figures as JSON.
 
 ``ballbotnav bench --suite scale`` runs it with the defaults below (a
 30 m × 30 m hall, the synthesized default palette at its default scale
