@@ -304,15 +304,7 @@ class Policy(SampledMotion):
         positive number keeps them valid. (A library at nine scales of a
         46-policy palette makes 414 of these on every load.)
         """
-        factor = _scale_factor(factor)
-        resized = {}
-        for field in _DOMAIN_FIELDS:
-            with np.errstate(all="ignore"):  # a non-finite result is refused below
-                resized[field] = getattr(self, field) / factor**2
-            if not np.all(np.isfinite(resized[field])):
-                raise ValueError(f"policy '{self.name}': scaling by {factor:g} makes {field} non-finite")
-            resized[field].setflags(write=False)
-        return self._with_domains(resized, name)
+        return scaled_policies([self], [factor], None if name is None else [[name]])[0][0]
 
     def _with_domains(self, domains: dict[str, FloatArray], name: str | None) -> Policy:
         """A copy sharing every array but ``domains`` (read-only, already checked), optionally renamed."""
@@ -348,7 +340,7 @@ def scaled_policies(
     field (made by one division), instead of one small array per policy and
     factor: a library of eleven rungs of a 50-policy palette makes 550 copies
     on every load, and one large allocation costs a fraction of 1100 small
-    ones (page faults). The copies are equal to :meth:`Policy.scaled`'s.
+    ones (page faults). :meth:`Policy.scaled` is the case of one policy and one factor.
 
     Parameters
     ----------
@@ -375,14 +367,13 @@ def scaled_policies(
     stacked = {}
     for field in _DOMAIN_FIELDS:
         joined = np.concatenate([getattr(p, field) for p in policies])
-        with np.errstate(all="ignore"):
-            largest = np.abs(joined).max() / factor.min() ** 2
-        if not np.isfinite(largest):
-            # some copy would overflow: let Policy.scaled name it
-            for f in factor:
-                for p in policies:
-                    p.scaled(f)
-        stacked[field] = joined[None] / np.square(factor)[:, None, None, None]
+        with np.errstate(all="ignore"):  # a non-finite result is refused below
+            stacked[field] = joined[None] / np.square(factor)[:, None, None, None]
+            finite = np.isfinite(np.abs(joined).max() / factor.min() ** 2)  # one bound instead of every entry
+        if not finite and not np.all(np.isfinite(stacked[field])):
+            bad = np.argwhere(~np.all(np.isfinite(stacked[field]), axis=(2, 3)))[0]
+            culprit = policies[int(np.searchsorted(bounds, bad[1], side="right")) - 1]
+            raise ValueError(f"policy '{culprit.name}': scaling by {factor[bad[0]]:g} makes {field} non-finite")
         stacked[field].setflags(write=False)
     return [
         [
