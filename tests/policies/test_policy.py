@@ -170,6 +170,7 @@ def test_batched_scaling_equals_one_policy_at_a_time(small_policies: PolicySet) 
             assert new.name == one.name == name
             np.testing.assert_array_equal(new.domain_P, one.domain_P)
             np.testing.assert_array_equal(new.outer_P, one.outer_P)
+            np.testing.assert_array_equal(new.domain_P, old.domain_P / factor**2)  # independently of Policy.scaled
             assert not new.domain_P.flags.writeable and not new.outer_P.flags.writeable
             assert new.gain is old.gain and new.t is old.t
     unnamed = scaled_policies(small_policies.policies, [2.0])[0]
