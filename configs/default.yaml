@@ -451,6 +451,8 @@ instantiate:
   refine_within_m: null
   margin_within_m: 0.2
   refined_instance_budget: 2000000
+  workers: 1
+  tile_m: 20.0
 graph:
   relation: gracefully_prepares
   tolerance:

@@ -2,11 +2,13 @@
 
 from __future__ import annotations
 
+import contextlib
 from pathlib import Path
 from typing import Annotated
 
 import typer
 
+from ballbotnav.bounds import MAX_WORKERS
 from ballbotnav.cli.common import (
     ConfigOption,
     JsonOption,
@@ -28,17 +30,40 @@ def instantiate_command(
     ] = None,
     config: ConfigOption = None,
     output: Annotated[Path, output_option("library.h5")] = Path("library.h5"),
+    workers: Annotated[
+        int | None,
+        typer.Option(
+            "--workers", "-j", min=1, max=MAX_WORKERS,
+            help="Test the map in tiles on this many local processes (default from config: 1, untiled).",
+        ),
+    ] = None,
+    scheduler: Annotated[
+        str | None,
+        typer.Option(
+            "--scheduler", help="Test the map in tiles on the Dask distributed cluster at this address, e.g. "
+            "tcp://host:8786.",
+        ),
+    ] = None,
     json: JsonOption = False,
     progress: ProgressOption = True,
 ) -> None:
     """Tile the verified policies over a map into a library, refining the grid for coverage."""
+    from ballbotnav.config import override
+    from ballbotnav.policies.tasks import dask_client
     from ballbotnav.stages import library as library_stage
 
     settings = config_from(config)
+    if workers is not None:
+        settings = override(settings, "instantiate.workers", workers, source="--workers")
     check_artifact_output(output, verified, config, *library_stage.map_files(map_path))
-    with progress_bar(progress) as report:
+    with contextlib.ExitStack() as stack:
+        client = None
+        if scheduler is not None:
+            client = dask_client(scheduler, task="instantiation")
+            stack.callback(client.close)
+        report = stack.enter_context(progress_bar(progress))
         outcome = library_stage.write_library(
-            verified, map_path, settings, output, report, resolution_m=resolution, config_path=config
+            verified, map_path, settings, output, report, resolution_m=resolution, config_path=config, client=client
         )
     emit(outcome.summary.fields, as_json=json, text=outcome.summary.text)
 

@@ -12,7 +12,7 @@ import dataclasses
 import functools
 import math
 import time
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, Any, NamedTuple
 
 import numpy as np
 
@@ -33,6 +33,7 @@ from ballbotnav.library.templates import (
     PaletteTemplates,
     palette_grid_spacing,
 )
+from ballbotnav.library.tiling import RungJob, TileRunner, tile_runner
 from ballbotnav.maps.occupancy import OccupancyMap
 from ballbotnav.model.params import BallbotParams
 from ballbotnav.policies.policy import PolicySet
@@ -63,6 +64,8 @@ class _Grid:
     blocked: np.ndarray
     free_run: np.ndarray
     pad: int
+    offset: tuple[int, int] = (0, 0)
+    """``[row, col]`` of this grid's cell (0, 0) in the padded map grid: non-zero for a :meth:`window`."""
     _turned: dict[int, np.ndarray] = dataclasses.field(default_factory=dict)
 
     @classmethod
@@ -71,6 +74,23 @@ class _Grid:
 
         blocked = np.pad(occupancy.occupied, pad, mode="constant", constant_values=True)
         return cls(occupancy=occupancy, blocked=blocked, free_run=free_run_lengths(blocked), pad=pad)
+
+    def window(self, bounds: tuple[int, int, int, int]) -> _Grid:
+        """The part ``[row0:row1, col0:col1]`` (``bounds``) of the padded grid, testing as the whole grid does there.
+
+        A free run is measured rightwards up to an obstacle or the window's
+        edge, and every run a test reads lies inside the window (the tiles
+        keep the padding around their anchors), so a run that ends at the
+        edge is long enough exactly when the whole grid's run is.
+        """
+        from ballbotnav.library.footprint import free_run_lengths
+
+        row0, row1, col0, col1 = bounds
+        blocked = np.ascontiguousarray(self.blocked[row0:row1, col0:col1])
+        return _Grid(
+            occupancy=self.occupancy, blocked=blocked, free_run=free_run_lengths(blocked), pad=self.pad,
+            offset=(self.offset[0] + row0, self.offset[1] + col0),
+        )
 
     def turned_free_run(self, turns: int) -> np.ndarray:
         """The free-run table of ``numpy.rot90`` of the padded grid, ``turns`` times (made once per turn)."""
@@ -134,7 +154,7 @@ class _Grid:
         wrap = phase >= 1.0
         cell[wrap] += 1.0
         phase[wrap] = 0.0
-        anchors = cell[:, ::-1].astype(np.int64) + self.pad
+        anchors = cell[:, ::-1].astype(np.int64) + self.pad - np.asarray(self.offset, dtype=np.int64)
         return anchors, phase
 
 
@@ -226,6 +246,31 @@ def _test_points(
     return np.concatenate(found_points), np.concatenate(found_templates)
 
 
+class RungPart(NamedTuple):
+    """The clear pairs of one rung at a set of points (:meth:`_Rungs.rung_parts`)."""
+
+    lattice: IntArray
+    """(n, 2) grid indices."""
+    template: IntArray
+    """(n,) template ids within the rung's block."""
+    candidates: int
+    """Distinct points tested at this rung."""
+
+    @staticmethod
+    def joined(parts: list[list[RungPart]], rung: int) -> RungPart:
+        """The parts of ``rung`` of disjoint sets of points, as one (a set that stopped earlier adds none)."""
+        pieces = [p[rung] for p in parts if rung < len(p)]
+        if len(pieces) == 1:
+            return pieces[0]
+        if not pieces:
+            return RungPart(np.zeros((0, 2), dtype=np.int64), np.zeros(0, dtype=np.int64), 0)
+        return RungPart(
+            np.concatenate([q.lattice for q in pieces]).reshape(-1, 2),
+            np.concatenate([q.template for q in pieces]),
+            sum(q.candidates for q in pieces),
+        )
+
+
 @dataclasses.dataclass(eq=False)
 class _Rungs:
     """The template tests of a palette at one or several scales, smallest scale first.
@@ -314,6 +359,7 @@ class _Rungs:
         free_scale_m: float = math.inf,
         budget: float = math.inf,
         template_ids: IntArray | None = None,
+        tiles: TileRunner | None = None,
     ) -> tuple[IntArray, IntArray, int]:
         """Clear (grid index, template id) pairs at ``points``, and the pairs tested.
 
@@ -321,10 +367,29 @@ class _Rungs:
         larger rung only if the pairs found so far plus its own stay within
         ``budget`` (and then the next larger one is tried). ``template_ids``
         (ids within one rung's block; None: all) limits the templates tested.
+        ``tiles`` tests the points in map tiles, each on a worker
+        (:meth:`rung_parts` of each tile, assembled here as if tested at once).
         """
-        found, found_template = _test_points(grid, self.smallest, points, spacing, template_ids)
-        tested = int(points.shape[0]) * self.smallest.subset(template_ids).size
-        lattice_parts, template_parts = [found], [found_template + self.template_offset[0]]
+        job = RungJob(spacing=spacing, free_scale_m=free_scale_m, budget=budget, template_ids=template_ids)
+        if tiles is None:
+            parts = [self.rung_parts(grid, points, job)]
+        else:
+            parts = tiles.rung_parts(grid, points, job)
+        return self._assemble(parts, points, job)
+
+    def rung_parts(self, grid: _Grid, points: IntArray, job: RungJob) -> list[RungPart]:
+        """The clear pairs of each rung (smallest first) at ``points``, as far as :meth:`test` may need them.
+
+        Rung ``r + 1`` is tested only at the pairs clear at rung ``r``, so the
+        pairs of a rung depend on the points alone: the parts of disjoint sets
+        of points concatenate to the parts of their union. Testing stops after
+        the first optional rung that takes the pairs found here beyond the
+        budget: the union's pairs can only be more, so :meth:`test` stops
+        there or earlier.
+        """
+        found, found_template = _test_points(grid, self.smallest, points, job.spacing, job.template_ids)
+        parts = [RungPart(found, found_template, int(points.shape[0]))]
+        kept = found_template.size
         box = _PointBox.around(points)
         for rung, footprints in enumerate(self.larger, start=1):
             if found_template.size == 0:
@@ -333,12 +398,38 @@ class _Rungs:
             if footprints.reach_cells(grid.occupancy.resolution_m, include) + 2 > grid.pad:
                 raise RuntimeError("instantiate: a larger rung sweeps beyond the padding of the map grid")
             candidates = box.unique(found)
-            clear, clear_template = _test_points(grid, footprints, candidates, spacing, include)
-            tested += int(candidates.shape[0]) * include.size
+            clear, clear_template = _test_points(grid, footprints, candidates, job.spacing, include)
             keep = box.member(clear_template, clear, found_template, found)
             found, found_template = clear[keep].reshape(-1, 2), clear_template[keep]
-            optional = self.larger_scales_m[rung - 1] > free_scale_m * (1.0 + _SCALE_RTOL)
-            if optional and sum(p.size for p in template_parts) + found_template.size > budget:
+            parts.append(RungPart(found, found_template, int(candidates.shape[0])))
+            if self._optional(rung, job) and kept + found_template.size > job.budget:
+                break
+            kept += found_template.size
+        return parts
+
+    def _optional(self, rung: int, job: RungJob) -> bool:
+        """Whether rung ``rung`` (> 0, smallest first) is tiled only within the budget."""
+        return self.larger_scales_m[rung - 1] > job.free_scale_m * (1.0 + _SCALE_RTOL)
+
+    def _assemble(
+        self, parts: list[list[RungPart]], points: IntArray, job: RungJob
+    ) -> tuple[IntArray, IntArray, int]:
+        """The pairs :meth:`test` keeps from the :meth:`rung_parts` of disjoint sets of ``points``, and the pairs tested.
+
+        A rung's candidate points are the distinct points clear one rung
+        below; the sets of disjoint tiles are disjoint, so their counts add up.
+        """
+        found, found_template, _ = RungPart.joined(parts, 0)
+        tested = int(points.shape[0]) * self.smallest.subset(job.template_ids).size
+        lattice_parts, template_parts = [found], [found_template + self.template_offset[0]]
+        box = _PointBox.around(points)
+        for rung, footprints in enumerate(self.larger, start=1):
+            if found_template.size == 0:
+                break
+            include = footprints.subset(np.flatnonzero(np.bincount(found_template)))
+            found, found_template, candidates = RungPart.joined(parts, rung)
+            tested += candidates * include.size
+            if self._optional(rung, job) and sum(p.size for p in template_parts) + found_template.size > job.budget:
                 break
             lattice_parts.append(found)
             template_parts.append(found_template + self.template_offset[rung])
@@ -404,6 +495,7 @@ def instantiate(
     *,
     footprints: Footprints | ScaledFootprints | None = None,
     progress: ProgressCallback | None = None,
+    client: Any = None,
 ) -> Library:
     """Stage function of ``instantiate``: the library of a palette on a map.
 
@@ -428,6 +520,11 @@ def instantiate(
         unless made from ``policies`` with ``config.collision_domain``.
     progress
         Called as ``progress("instantiate", iteration, max_iterations)``.
+    client
+        A ``distributed.Client``: test each grid's points in map tiles
+        (``config.tile_m``) on its cluster. Without one, ``config.workers``
+        > 1 tests them in tiles on that many local processes. Either way the
+        library is the one a single process makes (:mod:`~ballbotnav.library.tiling`).
 
     Returns
     -------
@@ -450,7 +547,9 @@ def instantiate(
     spacing = float(cfg.grid_spacing_m) if cfg.grid_spacing_m is not None else palette_grid_spacing(policies)
     rungs = _footprint_rungs(policies, scales, footprints, cfg.collision_domain)
     base = scales.base if scales is not None else policies
-    template, lattice, h, history = _tile_and_refine(inflated, rungs, cfg, spacing, base, progress or no_progress)
+    template, lattice, h, history = _tile_and_refine(
+        inflated, rungs, cfg, spacing, base, progress or no_progress, client=client
+    )
     template, lattice = _sorted_instances(template, lattice, _ends_on_grid(policies, h))
     return Library(
         policies=policies,
@@ -512,17 +611,36 @@ def _tile_and_refine(
     spacing: float,
     base: PolicySet,
     report: ProgressCallback,
+    *,
+    client: Any = None,
 ) -> tuple[IntArray, IntArray, float, list[IterationReport]]:
     """Tile the templates on ever finer grids until the coverage target or the last iteration, then the margin grids.
 
     ``base`` is the palette at one scale (its policies' order is every rung's).
     Returns the instances' templates and lattice points (unsorted, in units of
     the last grid's spacing), that spacing and one report per iteration.
+    ``client`` (or ``cfg.workers`` > 1): see :func:`instantiate`.
     """
+    grid = _Grid.build(inflated, rungs.reach_cells(inflated.resolution_m) + 2)
+    tile_cells = max(1, round(cfg.tile_m / inflated.resolution_m))
+    with tile_runner(rungs, grid, tile_cells, workers=cfg.workers, client=client) as tiles:
+        return _tiled_levels(grid, rungs, cfg, spacing, base, report, tiles)
+
+
+def _tiled_levels(
+    grid: _Grid,
+    rungs: _Rungs,
+    cfg: InstantiateConfig,
+    spacing: float,
+    base: PolicySet,
+    report: ProgressCallback,
+    tiles: TileRunner | None,
+) -> tuple[IntArray, IntArray, float, list[IterationReport]]:
+    """:func:`_tile_and_refine` on a prepared grid, the point tests in ``tiles`` (None: here)."""
+    inflated = grid.occupancy
     finest = spacing / 2.0 ** (cfg.max_iterations - 1)
     margins = _margin_levels(base, finest) if cfg.margin_within_m is not None else []
     regular = _templates_of(_ends_on_grid(base, finest)) if margins else None
-    grid = _Grid.build(inflated, rungs.reach_cells(inflated.resolution_m) + 2)
     samples = sample_region(inflated, cfg.velocity_box_m_s, cfg.coverage_samples, cfg.seed)
     kinds = rungs.start_kinds()
     covered = np.zeros(samples.shape[0], dtype=bool)
@@ -537,11 +655,11 @@ def _tile_and_refine(
         lattice = lattice * 2
         if level < cfg.max_iterations:
             found, found_template, tested, points = _level_instances(
-                grid, rungs, cfg, level, h, template.size, regular
+                grid, rungs, cfg, level, h, template.size, regular, tiles
             )
         else:
             found, found_template, tested, points = _margin_instances(
-                grid, rungs, cfg, level, h, margins[level - cfg.max_iterations]
+                grid, rungs, cfg, level, h, margins[level - cfg.max_iterations], tiles
             )
         lattice = np.concatenate([lattice, found])
         template = np.concatenate([template, found_template])
@@ -575,30 +693,37 @@ def _level_instances(
     h: float,
     instances: int,
     template_ids: IntArray | None = None,
+    tiles: TileRunner | None = None,
 ) -> tuple[IntArray, IntArray, int, int]:
     """The clear (grid index, template id) pairs new at iteration ``level`` (grid spacing ``h``).
 
     Also returns the pairs tested and the grid's free points. Past the first
     grid only the new points near obstacles (``refine_within_m``) are tested,
     within the budget left by the ``instances`` found so far. ``template_ids``
-    limits the templates (None: all).
+    limits the templates (None: all); ``tiles`` runs the tests (None: here).
     """
     new = grid.points(h, level)
     points = int(new.shape[0]) if level == 0 else int(grid.points(h, 0).shape[0])
     if level > 0 and cfg.refine_within_m is not None:
         new = new[grid.obstacle_distance_m(new * h) <= cfg.refine_within_m]
     if level == 0:
-        found, found_template, tested = rungs.test(grid, new, h, template_ids=template_ids)
+        found, found_template, tested = rungs.test(grid, new, h, template_ids=template_ids, tiles=tiles)
     else:
         budget = cfg.refined_instance_budget - instances
         found, found_template, tested = rungs.test(
-            grid, new, h, free_scale_m=h, budget=budget, template_ids=template_ids
+            grid, new, h, free_scale_m=h, budget=budget, template_ids=template_ids, tiles=tiles
         )
     return found, found_template, tested, points
 
 
 def _margin_instances(
-    grid: _Grid, rungs: _Rungs, cfg: InstantiateConfig, level: int, h: float, template_ids: IntArray
+    grid: _Grid,
+    rungs: _Rungs,
+    cfg: InstantiateConfig,
+    level: int,
+    h: float,
+    template_ids: IntArray,
+    tiles: TileRunner | None = None,
 ) -> tuple[IntArray, IntArray, int, int]:
     """The margin grid's clear pairs: its new points near obstacles, the margin templates only, every rung.
 
@@ -612,7 +737,7 @@ def _margin_instances(
     # the point is at most half a cell diagonal from its cell's centre, where the distance is measured
     reach = distance + 0.5 * math.sqrt(2.0) * grid.occupancy.resolution_m
     new = new[(distance <= within) & (reach >= _smallest_start_radius(rungs.smallest, template_ids))]
-    found, found_template, tested = rungs.test(grid, new, h, template_ids=template_ids)
+    found, found_template, tested = rungs.test(grid, new, h, template_ids=template_ids, tiles=tiles)
     return found, found_template, tested, int(new.shape[0])
 
 

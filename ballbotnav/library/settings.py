@@ -10,7 +10,7 @@ from __future__ import annotations
 import dataclasses
 from typing import Literal
 
-from ballbotnav.config import MAX_COVERAGE_SAMPLES, setting
+from ballbotnav.config import MAX_COVERAGE_SAMPLES, MAX_WORKERS, setting
 
 MAX_INSTANCE_BUDGET = 1_000_000_000
 """Largest ``refined_instance_budget`` accepted."""
@@ -65,5 +65,12 @@ class InstantiateConfig:
         doc="on a refinement grid, rungs larger than its spacing are tiled, smallest first, only while the library "
         "stays within this many instances (rungs up to the spacing always are)",
     )
-
-
+    workers: int = setting(
+        1, ge=1, le=MAX_WORKERS,
+        doc="local worker processes testing each grid's points in map tiles (1: untiled, in this process); the "
+        "library is the same either way",
+    )
+    tile_m: float = setting(
+        20.0, unit="m", gt=0.0,
+        doc="side of a map tile when the points are tested on workers (--workers, --scheduler)",
+    )

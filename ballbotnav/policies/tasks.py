@@ -212,15 +212,26 @@ def dask_executor(address: str, timeout_s: float = 10.0) -> Any:
     InfeasibleError
         If ``distributed`` is not installed or the scheduler cannot be reached.
     """
+    return dask_client(address, timeout_s).get_executor()
+
+
+def dask_client(address: str, timeout_s: float = 10.0, *, task: str = "verification") -> Any:
+    """A ``distributed.Client`` of the Dask cluster at ``address`` (close it when done).
+
+    Raises
+    ------
+    InfeasibleError
+        If ``distributed`` is not installed or the scheduler cannot be reached
+        (``task`` names what needed the cluster).
+    """
     try:
         import distributed
     except ImportError:  # pragma: no cover - depends on the environment
-        raise InfeasibleError("verification on a Dask cluster needs the 'distributed' package") from None
+        raise InfeasibleError(f"{task} on a Dask cluster needs the 'distributed' package") from None
     try:
-        client = distributed.Client(address, timeout=timeout_s)
+        return distributed.Client(address, timeout=timeout_s)
     except (OSError, TimeoutError) as exc:
         raise InfeasibleError(f"cannot reach the Dask scheduler at {address}: {exc}") from None
-    return client.get_executor()
 
 
 def run_tasks(

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 from collections.abc import Sequence
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
@@ -77,13 +78,15 @@ def run_instantiate(
     progress: ProgressCallback | None = None,
     *,
     ladder: Sequence[float] = (),
+    client: Any = None,
 ) -> Library:
     """Tile the verified palette over the map: every grid point, four headings, collision-free domains only.
 
-    ``ladder``: the verified rungs (m) recorded by ``verify`` (see :func:`palette_to_tile`).
+    ``ladder``: the verified rungs (m) recorded by ``verify`` (see :func:`palette_to_tile`);
+    ``client``: a ``distributed.Client`` to test the map's tiles on.
     """
     palette = palette_to_tile(config, policies, ladder)
-    return instantiate(palette, occupancy, config.instantiate, config.model, progress=progress)
+    return instantiate(palette, occupancy, config.instantiate, config.model, progress=progress, client=client)
 
 
 def run_graph(config: Config, library: Library) -> PolicyGraph | JunctionGraph:
@@ -103,12 +106,14 @@ def write_library(
     resolution_m: float | None = None,
     config_path: Path | None = None,
     occupancy: OccupancyMap | None = None,
+    client: Any = None,
 ) -> StageOutcome[Library]:
     """Tile a ``verified`` artifact's palette over a map (:func:`run_instantiate`) and save the library.
 
     The model (and so the footprint) is the one the policies were verified
     for; a config file (``config_path``) that gives another one is refused.
-    ``occupancy``: the map already read from ``map_path`` (else it is read here).
+    ``occupancy``: the map already read from ``map_path`` (else it is read here);
+    ``client``: a ``distributed.Client`` to test the map's tiles on.
 
     Raises
     ------
@@ -128,7 +133,7 @@ def write_library(
         sections=INSTANTIATE_SECTIONS,
         output=output,
         inputs=(source,),
-        make=lambda: run_instantiate(config, policies, occupancy, progress, ladder=ladder),
+        make=lambda: run_instantiate(config, policies, occupancy, progress, ladder=ladder, client=client),
         save=lambda path, library, **provenance: save_library(path, library, occupancy, **provenance),
         describe=lambda library, seconds: summarise_library(library, map_path, seconds, output),
     )

@@ -7,12 +7,14 @@ from pathlib import Path
 
 import networkx as nx
 import numpy as np
+import pytest
 
 from ballbotnav.artifacts import open_artifact
 from ballbotnav.artifacts.library_io import read_graph, read_library
 
 EXIT_USER_ERROR = 2
 GRID_TOL_M = 1e-9
+LAB = Path(__file__).resolve().parents[2] / "maps" / "lab.yaml"
 
 
 def test_library_round_trips_with_its_palette(small_pipeline, small_library) -> None:
@@ -56,3 +58,26 @@ def test_instantiate_needs_verified_policies(run_cli, small_pipeline, tmp_path: 
     lab = Path(__file__).resolve().parents[2] / "maps" / "lab.yaml"
     result = run_cli("instantiate", small_pipeline.policies, "--map", lab, "-o", tmp_path / "l.h5")
     assert result.code == EXIT_USER_ERROR and "expected 'verified'" in result.stderr
+
+
+def test_instantiate_on_workers_writes_the_same_library(run_cli, small_pipeline, small_library, tmp_path: Path) -> None:
+    library_path, _ = small_library
+    output = tmp_path / "tiled.h5"
+    result = run_cli("instantiate", small_pipeline.verified, "--map", LAB, "-o", output, "-j", "2", "--no-progress")
+    assert result.code == 0, result.stderr
+    with open_artifact(library_path, "library") as whole, open_artifact(output, "library") as tiled:
+        a, b = read_library(whole), read_library(tiled)
+        assert "workers: 2" in tiled.provenance.config_yaml
+    for field in ("policy", "turns", "origin"):
+        np.testing.assert_array_equal(getattr(a, field), getattr(b, field))
+
+
+def test_an_unreachable_scheduler_is_one_line(run_cli, small_pipeline, tmp_path: Path) -> None:
+    pytest.importorskip("distributed")
+    output = tmp_path / "library.h5"
+    result = run_cli(
+        "instantiate", small_pipeline.verified, "--map", LAB, "-o", output, "--scheduler", "tcp://127.0.0.1:9",
+        "--no-progress",
+    )
+    assert result.code == EXIT_USER_ERROR and "cannot reach the Dask scheduler at tcp://127.0.0.1:9" in result.stderr
+    assert result.stderr.count("\n") == 1 and not output.exists()
