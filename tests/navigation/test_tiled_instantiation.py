@@ -10,7 +10,12 @@ import numpy as np
 import pytest
 
 from ballbotnav.library.instances import Library
-from ballbotnav.library.instantiation import _footprint_rungs, _Grid, _inflated_map, instantiate
+from ballbotnav.library.instantiation import (
+    _footprint_rungs,
+    _Grid,
+    _inflated_map,
+    instantiate,
+)
 from ballbotnav.library.scales import ScaledPalette
 from ballbotnav.library.settings import InstantiateConfig
 from ballbotnav.library.tiling import RungJob, split_tiles
