@@ -122,6 +122,35 @@ def test_bounded_heuristic_is_consistent_and_admissible(hall, monkeypatch, start
                 assert values[best] == pytest.approx(whole[best], abs=COST_ATOL)
 
 
+def test_the_dijkstra_limit_changes_no_heuristic_value(hall, monkeypatch) -> None:  # noqa: ANN001
+    """A state the bounded Dijkstra stops short of gets ``L - q``, as it would past ``L`` without the limit."""
+    occupancy, library, junction, _ = hall
+    planner = Planner(library, junction, occupancy=occupancy)
+    abstraction = planner.template_abstraction
+    rng = np.random.default_rng(2)
+    compared = 0
+    for goal_node in rng.choice(planner.trim_nodes, 6, replace=False):
+        goal_state = int(abstraction.node_state[int(goal_node)])
+        for start in library.start_center[rng.choice(len(library), 6), :2]:
+            values = {}
+            for limited in (True, False):
+                bounds: list[float] = []
+
+                def recorded(graph, *args, limited=limited, bounds=bounds, **kwargs):  # noqa: ANN001, ANN002, ANN003, ANN202
+                    bounds.append(kwargs.get("limit", np.inf))
+                    if not limited:
+                        kwargs.pop("limit", None)
+                    return dijkstra(graph, *args, **kwargs)
+
+                monkeypatch.setattr(lattice_heuristic, "dijkstra", recorded)
+                values[limited] = (abstraction.bounded_cost(goal_state, start), bounds)
+            (h_limited, first), (h_full, second) = values[True], values[False]
+            if first == second:  # the same bounds: the values must be the same
+                np.testing.assert_array_equal(h_limited, h_full)
+                compared += 1
+    assert compared >= 8
+
+
 def test_lookahead_is_consistent_and_admissible(hall) -> None:  # noqa: ANN001
     """h1 at the instances, h at the states, 0 at the goal: consistent on every edge, at most the cost-to-go."""
     occupancy, library, junction, _ = hall
