@@ -252,9 +252,15 @@ def _loop(
     single: list[int],
     lookahead_below: int,
 ) -> tuple[IntArray, float, int] | None:
-    """The search loop of :func:`_search` (nodes written in batches go to ``touched``, one by one to ``single``)."""
+    """The search loop of :func:`_search` (nodes written in batches go to ``touched``, one by one to ``single``).
+
+    Single entries are read and written through memoryviews of the arrays
+    (:func:`_scalars`): an item of a memoryview is a Python number, several
+    times cheaper to get and compare than a numpy scalar, and the same value.
+    """
     indptr, indices = graph.indptr, graph.indices
     g, parent = workspace.g, workspace.parent
+    indptr_at, indices_at, g_at, parent_at, cost_at = _scalars(indptr, indices, g, parent, node_cost)
     if first.size == 0:
         return None
     estimate = _estimate(graph, node_cost, heuristic, first, goal, lookahead_below)
@@ -268,7 +274,12 @@ def _loop(
     pop, push = heapq.heappop, heapq.heappush
     inf = math.inf
     lazy = hasattr(heuristic, "cost") and hasattr(heuristic, "state")  # a LazyHeuristic: read its arrays directly
-    h_cost, h_state = (heuristic.cost, heuristic.state) if lazy else (None, None)
+    if lazy:
+        h_cost, h_state = _scalars(heuristic.cost, heuristic.state)
+        h_node = None
+    else:
+        h_cost = h_state = None
+        (h_node,) = _scalars(np.asarray(heuristic, dtype=float))
     tag = 0
     expanded = 0
     while heap:
@@ -278,38 +289,36 @@ def _loop(
             push(heap, (priority[at + 1], negative, label, batch, at + 1))
         node = nodes[at]
         cost = -negative
-        if cost > g[node]:  # improved since it was queued, or closed (g = -inf)
+        if cost > g_at[node]:  # improved since it was queued, or closed (g = -inf)
             continue
         if node == goal:
             path = [node]
-            while parent[path[-1]] >= 0:
-                path.append(int(parent[path[-1]]))
+            while parent_at[path[-1]] >= 0:
+                path.append(parent_at[path[-1]])
             return np.asarray(path[::-1], dtype=np.int64), float(cost), expanded
-        g[node] = -inf  # closed
+        g_at[node] = -inf  # closed
         expanded += 1
-        lo, hi = int(indptr[node]), int(indptr[node + 1])
+        lo, hi = indptr_at[node], indptr_at[node + 1]
         if hi == lo:
             continue
-        new_cost = cost + float(node_cost[node])
+        new_cost = cost + cost_at[node]
         if hi - lo <= SCALAR_ROW:  # a few successors (an instance's target, a chain state's two): scalars
             items: list[tuple[float, int]] = []
             for slot in range(lo, hi):
-                succ = int(indices[slot])
-                if not g[succ] > new_cost:
+                succ = indices_at[slot]
+                if not g_at[succ] > new_cost:
                     continue
                 if succ >= lookahead_below:
-                    estimate_one = float(h_cost[h_state[succ]]) if lazy else float(heuristic[succ])
+                    estimate_one = h_cost[h_state[succ]] if lazy else h_node[succ]
                 elif succ == goal:
                     estimate_one = 0.0
                 else:  # the look-ahead at one node (lookahead(), in scalars when it has one successor)
-                    a, b = int(indptr[succ]), int(indptr[succ + 1])
+                    a, b = indptr_at[succ], indptr_at[succ + 1]
                     if b == a:
                         continue
                     if b - a == 1:
-                        after = int(indices[a])
-                        estimate_one = (float(h_cost[h_state[after]]) if lazy else float(heuristic[after])) + float(
-                            node_cost[succ]
-                        )
+                        after = indices_at[a]
+                        estimate_one = (h_cost[h_state[after]] if lazy else h_node[after]) + cost_at[succ]
                     else:
                         estimate_one = float(lookahead(graph, node_cost, heuristic, np.array([succ]), goal)[0])
                 f_one = estimate_one + new_cost
@@ -321,8 +330,8 @@ def _loop(
                 items.sort()
             for _, succ in items:
                 single.append(succ)
-                g[succ] = new_cost
-                parent[succ] = node
+                g_at[succ] = new_cost
+                parent_at[succ] = node
             tag -= 1
             batches.append(([succ for _, succ in items], [f_one for f_one, _ in items]))
             push(heap, (items[0][0], -new_cost, tag, len(batches) - 1, 0))
@@ -352,6 +361,11 @@ def _loop(
         batches.append((chosen.tolist(), f_list))
         push(heap, (f_list[0], -new_cost, tag, len(batches) - 1, 0))
     return None
+
+
+def _scalars(*arrays: np.ndarray) -> list[memoryview]:
+    """Memoryviews of one-dimensional arrays (no copies: writes reach the arrays), for item access in Python numbers."""
+    return [memoryview(a) for a in arrays]
 
 
 SCALAR_ROW = 64
