@@ -451,16 +451,17 @@ def lab_library(policies: PolicySet) -> tuple[Library, OccupancyMap]:
     return instantiate(default_ladder(policies), lab, InstantiateConfig()), lab
 
 
-def lab_runs(policies: PolicySet, limits: _Limits) -> list[dict[str, Any]]:
-    """The lab's four demo starts to the demo goal, on :func:`lab_library`."""
+def lab_runs(policies: PolicySet, limits: _Limits) -> tuple[list[dict[str, Any]], tuple[float, ...]]:
+    """The lab's four demo starts to the demo goal, on :func:`lab_library`, and its rungs (m)."""
     demo = DemoConfig()
     library, lab = lab_library(policies)
     planner = Planner(library, build_graph(library), occupancy=lab)
     tree = planner.tree(demo.goal)
-    return [
+    runs = [
         measure_run(library, planner, tree, lab, start.xy, limits, f"lab from ({start.x:g}, {start.y:g})")
         for start in demo.starts
     ]
+    return runs, library.scales.scales_m if library.scales is not None else (policies.domain_scale_m,)
 
 
 def palette_policies(palette: str) -> tuple[BallbotParams, PolicySet]:
@@ -488,12 +489,12 @@ def run(repeat: int = 1, pairs: int = RANDOM_PAIRS, palette: str = "default") ->
     params, policies = palette_policies(palette)
     limits = _Limits(params, MinimumTimeSolver(params))
     room = room_runs(policies, limits, pairs)
-    lab = lab_runs(policies, limits)
+    lab, rungs = lab_runs(policies, limits)
     figures: dict[str, Any] = {
         "palette": palette,
         "policies": len(policies.policies),
         "scale_m": SCALE_M,
-        "lab_rungs_m": list(default_ladder(policies).scales_m),
+        "lab_rungs_m": list(rungs),
         "lean_limit_deg": math.degrees(params.primitive_lean_limit_rad),
         "lean_rate_limit_deg_s": math.degrees(MinimumTimeProblem(1.0, params.primitive_lean_limit_rad)
                                               .lean_rate_limit_rad_s),
