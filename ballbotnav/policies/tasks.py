@@ -199,7 +199,11 @@ def local_executor(workers: int, plant: PlantSettings) -> Iterator[concurrent.fu
         yield pool
 
 
-def dask_executor(address: str, timeout_s: float = 10.0) -> Any:
+SCHEDULER_TIMEOUT_S = 10.0
+"""How long a Dask client tries to reach its scheduler (s)."""
+
+
+def dask_executor(address: str, timeout_s: float | None = None) -> Any:
     """A ``concurrent.futures``-compatible executor on the Dask cluster at ``address``.
 
     Needs the optional ``distributed`` package. The workers build their
@@ -215,8 +219,10 @@ def dask_executor(address: str, timeout_s: float = 10.0) -> Any:
     return dask_client(address, timeout_s).get_executor()
 
 
-def dask_client(address: str, timeout_s: float = 10.0, *, task: str = "verification") -> Any:
+def dask_client(address: str, timeout_s: float | None = None, *, task: str = "verification") -> Any:
     """A ``distributed.Client`` of the Dask cluster at ``address`` (close it when done).
+
+    ``timeout_s``: how long to try to reach the scheduler (default :data:`SCHEDULER_TIMEOUT_S`).
 
     Raises
     ------
@@ -229,7 +235,7 @@ def dask_client(address: str, timeout_s: float = 10.0, *, task: str = "verificat
     except ImportError:  # pragma: no cover - depends on the environment
         raise InfeasibleError(f"{task} on a Dask cluster needs the 'distributed' package") from None
     try:
-        return distributed.Client(address, timeout=timeout_s)
+        return distributed.Client(address, timeout=SCHEDULER_TIMEOUT_S if timeout_s is None else timeout_s)
     except (OSError, TimeoutError) as exc:
         raise InfeasibleError(f"cannot reach the Dask scheduler at {address}: {exc}") from None
 

@@ -72,8 +72,11 @@ def test_instantiate_on_workers_writes_the_same_library(run_cli, small_pipeline,
         np.testing.assert_array_equal(getattr(a, field), getattr(b, field))
 
 
-def test_an_unreachable_scheduler_is_one_line(run_cli, small_pipeline, tmp_path: Path) -> None:
+def test_an_unreachable_scheduler_is_one_line(run_cli, small_pipeline, tmp_path: Path, monkeypatch) -> None:  # noqa: ANN001
     pytest.importorskip("distributed")
+    from ballbotnav.policies import tasks
+
+    monkeypatch.setattr(tasks, "SCHEDULER_TIMEOUT_S", 1.0)
     output = tmp_path / "library.h5"
     result = run_cli(
         "instantiate", small_pipeline.verified, "--map", LAB, "-o", output, "--scheduler", "tcp://127.0.0.1:9",
