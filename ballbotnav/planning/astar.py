@@ -269,8 +269,9 @@ def _loop(
         return None
     g[first] = 0.0
     order = np.argsort(estimate, kind="stable")
-    batches: list[tuple[list[int], list[float]]] = [(first[order].tolist(), estimate[order].tolist())]
-    heap: list[tuple[float, float, int, int, int]] = [(batches[0][1][0], -0.0, 0, 0, 0)]
+    # a batch: its (f, node) entries in the order they are popped
+    batches: list[list[tuple[float, int]]] = [list(zip(estimate[order].tolist(), first[order].tolist()))]
+    heap: list[tuple[float, float, int, int, int]] = [(batches[0][0][0], -0.0, 0, 0, 0)]
     pop, push = heapq.heappop, heapq.heappush
     inf = math.inf
     lazy = hasattr(heuristic, "cost") and hasattr(heuristic, "state")  # a LazyHeuristic: read its arrays directly
@@ -284,10 +285,10 @@ def _loop(
     expanded = 0
     while heap:
         _, negative, label, batch, at = pop(heap)
-        nodes, priority = batches[batch]
-        if at + 1 < len(nodes):
-            push(heap, (priority[at + 1], negative, label, batch, at + 1))
-        node = nodes[at]
+        entries = batches[batch]
+        if at + 1 < len(entries):
+            push(heap, (entries[at + 1][0], negative, label, batch, at + 1))
+        node = entries[at][1]
         cost = -negative
         if cost > g_at[node]:  # improved since it was queued, or closed (g = -inf)
             continue
@@ -333,7 +334,7 @@ def _loop(
                 g_at[succ] = new_cost
                 parent_at[succ] = node
             tag -= 1
-            batches.append(([succ for _, succ in items], [f_one for f_one, _ in items]))
+            batches.append(items)
             push(heap, (items[0][0], -new_cost, tag, len(batches) - 1, 0))
             continue
         successors = indices[lo:hi]
@@ -358,7 +359,7 @@ def _loop(
             chosen, f = chosen[order], f[order]
         tag -= 1
         f_list = f.tolist()
-        batches.append((chosen.tolist(), f_list))
+        batches.append(list(zip(f_list, chosen.tolist())))
         push(heap, (f_list[0], -new_cost, tag, len(batches) - 1, 0))
     return None
 
