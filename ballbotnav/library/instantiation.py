@@ -256,17 +256,27 @@ class RungPart(NamedTuple):
     candidates: int
     """Distinct points tested at this rung."""
 
+    def compact(self) -> RungPart:
+        """The same pairs in int32 when they fit it (grid indices of a map far from its origin may not), to send."""
+        limit = np.iinfo(np.int32).max
+        if self.lattice.size and int(np.abs(self.lattice).max()) > limit:
+            return self
+        return self._replace(lattice=self.lattice.astype(np.int32), template=self.template.astype(np.int32))
+
     @staticmethod
     def joined(parts: list[list[RungPart]], rung: int) -> RungPart:
-        """The parts of ``rung`` of disjoint sets of points, as one (a set that stopped earlier adds none)."""
+        """The parts of ``rung`` of disjoint sets of points, as one in int64 (a set that stopped earlier adds none)."""
         pieces = [p[rung] for p in parts if rung < len(p)]
         if len(pieces) == 1:
-            return pieces[0]
+            (piece,) = pieces
+            return piece._replace(
+                lattice=piece.lattice.astype(np.int64, copy=False), template=piece.template.astype(np.int64, copy=False)
+            )
         if not pieces:
             return RungPart(np.zeros((0, 2), dtype=np.int64), np.zeros(0, dtype=np.int64), 0)
         return RungPart(
-            np.concatenate([q.lattice for q in pieces]).reshape(-1, 2),
-            np.concatenate([q.template for q in pieces]),
+            np.concatenate([q.lattice for q in pieces], dtype=np.int64).reshape(-1, 2),
+            np.concatenate([q.template for q in pieces], dtype=np.int64),
             sum(q.candidates for q in pieces),
         )
 

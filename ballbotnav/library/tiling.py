@@ -114,7 +114,8 @@ class _Shared:
 def run_tile(shared: _Shared | None, tile: TileJob) -> list[Any]:
     """A worker's task: the rung parts of one tile (``shared`` None: the state its initializer installed)."""
     state = shared if shared is not None else _WORKER_STATE["shared"]
-    return state.rungs.rung_parts(state.grid.window(tile.bounds), tile.points, tile.job)
+    parts = state.rungs.rung_parts(state.grid.window(tile.bounds), tile.points, tile.job)
+    return [part.compact() for part in parts]  # half the bytes to send back
 
 
 def _install(shared: _Shared) -> None:
