@@ -211,12 +211,15 @@ def _test_points(
         # the distinct phases (rounded to PHASE_DECIMALS, so one integer key each), in the order of np.unique(axis=0)
         code = np.round(phase * scale).astype(np.int64)
         code = code[:, 0] * (scale + 1) + code[:, 1]
-        keys, first = np.unique(code, return_index=True)
-        group = np.searchsorted(keys, code)
-        phases = [(float(x), float(y)) for x, y in phase[first]]
+        # the points of each distinct phase, increasing within it: one stable sort instead of a scan per phase
+        by_code = np.argsort(code, kind="stable")
+        ordered = code[by_code]
+        first = np.flatnonzero(np.diff(ordered, prepend=ordered[:1] - 1))  # np.unique(code, return_index=True)
+        bounds = np.append(first, code.size).tolist()
+        phases = [(float(x), float(y)) for x, y in phase[by_code[first]].tolist()]
         free_run = grid.turned_free_run(turns)
         for g, runs in enumerate(footprints.unturned_runs(grid.occupancy.resolution_m, phases, turned // TURNS)):
-            members = np.flatnonzero(group == g)
+            members = by_code[bounds[g] : bounds[g + 1]]
             clear = clear_templates(free_run, anchors[members], runs)
             point, slot = np.nonzero(clear)
             found_points.append(np.take(index, members[point], axis=0))
