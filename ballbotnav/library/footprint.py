@@ -153,25 +153,30 @@ def _decimate(
     cx, cy = center[:, 0].copy(), center[:, 1].copy()
     sxx, sxy, syy = inverse[:, 0, 0].copy(), inverse[:, 0, 1].copy(), inverse[:, 1, 1].copy()
     step = 2
-    while np.any(active):
-        rows = np.flatnonzero(active[owner])
-        rep = start[owner[rows]] + (local[rows] // step) * step
+    # the rows of the active policies, and their owners, positions and margins: narrowed as policies drop out
+    rows = np.flatnonzero(active[owner])
+    row_owner, row_local, row_margin = owner[rows], local[rows], margin[rows]
+    while rows.size:
+        rep = start[row_owner] + (row_local // step) * step
         dx, dy = cx[rows] - cx[rep], cy[rows] - cy[rep]
         gap = np.sqrt(dx * dx + dy * dy)
         a, b, d = sxx[rows] - sxx[rep], sxy[rows] - sxy[rep], syy[rows] - syy[rep]
         widen = np.sqrt(np.maximum(0.5 * (a + d) + np.sqrt(0.25 * (a - d) ** 2 + b * b), 0.0))
-        heads = np.flatnonzero(local[rows] % step == 0)  # the kept samples, first of each block
-        block_grown = np.maximum.reduceat(gap + widen + margin[rows], heads)
-        excess = block_grown - np.maximum.reduceat(margin[rows], heads)
-        members = owner[rows[heads]]
+        heads = np.flatnonzero(row_local % step == 0)  # the kept samples, first of each block
+        block_grown = np.maximum.reduceat(gap + widen + row_margin, heads)
+        excess = block_grown - np.maximum.reduceat(row_margin, heads)
+        members = row_owner[heads]
         first = np.flatnonzero(np.diff(members, prepend=-1))  # first block of each active policy
         ok = np.maximum.reduceat(excess, first) <= tolerance_m
-        passed = members[first][ok]
-        take = np.isin(members, passed)
+        policy = members[first]
+        passed = policy[ok]
+        take = np.repeat(ok, np.diff(np.append(first, members.size)))  # the blocks of the policies that passed
         stride[passed] = step
         best_margin[rows[heads[take]]] = block_grown[take]
-        active[members[first]] = False
+        active[policy] = False
         active[passed] = (step * 2 < sizes[passed]) & (step * 2 <= cap[passed])
+        keep = active[row_owner]
+        rows, row_owner, row_local, row_margin = rows[keep], row_owner[keep], row_local[keep], row_margin[keep]
         step *= 2
     keep = local % stride[owner] == 0
     return np.flatnonzero(keep), best_margin[keep], stride
@@ -740,6 +745,8 @@ class Footprints:
         # unturned_runs: (row, col, length) and strip extents per phase key and policy
         self._unturned: dict[tuple[float, float, float], dict[int, tuple[IntArray, IntArray, IntArray]]] = {}
         self._unturned_strip: dict[tuple[float, float], dict[int, tuple[IntArray, FloatArray, FloatArray]]] = {}
+        # unturned_runs: the runs it returned, per phase key and tuple of policies (instantiation asks again and again)
+        self._unturned_sets: dict[tuple[tuple[float, float, float], tuple[int, ...]], FootprintRuns] = {}
 
     @property
     def shadows(self) -> SweptShadows:
@@ -802,16 +809,20 @@ class Footprints:
         Every policy's turn 0 is rasterised, whether :attr:`template_ids`
         (``include``) holds it or not: instantiation tests every turn of a
         policy with it (:func:`quarter_turn_anchors`). Memoised per policy and
-        phase (a memo of its own, beside :meth:`runs_many`'s); the returned
-        runs equal those :meth:`runs_many` gives for the same templates.
+        phase (a memo of its own, beside :meth:`runs_many`'s), and the runs
+        returned per phase and tuple of ``policies`` (the same object for the
+        same question); they equal those :meth:`runs_many` gives for the same
+        templates.
         """
-        chosen = [int(p) for p in np.asarray(policies, dtype=np.int64).reshape(-1)]
+        chosen = np.asarray(policies, dtype=np.int64).reshape(-1).tolist()
         ids = _check_template_ids(np.asarray(chosen, dtype=np.int64) * TURNS, len(self.policies) * TURNS)
         res = round(float(resolution_m), 12)
         keys = [(res, round(float(p[0]), PHASE_DECIMALS), round(float(p[1]), PHASE_DECIMALS)) for p in phases]
+        which = tuple(chosen)
+        made = self._unturned_sets
         # the phases missing the same policies are rasterised in one call
         pending: dict[tuple[int, ...], list[tuple[float, float, float]]] = {}
-        for key in sorted(set(keys)):
+        for key in sorted({k for k in keys if (k, which) not in made}):
             have = self._unturned.setdefault(key, {})
             missing = tuple(p for p in chosen if p not in have)
             if missing:
@@ -825,11 +836,14 @@ class Footprints:
                 self._unturned[key].update(zip(missing, parts))
         out = []
         for key in keys:
-            parts = [self._unturned[key][p] for p in chosen]
-            offsets = np.zeros(len(parts) + 1, dtype=np.int64)
-            np.cumsum([part[0].size for part in parts], out=offsets[1:])
-            row, col, length = (np.concatenate(column) for column in zip(*parts))
-            out.append(FootprintRuns(ids, row, col, length, offsets, key[0], (key[1], key[2])))
+            runs = made.get((key, which))
+            if runs is None:
+                parts = [self._unturned[key][p] for p in chosen]
+                offsets = np.zeros(len(parts) + 1, dtype=np.int64)
+                np.cumsum([part[0].size for part in parts], out=offsets[1:])
+                row, col, length = (np.concatenate(column) for column in zip(*parts))
+                runs = made[(key, which)] = FootprintRuns(ids, row, col, length, offsets, key[0], (key[1], key[2]))
+            out.append(runs)
         return out
 
     def _unturned_shadows(self, policies: tuple[int, ...]) -> SweptShadows:
