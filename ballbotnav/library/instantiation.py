@@ -12,6 +12,7 @@ import dataclasses
 import functools
 import math
 import time
+import weakref
 from typing import TYPE_CHECKING
 
 import numpy as np
@@ -633,6 +634,10 @@ def _templates_of(policies: np.ndarray) -> IntArray:
     return np.flatnonzero(np.repeat(np.asarray(policies, dtype=bool), TURNS)).astype(np.int64)
 
 
+_MARGIN_LEVELS: weakref.WeakKeyDictionary[PolicySet, dict[float, tuple[IntArray, ...]]] = weakref.WeakKeyDictionary()
+""":func:`_margin_levels` by palette object (palettes hash by identity, and are frozen), then by ``finest``."""
+
+
 def _margin_levels(policies: PolicySet, finest: float) -> list[IntArray]:
     """The templates of each margin grid after a last regular grid of spacing ``finest`` (none: ``[]``).
 
@@ -641,8 +646,21 @@ def _margin_levels(policies: PolicySet, finest: float) -> list[IntArray]:
     as long as the palette has a bridge of one step of it (the default
     palette: d/8 and d/16), each tiling the rest trims and those bridges
     (:func:`_margin_templates`), and only if every policy ends on the last of
-    them. A library of one or two grids has none.
+    them. A library of one or two grids has none. Memoised per palette
+    object and ``finest`` (read-only arrays).
     """
+    known = _MARGIN_LEVELS.setdefault(policies, {})
+    key = float(finest)
+    if key not in known:
+        levels = _margin_levels_of(policies, key)
+        for level in levels:
+            level.setflags(write=False)
+        known[key] = tuple(levels)
+    return list(known[key])
+
+
+def _margin_levels_of(policies: PolicySet, finest: float) -> list[IntArray]:
+    """:func:`_margin_levels`, computed."""
     try:
         step_m = palette_grid_spacing(policies)
     except ValueError:  # no moving policy: no bridges either

@@ -21,6 +21,7 @@ bit):
 from __future__ import annotations
 
 import dataclasses
+import weakref
 from collections.abc import Sequence
 
 import numpy as np
@@ -104,7 +105,22 @@ class PaletteTemplates:
 
     @classmethod
     def from_policies(cls, policies: PolicySet) -> PaletteTemplates:
-        """Compute the templates of every policy of ``policies`` in every orientation."""
+        """The templates of every policy of ``policies`` in every orientation.
+
+        Computed once per palette object and then reused (the palette and its
+        policies are frozen, and so are the templates): a fresh
+        ``instantiate`` of the same palette does not turn it again.
+        """
+        if cls is not PaletteTemplates:
+            return cls._computed(policies)
+        made = _TEMPLATES_OF.get(policies)
+        if made is None:
+            made = _TEMPLATES_OF[policies] = cls._computed(policies)
+        return made
+
+    @classmethod
+    def _computed(cls, policies: PolicySet) -> PaletteTemplates:
+        """Compute the templates of every policy of ``policies`` in every orientation (no memo)."""
         palette = policies.policies
         if not palette:
             raise ValueError("the policy palette is empty")
@@ -204,6 +220,10 @@ class PaletteTemplates:
     def index(self, policy: IntArray, turns: IntArray) -> IntArray:
         """Template ids ``4 policy + turns`` (vectorised)."""
         return np.asarray(policy, dtype=np.int64) * TURNS + np.asarray(turns, dtype=np.int64) % TURNS
+
+
+_TEMPLATES_OF: weakref.WeakKeyDictionary[PolicySet, PaletteTemplates] = weakref.WeakKeyDictionary()
+""":meth:`PaletteTemplates.from_policies` by palette object (palettes compare and hash by identity)."""
 
 
 def _same(a: FloatArray, b: FloatArray) -> bool:
