@@ -85,6 +85,12 @@ look-ups took 31 s through the bitmap and 12 s through a 400 MB dense table)."""
 _WORD_BITS = 64
 """Keys per word of the bitmap lookup table."""
 
+_DENSE_GROUP_FACTOR = 4
+"""The (goal domain, start domain) table of :func:`_junction_groups` is used up to this many entries per triple..."""
+
+_DENSE_GROUP_MIN = 1 << 20
+"""...or up to this many entries in all (a few MB), whichever is more."""
+
 
 # ====================================================================== template level
 @dataclasses.dataclass(frozen=True, eq=False)
@@ -143,18 +149,21 @@ def _containment_levels(
     """
     if first.size == 0:
         return np.zeros(0)
-    bias = (int(offset[:, 0].min()), int(offset[:, 1].min()))
-    key = _combined_keys(
-        [
-            _row_kinds(templates.goal_shape)[0][first],
-            _row_kinds(templates.start_shape)[0][second],
-            _row_kinds(templates.goal_center)[0][first],
-            _row_kinds(templates.start_center)[0][second],
-            offset[:, 0] - bias[0],
-            offset[:, 1] - bias[1],
-        ]
-    )
-    group_first, group = _groups(key)
+    grouped = _junction_groups(templates, first, second, offset)
+    if grouped is None:
+        bias = (int(offset[:, 0].min()), int(offset[:, 1].min()))
+        key = _combined_keys(
+            [
+                _row_kinds(templates.goal_shape)[0][first],
+                _row_kinds(templates.start_shape)[0][second],
+                _row_kinds(templates.goal_center)[0][first],
+                _row_kinds(templates.start_center)[0][second],
+                offset[:, 0] - bias[0],
+                offset[:, 1] - bias[1],
+            ]
+        )
+        grouped = _groups(key)
+    group_first, group = grouped
     first, second, offset = first[group_first], second[group_first], offset[group_first]
     shift = np.zeros((first.size, 4))
     shift[:, :2] = offset * spacing
@@ -172,6 +181,40 @@ def _containment_levels(
         unique[:, 20:].reshape(-1, 4, 4), np.zeros_like(delta), unique[:, 4:20].reshape(-1, 4, 4), delta
     ).max_level
     return levels[inverse][group]
+
+
+def _junction_groups(
+    templates: PaletteTemplates, first: IntArray, second: IntArray, offset: IntArray
+) -> tuple[IntArray, IntArray] | None:
+    """The groups of :func:`_containment_levels` from a dense table of (goal domain, start domain) pairs, or None.
+
+    A goal domain is a distinct (goal shape, goal centre) of a template, a
+    start domain a distinct (start shape, start centre), bit for bit. When
+    every pair of them comes with one grid offset only (always for the
+    graceful relation, whose offset is rounded from the two centres), the
+    pairs are the groups of (shapes, centres, offset) that
+    :func:`_containment_levels` keys on, numbered through a table of
+    (goal domains x start domains) entries instead of a sort of the triples.
+    Returns one member of each group and each triple's group (as
+    :func:`_groups`; any member serves: they have the same rows bit for
+    bit); None when the table would be large or a pair has several offsets.
+    """
+    count = len(templates)
+    goal = _row_kinds(np.concatenate([templates.goal_shape.reshape(count, -1), templates.goal_center], axis=1))[0]
+    start = _row_kinds(np.concatenate([templates.start_shape.reshape(count, -1), templates.start_center], axis=1))[0]
+    starts = int(start.max()) + 1
+    size = (int(goal.max()) + 1) * starts
+    if size > max(_DENSE_GROUP_FACTOR * first.size, _DENSE_GROUP_MIN):
+        return None
+    pair = goal[first] * starts + start[second]
+    seen = np.zeros(size, dtype=bool)
+    seen[pair] = True
+    group = (np.cumsum(seen) - 1)[pair]
+    member = np.empty(int(np.count_nonzero(seen)), dtype=np.int64)
+    member[group] = np.arange(first.size)
+    if not np.array_equal(np.take(offset, member[group], axis=0), offset):
+        return None
+    return member, group
 
 
 def _compatible_pairs(
@@ -263,7 +306,7 @@ def _template_triples(
 
 # ====================================================================== instance level
 class _InstanceTable:
-    """Instance id by flat key (padded grid row, padded grid column, template).
+    """Instance id by flat key (padded grid row, padded grid column, template slot).
 
     The grid box of the instances is padded by ``pad`` steps on every side so
     that ``key(i) + key(offset)`` never leaves the box. Point-major keys put
@@ -276,17 +319,23 @@ class _InstanceTable:
     table, and two gathers per look-up instead of a binary search).
     """
 
-    def __init__(self, library: Library, pad: int) -> None:
+    def __init__(self, library: Library, pad: int, present: IntArray | None = None) -> None:
         lattice = library.lattice
         self.low = np.array([lattice[:, 0].min(), lattice[:, 1].min()]) - pad
         self.width = int(lattice[:, 0].max() - self.low[0] + pad + 1)
         self.height = int(lattice[:, 1].max() - self.low[1] + pad + 1)
         self.block = self.width * self.height
         self.templates = len(library.templates)
-        cells = self.templates * self.block
+        # keys hold a slot per template of the library (``present``, increasing; None: every template), not per
+        # template of the palette: a smaller table, and an instance's look-ups closer together
+        slots = np.arange(self.templates, dtype=np.int64) if present is None else np.asarray(present, np.int64)
+        self.slots = int(slots.size)
+        self.slot_of = np.full(self.templates, -1, dtype=np.int64)
+        self.slot_of[slots] = np.arange(self.slots)
+        cells = self.slots * self.block
         self.cell = (lattice[:, 1] - self.low[1]) * self.width + (lattice[:, 0] - self.low[0])
-        self.base = self.cell * self.templates  # key of each instance's grid point, template 0
-        keys = self.base + library.template
+        self.base = self.cell * self.slots  # key of each instance's grid point, slot 0
+        keys = self.base + self.slot_of[library.template]
         self.dense = cells <= _DENSE_TABLE_LIMIT
         if self.dense:
             # id + 1, 0 where there is none: zeros come from the kernel's zero pages on demand, where
@@ -309,8 +358,8 @@ class _InstanceTable:
         np.cumsum(np.bitwise_count(self.bits), out=self.rank[1:])
 
     def offset_keys(self, template: IntArray, offset: IntArray) -> IntArray:
-        """Key increments of (to-template, grid offset) pairs."""
-        return (offset[:, 1] * self.width + offset[:, 0]) * self.templates + template
+        """Key increments of (to-template, grid offset) pairs (every to-template one of the table's)."""
+        return (offset[:, 1] * self.width + offset[:, 0]) * self.slots + self.slot_of[template]
 
     def find(self, keys: IntArray) -> IntArray:
         """Instance ids at the given keys (any shape); -1 where there is none."""
@@ -470,7 +519,7 @@ def build_graph(library: Library, config: GraphConfig | None = None) -> PolicyGr
     present = np.flatnonzero(np.bincount(template, minlength=len(library.templates)))  # np.unique(template)
     triples = _template_triples(library.templates, present, library.grid_spacing_m, cfg.relation, tol)
     pad = int(np.max(np.abs(triples.offset), initial=0))
-    table = _InstanceTable(library, pad)
+    table = _InstanceTable(library, pad, present)
     offset_keys = table.offset_keys(triples.second, triples.offset)
     instance_keys = template * table.block + table.cell
     # canonical order (by template, then grid row and column, as instantiate makes it): edges come
