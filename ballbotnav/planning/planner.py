@@ -535,7 +535,7 @@ class Planner:
             cost, predecessor, _ = dijkstra(
                 self.reversed_graph, directed=True, indices=sources, return_predecessors=True, min_only=True
             )
-            nxt = np.where(predecessor < 0, -1, predecessor).astype(np.int64)
+            nxt = np.maximum(predecessor.astype(np.int64), -1)  # scipy's "no predecessor" (-9999) as -1
             if isinstance(self.graph, JunctionGraph):
                 nxt, cost = _through_states(nxt, count), cost[:count]
         nxt = np.asarray(nxt, dtype=np.int64)
