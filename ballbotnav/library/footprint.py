@@ -77,6 +77,9 @@ _MASK_CELLS = 1 << 22
 _GATHER_BLOCK = 1 << 16
 """Most (grid point, run) gathers evaluated at once in :func:`clear_templates` (cache-sized blocks)."""
 
+_STRIP_CHUNK = 1 << 15
+"""About the most (ellipse, row strip) entries :func:`_strip_extents` computes at once (cache-sized chunks)."""
+
 _CHUNK_ITEMS = 1 << 17
 """About the most strips turned into runs at once: the chunk's arrays stay in the CPU caches."""
 
@@ -472,7 +475,13 @@ class FootprintRuns:
 def _strip_extents(
     shadows: SweptShadows, resolution_m: float, phase_y: float, select: np.ndarray
 ) -> tuple[IntArray, IntArray, FloatArray, FloatArray]:
-    """Per (ellipse, row strip): slot, row, and the grown x-extent (cells, x-phase 0) met in the strip."""
+    """Per (ellipse, row strip): slot, row, and the grown x-extent (cells, x-phase 0) met in the strip.
+
+    The per-ellipse values are computed for every selected ellipse at once,
+    the per-strip ones in chunks of about :data:`_STRIP_CHUNK` strips (whole
+    ellipses) written into the outputs: each chunk's temporaries stay in the
+    CPU caches, and every strip's arithmetic is the same as in one pass.
+    """
     res = resolution_m
     # per-ellipse values gathered from 1-D columns, per-strip ones repeated (both much cheaper than fancy indexing)
     cx = np.take(shadows.center[:, 0], select) / res
@@ -492,19 +501,37 @@ def _strip_extents(
     slope = sxy / syy
     half = np.sqrt(np.maximum(sxx - sxy * slope, 0.0))
     inv_syy = 1.0 / syy
-    a = np.repeat(row_lo - (np.cumsum(rows) - rows), rows)
-    a += np.arange(a.size)
-    hy_e = np.repeat(hy, rows)
-    af = a.astype(float)
-    lo = np.maximum(af + np.repeat(lo_c, rows), np.negative(hy_e))
-    hi = np.maximum(np.minimum(af + np.repeat(hi_c, rows), hy_e, out=af), lo, out=af)
-    peak_e, slope_e, half_e, inv_e = (np.repeat(v, rows) for v in (peak, slope, half, inv_syy))
-    shift = np.repeat(cx - m, rows)
-    x_right = _extent(np.minimum(np.maximum(peak_e, lo), hi), slope_e, half_e, inv_e, 1.0)
-    x_right += shift + np.repeat(2.0 * m, rows)
-    x_left = _extent(np.minimum(np.maximum(np.negative(peak_e, out=peak_e), lo), hi), slope_e, half_e, inv_e, -1.0)
-    x_left += shift
-    return np.repeat(np.take(shadows.slot, select), rows), a, x_left, x_right
+    shift = cx - m
+    grown = shift + 2.0 * m  # the right extent's shift: (cx - m) + 2 m, as the strips once added it
+    ends = np.cumsum(rows)
+    total = int(ends[-1]) if ends.size else 0
+    slot = np.empty(total, dtype=shadows.slot.dtype)
+    a = np.empty(total, dtype=np.int64)
+    x_left = np.empty(total)
+    x_right = np.empty(total)
+    starts = ends - rows
+    # chunk boundaries: whole ellipses, about _STRIP_CHUNK strips each
+    cut = np.concatenate([[0], np.flatnonzero(np.diff(ends // _STRIP_CHUNK)) + 1, [rows.size]]) if total else [0]
+    for first, last in itertools.pairwise(np.asarray(cut).tolist()):
+        if last == first:
+            continue
+        lo_item, hi_item = int(starts[first]), int(ends[last - 1])
+        part = slice(first, last)
+        count = rows[part]
+        out = slice(lo_item, hi_item)
+        chunk_a = a[out]
+        np.add(np.repeat(row_lo[part] - (starts[part] - lo_item), count), np.arange(hi_item - lo_item), out=chunk_a)
+        hy_e = np.repeat(hy[part], count)
+        af = chunk_a.astype(float)
+        lo = np.maximum(af + np.repeat(lo_c[part], count), np.negative(hy_e))
+        hi = np.maximum(np.minimum(af + np.repeat(hi_c[part], count), hy_e, out=af), lo, out=af)
+        peak_e, slope_e, half_e, inv_e = (np.repeat(v[part], count) for v in (peak, slope, half, inv_syy))
+        right = _extent(np.minimum(np.maximum(peak_e, lo), hi), slope_e, half_e, inv_e, 1.0)
+        np.add(right, np.repeat(grown[part], count), out=x_right[out])
+        left = _extent(np.minimum(np.maximum(np.negative(peak_e, out=peak_e), lo), hi), slope_e, half_e, inv_e, -1.0)
+        np.add(left, np.repeat(shift[part], count), out=x_left[out])
+        slot[out] = np.repeat(np.take(shadows.slot, select[part]), count)
+    return slot, a, x_left, x_right
 
 
 def _extent(dv: FloatArray, slope: FloatArray, half: FloatArray, inv_syy: FloatArray, side: float) -> FloatArray:
