@@ -214,6 +214,15 @@ def xy_inverses(policies: Sequence[Policy], domain: CollisionDomain = "outer") -
     return _pieces(inverse, np.cumsum([0] + [s.shape[0] for s in shapes]))
 
 
+def start_xy_inverses(policies: Sequence[Policy], domain: CollisionDomain = "outer") -> FloatArray:
+    """(n, 2, 2) :func:`xy_inverses` of the first sampled domain of each policy only (the same numbers)."""
+    if not policies:
+        return np.zeros((0, 2, 2))
+    first = np.stack([(p.outer_P if domain == "outer" else p.domain_P)[0] for p in policies])
+    inverse = np.linalg.inv(first)[:, :2, :2]
+    return 0.5 * (inverse + np.swapaxes(inverse, 1, 2))
+
+
 def policy_shadows(
     policies: Sequence[Policy], domain: CollisionDomain = "outer", tolerance_m: float = SWEEP_TOLERANCE_M
 ) -> list[PolicyShadows]:
@@ -462,6 +471,27 @@ class FootprintRuns:
             length=np.concatenate([self.length, other.length])[run],
             offsets=offsets,
         )
+
+    @functools.cached_property
+    def _gather_memo(self) -> dict[object, np.ndarray]:
+        """What :func:`clear_templates` derives from these runs, per table width or dtype (the runs are frozen)."""
+        return {}
+
+    def flat_cells(self, width: int) -> IntArray:
+        """(R,) offset of each run's first cell in a raveled table of ``width`` columns (memoised)."""
+        memo = self._gather_memo
+        if width not in memo:
+            memo[width] = self.row * width + self.col
+        return memo[width]
+
+    def lengths_as(self, dtype: np.dtype) -> np.ndarray:
+        """(R,) :attr:`length` in ``dtype`` when it holds every length exactly, else as it is (memoised)."""
+        memo = self._gather_memo
+        key = np.dtype(dtype)
+        if key not in memo:
+            fits = self.length.size == 0 or int(self.length.max()) <= int(np.iinfo(key).max)
+            memo[key] = self.length.astype(key) if fits else self.length
+        return memo[key]
 
     def cells(self, slot: int) -> IntArray:
         """(n, 2) ``[row, col]`` offsets of every swept cell of the template in ``slot``."""
@@ -971,6 +1001,9 @@ class _RungShadows:
     keeps a larger stride than a smaller rung did: a rung's search stops at
     the stride of the largest smaller rung done so far (most policies keep
     every sample at the smallest rung already, and then at every rung).
+    Those policies (stride 1 at a smaller rung) are not searched again: their
+    shadows at a rung are their samples with the rung's inverses, as
+    :func:`_shadows` makes them when it keeps every sample.
     """
 
     def __init__(self, base: PolicySet, domain: CollisionDomain, tolerance_m: float) -> None:
@@ -979,6 +1012,21 @@ class _RungShadows:
         self.tolerance_m = float(tolerance_m)
         self._inverse: dict[int, FloatArray] = {}
         self._strides: dict[int, list[tuple[float, int]]] = {}  # per base policy: (factor, stride) done
+        self._samples: dict[int, tuple[FloatArray, FloatArray, FloatArray]] = {}  # per base policy: centre, margin, far
+
+    def _kept_samples(self, index: int) -> tuple[FloatArray, FloatArray, FloatArray]:
+        """A base policy's XY centres, their :func:`_shadows` margins and largest |x| or |y| (m), all samples kept."""
+        if index not in self._samples:
+            center = np.ascontiguousarray(self.base.policies[index].center[:, :2])
+            step = np.linalg.norm(np.diff(center, axis=0), axis=1)
+            margin = np.zeros(center.shape[0])
+            margin[:-1] = step
+            margin[1:] = np.maximum(margin[1:], step)
+            far = np.maximum(np.abs(center[:, 0]), np.abs(center[:, 1]))
+            for values in (center, margin, far):
+                values.setflags(write=False)  # shared by the rungs' shadows
+            self._samples[index] = (center, margin, far)
+        return self._samples[index]
 
     def source(self, factor: float) -> ShadowSource:
         """The :data:`ShadowSource` of the rung at scale factor ``factor``."""
@@ -991,15 +1039,37 @@ class _RungShadows:
         square = factor**2
         cap = [min((s for f, s in self._strides.get(i, ()) if f <= factor), default=np.iinfo(np.int64).max)
                for i in indices]
-        made, reach, stride = _shadows(
-            [self.base.policies[i] for i in indices],
-            [self._inverse[i] * square for i in indices],
-            self.tolerance_m,
-            np.asarray(cap, dtype=np.int64),
-        )
+        # _decimate searches a policy only with a stride cap of 2 or more, more than 2 samples and a tolerance
+        search = [
+            k for k, i in enumerate(indices)
+            if cap[k] >= 2 and self.base.policies[i].center.shape[0] > 2 and self.tolerance_m > 0.0
+        ]
+        made: list[PolicyShadows | None] = [None] * len(indices)
+        reach = np.empty(len(indices))
+        stride = np.ones(len(indices), dtype=np.int64)
+        if search:
+            found, found_reach, found_stride = _shadows(
+                [self.base.policies[indices[k]] for k in search],
+                [self._inverse[indices[k]] * square for k in search],
+                self.tolerance_m,
+                np.asarray([cap[k] for k in search], dtype=np.int64),
+            )
+            for k, shadow in zip(search, found):
+                made[k] = shadow
+            reach[search] = found_reach
+            stride[search] = found_stride
+        searched = set(search)
+        for k, i in enumerate(indices):
+            if k in searched:
+                continue
+            center, margin, far = self._kept_samples(i)
+            inverse = self._inverse[i] * square
+            half = np.sqrt(np.maximum(inverse[:, 0, 0], inverse[:, 1, 1]))
+            made[k] = PolicyShadows(center=center, inverse=inverse, margin=margin)
+            reach[k] = np.max(far + half + margin)
         for i, s in zip(indices, stride.tolist()):
             self._strides.setdefault(i, []).append((factor, s))
-        return made, reach
+        return [shadow for shadow in made if shadow is not None], reach
 
 
 class ScaledFootprints:
@@ -1090,9 +1160,11 @@ def clear_templates(free_run: NDArray[np.int32], anchors: IntArray, runs: Footpr
     width = free_run.shape[1]
     flat = np.ascontiguousarray(free_run).reshape(-1)
     anchor = anchors[:, 0] * width + anchors[:, 1]
-    cell = runs.row * width + runs.col
+    cell = runs.flat_cells(width)
+    # the lengths in the table's integer type (when they fit): a comparison without a cast of every gathered entry
+    length = runs.lengths_as(flat.dtype) if np.issubdtype(flat.dtype, np.integer) else runs.length
     for first in range(0, anchors.shape[0], block):
-        ok = np.take(flat, anchor[first : first + block, None] + cell[None, :]) >= runs.length
+        ok = np.take(flat, anchor[first : first + block, None] + cell[None, :]) >= length
         out[first : first + block] = np.logical_and.reduceat(ok, starts, axis=1)
     return out
 

@@ -622,10 +622,10 @@ def _margin_instances(
 
 def _smallest_start_radius(footprints: Footprints, template_ids: IntArray) -> float:
     """The least XY semi-axis (m) of the swept start domains of these templates: no obstacle may be nearer."""
-    from ballbotnav.library.footprint import xy_inverses
+    from ballbotnav.library.footprint import start_xy_inverses
 
     policies = [footprints.policies.policies[int(p)] for p in np.unique(template_ids // TURNS)]
-    starts = np.array([inverse[0] for inverse in xy_inverses(policies, footprints.domain)])
+    starts = start_xy_inverses(policies, footprints.domain)
     return float(np.sqrt(np.min(np.linalg.eigvalsh(starts)))) if starts.size else 0.0
 
 

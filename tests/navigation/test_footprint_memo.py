@@ -18,7 +18,9 @@ from ballbotnav.library.footprint import (
     policy_shadows,
     quarter_turn_anchors,
     rasterise,
+    start_xy_inverses,
     swept_shadows,
+    xy_inverses,
 )
 from ballbotnav.library.instantiation import instantiate
 from ballbotnav.library.scales import ScaledPalette
@@ -155,3 +157,20 @@ def test_rungs_rasterise_like_their_own_palettes(policies: PolicySet) -> None:
         np.testing.assert_allclose(footprints.shadows.inverse / scale, expected / scale, rtol=0.0, atol=INVERSE_RTOL)
         for phase in PHASES:
             assert_same_runs(footprints.runs(RESOLUTION_M, phase), own.runs(RESOLUTION_M, phase))
+
+
+def test_start_inverses_are_the_first_of_every_sample_inverse(policies: PolicySet) -> None:
+    """Inverting the first sampled domains alone gives the numbers of inverting every sample."""
+    for domain in ("outer", "domain"):
+        every = np.array([inverse[0] for inverse in xy_inverses(policies.policies, domain)])
+        np.testing.assert_array_equal(start_xy_inverses(policies.policies, domain), every)
+
+
+def test_clear_templates_memo_per_table_width(policies: PolicySet) -> None:
+    """The runs' flat cell offsets are memoised per table width: two widths, two answers."""
+    runs = Footprints(policies, "outer").runs(RESOLUTION_M)
+    for width in (50, 80, 50):
+        np.testing.assert_array_equal(runs.flat_cells(width), runs.row * width + runs.col)
+    np.testing.assert_array_equal(runs.lengths_as(np.dtype(np.int32)), runs.length)
+    assert runs.lengths_as(np.dtype(np.int32)).dtype == np.int32
+    assert runs.lengths_as(np.dtype(np.int8)).dtype in (np.int8, runs.length.dtype)
