@@ -891,6 +891,8 @@ class Footprints:
                 cut = runs.offsets
                 parts = zip(_pieces(runs.row, cut), _pieces(runs.col, cut), _pieces(runs.length, cut))
                 self._unturned[key].update(zip(missing, parts))
+                if missing == which:  # rasterised just as asked for: these are the runs to return
+                    made[(key, which)] = runs
         out = []
         for key in keys:
             runs = made.get((key, which))
@@ -924,11 +926,14 @@ class Footprints:
         have = self._unturned_strip.setdefault((resolution_m, phase_y), {})
         new = [slot for slot, p in enumerate(policies) if p not in have]
         if new:
-            select = np.flatnonzero(np.isin(shadows.slot, new))
+            every = len(new) == len(policies)
+            select = np.arange(shadows.slot.size) if every else np.flatnonzero(np.isin(shadows.slot, new))
             slot, row, x_left, x_right = _strip_extents(shadows, resolution_m, phase_y, select)
             cut = np.append(np.searchsorted(slot, new), slot.size)  # the items come slot by slot
             parts = zip(_pieces(row, cut), _pieces(x_left, cut), _pieces(x_right, cut))
             have.update(zip((policies[i] for i in new), parts))
+            if every:  # every slot computed here, in order: already what the pieces would concatenate to
+                return slot, row, x_left, x_right
         parts = [have[p] for p in policies]
         slot = np.repeat(np.arange(len(parts), dtype=np.int64), [part[0].size for part in parts])
         row, x_left, x_right = (np.concatenate(column) for column in zip(*parts))
