@@ -160,13 +160,18 @@ def _decimate(
     rows = np.flatnonzero(active[owner])
     row_owner, row_local, row_margin = owner[rows], local[rows], margin[rows]
     while rows.size:
-        rep = start[row_owner] + (row_local // step) * step
-        dx, dy = cx[rows] - cx[rep], cy[rows] - cy[rep]
+        is_head = row_local % step == 0
+        heads = np.flatnonzero(is_head)  # the kept samples, first of each block
+        # a head is its own representative: no gap, no widening (0.0 exactly), so it grows to its own margin
+        grown = row_margin.copy()
+        other = np.flatnonzero(~is_head)
+        at, of = rows[other], start[row_owner[other]] + (row_local[other] // step) * step
+        dx, dy = cx[at] - cx[of], cy[at] - cy[of]
         gap = np.sqrt(dx * dx + dy * dy)
-        a, b, d = sxx[rows] - sxx[rep], sxy[rows] - sxy[rep], syy[rows] - syy[rep]
+        a, b, d = sxx[at] - sxx[of], sxy[at] - sxy[of], syy[at] - syy[of]
         widen = np.sqrt(np.maximum(0.5 * (a + d) + np.sqrt(0.25 * (a - d) ** 2 + b * b), 0.0))
-        heads = np.flatnonzero(row_local % step == 0)  # the kept samples, first of each block
-        block_grown = np.maximum.reduceat(gap + widen + row_margin, heads)
+        grown[other] = gap + widen + row_margin[other]
+        block_grown = np.maximum.reduceat(grown, heads)
         excess = block_grown - np.maximum.reduceat(row_margin, heads)
         members = row_owner[heads]
         first = np.flatnonzero(np.diff(members, prepend=-1))  # first block of each active policy
