@@ -299,8 +299,12 @@ def _template_triples(
     certain = certain[keep] & (level[keep] <= threshold - CONTAINMENT_BAND)
     first, second, offset = first[keep], second[keep], offset[keep]
     low = (int(offset[:, 0].min(initial=0)), int(offset[:, 1].min(initial=0)))
-    # by first, second, then offset y and x: one argsort of packed keys (unique per triple) instead of a lexsort
-    order = np.argsort(_combined_keys([first, second, offset[:, 1] - low[1], offset[:, 0] - low[0]]), kind="stable")
+    # by first, second, then offset y and x: one argsort of packed keys (unique per triple) instead of a lexsort;
+    # of distinct keys any sort gives the stable order, so the faster unstable one, checked
+    key = _combined_keys([first, second, offset[:, 1] - low[1], offset[:, 0] - low[0]])
+    order = np.argsort(key)
+    if np.any(np.diff(key[order]) <= 0):  # a repeated key: the stable order decides
+        order = np.argsort(key, kind="stable")
     return _Triples(first=first[order], second=second[order], offset=offset[order], certain=certain[order])
 
 
