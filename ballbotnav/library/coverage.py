@@ -33,8 +33,9 @@ can decide coverage; :meth:`StartIndex.build` indexes only that one.
 is cheaper to go the other way round: the samples are bucketed on a square
 grid, and each instance lists the samples of the buckets its start domain's
 position box ``c_p + o ± sqrt(diag(P^{-1}))`` meets (a necessary condition for
-the level to be at most 1), which are then tested exactly with the full 4D
-level. :meth:`StartIndex.covered` estimates those candidates per kind (the
+the level to be at most 1); those in the box, and in the velocity box
+``c_v ± sqrt(diag(P^{-1}))`` (necessary too), are then tested exactly with the
+full 4D level. :meth:`StartIndex.covered` estimates those candidates per kind (the
 samples spread evenly) and takes this *instance-major* order for the kinds
 where they are few against the box rows the other order would list
 (:meth:`StartIndex._instance_major`); the other kinds are tested sample-major
@@ -202,6 +203,12 @@ class StartKinds:
         """(n_kinds, 2) half-widths ``sqrt(diag(P^{-1}))`` of each start domain's position shadow (m)."""
         inverse = np.linalg.inv(self.shape)
         return np.sqrt(np.stack([inverse[:, 0, 0], inverse[:, 1, 1]], axis=1))
+
+    @cached_property
+    def velocity_reach(self) -> FloatArray:
+        """(n_kinds, 2) half-widths ``sqrt(diag(P^{-1}))`` of each start domain's velocity shadow (m/s)."""
+        inverse = np.linalg.inv(self.shape)
+        return np.sqrt(np.stack([inverse[:, 2, 2], inverse[:, 3, 3]], axis=1))
 
     @cached_property
     def kind_scale(self) -> FloatArray:
@@ -456,6 +463,14 @@ class StartIndex:
         grown = reach + SHADOW_RTOL * (reach + np.abs(center)) + SHADOW_ATOL_M
         return center - grown, center + grown
 
+    def _velocity_boxes(self, keys: IntArray) -> tuple[FloatArray, FloatArray]:
+        """(n, 2) corners of the velocity box of the start domain of each key index, grown like the position boxes."""
+        kind = self.keys[keys] >> np.int64(2 * _LATTICE_BITS)
+        center = self.kinds.center[kind, 2:]
+        reach = self.kinds.velocity_reach[kind]
+        grown = reach + SHADOW_RTOL * (reach + np.abs(center)) + SHADOW_ATOL_M
+        return center - grown, center + grown
+
     def _covered_by_keys(
         self,
         states: FloatArray,
@@ -480,6 +495,11 @@ class StartIndex:
         # per-axis columns: gathers of 1-D arrays (np.take) are much cheaper than fancy indexing of (n, 2) rows
         x, y = states[:, 0].copy(), states[:, 1].copy()
         x_lo, y_lo, x_hi, y_hi = lo[:, 0].copy(), lo[:, 1].copy(), hi[:, 0].copy(), hi[:, 1].copy()
+        # the velocity box is necessary too (and most candidates of a moving trim's kind fail it): tested before
+        # the 4D level, on the candidates in the position box
+        u, v = states[:, 2].copy(), states[:, 3].copy()
+        v_lo, v_hi = self._velocity_boxes(keys)
+        u_lo, w_lo, u_hi, w_hi = v_lo[:, 0].copy(), v_lo[:, 1].copy(), v_hi[:, 0].copy(), v_hi[:, 1].copy()
         for first, last in itertools.pairwise(bounds):
             if last == first:
                 continue
@@ -491,6 +511,10 @@ class StartIndex:
             inbox = (px >= np.take(x_lo, key)) & (py >= np.take(y_lo, key))
             inbox &= (px <= np.take(x_hi, key)) & (py <= np.take(y_hi, key))
             key, sample = key[inbox], sample[inbox]
+            pu, pv = np.take(u, sample), np.take(v, sample)
+            in_velocity = (pu >= np.take(u_lo, key)) & (pv >= np.take(w_lo, key))
+            in_velocity &= (pu <= np.take(u_hi, key)) & (pv <= np.take(w_hi, key))
+            key, sample = key[in_velocity], sample[in_velocity]
             hit[sample[self._inside(np.take(states, sample, axis=0), np.take(keys, key))]] = True
         return hit
 

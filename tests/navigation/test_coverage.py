@@ -228,3 +228,31 @@ def test_families_need_distinct_scales(palette: PolicySet) -> None:
     scale[0] = 1.0 + 1e-9
     with pytest.raises(ValueError, match="differ"):
         StartKinds.from_templates(templates, family, scale)
+
+
+def test_velocity_boxes_drop_no_state_the_level_accepts(monkeypatch: pytest.MonkeyPatch, library: Library) -> None:
+    """States on (just inside, just outside) the velocity extremes of start domains: the same answer with the
+    velocity-box prefilter as without it (instance-major, where it applies)."""
+    monkeypatch.setattr(coverage_module, "KEY_MAJOR_WEIGHT", 1e9)  # every kind instance-major
+    rng = np.random.default_rng(11)
+    nodes = rng.integers(0, len(library), 300)
+    shapes = library.start_shapes(nodes)
+    inverse = np.linalg.inv(shapes)
+    states = []
+    for axis in (2, 3):
+        # the point of the domain's boundary farthest along the axis: e = P^-1 u_k / sqrt((P^-1)_kk)
+        direction = inverse[:, :, axis] / np.sqrt(inverse[:, axis, axis])[:, None]
+        for sign in (1.0, -1.0):
+            for factor in (1.0 - 1e-12, 1.0, 1.0 + 1e-12):
+                states.append(library.start_center[nodes] + sign * factor * direction)
+    states = np.concatenate(states)
+    index = library.start_index()
+    with_boxes = index.covered(states)
+    wide = (np.full((1, 2), -np.inf), np.full((1, 2), np.inf))
+    monkeypatch.setattr(
+        coverage_module.StartIndex,
+        "_velocity_boxes",
+        lambda self, keys: (np.repeat(wide[0], keys.size, axis=0), np.repeat(wide[1], keys.size, axis=0)),
+    )
+    np.testing.assert_array_equal(with_boxes, index.covered(states))
+    assert with_boxes.any()
