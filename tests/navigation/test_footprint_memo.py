@@ -174,3 +174,19 @@ def test_clear_templates_memo_per_table_width(policies: PolicySet) -> None:
     np.testing.assert_array_equal(runs.lengths_as(np.dtype(np.int32)), runs.length)
     assert runs.lengths_as(np.dtype(np.int32)).dtype == np.int32
     assert runs.lengths_as(np.dtype(np.int8)).dtype in (np.int8, runs.length.dtype)
+
+
+def test_rungs_without_decimation_keep_every_sample(policies: PolicySet) -> None:
+    """With no sweep tolerance no rung searches a stride: each rung's shadows are every sample of its policies."""
+    scales = ScaledPalette.build(policies, [policies.domain_scale_m, 1.7 * policies.domain_scale_m])
+    scaled = ScaledFootprints(scales, "outer", tolerance_m=0.0)
+    block = len(policies)
+    for rung, footprints in enumerate(scaled.rungs):
+        own = policy_shadows(scales.policies.policies[rung * block : (rung + 1) * block], "outer", tolerance_m=0.0)
+        every = np.arange(block) * TURNS
+        got = footprints.shadows_of(every)
+        np.testing.assert_array_equal(got.center, np.concatenate([shadow.center for shadow in own]))
+        np.testing.assert_array_equal(got.margin, np.concatenate([shadow.margin for shadow in own]))
+        expected = np.concatenate([shadow.inverse for shadow in own])
+        scale = np.abs(expected).max(axis=(1, 2), keepdims=True)
+        np.testing.assert_allclose(got.inverse / scale, expected / scale, rtol=0.0, atol=INVERSE_RTOL)
