@@ -77,6 +77,9 @@ _MASK_CELLS = 1 << 22
 _GATHER_BLOCK = 1 << 16
 """Most (grid point, run) gathers evaluated at once in :func:`clear_templates` (cache-sized blocks)."""
 
+_STRIP_CHUNK = 1 << 15
+"""About the most (ellipse, row strip) entries :func:`_strip_extents` computes at once (cache-sized chunks)."""
+
 _CHUNK_ITEMS = 1 << 17
 """About the most strips turned into runs at once: the chunk's arrays stay in the CPU caches."""
 
@@ -153,25 +156,35 @@ def _decimate(
     cx, cy = center[:, 0].copy(), center[:, 1].copy()
     sxx, sxy, syy = inverse[:, 0, 0].copy(), inverse[:, 0, 1].copy(), inverse[:, 1, 1].copy()
     step = 2
-    while np.any(active):
-        rows = np.flatnonzero(active[owner])
-        rep = start[owner[rows]] + (local[rows] // step) * step
-        dx, dy = cx[rows] - cx[rep], cy[rows] - cy[rep]
+    # the rows of the active policies, and their owners, positions and margins: narrowed as policies drop out
+    rows = np.flatnonzero(active[owner])
+    row_owner, row_local, row_margin = owner[rows], local[rows], margin[rows]
+    while rows.size:
+        is_head = row_local % step == 0
+        heads = np.flatnonzero(is_head)  # the kept samples, first of each block
+        # a head is its own representative: no gap, no widening (0.0 exactly), so it grows to its own margin
+        grown = row_margin.copy()
+        other = np.flatnonzero(~is_head)
+        at, of = rows[other], start[row_owner[other]] + (row_local[other] // step) * step
+        dx, dy = cx[at] - cx[of], cy[at] - cy[of]
         gap = np.sqrt(dx * dx + dy * dy)
-        a, b, d = sxx[rows] - sxx[rep], sxy[rows] - sxy[rep], syy[rows] - syy[rep]
+        a, b, d = sxx[at] - sxx[of], sxy[at] - sxy[of], syy[at] - syy[of]
         widen = np.sqrt(np.maximum(0.5 * (a + d) + np.sqrt(0.25 * (a - d) ** 2 + b * b), 0.0))
-        heads = np.flatnonzero(local[rows] % step == 0)  # the kept samples, first of each block
-        block_grown = np.maximum.reduceat(gap + widen + margin[rows], heads)
-        excess = block_grown - np.maximum.reduceat(margin[rows], heads)
-        members = owner[rows[heads]]
+        grown[other] = gap + widen + row_margin[other]
+        block_grown = np.maximum.reduceat(grown, heads)
+        excess = block_grown - np.maximum.reduceat(row_margin, heads)
+        members = row_owner[heads]
         first = np.flatnonzero(np.diff(members, prepend=-1))  # first block of each active policy
         ok = np.maximum.reduceat(excess, first) <= tolerance_m
-        passed = members[first][ok]
-        take = np.isin(members, passed)
+        policy = members[first]
+        passed = policy[ok]
+        take = np.repeat(ok, np.diff(np.append(first, members.size)))  # the blocks of the policies that passed
         stride[passed] = step
         best_margin[rows[heads[take]]] = block_grown[take]
-        active[members[first]] = False
+        active[policy] = False
         active[passed] = (step * 2 < sizes[passed]) & (step * 2 <= cap[passed])
+        keep = active[row_owner]
+        rows, row_owner, row_local, row_margin = rows[keep], row_owner[keep], row_local[keep], row_margin[keep]
         step *= 2
     keep = local % stride[owner] == 0
     return np.flatnonzero(keep), best_margin[keep], stride
@@ -204,6 +217,15 @@ def xy_inverses(policies: Sequence[Policy], domain: CollisionDomain = "outer") -
     inverse = np.linalg.inv(np.concatenate(shapes))[:, :2, :2]
     inverse = 0.5 * (inverse + np.swapaxes(inverse, 1, 2))
     return _pieces(inverse, np.cumsum([0] + [s.shape[0] for s in shapes]))
+
+
+def start_xy_inverses(policies: Sequence[Policy], domain: CollisionDomain = "outer") -> FloatArray:
+    """(n, 2, 2) :func:`xy_inverses` of the first sampled domain of each policy only (the same numbers)."""
+    if not policies:
+        return np.zeros((0, 2, 2))
+    first = np.stack([(p.outer_P if domain == "outer" else p.domain_P)[0] for p in policies])
+    inverse = np.linalg.inv(first)[:, :2, :2]
+    return 0.5 * (inverse + np.swapaxes(inverse, 1, 2))
 
 
 def policy_shadows(
@@ -455,6 +477,27 @@ class FootprintRuns:
             offsets=offsets,
         )
 
+    @functools.cached_property
+    def _gather_memo(self) -> dict[object, np.ndarray]:
+        """What :func:`clear_templates` derives from these runs, per table width or dtype (the runs are frozen)."""
+        return {}
+
+    def flat_cells(self, width: int) -> IntArray:
+        """(R,) offset of each run's first cell in a raveled table of ``width`` columns (memoised)."""
+        memo = self._gather_memo
+        if width not in memo:
+            memo[width] = self.row * width + self.col
+        return memo[width]
+
+    def lengths_as(self, dtype: np.dtype) -> np.ndarray:
+        """(R,) :attr:`length` in ``dtype`` when it holds every length exactly, else as it is (memoised)."""
+        memo = self._gather_memo
+        key = np.dtype(dtype)
+        if key not in memo:
+            fits = self.length.size == 0 or int(self.length.max()) <= int(np.iinfo(key).max)
+            memo[key] = self.length.astype(key) if fits else self.length
+        return memo[key]
+
     def cells(self, slot: int) -> IntArray:
         """(n, 2) ``[row, col]`` offsets of every swept cell of the template in ``slot``."""
         lo, hi = int(self.offsets[slot]), int(self.offsets[slot + 1])
@@ -467,7 +510,13 @@ class FootprintRuns:
 def _strip_extents(
     shadows: SweptShadows, resolution_m: float, phase_y: float, select: np.ndarray
 ) -> tuple[IntArray, IntArray, FloatArray, FloatArray]:
-    """Per (ellipse, row strip): slot, row, and the grown x-extent (cells, x-phase 0) met in the strip."""
+    """Per (ellipse, row strip): slot, row, and the grown x-extent (cells, x-phase 0) met in the strip.
+
+    The per-ellipse values are computed for every selected ellipse at once,
+    the per-strip ones in chunks of about :data:`_STRIP_CHUNK` strips (whole
+    ellipses) written into the outputs: each chunk's temporaries stay in the
+    CPU caches, and every strip's arithmetic is the same as in one pass.
+    """
     res = resolution_m
     # per-ellipse values gathered from 1-D columns, per-strip ones repeated (both much cheaper than fancy indexing)
     cx = np.take(shadows.center[:, 0], select) / res
@@ -487,19 +536,37 @@ def _strip_extents(
     slope = sxy / syy
     half = np.sqrt(np.maximum(sxx - sxy * slope, 0.0))
     inv_syy = 1.0 / syy
-    a = np.repeat(row_lo - (np.cumsum(rows) - rows), rows)
-    a += np.arange(a.size)
-    hy_e = np.repeat(hy, rows)
-    af = a.astype(float)
-    lo = np.maximum(af + np.repeat(lo_c, rows), np.negative(hy_e))
-    hi = np.maximum(np.minimum(af + np.repeat(hi_c, rows), hy_e, out=af), lo, out=af)
-    peak_e, slope_e, half_e, inv_e = (np.repeat(v, rows) for v in (peak, slope, half, inv_syy))
-    shift = np.repeat(cx - m, rows)
-    x_right = _extent(np.minimum(np.maximum(peak_e, lo), hi), slope_e, half_e, inv_e, 1.0)
-    x_right += shift + np.repeat(2.0 * m, rows)
-    x_left = _extent(np.minimum(np.maximum(np.negative(peak_e, out=peak_e), lo), hi), slope_e, half_e, inv_e, -1.0)
-    x_left += shift
-    return np.repeat(np.take(shadows.slot, select), rows), a, x_left, x_right
+    shift = cx - m
+    grown = shift + 2.0 * m  # the right extent's shift: (cx - m) + 2 m, as the strips once added it
+    ends = np.cumsum(rows)
+    total = int(ends[-1]) if ends.size else 0
+    slot = np.empty(total, dtype=shadows.slot.dtype)
+    a = np.empty(total, dtype=np.int64)
+    x_left = np.empty(total)
+    x_right = np.empty(total)
+    starts = ends - rows
+    # chunk boundaries: whole ellipses, about _STRIP_CHUNK strips each
+    cut = np.concatenate([[0], np.flatnonzero(np.diff(ends // _STRIP_CHUNK)) + 1, [rows.size]]) if total else [0]
+    for first, last in itertools.pairwise(np.asarray(cut).tolist()):
+        if last == first:
+            continue
+        lo_item, hi_item = int(starts[first]), int(ends[last - 1])
+        part = slice(first, last)
+        count = rows[part]
+        out = slice(lo_item, hi_item)
+        chunk_a = a[out]
+        np.add(np.repeat(row_lo[part] - (starts[part] - lo_item), count), np.arange(hi_item - lo_item), out=chunk_a)
+        hy_e = np.repeat(hy[part], count)
+        af = chunk_a.astype(float)
+        lo = np.maximum(af + np.repeat(lo_c[part], count), np.negative(hy_e))
+        hi = np.maximum(np.minimum(af + np.repeat(hi_c[part], count), hy_e, out=af), lo, out=af)
+        peak_e, slope_e, half_e, inv_e = (np.repeat(v[part], count) for v in (peak, slope, half, inv_syy))
+        right = _extent(np.minimum(np.maximum(peak_e, lo), hi), slope_e, half_e, inv_e, 1.0)
+        np.add(right, np.repeat(grown[part], count), out=x_right[out])
+        left = _extent(np.minimum(np.maximum(np.negative(peak_e, out=peak_e), lo), hi), slope_e, half_e, inv_e, -1.0)
+        np.add(left, np.repeat(shift[part], count), out=x_left[out])
+        slot[out] = np.repeat(np.take(shadows.slot, select[part]), count)
+    return slot, a, x_left, x_right
 
 
 def _extent(dv: FloatArray, slope: FloatArray, half: FloatArray, inv_syy: FloatArray, side: float) -> FloatArray:
@@ -740,6 +807,8 @@ class Footprints:
         # unturned_runs: (row, col, length) and strip extents per phase key and policy
         self._unturned: dict[tuple[float, float, float], dict[int, tuple[IntArray, IntArray, IntArray]]] = {}
         self._unturned_strip: dict[tuple[float, float], dict[int, tuple[IntArray, FloatArray, FloatArray]]] = {}
+        # unturned_runs: the runs it returned, per phase key and tuple of policies (instantiation asks again and again)
+        self._unturned_sets: dict[tuple[tuple[float, float, float], tuple[int, ...]], FootprintRuns] = {}
 
     @property
     def shadows(self) -> SweptShadows:
@@ -802,16 +871,20 @@ class Footprints:
         Every policy's turn 0 is rasterised, whether :attr:`template_ids`
         (``include``) holds it or not: instantiation tests every turn of a
         policy with it (:func:`quarter_turn_anchors`). Memoised per policy and
-        phase (a memo of its own, beside :meth:`runs_many`'s); the returned
-        runs equal those :meth:`runs_many` gives for the same templates.
+        phase (a memo of its own, beside :meth:`runs_many`'s), and the runs
+        returned per phase and tuple of ``policies`` (the same object for the
+        same question); they equal those :meth:`runs_many` gives for the same
+        templates.
         """
-        chosen = [int(p) for p in np.asarray(policies, dtype=np.int64).reshape(-1)]
+        chosen = np.asarray(policies, dtype=np.int64).reshape(-1).tolist()
         ids = _check_template_ids(np.asarray(chosen, dtype=np.int64) * TURNS, len(self.policies) * TURNS)
         res = round(float(resolution_m), 12)
         keys = [(res, round(float(p[0]), PHASE_DECIMALS), round(float(p[1]), PHASE_DECIMALS)) for p in phases]
+        which = tuple(chosen)
+        made = self._unturned_sets
         # the phases missing the same policies are rasterised in one call
         pending: dict[tuple[int, ...], list[tuple[float, float, float]]] = {}
-        for key in sorted(set(keys)):
+        for key in sorted({k for k in keys if (k, which) not in made}):
             have = self._unturned.setdefault(key, {})
             missing = tuple(p for p in chosen if p not in have)
             if missing:
@@ -823,13 +896,18 @@ class Footprints:
                 cut = runs.offsets
                 parts = zip(_pieces(runs.row, cut), _pieces(runs.col, cut), _pieces(runs.length, cut))
                 self._unturned[key].update(zip(missing, parts))
+                if missing == which:  # rasterised just as asked for: these are the runs to return
+                    made[(key, which)] = runs
         out = []
         for key in keys:
-            parts = [self._unturned[key][p] for p in chosen]
-            offsets = np.zeros(len(parts) + 1, dtype=np.int64)
-            np.cumsum([part[0].size for part in parts], out=offsets[1:])
-            row, col, length = (np.concatenate(column) for column in zip(*parts))
-            out.append(FootprintRuns(ids, row, col, length, offsets, key[0], (key[1], key[2])))
+            runs = made.get((key, which))
+            if runs is None:
+                parts = [self._unturned[key][p] for p in chosen]
+                offsets = np.zeros(len(parts) + 1, dtype=np.int64)
+                np.cumsum([part[0].size for part in parts], out=offsets[1:])
+                row, col, length = (np.concatenate(column) for column in zip(*parts))
+                runs = made[(key, which)] = FootprintRuns(ids, row, col, length, offsets, key[0], (key[1], key[2]))
+            out.append(runs)
         return out
 
     def _unturned_shadows(self, policies: tuple[int, ...]) -> SweptShadows:
@@ -853,11 +931,14 @@ class Footprints:
         have = self._unturned_strip.setdefault((resolution_m, phase_y), {})
         new = [slot for slot, p in enumerate(policies) if p not in have]
         if new:
-            select = np.flatnonzero(np.isin(shadows.slot, new))
+            every = len(new) == len(policies)
+            select = np.arange(shadows.slot.size) if every else np.flatnonzero(np.isin(shadows.slot, new))
             slot, row, x_left, x_right = _strip_extents(shadows, resolution_m, phase_y, select)
             cut = np.append(np.searchsorted(slot, new), slot.size)  # the items come slot by slot
             parts = zip(_pieces(row, cut), _pieces(x_left, cut), _pieces(x_right, cut))
             have.update(zip((policies[i] for i in new), parts))
+            if every:  # every slot computed here, in order: already what the pieces would concatenate to
+                return slot, row, x_left, x_right
         parts = [have[p] for p in policies]
         slot = np.repeat(np.arange(len(parts), dtype=np.int64), [part[0].size for part in parts])
         row, x_left, x_right = (np.concatenate(column) for column in zip(*parts))
@@ -930,6 +1011,9 @@ class _RungShadows:
     keeps a larger stride than a smaller rung did: a rung's search stops at
     the stride of the largest smaller rung done so far (most policies keep
     every sample at the smallest rung already, and then at every rung).
+    Those policies (stride 1 at a smaller rung) are not searched again: their
+    shadows at a rung are their samples with the rung's inverses, as
+    :func:`_shadows` makes them when it keeps every sample.
     """
 
     def __init__(self, base: PolicySet, domain: CollisionDomain, tolerance_m: float) -> None:
@@ -938,6 +1022,21 @@ class _RungShadows:
         self.tolerance_m = float(tolerance_m)
         self._inverse: dict[int, FloatArray] = {}
         self._strides: dict[int, list[tuple[float, int]]] = {}  # per base policy: (factor, stride) done
+        self._samples: dict[int, tuple[FloatArray, FloatArray, FloatArray]] = {}  # per base policy: centre, margin, far
+
+    def _kept_samples(self, index: int) -> tuple[FloatArray, FloatArray, FloatArray]:
+        """A base policy's XY centres, their :func:`_shadows` margins and largest |x| or |y| (m), all samples kept."""
+        if index not in self._samples:
+            center = np.ascontiguousarray(self.base.policies[index].center[:, :2])
+            step = np.linalg.norm(np.diff(center, axis=0), axis=1)
+            margin = np.zeros(center.shape[0])
+            margin[:-1] = step
+            margin[1:] = np.maximum(margin[1:], step)
+            far = np.maximum(np.abs(center[:, 0]), np.abs(center[:, 1]))
+            for values in (center, margin, far):
+                values.setflags(write=False)  # shared by the rungs' shadows
+            self._samples[index] = (center, margin, far)
+        return self._samples[index]
 
     def source(self, factor: float) -> ShadowSource:
         """The :data:`ShadowSource` of the rung at scale factor ``factor``."""
@@ -950,15 +1049,37 @@ class _RungShadows:
         square = factor**2
         cap = [min((s for f, s in self._strides.get(i, ()) if f <= factor), default=np.iinfo(np.int64).max)
                for i in indices]
-        made, reach, stride = _shadows(
-            [self.base.policies[i] for i in indices],
-            [self._inverse[i] * square for i in indices],
-            self.tolerance_m,
-            np.asarray(cap, dtype=np.int64),
-        )
+        # _decimate searches a policy only with a stride cap of 2 or more, more than 2 samples and a tolerance
+        search = [
+            k for k, i in enumerate(indices)
+            if cap[k] >= 2 and self.base.policies[i].center.shape[0] > 2 and self.tolerance_m > 0.0
+        ]
+        made: list[PolicyShadows | None] = [None] * len(indices)
+        reach = np.empty(len(indices))
+        stride = np.ones(len(indices), dtype=np.int64)
+        if search:
+            found, found_reach, found_stride = _shadows(
+                [self.base.policies[indices[k]] for k in search],
+                [self._inverse[indices[k]] * square for k in search],
+                self.tolerance_m,
+                np.asarray([cap[k] for k in search], dtype=np.int64),
+            )
+            for k, shadow in zip(search, found):
+                made[k] = shadow
+            reach[search] = found_reach
+            stride[search] = found_stride
+        searched = set(search)
+        for k, i in enumerate(indices):
+            if k in searched:
+                continue
+            center, margin, far = self._kept_samples(i)
+            inverse = self._inverse[i] * square
+            half = np.sqrt(np.maximum(inverse[:, 0, 0], inverse[:, 1, 1]))
+            made[k] = PolicyShadows(center=center, inverse=inverse, margin=margin)
+            reach[k] = np.max(far + half + margin)
         for i, s in zip(indices, stride.tolist()):
             self._strides.setdefault(i, []).append((factor, s))
-        return made, reach
+        return [shadow for shadow in made if shadow is not None], reach
 
 
 class ScaledFootprints:
@@ -1049,9 +1170,11 @@ def clear_templates(free_run: NDArray[np.int32], anchors: IntArray, runs: Footpr
     width = free_run.shape[1]
     flat = np.ascontiguousarray(free_run).reshape(-1)
     anchor = anchors[:, 0] * width + anchors[:, 1]
-    cell = runs.row * width + runs.col
+    cell = runs.flat_cells(width)
+    # the lengths in the table's integer type (when they fit): a comparison without a cast of every gathered entry
+    length = runs.lengths_as(flat.dtype) if np.issubdtype(flat.dtype, np.integer) else runs.length
     for first in range(0, anchors.shape[0], block):
-        ok = np.take(flat, anchor[first : first + block, None] + cell[None, :]) >= runs.length
+        ok = np.take(flat, anchor[first : first + block, None] + cell[None, :]) >= length
         out[first : first + block] = np.logical_and.reduceat(ok, starts, axis=1)
     return out
 

@@ -12,6 +12,7 @@ import dataclasses
 import functools
 import math
 import time
+import weakref
 from typing import TYPE_CHECKING, Any, NamedTuple
 
 import numpy as np
@@ -231,12 +232,15 @@ def _test_points(
         # the distinct phases (rounded to PHASE_DECIMALS, so one integer key each), in the order of np.unique(axis=0)
         code = np.round(phase * scale).astype(np.int64)
         code = code[:, 0] * (scale + 1) + code[:, 1]
-        keys, first = np.unique(code, return_index=True)
-        group = np.searchsorted(keys, code)
-        phases = [(float(x), float(y)) for x, y in phase[first]]
+        # the points of each distinct phase, increasing within it: one stable sort instead of a scan per phase
+        by_code = np.argsort(code, kind="stable")
+        ordered = code[by_code]
+        first = np.flatnonzero(np.diff(ordered, prepend=ordered[:1] - 1))  # np.unique(code, return_index=True)
+        bounds = np.append(first, code.size).tolist()
+        phases = [(float(x), float(y)) for x, y in phase[by_code[first]].tolist()]
         free_run = grid.turned_free_run(turns)
         for g, runs in enumerate(footprints.unturned_runs(grid.occupancy.resolution_m, phases, turned // TURNS)):
-            members = np.flatnonzero(group == g)
+            members = by_code[bounds[g] : bounds[g + 1]]
             clear = clear_templates(free_run, anchors[members], runs)
             point, slot = np.nonzero(clear)
             found_points.append(np.take(index, members[point], axis=0))
@@ -753,16 +757,20 @@ def _margin_instances(
 
 def _smallest_start_radius(footprints: Footprints, template_ids: IntArray) -> float:
     """The least XY semi-axis (m) of the swept start domains of these templates: no obstacle may be nearer."""
-    from ballbotnav.library.footprint import xy_inverses
+    from ballbotnav.library.footprint import start_xy_inverses
 
     policies = [footprints.policies.policies[int(p)] for p in np.unique(template_ids // TURNS)]
-    starts = np.array([inverse[0] for inverse in xy_inverses(policies, footprints.domain)])
+    starts = start_xy_inverses(policies, footprints.domain)
     return float(np.sqrt(np.min(np.linalg.eigvalsh(starts)))) if starts.size else 0.0
 
 
 def _templates_of(policies: np.ndarray) -> IntArray:
     """The template ids (policy ``p`` turned ``k`` times: ``TURNS p + k``) of the policies ``policies`` (P,) bool."""
     return np.flatnonzero(np.repeat(np.asarray(policies, dtype=bool), TURNS)).astype(np.int64)
+
+
+_MARGIN_LEVELS: weakref.WeakKeyDictionary[PolicySet, dict[float, tuple[IntArray, ...]]] = weakref.WeakKeyDictionary()
+""":func:`_margin_levels` by palette object (palettes hash by identity, and are frozen), then by ``finest``."""
 
 
 def _margin_levels(policies: PolicySet, finest: float) -> list[IntArray]:
@@ -773,8 +781,21 @@ def _margin_levels(policies: PolicySet, finest: float) -> list[IntArray]:
     as long as the palette has a bridge of one step of it (the default
     palette: d/8 and d/16), each tiling the rest trims and those bridges
     (:func:`_margin_templates`), and only if every policy ends on the last of
-    them. A library of one or two grids has none.
+    them. A library of one or two grids has none. Memoised per palette
+    object and ``finest`` (read-only arrays).
     """
+    known = _MARGIN_LEVELS.setdefault(policies, {})
+    key = float(finest)
+    if key not in known:
+        levels = _margin_levels_of(policies, key)
+        for level in levels:
+            level.setflags(write=False)
+        known[key] = tuple(levels)
+    return list(known[key])
+
+
+def _margin_levels_of(policies: PolicySet, finest: float) -> list[IntArray]:
+    """:func:`_margin_levels`, computed."""
     try:
         step_m = palette_grid_spacing(policies)
     except ValueError:  # no moving policy: no bridges either

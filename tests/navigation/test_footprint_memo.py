@@ -18,7 +18,9 @@ from ballbotnav.library.footprint import (
     policy_shadows,
     quarter_turn_anchors,
     rasterise,
+    start_xy_inverses,
     swept_shadows,
+    xy_inverses,
 )
 from ballbotnav.library.instantiation import instantiate
 from ballbotnav.library.scales import ScaledPalette
@@ -155,3 +157,36 @@ def test_rungs_rasterise_like_their_own_palettes(policies: PolicySet) -> None:
         np.testing.assert_allclose(footprints.shadows.inverse / scale, expected / scale, rtol=0.0, atol=INVERSE_RTOL)
         for phase in PHASES:
             assert_same_runs(footprints.runs(RESOLUTION_M, phase), own.runs(RESOLUTION_M, phase))
+
+
+def test_start_inverses_are_the_first_of_every_sample_inverse(policies: PolicySet) -> None:
+    """Inverting the first sampled domains alone gives the numbers of inverting every sample."""
+    for domain in ("outer", "domain"):
+        every = np.array([inverse[0] for inverse in xy_inverses(policies.policies, domain)])
+        np.testing.assert_array_equal(start_xy_inverses(policies.policies, domain), every)
+
+
+def test_clear_templates_memo_per_table_width(policies: PolicySet) -> None:
+    """The runs' flat cell offsets are memoised per table width: two widths, two answers."""
+    runs = Footprints(policies, "outer").runs(RESOLUTION_M)
+    for width in (50, 80, 50):
+        np.testing.assert_array_equal(runs.flat_cells(width), runs.row * width + runs.col)
+    np.testing.assert_array_equal(runs.lengths_as(np.dtype(np.int32)), runs.length)
+    assert runs.lengths_as(np.dtype(np.int32)).dtype == np.int32
+    assert runs.lengths_as(np.dtype(np.int8)).dtype in (np.int8, runs.length.dtype)
+
+
+def test_rungs_without_decimation_keep_every_sample(policies: PolicySet) -> None:
+    """With no sweep tolerance no rung searches a stride: each rung's shadows are every sample of its policies."""
+    scales = ScaledPalette.build(policies, [policies.domain_scale_m, 1.7 * policies.domain_scale_m])
+    scaled = ScaledFootprints(scales, "outer", tolerance_m=0.0)
+    block = len(policies)
+    for rung, footprints in enumerate(scaled.rungs):
+        own = policy_shadows(scales.policies.policies[rung * block : (rung + 1) * block], "outer", tolerance_m=0.0)
+        every = np.arange(block) * TURNS
+        got = footprints.shadows_of(every)
+        np.testing.assert_array_equal(got.center, np.concatenate([shadow.center for shadow in own]))
+        np.testing.assert_array_equal(got.margin, np.concatenate([shadow.margin for shadow in own]))
+        expected = np.concatenate([shadow.inverse for shadow in own])
+        scale = np.abs(expected).max(axis=(1, 2), keepdims=True)
+        np.testing.assert_allclose(got.inverse / scale, expected / scale, rtol=0.0, atol=INVERSE_RTOL)
