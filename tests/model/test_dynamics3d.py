@@ -9,7 +9,7 @@ import pytest
 from ballbotnav.model.dynamics3d import Ballbot3D
 from ballbotnav.model.integrate import rk4_function
 from ballbotnav.model.params import BallbotParams
-from ballbotnav.model.planar import PlanarBallbot, full_from_planar, planar_from_full
+from ballbotnav.model.planar import PlanarBallbot, full_from_planar
 
 REDUCTION_ATOL = 1e-9  # same accelerations as the planar model
 LINEAR_ATOL = 1e-9
