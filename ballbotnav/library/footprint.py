@@ -1009,11 +1009,12 @@ class _RungShadows:
     stride (:func:`_decimate`) grows with ``f`` (the widening is ``f`` times
     the base policy's, the centre gaps and steps do not change), so no rung
     keeps a larger stride than a smaller rung did: a rung's search stops at
-    the stride of the largest smaller rung done so far (most policies keep
-    every sample at the smallest rung already, and then at every rung).
-    Those policies (stride 1 at a smaller rung) are not searched again: their
-    shadows at a rung are their samples with the rung's inverses, as
-    :func:`_shadows` makes them when it keeps every sample.
+    the stride of the largest smaller rung done so far. A policy that keeps
+    every sample at a smaller rung (none of the default palette's does at
+    0.15 m: 41 keep every second sample, 8 every fourth, one every 256th)
+    is not searched again: its shadows at a rung are its samples with the
+    rung's inverses, as :func:`_shadows` makes them when it keeps every
+    sample.
     """
 
     def __init__(self, base: PolicySet, domain: CollisionDomain, tolerance_m: float) -> None:

@@ -325,14 +325,13 @@ def _loop(
                 f_one = estimate_one + new_cost
                 if f_one < inf:
                     items.append((f_one, succ))
+                    single.append(succ)
+                    g_at[succ] = new_cost
+                    parent_at[succ] = node
             if not items:
                 continue
             if len(items) > 1:
                 items.sort()
-            for _, succ in items:
-                single.append(succ)
-                g_at[succ] = new_cost
-                parent_at[succ] = node
             tag -= 1
             batches.append(items)
             push(heap, (items[0][0], -new_cost, tag, len(batches) - 1, 0))

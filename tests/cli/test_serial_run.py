@@ -32,6 +32,8 @@ LEAN_LIMIT_DEG = 5.0
 SCHEDULING_SLACK_S = 0.5
 """Extra wall time allowed on a loaded machine before the emulator must show its fallback."""
 HOST_START_TIMEOUT_S = 60.0
+KILL_PROGRESS_M = 0.1
+"""The host is killed once the robot has moved this far from its start (m): mid-run, its log flushed."""
 
 
 @pytest.fixture(scope="module")
@@ -89,8 +91,12 @@ def test_killed_host_leaves_the_robot_balancing_and_the_log_readable(
         while emulator.status().mode != Mode.NAVIGATE:
             assert time.monotonic() < deadline and host.poll() is None, "the host never started navigating"
             time.sleep(0.05)
-        time.sleep(1.0)  # mid-run
-        # the run takes ~5 s: a host that is done already ended it itself (its summary says why)
+        # mid-run: once the robot is on its way, not after a fixed time (a loaded machine can spend that before
+        # this loop sees the mode change, and the host then finished the short run before the kill)
+        while abs(float(emulator.status().true_state[0]) - START[0]) < KILL_PROGRESS_M:
+            assert time.monotonic() < deadline and host.poll() is None, "the robot never moved"
+            time.sleep(0.01)
+        # a host that is done already ended it itself (its summary says why)
         assert host.poll() is None, f"host ended early: {host_log.read_text()!r}, {emulator.history().watchdog_trips}"
         host.send_signal(signal.SIGKILL)
         host.wait(timeout=HOST_START_TIMEOUT_S)
