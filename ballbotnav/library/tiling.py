@@ -72,7 +72,7 @@ class _TestGrid(Protocol):
 
 
 class _Tester(Protocol):
-    """What tiling needs of the template tests of ``instantiate``."""
+    """What tiling needs of the template tests of ``instantiate``: parts per rung, each with ``compact()``."""
 
     def rung_parts(self, grid: Any, points: IntArray, job: RungJob) -> list[Any]: ...  # noqa: D102
 
