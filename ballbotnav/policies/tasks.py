@@ -234,10 +234,30 @@ def dask_client(address: str, timeout_s: float | None = None, *, task: str = "ve
         import distributed
     except ImportError:  # pragma: no cover - depends on the environment
         raise InfeasibleError(f"{task} on a Dask cluster needs the 'distributed' package") from None
+    _check_scheduler_address(address)
     try:
         return distributed.Client(address, timeout=SCHEDULER_TIMEOUT_S if timeout_s is None else timeout_s)
     except (OSError, TimeoutError) as exc:
         raise InfeasibleError(f"cannot reach the Dask scheduler at {address}: {exc}") from None
+
+
+def _check_scheduler_address(address: str) -> None:
+    """Refuse an address Dask cannot parse (no port of a TCP or TLS one) before a client is made of it.
+
+    A client made of a malformed address raises, and one more client in the
+    same process can then hang; parsing first costs nothing.
+    """
+    from distributed.comm import parse_address
+    from distributed.comm.addressing import parse_host_port
+
+    try:
+        scheme, location = parse_address(address)
+        if scheme in ("tcp", "tls"):
+            parse_host_port(location)
+    except ValueError as exc:
+        raise InfeasibleError(
+            f"--scheduler {address!r} is not a Dask scheduler address ({exc}); give e.g. tcp://host:8786"
+        ) from None
 
 
 def run_tasks(

@@ -84,3 +84,20 @@ def test_an_unreachable_scheduler_is_one_line(run_cli, small_pipeline, tmp_path:
     )
     assert result.code == EXIT_USER_ERROR and "cannot reach the Dask scheduler at tcp://127.0.0.1:9" in result.stderr
     assert result.stderr.count("\n") == 1 and not output.exists()
+
+
+@pytest.mark.parametrize("address", ["", "notaurl", "tcp://"])
+@pytest.mark.parametrize("command", ["instantiate", "verify"])
+def test_a_malformed_scheduler_address_is_one_line(run_cli, small_pipeline, tmp_path: Path, command: str,
+                                                   address: str) -> None:
+    pytest.importorskip("distributed")
+    output = tmp_path / "out.h5"
+    args = (
+        ("instantiate", small_pipeline.verified, "--map", LAB) if command == "instantiate"
+        else ("verify", small_pipeline.policies)
+    )
+    result = run_cli(*args, "-o", output, "--scheduler", address, "--no-progress")
+    assert result.code == EXIT_USER_ERROR, result.stderr
+    assert result.stderr.count("\n") == 1 and "Traceback" not in result.stderr
+    assert f"--scheduler {address!r} is not a Dask scheduler address" in result.stderr
+    assert not output.exists()
