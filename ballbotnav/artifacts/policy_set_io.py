@@ -107,6 +107,8 @@ def read_policy_set(artifact: Artifact) -> PolicySet:
             raise ArtifactError(f"{artifact.path}: '{group}/{key}' has shape {array.shape}, 't' has {rows} rows")
     for key in _SHAPE_MATRICES:
         fields.positive_definite(artifact.path, f"{group}/{key}", arrays[key])
+    for array in arrays.values():
+        array.setflags(write=False)  # the policies share these (read-only) rows instead of copying them
     loaded = []
     for index, name in enumerate(names):
         rows_of = slice(int(starts[index]), int(starts[index + 1]))

@@ -175,16 +175,34 @@ class ArtifactWriter:
                 target.attrs[key] = _to_attr(value)
 
 
+CHUNK_BYTES = 256 * 1024
+"""About how many bytes one chunk of a dataset holds (HDF5's advice: 10 KiB to 1 MiB)."""
+
+
 def _checksum_options(array: np.ndarray) -> dict[str, Any]:
     """Chunked storage with a Fletcher-32 checksum per chunk, for every dataset HDF5 can chunk.
 
     Scalars and empty arrays cannot be chunked and variable-length strings
     take no filters: those are stored unchecked; every other dataset is
-    checked on every read.
+    checked on every read. A chunk is a run of whole rows (:func:`row_chunks`).
     """
     if array.ndim == 0 or array.size == 0:
         return {}
-    return {"chunks": True, "fletcher32": True}
+    return {"chunks": row_chunks(array.shape, array.dtype.itemsize), "fletcher32": True}
+
+
+def row_chunks(shape: tuple[int, ...], itemsize: int, target_bytes: int = CHUNK_BYTES) -> tuple[int, ...]:
+    """Chunk shape of whole rows (every axis but the first complete), about ``target_bytes`` each, all equal.
+
+    Whole rows make reading an array one contiguous copy per chunk; h5py's
+    own guess splits trailing axes too (an (N, 4, 4) stack into (n, 1, 1)
+    chunks), which halves the read speed of the stacks a load reads most.
+    The rows are spread evenly, so that the last chunk is not mostly padding.
+    """
+    rows = max(int(shape[0]), 1)
+    row_bytes = max(int(np.prod(shape[1:], dtype=np.int64)) * int(itemsize), 1)
+    chunks = max(-(-rows * row_bytes // target_bytes), 1)
+    return (-(-rows // chunks), *(max(int(n), 1) for n in shape[1:]))
 
 
 def _to_attr(value: Any) -> Any:

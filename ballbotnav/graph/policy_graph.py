@@ -117,9 +117,9 @@ class PolicyGraph:
     def edge_weights(self, criterion: Criterion = "duration") -> FloatArray:
         """(E,) weight of each edge: the from-node's duration (s) or path length (m)."""
         if criterion == "duration":
-            return self.node_duration_s[self.sources()]
+            return np.repeat(self.node_duration_s, np.diff(self.indptr))
         if criterion == "distance":
-            return self.node_length_m[self.sources()]
+            return np.repeat(self.node_length_m, np.diff(self.indptr))
         raise ValueError(
             f"criterion must be 'duration' or 'distance', got {criterion!r}"
         )

@@ -28,6 +28,7 @@ and ``Rl`` that of the lean (:func:`~ballbotnav.control.turns.lean_quarter_turn`
 from __future__ import annotations
 
 import dataclasses
+import functools
 from collections.abc import Sequence
 from typing import TYPE_CHECKING, ClassVar, Literal
 
@@ -143,6 +144,9 @@ class Policy(SampledMotion):
         Planned shape state ``[roll, pitch, roll', pitch']`` (rad, rad/s).
     acceleration : ndarray (N, 2)
         Planned ball acceleration ``[x'', y'']`` (m/s²).
+
+    Every array is stored read-only: a writable one is copied, one that is
+    already read-only (another policy's, or a loaded artifact's) is shared.
     """
 
     name: str
@@ -174,7 +178,10 @@ class Policy(SampledMotion):
             ("center", (n, 4)), ("gain", (n, 2, 4)), ("lean", (n, 2)), ("domain_P", (n, 4, 4)),
             ("outer_P", (n, 4, 4)), ("shape", (n, 4)), ("acceleration", (n, 2)),
         ):
-            object.__setattr__(self, name, frozen_array(getattr(self, name), shape=shape, name=f"{what}: {name}", finite=True))
+            value = getattr(self, name)
+            shared = isinstance(value, np.ndarray) and not value.flags.writeable  # already frozen: no copy
+            frozen = frozen_array(value, shape=shape, name=f"{what}: {name}", finite=True, copy=not shared)
+            object.__setattr__(self, name, frozen)
 
     # ------------------------------------------------------------------ basics
     @property
@@ -306,15 +313,6 @@ class Policy(SampledMotion):
         """
         return scaled_policies([self], [factor], None if name is None else [[name]])[0][0]
 
-    def _with_domains(self, domains: dict[str, FloatArray], name: str | None) -> Policy:
-        """A copy sharing every array but ``domains`` (read-only, already checked), optionally renamed."""
-        copy = object.__new__(type(self))
-        copy.__dict__.update(self.__dict__)
-        copy.__dict__.update(domains)
-        if name is not None:
-            copy.__dict__["name"] = str(name)
-        return copy
-
     def with_gain(self, gain: ArrayLike) -> Policy:
         """The same policy with another gain schedule (N, 2, 4) (e.g. for robustness studies)."""
         return dataclasses.replace(self, gain=np.asarray(gain, dtype=float))
@@ -334,13 +332,17 @@ def _scale_factor(factor: float) -> float:
 def scaled_policies(
     policies: Sequence[Policy], factors: Sequence[float], names: Sequence[Sequence[str]] | None = None
 ) -> list[list[Policy]]:
-    """``[[p.scaled(f, name) for p in policies] for f in factors]``, the arrays of all made at once.
+    """``[[p.scaled(f, name) for p in policies] for f in factors]``, the arrays of all made at once, on first use.
 
     Each resized field of every copy is a read-only view into one array per
-    field (made by one division), instead of one small array per policy and
-    factor: a library of eleven rungs of a 50-policy palette makes 550 copies
-    on every load, and one large allocation costs a fraction of 1100 small
-    ones (page faults). :meth:`Policy.scaled` is the case of one policy and one factor.
+    field, made by one division the first time any copy's field is read
+    (:class:`_Rescaling`): a library of eleven rungs of a 50-policy palette
+    makes 550 copies on every load, one large allocation costs a fraction of
+    1100 small ones (page faults), and a command that never reads the
+    time-varying domains (``plan`` reads the trims' end matrices through the
+    library's templates) does not pay for them at all. Every other field is
+    the original's (shared, read-only). :meth:`Policy.scaled` is the case of
+    one policy and one factor.
 
     Parameters
     ----------
@@ -363,28 +365,90 @@ def scaled_policies(
         raise ValueError(f"names must give {len(policies)} names for each of {factor.size} factors")
     if not policies or not factor.size:
         return [[] for _ in range(factor.size)]
-    bounds = np.cumsum([0] + [p.t.size for p in policies])
-    stacked = {}
-    for field in _DOMAIN_FIELDS:
-        joined = np.concatenate([getattr(p, field) for p in policies])
-        with np.errstate(all="ignore"):  # a non-finite result is refused below
-            stacked[field] = joined[None] / np.square(factor)[:, None, None, None]
-            finite = np.isfinite(np.abs(joined).max() / factor.min() ** 2)  # one bound instead of every entry
-        if not finite and not np.all(np.isfinite(stacked[field])):
-            bad = np.argwhere(~np.all(np.isfinite(stacked[field]), axis=(2, 3)))[0]
-            culprit = policies[int(np.searchsorted(bounds, bad[1], side="right")) - 1]
-            raise ValueError(f"policy '{culprit.name}': scaling by {factor[bad[0]]:g} makes {field} non-finite")
-        stacked[field].setflags(write=False)
-    return [
-        [
-            p._with_domains(
-                {field: stacked[field][i, bounds[k] : bounds[k + 1]] for field in _DOMAIN_FIELDS},
-                None if names is None else names[i][k],
-            )
-            for k, p in enumerate(policies)
-        ]
-        for i in range(factor.size)
-    ]
+    rescaling = _Rescaling(policies, factor)
+    blocks = []
+    for i in range(factor.size):
+        block = []
+        for k, policy in enumerate(policies):
+            copy = object.__new__(_RescaledPolicy)
+            copy.__dict__.update({key: value for key, value in policy.__dict__.items() if key not in _DOMAIN_FIELDS})
+            copy.__dict__["_rescaled"] = (rescaling, i, k)
+            if names is not None:
+                copy.__dict__["name"] = str(names[i][k])
+            block.append(copy)
+        blocks.append(block)
+    return blocks
+
+
+class _Rescaling:
+    """The domain fields of many policies divided by the squares of several factors, each field at first use.
+
+    Made by :func:`scaled_policies`, which checks here, before any copy
+    exists, that every result will be finite: a bound from each policy's
+    largest entry, and the whole division only when that bound does not
+    settle it.
+    """
+
+    def __init__(self, policies: Sequence[Policy], factor: FloatArray) -> None:
+        self._policies = tuple(policies)
+        self._divisor = np.square(factor)[:, None, None, None]
+        self._bounds = np.cumsum([0] + [p.t.size for p in self._policies])
+        self._stacked: dict[str, FloatArray] = {}
+        for field in _DOMAIN_FIELDS:
+            largest = max(np.abs(getattr(p, field)).max() for p in self._policies)
+            with np.errstate(all="ignore"):
+                bounded = np.isfinite(largest / self._divisor.min())  # one bound instead of every entry
+            if not bounded:
+                self._refuse_non_finite(field, self._stacked_field(field))
+
+    def domains(self, field: str, rung: int, policy: int) -> FloatArray:
+        """Field ``field`` of policy ``policy`` at factor ``rung``: a read-only view (N, 4, 4)."""
+        stacked = self._stacked.get(field)
+        if stacked is None:
+            stacked = self._stacked_field(field)
+        return stacked[rung, self._bounds[policy] : self._bounds[policy + 1]]
+
+    def _stacked_field(self, field: str) -> FloatArray:
+        joined = np.concatenate([getattr(p, field) for p in self._policies])
+        with np.errstate(all="ignore"):  # a non-finite result is refused by __init__
+            stacked = joined[None] / self._divisor
+        stacked.setflags(write=False)
+        self._stacked[field] = stacked
+        return stacked
+
+    def _refuse_non_finite(self, field: str, stacked: FloatArray) -> None:
+        finite = np.all(np.isfinite(stacked), axis=(2, 3))
+        if not np.all(finite):
+            rung, sample = np.argwhere(~finite)[0]
+            culprit = self._policies[int(np.searchsorted(self._bounds, sample, side="right")) - 1]
+            factor = float(np.sqrt(self._divisor[rung, 0, 0, 0]))
+            raise ValueError(f"policy '{culprit.name}': scaling by {factor:g} makes {field} non-finite")
+
+
+def _rescaled_field(field: str) -> functools.cached_property[FloatArray]:
+    def read(self: _RescaledPolicy) -> FloatArray:
+        rescaling, rung, policy = self.__dict__["_rescaled"]
+        return rescaling.domains(field, rung, policy)
+
+    read.__doc__ = f"``{field}`` of the original divided by the factor squared (computed on first use)."
+    return functools.cached_property(read)
+
+
+class _RescaledPolicy(Policy):
+    """A :class:`Policy` made by :func:`scaled_policies`: its resized domains are views made on first read.
+
+    Every other field, and everything done with it, is a :class:`Policy`'s;
+    :func:`dataclasses.replace` gives a copy that holds all its fields itself.
+    """
+
+    domain_P = _rescaled_field("domain_P")  # type: ignore[assignment]
+    outer_P = _rescaled_field("outer_P")  # type: ignore[assignment]
+
+    def __getstate__(self) -> dict[str, object]:
+        """Pickled with its own domains (views pickle as copies), not the shared :class:`_Rescaling`."""
+        state = {key: value for key, value in self.__dict__.items() if key != "_rescaled"}
+        state.update({field: getattr(self, field) for field in _DOMAIN_FIELDS})
+        return state
 
 
 @dataclasses.dataclass(frozen=True)

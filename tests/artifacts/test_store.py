@@ -11,6 +11,7 @@ import textwrap
 import time
 from pathlib import Path
 
+import h5py
 import numpy as np
 import pytest
 from subprocess_io import read_line
@@ -26,6 +27,7 @@ from ballbotnav.artifacts import (
     write_artifact,
 )
 from ballbotnav.artifacts.schema import SCHEMA_VERSION
+from ballbotnav.artifacts.store import CHUNK_BYTES
 from ballbotnav.errors import (
     CorruptArtifactError,
     MissingDataError,
@@ -76,6 +78,28 @@ def test_columns_and_strings(tmp_path: Path) -> None:
         assert list(artifact.read("events")) == ["start", "switch"]
         info = {d.name: d for d in artifact.datasets()}
         assert info["lean_ref"].columns == ("roll", "pitch")
+
+
+@pytest.mark.parametrize(
+    ("shape", "dtype"), [((24_690, 4, 4), np.float64), ((722_684,), np.int32), ((301, 7000), np.uint8), ((3, 2), float)]
+)
+def test_datasets_are_chunked_in_even_runs_of_whole_rows(tmp_path: Path, shape: tuple[int, ...], dtype: type) -> None:
+    data = np.arange(int(np.prod(shape))).reshape(shape).astype(dtype)
+    path = tmp_path / "run.h5"
+    with write_artifact(path, "run", config_yaml="{}\n") as out:
+        out.dataset("stack", data, units="1")
+        out.dataset("packed", data, units="1", compress=True)
+    with h5py.File(path, "r") as handle:
+        for name in ("stack", "packed"):
+            chunks = handle[name].chunks
+            count = -(-shape[0] // chunks[0])
+            assert chunks[1:] == shape[1:]  # whole rows: one contiguous copy per chunk on reading
+            assert count * chunks[0] - shape[0] < count  # spread evenly: the last chunk is not mostly padding
+            assert chunks[0] * data[0].nbytes <= 2 * CHUNK_BYTES or chunks[0] == 1
+            assert handle[name].fletcher32
+    with open_artifact(path, "run") as artifact:
+        np.testing.assert_array_equal(artifact.read("stack"), data)
+        np.testing.assert_array_equal(artifact.read("packed"), data)
 
 
 def test_failed_write_leaves_previous_file_untouched(tmp_path: Path) -> None:

@@ -3,6 +3,8 @@
 from __future__ import annotations
 
 import dataclasses
+import pickle
+import tracemalloc
 
 import numpy as np
 import pytest
@@ -181,6 +183,46 @@ def test_batched_scaling_equals_one_policy_at_a_time(small_policies: PolicySet) 
         scaled_policies(small_policies.policies, [1e-200])
     with pytest.raises(ValueError, match="names"):
         scaled_policies(small_policies.policies, [1.0], [["rest"]])
+
+
+def test_batched_scaling_divides_on_first_read_once_for_every_copy(small_policies: PolicySet) -> None:
+    factors = [0.25 * (k + 1) for k in range(8)]
+    field_bytes = sum(p.domain_P.nbytes for p in small_policies) * len(factors)  # one resized field of every copy
+    tracemalloc.start()
+    try:
+        blocks = scaled_policies(small_policies.policies, factors)
+        made, _ = tracemalloc.get_traced_memory()
+        first = blocks[3][1].domain_P  # one read divides the field of every copy
+        read, _ = tracemalloc.get_traced_memory()
+    finally:
+        tracemalloc.stop()
+    assert made < field_bytes / 4  # nothing divided before a read (``plan`` reads none)
+    assert read - made >= field_bytes
+    again = blocks[5][2].domain_P  # another copy's field: a view into the same array, no new division
+    assert np.shares_memory(first.base, again) and blocks[3][1].domain_P is first
+    np.testing.assert_array_equal(again, small_policies.policies[2].domain_P / factors[5] ** 2)
+
+
+def test_a_rescaled_policy_pickles_its_own_domains_not_every_copy(small_policies: PolicySet) -> None:
+    blocks = scaled_policies(small_policies.policies, [0.5 * (k + 1) for k in range(10)])
+    policy = blocks[4][1]
+    alone = len(pickle.dumps(small_policies.policies[1]))
+    restored = pickle.loads(pickle.dumps(policy))
+    assert len(pickle.dumps(policy)) < 2 * alone  # not the other 10 x P copies' domains
+    np.testing.assert_array_equal(restored.domain_P, policy.domain_P)
+    np.testing.assert_array_equal(restored.outer_P, policy.outer_P)
+    assert restored.name == policy.name and restored.duration_s == policy.duration_s
+
+
+def test_policy_copies_writable_arrays_and_shares_read_only_ones(small_policies: PolicySet) -> None:
+    policy = small_policies["move_x1"]
+    writable = policy.gain.copy()
+    frozen = policy.lean.copy()
+    frozen.setflags(write=False)
+    made = dataclasses.replace(policy, gain=writable, lean=frozen)
+    writable[0, 0, 0] += 1.0  # the caller's array changes; the policy's copy does not
+    assert made.gain[0, 0, 0] == policy.gain[0, 0, 0] and not made.gain.flags.writeable
+    assert np.shares_memory(made.lean, frozen) and not made.lean.flags.writeable
 
 
 def test_policy_set_access_and_validation(small_policies: PolicySet) -> None:
