@@ -21,11 +21,14 @@ CSR, 32-bit indices), so the affected nodes' rows are contiguous too: a
 repair copies a few slices of rows instead of gathering edges node by node,
 takes the seeds as segmented minima (``numpy.minimum.reduceat``) over the
 forward rows, and hands the reversed rows to
-:func:`scipy.sparse.csgraph.dijkstra` as they are, in the preorder numbering
-— an unaffected node has no row there (reaching one goes no further) and a
-blocked node's edges weigh infinity (nothing is reached through it), so
-nothing is renumbered or sorted per repair. On large trees the Dijkstra is
-most of a repair's time.
+:func:`scipy.sparse.csgraph.dijkstra` in their order, renumbered by one
+gather through a node-sized table: the affected nodes ``1..A``, every
+unaffected node one sink ``0`` without a row (reaching one goes no further),
+a blocked node's edges at infinite weight (nothing is reached through it).
+Nothing is sorted per repair, and the Dijkstra, which allocates and
+initialises per node, runs on ``A + 2`` nodes instead of the whole graph's:
+a repair of a few nodes no longer pays for the other hundreds of thousands.
+On large affected sets the Dijkstra is most of a repair's time.
 
 The repaired costs equal a fresh multi-source Dijkstra on the graph without
 the blocked nodes (tested on random blocked sets, with the next pointers
@@ -75,6 +78,30 @@ Python per range) when they hold this many entries per range on average; otherwi
 (a few nanoseconds per entry)."""
 
 
+class _Scratch:
+    """Arrays a repair fills, kept between repairs and grown when one needs more entries.
+
+    A large repair's temporaries are tens of megabytes; fresh arrays of
+    that size are new pages the kernel maps on first touch, which cost a
+    large repair a fifth of its time (and vary with the allocator's state).
+    Reused, they are touched once per repairer.
+    """
+
+    def __init__(self) -> None:
+        self._arrays: dict[str, np.ndarray] = {}
+
+    def get(self, name: str, size: int, dtype: type) -> np.ndarray:
+        """The first ``size`` entries of the buffer ``name`` (uninitialised), grown if it is smaller."""
+        array = self._arrays.get(name)
+        if array is None or array.size < size or array.dtype != dtype:
+            array = self._arrays[name] = np.empty(max(size, 1), dtype=dtype)
+        return array[:size]
+
+
+SINK = 0
+"""Number of the node that stands for every unaffected node in a repair's Dijkstra (it has no edges out)."""
+
+
 @dataclasses.dataclass(frozen=True, eq=False)
 class _Layout:
     """The graph renumbered in preorder of the base tree, so that every subtree's rows are contiguous.
@@ -92,6 +119,8 @@ class _Layout:
     weight: FloatArray  # (K,) node cost, in preorder
     cost: FloatArray  # (K,) base cost-to-go, in preorder
     free_cost: FloatArray  # (K,) buffer: the base cost, inf at the affected nodes while a repair runs
+    local: IntArray  # (K,) int32 buffer: an affected node's number in the repair's Dijkstra while it runs, else SINK
+    scratch: _Scratch  # the repair's temporaries, reused
 
     @classmethod
     def build(cls, indptr: IntArray, indices: IntArray, weight: FloatArray, cost: FloatArray,
@@ -113,7 +142,7 @@ class _Layout:
             reversed_indptr=np.asarray(backward.indptr, dtype=np.int64),
             reversed_indices=np.asarray(backward.indices, dtype=np.int32),
             reversed_weight=np.asarray(backward.data, dtype=float), weight=weight_p, cost=cost_p,
-            free_cost=cost_p.copy(),
+            free_cost=cost_p.copy(), local=np.full(count, SINK, dtype=np.int32), scratch=_Scratch(),
         )
 
 
@@ -126,8 +155,9 @@ class TreeRepairer:
     indices); each :meth:`repair` then costs time in proportion to the
     affected nodes and their edges: the affected subtrees are contiguous
     ranges of rows, copied as slices, and the repair's Dijkstra runs on
-    them as they are (no renumbering, no sorting of edges). A repairer keeps
-    a buffer between repairs and is not to be shared between threads.
+    them renumbered by one gather (no sorting of edges). A repairer keeps
+    its buffers between repairs (as large as its largest repair needed) and
+    is not to be shared between threads; the trees it returns own their arrays.
     """
 
     planner: Planner
@@ -258,20 +288,22 @@ class TreeRepairer:
     ) -> tuple[FloatArray, IntArray]:
         """New costs and next nodes of the affected preorder ``rows`` (ranges ``[start, end)``), ``removed`` blocked.
 
-        The Dijkstra runs over the reversed edges of the affected rows, in
-        preorder numbering, from a virtual source (row K) joined to every
-        affected node with a free successor by its seed cost ``w + min
-        cost(successor)``. Unaffected nodes have no row there, so reaching
-        one goes no further; a blocked node's edges get an infinite weight,
-        so nothing is reached through it.
+        The Dijkstra runs over the reversed edges of the affected rows from a
+        virtual source joined to every affected node with a free successor
+        by its seed cost ``w + min cost(successor)``, on ``A + 2`` nodes: a
+        sink ``SINK`` that stands for every unaffected node (it has no row,
+        so reaching one goes no further), the affected nodes in the order of
+        ``rows``, and the source. A blocked node's edges get an infinite
+        weight, so nothing is reached through it.
         """
         layout = self._layout
-        count = self.base.nodes
         free_cost = layout.free_cost
         free_cost[rows] = np.inf
         try:
-            (successor,) = _rows_of((layout.forward_indices,), layout.forward_indptr, start, end)
-            outward = free_cost[successor]
+            (successor,) = _rows_of(
+                (layout.forward_indices,), layout.forward_indptr, start, end, scratch=layout.scratch, names=("successor",)
+            )
+            outward = np.take(free_cost, successor, out=layout.scratch.get("outward", successor.size, float), mode="clip")
         finally:
             free_cost[rows] = layout.cost[rows]
         forward_degree = layout.forward_indptr[rows + 1] - layout.forward_indptr[rows]
@@ -285,29 +317,40 @@ class TreeRepairer:
         seeded = np.flatnonzero(np.isfinite(seed))
         # the source's row (the seeds) goes last, so the entries are copied once, into arrays with room for it
         predecessor, weight = _rows_of(
-            (layout.reversed_indices, layout.reversed_weight), layout.reversed_indptr, start, end, extra=seeded.size
+            (layout.reversed_indices, layout.reversed_weight), layout.reversed_indptr, start, end, extra=seeded.size,
+            scratch=layout.scratch, names=("predecessor", "weight"),
         )
-        predecessor[predecessor.size - seeded.size :] = rows[seeded]
+        predecessor[predecessor.size - seeded.size :] = rows[seeded]  # renumbered with the rest: seeded + 1
         weight[weight.size - seeded.size :] = seed[seeded]
         reversed_degree = (layout.reversed_indptr[rows + 1] - layout.reversed_indptr[rows]).astype(np.int32)
         if np.any(removed):
             gone = np.flatnonzero(removed)
             weight[_concatenated_ranges((np.cumsum(reversed_degree) - reversed_degree)[gone],
                                         reversed_degree[gone])] = np.inf
-        source = count
-        indptr = np.zeros(count + 2, dtype=np.int32)  # int32 throughout: a cast in the cumulative sum costs ms
-        indptr[rows + 1] = reversed_degree
-        indptr[source + 1] = seeded.size
+        # numbered compactly: the sink 0 (every unaffected node: reaching one goes no further), the affected
+        # nodes 1..A in the order of ``rows``, the source A + 1 -- scipy's Dijkstra allocates per node
+        size = rows.size
+        local = layout.local
+        local[rows] = np.arange(1, size + 1, dtype=np.int32)
+        try:
+            # one gather (mode "clip": with "raise", numpy buffers ``out``; every entry is in range)
+            indices = np.take(local, predecessor, out=layout.scratch.get("indices", predecessor.size, np.int32), mode="clip")
+        finally:
+            local[rows] = SINK
+        source = size + 1
+        indptr = np.zeros(size + 3, dtype=np.int32)  # int32 throughout: a cast in the cumulative sum costs ms
+        indptr[2 : size + 2] = reversed_degree
+        indptr[size + 2] = seeded.size
         np.cumsum(indptr, out=indptr)
-        indices, data = predecessor, weight
-        # one edge per (node, successor) pair and one seed per node: no duplicates; zero weights stay edges
-        reduced = scipy.sparse.csr_matrix((data, indices, indptr), shape=(count + 1, count + 1))
+        # one edge per (node, successor) pair and one seed per node (several edges to the sink are harmless:
+        # it has no row); zero weights stay edges
+        reduced = scipy.sparse.csr_matrix((weight, indices, indptr), shape=(size + 2, size + 2))
         distance, came_from = dijkstra(reduced, directed=True, indices=source, return_predecessors=True)
-        distance = np.asarray(distance[rows], dtype=float)
-        came_from = np.asarray(came_from[rows], dtype=np.int64)
+        distance = np.asarray(distance[1 : size + 1], dtype=float)
+        came_from = np.asarray(came_from[1 : size + 1], dtype=np.int64)
         nxt = np.full(rows.size, -1, dtype=np.int64)
-        inner = (came_from >= 0) & (came_from < source)
-        nxt[inner] = self.preorder[came_from[inner]]
+        inner = (came_from >= 1) & (came_from < source)
+        nxt[inner] = self.preorder[rows[came_from[inner] - 1]]
         from_seed = np.flatnonzero(came_from == source)
         if from_seed.size:  # the cheapest free successor, the lowest node id on ties
             entries = _concatenated_ranges(forward_first[from_seed], forward_degree[from_seed])
@@ -320,15 +363,20 @@ class TreeRepairer:
 
 
 def _rows_of(
-    arrays: tuple[np.ndarray, ...], indptr: IntArray, start: IntArray, end: IntArray, extra: int = 0
+    arrays: tuple[np.ndarray, ...], indptr: IntArray, start: IntArray, end: IntArray, extra: int = 0,
+    *, scratch: _Scratch | None = None, names: tuple[str, ...] = (),
 ) -> list[np.ndarray]:
     """The entries of rows ``[start, end)`` (disjoint, increasing ranges) of CSR ``arrays``, concatenated.
 
     Each result has ``extra`` more entries at its end, left uninitialised.
+    With ``scratch``, the results are its buffers ``names`` (one per array), else new arrays.
     """
     first, last = indptr[start], indptr[end]
     total = int((last - first).sum())
-    out = [np.empty(total + extra, dtype=array.dtype) for array in arrays]
+    if scratch is None:
+        out = [np.empty(total + extra, dtype=array.dtype) for array in arrays]
+    else:
+        out = [scratch.get(name, total + extra, array.dtype.type) for name, array in zip(names, arrays, strict=True)]
     if total >= ENTRIES_PER_SLICE_MIN * start.size:
         bounds = list(zip(first.tolist(), last.tolist(), strict=True))
         for array, result in zip(arrays, out, strict=True):
@@ -336,7 +384,7 @@ def _rows_of(
     else:
         entries = _concatenated_ranges(first, last - first)
         for array, result in zip(arrays, out, strict=True):
-            np.take(array, entries, out=result[:total])
+            np.take(array, entries, out=result[:total], mode="clip")
     return out
 
 

@@ -209,6 +209,16 @@ def test_repaired_tree_equals_a_fresh_dijkstra(lab_planner: Planner, lab_tree: P
         assert repair.affected >= int(np.count_nonzero(blocked & lab_tree.reachable))
 
 
+def test_a_repaired_tree_survives_the_next_repairs(lab_planner: Planner, lab_tree: PlanTree, lab_library: Library) -> None:
+    """A repairer reuses its buffers: no repaired tree may share them (one repair after another, large and small)."""
+    repairer = TreeRepairer.build(lab_planner, lab_tree)
+    sets = [blocked for blocked in _block_sets(lab_library, lab_tree) if blocked.any()]
+    kept = [(blocked, repairer.repair(blocked).tree) for blocked in sets]
+    for blocked, tree in kept:
+        if tree is not None:
+            np.testing.assert_allclose(tree.cost_to_go, _fresh(lab_planner, lab_tree, blocked), rtol=COST_RTOL, atol=0.0)
+
+
 def test_unblocked_repair_is_the_base_tree_and_all_goals_blocked_is_none(
     lab_planner: Planner, lab_tree: PlanTree
 ) -> None:
