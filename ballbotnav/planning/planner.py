@@ -118,25 +118,35 @@ def footprint_clear(occupancy: OccupancyMap, xy: ArrayLike, radius_m: float) -> 
     Cells outside the grid count as obstacles, as in the inflated map. Only
     the cells under the disc are examined.
     """
+    r = float(radius_m) - FOOTPRINT_TOL_M
+    return obstacle_distance(occupancy, xy, r) >= r
+
+
+def obstacle_distance(occupancy: OccupancyMap, xy: ArrayLike, within_m: float) -> float:
+    """Distance (m) from ``xy`` to the nearest obstacle cell or the map's edge, if it is below ``within_m``; else inf.
+
+    Only the cells within ``within_m`` of the point are examined.
+    """
     x, y = (float(v) for v in np.asarray(xy, dtype=float).reshape(2))
     x0, x1, y0, y1 = occupancy.extent
-    r = float(radius_m) - FOOTPRINT_TOL_M
-    if x - r < x0 or x + r > x1 or y - r < y0 or y + r > y1:
-        return False
+    edge = min(x - x0, x1 - x, y - y0, y1 - y)
+    r = float(within_m)
+    nearest = edge if edge < r else math.inf
     res = occupancy.resolution_m
     ox, oy = occupancy.origin_xy
     rows, cols = occupancy.shape
-    c_lo, c_hi = max(int(math.floor((x - r - ox) / res)), 0), min(int(math.floor((x + r - ox) / res)), cols - 1)
-    r_lo, r_hi = max(int(math.floor((y - r - oy) / res)), 0), min(int(math.floor((y + r - oy) / res)), rows - 1)
+    c_lo, c_hi = max(math.floor((x - r - ox) / res), 0), min(math.floor((x + r - ox) / res), cols - 1)
+    r_lo, r_hi = max(math.floor((y - r - oy) / res), 0), min(math.floor((y + r - oy) / res), rows - 1)
     window = occupancy.occupied[r_lo : r_hi + 1, c_lo : c_hi + 1]
     if not np.any(window):
-        return True
+        return nearest
     cx = ox + res * np.arange(c_lo, c_hi + 1)
     cy = oy + res * np.arange(r_lo, r_hi + 1)
     dx = np.maximum(np.maximum(cx - x, x - (cx + res)), 0.0)
     dy = np.maximum(np.maximum(cy - y, y - (cy + res)), 0.0)
-    distance = np.hypot(dx[None, :], dy[:, None])
-    return not bool(np.any(window & (distance < r)))
+    distance = np.hypot(dx[None, :], dy[:, None])[window]
+    closest = float(distance.min())
+    return min(nearest, closest) if closest < r else nearest
 
 
 @dataclasses.dataclass(frozen=True, eq=False)
@@ -463,10 +473,31 @@ class Planner:
             centre = goal_centers(lib, np.array([nearest], dtype=np.int64))[0]
             raise GoalError(
                 f"goal {_format(state)} is in no trim policy's goal domain of the library{where} "
-                f"(nearest trim goal centre {_format(np.round(centre, 4))})"
+                f"(nearest trim goal centre {_format(np.round(centre, 4))}){self._room_note(state)}"
             )
         distance = np.concatenate(distance_parts)
         return int(candidates[np.flatnonzero(distance == distance.min()).min()]), candidates
+
+    def _room_note(self, state: PositionState) -> str:
+        """``"; it is ... m from ..."`` when ``state`` is nearer the footprint's obstacles than the smallest domain reaches.
+
+        A policy is placed only where its swept outer domain keeps the
+        footprint clear, so near obstacles there is none whose domain holds
+        the state; the note says so, with the two distances. Empty without a
+        map or when the state has that room.
+        """
+        occupancy, library = self.occupancy, self.library
+        if occupancy is None or len(library) == 0:
+            return ""
+        radius = float(self.footprint_radius_m)
+        room = float(np.min(library.scale_m)) * float(library.policies.outer_ratio)
+        distance = obstacle_distance(occupancy, state[:2], radius + room)
+        if not np.isfinite(distance):
+            return ""
+        return (
+            f"; it is {max(distance - radius, 0.0):.3f} m from the obstacles inflated by the footprint radius "
+            f"{radius:g} m, and the smallest verified domain reaches {room:.3f} m (no policy is centred nearer)"
+        )
 
     def check_start(self, start: ArrayLike) -> PositionState:
         """A start state of a run, checked like a goal: on the map and clear of the inflated obstacles.
@@ -597,7 +628,7 @@ class Planner:
         goal_node = self.goal_node(goal)
         starts = self.lookup.containing(start_state)
         if starts.size == 0:
-            raise GoalError(f"start {_format(start_state)} is in no policy's start domain")
+            raise GoalError(f"start {_format(start_state)} is in no policy's start domain{self._room_note(start_state)}")
         found = astar(
             self.search_graph, self.node_cost, starts, goal_node, self.heuristic(goal_node, heuristic, start_state, starts),
             workspace=self.astar_workspace,

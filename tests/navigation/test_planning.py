@@ -19,6 +19,7 @@ from ballbotnav.graph.build import PolicyGraph
 from ballbotnav.library.instances import Library
 from ballbotnav.maps.occupancy import OccupancyMap
 from ballbotnav.planning.planner import (
+    obstacle_distance,
     Planner,
     PlanTree,
     as_goal_state,
@@ -179,6 +180,44 @@ def test_heuristics_are_admissible_and_consistent(lab_planner: Planner, lab_tree
     best = np.full(state.max() + 1, np.inf)
     np.minimum.at(best, state, lab_tree.cost_to_go)
     np.testing.assert_allclose(h, best[state], rtol=COST_RTOL, atol=COST_ATOL)
+
+
+def test_obstacle_distance_equals_a_brute_force_one(lab_map: OccupancyMap) -> None:
+    rows, cols = np.nonzero(lab_map.occupied)
+    res, (ox, oy) = lab_map.resolution_m, lab_map.origin_xy
+    x0, x1, y0, y1 = lab_map.extent
+    rng = np.random.default_rng(8)
+    for x, y in rng.uniform(0.0, 4.0, size=(200, 2)):
+        dx = np.maximum(np.maximum(ox + res * cols - x, x - (ox + res * (cols + 1))), 0.0)
+        dy = np.maximum(np.maximum(oy + res * rows - y, y - (oy + res * (rows + 1))), 0.0)
+        nearest = min(float(np.hypot(dx, dy).min()), x - x0, x1 - x, y - y0, y1 - y)
+        within = float(rng.uniform(0.05, 1.0))
+        expected = nearest if nearest < within else np.inf
+        assert obstacle_distance(lab_map, (x, y), within) == pytest.approx(expected, abs=1e-12)
+
+
+def test_an_uncovered_start_near_obstacles_says_how_near(lab_planner: Planner, lab_library: Library) -> None:
+    """No start domain holds a state nearer the obstacles than the smallest domain reaches: the error says so."""
+    radius = float(lab_planner.footprint_radius_m)
+    room = float(np.min(lab_library.scale_m)) * lab_library.policies.outer_ratio
+    xs = np.arange(0.3, 3.71, 0.05)
+    near = far = None
+    for x, y in np.stack(np.meshgrid(xs, xs), axis=-1).reshape(-1, 2):
+        if not footprint_clear(lab_planner.occupancy, (x, y), radius) or lab_planner.start_nodes((x, y)).size:
+            continue
+        clearance = obstacle_distance(lab_planner.occupancy, (x, y), radius + room) - radius
+        if near is None and clearance < room:
+            near = ((x, y), clearance)
+        elif far is None and not np.isfinite(clearance):
+            far = (x, y)
+    assert near is not None and far is not None
+    (x, y), clearance = near
+    with pytest.raises(GoalError, match=rf"it is {clearance:.3f} m from the obstacles .* smallest verified domain reaches {room:.3f} m") as info:
+        lab_planner.path((x, y), (2.0, 2.0))
+    assert "\n" not in str(info.value)
+    with pytest.raises(GoalError) as info:
+        lab_planner.path(far, (2.0, 2.0))
+    assert str(info.value).endswith("is in no policy's start domain")
 
 
 def test_astar_rejects_unreachable_starts(lab_planner: Planner, lab_tree: PlanTree, lab_library: Library) -> None:
