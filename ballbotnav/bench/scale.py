@@ -211,8 +211,7 @@ def measure_case(case: ScaleCase) -> dict[str, Any]:
     starts, goals = draw_pairs(inflated, case.pairs, case.min_separation_m, case.pair_seed)
     connectable = GridComponents.of(inflated).connectable(starts, goals)
     # the same with room for the smallest verified outer domain around the point (what an instance needs)
-    base = library.base_palette
-    room_m = base.domain_scale_m * base.outer_ratio * float(np.min(library.scale_m) / base.domain_scale_m)
+    room_m = library.smallest_outer_reach_m
     roomy = GridComponents.of(inflate(inflated, room_m)).connectable(starts, goals)
     planner = Planner(library, graph, occupancy=occupancy, footprint_radius_m=radius)
     begin = time.perf_counter()

@@ -230,6 +230,18 @@ class Library:
         return out
 
     @property
+    def smallest_outer_reach_m(self) -> float:
+        """Position radius (m) of the smallest instance's outer trim domain: its scale times the outer ratio (0 if empty).
+
+        An instance is placed only where its swept outer domain keeps the
+        footprint clear, so none is centred nearer than this to the
+        footprint-inflated obstacles.
+        """
+        if len(self) == 0:
+            return 0.0
+        return float(np.min(self.scale_m)) * float(self.policies.outer_ratio)
+
+    @property
     def base_palette(self) -> PolicySet:
         """The palette as verified (the policies before they were put at several scales)."""
         return self.policies if self.scales is None else self.scales.base

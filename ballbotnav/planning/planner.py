@@ -490,7 +490,7 @@ class Planner:
         if occupancy is None or len(library) == 0:
             return ""
         radius = float(self.footprint_radius_m)
-        room = float(np.min(library.scale_m)) * float(library.policies.outer_ratio)
+        room = library.smallest_outer_reach_m
         distance = obstacle_distance(occupancy, state[:2], radius + room)
         if not np.isfinite(distance):
             return ""

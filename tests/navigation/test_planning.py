@@ -200,6 +200,7 @@ def test_an_uncovered_start_near_obstacles_says_how_near(lab_planner: Planner, l
     """No start domain holds a state nearer the obstacles than the smallest domain reaches: the error says so."""
     radius = float(lab_planner.footprint_radius_m)
     room = float(np.min(lab_library.scale_m)) * lab_library.policies.outer_ratio
+    assert lab_library.smallest_outer_reach_m == room
     xs = np.arange(0.3, 3.71, 0.05)
     near = far = None
     for x, y in np.stack(np.meshgrid(xs, xs), axis=-1).reshape(-1, 2):
