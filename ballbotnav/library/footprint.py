@@ -249,28 +249,36 @@ def _shadows(
     inverse = np.concatenate(inverses)
     sizes = np.array([p.center.shape[0] for p in policies], dtype=np.int64)
     center = np.concatenate([p.center[:, :2] for p in policies])
-    last = np.cumsum(sizes) - 1
-    # margin: the larger XY centre step next to each sample (within its policy)
-    step = np.linalg.norm(np.diff(center, axis=0), axis=1)
-    inner = np.ones(step.size, dtype=bool)
-    inner[last[:-1]] = False  # no step from one policy's last sample to the next one's first
-    step = np.where(inner, step, 0.0)
-    margin = np.zeros(center.shape[0])
-    margin[:-1] = step
-    margin[1:] = np.maximum(margin[1:], step)
+    margin = _step_margins(center, sizes)
     kept, grown, stride = _decimate(center, inverse, margin, sizes, tolerance_m, max_stride)
     center, inverse = center[kept], inverse[kept]
     count = np.bincount(np.repeat(np.arange(sizes.size), sizes)[kept], minlength=sizes.size)
     first = np.cumsum(count) - count
-    half = np.sqrt(np.maximum(inverse[:, 0, 0], inverse[:, 1, 1]))
-    far = np.maximum(np.abs(center[:, 0]), np.abs(center[:, 1]))
-    reach = np.maximum.reduceat(far + half + grown, first)  # _reach_m per policy
+    reach = np.maximum.reduceat(_sample_reach(center, inverse, grown), first)  # _reach_m per policy
     bounds = np.append(first, center.shape[0])
     made = [
         PolicyShadows(center=c, inverse=i, margin=m)
         for c, i, m in zip(_pieces(center, bounds), _pieces(inverse, bounds), _pieces(grown, bounds))
     ]
     return made, reach, stride
+
+
+def _step_margins(center: FloatArray, sizes: IntArray) -> FloatArray:
+    """(n,) the larger XY centre step next to each sample, within its policy (``sizes`` samples each, concatenated)."""
+    step = np.linalg.norm(np.diff(center, axis=0), axis=1)
+    last = np.cumsum(sizes) - 1
+    step[last[:-1]] = 0.0  # no step from one policy's last sample to the next one's first
+    margin = np.zeros(center.shape[0])
+    margin[:-1] = step
+    margin[1:] = np.maximum(margin[1:], step)
+    return margin
+
+
+def _sample_reach(center: FloatArray, inverse: FloatArray, margin: FloatArray) -> FloatArray:
+    """(n,) how far from the origin each sample's shadow reaches along x or y (m): :func:`_reach_m` is their maximum."""
+    half = np.sqrt(np.maximum(inverse[:, 0, 0], inverse[:, 1, 1]))
+    far = np.maximum(np.abs(center[:, 0]), np.abs(center[:, 1]))
+    return far + half + margin
 
 
 def _pieces(values: np.ndarray, bounds: IntArray) -> list[np.ndarray]:
@@ -625,9 +633,7 @@ def _runs_of(
 
 def _reach_m(shadows: SweptShadows | PolicyShadows) -> float:
     """Largest |x| or |y| (m) of any point of the grown shadows, relative to the grid point."""
-    half = np.sqrt(np.maximum(shadows.inverse[:, 0, 0], shadows.inverse[:, 1, 1]))
-    far = np.maximum(np.abs(shadows.center[:, 0]), np.abs(shadows.center[:, 1]))
-    return float(np.max(far + half + shadows.margin))
+    return float(np.max(_sample_reach(shadows.center, shadows.inverse, shadows.margin)))
 
 
 def _check_phase(phase: tuple[float, float]) -> tuple[float, float]:
@@ -1023,20 +1029,16 @@ class _RungShadows:
         self.tolerance_m = float(tolerance_m)
         self._inverse: dict[int, FloatArray] = {}
         self._strides: dict[int, list[tuple[float, int]]] = {}  # per base policy: (factor, stride) done
-        self._samples: dict[int, tuple[FloatArray, FloatArray, FloatArray]] = {}  # per base policy: centre, margin, far
+        self._samples: dict[int, tuple[FloatArray, FloatArray]] = {}  # per base policy: centre, margin
 
-    def _kept_samples(self, index: int) -> tuple[FloatArray, FloatArray, FloatArray]:
-        """A base policy's XY centres, their :func:`_shadows` margins and largest |x| or |y| (m), all samples kept."""
+    def _kept_samples(self, index: int) -> tuple[FloatArray, FloatArray]:
+        """A base policy's XY centres and their :func:`_shadows` margins (m), all samples kept."""
         if index not in self._samples:
             center = np.ascontiguousarray(self.base.policies[index].center[:, :2])
-            step = np.linalg.norm(np.diff(center, axis=0), axis=1)
-            margin = np.zeros(center.shape[0])
-            margin[:-1] = step
-            margin[1:] = np.maximum(margin[1:], step)
-            far = np.maximum(np.abs(center[:, 0]), np.abs(center[:, 1]))
-            for values in (center, margin, far):
+            margin = _step_margins(center, np.array([center.shape[0]]))
+            for values in (center, margin):
                 values.setflags(write=False)  # shared by the rungs' shadows
-            self._samples[index] = (center, margin, far)
+            self._samples[index] = (center, margin)
         return self._samples[index]
 
     def source(self, factor: float) -> ShadowSource:
@@ -1073,11 +1075,10 @@ class _RungShadows:
         for k, i in enumerate(indices):
             if k in searched:
                 continue
-            center, margin, far = self._kept_samples(i)
+            center, margin = self._kept_samples(i)
             inverse = self._inverse[i] * square
-            half = np.sqrt(np.maximum(inverse[:, 0, 0], inverse[:, 1, 1]))
             made[k] = PolicyShadows(center=center, inverse=inverse, margin=margin)
-            reach[k] = np.max(far + half + margin)
+            reach[k] = np.max(_sample_reach(center, inverse, margin))
         for i, s in zip(indices, stride.tolist()):
             self._strides.setdefault(i, []).append((factor, s))
         return [shadow for shadow in made if shadow is not None], reach
