@@ -11,7 +11,10 @@ grid of d = 0.5 m (as :mod:`ballbotnav.bench.reach`'s ``single_scale``):
   a full Dijkstra on the graph without the blocked nodes. Median and p99 in
   ms; targets: repair median <= 1 ms, p99 <= 5 ms. The same on the 30 m x
   30 m warehouse library (:func:`~ballbotnav.bench.warehouse.warehouse_map`,
-  one grid, goal in the far corner; target p99 <= 50 ms).
+  one grid, goal in the far corner; target p99 <= 50 ms), on its graph
+  factored through junction states (``graph.form: junction``, what a large
+  map is planned on; ``repair_warehouse``) and on the explicit graph
+  (``repair_warehouse_explicit``), the same discs on both.
 * **Scenarios** (``runs`` in all, shared evenly by the bundled maps and their
   goals (:data:`~ballbotnav.bench.reach.GOALS`), half of each kind, seeded):
   from a random free start, the robot's undisturbed route is simulated; then
@@ -25,16 +28,20 @@ grid of d = 0.5 m (as :mod:`ballbotnav.bench.reach`'s ``single_scale``):
   to 2 m beyond, in free space only, passing the crossing point up to 1.5 s
   before or after the robot would, such that the robot driving on would touch
   them and the robot braking would not (:func:`_person_candidates`). A route
-  on which nothing fits is drawn again (counted in ``drawn``). A scenario is
-  *solvable* when the goal stays connected to the robot's position around the
-  obstacle on the map inflated by the footprint (a grid flood fill: a dropped
-  disc that closes the only corridor, or covers the goal, leaves nothing to
-  find; a person goes, so every person scenario is solvable) and some goal
-  node of the tree stays unblocked (:func:`goal_nodes_free`: a disc a few
-  centimetres beyond the goal's footprint still meets the goal's rest funnels,
-  and nothing verified ends at the goal then). Solvable on the
-  map is not solvable for the library: where the library has one corridor
-  (the lab's left column reaches the goal only along the bottom row), a drop
+  on which nothing fits is drawn again (counted in ``drawn``). So is a drop
+  that *closes the map*: one after which the goal is no longer connected to
+  the robot's position on the map inflated by the footprint (a grid flood
+  fill, :func:`solvable`: the disc closes the only corridor or covers the
+  goal). No robot could reach the goal then, so such a drop measures nothing
+  of this one; the bundled maps are small and walled, and about one drop in
+  ten closed them (``drawn["map_closed"]`` counts them). A person goes, so
+  every crossing leaves the map open. A scenario is *solvable* when, besides,
+  some goal node of the tree stays unblocked (:func:`goal_nodes_free`: a disc
+  a few centimetres beyond the goal's footprint still meets the goal's rest
+  funnels, and nothing verified ends at the goal then); such drops stay in
+  the count, as failures of the library. Open on the map is not solvable for
+  the library in another way too: where the library has one corridor (the
+  lab's left column reaches the goal only along the bottom row), a drop
   there leaves no route however free the map is. Reported per map and in
   all: reached the goal (of all, and of the solvable), *contacts* (the
   footprint ever overlapping an obstacle — must be 0), falls, the other
@@ -61,6 +68,8 @@ from ballbotnav.bench.reach import GOALS, START_MARGIN_M
 from ballbotnav.bench.warehouse import warehouse_map
 from ballbotnav.drivers.sim import SimDriver
 from ballbotnav.graph.build import build_graph
+from ballbotnav.graph.junction import build_junction_graph
+from ballbotnav.graph.policy_graph import JunctionGraph
 from ballbotnav.library.coverage import sample_region
 from ballbotnav.library.instantiation import instantiate
 from ballbotnav.library.settings import InstantiateConfig
@@ -173,17 +182,24 @@ def run(
         )
         figures["seconds"][name] = time.perf_counter() - started
     figures["scenarios"] = _totals(list(figures["maps"].values()))
+    figures["scenarios"]["drawn"] = {
+        key: sum(part["drawn"][key] for part in figures["maps"].values()) for key in next(iter(figures["maps"].values()))["drawn"]
+    }
     if warehouse:
         started = time.perf_counter()
         hall = warehouse_map(WAREHOUSE_M, WAREHOUSE_M, WAREHOUSE_RESOLUTION_M, seed=0)
         library = instantiate(policies, hall, InstantiateConfig(max_iterations=1))
-        planner = Planner(library, build_graph(library), occupancy=hall)
-        tree = planner.tree(WAREHOUSE_GOAL)
         figures["warehouse_instances"] = len(library)
-        figures["repair_warehouse"] = _repair_figures(
-            planner, tree, hall.inflated(params.footprint_radius_m), params.footprint_radius_m,
-            np.random.default_rng(SEED), WAREHOUSE_REPAIR_MEDIAN_TARGET_MS, WAREHOUSE_REPAIR_P99_TARGET_MS,
-        )
+        for key, graph in (("repair_warehouse", build_junction_graph(library)),
+                           ("repair_warehouse_explicit", build_graph(library))):
+            planner = Planner(library, graph, occupancy=hall)
+            figures[key] = _repair_figures(
+                planner, planner.tree(WAREHOUSE_GOAL), hall.inflated(params.footprint_radius_m),
+                params.footprint_radius_m, np.random.default_rng(SEED), WAREHOUSE_REPAIR_MEDIAN_TARGET_MS,
+                WAREHOUSE_REPAIR_P99_TARGET_MS,
+            )
+            figures[key]["graph_form"] = "junction" if isinstance(graph, JunctionGraph) else "explicit"
+            figures[key]["search_edges"] = int(planner.search_graph.edges)
         figures["seconds"]["warehouse"] = time.perf_counter() - started
     figures["seconds"]["total"] = sum(figures["seconds"].values())
     return figures
@@ -218,9 +234,10 @@ def _repair_figures(
 ) -> dict[str, Any]:
     """Blocking, repair and a full Dijkstra after each of :data:`REPAIR_OBSTACLES` seeded discs, one at a time.
 
-    The full Dijkstra is the comparison the issue asks for: the graph
-    without the blocked nodes is cut out and solved from the free goal nodes
-    (both timed, as a planner without a repair would have to).
+    The full Dijkstra is the comparison the issue asks for: the search graph
+    (a junction graph's instances and states) without the blocked instances
+    is cut out and solved from the free goal nodes (both timed, as a planner
+    without a repair would have to).
     """
     started = time.perf_counter()
     repairer = TreeRepairer.build(planner, tree)
@@ -237,8 +254,10 @@ def _repair_figures(
         repair_ms.append(1e3 * repair.seconds)
         affected_counts.append(repair.affected)
         started = time.perf_counter()
-        keep = np.flatnonzero(~blocked)
-        local = np.full(tree.nodes, -1)
+        removed = np.zeros(reversed_graph.shape[0], dtype=bool)  # a junction graph's states are never blocked
+        removed[: tree.nodes] = blocked
+        keep = np.flatnonzero(~removed)
+        local = np.full(removed.size, -1)
         local[keep] = np.arange(keep.size)
         goals = tree.goal_nodes[~blocked[tree.goal_nodes]]
         if goals.size:
@@ -468,7 +487,7 @@ def _scenarios(
     clear = inflated.inflated(START_MARGIN_M)
     walkable = occupancy.inflated(PERSON_RADIUS_M)
     rows = []
-    drawn = {"starts": 0, "not_reached": 0, "no_fit": 0}
+    drawn = {"starts": 0, "not_reached": 0, "no_fit": 0, "map_closed": 0}
     progress(task, 0, runs)
     while len(rows) < runs and drawn["starts"] < MAX_DRAWS_PER_RUN * runs:
         drawn["starts"] += 1
@@ -482,13 +501,16 @@ def _scenarios(
         if obstacle is None:
             drawn["no_fit"] += 1
             continue
+        at_drop = route.state[min(int(np.searchsorted(route.t, obstacle.appear_s)), route.t.size - 1), :2]
+        if not solvable(inflated, obstacle, at_drop, goal, params.footprint_radius_m):
+            drawn["map_closed"] += 1
+            continue  # the goal is cut off on the map itself: no robot could reach it
         result = _drive(planner, tree, approach, start, [obstacle])
         gap = clearance([obstacle], result.t, result.state[:, :2]) - params.footprint_radius_m
-        at_drop = route.state[int(np.searchsorted(route.t, obstacle.appear_s)), :2]
         goal_free = goal_nodes_free(index, tree, obstacle)
         rows.append({
             "kind": kind, "start": start[:2].tolist(), "outcome": result.outcome,
-            "solvable": goal_free and solvable(inflated, obstacle, at_drop, goal, params.footprint_radius_m),
+            "solvable": goal_free,
             "goal_nodes_free": goal_free,
             "contact": bool(np.any(gap < 0.0)), "min_clearance_m": float(gap.min()),
             "peak_lean_deg": math.degrees(float(np.max(np.hypot(result.state[:, 4], result.state[:, 5])))),

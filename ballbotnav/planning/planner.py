@@ -568,7 +568,7 @@ class Planner:
             )
             nxt = np.maximum(predecessor.astype(np.int64), -1)  # scipy's "no predecessor" (-9999) as -1
             if isinstance(self.graph, JunctionGraph):
-                nxt, cost = _through_states(nxt, count), cost[:count]
+                nxt, cost = through_states(nxt, count), cost[:count]
         nxt = np.asarray(nxt, dtype=np.int64)
         nxt[sources] = -1
         cost = np.asarray(cost, dtype=float)
@@ -676,14 +676,28 @@ def plan_path(
     return Planner.from_config(library, graph, config, occupancy).path(start, goal, heuristic)
 
 
-def _through_states(nxt: IntArray, count: int) -> IntArray:
+def through_states(nxt: IntArray, count: int, instances: IntArray | None = None) -> IntArray:
     """Each instance's next instance, following a junction graph's next pointers through its states.
 
     ``nxt`` (over instances and states) comes from Dijkstra on the junction
     graph; an instance's next may be a junction state, whose next may be
     another (a chain state leads to states), and so on until an instance.
+
+    Parameters
+    ----------
+    nxt
+        (N,) next node of every search-graph node, -1 at goals and dead ends.
+    count
+        Number of instances K (the first K nodes).
+    instances
+        Only these instances (default: all K).
+
+    Returns
+    -------
+    ndarray
+        The next instance (-1: none) of each of ``instances``.
     """
-    instance_next = nxt[:count].copy()
+    instance_next = nxt[:count].copy() if instances is None else nxt[instances]
     via = np.flatnonzero(instance_next >= count)
     while via.size:
         instance_next[via] = nxt[instance_next[via]]

@@ -30,10 +30,20 @@ initialises per node, runs on ``A + 2`` nodes instead of the whole graph's:
 a repair of a few nodes no longer pays for the other hundreds of thousands.
 On large affected sets the Dijkstra is most of a repair's time.
 
+On a junction graph (:class:`~ballbotnav.graph.policy_graph.JunctionGraph`)
+the repair runs on its search graph, instances and junction states, whose
+edges go through the states (an instance to its target states at its cost, a
+state to its members at no cost): about a tenth of the explicit graph's
+edges, so a large repair's Dijkstra has that much less to relax. The base
+tree over instances *and* states comes from one Dijkstra on that graph when
+the repairer is built (the plan's tree holds instances only, and its ties may
+be broken through other states); a repaired instance's next instance is found
+by following the new pointers through its states.
+
 The repaired costs equal a fresh multi-source Dijkstra on the graph without
-the blocked nodes (tested on random blocked sets, with the next pointers
-checked to realise those costs). Blocked goal nodes leave the goal set; with
-every goal blocked nothing reaches the goal.
+the blocked nodes (tested on random blocked sets, explicit and junction
+graphs, with the next pointers checked to realise those costs). Blocked goal
+nodes leave the goal set; with every goal blocked nothing reaches the goal.
 """
 
 from __future__ import annotations
@@ -46,7 +56,7 @@ import scipy.sparse
 from scipy.sparse.csgraph import depth_first_order, dijkstra
 
 from ballbotnav.library.templates import IntArray
-from ballbotnav.planning.planner import Planner, PlanTree
+from ballbotnav.planning.planner import Planner, PlanTree, through_states
 from ballbotnav.types import FloatArray
 
 
@@ -61,7 +71,7 @@ class Repair:
     blocked : ndarray (K,) bool
         The nodes that were removed.
     affected : int
-        Nodes whose cost had to be recomputed (the blocked nodes' subtrees).
+        Instances whose cost had to be recomputed (those in the blocked nodes' subtrees).
     seconds : float
         Wall time of the repair (s).
     """
@@ -158,6 +168,9 @@ class TreeRepairer:
     them renumbered by one gather (no sorting of edges). A repairer keeps
     its buffers between repairs (as large as its largest repair needed) and
     is not to be shared between threads; the trees it returns own their arrays.
+
+    The preorder, positions and subtree sizes are over the search graph's
+    nodes: the instances, and on a junction graph its states after them.
     """
 
     planner: Planner
@@ -166,6 +179,9 @@ class TreeRepairer:
     position: IntArray
     subtree_size: IntArray
     _layout: _Layout = dataclasses.field(repr=False)
+    _search_next: IntArray = dataclasses.field(repr=False)  # (N,) base next over the search graph's nodes
+    _instance_next: IntArray = dataclasses.field(repr=False)  # (K,) base next instance of each instance
+    _reachable: np.ndarray = dataclasses.field(repr=False)  # (N,) bool: finite base cost
 
     @classmethod
     def build(cls, planner: Planner, tree: PlanTree) -> TreeRepairer:
@@ -174,8 +190,8 @@ class TreeRepairer:
         Parameters
         ----------
         planner
-            The planner ``tree`` was planned with (an explicit policy graph: its ``graph.indptr`` and
-            ``graph.indices``, and its ``node_cost``).
+            The planner ``tree`` was planned with (its ``search_graph``, an explicit policy graph or a
+            junction graph's instances and states, and its ``node_cost``).
         tree
             The base tree, without obstacles.
 
@@ -183,9 +199,21 @@ class TreeRepairer:
         -------
         TreeRepairer
         """
-        count = tree.nodes
+        graph = planner.search_graph
+        if graph.nodes == tree.nodes:
+            search_cost, search_next, instance_next = tree.cost_to_go, tree.next, tree.next
+        else:  # a junction graph: the tree through its states as well, from one Dijkstra on the search graph
+            search_cost, predecessor, _ = dijkstra(
+                planner.reversed_graph, directed=True, indices=tree.goal_nodes, return_predecessors=True,
+                min_only=True,
+            )
+            search_next = np.maximum(predecessor.astype(np.int64), -1)
+            search_next[tree.goal_nodes] = -1
+            search_cost[tree.goal_nodes] = 0.0
+            instance_next = through_states(search_next, tree.nodes)
+        count = graph.nodes
         root = count  # a virtual root above every goal node (and every node that cannot reach the goal)
-        parent = np.where(tree.next >= 0, tree.next, root)
+        parent = np.where(search_next >= 0, search_next, root)
         links = scipy.sparse.csr_matrix(
             (np.ones(count, dtype=np.int8), (parent, np.arange(count))), shape=(count + 1, count + 1)
         )
@@ -194,19 +222,39 @@ class TreeRepairer:
         position = np.empty(count, dtype=np.int64)
         position[preorder] = np.arange(count)
         size = np.ones(count, dtype=np.int64)
-        depth = _depths(tree.next)
+        depth = _depths(search_next)
         deepest_first = np.argsort(-depth, kind="stable")
         _, level_start = np.unique(-depth[deepest_first], return_index=True)
         for nodes in np.split(deepest_first, level_start[1:]):  # one vectorised step per level, not per node
-            nodes = nodes[tree.next[nodes] >= 0]
-            np.add.at(size, tree.next[nodes], size[nodes])
-        graph = planner.graph
+            nodes = nodes[search_next[nodes] >= 0]
+            np.add.at(size, search_next[nodes], size[nodes])
         layout = _Layout.build(
             np.asarray(graph.indptr, dtype=np.int64), np.asarray(graph.indices), planner.node_cost,
-            tree.cost_to_go, preorder, position,
+            search_cost, preorder, position,
         )
+        reachable = np.isfinite(search_cost)
+        for made in (search_next, instance_next, reachable):
+            made.setflags(write=False)
         return cls(planner=planner, base=tree, preorder=preorder, position=position, subtree_size=size,
-                   _layout=layout)
+                   _layout=layout, _search_next=search_next, _instance_next=instance_next, _reachable=reachable)
+
+    @property
+    def route_next(self) -> IntArray:
+        """(K,) read-only: each instance's next instance on the base routes whose subtrees a repair re-plans.
+
+        The base tree's own ``next`` on an explicit graph. On a junction graph
+        the routes of the repairer's Dijkstra through the states: the same
+        costs as the base tree's, with ties possibly broken another way.
+        """
+        return self._instance_next
+
+    def _search_blocked(self, blocked: np.ndarray) -> np.ndarray:
+        """(N,) bool over the search graph's nodes: the blocked instances (a junction state is never blocked)."""
+        if self.position.size == blocked.size:
+            return blocked
+        every = np.zeros(self.position.size, dtype=bool)
+        every[: blocked.size] = blocked
+        return every
 
     def _ranges(self, blocked: np.ndarray) -> tuple[IntArray, IntArray]:
         """Disjoint, increasing preorder ranges ``[start, end)`` covering the subtrees of the ``blocked`` nodes."""
@@ -230,10 +278,11 @@ class TreeRepairer:
         Returns
         -------
         ndarray (A,) int64
-            The affected nodes, increasing.
+            The affected instances, increasing.
         """
-        start, end = self._ranges(np.asarray(blocked, dtype=bool).reshape(-1))
-        return np.sort(self.preorder[_concatenated_ranges(start, end - start)])
+        start, end = self._ranges(self._search_blocked(np.asarray(blocked, dtype=bool).reshape(-1)))
+        nodes = np.sort(self.preorder[_concatenated_ranges(start, end - start)])
+        return nodes[nodes < self.base.nodes]
 
     def repair(self, blocked: np.ndarray) -> Repair:
         """The tree with the ``blocked`` nodes removed: equal to a fresh Dijkstra on the reduced graph.
@@ -261,19 +310,29 @@ class TreeRepairer:
         goals = base.goal_nodes[~blocked[base.goal_nodes]]
         if goals.size == 0:
             return Repair(None, blocked, base.nodes, time.perf_counter() - started)
-        start, end = self._ranges(blocked & np.isfinite(base.cost_to_go))
+        every = self._search_blocked(blocked)
+        start, end = self._ranges(every & self._reachable)
         cost = np.array(base.cost_to_go, dtype=float)
-        nxt = np.array(base.next, dtype=np.int64)
-        cost[blocked] = np.inf
-        nxt[blocked] = -1
-        affected = int((end - start).sum())
-        if affected:
+        count = base.nodes
+        affected = 0
+        if start.size == 0:
+            nxt = np.array(base.next, dtype=np.int64)
+        else:
+            nxt = np.array(self._instance_next, dtype=np.int64)
             rows = _concatenated_ranges(start, end - start)  # preorder positions of the affected nodes
             nodes = self.preorder[rows]
-            new_cost, new_next = self._dijkstra(start, end, rows, blocked[nodes])
-            new_cost[blocked[nodes]] = np.inf
-            new_next[blocked[nodes]] = -1
-            cost[nodes], nxt[nodes] = new_cost, new_next
+            new_cost, new_next = self._dijkstra(start, end, rows, every[nodes])
+            instances = nodes < count
+            affected = int(np.count_nonzero(instances))
+            if every.size == count:
+                cost[nodes], nxt[nodes] = new_cost, new_next
+            else:  # through the states: the new pointers over the whole search graph, followed to an instance
+                search_next = np.array(self._search_next, dtype=np.int64)
+                search_next[nodes] = new_next
+                cost[nodes[instances]] = new_cost[instances]
+                nxt[nodes[instances]] = through_states(search_next, count, nodes[instances])
+        cost[blocked] = np.inf
+        nxt[blocked] = -1
         goal_node = base.goal_node if not blocked[base.goal_node] else int(goals[0])
         for made in (cost, nxt):  # this repair's own arrays: read-only, the tree takes them without a copy
             made.setflags(write=False)

@@ -137,8 +137,13 @@ def test_port_vanishing_mid_run_exits_2_and_keeps_the_log(run_cli, tree: Path, t
         assert artifact.attr("/", "outcome") == RUNNING and artifact.read("t").size > 0
 
 
-OBSTACLE_ON_ROUTE = Obstacle.disc((2.45, 2.0), 0.1, appear_s=0.5, disappear_s=4.0)
-"""Dropped between the start and the goal soon after the start, taken away 3.5 s later (robot clock)."""
+OBSTACLE_ON_ROUTE = Obstacle.disc((2.45, 2.0), 0.1, appear_s=0.25, disappear_s=4.0)
+"""Dropped between the start and the goal just after the start, taken away later (robot clock).
+
+At 0.25 s the robot has hardly moved, and it stops 0.16 m short of the disc's footprint; dropped at 0.5 s it
+stopped 0.03 m short on a quiet machine and touched it by 0.013 m once, in the full suite on two busy cores,
+where the host's ticks come late and the robot goes on leaning meanwhile. The test is of the link, not of
+braking distances (the obstacle bench draws drops beyond the stopping distance)."""
 
 
 @pytest.mark.slow

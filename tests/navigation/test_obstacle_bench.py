@@ -158,3 +158,22 @@ def test_a_drop_just_beyond_the_goal_footprint_blocks_every_goal_node(lab_librar
     assert not goal_nodes_free(index, lab_tree, near)
     assert goal_nodes_free(index, lab_tree, Obstacle.disc((float(goal[0]), float(goal[1]) + 1.5), 0.2))
     assert goal_nodes_free(index, lab_tree, Obstacle.disc(near.center, 0.2, disappear_s=3.0)), "a person goes"
+
+
+def test_a_drop_that_closes_the_map_is_drawn_again(lab_planner, lab_tree, lab_map, monkeypatch) -> None:
+    """A drop that cuts the goal off on the map is no scenario: counted in ``drawn`` and replaced by the next draw."""
+    from ballbotnav.bench import obstacles as bench
+    from ballbotnav.model.params import BallbotParams
+
+    goal = (2.0, 2.0)
+    covering = Obstacle.disc(goal, 0.3, appear_s=0.5)
+    elsewhere = Obstacle.disc((0.4, 3.4), 0.15, appear_s=1e3)  # appears after the run: the map stays open
+    draws = iter([covering, elsewhere])
+    monkeypatch.setattr(bench, "_scenario_obstacle", lambda *args: next(draws))
+    params = BallbotParams()
+    inflated = lab_map.inflated(params.footprint_radius_m)
+    assert not solvable(inflated, covering, np.array([0.5, 0.5]), goal, params.footprint_radius_m)
+    part = bench._scenarios(lab_planner, lab_tree, lab_map, inflated, params, 1, np.random.default_rng(0), goal)
+    assert part["drawn"]["map_closed"] == 1
+    assert [row["obstacle"]["center"] for row in part["rows"]] == [list(elsewhere.center)]
+    assert part["rows"][0]["outcome"] == "reached_goal"

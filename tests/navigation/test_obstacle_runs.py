@@ -57,6 +57,21 @@ def test_an_obstacle_dropped_on_the_route_is_never_touched(
         np.testing.assert_allclose(result.state[-1, :2], (2.0, 2.0), atol=0.15)
 
 
+def test_a_junction_graph_is_repaired_around_a_dropped_obstacle(
+    lab_library, lab_map, undisturbed: RunResult
+) -> None:
+    """The same drop on the lab library's junction-form graph: repaired through its states, never touched."""
+    from ballbotnav.graph.junction import build_junction_graph
+
+    planner = Planner(lab_library, build_junction_graph(lab_library), occupancy=lab_map)
+    ahead = undisturbed.state[np.searchsorted(undisturbed.t, undisturbed.t[-1] / 2), :2]
+    obstacle = Obstacle.disc((float(ahead[0]), float(ahead[1])), 0.15, appear_s=1.0)
+    result, watch = _run(lab_library, planner, planner.tree((2.0, 2.0)), lab_map, [obstacle])
+    assert "repair" in _kinds(result) and watch.repair_ms
+    assert np.min(clearance([obstacle], result.t, result.state[:, :2])) >= FOOTPRINT_M
+    assert result.outcome in ("reached_goal", "balancing")
+
+
 def test_a_passing_obstacle_frees_the_tree_again(lab_library, lab_planner, lab_tree, lab_map) -> None:
     """An obstacle that is gone before the robot gets there: blocked, then the planned tree again."""
     obstacle = Obstacle.disc((1.0, 1.5), 0.2, appear_s=0.0, disappear_s=0.5)

@@ -10,6 +10,7 @@ from hypothesis import given
 from hypothesis import strategies as st
 from scipy.sparse.csgraph import dijkstra
 
+from ballbotnav.graph.junction import build_junction_graph
 from ballbotnav.library.instances import Library
 from ballbotnav.maps.obstacles import Obstacle, segment_box_distance
 from ballbotnav.planning.blocking import BlockingIndex, template_boxes
@@ -159,15 +160,33 @@ def test_a_moving_obstacle_blocks_what_it_will_cross(lab_library: Library) -> No
 
 
 def _fresh(planner: Planner, tree: PlanTree, blocked: np.ndarray) -> np.ndarray:
-    """Costs-to-go of a multi-source Dijkstra on the graph with the blocked nodes removed."""
-    keep = np.flatnonzero(~blocked)
-    local = np.full(tree.nodes, -1)
+    """Costs-to-go of a multi-source Dijkstra on the search graph with the blocked instances removed."""
+    nodes = planner.reversed_graph.shape[0]  # a junction graph's states come after its instances
+    removed = np.zeros(nodes, dtype=bool)
+    removed[: tree.nodes] = blocked
+    keep = np.flatnonzero(~removed)
+    local = np.full(nodes, -1)
     local[keep] = np.arange(keep.size)
     goals = tree.goal_nodes[~blocked[tree.goal_nodes]]
-    cost = np.full(tree.nodes, np.inf)
+    cost = np.full(nodes, np.inf)
     reduced = planner.reversed_graph[keep][:, keep]
     cost[keep] = dijkstra(reduced, directed=True, indices=local[goals], min_only=True)
-    return cost
+    return cost[: tree.nodes]
+
+
+@pytest.fixture(scope="module")
+def junction_planner(lab_library: Library, lab_map) -> Planner:
+    """The lab library's graph factored through junction states: the repair runs on instances and states."""
+    return Planner(lab_library, build_junction_graph(lab_library), occupancy=lab_map)
+
+
+@pytest.fixture(params=["explicit", "junction"])
+def repair_case(request, lab_planner: Planner, lab_tree: PlanTree) -> tuple[Planner, PlanTree]:
+    """A planner on either graph form of the lab library, and its tree to (2, 2) m."""
+    if request.param == "explicit":
+        return lab_planner, lab_tree
+    planner = request.getfixturevalue("junction_planner")
+    return planner, planner.tree((2.0, 2.0))
 
 
 def _block_sets(library: Library, tree: PlanTree) -> list[np.ndarray]:
@@ -184,16 +203,17 @@ def _block_sets(library: Library, tree: PlanTree) -> list[np.ndarray]:
     return sets
 
 
-def test_repaired_tree_equals_a_fresh_dijkstra(lab_planner: Planner, lab_tree: PlanTree, lab_library: Library) -> None:
-    repairer = TreeRepairer.build(lab_planner, lab_tree)
-    weight = lab_planner.node_cost
-    graph = lab_planner.graph
-    for blocked in _block_sets(lab_library, lab_tree):
+def test_repaired_tree_equals_a_fresh_dijkstra(repair_case, lab_graph, lab_library: Library) -> None:
+    planner, base = repair_case
+    repairer = TreeRepairer.build(planner, base)
+    weight = planner.node_cost
+    graph = lab_graph  # the explicit graph (a junction graph expands to it edge for edge)
+    for blocked in _block_sets(lab_library, base):
         repair = repairer.repair(blocked)
-        fresh = _fresh(lab_planner, lab_tree, blocked)
+        fresh = _fresh(planner, base, blocked)
         tree = repair.tree
         if tree is None:  # every goal node blocked
-            assert np.all(blocked[lab_tree.goal_nodes]) and not np.any(np.isfinite(fresh))
+            assert np.all(blocked[base.goal_nodes]) and not np.any(np.isfinite(fresh))
             continue
         np.testing.assert_array_equal(np.isfinite(tree.cost_to_go), np.isfinite(fresh))
         np.testing.assert_allclose(tree.cost_to_go, fresh, rtol=COST_RTOL, atol=0.0)
@@ -206,42 +226,52 @@ def test_repaired_tree_equals_a_fresh_dijkstra(lab_planner: Planner, lab_tree: P
         )
         for node, nxt in zip(route[:: max(1, route.size // 200)], successor[:: max(1, route.size // 200)]):
             assert nxt in graph.indices[graph.indptr[node] : graph.indptr[node + 1]]
-        assert repair.affected >= int(np.count_nonzero(blocked & lab_tree.reachable))
+        assert repair.affected >= int(np.count_nonzero(blocked & base.reachable))
+        assert repair.affected <= base.nodes
 
 
-def test_a_repaired_tree_survives_the_next_repairs(lab_planner: Planner, lab_tree: PlanTree, lab_library: Library) -> None:
+def test_a_repaired_tree_survives_the_next_repairs(repair_case, lab_library: Library) -> None:
     """A repairer reuses its buffers: no repaired tree may share them (one repair after another, large and small)."""
-    repairer = TreeRepairer.build(lab_planner, lab_tree)
-    sets = [blocked for blocked in _block_sets(lab_library, lab_tree) if blocked.any()]
+    planner, base = repair_case
+    repairer = TreeRepairer.build(planner, base)
+    sets = [blocked for blocked in _block_sets(lab_library, base) if blocked.any()]
     kept = [(blocked, repairer.repair(blocked).tree) for blocked in sets]
     for blocked, tree in kept:
         if tree is not None:
-            np.testing.assert_allclose(tree.cost_to_go, _fresh(lab_planner, lab_tree, blocked), rtol=COST_RTOL, atol=0.0)
+            np.testing.assert_allclose(tree.cost_to_go, _fresh(planner, base, blocked), rtol=COST_RTOL, atol=0.0)
 
 
-def test_unblocked_repair_is_the_base_tree_and_all_goals_blocked_is_none(
-    lab_planner: Planner, lab_tree: PlanTree
-) -> None:
-    repairer = TreeRepairer.build(lab_planner, lab_tree)
-    same = repairer.repair(np.zeros(lab_tree.nodes, dtype=bool))
-    np.testing.assert_array_equal(same.tree.next, lab_tree.next)
-    np.testing.assert_array_equal(same.tree.cost_to_go, lab_tree.cost_to_go)
+def test_unblocked_repair_is_the_base_tree_and_all_goals_blocked_is_none(repair_case) -> None:
+    planner, base = repair_case
+    repairer = TreeRepairer.build(planner, base)
+    same = repairer.repair(np.zeros(base.nodes, dtype=bool))
+    np.testing.assert_array_equal(same.tree.next, base.next)
+    np.testing.assert_array_equal(same.tree.cost_to_go, base.cost_to_go)
     assert same.affected == 0
-    blocked = np.zeros(lab_tree.nodes, dtype=bool)
-    blocked[lab_tree.goal_nodes] = True
+    blocked = np.zeros(base.nodes, dtype=bool)
+    blocked[base.goal_nodes] = True
     assert repairer.repair(blocked).tree is None
     with pytest.raises(ValueError, match="entries"):
         repairer.repair(np.zeros(3, dtype=bool))
 
 
-def test_affected_nodes_are_the_blocked_subtrees(lab_planner: Planner, lab_tree: PlanTree) -> None:
-    """The preorder ranges give exactly the nodes whose base route meets a blocked node."""
-    repairer = TreeRepairer.build(lab_planner, lab_tree)
-    rng = np.random.default_rng(3)
-    reachable = np.flatnonzero(lab_tree.reachable)
-    blocked = np.zeros(lab_tree.nodes, dtype=bool)
+def test_junction_repair_affects_the_instances_whose_route_meets_a_block(
+    junction_planner: Planner, lab_library: Library
+) -> None:
+    """On a junction graph the affected instances are those whose route (through states) meets a blocked one."""
+    base = junction_planner.tree((2.0, 2.0))
+    repairer = TreeRepairer.build(junction_planner, base)
+    route_next = repairer.route_next
+    reachable = np.flatnonzero(base.reachable)
+    rng = np.random.default_rng(5)
+    blocked = np.zeros(base.nodes, dtype=bool)
     blocked[rng.choice(reachable, 25, replace=False)] = True
-    expected = [
-        int(k) for k in reachable if np.any(blocked[lab_tree.path_from(int(k))])
-    ]
-    np.testing.assert_array_equal(repairer.affected(blocked), expected)
+
+    def meets(node: int) -> bool:
+        while node >= 0:
+            if blocked[node]:
+                return True
+            node = int(route_next[node])
+        return False
+
+    np.testing.assert_array_equal(repairer.affected(blocked), [int(k) for k in reachable if meets(int(k))])
