@@ -447,6 +447,7 @@ instantiate:
   velocity_box_m_s: [0.1, 0.1]
   collision_domain: outer
   footprint_radius_m: null
+  unknown_specks_max_m2: 0.01
   scales: ladder
   refine_within_m: null
   margin_within_m: 0.2
@@ -468,6 +469,7 @@ plan:
   criterion: time
   goal: null
   footprint_radius_m: null
+  goal_tolerance_m: 0.25
   reach:
     samples: 3000
     seed: 0

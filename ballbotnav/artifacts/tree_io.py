@@ -21,7 +21,7 @@ from ballbotnav.artifacts.validate import (
     upstream_path,
 )
 from ballbotnav.errors import ArtifactError
-from ballbotnav.graph.policy_graph import PolicyGraph
+from ballbotnav.graph.policy_graph import JunctionGraph, PolicyGraph
 from ballbotnav.planning.planner import PlanTree
 from ballbotnav.types import POSITION_COLUMNS
 
@@ -88,7 +88,7 @@ def _goal_nodes(artifact: Artifact) -> np.ndarray | None:
     return fields.indices(artifact.path, "goal_nodes", artifact.read("goal_nodes"), 0, np.iinfo(np.int64).max)
 
 
-def check_tree_fits(tree: PlanTree, tree_path: Path, graph: PolicyGraph, graph_path: Path) -> None:
+def check_tree_fits(tree: PlanTree, tree_path: Path, graph: PolicyGraph | JunctionGraph, graph_path: Path) -> None:
     """Refuse a tree whose node count is not its graph's (ArtifactError)."""
     fields.same_count(tree_path, "nodes", tree.nodes, graph_path, "nodes", graph.nodes)
 
@@ -113,7 +113,9 @@ def load_tree_with_graph(tree_path: str | Path, *, output: Path | None = None) -
     """
     tree, artifact = load_tree(tree_path)
     refuse_output(output, artifact)
-    inputs = load_graph_and_library(upstream_path(artifact, "graph"), output=output)
+    # a junction graph stays one: the planner, the repair and the supervisor run on it as it is (expanding a
+    # large one would refuse it, see read_graph)
+    inputs = load_graph_and_library(upstream_path(artifact, "graph"), output=output, junction=True)
     check_tree_fits(tree, artifact.path, inputs.graph, inputs.graph_artifact.path)
     return tree, artifact, inputs
 

@@ -43,6 +43,12 @@ class InstantiateConfig:
     footprint_radius_m: float | None = setting(
         None, unit="m", gt=0.0, doc="obstacle inflation radius; absent: the model's footprint_radius_m"
     )
+    unknown_specks_max_m2: float = setting(
+        0.01, unit="m^2", ge=0.0,
+        doc="unknown patches of at most this area that touch no occupied cell and not the map's edge (specks "
+        "inside observed free space, common in SLAM maps) are free; larger ones, and unknown cells next to walls "
+        "or at the edge, stay obstacles; 0: every unknown cell is an obstacle",
+    )
     scales: Literal["ladder", "verified"] = setting(
         "ladder",
         doc="trim-domain scales tiled: ladder = every rung of the verified scale ladder (when verify recorded one), "

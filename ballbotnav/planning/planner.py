@@ -69,6 +69,15 @@ GRAPH_CRITERION: Mapping[str, str] = MappingProxyType({"time": "duration", "dist
 GOAL_SCAN_CHUNK = 1 << 20
 """Trims tested at once by the goal scan behind a failed look-up (bounds its (n, 4, 4) shapes: 128 MB)."""
 
+GOAL_VELOCITY_TOL_M_S = 0.02
+"""A goal is reached by the trims whose goal-domain centre moves at the goal's velocity within this (m/s): a goal
+at rest by rest trims only, as the supervisor's arrival at rest asks (its ``ARRIVAL_SPEED_M_S``). A large moving
+trim's goal domain can hold a rest state too, but ending it leaves the robot moving, up to half a metre on."""
+
+GOAL_TOLERANCE_M = 0.25
+"""Default of how far from the goal position a goal node's goal-domain centre may lie (m), as Nav2's
+``xy_goal_tolerance``; the ``plan.goal_tolerance_m`` setting."""
+
 FOOTPRINT_TOL_M = 1e-9
 """A goal whose footprint touches an obstacle by less than this (m) is still clear."""
 
@@ -316,6 +325,9 @@ class Planner:
         obstacle); None skips them.
     footprint_radius_m
         Clearance a goal needs from obstacles (m); None: the model's footprint radius.
+    goal_tolerance_m
+        How far from the goal position a goal node's goal-domain centre may lie (m): where the robot comes
+        to rest (see :meth:`goal_set`).
     """
 
     library: Library
@@ -323,6 +335,7 @@ class Planner:
     criterion: Criterion = "time"
     occupancy: OccupancyMap | None = None
     footprint_radius_m: float | None = None
+    goal_tolerance_m: float = GOAL_TOLERANCE_M
 
     def __post_init__(self) -> None:
         nodes = self.graph.instances if isinstance(self.graph, JunctionGraph) else self.graph.nodes
@@ -332,14 +345,16 @@ class Planner:
             raise ValueError(f"criterion must be 'time' or 'distance', got {self.criterion!r}")
         radius = BallbotParams().footprint_radius_m if self.footprint_radius_m is None else self.footprint_radius_m
         object.__setattr__(self, "footprint_radius_m", float(radius))
+        if not self.goal_tolerance_m >= 0.0:
+            raise ValueError(f"goal_tolerance_m must be >= 0, got {self.goal_tolerance_m!r}")
 
     @classmethod
     def from_config(
         cls, library: Library, graph: PolicyGraph, config: PlanConfig | None = None, occupancy: OccupancyMap | None = None
     ) -> Planner:
-        """A planner with the criterion and footprint radius of a ``plan`` config section."""
+        """A planner with the criterion, footprint radius and goal tolerance of a ``plan`` config section."""
         cfg = config or PlanConfig()
-        return cls(library, graph, cfg.criterion, occupancy, cfg.footprint_radius_m)
+        return cls(library, graph, cfg.criterion, occupancy, cfg.footprint_radius_m, cfg.goal_tolerance_m)
 
     # ------------------------------------------------------------------ cached data
     @property
@@ -414,7 +429,7 @@ class Planner:
 
     # ------------------------------------------------------------------ goals
     def goal_node(self, goal: ArrayLike) -> int:
-        """The goal node of a goal state: the nearest trim instance whose goal domain contains it.
+        """The goal node of a goal state: the nearest trim instance whose goal domain contains it at its velocity.
 
         Parameters
         ----------
@@ -430,11 +445,14 @@ class Planner:
         return self._goals(as_goal_state(goal))[0]
 
     def goal_set(self, goal: ArrayLike) -> IntArray:
-        """Every trim instance whose goal domain contains the goal state (increasing ids).
+        """Every trim instance whose goal domain contains the goal state at its velocity (increasing ids).
 
         The nearest of them is :meth:`goal_node`; ending any of them in its
         goal domain puts the robot at the goal, so a tree has them all as
-        sources (whichever sub-lattice or scale the robot is on).
+        sources (whichever sub-lattice or scale the robot is on). A trim
+        whose goal-domain centre moves at another velocity than the goal's
+        (:data:`GOAL_VELOCITY_TOL_M_S`) is not one, even if its domain holds
+        the goal state: a goal at rest is reached by rest trims.
 
         Raises
         ------
@@ -452,6 +470,8 @@ class Planner:
             raise GoalError(f"goal {_format(state)}: the library{where} has no trim policy")
         lib = self.library
         candidates, distance = self.goal_lookup.containing(lib, state)
+        matching = _goal_members(lib, candidates, state, self.goal_tolerance_m)
+        candidates, distance = candidates[matching], distance[matching]
         if candidates.size:
             return int(candidates[np.flatnonzero(distance == distance.min()).min()]), candidates
         # only when the lookup found none (the message names the nearest): a scan of every trim, in chunks
@@ -463,6 +483,7 @@ class Planner:
             levels = np.einsum("ni,nij,nj->n", error, lib.goal_shapes(chunk), error)
             distance = np.linalg.norm(error, axis=1)
             inside = levels <= 1.0
+            inside[inside] = _goal_members(lib, chunk[inside], state, self.goal_tolerance_m)
             inside_parts.append(chunk[inside])
             distance_parts.append(distance[inside])
             at = int(np.argmin(distance))
@@ -674,6 +695,18 @@ def plan_path(
 ) -> PlanPath:
     """One optimal path from ``start`` to ``goal`` by A*; see :meth:`Planner.path`."""
     return Planner.from_config(library, graph, config, occupancy).path(start, goal, heuristic)
+
+
+def _goal_members(library: Library, nodes: IntArray, state: PositionState, tolerance_m: float) -> np.ndarray:
+    """(n,) bool: which trims whose goal domain holds ``state`` are goal nodes of it.
+
+    Their goal-domain centre must move at the goal's velocity (within
+    :data:`GOAL_VELOCITY_TOL_M_S`) and lie within ``tolerance_m`` of its position.
+    """
+    error = goal_centers(library, nodes) - np.asarray(state, dtype=float)
+    return (np.hypot(error[:, 2], error[:, 3]) <= GOAL_VELOCITY_TOL_M_S) & (
+        np.hypot(error[:, 0], error[:, 1]) <= tolerance_m
+    )
 
 
 def through_states(nxt: IntArray, count: int, instances: IntArray | None = None) -> IntArray:

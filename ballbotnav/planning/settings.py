@@ -89,6 +89,11 @@ class PlanConfig:
     footprint_radius_m: float | None = setting(
         None, unit="m", gt=0.0, doc="a goal must be this far from obstacles; absent: the model's footprint_radius_m"
     )
+    goal_tolerance_m: float = setting(
+        0.25, unit="m", ge=0.0,
+        doc="a goal is reached by the rest (or same-velocity) trims whose goal domain holds it and whose goal-domain "
+        "centre, where the robot comes to rest, lies within this distance of it (large rungs' domains reach farther)",
+    )
     reach: ReachConfig = setting(ReachConfig(), doc="the reach estimate plan stores in the tree")
 
     def __post_init__(self) -> None:

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
@@ -18,6 +19,7 @@ from ballbotnav.graph.policy_graph import JunctionGraph
 from ballbotnav.library.instances import Library
 from ballbotnav.library.instantiation import instantiate
 from ballbotnav.library.scales import ScaledPalette
+from ballbotnav.maps.cleaning import SpeckReport, free_unknown_specks
 from ballbotnav.maps.occupancy import OccupancyMap
 from ballbotnav.maps.ros_map import YAML_SUFFIXES, load_map, read_map_metadata
 from ballbotnav.policies.policy import PolicySet
@@ -127,6 +129,7 @@ def write_library(
     source = upstream(verified, _verified_palette, output=output)
     occupancy = read_map(map_path, resolution_m) if occupancy is None else occupancy
     config = with_recorded_model(config, source, config_path=config_path, made="the policies were verified for")
+    occupancy, specks = free_unknown_specks(occupancy, config.instantiate.unknown_specks_max_m2)
     policies, ladder = source.value
     return run_stage(
         config=config,
@@ -135,7 +138,7 @@ def write_library(
         inputs=(source,),
         make=lambda: run_instantiate(config, policies, occupancy, progress, ladder=ladder, client=client),
         save=lambda path, library, **provenance: save_library(path, library, occupancy, **provenance),
-        describe=lambda library, seconds: summarise_library(library, map_path, seconds, output),
+        describe=lambda library, seconds: summarise_library(library, map_path, seconds, output, specks),
     )
 
 
@@ -144,8 +147,13 @@ def _verified_palette(path: Path) -> tuple[tuple[PolicySet, tuple[float, ...]], 
     return (policies, ladder), artifact
 
 
-def summarise_library(library: Library, map_path: Path, seconds: float, output: Path) -> Summary:
-    """The stage summary: one row per instantiation grid, then instances per scale and coverage."""
+def summarise_library(
+    library: Library, map_path: Path, seconds: float, output: Path, specks: SpeckReport | None = None
+) -> Summary:
+    """The stage summary: one row per instantiation grid, then instances per scale and coverage.
+
+    ``specks``: what was done to the map's unknown specks (a line when some were freed or kept).
+    """
     history = library.history
     rows = [[h.iteration, h.grid_spacing_m, h.grid_points, h.tested, h.instances, h.coverage, h.seconds] for h in history]
     text = table(["grid", "spacing [m]", "points", "tested", "instances", "coverage", "time [s]"], rows)
@@ -157,6 +165,12 @@ def summarise_library(library: Library, map_path: Path, seconds: float, output: 
     )
     if len(rungs) > 1:
         text += "\ninstances per scale: " + ", ".join(f"{r:.3f} m: {n}" for r, n in zip(rungs, per_rung))
+    if specks is not None and specks.freed:
+        text += (f"\nmap: {specks.freed} unknown speck(s) inside free space ({specks.freed_cells} cells) taken as "
+                 "free (instantiate.unknown_specks_max_m2)")
+    if specks is not None and specks.kept_enclosed:
+        text += (f"\nmap: {specks.kept_enclosed} unknown patch(es) inside free space larger than "
+                 f"instantiate.unknown_specks_max_m2 kept as obstacles (largest {specks.largest_kept_m2:.3g} m^2)")
     fields = {
         "output": str(output),
         "map": str(map_path),
@@ -171,6 +185,8 @@ def summarise_library(library: Library, map_path: Path, seconds: float, output: 
         ],
         "seconds": round(seconds, 4),
     }
+    if specks is not None:
+        fields["unknown_specks"] = dataclasses.asdict(specks)
     return Summary(fields=fields, text=text, headline=f"{len(library)} instances, coverage {library.coverage:.1%}")
 
 

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 import json
 from pathlib import Path
 
@@ -101,3 +102,37 @@ def test_a_malformed_scheduler_address_is_one_line(run_cli, small_pipeline, tmp_
     assert result.stderr.count("\n") == 1 and "Traceback" not in result.stderr
     assert f"--scheduler {address!r} is not a Dask scheduler address" in result.stderr
     assert not output.exists()
+
+
+def test_unknown_specks_inside_free_space_are_free_in_the_library(run_cli, small_pipeline, tmp_path: Path) -> None:
+    """A SLAM-like lab: one unknown cell in the open and one at a wall; only the first is freed, and only by default."""
+    from ballbotnav.artifacts.library_io import read_library_map
+    from ballbotnav.maps.ros_map import load_map, save_map
+
+    lab = load_map(LAB)
+    unknown = np.zeros(lab.shape, dtype=bool)
+    speck = tuple(lab.world_to_cell(np.array([[2.0, 1.2]]))[0])  # free space, far from the boxes
+    from scipy import ndimage
+
+    at_walls = np.argwhere(ndimage.binary_dilation(lab.occupied) & ~lab.occupied)  # free cells touching an obstacle
+    beside = tuple(at_walls[len(at_walls) // 2])
+    for cell in (speck, beside):
+        assert not lab.occupied[cell]
+        unknown[cell] = True
+    specked = dataclasses.replace(lab, occupied=lab.occupied | unknown, unknown=unknown)
+    map_yaml = save_map(specked, tmp_path / "specked.yaml")
+    outputs = {}
+    for name, config in (("default", None), ("kept", "instantiate:\n  unknown_specks_max_m2: 0\n")):
+        args = ["instantiate", small_pipeline.verified, "--map", map_yaml, "-o", tmp_path / f"{name}.h5", "--json"]
+        if config is not None:
+            (tmp_path / "keep.yaml").write_text(config)
+            args += ["-c", tmp_path / "keep.yaml"]
+        result = run_cli(*args)
+        assert result.code == 0, result.stderr
+        outputs[name] = json.loads(result.stdout)
+        with open_artifact(tmp_path / f"{name}.h5", "library") as artifact:
+            stored = read_library_map(artifact)
+        assert stored.occupied[beside], "a speck touching a wall stays an obstacle"
+        assert stored.occupied[speck] == (name == "kept")
+    assert outputs["default"]["unknown_specks"]["freed"] == 1
+    assert outputs["kept"]["unknown_specks"]["freed"] == 0

@@ -264,3 +264,52 @@ def test_plan_tree_validation(lab_tree: PlanTree) -> None:
         PlanTree(**good | {"next": orphan})
     assert not lab_tree.next.flags.writeable and not lab_tree.cost_to_go.flags.writeable
     assert lab_tree.best([]) == -1
+
+
+@pytest.fixture(scope="module")
+def wide_rung_planner(lab_policies, lab_map: OccupancyMap):
+    """The default palette at two rungs of the default ladder, 0.40 and 0.33 m, on the lab's grids: large goal domains."""
+    from ballbotnav.graph.build import build_graph
+    from ballbotnav.library.instantiation import instantiate
+    from ballbotnav.library.scales import ScaledPalette
+    from ballbotnav.library.settings import InstantiateConfig
+
+    scales = ScaledPalette.build(lab_policies, (0.402, 0.33))
+    library = instantiate(scales, lab_map, InstantiateConfig(margin_within_m=None))
+    return Planner(library, build_graph(library), occupancy=lab_map, goal_tolerance_m=float("inf"))
+
+
+def test_a_goal_at_rest_is_reached_by_rest_trims_only(wide_rung_planner: Planner) -> None:
+    """A large moving trim's goal domain can hold a rest state; ending it would leave the robot moving on."""
+    from ballbotnav.planning.goal_lookup import goal_centers
+    from ballbotnav.planning.planner import GOAL_VELOCITY_TOL_M_S
+
+    planner, goal = wide_rung_planner, np.array([2.0, 2.0, 0.0, 0.0])
+    holding, _ = planner.goal_lookup.containing(planner.library, goal)
+    speed = np.hypot(*goal_centers(planner.library, holding)[:, 2:4].T)
+    assert np.any(speed > GOAL_VELOCITY_TOL_M_S), "the test needs a moving trim whose goal domain holds the goal"
+    resting = holding[speed <= GOAL_VELOCITY_TOL_M_S]
+    if resting.size == 0:  # on this library only moving trims hold it: no goal node at all
+        with pytest.raises(GoalError, match="no trim policy's goal domain"):
+            planner.goal_set(goal)
+    else:
+        np.testing.assert_array_equal(planner.goal_set(goal), resting)
+
+
+def test_goal_nodes_rest_within_the_goal_tolerance(wide_rung_planner: Planner) -> None:
+    from ballbotnav.planning.goal_lookup import goal_centers
+
+    planner = wide_rung_planner
+    goal = (2.25, 2.0)  # between grid points: goal nodes rest up to a quarter metre away
+    wide = planner.goal_set(goal)
+    offset = np.hypot(*(goal_centers(planner.library, wide)[:, :2] - goal).T)
+    assert offset.max() > 0.15
+    for tolerance in (0.15, 0.1, 0.0):
+        tight = dataclasses.replace(planner, goal_tolerance_m=tolerance)
+        if np.any(offset <= tolerance):
+            np.testing.assert_array_equal(tight.goal_set(goal), wide[offset <= tolerance])
+        else:
+            with pytest.raises(GoalError):
+                tight.goal_set(goal)
+    with pytest.raises(ValueError, match="goal_tolerance_m"):
+        dataclasses.replace(planner, goal_tolerance_m=-1.0)
