@@ -214,6 +214,47 @@ class JunctionGraph:
             )
         return np.unique(np.concatenate(out)) if out else np.zeros(0, dtype=np.int64)
 
+    def has_edges(self, sources: IntArray, targets: IntArray) -> np.ndarray:
+        """(n,) bool: whether instance ``sources[i]`` prepares instance ``targets[i]`` (an explicit edge).
+
+        Without expanding the graph: a pair is an edge when the target is a
+        direct successor of the source, or a successor of a state that the
+        source's state successors lead to (through chain states). Each step
+        is a binary search in the sorted CSR keys ``row * N + column``,
+        so a building's graph, whose explicit form would not fit in memory,
+        can be checked edge by edge (``ballbotnav check tree.h5``).
+        """
+        g, k = self.graph, self.instances
+        sources = np.asarray(sources, dtype=np.int64).reshape(-1)
+        targets = np.asarray(targets, dtype=np.int64).reshape(-1)
+        if sources.shape != targets.shape:
+            raise ValueError(f"{sources.size} sources but {targets.size} targets")
+        indptr, indices = np.asarray(g.indptr, dtype=np.int64), np.asarray(g.indices, dtype=np.int64)
+        width = np.int64(g.nodes)
+        keys = np.repeat(np.arange(g.nodes, dtype=np.int64), np.diff(indptr)) * width + indices  # sorted
+
+        def stored(rows: IntArray, columns: IntArray) -> np.ndarray:
+            query = rows * width + columns
+            at = np.minimum(np.searchsorted(keys, query), max(keys.size - 1, 0))
+            return (keys[at] == query) if keys.size else np.zeros(query.size, dtype=bool)
+
+        def expand(pair: IntArray, node: IntArray) -> tuple[IntArray, IntArray]:
+            counts = indptr[node + 1] - indptr[node]
+            starts = np.repeat(indptr[node] - (np.cumsum(counts) - counts), counts)
+            entries = np.arange(int(counts.sum()), dtype=np.int64) + starts
+            return np.repeat(pair, counts), indices[entries]
+
+        found = stored(sources, targets)  # direct instance edges
+        pair, node = expand(np.arange(sources.size, dtype=np.int64), sources)
+        for _ in range(self.states + 1):  # chains of states are as deep as the ladder's rungs
+            keep = (node >= k) & ~found[pair]  # the states reached, for the pairs not yet found
+            pair, node = pair[keep], node[keep]
+            if pair.size == 0:
+                break
+            found[pair[stored(node, targets[pair])]] = True  # the target among the state's successors
+            pair, node = expand(pair, node)
+        return found
+
     def _blocks(self) -> tuple[scipy.sparse.csr_matrix, scipy.sparse.csr_matrix, scipy.sparse.csr_matrix]:
         """The CSR split into (instance rows, state rows to instances, state rows to states), 0/1 entries."""
         g, k = self.graph, self.instances

@@ -124,9 +124,17 @@ class ScaledPalette:
             raise ValueError(f"{base_index.shape} base indices but {scale.shape} scales")
         if base_index.size and (base_index.min() < 0 or base_index.max() >= len(self.base)):
             raise ValueError(f"base policy indices must lie in 0..{len(self.base) - 1}")
-        rungs = np.asarray(self.scales_m)
-        match = np.abs(scale[:, None] - rungs[None, :]) <= SCALE_RTOL * rungs[None, :]
-        if not np.all(match.any(axis=1)):
-            odd = scale[~match.any(axis=1)][0]
+        rungs = np.asarray(self.scales_m, dtype=float)
+        # the nearest rung of each scale, by a binary search of the sorted rungs (no K x R comparison table:
+        # a building's library has millions of instances)
+        order = np.argsort(rungs, kind="stable")
+        ascending = rungs[order]
+        above = np.clip(np.searchsorted(ascending, scale), 0, rungs.size - 1)
+        below = np.clip(above - 1, 0, rungs.size - 1)
+        nearer = np.where(np.abs(scale - ascending[below]) <= np.abs(scale - ascending[above]), below, above)
+        rung = order[nearer]
+        matched = np.abs(scale - rungs[rung]) <= SCALE_RTOL * rungs[rung]
+        if not np.all(matched):
+            odd = scale[~matched][0]
             raise ValueError(f"scale {odd:g} m is not a rung of the palette ({', '.join(f'{r:g}' for r in rungs)} m)")
-        return np.argmax(match, axis=1).astype(np.int64) * len(self.base) + base_index
+        return rung.astype(np.int64) * len(self.base) + base_index

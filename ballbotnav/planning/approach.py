@@ -28,6 +28,7 @@ from __future__ import annotations
 import dataclasses
 import math
 from collections.abc import Sequence
+from typing import Any
 
 import numpy as np
 
@@ -58,6 +59,10 @@ NEARER_TOL_M = 1e-3
 """A move that starts nearer than the margin to a standing obstacle may come this much nearer still (m).
 
 Such a robot may leave, as long as it gets no nearer (the guard of approach moves asks the same)."""
+
+KD_SLACK = 1e-9
+"""Relative (and absolute, m) slack between the k-d tree's distances and ``numpy.hypot``'s: the tree selects
+candidates a little beyond ``max_distance_m`` and the count-th place, the exact distances decide."""
 
 ESCAPE_REACH_CELLS = 3
 """A robot inside an obstacle's stamp looks this many cells beyond the stamp for a free cell to leave to."""
@@ -205,6 +210,7 @@ class Approach:
         self._cached_tree: PlanTree | None = None  # one tree at a time: surveillance retargets replace it
         self._targets = np.zeros(0, dtype=np.int64)
         self._route_field: RouteField | None = None
+        self._kd: Any = None  # a k-d tree of the targets' centres (can_approach), built on first use
         self._gains: dict[int, FloatArray] = {}  # node -> its start gain, the tracking gain of moves to it
 
     def avoid(self, obstacles: Sequence[Obstacle], margin_m: float) -> None:
@@ -318,6 +324,9 @@ class Approach:
         """(n,) whether an approach move exists from each position (n, 2): :meth:`move` is not None, batched.
 
         The candidates are tried rank by rank (nearest first) for the positions still without a target.
+        Each position's candidates are :meth:`move`'s (the nearest within ``max_distance_m``, ties to the
+        lower node), found through a k-d tree of the targets (:meth:`_nearest_targets`), not a distance to
+        every one of them.
         """
         positions = np.asarray(positions, dtype=float).reshape(-1, 2)
         nodes = self._reaching_rest_nodes(tree)
@@ -329,15 +338,15 @@ class Approach:
         steps = max(2, int(math.ceil(self.config.max_distance_m / (0.5 * self.occupancy.resolution_m))) + 1)
         fractions = np.linspace(0.0, 1.0, steps)[None, :, None]
         index = np.flatnonzero(finite)
-        distance = np.hypot(centres[None, :, 0] - positions[index, None, 0], centres[None, :, 1] - positions[index, None, 1])
-        ranked = nearest_first(distance, min(self.config.candidates, nodes.size))
+        ranked, ranked_distance = self._nearest_targets(positions[index], min(self.config.candidates, nodes.size))
         pending = np.ones(index.size, dtype=bool)
         for rank in range(ranked.shape[1]):
             rows = np.flatnonzero(pending)
             if rows.size == 0:
                 break
             target = ranked[rows, rank]
-            near = distance[rows, target] <= self.config.max_distance_m
+            near = ranked_distance[rows, rank] <= self.config.max_distance_m
+            target = np.where(near, target, 0)  # a placeholder where there is none: never free (near is False)
             start = positions[index[rows]][:, None, :]
             path = start + fractions * (centres[target][:, None, :] - start)
             free = near & np.all(self.occupancy.is_free(path), axis=1)
@@ -347,6 +356,53 @@ class Approach:
         if np.any(pending):
             found[index[pending]] = self._routes(tree).connected(positions[index[pending]])
         return found
+
+    def _nearest_targets(self, positions: FloatArray, count: int) -> tuple[IntArray, FloatArray]:
+        """Per position, its ``count`` nearest targets (indices into the reaching rest nodes) and their distances.
+
+        Ordered as :meth:`move` orders them: by ``numpy.hypot`` distance,
+        ties to the lower index; a slot with no target within
+        ``max_distance_m`` has distance inf. The k-d tree only selects a
+        superset; the distances are recomputed as :meth:`move` computes them,
+        and a row whose tie at the ``count``-th place may reach past the
+        query is asked again with twice as many neighbours.
+        """
+        centres = np.asarray(self.library.origin)[self._targets]
+        total = centres.shape[0]
+        reach = self.config.max_distance_m
+        bound = reach * (1.0 + KD_SLACK) + KD_SLACK
+        ranked = np.zeros((positions.shape[0], count), dtype=np.int64)
+        distance = np.full((positions.shape[0], count), np.inf)
+        rows = np.arange(positions.shape[0])
+        asked = min(total, 2 * count)
+        while rows.size:
+            kd_distance, found = self._kd_tree().query(positions[rows], k=asked, distance_upper_bound=bound)
+            kd_distance, found = kd_distance.reshape(rows.size, asked), found.reshape(rows.size, asked)
+            present = found < total
+            safe = np.where(present, found, 0)
+            exact = np.where(
+                present, np.hypot(*np.moveaxis(centres[safe] - positions[rows][:, None, :], -1, 0)), np.inf
+            )
+            exact[exact > reach] = np.inf
+            order = np.lexsort((np.where(present, found, total), exact), axis=-1)[:, :count]
+            chosen_distance = np.take_along_axis(exact, order, axis=1)
+            # the query may have cut a tie (or a rounding twin) of the count-th distance: ask again, wider
+            last = chosen_distance[:, -1] if count else np.full(rows.size, np.inf)
+            cut = present[:, -1] & np.isfinite(last) & (kd_distance[:, -1] <= last * (1.0 + KD_SLACK) + KD_SLACK)
+            done = ~cut | (asked >= total)
+            ranked[rows[done]] = np.take_along_axis(safe, order, axis=1)[done]
+            distance[rows[done]] = chosen_distance[done]
+            rows = rows[~done]
+            asked = min(total, 2 * asked)
+        return ranked, distance
+
+    def _kd_tree(self) -> Any:
+        """A k-d tree of the reaching rest nodes' centres (built once per tree)."""
+        if self._kd is None:
+            from scipy.spatial import cKDTree
+
+            self._kd = cKDTree(np.asarray(self.library.origin)[self._targets])
+        return self._kd
 
     def segment_free(self, start: FloatArray, end: FloatArray) -> bool:
         """Whether every point of the straight segment is free in the (inflated) map and clear of standing obstacles.
@@ -399,6 +455,7 @@ class Approach:
             cost = np.asarray(tree.cost_to_go)[self._rest_nodes]
             self._targets = self._rest_nodes[np.isfinite(cost)]
             self._route_field = None
+            self._kd = None
             self._cached_tree = tree
         return self._targets
 
@@ -534,31 +591,3 @@ class RouteField:
         order = np.argsort(np.hypot(*(centres - position).T), kind="stable")
         free = np.flatnonzero(approach.segments_free(position, centres[order]))
         return int(cells[order[free[0]]]) if free.size else None
-
-
-def nearest_first(distance: FloatArray, count: int) -> IntArray:
-    """Per row of ``distance`` (n, m), the columns of its ``count`` smallest entries, nearest first.
-
-    Exactly ``numpy.argsort(distance, axis=1, kind="stable")[:, :count]`` (ties
-    go to the lower column), without sorting whole rows: a partition finds
-    each row's ``count``-th smallest value, the entries below it and the first
-    ones equal to it are taken, and only those are sorted. Several times
-    faster when ``count`` is much less than ``m``.
-    """
-    distance = np.asarray(distance, dtype=float)
-    rows, columns = distance.shape
-    if count <= 0 or rows == 0:
-        return np.zeros((rows, max(0, min(count, columns))), dtype=np.int64)
-    if count >= columns:
-        return np.argsort(distance, axis=1, kind="stable")
-    kth = np.partition(distance, count - 1, axis=1)[:, count - 1 : count]
-    below = distance < kth
-    tied = distance == kth
-    room = count - np.count_nonzero(below, axis=1)
-    chosen = below | tied
-    crowded = np.flatnonzero(np.count_nonzero(tied, axis=1) > room)  # more ties than room: the first ones
-    if crowded.size:
-        chosen[crowded] = below[crowded] | (tied[crowded] & (np.cumsum(tied[crowded], axis=1) <= room[crowded, None]))
-    picked = np.nonzero(chosen)[1].reshape(rows, count)  # row by row, columns increasing
-    order = np.argsort(np.take_along_axis(distance, picked, axis=1), axis=1, kind="stable")
-    return np.take_along_axis(picked, order, axis=1)

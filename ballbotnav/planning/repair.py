@@ -212,13 +212,18 @@ class TreeRepairer:
             search_cost[tree.goal_nodes] = 0.0
             instance_next = through_states(search_next, tree.nodes)
         count = graph.nodes
-        root = count  # a virtual root above every goal node (and every node that cannot reach the goal)
-        parent = np.where(search_next >= 0, search_next, root)
+        reachable = np.isfinite(search_cost)
+        root = count  # a virtual root above every goal node
+        inside = np.flatnonzero(reachable)
+        parent = np.where(search_next[inside] >= 0, search_next[inside], root)
         links = scipy.sparse.csr_matrix(
-            (np.ones(count, dtype=np.int8), (parent, np.arange(count))), shape=(count + 1, count + 1)
+            (np.ones(inside.size, dtype=np.int8), (parent, inside)), shape=(count + 1, count + 1)
         )
+        # scipy's depth-first search scans a node's children again each time it returns to it, so a root with
+        # a million children (the nodes that cannot reach the goal, on a building's library) took hours: those
+        # nodes are left out of the search (no repair touches them) and placed after the tree, one range each
         order = depth_first_order(links, root, directed=True, return_predecessors=False)
-        preorder = np.asarray(order[1:], dtype=np.int64)  # drop the root
+        preorder = np.concatenate([np.asarray(order[1:], dtype=np.int64), np.flatnonzero(~reachable)])
         position = np.empty(count, dtype=np.int64)
         position[preorder] = np.arange(count)
         size = np.ones(count, dtype=np.int64)
@@ -232,7 +237,6 @@ class TreeRepairer:
             np.asarray(graph.indptr, dtype=np.int64), np.asarray(graph.indices), planner.node_cost,
             search_cost, preorder, position,
         )
-        reachable = np.isfinite(search_cost)
         for made in (search_next, instance_next, reachable):
             made.setflags(write=False)
         return cls(planner=planner, base=tree, preorder=preorder, position=position, subtree_size=size,

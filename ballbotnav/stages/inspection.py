@@ -21,12 +21,13 @@ from ballbotnav.artifacts import (
     provenance_problems,
     structure_problems,
 )
-from ballbotnav.artifacts.library_io import read_graph, read_library, read_library_map
+from ballbotnav.artifacts.library_io import read_library, read_library_map, read_planning_graph
 from ballbotnav.artifacts.policies_io import read_policy_set, read_verification
 from ballbotnav.artifacts.primitives_io import read_primitives
 from ballbotnav.artifacts.run_io import read_run
 from ballbotnav.artifacts.tree_io import read_tree, upstream_path
 from ballbotnav.errors import ArtifactError
+from ballbotnav.graph.policy_graph import JunctionGraph
 from ballbotnav.stages import design_primitives, run_audit, verify
 from ballbotnav.stages.settings import Config, sections_from_yaml
 
@@ -70,7 +71,7 @@ def _check_run(artifact: Artifact) -> list[str]:
 
 def _check_graph(artifact: Artifact) -> list[str]:
     """The graph has one node per instance of the library it was built from."""
-    graph = read_graph(artifact)
+    graph = read_planning_graph(artifact)  # a junction graph as it is: a building's would not expand
     try:
         library_path = upstream_path(artifact, "library")
     except ArtifactError as exc:
@@ -99,13 +100,16 @@ def _check_tree(artifact: Artifact) -> list[str]:
     except ArtifactError:
         return problems  # a missing input is reported by the provenance check
     with open_artifact(graph_path, "graph") as source:
-        graph = read_graph(source)
+        graph = read_planning_graph(source)
     if graph.nodes != tree.nodes:
         return problems + [f"{artifact.path}: {tree.nodes} nodes but its graph {graph_path} has {graph.nodes}"]
-    pattern = scipy.sparse.csr_matrix(
-        (np.ones(graph.indices.size, dtype=np.int8), graph.indices, graph.indptr), shape=(graph.nodes, graph.nodes)
-    )
-    on_graph = np.asarray(pattern[nodes, successors]).ravel() > 0 if nodes.size else np.ones(0, dtype=bool)
+    if isinstance(graph, JunctionGraph):  # edge by edge through its states, without expanding it
+        on_graph = graph.has_edges(nodes, successors)
+    else:
+        pattern = scipy.sparse.csr_matrix(
+            (np.ones(graph.indices.size, dtype=np.int8), graph.indices, graph.indptr), shape=(graph.nodes, graph.nodes)
+        )
+        on_graph = np.asarray(pattern[nodes, successors]).ravel() > 0 if nodes.size else np.ones(0, dtype=bool)
     return problems + [
         f"{artifact.path}: node {int(n)} points to {int(m)}, which is not one of its graph successors"
         for n, m in zip(nodes[~on_graph][:5], successors[~on_graph][:5], strict=True)

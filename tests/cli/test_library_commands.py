@@ -11,7 +11,7 @@ import numpy as np
 import pytest
 
 from ballbotnav.artifacts import open_artifact
-from ballbotnav.artifacts.library_io import read_graph, read_library
+from ballbotnav.artifacts.library_io import read_graph, read_library, read_planning_graph
 
 EXIT_USER_ERROR = 2
 GRID_TOL_M = 1e-9
@@ -136,3 +136,29 @@ def test_unknown_specks_inside_free_space_are_free_in_the_library(run_cli, small
         assert stored.occupied[speck] == (name == "kept")
     assert outputs["default"]["unknown_specks"]["freed"] == 1
     assert outputs["kept"]["unknown_specks"]["freed"] == 0
+
+
+def test_check_walks_a_junction_graph_tree_without_expanding_it(run_cli, small_library, tmp_path: Path) -> None:
+    """`check tree.h5` on a junction-form graph: sound as planned; a next pointer off the graph is reported."""
+    import h5py
+
+    library_path, _ = small_library
+    config = tmp_path / "junction.yaml"
+    config.write_text("graph:\n  form: junction\n")
+    graph, tree = tmp_path / "graph.h5", tmp_path / "tree.h5"
+    assert run_cli("graph", library_path, "-c", config, "-o", graph).code == 0
+    assert run_cli("plan", graph, "--goal", "2,2", "-o", tree).code == 0
+    result = run_cli("check", tree)
+    assert result.code == 0, result.stdout + result.stderr
+    with h5py.File(tree, "r+") as out:
+        nxt, cost = out["next"][...], out["cost_to_go"][...]
+        with open_artifact(graph, "graph") as artifact:
+            junction = read_planning_graph(artifact)
+        steps = np.flatnonzero(nxt >= 0)
+        # a node pointed at a goal node that it does not prepare: closer to the goal, but no edge
+        goal = int(np.flatnonzero(cost == 0.0)[0])
+        wrong = steps[~junction.has_edges(steps, np.full(steps.size, goal))][0]
+        nxt[wrong] = goal
+        out["next"][...] = nxt
+    result = run_cli("check", tree)
+    assert result.code == 1 and "not one of its graph successors" in result.stdout + result.stderr

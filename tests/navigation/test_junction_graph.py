@@ -213,3 +213,20 @@ def test_trees_through_chain_states_with_direct_edges_match_the_explicit_graph(s
             got.cost_to_go[step], scaled_library.duration_s[step] + got.cost_to_go[got.next[step]],
             rtol=0.0, atol=COST_ATOL,
         )
+
+
+@pytest.mark.parametrize("which", ["library", "scaled_library", "ladder_library"])
+def test_has_edges_is_the_explicit_graph_s_membership(request, which: str) -> None:
+    """Every explicit edge is found and random pairs agree with the expanded graph (direct edges, chains)."""
+    library = request.getfixturevalue(which)
+    junction = build_junction_graph(library)
+    explicit = junction.explicit()
+    edges = explicit.edge_array()
+    assert np.all(junction.has_edges(edges[:, 0], edges[:, 1]))
+    rng = np.random.default_rng(4)
+    sources = np.concatenate([edges[:, 0], rng.integers(0, len(library), 4000)])
+    targets = np.concatenate([rng.permutation(edges[:, 1]), rng.integers(0, len(library), 4000)])
+    pattern = {tuple(edge) for edge in edges.tolist()}
+    want = np.array([(s, t) in pattern for s, t in zip(sources.tolist(), targets.tolist())])
+    assert want.any() and not want.all()
+    np.testing.assert_array_equal(junction.has_edges(sources, targets), want)

@@ -14,7 +14,7 @@ from ballbotnav.model.params import BallbotParams
 from ballbotnav.planning.approach import Approach
 from ballbotnav.planning.planner import PlanTree
 from ballbotnav.planning.reach import estimate_reach, reach_index
-from ballbotnav.planning.settings import ReachConfig
+from ballbotnav.planning.settings import ApproachConfig, ReachConfig
 from ballbotnav.policies.settings import VerificationConfig
 
 LEVEL_TOL = 1e-9
@@ -48,8 +48,11 @@ def test_start_domain_and_switch_region_reach_match_brute_force(gated: Library, 
     np.testing.assert_array_equal(shrunk, np.any(levels <= region.ratio**2, axis=1))
 
 
-def test_batched_approach_matches_single_moves(gated: Library, lab_tree: PlanTree, inflated: OccupancyMap) -> None:
-    approach = Approach(gated, inflated)
+@pytest.mark.parametrize("candidates", [64, 3, 1])
+def test_batched_approach_matches_single_moves(gated: Library, lab_tree: PlanTree, inflated: OccupancyMap,
+                                               candidates: int) -> None:
+    """Few candidates put ties (rest trims of several headings share a centre) at the cut: the k-d tree asks again."""
+    approach = Approach(gated, inflated, ApproachConfig(candidates=candidates))
     states = sample_region(inflated, (0.0, 0.0), SAMPLES, 4)
     single = np.array([approach.move(lab_tree, 0.0, s) is not None for s in states])
     np.testing.assert_array_equal(approach.can_approach(lab_tree, states[:, :2]), single)
@@ -104,3 +107,22 @@ def test_routes_reach_behind_obstacles_and_agree_with_connectivity(gated: Librar
     cell = inflated.world_to_cell(states[:, :2])
     expected = np.isin(labels[cell[:, 0], cell[:, 1]], list(good))
     np.testing.assert_array_equal(field.connected(states[:, :2]), expected)
+
+
+@pytest.mark.parametrize("count", [1, 3, 8])
+def test_nearest_targets_are_a_stable_sort_of_every_distance(gated: Library, lab_tree: PlanTree,
+                                                            inflated: OccupancyMap, count: int) -> None:
+    """The k-d tree's candidates against a stable argsort of the distance to every target (ties: lower index)."""
+    approach = Approach(gated, inflated, ApproachConfig(max_distance_m=1.0))
+    nodes = approach._reaching_rest_nodes(lab_tree)
+    centres = np.asarray(gated.origin)[nodes]
+    # points on and between lattice points: many targets tie, in several directions
+    grid = np.stack(np.meshgrid(np.arange(0.25, 3.6, 0.125), np.arange(0.25, 3.6, 0.25)), axis=-1).reshape(-1, 2)
+    ranked, distance = approach._nearest_targets(grid, count)
+    every = np.hypot(*np.moveaxis(centres[None, :, :] - grid[:, None, :], -1, 0))
+    every[every > 1.0] = np.inf
+    want = np.argsort(every, axis=1, kind="stable")[:, :count]
+    want_distance = np.take_along_axis(every, want, axis=1)
+    np.testing.assert_array_equal(distance, want_distance)
+    finite = np.isfinite(want_distance)
+    np.testing.assert_array_equal(ranked[finite], want[finite])

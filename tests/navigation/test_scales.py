@@ -12,7 +12,7 @@ from ballbotnav.graph.build import build_graph
 from ballbotnav.library.coverage import sample_region
 from ballbotnav.library.instances import Library
 from ballbotnav.library.instantiation import instantiate
-from ballbotnav.library.scales import ScaledPalette, distinct_rungs, scaled_name
+from ballbotnav.library.scales import SCALE_RTOL, ScaledPalette, distinct_rungs, scaled_name
 from ballbotnav.library.settings import InstantiateConfig
 from ballbotnav.library.templates import TURNS
 from ballbotnav.maps.occupancy import OccupancyMap
@@ -55,6 +55,16 @@ def test_scaled_palette_layout(base: PolicySet, scaled: ScaledPalette) -> None:
         assert policy.primitive == original.primitive
     with pytest.raises(ValueError, match="not a rung"):
         scaled.index(np.array([0]), np.array([0.2]))
+    # scales a rounding away from their rung (as read back from a file), in any order: the table of every
+    # (scale, rung) comparison is the brute force
+    rng = np.random.default_rng(2)
+    base_index = rng.integers(0, len(base), 500)
+    rung = rng.integers(0, len(RUNGS_M), 500)
+    scale = np.asarray(RUNGS_M)[rung] * (1.0 + rng.uniform(-0.5, 0.5, 500) * SCALE_RTOL)
+    table = np.abs(scale[:, None] - np.asarray(RUNGS_M)[None, :]) <= SCALE_RTOL * np.asarray(RUNGS_M)[None, :]
+    np.testing.assert_array_equal(scaled.index(base_index, scale), np.argmax(table, axis=1) * len(base) + base_index)
+    with pytest.raises(ValueError, match="not a rung"):
+        scaled.index(np.array([0, 1]), np.array([RUNGS_M[0], np.nan]))
 
 
 def test_rungs_are_sorted_and_distinct() -> None:
