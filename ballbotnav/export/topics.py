@@ -21,6 +21,7 @@ import numpy as np
 from ballbotnav.export import messages as msg
 from ballbotnav.export.series import RunSeries, lean_quaternion
 from ballbotnav.library.instances import Library
+from ballbotnav.library.templates import IntArray
 from ballbotnav.maps.obstacles import Obstacle
 from ballbotnav.maps.occupancy import OccupancyMap
 from ballbotnav.planning.planner import PlanTree
@@ -71,6 +72,10 @@ LEAN_JOINTS = ("roll", "pitch")
 RUN_OUTLINE_POINTS = 72
 """Vertices of the active node's start and goal domain outlines."""
 LIBRARY_OUTLINE_POINTS = 16
+MAX_EXPORTED_DOMAINS = 5_000
+"""Start-domain outlines exported per scale at most (160 k outline points); more are evenly subsampled."""
+MAX_EXPORTED_POINTS = 100_000
+"""Start centres per scale, and tree route steps, exported at most; more are evenly subsampled."""
 """Vertices of each start domain outline of a library (thousands of them in one message)."""
 LINE_WIDTH_M = 0.01
 ROUTE_WIDTH_M = 0.005
@@ -211,22 +216,35 @@ def obstacle_outline(obstacle: Obstacle) -> FloatArray:
     return np.column_stack([cx + hx * np.cos(angle), cy + hx * np.sin(angle)])
 
 
+def evenly(nodes: IntArray, most: int) -> IntArray:
+    """At most ``most`` of ``nodes``, evenly spaced through them (all of them when they are few enough)."""
+    if nodes.size <= most:
+        return nodes
+    return nodes[np.linspace(0, nodes.size - 1, most).round().astype(np.int64)]
+
+
 def library_records(library: Library, occupancy: OccupancyMap, tree: PlanTree | None = None) -> list[Record]:
     """The map, the library's start domains (and, with ``tree``, its routes and goal), all logged at 0 ns.
 
     The start domains are one ``LINE_LIST`` marker per scale (namespace
     ``start_domains@SCALEm``, outlines of :data:`LIBRARY_OUTLINE_POINTS`
-    vertices) and one ``POINTS`` marker of the start centres per scale.
+    vertices) and one ``POINTS`` marker of the start centres per scale. A
+    building's library has millions of instances, more than a viewer draws
+    and than memory holds as messages: each scale's markers show at most
+    :data:`MAX_EXPORTED_DOMAINS` of its instances (the ``starts`` points all
+    of them up to :data:`MAX_EXPORTED_POINTS`), evenly spaced in instance order.
     """
     records = [Record(MAP, 0, msg.occupancy_grid(0, occupancy))]
     markers = []
     scales = library.scale_m
     for rung, scale in enumerate(np.unique(scales)[::-1].tolist()):
-        nodes = np.flatnonzero(scales == scale)
+        every = np.flatnonzero(scales == scale)
+        nodes = evenly(every, MAX_EXPORTED_DOMAINS)
         outlines = xy_shadows(library.start_center[nodes], library.start_shapes(nodes), LIBRARY_OUTLINE_POINTS)
         markers.append(msg.marker(0, f"start_domains@{scale:g}m", rung, msg.LINE_LIST, msg.segments(outlines),
                                   LIBRARY_RGBA, width_m=ROUTE_WIDTH_M))
-        markers.append(msg.marker(0, f"starts@{scale:g}m", rung, msg.POINTS, library.start_center[nodes, :2],
+        starts = evenly(every, MAX_EXPORTED_POINTS)
+        markers.append(msg.marker(0, f"starts@{scale:g}m", rung, msg.POINTS, library.start_center[starts, :2],
                                   LIBRARY_RGBA, width_m=START_POINT_SIZE_M))
     records.append(Record(LIBRARY_DOMAINS, 0, msg.marker_array(markers)))
     if tree is not None:
@@ -235,8 +253,11 @@ def library_records(library: Library, occupancy: OccupancyMap, tree: PlanTree | 
 
 
 def tree_markers(tree: PlanTree, library: Library) -> list[dict[str, Any]]:
-    """Markers of a tree: every route step (start centre of a node → of its next node), goal domains, goal."""
-    nodes = np.flatnonzero(np.asarray(tree.next) >= 0)
+    """Markers of a tree: every route step (start centre of a node → of its next node), goal domains, goal.
+
+    At most :data:`MAX_EXPORTED_POINTS` route steps, evenly spaced in node order (see :func:`library_records`).
+    """
+    nodes = evenly(np.flatnonzero(np.asarray(tree.next) >= 0), MAX_EXPORTED_POINTS)
     nxt = np.asarray(tree.next)[nodes]
     steps = np.stack([library.start_center[nodes, :2], library.start_center[nxt, :2]], axis=1).reshape(-1, 2)
     goals = np.asarray(tree.goal_nodes if tree.goal_nodes is not None else [tree.goal_node], dtype=np.int64)
