@@ -295,6 +295,10 @@ class JunctionGraph:
 
     def explicit_edge_count(self) -> int:
         """Edges of the explicit graph, without building it: per instance edge, the instances its target leads to."""
+        return int(self.explicit_out_degree().sum())
+
+    def explicit_out_degree(self) -> IntArray:
+        """(K,) each instance's edges in the explicit graph, without building it."""
         g, k = self.graph, self.instances
         _, members, chain = self._blocks()
         own = np.asarray(members.sum(axis=1)).reshape(-1)
@@ -306,4 +310,7 @@ class JunctionGraph:
             count = grown
         targets = g.indices[: g.indptr[k]].astype(np.int64)
         per_edge = np.where(targets >= k, count[np.maximum(targets - k, 0)], 1)
-        return int(per_edge.sum())
+        degree = np.zeros(k, dtype=np.int64)
+        rows = np.repeat(np.arange(k), np.diff(np.asarray(g.indptr[: k + 1], dtype=np.int64)))
+        np.add.at(degree, rows, per_edge)
+        return degree

@@ -10,6 +10,7 @@ from matplotlib.lines import Line2D
 from scipy.sparse.csgraph import connected_components
 
 from ballbotnav.graph.build import PolicyGraph
+from ballbotnav.graph.policy_graph import JunctionGraph
 from ballbotnav.library.instances import Library
 from ballbotnav.maps.occupancy import OccupancyMap
 from ballbotnav.plotting.axes import label_plane
@@ -20,7 +21,14 @@ MAX_LINKS = 2500
 """Most links between distinct start points drawn (an even subsample beyond it)."""
 
 NODE_DOT_SIZE = 30.0
-"""Area (pt²) of a start point's dot."""
+"""Area (pt²) of a start point's dot, up to :data:`FULL_SIZE_POINTS` start points."""
+
+FULL_SIZE_POINTS = 500
+"""Beyond this many start points the dots shrink in proportion (a building has tens of thousands), to
+:data:`SMALLEST_DOT_SIZE` at least."""
+
+SMALLEST_DOT_SIZE = 0.5
+"""Smallest area (pt²) of a start point's dot."""
 
 LINK_COLOR = "0.35"
 LINK_ALPHA = 0.25
@@ -30,7 +38,7 @@ _UNIQUE_DECIMALS = 9
 
 @styled
 def plot_graph(
-    graph: PolicyGraph,
+    graph: PolicyGraph | JunctionGraph,
     library: Library,
     occupancy: OccupancyMap | None = None,
     *,
@@ -50,7 +58,7 @@ def plot_graph(
     Parameters
     ----------
     graph
-        The policy graph.
+        The policy graph, explicit or factored through junction states (drawn without expanding it).
     library
         The library its nodes index.
     occupancy
@@ -73,7 +81,19 @@ def plot_graph(
     xy = np.round(library.start_center[:, :2], _UNIQUE_DECIMALS)
     points, point_of = np.unique(xy, axis=0, return_inverse=True)
     point_of = point_of.reshape(-1)
-    edges = graph.edge_array()
+    if isinstance(graph, JunctionGraph):
+        # every member of a state starts where the state does, and a chain state's members where it does: an
+        # instance's edges to a state link the same two start points as its explicit edges through it
+        search, count = graph.graph, graph.instances
+        point_of = np.concatenate([point_of, point_of[np.asarray(graph.state_member, dtype=np.int64)]])
+        sources = np.repeat(np.arange(count), np.diff(np.asarray(search.indptr[: count + 1], dtype=np.int64)))
+        edges = np.stack([sources, np.asarray(search.indices[: search.indptr[count]], dtype=np.int64)], axis=1)
+        out_degree = graph.explicit_out_degree().astype(float)
+        explicit_edges = int(out_degree.sum())
+    else:
+        search, count, edges = graph, graph.nodes, graph.edge_array()
+        out_degree = np.diff(graph.indptr).astype(float)
+        explicit_edges = graph.edges
     pairs = np.unique(point_of[edges], axis=0) if edges.size else np.zeros((0, 2), dtype=np.int64)
     pairs = pairs[pairs[:, 0] != pairs[:, 1]]
     shown = pairs
@@ -82,20 +102,24 @@ def plot_graph(
     ax.add_collection(LineCollection(points[shown], colors=LINK_COLOR, alpha=LINK_ALPHA, linewidths=0.6, zorder=2))
     handles.append(Line2D([], [], color=LINK_COLOR, alpha=0.6,
                           label=f"link between start points ({shown.shape[0]} of {pairs.shape[0]} shown)"))
-    degree = np.bincount(point_of, weights=np.diff(graph.indptr).astype(float), minlength=points.shape[0])
-    scatter = ax.scatter(points[:, 0], points[:, 1], c=degree, cmap="viridis", s=NODE_DOT_SIZE,
+    degree = np.bincount(point_of[:count], weights=out_degree, minlength=points.shape[0])
+    dot = max(SMALLEST_DOT_SIZE, NODE_DOT_SIZE * min(1.0, FULL_SIZE_POINTS / max(points.shape[0], 1)))
+    scatter = ax.scatter(points[:, 0], points[:, 1], c=degree, cmap="viridis", s=dot,
                          edgecolors="white", linewidths=0.3, zorder=4)
     bar = figure.colorbar(scatter, ax=ax, shrink=0.6, location="bottom", aspect=30)
     bar.set_label("edges leaving a start point [count]")
     handles.append(Line2D([], [], marker="o", color="#3b528b", linestyle="", label="start point of nodes"))
     if graph.nodes:
-        _, component = connected_components(graph.csr(), directed=True, connection="strong")
+        # a path between instances through states is a path of explicit edges: the same components
+        _, component = connected_components(search.csr(), directed=True, connection="strong")
+        component = component[:count]
         largest = np.bincount(component).argmax()
-        in_core = np.bincount(point_of, weights=(component == largest).astype(float), minlength=points.shape[0]) > 0
+        in_core = np.bincount(point_of[:count], weights=(component == largest).astype(float),
+                              minlength=points.shape[0]) > 0
         outside = points[~in_core]
         if outside.size:
-            ax.scatter(outside[:, 0], outside[:, 1], s=NODE_DOT_SIZE * 2.5, facecolors="none",
-                       edgecolors=OKABE_ITO["vermillion"], linewidths=1.0, zorder=5)
+            ax.scatter(outside[:, 0], outside[:, 1], s=dot * 2.5, facecolors="none",
+                       edgecolors=OKABE_ITO["vermillion"], linewidths=min(1.0, dot / NODE_DOT_SIZE * 3.0), zorder=5)
             handles.append(Line2D([], [], marker="o", markerfacecolor="none", color=OKABE_ITO["vermillion"],
                                   linestyle="", label="outside the largest strongly connected part"))
     ax.autoscale_view()
@@ -103,5 +127,5 @@ def plot_graph(
     legend_outside(ax, handles)
     relation = graph.relation.replace("_", " ")
     set_title(ax, f"Policy graph: {graph.nodes} nodes at {points.shape[0]} start points, "
-                 f"{graph.edges} edges ('{relation}')")
+                 f"{explicit_edges} edges ('{relation}')")
     return figure

@@ -6,7 +6,7 @@ from pathlib import Path
 from typing import Any
 
 from ballbotnav.artifacts import open_artifact
-from ballbotnav.artifacts.library_io import read_graph, read_library, read_library_map
+from ballbotnav.artifacts.library_io import read_library, read_library_map, read_planning_graph
 from ballbotnav.artifacts.policies_io import read_policy_set
 from ballbotnav.artifacts.primitives_io import read_primitives
 from ballbotnav.artifacts.run_io import read_run
@@ -81,7 +81,7 @@ def _figure(plotting: Any, artifact: Any, kind: str, policy: str | None) -> Any:
     if kind == "graph":
         with open_artifact(upstream_path(artifact, "library"), "library") as library_artifact:
             library, occupancy = read_library(library_artifact), read_library_map(library_artifact)
-        return plotting.plot_graph(read_graph(artifact), library, occupancy)
+        return plotting.plot_graph(read_planning_graph(artifact), library, occupancy)
     if kind == "tree":
         tree = read_tree(artifact)
         with open_artifact(upstream_path(artifact, "graph"), "graph") as graph:

@@ -153,3 +153,20 @@ def test_unreached_cells_are_free_and_outside_every_reaching_start_domain(tree, 
 def test_a_run_shorter_than_a_loop_still_draws(fake_run, library, lab) -> None:
     ax = plot_run(fake_run, library, lab, domains=False, loop_goals=50).axes[0]
     assert "Surveillance" in ax.get_title()
+
+
+def test_a_junction_graph_draws_the_explicit_graph_s_figure(graph, library, lab) -> None:
+    """Factored through its states, the graph gives the same links, degrees, core and title, without expanding."""
+    from matplotlib.collections import LineCollection, PathCollection
+
+    from ballbotnav.graph.junction import build_junction_graph
+
+    figures = [plot_graph(g, library, lab, max_links=10**6) for g in (graph, build_junction_graph(library))]
+    axes = [f.axes[0] for f in figures]
+    links = [[c for c in ax.collections if isinstance(c, LineCollection)][0].get_segments() for ax in axes]
+    assert len(links[0]) > 0
+    np.testing.assert_array_equal(np.asarray(links[0]), np.asarray(links[1]))
+    for first, second in zip(*[[c for c in ax.collections if isinstance(c, PathCollection)] for ax in axes], strict=True):
+        np.testing.assert_array_equal(first.get_offsets(), second.get_offsets())
+        np.testing.assert_array_equal(first.get_array(), second.get_array())  # degree colours (None for rings)
+    assert axes[0].get_title() == axes[1].get_title()
