@@ -49,6 +49,7 @@ from ballbotnav.bench.warehouse import warehouse_map
 from ballbotnav.graph.build import PolicyGraph, build_graph
 from ballbotnav.graph.junction import build_junction_graph
 from ballbotnav.graph.policy_graph import JunctionGraph
+from ballbotnav.graph.settings import GraphConfig
 from ballbotnav.library.footprint import Footprints, ScaledFootprints
 from ballbotnav.library.instances import Library
 from ballbotnav.library.instantiation import instantiate
@@ -96,16 +97,24 @@ def default_ladder(
 GraphForm = Literal["explicit", "junction"]
 """``graph.form`` of a measurement: every edge stored, or through junction states."""
 
+DEFAULT_FORM: GraphForm = GraphConfig().form
+"""The graph form the pipeline builds by default (``graph.form``): what the lab figures measure."""
+
+
+def default_graph(library: Library, form: GraphForm = DEFAULT_FORM) -> PolicyGraph | JunctionGraph:
+    """The library's gracefully-prepares graph in ``form`` (the pipeline's default unless given)."""
+    return build_graph(library) if form == "explicit" else build_junction_graph(library)
+
 
 def _pipeline(
     policies: PolicySet | ScaledPalette,
     occupancy: OccupancyMap,
     config: InstantiateConfig,
     footprints: Footprints | ScaledFootprints | None,
-    form: GraphForm = "explicit",
+    form: GraphForm = DEFAULT_FORM,
 ) -> tuple[Library, PolicyGraph | JunctionGraph]:
     library = instantiate(policies, occupancy, config, footprints=footprints)
-    return library, build_graph(library) if form == "explicit" else build_junction_graph(library)
+    return library, default_graph(library, form)
 
 
 def _summary(library: Library, graph: PolicyGraph | JunctionGraph) -> dict[str, Any]:
@@ -151,11 +160,14 @@ def _lab_multi_scale(scales: ScaledPalette, lab: OccupancyMap, config: Instantia
     warm_s, _ = median_time(lambda: _pipeline(scales, lab, config, warm), repeat)
     warm_cpu_s = _median_cpu(lambda: _pipeline(scales, lab, config, warm), repeat)
     instantiate_s, library = median_time(lambda: instantiate(scales, lab, config, footprints=warm), repeat)
-    graph_s, graph = median_time(lambda: build_graph(library), repeat)
+    graph_s, graph = median_time(lambda: default_graph(library), repeat)
+    other: GraphForm = "junction" if DEFAULT_FORM == "explicit" else "explicit"
+    other_cold_s, _ = median_time(lambda: _pipeline(scales, lab, config, None, other), repeat)
     return {
         **_summary(library, graph),
         "rungs_m": list(scales.scales_m),
         "cold_s": cold_s,
+        f"{other}_cold_s": other_cold_s,
         "warm_s": warm_s,
         "cold_cpu_s": cold_cpu_s,
         "warm_cpu_s": warm_cpu_s,
@@ -172,7 +184,7 @@ def _warehouse(
     hall: OccupancyMap,
     config: InstantiateConfig,
     runs: int,
-    form: GraphForm = "explicit",
+    form: GraphForm = DEFAULT_FORM,
 ) -> dict:
     """Cold instantiate + graph (of ``form``) on the warehouse, and the traced peak memory of one more run."""
     wh_s, (library, graph) = median_time(lambda: _pipeline(policies, hall, config, None, form), runs)
@@ -220,7 +232,7 @@ def run(
     _pipeline(policies, lab, config, warm)
     warm_s, _ = median_time(lambda: _pipeline(policies, lab, config, warm), repeat)
     instantiate_s, library = median_time(lambda: instantiate(policies, lab, config, footprints=warm), repeat)
-    graph_s, graph = median_time(lambda: build_graph(library), repeat)
+    graph_s, graph = median_time(lambda: default_graph(library), repeat)
     figures["lab"] = {
         **_summary(library, graph),
         "cold_s": cold_s,

@@ -8,7 +8,9 @@ reported but not targets):
   default palette at the test scale 0.15 m, one grid of d = 0.5 m) to
   (2, 2) m at rest (target: at most 5 ms), and on the lab library of the
   default configuration: the palette at the rungs of the default scale ladder
-  (:func:`ballbotnav.bench.library.default_ladder`), three grids;
+  (:func:`ballbotnav.bench.library.default_ladder`), three grids, on the
+  graph form the pipeline builds (``graph.form``, every edge explicit by
+  default) and, for comparison, on the other form;
 * one supervisor tick (:meth:`Supervisor.step`), replaying the measured
   states of a simulated point-point run from (0.5, 3) m — the longest of the
   paper's four — through a fresh supervisor (target: median at most 0.2 ms);
@@ -32,7 +34,7 @@ import time
 
 import numpy as np
 
-from ballbotnav.bench.library import default_ladder
+from ballbotnav.bench.library import DEFAULT_FORM, default_graph, default_ladder
 from ballbotnav.bench.timing import median_time
 from ballbotnav.bench.warehouse import warehouse_map
 from ballbotnav.control.settings import BalancingConfig
@@ -106,10 +108,14 @@ def run(repeat: int = 5) -> dict[str, object]:
     lab_astar_s, lab_path = median_time(lambda: planner.path(LAB_START, LAB_GOAL), max(repeat, 5))
     ticks = _tick_times_ms(planner, max(1, repeat // 2))
     scaled = instantiate(default_ladder(policies), lab, InstantiateConfig())
-    scaled_graph = build_graph(scaled)
+    scaled_graph = default_graph(scaled)  # the pipeline's default form
     scaled_planner = Planner(scaled, scaled_graph, occupancy=lab)
     scaled_planner.tree(LAB_GOAL)
     scaled_tree_s, _ = median_time(lambda: scaled_planner.tree(LAB_GOAL), max(repeat, 5))
+    other = "junction" if DEFAULT_FORM == "explicit" else "explicit"
+    other_planner = Planner(scaled, default_graph(scaled, other), occupancy=lab)
+    other_planner.tree(LAB_GOAL)
+    other_tree_s, _ = median_time(lambda: other_planner.tree(LAB_GOAL), max(repeat, 5))
 
     hall = warehouse_map()
     big_build_s, big = median_time(lambda: instantiate(policies, hall, config), 1)
@@ -134,9 +140,11 @@ def run(repeat: int = 5) -> dict[str, object]:
         "lab_tree_target_ms": TREE_TARGET_MS,
         "lab_tree_within_target": 1e3 * tree_s <= TREE_TARGET_MS,
         "lab_multi_scale_instances": len(scaled),
-        "lab_multi_scale_edges": scaled_graph.edges,
+        "lab_multi_scale_edges": scaled_planner.search_graph.edges,
+        "lab_multi_scale_graph_form": DEFAULT_FORM,
         "lab_multi_scale_tree_ms": 1e3 * scaled_tree_s,
         "lab_multi_scale_tree_within_target": 1e3 * scaled_tree_s <= TREE_TARGET_MS,
+        f"lab_multi_scale_{other}_tree_ms": 1e3 * other_tree_s,
         "lab_astar_ms": 1e3 * lab_astar_s,
         "lab_astar_expanded": lab_path.expanded,
         "tick_median_ms": statistics.median(ticks),

@@ -180,6 +180,19 @@ class JunctionGraph:
     def __post_init__(self) -> None:
         if self.member_states < 0:
             object.__setattr__(self, "member_states", int(self.state_class.size))
+        states = int(np.asarray(self.state_class).size)
+        if self.graph.nodes != self.instances + states:
+            raise ValueError(
+                f"the junction graph has {self.graph.nodes} nodes, but its {self.instances} instances and "
+                f"{states} states make {self.instances + states}"
+            )
+        if np.asarray(self.state_member).shape != (states,):
+            raise ValueError(f"state_member has {np.asarray(self.state_member).size} entries for {states} states")
+        member = np.asarray(self.state_member)
+        if member.size and (member.min() < 0 or member.max() >= self.instances):
+            raise ValueError(f"state_member holds instances outside 0..{self.instances - 1}")
+        if not 0 <= self.member_states <= states:
+            raise ValueError(f"member_states {self.member_states} is not within 0..{states}")
 
     @property
     def states(self) -> int:

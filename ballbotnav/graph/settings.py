@@ -27,8 +27,9 @@ class GraphConfig:
     tolerance: JunctionTolerance = setting(JunctionTolerance(), doc="how closely policies must agree at a junction")
     form: Literal["explicit", "junction"] = setting(
         "explicit",
-        doc="explicit = every edge stored; junction = edges through (start class, grid point) states, same paths "
-        "and costs with ~10x fewer edges (large maps; GraphML and figures expand it up to MAX_EXPANDED_EDGES)",
+        doc="explicit = every edge stored, as the paper has it; junction = edges through (start class, grid point) "
+        "states: the same paths and costs with ~10x fewer edges stored, faster trees and repairs, for large maps "
+        "(GraphML expands it, up to MAX_EXPANDED_EDGES)",
     )
 
 

@@ -226,22 +226,29 @@ def _library_alone(path: Path) -> tuple[Library, Artifact]:
 
 
 def summarise_graph(graph: PolicyGraph | JunctionGraph, seconds: float, output: Path, graphml: Path | None) -> Summary:
-    """The stage summary: nodes, edges and how many nodes have a successor."""
+    """The stage summary: nodes, edges (of the relation; a junction graph's counted, not expanded) and how
+    many nodes have a successor; for a junction graph also its states and the edges it stores."""
     csr = graph.graph if isinstance(graph, JunctionGraph) else graph
     sources = int((csr.indptr[1 : graph.nodes + 1] > csr.indptr[: graph.nodes]).sum())
+    junction = isinstance(graph, JunctionGraph)
+    edges = graph.explicit_edge_count() if junction else graph.edges
     fields = {
         "output": str(output),
         "relation": graph.relation,
+        "form": "junction" if junction else "explicit",
         "nodes": graph.nodes,
-        "edges": graph.edges,
+        "edges": edges,
+        "stored_edges": graph.edges,
+        "states": graph.states if junction else 0,
         "nodes_with_successors": sources,
         "graphml": None if graphml is None else str(graphml),
         "seconds": round(seconds, 4),
     }
+    stored = f", stored through {graph.states} junction states as {graph.edges}" if junction else ""
     text = (
-        f"{graph.relation} graph: {graph.nodes} nodes, {graph.edges} edges "
+        f"{graph.relation} graph: {graph.nodes} nodes, {edges} edges{stored} "
         f"({sources} nodes with a successor), built in {seconds:.3f} s -> {output}"
     )
     if graphml is not None:
         text += f" (GraphML: {graphml})"
-    return Summary(fields=fields, text=text, headline=f"{graph.nodes} nodes, {graph.edges} edges")
+    return Summary(fields=fields, text=text, headline=f"{graph.nodes} nodes, {edges} edges")

@@ -51,3 +51,24 @@ def test_explicit_graph_reads_as_before(tmp_path, small_library) -> None:
         got = read_planning_graph(artifact)
     assert isinstance(got, PolicyGraph)
     np.testing.assert_array_equal(got.indices, graph.indices)
+
+
+@pytest.mark.parametrize("damage, fragment", [
+    ("state_member", "instances outside"),  # a state's member past the last instance
+    ("state_class", "states make"),  # one state more than the search graph holds
+])
+def test_a_damaged_junction_graph_is_refused_naming_the_file(tmp_path, small_library, damage: str, fragment: str) -> None:
+    import h5py
+
+    from ballbotnav.errors import ArtifactError
+
+    path = tmp_path / "graph.h5"
+    save_graph(path, build_junction_graph(small_library), config_yaml="graph: {form: junction}\n")
+    with h5py.File(path, "r+") as handle:
+        values = handle[damage][()]
+        del handle[damage]
+        changed = np.append(values, values[-1]) if damage == "state_class" else values + len(small_library)
+        handle.create_dataset(damage, data=changed).attrs["units"] = "index"
+    with open_artifact(path, "graph") as artifact, pytest.raises(ArtifactError, match=fragment) as caught:
+        read_planning_graph(artifact)
+    assert str(path) in str(caught.value)
