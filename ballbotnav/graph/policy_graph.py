@@ -244,7 +244,7 @@ class JunctionGraph:
             raise ValueError(f"{sources.size} sources but {targets.size} targets")
         indptr, indices = np.asarray(g.indptr, dtype=np.int64), np.asarray(g.indices, dtype=np.int64)
         width = np.int64(g.nodes)
-        keys = np.repeat(np.arange(g.nodes, dtype=np.int64), np.diff(indptr)) * width + indices  # sorted
+        keys = g.sources().astype(np.int64) * width + indices  # sorted: rows ascending, columns sorted in a row
 
         def stored(rows: IntArray, columns: IntArray) -> np.ndarray:
             query = rows * width + columns
@@ -253,9 +253,7 @@ class JunctionGraph:
 
         def expand(pair: IntArray, node: IntArray) -> tuple[IntArray, IntArray]:
             counts = indptr[node + 1] - indptr[node]
-            starts = np.repeat(indptr[node] - (np.cumsum(counts) - counts), counts)
-            entries = np.arange(int(counts.sum()), dtype=np.int64) + starts
-            return np.repeat(pair, counts), indices[entries]
+            return np.repeat(pair, counts), indices[concatenated_ranges(indptr[node], counts)]
 
         found = stored(sources, targets)  # direct instance edges
         pair, node = expand(np.arange(sources.size, dtype=np.int64), sources)
@@ -323,7 +321,15 @@ class JunctionGraph:
             count = grown
         targets = g.indices[: g.indptr[k]].astype(np.int64)
         per_edge = np.where(targets >= k, count[np.maximum(targets - k, 0)], 1)
-        degree = np.zeros(k, dtype=np.int64)
-        rows = np.repeat(np.arange(k), np.diff(np.asarray(g.indptr[: k + 1], dtype=np.int64)))
-        np.add.at(degree, rows, per_edge)
-        return degree
+        rows = g.sources()[: g.indptr[k]]
+        return np.bincount(rows, weights=per_edge, minlength=k).astype(np.int64)
+
+
+def concatenated_ranges(first: IntArray, counts: IntArray) -> IntArray:
+    """``concatenate([arange(f, f + c) for f, c in zip(first, counts)])``, vectorised (CSR rows' entry positions)."""
+    counts = np.asarray(counts, dtype=np.int64)
+    total = int(counts.sum())
+    if total == 0:
+        return np.zeros(0, dtype=np.int64)
+    shift = np.asarray(first, dtype=np.int64) - (np.cumsum(counts) - counts)
+    return np.arange(total, dtype=np.int64) + np.repeat(shift, counts)

@@ -55,6 +55,7 @@ import numpy as np
 import scipy.sparse
 from scipy.sparse.csgraph import depth_first_order, dijkstra
 
+from ballbotnav.graph.policy_graph import concatenated_ranges
 from ballbotnav.library.templates import IntArray
 from ballbotnav.planning.planner import Planner, PlanTree, through_states
 from ballbotnav.types import FloatArray
@@ -139,7 +140,7 @@ class _Layout:
         degree = np.diff(indptr)[preorder]
         forward_indptr = np.zeros(count + 1, dtype=np.int64)
         np.cumsum(degree, out=forward_indptr[1:])
-        forward_indices = position[indices[_concatenated_ranges(indptr[preorder], degree)]].astype(np.int32)
+        forward_indices = position[indices[concatenated_ranges(indptr[preorder], degree)]].astype(np.int32)
         weight_p = np.asarray(weight, dtype=float)[preorder]
         # transposed by scipy's counting sort: row = successor, entries = its predecessors with their costs
         forward = scipy.sparse.csr_matrix(
@@ -285,7 +286,7 @@ class TreeRepairer:
             The affected instances, increasing.
         """
         start, end = self._ranges(self._search_blocked(np.asarray(blocked, dtype=bool).reshape(-1)))
-        nodes = np.sort(self.preorder[_concatenated_ranges(start, end - start)])
+        nodes = np.sort(self.preorder[concatenated_ranges(start, end - start)])
         return nodes[nodes < self.base.nodes]
 
     def repair(self, blocked: np.ndarray) -> Repair:
@@ -323,7 +324,7 @@ class TreeRepairer:
             nxt = np.array(base.next, dtype=np.int64)
         else:
             nxt = np.array(self._instance_next, dtype=np.int64)
-            rows = _concatenated_ranges(start, end - start)  # preorder positions of the affected nodes
+            rows = concatenated_ranges(start, end - start)  # preorder positions of the affected nodes
             nodes = self.preorder[rows]
             new_cost, new_next = self._dijkstra(start, end, rows, every[nodes])
             instances = nodes < count
@@ -388,7 +389,7 @@ class TreeRepairer:
         reversed_degree = (layout.reversed_indptr[rows + 1] - layout.reversed_indptr[rows]).astype(np.int32)
         if np.any(removed):
             gone = np.flatnonzero(removed)
-            weight[_concatenated_ranges((np.cumsum(reversed_degree) - reversed_degree)[gone],
+            weight[concatenated_ranges((np.cumsum(reversed_degree) - reversed_degree)[gone],
                                         reversed_degree[gone])] = np.inf
         # numbered compactly: the sink 0 (every unaffected node: reaching one goes no further), the affected
         # nodes 1..A in the order of ``rows``, the source A + 1 -- scipy's Dijkstra allocates per node
@@ -416,7 +417,7 @@ class TreeRepairer:
         nxt[inner] = self.preorder[rows[came_from[inner] - 1]]
         from_seed = np.flatnonzero(came_from == source)
         if from_seed.size:  # the cheapest free successor, the lowest node id on ties
-            entries = _concatenated_ranges(forward_first[from_seed], forward_degree[from_seed])
+            entries = concatenated_ranges(forward_first[from_seed], forward_degree[from_seed])
             lengths_seed = forward_degree[from_seed]
             best = outward[entries] == np.repeat(least[from_seed], lengths_seed)
             candidate = np.where(best, self.preorder[successor[entries]], np.iinfo(np.int64).max)
@@ -445,20 +446,10 @@ def _rows_of(
         for array, result in zip(arrays, out, strict=True):
             np.concatenate([array[f:l] for f, l in bounds], out=result[:total])
     else:
-        entries = _concatenated_ranges(first, last - first)
+        entries = concatenated_ranges(first, last - first)
         for array, result in zip(arrays, out, strict=True):
             np.take(array, entries, out=result[:total], mode="clip")
     return out
-
-
-def _concatenated_ranges(first: IntArray, counts: IntArray) -> IntArray:
-    """``concatenate([arange(f, f + c) for f, c in zip(first, counts)])``, vectorised."""
-    counts = np.asarray(counts, dtype=np.int64)
-    total = int(counts.sum())
-    if total == 0:
-        return np.zeros(0, dtype=np.int64)
-    shift = np.asarray(first, dtype=np.int64) - (np.cumsum(counts) - counts)
-    return np.arange(total, dtype=np.int64) + np.repeat(shift, counts)
 
 
 def _depths(nxt: IntArray) -> IntArray:

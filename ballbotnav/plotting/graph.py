@@ -86,8 +86,8 @@ def plot_graph(
         # instance's edges to a state link the same two start points as its explicit edges through it
         search, count = graph.graph, graph.instances
         point_of = np.concatenate([point_of, point_of[np.asarray(graph.state_member, dtype=np.int64)]])
-        sources = np.repeat(np.arange(count), np.diff(np.asarray(search.indptr[: count + 1], dtype=np.int64)))
-        edges = np.stack([sources, np.asarray(search.indices[: search.indptr[count]], dtype=np.int64)], axis=1)
+        stored = int(search.indptr[count])  # the instances' rows come first
+        edges = np.stack([search.sources()[:stored], search.indices[:stored]], axis=1).astype(np.int64)
         out_degree = graph.explicit_out_degree().astype(float)
         explicit_edges = int(out_degree.sum())
     else:
