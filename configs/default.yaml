@@ -470,6 +470,7 @@ plan:
   goal: null
   footprint_radius_m: null
   goal_tolerance_m: 0.25
+  start_approach_m: 0.5
   reach:
     samples: 3000
     seed: 0

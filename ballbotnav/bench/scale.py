@@ -14,7 +14,10 @@ is its own, read with :func:`resource.getrusage`):
    (:class:`~ballbotnav.maps.grid_reach.GridComponents`: 8-connected
    free cells of the inflated map) which pairs are connectable, and A*
    (:meth:`~ballbotnav.planning.planner.Planner.path`) for a path of every
-   pair, timed one by one;
+   pair, timed one by one. A start or goal too near an obstacle for any
+   verified domain is served as a run serves it: the path begins with an
+   approach move (``plan.start_approach_m``) and ends at rest within the goal
+   tolerance (``plan.goal_tolerance_m``); how many did is reported;
 5. computes one single-goal Dijkstra tree (the goal of the first pair found), twice.
 
 The planner's goal-independent set-up (start and goal indexes, the A*
@@ -222,6 +225,8 @@ def measure_case(case: ScaleCase) -> dict[str, Any]:
     costs: list[float | None] = [None] * len(starts)
     expanded: list[int] = []
     found = np.zeros(len(starts), dtype=bool)
+    with_approach = np.zeros(len(starts), dtype=bool)
+    within_tolerance = np.zeros(len(starts), dtype=bool)
     failures: dict[str, int] = {}
     for k, (start, goal) in enumerate(zip(starts, goals)):
         begin = time.perf_counter()
@@ -238,6 +243,8 @@ def measure_case(case: ScaleCase) -> dict[str, Any]:
         costs[k] = path.cost
         expanded.append(path.expanded)
         found[k] = True
+        with_approach[k] = path.approach_m > 0.0
+        within_tolerance[k] = not _in_goal_domain(library, path.goal_node, goal)
     tree_times = []
     tree_goal = goals[int(np.flatnonzero(found)[0])] if np.any(found) else None
     for _ in range(2 if tree_goal is not None else 0):
@@ -267,6 +274,10 @@ def measure_case(case: ScaleCase) -> dict[str, Any]:
         "grid_connectable_with_domain": int(np.count_nonzero(roomy)),
         "domain_room_m": room_m,
         "found_of_connectable_with_domain": int(np.count_nonzero(found & roomy)),
+        "found_with_approach_leg": int(np.count_nonzero(with_approach)),
+        "found_goal_within_tolerance": int(np.count_nonzero(within_tolerance)),
+        "start_approach_m": planner.start_approach_m,
+        "goal_tolerance_m": planner.goal_tolerance_m,
         "connectable_missed": missed,
         "failures": failures,
         "astar_median_s": _quantile(times, 0.5),
@@ -281,6 +292,12 @@ def measure_case(case: ScaleCase) -> dict[str, Any]:
         "tree_s": tree_times[1] if tree_times else None,
         "process_peak_rss_gb": _peak_rss_gb(),
     }
+
+
+def _in_goal_domain(library: Any, node: int, goal: np.ndarray) -> bool:
+    """Whether the goal (at rest) lies in ``node``'s goal domain (else the path ends within the goal tolerance)."""
+    error = np.array([*goal, 0.0, 0.0]) - library.goal_center[node]
+    return bool(error @ library.goal_shapes(np.array([node]))[0] @ error <= 1.0)
 
 
 def _child(case: ScaleCase, pipe: Any) -> None:

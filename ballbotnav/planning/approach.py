@@ -36,6 +36,7 @@ from ballbotnav.library.instances import Library
 from ballbotnav.library.templates import IntArray
 from ballbotnav.maps.obstacles import Obstacle, box_distance, segment_box_distance
 from ballbotnav.maps.occupancy import OccupancyMap
+from ballbotnav.maps.segments import SAMPLE_CELLS, segment_samples
 from ballbotnav.planning.planner import PlanTree
 from ballbotnav.planning.settings import ApproachConfig
 from ballbotnav.types import FloatArray, PositionState
@@ -46,8 +47,6 @@ MIN_JERK_PEAK_SPEED = 1.875
 REST_SPEED_TOL_M_S = 1e-9
 """A trim whose centre moves slower than this is a rest trim."""
 
-MIN_LEG_S = 1.0
-"""Shortest leg of an approach move (s), however short the leg."""
 
 STAMP_SLACK_M = 0.01
 """A standing obstacle is stamped into the approach map this much beyond the clearance its moves keep (m): the
@@ -146,38 +145,6 @@ class ApproachMove:
     def over(self, time_s: float, settle_s: float) -> bool:
         """Whether the move and its settling time have run out."""
         return time_s > self.start_s + self.duration_s + settle_s
-
-
-def segment_samples(start: FloatArray, ends: FloatArray, spacing_m: float) -> tuple[FloatArray, IntArray]:
-    """The points sampled on segments from ``start`` (2,) to each of ``ends`` (n, 2), all at once.
-
-    Segment ``k`` gets ``max(2, ceil(length / spacing_m) + 1)`` evenly spaced
-    points, computed as :func:`numpy.linspace` computes them (bit for bit:
-    ``i * (delta / div) + start``, or ``(i / div) * delta + start`` when a
-    step component is zero, and the end point exactly), so a batched map
-    query answers as one query per segment would.
-
-    Returns
-    -------
-    points : ndarray (m, 2)
-        The samples, segment after segment.
-    first : ndarray (n,) int64
-        Index of each segment's first sample in ``points``.
-    """
-    origin = np.asarray(start, dtype=float).reshape(2)
-    targets = np.asarray(ends, dtype=float).reshape(-1, 2)
-    delta = targets - origin
-    length = np.hypot(delta[:, 0], delta[:, 1])
-    steps = np.maximum(2, np.ceil(length / spacing_m).astype(np.int64) + 1)
-    first = np.concatenate([[0], np.cumsum(steps)[:-1]]).astype(np.int64)
-    owner = np.repeat(np.arange(steps.size), steps)
-    index = (np.arange(int(steps.sum())) - first[owner]).astype(float)[:, None]
-    div = (steps - 1).astype(float)[:, None]
-    step = delta / div
-    zero = np.any(step == 0.0, axis=1)[owner, None]
-    points = np.where(zero, (index / div[owner]) * delta[owner], index * step[owner]) + origin
-    points[first + steps - 1] = targets  # the end point exactly, as linspace sets it
-    return points, first
 
 
 class Approach:
@@ -335,7 +302,7 @@ class Approach:
         if nodes.size == 0 or not np.any(finite):
             return found
         centres = np.asarray(self.library.origin)[nodes]
-        steps = max(2, int(math.ceil(self.config.max_distance_m / (0.5 * self.occupancy.resolution_m))) + 1)
+        steps = max(2, int(math.ceil(self.config.max_distance_m / (SAMPLE_CELLS * self.occupancy.resolution_m))) + 1)
         fractions = np.linspace(0.0, 1.0, steps)[None, :, None]
         index = np.flatnonzero(finite)
         ranked, ranked_distance = self._nearest_targets(positions[index], min(self.config.candidates, nodes.size))
@@ -411,7 +378,7 @@ class Approach:
         tested against the obstacles themselves (:meth:`clear_of_standing`).
         """
         length = float(np.hypot(*(np.asarray(end) - np.asarray(start))))
-        steps = max(2, int(math.ceil(length / (0.5 * self.occupancy.resolution_m))) + 1)
+        steps = max(2, int(math.ceil(length / (SAMPLE_CELLS * self.occupancy.resolution_m))) + 1)
         points = np.linspace(start, end, steps)
         return bool(np.all(self._map.is_free(points))) and bool(self.clear_of_standing(start, end)[0])
 
@@ -426,7 +393,7 @@ class Approach:
         ends = np.asarray(ends, dtype=float).reshape(-1, 2)
         if ends.shape[0] == 0:
             return np.zeros(0, dtype=bool)
-        points, first = segment_samples(start, ends, 0.5 * self.occupancy.resolution_m)
+        points, first = segment_samples(start, ends, SAMPLE_CELLS * self.occupancy.resolution_m)
         return np.logical_and.reduceat(self._map.is_free(points), first) & self.clear_of_standing(start, ends)
 
     def _gain(self, node: int) -> FloatArray:
@@ -440,7 +407,7 @@ class Approach:
     def _move_to(self, node: int, waypoints: FloatArray, time_s: float) -> ApproachMove:
         points = np.asarray(waypoints, dtype=float)
         lengths = np.hypot(*np.diff(points, axis=0).T)
-        legs = np.maximum(lengths / self.config.speed_m_s, MIN_LEG_S)
+        legs = self.config.leg_s(lengths)
         return ApproachMove(node=node, waypoints=points.copy(), start_s=float(time_s), leg_s=legs, gain=self._gain(node))
 
     def _routes(self, tree: PlanTree) -> RouteField:

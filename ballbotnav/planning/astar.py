@@ -172,8 +172,9 @@ def astar(
     *,
     workspace: AStarWorkspace | None = None,
     lookahead_below: int = 0,
+    start_cost: FloatArray | None = None,
 ) -> tuple[IntArray, float, int] | None:
-    """A* over a graph whose edge weight is its from-node's cost, from several starts at cost 0.
+    """A* over a graph whose edge weight is its from-node's cost, from several starts (at cost 0 by default).
 
     Parameters
     ----------
@@ -191,6 +192,10 @@ def astar(
     lookahead_below
         Nodes below this id (a junction graph's instances) are ranked by the
         one-step look-ahead of the heuristic instead (:func:`lookahead`).
+    start_cost
+        (len(starts),) cost already paid on reaching each start (>= 0, e.g.
+        an approach leg to it); None: 0 at every start. A node listed twice
+        starts at the lower of its costs.
 
     Returns
     -------
@@ -206,7 +211,7 @@ def astar(
         workspace = AStarWorkspace.of(graph.nodes)
     touched: list[IntArray] = []
     try:
-        return _search(graph, node_cost, starts, goal, heuristic, workspace, touched, lookahead_below)
+        return _search(graph, node_cost, starts, goal, heuristic, workspace, touched, lookahead_below, start_cost)
     finally:
         nodes = np.concatenate(touched) if touched else np.zeros(0, dtype=np.int64)
         workspace.g[nodes] = np.inf
@@ -222,6 +227,7 @@ def _search(
     workspace: AStarWorkspace,
     touched: list[IntArray],
     lookahead_below: int = 0,
+    start_cost: FloatArray | None = None,
 ) -> tuple[IntArray, float, int] | None:
     """:func:`astar` on the workspace's arrays; every node it writes is listed in ``touched``.
 
@@ -232,13 +238,33 @@ def _search(
     Ties in ``f`` go to the larger ``g``, then to the batch queued last
     (depth first along a plateau of equal ``f``).
     """
-    first = np.unique(np.asarray(starts, dtype=np.int64))
+    first, first_cost = _starts(starts, start_cost)
     touched.append(first)
     single: list[int] = []  # nodes written one at a time, listed in touched at the end
     try:
-        return _loop(graph, node_cost, first, int(goal), heuristic, workspace, touched, single, lookahead_below)
+        return _loop(
+            graph, node_cost, first, int(goal), heuristic, workspace, touched, single, lookahead_below, first_cost
+        )
     finally:
         touched.append(np.asarray(single, dtype=np.int64))
+
+
+def _starts(starts: Sequence[int] | IntArray, start_cost: FloatArray | None) -> tuple[IntArray, FloatArray]:
+    """The distinct start nodes (increasing) and each one's least start cost (zeros without ``start_cost``)."""
+    nodes = np.asarray(starts, dtype=np.int64).reshape(-1)
+    if start_cost is None:
+        first = np.unique(nodes)
+        return first, np.zeros(first.size)
+    cost = np.asarray(start_cost, dtype=float).reshape(-1)
+    if cost.shape != nodes.shape:
+        raise ValueError(f"start_cost has {cost.size} entries for {nodes.size} starts")
+    if np.any(~(cost >= 0.0)):
+        raise ValueError("start costs must be >= 0")
+    order = np.lexsort((cost, nodes))  # by node, the cheapest first
+    nodes, cost = nodes[order], cost[order]
+    keep = np.ones(nodes.size, dtype=bool)
+    keep[1:] = nodes[1:] != nodes[:-1]
+    return nodes[keep], cost[keep]
 
 
 def _loop(
@@ -251,6 +277,7 @@ def _loop(
     touched: list[IntArray],
     single: list[int],
     lookahead_below: int,
+    first_cost: FloatArray,
 ) -> tuple[IntArray, float, int] | None:
     """The search loop of :func:`_search` (nodes written in batches go to ``touched``, one by one to ``single``).
 
@@ -263,15 +290,21 @@ def _loop(
     indptr_at, indices_at, g_at, parent_at, cost_at = _scalars(indptr, indices, g, parent, node_cost)
     if first.size == 0:
         return None
-    estimate = _estimate(graph, node_cost, heuristic, first, goal, lookahead_below)
-    first, estimate = first[np.isfinite(estimate)], estimate[np.isfinite(estimate)]
+    estimate = _estimate(graph, node_cost, heuristic, first, goal, lookahead_below) + first_cost
+    finite = np.isfinite(estimate)
+    first, estimate, first_cost = first[finite], estimate[finite], first_cost[finite]
     if first.size == 0:
         return None
-    g[first] = 0.0
-    order = np.argsort(estimate, kind="stable")
-    # a batch: its (f, node) entries in the order they are popped
-    batches: list[list[tuple[float, int]]] = [list(zip(estimate[order].tolist(), first[order].tolist()))]
-    heap: list[tuple[float, float, int, int, int]] = [(batches[0][0][0], -0.0, 0, 0, 0)]
+    g[first] = first_cost
+    # a batch: (f, node) entries of one cost g in the order they are popped; the starts make one per start cost
+    batches: list[list[tuple[float, int]]] = []
+    heap: list[tuple[float, float, int, int, int]] = []
+    for paid in np.unique(first_cost).tolist():
+        members = np.flatnonzero(first_cost == paid)
+        members = members[np.argsort(estimate[members], kind="stable")]
+        batches.append(list(zip(estimate[members].tolist(), first[members].tolist())))
+        heap.append((batches[-1][0][0], -paid, 0, len(batches) - 1, 0))
+    heapq.heapify(heap)
     pop, push = heapq.heappop, heapq.heappush
     inf = math.inf
     lazy = hasattr(heuristic, "cost") and hasattr(heuristic, "state")  # a LazyHeuristic: read its arrays directly

@@ -70,14 +70,16 @@ class GoalLookup:
             low=(int(low[0]), int(low[1])), width=width,
         )
 
-    def candidates(self, state: PositionState) -> IntArray:
-        """Trim ids (increasing) whose goal-domain centre lies within :attr:`reach_m` of ``state``'s position, in x and y."""
+    def candidates(self, state: PositionState, reach_m: float | None = None) -> IntArray:
+        """Trim ids (increasing) whose goal-domain centre lies within ``reach_m`` (default :attr:`reach_m`) of
+        ``state``'s position, in x and y (and a few beyond: those in the same cells)."""
         x, y = float(state[0]), float(state[1])
-        first = math.floor((x - self.reach_m) / self.cell_m) - self.low[0]
-        last = math.floor((x + self.reach_m) / self.cell_m) - self.low[0]
+        reach = self.reach_m if reach_m is None else float(reach_m) + _REACH_SLACK
+        first = math.floor((x - reach) / self.cell_m) - self.low[0]
+        last = math.floor((x + reach) / self.cell_m) - self.low[0]
         rows = range(
-            math.floor((y - self.reach_m) / self.cell_m) - self.low[1],
-            math.floor((y + self.reach_m) / self.cell_m) - self.low[1] + 1,
+            math.floor((y - reach) / self.cell_m) - self.low[1],
+            math.floor((y + reach) / self.cell_m) - self.low[1] + 1,
         )
         first, last = max(first, 0), min(last, self.width - 1)
         if first > last:

@@ -46,6 +46,7 @@ from ballbotnav.graph.policy_graph import JunctionGraph, PolicyGraph
 from ballbotnav.library.instances import Library
 from ballbotnav.library.templates import IntArray
 from ballbotnav.maps.occupancy import OccupancyMap
+from ballbotnav.maps.segments import segments_free
 from ballbotnav.model.params import BallbotParams
 from ballbotnav.planning.astar import (
     AStarWorkspace,
@@ -58,7 +59,7 @@ from ballbotnav.planning.astar import (
 from ballbotnav.planning.goal_lookup import GoalLookup, goal_centers
 from ballbotnav.planning.junction_tree import StateTree
 from ballbotnav.planning.lattice_heuristic import TemplateAbstraction
-from ballbotnav.planning.settings import Criterion, PlanConfig
+from ballbotnav.planning.settings import ApproachConfig, Criterion, PlanConfig
 from ballbotnav.planning.start_lookup import StartLookup
 from ballbotnav.safe_yaml import short_repr
 from ballbotnav.types import FloatArray, PositionState
@@ -77,6 +78,13 @@ trim's goal domain can hold a rest state too, but ending it leaves the robot mov
 GOAL_TOLERANCE_M = 0.25
 """Default of how far from the goal position a goal node's goal-domain centre may lie (m), as Nav2's
 ``xy_goal_tolerance``; the ``plan.goal_tolerance_m`` setting."""
+
+START_APPROACH_M = 0.5
+"""Default of how far an A* path's approach leg may go from a start that no start domain holds to its first node (m);
+the ``plan.start_approach_m`` setting."""
+
+RADIUS_ATOL_M = 1e-9
+"""A library's stored inflated map serves a footprint radius within this of its own (m)."""
 
 FOOTPRINT_TOL_M = 1e-9
 """A goal whose footprint touches an obstacle by less than this (m) is still clear."""
@@ -285,12 +293,18 @@ class PlanPath:
     criterion : {"time", "distance"}
     expanded : int
         Nodes A* expanded (closed) to find it.
+    approach_m : float
+        Length of the approach move the path begins with (m): 0 when a start
+        domain of the first node holds the start state, else the straight leg
+        from the start to the first node's centre (a rest node), whose
+        duration (or length) ``cost`` includes.
     """
 
     nodes: IntArray
     cost: float
     criterion: Criterion
     expanded: int
+    approach_m: float = 0.0
 
     @property
     def start_node(self) -> int:
@@ -328,6 +342,11 @@ class Planner:
     goal_tolerance_m
         How far from the goal position a goal node's goal-domain centre may lie (m): where the robot comes
         to rest (see :meth:`goal_set`).
+    start_approach_m
+        How far an A* path's approach leg may go to its first node from a start in no start domain (m; see
+        :meth:`path`); 0: no approach legs.
+    approach
+        The supervisor's approach moves (their speed prices an approach leg under the time criterion).
     """
 
     library: Library
@@ -336,6 +355,8 @@ class Planner:
     occupancy: OccupancyMap | None = None
     footprint_radius_m: float | None = None
     goal_tolerance_m: float = GOAL_TOLERANCE_M
+    start_approach_m: float = START_APPROACH_M
+    approach: ApproachConfig = dataclasses.field(default_factory=ApproachConfig)
 
     def __post_init__(self) -> None:
         nodes = self.graph.instances if isinstance(self.graph, JunctionGraph) else self.graph.nodes
@@ -347,14 +368,21 @@ class Planner:
         object.__setattr__(self, "footprint_radius_m", float(radius))
         if not self.goal_tolerance_m >= 0.0:
             raise ValueError(f"goal_tolerance_m must be >= 0, got {self.goal_tolerance_m!r}")
+        if not self.start_approach_m >= 0.0:
+            raise ValueError(f"start_approach_m must be >= 0, got {self.start_approach_m!r}")
 
     @classmethod
     def from_config(
-        cls, library: Library, graph: PolicyGraph, config: PlanConfig | None = None, occupancy: OccupancyMap | None = None
+        cls, library: Library, graph: PolicyGraph, config: PlanConfig | None = None, occupancy: OccupancyMap | None = None,
+        approach: ApproachConfig | None = None,
     ) -> Planner:
-        """A planner with the criterion, footprint radius and goal tolerance of a ``plan`` config section."""
+        """A planner with the criterion, footprint radius, goal tolerance and start approach of a ``plan`` section
+        (and the supervisor's ``approach`` section, which prices approach legs)."""
         cfg = config or PlanConfig()
-        return cls(library, graph, cfg.criterion, occupancy, cfg.footprint_radius_m, cfg.goal_tolerance_m)
+        return cls(
+            library, graph, cfg.criterion, occupancy, cfg.footprint_radius_m, cfg.goal_tolerance_m,
+            cfg.start_approach_m, approach if approach is not None else ApproachConfig(),
+        )
 
     # ------------------------------------------------------------------ cached data
     @property
@@ -412,6 +440,22 @@ class Planner:
         return StartLookup.build(self.library)
 
     @cached_property
+    def footprint_occupancy(self) -> OccupancyMap | None:
+        """The map inflated by the footprint radius (the library's own when it has it), for legs into and out of
+        the library; None without a map."""
+        occupancy = self.occupancy
+        if occupancy is None:
+            return None
+        radius = float(self.footprint_radius_m)
+        stored = self.library.inflated_map
+        if (
+            stored is not None and stored.occupied.shape == occupancy.occupied.shape
+            and stored.sha256 == occupancy.sha256 and abs(stored.inflation_radius_m - radius) <= RADIUS_ATOL_M
+        ):
+            return stored
+        return occupancy.inflated_to(radius)
+
+    @cached_property
     def trim_nodes(self) -> IntArray:
         """Ids of the trim instances, increasing."""
         is_trim = np.array([p.is_trim for p in self.library.policies.policies], dtype=bool)
@@ -454,6 +498,12 @@ class Planner:
         (:data:`GOAL_VELOCITY_TOL_M_S`) is not one, even if its domain holds
         the goal state: a goal at rest is reached by rest trims.
 
+        A goal at rest that no such goal domain holds (nearer an obstacle than
+        the smallest verified domain can rest, or between lattice points) is
+        reached within the goal tolerance instead: its goal set is the rest
+        trims of :meth:`legs_to`, whose centres lie within
+        ``goal_tolerance_m`` in a straight footprint-clear line.
+
         Raises
         ------
         GoalError
@@ -474,7 +524,11 @@ class Planner:
         candidates, distance = candidates[matching], distance[matching]
         if candidates.size:
             return int(candidates[np.flatnonzero(distance == distance.min()).min()]), candidates
-        # only when the lookup found none (the message names the nearest): a scan of every trim, in chunks
+        at_rest = float(np.hypot(state[2], state[3])) <= GOAL_VELOCITY_TOL_M_S
+        near = self.legs_to(state, self.goal_tolerance_m)[0] if at_rest else np.zeros(0, dtype=np.int64)
+        if near.size:  # a goal at rest with no room for a domain: the nodes that come to rest within the tolerance
+            return int(near[0]), np.sort(near)
+        # only when neither found one (the message names the nearest): a scan of every trim, in chunks
         inside_parts, distance_parts = [], []
         nearest, nearest_distance = -1, np.inf
         for begin in range(0, trims.size, GOAL_SCAN_CHUNK):
@@ -498,6 +552,39 @@ class Planner:
             )
         distance = np.concatenate(distance_parts)
         return int(candidates[np.flatnonzero(distance == distance.min()).min()]), candidates
+
+    def legs_to(self, state: PositionState, within_m: float) -> tuple[IntArray, FloatArray]:
+        """The trims that come to rest (or move at ``state``'s velocity) within ``within_m`` of ``state``'s position,
+        in a straight line clear of the footprint-inflated map; nearest first.
+
+        These serve a start or a goal at rest that no verified domain holds
+        (next to an obstacle, or between lattice points): such a goal is
+        reached by coming to rest at one of them (within the goal tolerance,
+        :meth:`goal_set`), and such a start is left by an approach move to
+        one (:meth:`path`). The velocity must match within
+        :data:`GOAL_VELOCITY_TOL_M_S`. Without a map there are none.
+
+        Returns
+        -------
+        nodes : ndarray (n,) int64
+            Trim ids, by distance and then id.
+        distance : ndarray (n,)
+            Straight distance (m) from the state's position to each goal-domain centre.
+        """
+        inflated = self.footprint_occupancy
+        empty = np.zeros(0, dtype=np.int64), np.zeros(0)
+        if inflated is None or within_m <= 0.0 or self.trim_nodes.size == 0:
+            return empty
+        near = self.goal_lookup.candidates(state, within_m) if math.isfinite(within_m) else self.trim_nodes
+        error = goal_centers(self.library, near) - np.asarray(state, dtype=float)
+        distance = np.hypot(error[:, 0], error[:, 1])
+        keep = (distance <= within_m) & (np.hypot(error[:, 2], error[:, 3]) <= GOAL_VELOCITY_TOL_M_S)
+        near, distance = near[keep], distance[keep]
+        order = np.lexsort((near, distance))
+        near, distance = near[order], distance[order]
+        centres = goal_centers(self.library, near)[:, :2]
+        clear = segments_free(inflated, np.asarray(state, dtype=float)[:2], centres)
+        return near[clear], distance[clear]
 
     def _room_note(self, state: PositionState) -> str:
         """``"; it is ... m from ..."`` when ``state`` is nearer the footprint's obstacles than the smallest domain reaches.
@@ -642,18 +729,31 @@ class Planner:
         Raises
         ------
         GoalError
-            If the goal is invalid, no start domain contains the start, or the
-            goal cannot be reached from it.
+            If the goal is invalid, neither a start domain holds the start nor
+            an approach leg leaves it, or the goal cannot be reached from it.
+
+        Notes
+        -----
+        A start that no start domain holds (too near an obstacle for one, or
+        off the lattice) is left as a run's supervisor leaves it: by an
+        approach move, here the straight footprint-clear leg to one of the
+        rest nodes within ``start_approach_m`` (:meth:`legs_to`). Each is an
+        A* start whose cost is the leg's (its duration at the approach speed,
+        or its length), so the path is optimal over leg and policies
+        together; :attr:`PlanPath.approach_m` gives the leg taken.
         """
         start_state = as_goal_state(start, "start")
         goal_node = self.goal_node(goal)
         starts = self.lookup.containing(start_state)
+        start_cost, legs = None, None
         if starts.size == 0:
-            raise GoalError(f"start {_format(start_state)} is in no policy's start domain{self._room_note(start_state)}")
+            starts, legs = self._approach_starts(start_state)
+            start_cost = self.approach.leg_s(legs) if self.criterion == "time" else legs
         found = astar(
             self.search_graph, self.node_cost, starts, goal_node, self.heuristic(goal_node, heuristic, start_state, starts),
             workspace=self.astar_workspace,
             lookahead_below=len(self.library) if isinstance(self.graph, JunctionGraph) else 0,
+            start_cost=start_cost,
         )
         if found is None:
             raise GoalError(
@@ -661,7 +761,23 @@ class Planner:
             )
         nodes, cost, expanded = found
         nodes = nodes[nodes < len(self.library)]  # junction states are not policies
-        return PlanPath(nodes=nodes, cost=cost, criterion=self.criterion, expanded=expanded)
+        approach_m = 0.0 if legs is None else float(legs[np.flatnonzero(starts == nodes[0])[0]])
+        return PlanPath(nodes=nodes, cost=cost, criterion=self.criterion, expanded=expanded, approach_m=approach_m)
+
+    def _approach_starts(self, start: PositionState) -> tuple[IntArray, FloatArray]:
+        """The rest nodes an approach move from ``start`` may go to, and the legs' lengths (m); GoalError if none."""
+        at_rest = np.zeros(4)
+        at_rest[:2] = start[:2]
+        nodes, legs = self.legs_to(at_rest, self.start_approach_m)
+        if nodes.size == 0:
+            approach = (
+                f" nor a rest node within {self.start_approach_m:g} m in a straight footprint-clear line"
+                if self.start_approach_m > 0.0 and self.occupancy is not None else ""
+            )
+            raise GoalError(
+                f"start {_format(start)} is in no policy's start domain{approach}{self._room_note(start)}"
+            )
+        return nodes, legs
 
 
 def plan_tree(

@@ -16,6 +16,9 @@ import numpy as np
 from ballbotnav.config import setting
 from ballbotnav.types import FloatArray, PositionState
 
+MIN_LEG_S = 1.0
+"""Shortest leg of an approach move (s), however short the leg."""
+
 
 @dataclasses.dataclass(frozen=True)
 class ApproachConfig:
@@ -52,6 +55,10 @@ class ApproachConfig:
         gt=0.0,
         doc="start a move only when the body leans less than this (else balance until it does)",
     )
+
+    def leg_s(self, length_m: FloatArray | float) -> FloatArray:
+        """Duration (s) of approach legs of these lengths (m): at ``speed_m_s`` on average, at least :data:`MIN_LEG_S`."""
+        return np.maximum(np.asarray(length_m, dtype=float) / self.speed_m_s, MIN_LEG_S)
 
     def settled(self, state: PositionState, shape: FloatArray | None) -> bool:
         """Whether the robot is at rest enough to start an approach move (speed, and lean when measured)."""
@@ -92,7 +99,15 @@ class PlanConfig:
     goal_tolerance_m: float = setting(
         0.25, unit="m", ge=0.0,
         doc="a goal is reached by the rest (or same-velocity) trims whose goal domain holds it and whose goal-domain "
-        "centre, where the robot comes to rest, lies within this distance of it (large rungs' domains reach farther)",
+        "centre, where the robot comes to rest, lies within this distance of it (large rungs' domains reach farther); "
+        "a goal too near an obstacle for any domain to hold it is reached by those whose centre lies within this "
+        "distance in a straight footprint-clear line",
+    )
+    start_approach_m: float = setting(
+        0.5, unit="m", ge=0.0,
+        doc="an A* path (plan --start) from a start that no start domain holds begins with an approach move to a rest "
+        "node within this distance in a straight footprint-clear line, as a run's supervisor makes one (0: such a "
+        "start has no path)",
     )
     reach: ReachConfig = setting(ReachConfig(), doc="the reach estimate plan stores in the tree")
 

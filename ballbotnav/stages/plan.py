@@ -81,7 +81,7 @@ def planner(
     plan = config.plan
     if plan.footprint_radius_m is None:
         plan = dataclasses.replace(plan, footprint_radius_m=config.model.footprint_radius_m)
-    return Planner.from_config(library, graph, plan, occupancy)
+    return Planner.from_config(library, graph, plan, occupancy, config.supervisor.approach)
 
 
 def reach(config: Config | PlanSettings, planner_: Planner, tree: PlanTree) -> ReachReport | None:
@@ -204,6 +204,11 @@ def summarise(config: Config | PlanSettings, planned: Planned, inputs: PlanningI
     unit = "s" if tree.criterion == "time" else "m"
     finite = tree.cost_to_go[np.isfinite(tree.cost_to_go)]
     worst = float(finite.max()) if finite.size else 0.0
+    goal_center = library.goal_center[tree.goal_node]
+    offset = float(np.hypot(*(goal_center[:2] - tree.goal_state[:2])))
+    error = tree.goal_state - goal_center
+    in_domain = bool(error @ library.goal_shapes(np.array([tree.goal_node]))[0] @ error <= 1.0)
+    approach_m = None if planned.path is None else planned.path.approach_m
     fields = {
         "output": str(output),
         "goal_state": tree.goal_state.tolist(),
@@ -214,6 +219,9 @@ def summarise(config: Config | PlanSettings, planned: Planned, inputs: PlanningI
         "nodes": tree.nodes,
         "reachable": reachable,
         "max_cost_to_go": worst,
+        "goal_offset_m": offset,
+        "goal_in_domain": in_domain,
+        "approach_m": approach_m,
         "path": None if path_nodes is None else [int(n) for n in path_nodes],
         "reach": None if estimate is None else estimate.as_dict(),
         "seconds": planned.seconds,
@@ -226,6 +234,11 @@ def summarise(config: Config | PlanSettings, planned: Planned, inputs: PlanningI
         f"{reachable} of {tree.nodes} nodes reach it (worst cost-to-go {worst:.2f} {unit}); "
         f"planned in {planned.seconds * 1e3:.1f} ms -> {output}"
     )
+    if not in_domain:
+        text += (
+            f"\nno verified goal domain holds the goal (too near an obstacle, or off the lattice): the robot comes "
+            f"to rest {offset:.3f} m from it, within the goal tolerance {config.plan.goal_tolerance_m:g} m"
+        )
     if estimate is not None:
         text += (
             f"\nreach ({estimate.samples} free rest states): {estimate.start_domain:.1%} in a start domain of a node "
@@ -234,7 +247,7 @@ def summarise(config: Config | PlanSettings, planned: Planned, inputs: PlanningI
             f"{estimate.switch_region:.1%} enterable at once, {estimate.approach:.1%} with approach moves"
         )
     if path_nodes is not None:
-        text += f"\nA* path of {len(path_nodes)} policies: " + " -> ".join(
-            library.palette[library.policy[n]] for n in path_nodes
-        )
+        text += f"\nA* path of {len(path_nodes)} policies: " + (
+            f"approach move of {approach_m:.3f} m -> " if approach_m else ""
+        ) + " -> ".join(library.palette[library.policy[n]] for n in path_nodes)
     return Summary(fields=fields, text=text, headline=headline)

@@ -91,3 +91,20 @@ def test_check_finds_a_broken_tree(run_cli, tree_path: Path, tmp_path: Path) -> 
         handle["next"][...] = nxt
     result = run_cli("check", broken)
     assert result.code == 1 and f"node {node} points to" in result.stdout
+
+
+def test_a_start_and_a_goal_by_the_walls_get_legs(run_cli, small_library, tmp_path: Path) -> None:
+    """(0.3, 0.5) and (0.3, 2) lie 0.05 m from the inflated wall, where no verified domain fits: the path begins
+    with an approach move, and the robot comes to rest within the goal tolerance; both are printed."""
+    _, graph = small_library
+    output = tmp_path / "path.h5"
+    result = run_cli("plan", graph, "--goal", "0.3,2", "--start", "0.3,0.5", "-o", output, "--json")
+    assert result.code == 0, result.stderr
+    figures = json.loads(result.stdout)
+    assert 0.0 < figures["approach_m"] <= 0.5
+    assert figures["goal_in_domain"] is False and 0.0 < figures["goal_offset_m"] <= 0.25
+    text = run_cli("plan", graph, "--goal", "0.3,2", "--start", "0.3,0.5", "-o", tmp_path / "again.h5")
+    assert text.code == 0, text.stderr
+    assert "approach move of" in text.stdout and "within the goal tolerance 0.25 m" in text.stdout
+    tree = run_cli("plan", graph, "--goal", "2,2", "-o", tmp_path / "tree.h5", "--json")
+    assert json.loads(tree.stdout)["goal_in_domain"] is True and json.loads(tree.stdout)["approach_m"] is None

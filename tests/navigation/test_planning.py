@@ -77,7 +77,6 @@ def test_moving_goal_selects_a_cruise_with_that_velocity(lab_planner: Planner, l
         ((5.0, 5.0), r"goal \(5, 5, 0, 0\) is outside .*lab\.yaml"),
         ((1.25, 1.25), r"goal \(1\.25, 1\.25, 0, 0\) is inside an obstacle of .*lab\.yaml inflated by .*0\.25 m"),
         ((1.25, 0.85), r"inside an obstacle .* inflated"),  # 0.2 m below the box: within the footprint
-        ((1.75, 0.5), r"goal \(1\.75, 0\.5, 0, 0\) is in no trim policy's goal domain"),
         ((2.0, 2.0, 0.3, 0.0), r"in no trim policy's goal domain"),
         ((1.0, 2.0, 3.0), r"must be \[x, y\] or \[x, y, x', y'\], got 3 numbers"),
         ((float("nan"), 1.0), r"non-finite"),
@@ -213,17 +212,18 @@ def test_an_uncovered_start_near_obstacles_says_how_near(lab_planner: Planner, l
             far = (x, y)
     assert near is not None and far is not None
     (x, y), clearance = near
+    no_legs = dataclasses.replace(lab_planner, start_approach_m=0.0)  # else an approach leg leaves the start
     with pytest.raises(GoalError, match=rf"it is {clearance:.3f} m from the obstacles .* smallest verified domain reaches {room:.3f} m") as info:
-        lab_planner.path((x, y), (2.0, 2.0))
+        no_legs.path((x, y), (2.0, 2.0))
     assert "\n" not in str(info.value)
     with pytest.raises(GoalError) as info:
-        lab_planner.path(far, (2.0, 2.0))
+        no_legs.path(far, (2.0, 2.0))
     assert str(info.value).endswith("is in no policy's start domain")
 
 
 def test_astar_rejects_unreachable_starts(lab_planner: Planner, lab_tree: PlanTree, lab_library: Library) -> None:
     with pytest.raises(GoalError, match=r"start \(1\.75, 0\.5, 0, 0\) is in no policy's start domain"):
-        lab_planner.path((1.75, 0.5), (2.0, 2.0))
+        dataclasses.replace(lab_planner, start_approach_m=0.0).path((1.75, 0.5), (2.0, 2.0))
     stranded = [
         k for k in np.flatnonzero(~lab_tree.reachable)
         if not np.any(lab_tree.reachable[lab_planner.start_nodes(lab_library.start_center[k])])
@@ -289,11 +289,12 @@ def test_a_goal_at_rest_is_reached_by_rest_trims_only(wide_rung_planner: Planner
     speed = np.hypot(*goal_centers(planner.library, holding)[:, 2:4].T)
     assert np.any(speed > GOAL_VELOCITY_TOL_M_S), "the test needs a moving trim whose goal domain holds the goal"
     resting = holding[speed <= GOAL_VELOCITY_TOL_M_S]
-    if resting.size == 0:  # on this library only moving trims hold it: no goal node at all
-        with pytest.raises(GoalError, match="no trim policy's goal domain"):
-            planner.goal_set(goal)
-    else:
-        np.testing.assert_array_equal(planner.goal_set(goal), resting)
+    goal_set = planner.goal_set(goal)
+    assert np.all(np.hypot(*goal_centers(planner.library, goal_set)[:, 2:4].T) <= GOAL_VELOCITY_TOL_M_S)
+    if resting.size:
+        np.testing.assert_array_equal(goal_set, resting)
+    else:  # on this library only moving trims hold it: the rest nodes in line of sight within the tolerance
+        np.testing.assert_array_equal(np.sort(planner.legs_to(goal, planner.goal_tolerance_m)[0]), goal_set)
 
 
 def test_goal_nodes_rest_within_the_goal_tolerance(wide_rung_planner: Planner) -> None:

@@ -20,12 +20,8 @@ from ballbotnav.drivers.sim import SimDriver
 from ballbotnav.library.instances import Library
 from ballbotnav.maps.occupancy import OccupancyMap
 from ballbotnav.model.params import BallbotParams
-from ballbotnav.planning.approach import (
-    Approach,
-    ApproachConfig,
-    ApproachMove,
-    segment_samples,
-)
+from ballbotnav.maps.segments import segment_samples
+from ballbotnav.planning.approach import Approach, ApproachConfig, ApproachMove
 from ballbotnav.planning.planner import Planner, PlanTree
 from ballbotnav.policies.settings import VerificationConfig
 from ballbotnav.runtime.driver import DriverMode

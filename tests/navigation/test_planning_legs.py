@@ -1,0 +1,182 @@
+"""Legs into and out of the library: goals and starts that no verified domain holds.
+
+A goal next to a wall (or between lattice points) is reached by coming to
+rest within the goal tolerance, at a rest node in a straight footprint-clear
+line from it; an A* path from a start that no start domain holds begins with
+an approach move to a rest node, priced as the supervisor's move is. Checked
+against brute force: every trim tested, and the path's cost against the tree's
+cost-to-go of every approach target.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+
+import numpy as np
+import pytest
+import scipy.sparse
+from scipy.sparse.csgraph import dijkstra
+
+from ballbotnav.errors import GoalError
+from ballbotnav.graph.build import PolicyGraph
+from ballbotnav.library.instances import Library
+from ballbotnav.maps.occupancy import OccupancyMap
+from ballbotnav.model.params import BallbotParams
+from ballbotnav.planning.astar import astar
+from ballbotnav.planning.planner import GOAL_VELOCITY_TOL_M_S, Planner
+from ballbotnav.planning.settings import ApproachConfig
+from ballbotnav.runtime.execution import execute
+from ballbotnav.runtime.supervisor import Supervisor
+from ballbotnav.drivers.settings import SimDriverConfig
+from ballbotnav.drivers.sim import SimDriver
+
+COST_ATOL = 1e-9
+SEGMENT_SAMPLES = 400
+"""Points per segment of the brute-force line-of-sight test (far finer than the planner's half-cell steps)."""
+
+NEAR_WALL = (0.3, 0.5)
+"""A free rest position 0.05 m from the lab's footprint-inflated wall: no verified domain fits there."""
+BETWEEN = (1.75, 0.5)
+"""A free rest position half-way between two lattice points of the lab library: 0.25 m from each."""
+
+
+def _brute_force_legs(library: Library, inflated: OccupancyMap, xy: tuple[float, float], within_m: float) -> set[int]:
+    """Every rest trim whose goal-domain centre lies within ``within_m`` of ``xy`` in a free straight line."""
+    found = set()
+    for k in range(len(library)):
+        policy = library.policies.policies[int(library.policy[k])]
+        centre = library.goal_center[k]
+        if not policy.is_trim or np.hypot(*centre[2:]) > GOAL_VELOCITY_TOL_M_S:
+            continue
+        if np.hypot(*(centre[:2] - xy)) > within_m:
+            continue
+        line = np.linspace(xy, centre[:2], SEGMENT_SAMPLES)
+        if np.all(inflated.is_free(line)):
+            found.add(k)
+    return found
+
+
+@pytest.fixture(scope="module")
+def inflated(lab_map: OccupancyMap) -> OccupancyMap:
+    return lab_map.inflated_to(BallbotParams().footprint_radius_m)
+
+
+@pytest.mark.parametrize("goal", [NEAR_WALL, BETWEEN])
+def test_a_goal_no_domain_holds_is_reached_within_the_tolerance(
+    lab_planner: Planner, lab_library: Library, inflated: OccupancyMap, goal: tuple[float, float]
+) -> None:
+    state = np.array([*goal, 0.0, 0.0])
+    assert not any(lab_library.goal_domain(k).level(state) <= 1.0 for k in range(len(lab_library)))
+    tree = lab_planner.tree(goal)
+    expected = _brute_force_legs(lab_library, inflated, goal, lab_planner.goal_tolerance_m)
+    assert expected and set(tree.goal_nodes.tolist()) == expected
+    distance = {k: np.hypot(*(lab_library.goal_center[k, :2] - goal)) for k in expected}
+    nearest = min(distance.values())
+    assert tree.goal_node == min(k for k in expected if distance[k] == nearest)
+    assert np.count_nonzero(np.isfinite(tree.cost_to_go)) > len(expected)
+
+
+def test_a_goal_beyond_the_tolerance_of_every_rest_node_is_refused(lab_planner: Planner) -> None:
+    strict = dataclasses.replace(lab_planner, goal_tolerance_m=0.2)
+    with pytest.raises(GoalError, match=r"goal \(1\.75, 0\.5, 0, 0\) is in no trim policy's goal domain"):
+        strict.tree(BETWEEN)
+    with pytest.raises(GoalError, match=r"0\.050 m from the obstacles inflated .* smallest verified domain"):
+        dataclasses.replace(lab_planner, goal_tolerance_m=0.0).tree(NEAR_WALL)
+
+
+def test_a_goal_behind_a_wall_is_not_reached_through_it(lab_library: Library, lab_graph: PolicyGraph,
+                                                        lab_map: OccupancyMap) -> None:
+    """With a tolerance past the wall's thickness, only nodes in line of sight count."""
+    planner = Planner(lab_library, lab_graph, occupancy=lab_map, goal_tolerance_m=1.0)
+    inflated = planner.footprint_occupancy
+    assert inflated is not None
+    tree = planner.tree(NEAR_WALL)
+    for k in tree.goal_nodes:
+        line = np.linspace(NEAR_WALL, lab_library.goal_center[k, :2], SEGMENT_SAMPLES)
+        assert np.all(inflated.is_free(line))
+    assert set(tree.goal_nodes.tolist()) == _brute_force_legs(lab_library, inflated, NEAR_WALL, 1.0)
+
+
+@pytest.mark.parametrize("criterion", ["time", "distance"])
+@pytest.mark.parametrize("start", [NEAR_WALL, BETWEEN, (0.3, 2.0)])
+def test_a_path_from_a_start_no_domain_holds_begins_with_an_approach_leg(
+    lab_library: Library, lab_graph: PolicyGraph, lab_map: OccupancyMap, inflated: OccupancyMap,
+    start: tuple[float, float], criterion: str,
+) -> None:
+    approach = ApproachConfig(speed_m_s=0.2)
+    planner = Planner(lab_library, lab_graph, criterion, occupancy=lab_map, approach=approach)  # type: ignore[arg-type]
+    assert planner.start_nodes(start).size == 0
+    path = planner.path(start, (2.0, 2.0))
+    first = int(path.nodes[0])
+    targets = _brute_force_legs(lab_library, inflated, start, planner.start_approach_m)
+    assert first in targets
+    assert path.approach_m == pytest.approx(np.hypot(*(lab_library.goal_center[first, :2] - start)), abs=COST_ATOL)
+    # optimal over leg and policies: the least leg cost plus cost-to-go over every target (brute force)
+    tree = planner.tree((2.0, 2.0))
+    def leg(k: int) -> float:  # noqa: E306
+        length = float(np.hypot(*(lab_library.goal_center[k, :2] - start)))
+        return float(approach.leg_s(length)) if criterion == "time" else length
+    best = min(leg(k) + tree.cost_to_go[k] for k in targets)
+    assert path.cost == pytest.approx(best, abs=COST_ATOL)
+    assert path.cost == pytest.approx(leg(first) + tree.cost_to_go[first], abs=COST_ATOL)
+
+
+def test_no_approach_leg_when_switched_off(lab_planner: Planner) -> None:
+    with pytest.raises(GoalError, match=r"start \(0\.3, 0\.5, 0, 0\) is in no policy's start domain; it is 0\.050 m"):
+        dataclasses.replace(lab_planner, start_approach_m=0.0).path(NEAR_WALL, (2.0, 2.0))
+    with pytest.raises(GoalError, match=r"nor a rest node within 0\.1 m"):
+        dataclasses.replace(lab_planner, start_approach_m=0.1).path(NEAR_WALL, (2.0, 2.0))
+
+
+def test_astar_start_costs_match_dijkstra_from_a_virtual_source() -> None:
+    """Random node-weighted graphs: A* (h = 0) from priced starts equals Dijkstra from a source joined to them."""
+    rng = np.random.default_rng(7)
+    for _ in range(40):
+        n = int(rng.integers(5, 40))
+        dense = rng.random((n, n)) < 0.15
+        np.fill_diagonal(dense, False)
+        rows, cols = np.nonzero(dense)  # row-major: sorted by row, then column
+        node_cost = rng.uniform(0.1, 2.0, n)
+        graph = PolicyGraph(
+            np.concatenate([[0], np.cumsum(np.bincount(rows, minlength=n))]), cols, "prepares", node_cost, node_cost
+        )
+        starts = rng.integers(0, n, size=int(rng.integers(1, 6)))  # repeats allowed: the cheaper one counts
+        start_cost = rng.uniform(0.1, 3.0, starts.size)
+        goal = int(rng.integers(0, n))
+        found = astar(graph, node_cost, starts, goal, np.zeros(n), start_cost=start_cost)
+        least = {int(s): min(c for t, c in zip(starts, start_cost) if t == s) for s in set(starts.tolist())}
+        # brute force: node n is a source with an edge of weight c_s to each start s
+        src = np.array(sorted(least))
+        matrix = scipy.sparse.csr_matrix(
+            (np.concatenate([node_cost[rows], [least[s] for s in src]]),
+             (np.concatenate([rows, np.full(src.size, n)]), np.concatenate([cols, src]))), shape=(n + 1, n + 1),
+        )
+        distance = dijkstra(matrix, indices=n)[goal]
+        if not np.isfinite(distance):
+            assert found is None
+            continue
+        assert found is not None
+        nodes, cost, _ = found
+        assert cost == pytest.approx(distance, abs=COST_ATOL)
+        assert nodes[-1] == goal and int(nodes[0]) in least
+        assert cost == pytest.approx(least[int(nodes[0])] + node_cost[nodes[:-1]].sum(), abs=COST_ATOL)
+
+
+def test_astar_refuses_bad_start_costs(lab_graph: PolicyGraph) -> None:
+    cost = np.ones(lab_graph.nodes)
+    with pytest.raises(ValueError, match="start_cost has 1 entries for 2 starts"):
+        astar(lab_graph, cost, [0, 1], 2, np.zeros(lab_graph.nodes), start_cost=np.ones(1))
+    with pytest.raises(ValueError, match="start costs must be >= 0"):
+        astar(lab_graph, cost, [0], 2, np.zeros(lab_graph.nodes), start_cost=np.array([np.nan]))
+
+
+def test_a_run_to_a_goal_next_to_a_wall_comes_to_rest_within_the_tolerance(
+    lab_planner: Planner, lab_library: Library
+) -> None:
+    tree = lab_planner.tree(NEAR_WALL)
+    supervisor = Supervisor(lab_library, tree, lookup=lab_planner.lookup)
+    driver = SimDriver(config=SimDriverConfig(), initial_state=np.array([1.0, 0.5, 0, 0, 0, 0, 0, 0.0]))
+    result = execute(driver, supervisor)
+    assert result.outcome == "reached_goal"
+    final = result.state[-1, :2]
+    assert np.hypot(*(final - NEAR_WALL)) <= lab_planner.goal_tolerance_m + 0.05
