@@ -470,7 +470,7 @@ plan:
   goal: null
   footprint_radius_m: null
   goal_tolerance_m: 0.25
-  start_approach_m: 0.5
+  approach_leg_m: 0.75
   reach:
     samples: 3000
     seed: 0
@@ -485,6 +485,7 @@ supervisor:
     speed_m_s: 0.1
     max_distance_m: 6.0
     settle_s: 3.0
+    final_acceleration_m_s2: 0.01
     candidates: 64
     max_start_speed_m_s: 0.05
     max_start_lean_deg: 1.0

@@ -16,8 +16,8 @@ is its own, read with :func:`resource.getrusage`):
    (:meth:`~ballbotnav.planning.planner.Planner.path`) for a path of every
    pair, timed one by one. A start or goal too near an obstacle for any
    verified domain is served as a run serves it: the path begins with an
-   approach move (``plan.start_approach_m``) and ends at rest within the goal
-   tolerance (``plan.goal_tolerance_m``); how many did is reported;
+   approach move or ends with a final one (``plan.approach_leg_m``); how many
+   did is reported;
 5. computes one single-goal Dijkstra tree (the goal of the first pair found), twice.
 
 The planner's goal-independent set-up (start and goal indexes, the A*
@@ -226,7 +226,7 @@ def measure_case(case: ScaleCase) -> dict[str, Any]:
     expanded: list[int] = []
     found = np.zeros(len(starts), dtype=bool)
     with_approach = np.zeros(len(starts), dtype=bool)
-    within_tolerance = np.zeros(len(starts), dtype=bool)
+    with_final_approach = np.zeros(len(starts), dtype=bool)
     failures: dict[str, int] = {}
     for k, (start, goal) in enumerate(zip(starts, goals)):
         begin = time.perf_counter()
@@ -244,7 +244,7 @@ def measure_case(case: ScaleCase) -> dict[str, Any]:
         expanded.append(path.expanded)
         found[k] = True
         with_approach[k] = path.approach_m > 0.0
-        within_tolerance[k] = not _in_goal_domain(library, path.goal_node, goal)
+        with_final_approach[k] = path.final_approach_m > 0.0
     tree_times = []
     tree_goal = goals[int(np.flatnonzero(found)[0])] if np.any(found) else None
     for _ in range(2 if tree_goal is not None else 0):
@@ -275,8 +275,8 @@ def measure_case(case: ScaleCase) -> dict[str, Any]:
         "domain_room_m": room_m,
         "found_of_connectable_with_domain": int(np.count_nonzero(found & roomy)),
         "found_with_approach_leg": int(np.count_nonzero(with_approach)),
-        "found_goal_within_tolerance": int(np.count_nonzero(within_tolerance)),
-        "start_approach_m": planner.start_approach_m,
+        "found_with_final_approach": int(np.count_nonzero(with_final_approach)),
+        "approach_leg_m": planner.approach_leg_m,
         "goal_tolerance_m": planner.goal_tolerance_m,
         "connectable_missed": missed,
         "failures": failures,
@@ -292,12 +292,6 @@ def measure_case(case: ScaleCase) -> dict[str, Any]:
         "tree_s": tree_times[1] if tree_times else None,
         "process_peak_rss_gb": _peak_rss_gb(),
     }
-
-
-def _in_goal_domain(library: Any, node: int, goal: np.ndarray) -> bool:
-    """Whether the goal (at rest) lies in ``node``'s goal domain (else the path ends within the goal tolerance)."""
-    error = np.array([*goal, 0.0, 0.0]) - library.goal_center[node]
-    return bool(error @ library.goal_shapes(np.array([node]))[0] @ error <= 1.0)
 
 
 def _child(case: ScaleCase, pipe: Any) -> None:

@@ -67,8 +67,6 @@ ESCAPE_REACH_CELLS = 3
 """A robot inside an obstacle's stamp looks this many cells beyond the stamp for a free cell to leave to."""
 
 
-MIN_JERK_PEAK_ACCELERATION = 10.0 / math.sqrt(3.0)
-"""Peak acceleration of a minimum-jerk move of distance d in time T, in units of d / T² (10/√3 ≈ 5.77)."""
 
 
 def min_jerk_phase(tau: FloatArray | float) -> FloatArray:

@@ -6,8 +6,9 @@ node** is the one of them whose goal-domain centre is nearest to it
 (Euclidean distance in the 4D position state ``[x, y, x', y']``), the tree's
 representative. :meth:`Planner.tree` runs one multi-source Dijkstra from the
 whole goal set over the *reversed* edges of the (gracefully) prepares graph
-(``scipy.sparse.csgraph.dijkstra`` on the transposed weighted adjacency), which
-gives the single-goal optimal tree: every node stores its next node and its
+(``scipy.sparse.csgraph.dijkstra``; on an explicit graph over its distinct
+successor sets, :mod:`~ballbotnav.planning.row_groups`), which gives the
+single-goal optimal tree: every node stores its next node and its
 cost-to-go, so the supervisor never replans when a push moves the robot to
 another policy's domain. :meth:`Planner.path` finds one path from a start
 state by A*, for large maps where only one start matters.
@@ -59,6 +60,7 @@ from ballbotnav.planning.astar import (
 from ballbotnav.planning.goal_lookup import GoalLookup, goal_centers
 from ballbotnav.planning.junction_tree import StateTree
 from ballbotnav.planning.lattice_heuristic import TemplateAbstraction
+from ballbotnav.planning.row_groups import RowGroupTree
 from ballbotnav.planning.settings import ApproachConfig, Criterion, PlanConfig
 from ballbotnav.planning.start_lookup import StartLookup
 from ballbotnav.safe_yaml import short_repr
@@ -79,9 +81,10 @@ GOAL_TOLERANCE_M = 0.25
 """Default of how far from the goal position a goal node's goal-domain centre may lie (m), as Nav2's
 ``xy_goal_tolerance``; the ``plan.goal_tolerance_m`` setting."""
 
-START_APPROACH_M = 0.5
-"""Default of how far an A* path's approach leg may go from a start that no start domain holds to its first node (m);
-the ``plan.start_approach_m`` setting."""
+APPROACH_LEG_M = 0.75
+"""Default of the longest approach leg between a rest node and a start (or goal at rest) that no verified domain
+holds (m), the ``plan.approach_leg_m`` setting: past the diagonal (0.71 m) of the coarsest grid, so that a library
+of one 0.5 m grid has a lattice neighbour in reach."""
 
 RADIUS_ATOL_M = 1e-9
 """A library's stored inflated map serves a footprint radius within this of its own (m)."""
@@ -298,6 +301,10 @@ class PlanPath:
         domain of the first node holds the start state, else the straight leg
         from the start to the first node's centre (a rest node), whose
         duration (or length) ``cost`` includes.
+    final_approach_m : float
+        Length of the approach move the path ends with (m): 0 when the goal
+        node's goal domain holds the goal, else the straight leg from the goal
+        node's centre to the goal, which ``cost`` includes likewise.
     """
 
     nodes: IntArray
@@ -305,6 +312,7 @@ class PlanPath:
     criterion: Criterion
     expanded: int
     approach_m: float = 0.0
+    final_approach_m: float = 0.0
 
     @property
     def start_node(self) -> int:
@@ -342,9 +350,9 @@ class Planner:
     goal_tolerance_m
         How far from the goal position a goal node's goal-domain centre may lie (m): where the robot comes
         to rest (see :meth:`goal_set`).
-    start_approach_m
-        How far an A* path's approach leg may go to its first node from a start in no start domain (m; see
-        :meth:`path`); 0: no approach legs.
+    approach_leg_m
+        Longest approach leg between a rest node and a start (or goal at rest) that no verified domain holds
+        (m; see :meth:`path` and :meth:`goal_set`); 0: no approach legs.
     approach
         The supervisor's approach moves (their speed prices an approach leg under the time criterion).
     """
@@ -355,7 +363,7 @@ class Planner:
     occupancy: OccupancyMap | None = None
     footprint_radius_m: float | None = None
     goal_tolerance_m: float = GOAL_TOLERANCE_M
-    start_approach_m: float = START_APPROACH_M
+    approach_leg_m: float = APPROACH_LEG_M
     approach: ApproachConfig = dataclasses.field(default_factory=ApproachConfig)
 
     def __post_init__(self) -> None:
@@ -368,8 +376,8 @@ class Planner:
         object.__setattr__(self, "footprint_radius_m", float(radius))
         if not self.goal_tolerance_m >= 0.0:
             raise ValueError(f"goal_tolerance_m must be >= 0, got {self.goal_tolerance_m!r}")
-        if not self.start_approach_m >= 0.0:
-            raise ValueError(f"start_approach_m must be >= 0, got {self.start_approach_m!r}")
+        if not self.approach_leg_m >= 0.0:
+            raise ValueError(f"approach_leg_m must be >= 0, got {self.approach_leg_m!r}")
 
     @classmethod
     def from_config(
@@ -381,7 +389,7 @@ class Planner:
         cfg = config or PlanConfig()
         return cls(
             library, graph, cfg.criterion, occupancy, cfg.footprint_radius_m, cfg.goal_tolerance_m,
-            cfg.start_approach_m, approach if approach is not None else ApproachConfig(),
+            cfg.approach_leg_m, approach if approach is not None else ApproachConfig(),
         )
 
     # ------------------------------------------------------------------ cached data
@@ -433,6 +441,13 @@ class Planner:
         if isinstance(self.graph, JunctionGraph) and StateTree.applies(self.graph):
             return StateTree.build(self.graph, self.node_cost)
         return None
+
+    @cached_property
+    def row_group_tree(self) -> RowGroupTree | None:
+        """An explicit graph's successor sets for trees (None: trees run on the search graph itself)."""
+        if isinstance(self.graph, JunctionGraph):
+            return None
+        return RowGroupTree.build(self.graph, self.node_cost)
 
     @cached_property
     def lookup(self) -> StartLookup:
@@ -500,9 +515,13 @@ class Planner:
 
         A goal at rest that no such goal domain holds (nearer an obstacle than
         the smallest verified domain can rest, or between lattice points) is
-        reached within the goal tolerance instead: its goal set is the rest
-        trims of :meth:`legs_to`, whose centres lie within
-        ``goal_tolerance_m`` in a straight footprint-clear line.
+        reached by a *final approach move* instead: its goal set is the rest
+        trims of :meth:`legs_to`, whose centres lie within ``approach_leg_m``
+        in a straight footprint-clear line, and the supervisor, once the robot
+        is at rest in one's goal domain, moves it slowly to the goal. The tree
+        does not price that last leg (every goal node costs 0); :meth:`path`
+        does. With the supervisor's approach moves off there are no such
+        goal sets.
 
         Raises
         ------
@@ -525,8 +544,9 @@ class Planner:
         if candidates.size:
             return int(candidates[np.flatnonzero(distance == distance.min()).min()]), candidates
         at_rest = float(np.hypot(state[2], state[3])) <= GOAL_VELOCITY_TOL_M_S
-        near = self.legs_to(state, self.goal_tolerance_m)[0] if at_rest else np.zeros(0, dtype=np.int64)
-        if near.size:  # a goal at rest with no room for a domain: the nodes that come to rest within the tolerance
+        final = at_rest and self.approach.enabled  # a run reaches the goal by a final approach move
+        near = self.legs_to(state, self.approach_leg_m)[0] if final else np.zeros(0, dtype=np.int64)
+        if near.size:  # a goal at rest with no room for a domain: the rest nodes a final approach move leaves from
             return int(near[0]), np.sort(near)
         # only when neither found one (the message names the nearest): a scan of every trim, in chunks
         inside_parts, distance_parts = [], []
@@ -553,15 +573,14 @@ class Planner:
         distance = np.concatenate(distance_parts)
         return int(candidates[np.flatnonzero(distance == distance.min()).min()]), candidates
 
-    def legs_to(self, state: PositionState, within_m: float) -> tuple[IntArray, FloatArray]:
+    def legs_to(self, state: ArrayLike, within_m: float) -> tuple[IntArray, FloatArray]:
         """The trims that come to rest (or move at ``state``'s velocity) within ``within_m`` of ``state``'s position,
         in a straight line clear of the footprint-inflated map; nearest first.
 
         These serve a start or a goal at rest that no verified domain holds
-        (next to an obstacle, or between lattice points): such a goal is
-        reached by coming to rest at one of them (within the goal tolerance,
-        :meth:`goal_set`), and such a start is left by an approach move to
-        one (:meth:`path`). The velocity must match within
+        (next to an obstacle, or between lattice points): such a start is
+        left by an approach move to one of them (:meth:`path`), and such a
+        goal is reached by an approach move from one (:meth:`goal_set`). The velocity must match within
         :data:`GOAL_VELOCITY_TOL_M_S`. Without a map there are none.
 
         Returns
@@ -571,6 +590,7 @@ class Planner:
         distance : ndarray (n,)
             Straight distance (m) from the state's position to each goal-domain centre.
         """
+        state = as_goal_state(state, "state")
         inflated = self.footprint_occupancy
         empty = np.zeros(0, dtype=np.int64), np.zeros(0)
         if inflated is None or within_m <= 0.0 or self.trim_nodes.size == 0:
@@ -583,7 +603,7 @@ class Planner:
         order = np.lexsort((near, distance))
         near, distance = near[order], distance[order]
         centres = goal_centers(self.library, near)[:, :2]
-        clear = segments_free(inflated, np.asarray(state, dtype=float)[:2], centres)
+        clear = segments_free(inflated, state[:2], centres)
         return near[clear], distance[clear]
 
     def _room_note(self, state: PositionState) -> str:
@@ -659,7 +679,12 @@ class Planner:
         """The optimal tree towards a goal set: multi-source Dijkstra from ``goal_nodes`` over reversed edges.
 
         Every node's cost-to-go is its cost to the nearest (cheapest) goal node;
-        ``goal_node`` (one of the set) is the tree's representative goal.
+        ``goal_node`` (one of the set) is the tree's representative goal. On
+        an explicit graph the Dijkstra runs over its successor sets
+        (:class:`~ballbotnav.planning.row_groups.RowGroupTree`: the same costs,
+        and on ties the lowest-id next node, i.e. the largest rung), on a
+        junction graph over its states (:class:`StateTree`), else over the
+        search graph itself.
         """
         node = int(goal_node)
         count = len(self.library)
@@ -670,6 +695,8 @@ class Planner:
         state = self.library.goal_center[node] if goal_state is None else as_goal_state(goal_state)
         if self.state_tree is not None:
             cost, nxt = self.state_tree.tree(sources)
+        elif self.row_group_tree is not None:
+            cost, nxt = self.row_group_tree.tree(sources)
         else:
             cost, predecessor, _ = dijkstra(
                 self.reversed_graph, directed=True, indices=sources, return_predecessors=True, min_only=True
@@ -737,10 +764,13 @@ class Planner:
         A start that no start domain holds (too near an obstacle for one, or
         off the lattice) is left as a run's supervisor leaves it: by an
         approach move, here the straight footprint-clear leg to one of the
-        rest nodes within ``start_approach_m`` (:meth:`legs_to`). Each is an
+        rest nodes within ``approach_leg_m`` (:meth:`legs_to`). Each is an
         A* start whose cost is the leg's (its duration at the approach speed,
         or its length), so the path is optimal over leg and policies
-        together; :attr:`PlanPath.approach_m` gives the leg taken.
+        together; :attr:`PlanPath.approach_m` gives the leg taken. A goal
+        that no goal domain holds ends with a final approach move
+        (:meth:`goal_set`), whose cost the path includes too
+        (:attr:`PlanPath.final_approach_m`).
         """
         start_state = as_goal_state(start, "start")
         goal_node = self.goal_node(goal)
@@ -762,17 +792,27 @@ class Planner:
         nodes, cost, expanded = found
         nodes = nodes[nodes < len(self.library)]  # junction states are not policies
         approach_m = 0.0 if legs is None else float(legs[np.flatnonzero(starts == nodes[0])[0]])
-        return PlanPath(nodes=nodes, cost=cost, criterion=self.criterion, expanded=expanded, approach_m=approach_m)
+        final_m = self.final_approach_m(goal_node, goal)
+        if final_m > 0.0:
+            cost += float(self.approach.final_leg_s(final_m)) if self.criterion == "time" else final_m
+        return PlanPath(
+            nodes=nodes, cost=cost, criterion=self.criterion, expanded=expanded, approach_m=approach_m,
+            final_approach_m=final_m,
+        )
+
+    def final_approach_m(self, goal_node: int, goal: ArrayLike) -> float:
+        """Length (m) of the final approach move from ``goal_node`` to ``goal``: 0 if its goal domain holds the goal."""
+        return final_approach_m(self.library, int(goal_node), as_goal_state(goal))
 
     def _approach_starts(self, start: PositionState) -> tuple[IntArray, FloatArray]:
         """The rest nodes an approach move from ``start`` may go to, and the legs' lengths (m); GoalError if none."""
         at_rest = np.zeros(4)
         at_rest[:2] = start[:2]
-        nodes, legs = self.legs_to(at_rest, self.start_approach_m)
+        nodes, legs = self.legs_to(at_rest, self.approach_leg_m if self.approach.enabled else 0.0)
         if nodes.size == 0:
             approach = (
-                f" nor a rest node within {self.start_approach_m:g} m in a straight footprint-clear line"
-                if self.start_approach_m > 0.0 and self.occupancy is not None else ""
+                f" nor a rest node within {self.approach_leg_m:g} m in a straight footprint-clear line"
+                if self.approach_leg_m > 0.0 and self.approach.enabled and self.occupancy is not None else ""
             )
             raise GoalError(
                 f"start {_format(start)} is in no policy's start domain{approach}{self._room_note(start)}"
@@ -811,6 +851,19 @@ def plan_path(
 ) -> PlanPath:
     """One optimal path from ``start`` to ``goal`` by A*; see :meth:`Planner.path`."""
     return Planner.from_config(library, graph, config, occupancy).path(start, goal, heuristic)
+
+
+def final_approach_m(library: Library, node: int, goal: PositionState) -> float:
+    """Length (m) of the final approach move from goal node ``node`` to ``goal``: 0 if its goal domain holds the goal.
+
+    A goal set holds the goal in every member's goal domain, except for a goal at rest that no domain holds
+    (:meth:`Planner.goal_set`): a run then ends with an approach move from the node's centre to the goal.
+    """
+    nodes = np.array([int(node)])
+    error = np.asarray(goal, dtype=float) - goal_centers(library, nodes)[0]
+    if float(error @ library.goal_shapes(nodes)[0] @ error) <= 1.0:
+        return 0.0
+    return float(np.hypot(error[0], error[1]))
 
 
 def _goal_members(library: Library, nodes: IntArray, state: PositionState, tolerance_m: float) -> np.ndarray:

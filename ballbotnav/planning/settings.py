@@ -19,6 +19,9 @@ from ballbotnav.types import FloatArray, PositionState
 MIN_LEG_S = 1.0
 """Shortest leg of an approach move (s), however short the leg."""
 
+MIN_JERK_PEAK_ACCELERATION = 10.0 / math.sqrt(3.0)
+"""Peak acceleration of a minimum-jerk move of distance d in time T, in units of d / T² (10/√3 ≈ 5.77)."""
+
 
 @dataclasses.dataclass(frozen=True)
 class ApproachConfig:
@@ -40,6 +43,11 @@ class ApproachConfig:
         ge=0.0,
         doc="time after the move's end to reach the switch region",
     )
+    final_acceleration_m_s2: float = setting(
+        0.01, unit="m/s^2", gt=0.0, le=1.0,
+        doc="peak acceleration of a final approach move, to a goal no verified domain holds (next to an obstacle): "
+        "the move is not verified and its lag makes it overshoot, by about 0.6 s^2 times this (6 mm)",
+    )
     candidates: int = setting(
         64, ge=1, le=1024, doc="nearest targets whose straight segments are checked"
     )
@@ -59,6 +67,12 @@ class ApproachConfig:
     def leg_s(self, length_m: FloatArray | float) -> FloatArray:
         """Duration (s) of approach legs of these lengths (m): at ``speed_m_s`` on average, at least :data:`MIN_LEG_S`."""
         return np.maximum(np.asarray(length_m, dtype=float) / self.speed_m_s, MIN_LEG_S)
+
+    def final_leg_s(self, length_m: FloatArray | float) -> FloatArray:
+        """Duration (s) of final approach moves of these lengths (m): :meth:`leg_s`, and no faster than
+        ``final_acceleration_m_s2`` allows a minimum-jerk move."""
+        length = np.asarray(length_m, dtype=float)
+        return np.maximum(self.leg_s(length), np.sqrt(MIN_JERK_PEAK_ACCELERATION * length / self.final_acceleration_m_s2))
 
     def settled(self, state: PositionState, shape: FloatArray | None) -> bool:
         """Whether the robot is at rest enough to start an approach move (speed, and lean when measured)."""
@@ -99,15 +113,14 @@ class PlanConfig:
     goal_tolerance_m: float = setting(
         0.25, unit="m", ge=0.0,
         doc="a goal is reached by the rest (or same-velocity) trims whose goal domain holds it and whose goal-domain "
-        "centre, where the robot comes to rest, lies within this distance of it (large rungs' domains reach farther); "
-        "a goal too near an obstacle for any domain to hold it is reached by those whose centre lies within this "
-        "distance in a straight footprint-clear line",
+        "centre, where the robot comes to rest, lies within this distance of it (large rungs' domains reach farther)",
     )
-    start_approach_m: float = setting(
-        0.5, unit="m", ge=0.0,
-        doc="an A* path (plan --start) from a start that no start domain holds begins with an approach move to a rest "
-        "node within this distance in a straight footprint-clear line, as a run's supervisor makes one (0: such a "
-        "start has no path)",
+    approach_leg_m: float = setting(
+        0.75, unit="m", ge=0.0,
+        doc="longest approach move a plan may begin or end with, between a rest node and a start (or a goal at rest) "
+        "that no verified domain holds (next to an obstacle, or off the lattice): straight, footprint-clear, as a "
+        "run's supervisor makes it; the default reaches a diagonal neighbour on the 0.5 m lattice (0: such starts "
+        "and goals are refused)",
     )
     reach: ReachConfig = setting(ReachConfig(), doc="the reach estimate plan stores in the tree")
 

@@ -34,15 +34,11 @@ import numpy as np
 
 from ballbotnav.config import setting
 from ballbotnav.maps.obstacles import Obstacle, segment_box_distance
-from ballbotnav.planning.approach import (
-    MIN_JERK_PEAK_ACCELERATION,
-    NEARER_TOL_M,
-    ApproachMove,
-    min_jerk_phase,
-)
+from ballbotnav.planning.approach import NEARER_TOL_M, ApproachMove, min_jerk_phase
 from ballbotnav.planning.blocking import BlockingIndex
 from ballbotnav.planning.planner import Planner, PlanTree
 from ballbotnav.planning.repair import TreeRepairer
+from ballbotnav.planning.settings import MIN_JERK_PEAK_ACCELERATION
 from ballbotnav.runtime.driver import RobotState
 from ballbotnav.runtime.supervisor import Event, Status, Supervisor, SupervisorOutput
 

@@ -52,6 +52,20 @@ Rules
   arrival, or at the goal node's nominal end when the goal node ran out its
   timer).
 
+* **Final approach.** A goal at rest that no goal domain holds (next to an
+  obstacle, or off the lattice: see
+  :meth:`~ballbotnav.planning.planner.Planner.goal_set`) has as goal set the
+  rest nodes a short straight move away. On arrival at one of them the
+  supervisor makes that move, slowly, as an approach move (status
+  APPROACHING, checked by the execution layer's guard like any other), and
+  reports ``reached_goal`` once the robot is at rest within
+  :data:`FINAL_ARRIVAL_M` of the goal after the move's timer; it then asks
+  for BALANCE, which holds the robot there. A move that does not arrive within
+  the approach's ``settle_s`` ends in a search, as any approach move does
+  (which, from rest in a goal node's goal domain, makes the move again); a
+  refused move (an obstacle in the way, or approach moves off) leaves the
+  robot balancing and the goal not reached.
+
 Every change is an :class:`Event` with time, kind, node and a reason.
 
 Comparison mode
@@ -77,7 +91,7 @@ from numpy.typing import ArrayLike
 
 from ballbotnav.library.instances import Library
 from ballbotnav.planning.approach import Approach, ApproachMove
-from ballbotnav.planning.planner import PlanTree
+from ballbotnav.planning.planner import PlanTree, final_approach_m
 from ballbotnav.planning.start_lookup import StartLookup
 from ballbotnav.policies.composition import JUNCTION_COLUMNS
 from ballbotnav.policies.policy import Policy
@@ -107,6 +121,9 @@ ARRIVAL_SPEED_M_S = 0.02
 """At rest, for an arrival: a goal node whose goal-domain centre moves slower than this is a rest goal,
 and the robot has arrived there once its state is in the goal domain and its speed is below this (m/s)."""
 
+FINAL_ARRIVAL_M = 0.02
+"""A final approach move has arrived when, after its timer, the robot is at rest this near the goal (m)."""
+
 
 class Status(enum.Enum):
     """What the supervisor is doing."""
@@ -122,7 +139,8 @@ class Status(enum.Enum):
     holds the robot there until its timer runs out: :attr:`Supervisor.holding`), or a moving goal node
     ended inside its goal domain."""
     APPROACHING = "approaching"
-    """No switch region holds the state; an approach move takes the robot to one."""
+    """No switch region holds the state; an approach move takes the robot to one. Or the final approach move
+    takes it from a goal node to a goal that no goal domain holds."""
 
 
 @dataclasses.dataclass(frozen=True)
@@ -247,6 +265,7 @@ class Supervisor:
         self._end_s = 0.0
         self._holding = False
         self._move: ApproachMove | None = None
+        self._final = False  # the approach move under way is the final one, from a goal node to the goal
         self._shape: FloatArray | None = None
         self._policies: dict[int, Policy] = {}
         self._blocked_all = False  # obstacles block every goal node: nothing may start
@@ -290,6 +309,7 @@ class Supervisor:
         self._end_s = 0.0
         self._holding = False
         self._move = None
+        self._final = False
 
     @property
     def holding(self) -> bool:
@@ -322,13 +342,13 @@ class Supervisor:
         elif self._status is Status.RUNNING:
             reached = self._run(t, s, events)
         elif self._status is Status.APPROACHING:
-            self._approach_tick(t, s, events)
+            reached = self._approach_tick(t, s, events)
         elif self._status is Status.BALANCING and self.config.resume_from_balancing:
             self._search(t, s, events, "state while balancing")
         elif self._status is Status.AT_GOAL and self._holding:
             self._hold(t, s, events)
         if not reached and self._status is Status.RUNNING and self._arrived(s):  # a goal node started this tick
-            reached = self._arrive(t, events)
+            reached = self._arrive(t, s, events)
         return self._output(t, s, events, reached)
 
     def retarget(self, tree: PlanTree, time_s: float, state: RobotState | ArrayLike) -> SupervisorOutput:
@@ -366,7 +386,7 @@ class Supervisor:
         elif self._status is Status.IDLE:
             self._search(t, s, events, "initial state")
         if not reached and self._status is Status.RUNNING and self._arrived(s):
-            reached = self._arrive(t, events)
+            reached = self._arrive(t, s, events)
         return self._output(t, s, events, reached)
 
     def follow_repaired(
@@ -416,6 +436,7 @@ class Supervisor:
         events: list[Event] = []
         if self._status is Status.BALANCING:
             self._move = move
+            self._final = False
             self._status = Status.APPROACHING
             self._node = NO_NODE
             events.append(Event(
@@ -445,6 +466,9 @@ class Supervisor:
         enterable = self._enterable(candidates, s)
         best = -1 if self._blocked_all else self._tree.best(enterable)
         previous = self._status
+        if best >= 0 and self._final_from(best, s):  # at rest where the final approach starts: move on at once
+            self._final_approach(t, s, events, best, final_approach_m(self.library, best, self._tree.goal_state))
+            return
         if best >= 0:
             kind: EventKind = {Status.IDLE: "start", Status.BALANCING: "resume", Status.APPROACHING: "resume"}.get(
                 previous, "switch"
@@ -457,9 +481,11 @@ class Supervisor:
                 f"{self._describe(best)}",
             ))
             self._move = None
+            self._final = False
             self._start(best, t)
             return
         self._node = NO_NODE
+        self._final = False
         move = None
         if self.approach is not None and not self._blocked_all and (
             self._move is not None or self.config.approach.settled(s, self._shape)
@@ -492,6 +518,15 @@ class Supervisor:
                 reason = f"{what} is only in start domains of {enterable.size} node(s) that cannot reach the goal"
             events.append(Event(t, "balancing", NO_NODE, reason))
 
+    def _final_from(self, node: int, s: PositionState) -> bool:
+        """Whether ``node`` is a rest goal node whose goal domain holds the state at rest but not the goal."""
+        if not self.at_rest_goal(node) or float(np.hypot(s[2], s[3])) >= ARRIVAL_SPEED_M_S:
+            return False
+        policy = self.policy(node)
+        if float(policy.levels(policy.duration_s, s)[0]) > 1.0:
+            return False
+        return final_approach_m(self.library, node, self._tree.goal_state) > 0.0
+
     def _enterable(self, candidates: np.ndarray, s: PositionState) -> np.ndarray:
         """The candidates whose switch region holds the state (all of them without a verified region)."""
         region = self._region
@@ -506,15 +541,40 @@ class Supervisor:
             inside &= region.shape_holds(planned, self._shape)
         return candidates[inside]
 
-    def _approach_tick(self, t: float, s: PositionState, events: list[Event]) -> None:
+    def _approach_tick(self, t: float, s: PositionState, events: list[Event]) -> bool:
+        """A tick of an approach move; True when it is the final one and it arrived at the goal."""
         move = self._move
         assert move is not None
+        if self._final:
+            return self._final_tick(t, s, events)
         enterable = self._enterable(self.lookup.containing(s), s)
         if not self._blocked_all and self._tree.best(enterable) >= 0:
             self._search(t, s, events, "state while approaching")
         elif move.over(t, self.config.approach.settle_s):
             self._move = None
             self._search(t, s, events, "state after an approach move")
+        return False
+
+    def _final_tick(self, t: float, s: PositionState, events: list[Event]) -> bool:
+        """A tick of the final approach move: the arrival at the goal, or a search once it has run out."""
+        move = self._move
+        assert move is not None
+        goal = self._tree.goal_state[:2]
+        off = float(np.hypot(*(s[:2] - goal)))
+        if t >= move.start_s + move.duration_s - TIME_EPS_S and off <= FINAL_ARRIVAL_M and (
+            float(np.hypot(s[2], s[3])) < ARRIVAL_SPEED_M_S
+        ):
+            self._move, self._final = None, False
+            self._status, self._node, self._end_s, self._holding = Status.AT_GOAL, move.node, t, False
+            events.append(Event(
+                t, "goal_reached", move.node,
+                f"arrived at rest {off:.3f} m from the goal after the final approach move from {self._describe(move.node)}",
+            ))
+            return True
+        if move.over(t, self.config.approach.settle_s):
+            self._move, self._final = None, False
+            self._search(t, s, events, f"state {off:.3f} m from the goal after the final approach move")
+        return False
 
     def _arrived(self, s: PositionState) -> bool:
         """The active node is a rest goal node and the state is at rest in its goal domain."""
@@ -524,9 +584,14 @@ class Supervisor:
         policy = self.policy(node)
         return float(policy.levels(policy.duration_s, s)[0]) <= 1.0
 
-    def _arrive(self, t: float, events: list[Event]) -> bool:
-        """The state arrived at rest in the active rest goal node's goal domain: the goal is reached."""
+    def _arrive(self, t: float, s: PositionState, events: list[Event]) -> bool:
+        """The state arrived at rest in the active rest goal node's goal domain: the goal is reached, or, if that
+        domain does not hold the goal, the final approach move starts."""
         node = self._node
+        final_m = final_approach_m(self.library, node, self._tree.goal_state)
+        if final_m > 0.0:
+            self._final_approach(t, s, events, node, final_m)
+            return False
         self._status = Status.AT_GOAL
         self._end_s = t
         self._holding = True
@@ -536,6 +601,37 @@ class Supervisor:
             f"at tau = {max(t - self._t0, 0.0):.3f} s of its {self.policy(node).duration_s:g} s",
         ))
         return True
+
+    def _final_approach(self, t: float, s: PositionState, events: list[Event], node: int, length_m: float) -> None:
+        """From rest in goal node ``node``'s goal domain, the move to a goal that no goal domain holds.
+
+        Refused by the execution layer's guard (an obstacle in the way), the robot balances and the next search
+        tries again; the goal is not reached meanwhile.
+        """
+        goal = np.asarray(self._tree.goal_state[:2], dtype=float)
+        move = ApproachMove(
+            node=node, waypoints=np.stack([np.asarray(s[:2], dtype=float), goal]), start_s=t,
+            leg_s=np.atleast_1d(self.config.approach.final_leg_s(float(np.hypot(*(goal - s[:2]))))),
+            gain=np.asarray(self.policy(node).gain[0], dtype=float),
+        )
+        previous = self._status
+        self._node = NO_NODE
+        if not self.config.approach.enabled or (self.approach_guard is not None and not self.approach_guard(move, t)):
+            self._move, self._final, self._status = None, False, Status.BALANCING
+            if previous is not Status.BALANCING:
+                events.append(Event(
+                    t, "balancing", NO_NODE,
+                    f"at rest in the goal domain of {self._describe(node)}, {length_m:.3f} m from the goal, which no "
+                    "goal domain holds; the final approach move is refused"
+                    + (" (approach moves are off)" if not self.config.approach.enabled else " (an obstacle)"),
+                ))
+            return
+        self._move, self._final, self._status = move, True, Status.APPROACHING
+        events.append(Event(
+            t, "approach", node,
+            f"final approach: the goal is in no goal domain; moving {length_m:.3f} m in {move.duration_s:.1f} s "
+            f"from {self._describe(node)} to the goal",
+        ))
 
     def _hold(self, t: float, s: PositionState, events: list[Event]) -> None:
         """After an arrival: the goal trim holds until its timer runs out, or the state leaves its D'(τ)
@@ -558,7 +654,7 @@ class Supervisor:
         policy = self.policy(node)
         tau = t - self._t0
         if self._arrived(s):
-            return self._arrive(t, events)
+            return self._arrive(t, s, events)
         ended = tau >= policy.duration_s - TIME_EPS_S
         if ended and float(policy.levels(policy.duration_s, s)[0]) <= 1.0:
             return self._complete(t, s, events, self._t0 + policy.duration_s)
@@ -577,6 +673,10 @@ class Supervisor:
         """The active node ended in its goal domain: goal, handover or search."""
         node = self._node
         tree = self._tree
+        final_m = final_approach_m(self.library, node, tree.goal_state) if tree.is_goal(node) else 0.0
+        if final_m > 0.0:
+            self._final_approach(t, s, events, node, final_m)
+            return False
         if tree.is_goal(node):
             self._status = Status.AT_GOAL
             self._end_s = end_s

@@ -15,7 +15,7 @@ from ballbotnav.config import setting
 from ballbotnav.errors import GoalError
 from ballbotnav.library.settings import InstantiateConfig
 from ballbotnav.model.params import BallbotParams
-from ballbotnav.planning.planner import Planner, PlanPath, PlanTree
+from ballbotnav.planning.planner import Planner, PlanPath, PlanTree, final_approach_m
 from ballbotnav.planning.settings import PlanConfig
 from ballbotnav.runtime.settings import SupervisorConfig
 from ballbotnav.stages.pipeline import StageOutcome, Summary, Upstream, run_stage
@@ -204,10 +204,8 @@ def summarise(config: Config | PlanSettings, planned: Planned, inputs: PlanningI
     unit = "s" if tree.criterion == "time" else "m"
     finite = tree.cost_to_go[np.isfinite(tree.cost_to_go)]
     worst = float(finite.max()) if finite.size else 0.0
-    goal_center = library.goal_center[tree.goal_node]
-    offset = float(np.hypot(*(goal_center[:2] - tree.goal_state[:2])))
-    error = tree.goal_state - goal_center
-    in_domain = bool(error @ library.goal_shapes(np.array([tree.goal_node]))[0] @ error <= 1.0)
+    offset = float(np.hypot(*(library.goal_center[tree.goal_node, :2] - tree.goal_state[:2])))
+    final_m = final_approach_m(library, tree.goal_node, tree.goal_state)
     approach_m = None if planned.path is None else planned.path.approach_m
     fields = {
         "output": str(output),
@@ -220,7 +218,8 @@ def summarise(config: Config | PlanSettings, planned: Planned, inputs: PlanningI
         "reachable": reachable,
         "max_cost_to_go": worst,
         "goal_offset_m": offset,
-        "goal_in_domain": in_domain,
+        "goal_in_domain": final_m == 0.0,
+        "final_approach_m": final_m,
         "approach_m": approach_m,
         "path": None if path_nodes is None else [int(n) for n in path_nodes],
         "reach": None if estimate is None else estimate.as_dict(),
@@ -234,10 +233,11 @@ def summarise(config: Config | PlanSettings, planned: Planned, inputs: PlanningI
         f"{reachable} of {tree.nodes} nodes reach it (worst cost-to-go {worst:.2f} {unit}); "
         f"planned in {planned.seconds * 1e3:.1f} ms -> {output}"
     )
-    if not in_domain:
+    if final_m > 0.0:
         text += (
-            f"\nno verified goal domain holds the goal (too near an obstacle, or off the lattice): the robot comes "
-            f"to rest {offset:.3f} m from it, within the goal tolerance {config.plan.goal_tolerance_m:g} m"
+            f"\nno verified goal domain holds the goal (too near an obstacle, or off the lattice): a run ends with a "
+            f"final approach move of {final_m:.3f} m from the goal node (at most {config.plan.approach_leg_m:g} m from "
+            f"any of the {tree.goal_nodes.size})"
         )
     if estimate is not None:
         text += (
@@ -249,5 +249,7 @@ def summarise(config: Config | PlanSettings, planned: Planned, inputs: PlanningI
     if path_nodes is not None:
         text += f"\nA* path of {len(path_nodes)} policies: " + (
             f"approach move of {approach_m:.3f} m -> " if approach_m else ""
-        ) + " -> ".join(library.palette[library.policy[n]] for n in path_nodes)
+        ) + " -> ".join(library.palette[library.policy[n]] for n in path_nodes) + (
+            f" -> final approach move of {final_m:.3f} m" if final_m else ""
+        )
     return Summary(fields=fields, text=text, headline=headline)

@@ -95,16 +95,18 @@ def test_check_finds_a_broken_tree(run_cli, tree_path: Path, tmp_path: Path) -> 
 
 def test_a_start_and_a_goal_by_the_walls_get_legs(run_cli, small_library, tmp_path: Path) -> None:
     """(0.3, 0.5) and (0.3, 2) lie 0.05 m from the inflated wall, where no verified domain fits: the path begins
-    with an approach move, and the robot comes to rest within the goal tolerance; both are printed."""
+    with an approach move and ends with a final one; both are printed."""
     _, graph = small_library
     output = tmp_path / "path.h5"
     result = run_cli("plan", graph, "--goal", "0.3,2", "--start", "0.3,0.5", "-o", output, "--json")
     assert result.code == 0, result.stderr
     figures = json.loads(result.stdout)
-    assert 0.0 < figures["approach_m"] <= 0.5
-    assert figures["goal_in_domain"] is False and 0.0 < figures["goal_offset_m"] <= 0.25
+    assert 0.0 < figures["approach_m"] <= 0.75
+    assert figures["goal_in_domain"] is False and 0.0 < figures["final_approach_m"] <= 0.75
+    assert figures["final_approach_m"] == figures["goal_offset_m"]
     text = run_cli("plan", graph, "--goal", "0.3,2", "--start", "0.3,0.5", "-o", tmp_path / "again.h5")
     assert text.code == 0, text.stderr
-    assert "approach move of" in text.stdout and "within the goal tolerance 0.25 m" in text.stdout
+    assert "approach move of" in text.stdout and "final approach move of" in text.stdout
     tree = run_cli("plan", graph, "--goal", "2,2", "-o", tmp_path / "tree.h5", "--json")
-    assert json.loads(tree.stdout)["goal_in_domain"] is True and json.loads(tree.stdout)["approach_m"] is None
+    figures = json.loads(tree.stdout)
+    assert figures["goal_in_domain"] is True and figures["final_approach_m"] == 0.0 and figures["approach_m"] is None

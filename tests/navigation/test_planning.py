@@ -212,7 +212,7 @@ def test_an_uncovered_start_near_obstacles_says_how_near(lab_planner: Planner, l
             far = (x, y)
     assert near is not None and far is not None
     (x, y), clearance = near
-    no_legs = dataclasses.replace(lab_planner, start_approach_m=0.0)  # else an approach leg leaves the start
+    no_legs = dataclasses.replace(lab_planner, approach_leg_m=0.0)  # else an approach leg leaves the start
     with pytest.raises(GoalError, match=rf"it is {clearance:.3f} m from the obstacles .* smallest verified domain reaches {room:.3f} m") as info:
         no_legs.path((x, y), (2.0, 2.0))
     assert "\n" not in str(info.value)
@@ -223,7 +223,7 @@ def test_an_uncovered_start_near_obstacles_says_how_near(lab_planner: Planner, l
 
 def test_astar_rejects_unreachable_starts(lab_planner: Planner, lab_tree: PlanTree, lab_library: Library) -> None:
     with pytest.raises(GoalError, match=r"start \(1\.75, 0\.5, 0, 0\) is in no policy's start domain"):
-        dataclasses.replace(lab_planner, start_approach_m=0.0).path((1.75, 0.5), (2.0, 2.0))
+        dataclasses.replace(lab_planner, approach_leg_m=0.0).path((1.75, 0.5), (2.0, 2.0))
     stranded = [
         k for k in np.flatnonzero(~lab_tree.reachable)
         if not np.any(lab_tree.reachable[lab_planner.start_nodes(lab_library.start_center[k])])
@@ -294,7 +294,7 @@ def test_a_goal_at_rest_is_reached_by_rest_trims_only(wide_rung_planner: Planner
     if resting.size:
         np.testing.assert_array_equal(goal_set, resting)
     else:  # on this library only moving trims hold it: the rest nodes in line of sight within the tolerance
-        np.testing.assert_array_equal(np.sort(planner.legs_to(goal, planner.goal_tolerance_m)[0]), goal_set)
+        np.testing.assert_array_equal(np.sort(planner.legs_to(goal, planner.approach_leg_m)[0]), goal_set)
 
 
 def test_goal_nodes_rest_within_the_goal_tolerance(wide_rung_planner: Planner) -> None:
@@ -309,8 +309,9 @@ def test_goal_nodes_rest_within_the_goal_tolerance(wide_rung_planner: Planner) -
         tight = dataclasses.replace(planner, goal_tolerance_m=tolerance)
         if np.any(offset <= tolerance):
             np.testing.assert_array_equal(tight.goal_set(goal), wide[offset <= tolerance])
-        else:
+        else:  # no goal domain's centre that near: a final approach move from the rest nodes in reach
+            np.testing.assert_array_equal(tight.goal_set(goal), np.sort(tight.legs_to(goal, tight.approach_leg_m)[0]))
             with pytest.raises(GoalError):
-                tight.goal_set(goal)
+                dataclasses.replace(tight, approach_leg_m=0.0).goal_set(goal)
     with pytest.raises(ValueError, match="goal_tolerance_m"):
         dataclasses.replace(planner, goal_tolerance_m=-1.0)

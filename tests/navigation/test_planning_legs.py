@@ -1,11 +1,11 @@
 """Legs into and out of the library: goals and starts that no verified domain holds.
 
-A goal next to a wall (or between lattice points) is reached by coming to
-rest within the goal tolerance, at a rest node in a straight footprint-clear
-line from it; an A* path from a start that no start domain holds begins with
-an approach move to a rest node, priced as the supervisor's move is. Checked
-against brute force: every trim tested, and the path's cost against the tree's
-cost-to-go of every approach target.
+A goal next to a wall (or between lattice points) is reached from the rest
+nodes in a short straight footprint-clear line from it, by a final approach
+move; an A* path from a start that no start domain holds begins with an
+approach move to a rest node, priced as the supervisor's move is. Checked
+against brute force (every trim tested, the path's cost against the tree's
+cost-to-go of every approach target) and by runs on the simulator.
 """
 
 from __future__ import annotations
@@ -23,10 +23,12 @@ from ballbotnav.library.instances import Library
 from ballbotnav.maps.occupancy import OccupancyMap
 from ballbotnav.model.params import BallbotParams
 from ballbotnav.planning.astar import astar
-from ballbotnav.planning.planner import GOAL_VELOCITY_TOL_M_S, Planner
+from ballbotnav.planning.planner import GOAL_VELOCITY_TOL_M_S, Planner, footprint_clear
+from ballbotnav.planning.approach import Approach
 from ballbotnav.planning.settings import ApproachConfig
-from ballbotnav.runtime.execution import execute
-from ballbotnav.runtime.supervisor import Supervisor
+from ballbotnav.runtime.execution import RunResult, execute
+from ballbotnav.runtime.settings import ExecutionConfig, SupervisorConfig
+from ballbotnav.runtime.supervisor import ARRIVAL_SPEED_M_S, FINAL_ARRIVAL_M, Supervisor
 from ballbotnav.drivers.settings import SimDriverConfig
 from ballbotnav.drivers.sim import SimDriver
 
@@ -36,6 +38,8 @@ SEGMENT_SAMPLES = 400
 
 NEAR_WALL = (0.3, 0.5)
 """A free rest position 0.05 m from the lab's footprint-inflated wall: no verified domain fits there."""
+FINAL_OVERSHOOT_M = 0.01
+"""The final approach move's measured overshoot is 6 mm at the default peak acceleration (0.01 m/s²)."""
 BETWEEN = (1.75, 0.5)
 """A free rest position half-way between two lattice points of the lab library: 0.25 m from each."""
 
@@ -62,13 +66,13 @@ def inflated(lab_map: OccupancyMap) -> OccupancyMap:
 
 
 @pytest.mark.parametrize("goal", [NEAR_WALL, BETWEEN])
-def test_a_goal_no_domain_holds_is_reached_within_the_tolerance(
+def test_a_goal_no_domain_holds_has_the_rest_nodes_in_line_of_sight_as_goal_set(
     lab_planner: Planner, lab_library: Library, inflated: OccupancyMap, goal: tuple[float, float]
 ) -> None:
     state = np.array([*goal, 0.0, 0.0])
     assert not any(lab_library.goal_domain(k).level(state) <= 1.0 for k in range(len(lab_library)))
     tree = lab_planner.tree(goal)
-    expected = _brute_force_legs(lab_library, inflated, goal, lab_planner.goal_tolerance_m)
+    expected = _brute_force_legs(lab_library, inflated, goal, lab_planner.approach_leg_m)
     assert expected and set(tree.goal_nodes.tolist()) == expected
     distance = {k: np.hypot(*(lab_library.goal_center[k, :2] - goal)) for k in expected}
     nearest = min(distance.values())
@@ -76,18 +80,22 @@ def test_a_goal_no_domain_holds_is_reached_within_the_tolerance(
     assert np.count_nonzero(np.isfinite(tree.cost_to_go)) > len(expected)
 
 
-def test_a_goal_beyond_the_tolerance_of_every_rest_node_is_refused(lab_planner: Planner) -> None:
-    strict = dataclasses.replace(lab_planner, goal_tolerance_m=0.2)
+def test_a_goal_beyond_every_leg_is_refused(lab_planner: Planner) -> None:
+    strict = dataclasses.replace(lab_planner, approach_leg_m=0.2)
     with pytest.raises(GoalError, match=r"goal \(1\.75, 0\.5, 0, 0\) is in no trim policy's goal domain"):
         strict.tree(BETWEEN)
     with pytest.raises(GoalError, match=r"0\.050 m from the obstacles inflated .* smallest verified domain"):
-        dataclasses.replace(lab_planner, goal_tolerance_m=0.0).tree(NEAR_WALL)
+        dataclasses.replace(lab_planner, approach_leg_m=0.0).tree(NEAR_WALL)
+    with pytest.raises(GoalError, match=r"in no trim policy's goal domain"):  # no final move without approach moves
+        dataclasses.replace(lab_planner, approach=ApproachConfig(enabled=False)).tree(NEAR_WALL)
+    with pytest.raises(GoalError, match=r"start \(0\.3, 0\.5, 0, 0\) is in no policy's start domain; it is"):
+        dataclasses.replace(lab_planner, approach=ApproachConfig(enabled=False)).path(NEAR_WALL, (2.0, 2.0))
 
 
 def test_a_goal_behind_a_wall_is_not_reached_through_it(lab_library: Library, lab_graph: PolicyGraph,
                                                         lab_map: OccupancyMap) -> None:
     """With a tolerance past the wall's thickness, only nodes in line of sight count."""
-    planner = Planner(lab_library, lab_graph, occupancy=lab_map, goal_tolerance_m=1.0)
+    planner = Planner(lab_library, lab_graph, occupancy=lab_map, approach_leg_m=1.0)
     inflated = planner.footprint_occupancy
     assert inflated is not None
     tree = planner.tree(NEAR_WALL)
@@ -108,7 +116,7 @@ def test_a_path_from_a_start_no_domain_holds_begins_with_an_approach_leg(
     assert planner.start_nodes(start).size == 0
     path = planner.path(start, (2.0, 2.0))
     first = int(path.nodes[0])
-    targets = _brute_force_legs(lab_library, inflated, start, planner.start_approach_m)
+    targets = _brute_force_legs(lab_library, inflated, start, planner.approach_leg_m)
     assert first in targets
     assert path.approach_m == pytest.approx(np.hypot(*(lab_library.goal_center[first, :2] - start)), abs=COST_ATOL)
     # optimal over leg and policies: the least leg cost plus cost-to-go over every target (brute force)
@@ -123,9 +131,9 @@ def test_a_path_from_a_start_no_domain_holds_begins_with_an_approach_leg(
 
 def test_no_approach_leg_when_switched_off(lab_planner: Planner) -> None:
     with pytest.raises(GoalError, match=r"start \(0\.3, 0\.5, 0, 0\) is in no policy's start domain; it is 0\.050 m"):
-        dataclasses.replace(lab_planner, start_approach_m=0.0).path(NEAR_WALL, (2.0, 2.0))
+        dataclasses.replace(lab_planner, approach_leg_m=0.0).path(NEAR_WALL, (2.0, 2.0))
     with pytest.raises(GoalError, match=r"nor a rest node within 0\.1 m"):
-        dataclasses.replace(lab_planner, start_approach_m=0.1).path(NEAR_WALL, (2.0, 2.0))
+        dataclasses.replace(lab_planner, approach_leg_m=0.1).path(NEAR_WALL, (2.0, 2.0))
 
 
 def test_astar_start_costs_match_dijkstra_from_a_virtual_source() -> None:
@@ -170,13 +178,58 @@ def test_astar_refuses_bad_start_costs(lab_graph: PolicyGraph) -> None:
         astar(lab_graph, cost, [0], 2, np.zeros(lab_graph.nodes), start_cost=np.array([np.nan]))
 
 
-def test_a_run_to_a_goal_next_to_a_wall_comes_to_rest_within_the_tolerance(
-    lab_planner: Planner, lab_library: Library
+@pytest.mark.parametrize("goal", [NEAR_WALL, BETWEEN])
+def test_a_path_to_a_goal_no_domain_holds_ends_with_a_priced_final_leg(
+    lab_planner: Planner, lab_library: Library, goal: tuple[float, float]
 ) -> None:
+    path = lab_planner.path((3.0, 3.0), goal)
+    last = int(path.nodes[-1])
+    assert path.final_approach_m == pytest.approx(np.hypot(*(lab_library.goal_center[last, :2] - goal)), abs=COST_ATOL)
+    policies = float(np.sum(lab_planner.node_cost[path.nodes[:-1]]))
+    leg = float(lab_planner.approach.final_leg_s(path.final_approach_m))
+    assert path.cost == pytest.approx(policies + leg, abs=COST_ATOL)
+    assert lab_planner.path((3.0, 3.0), (2.0, 2.0)).final_approach_m == 0.0
+
+
+def _run_to(planner: Planner, library: Library, goal, start, **supervisor) -> RunResult:  # noqa: ANN001, ANN003
+    tree = planner.tree(goal)
+    approach = Approach(library, planner.footprint_occupancy)
+    sup = Supervisor(library, tree, SupervisorConfig(**supervisor), lookup=planner.lookup, approach=approach)
+    driver = SimDriver(config=SimDriverConfig(), initial_state=np.array([*start, 0, 0, 0, 0, 0, 0.0]))
+    return execute(driver, sup, config=ExecutionConfig(timeout_s=40.0, balancing_timeout_s=3.0))
+
+
+@pytest.mark.parametrize(("goal", "start"), [(NEAR_WALL, (1.0, 0.5)), (BETWEEN, (3.0, 3.0))])
+def test_a_run_to_a_goal_no_domain_holds_ends_exactly_there(
+    lab_planner: Planner, lab_library: Library, goal: tuple[float, float], start: tuple[float, float]
+) -> None:
+    result = _run_to(lab_planner, lab_library, goal, start)
+    assert result.outcome == "reached_goal", result.message
+    final = result.events.of_kind("approach")[-1]
+    assert final.reason.startswith("final approach")
+    reached = result.events.of_kind("goal_reached")[-1]
+    assert reached.time_s >= final.time_s
+    tick = int(np.searchsorted(result.t, reached.time_s))
+    assert np.hypot(*(result.state[tick, :2] - goal)) <= FINAL_ARRIVAL_M
+    assert np.hypot(*result.state[tick, 2:4]) < ARRIVAL_SPEED_M_S
+    # the footprint never touches an obstacle (the map's cells, not the conservative inflated grid)
+    assert lab_planner.occupancy is not None
+    radius = float(lab_planner.footprint_radius_m)
+    assert all(footprint_clear(lab_planner.occupancy, p, radius) for p in result.state[::10, :2])
+    # the slow final move overshoots the goal by millimetres (about 0.6 s^2 times its peak acceleration)
+    centre = lab_library.goal_center[reached.node, :2]
+    direction = (np.asarray(goal) - centre) / np.hypot(*(np.asarray(goal) - centre))
+    after = result.t >= final.time_s
+    assert float(np.max((result.state[after, :2] - goal) @ direction)) <= FINAL_OVERSHOOT_M
+
+
+def test_a_refused_final_approach_does_not_reach_the_goal(lab_planner: Planner, lab_library: Library) -> None:
     tree = lab_planner.tree(NEAR_WALL)
-    supervisor = Supervisor(lab_library, tree, lookup=lab_planner.lookup)
+    sup = Supervisor(lab_library, tree, lookup=lab_planner.lookup,
+                     approach=Approach(lab_library, lab_planner.footprint_occupancy))
+    sup.approach_guard = lambda move, t: False  # noqa: ARG005 - an obstacle in the way, always
     driver = SimDriver(config=SimDriverConfig(), initial_state=np.array([1.0, 0.5, 0, 0, 0, 0, 0, 0.0]))
-    result = execute(driver, supervisor)
-    assert result.outcome == "reached_goal"
-    final = result.state[-1, :2]
-    assert np.hypot(*(final - NEAR_WALL)) <= lab_planner.goal_tolerance_m + 0.05
+    result = execute(driver, sup, config=ExecutionConfig(timeout_s=20.0, balancing_timeout_s=3.0))
+    assert result.outcome == "balancing" and result.goals_reached == 0
+    refusals = [e for e in result.events.of_kind("balancing") if "final approach move is refused" in e.reason]
+    assert len(refusals) == 1  # said once, not every tick

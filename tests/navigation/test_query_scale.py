@@ -78,10 +78,12 @@ def test_astar_equals_brute_force_on_random_halls(hall) -> None:  # noqa: ANN001
             assert not np.isfinite(want), "A* missed a start the explicit graph connects"
             continue
         found += 1
-        assert path.cost == pytest.approx(want, abs=COST_ATOL)
+        # a goal no goal domain holds ends with a final approach move, which the path's cost includes
+        leg = float(planner.approach.final_leg_s(path.final_approach_m)) if path.final_approach_m else 0.0
+        assert path.cost == pytest.approx(want + leg, abs=COST_ATOL)
         assert path.goal_node == goal_node and path.start_node in start_nodes
         assert all(int(b) in explicit.successors(int(a)) for a, b in zip(path.nodes[:-1], path.nodes[1:]))
-        assert float(np.sum(library.duration_s[path.nodes[:-1]])) == pytest.approx(path.cost, abs=COST_ATOL)
+        assert float(np.sum(library.duration_s[path.nodes[:-1]])) + leg == pytest.approx(path.cost, abs=COST_ATOL)
         # the workspace is clean for the next query
         assert np.all(planner.astar_workspace.g == np.inf) and np.all(planner.astar_workspace.parent == -1)
     assert checked >= 8 and found >= 4
