@@ -122,7 +122,9 @@ def run(repeat: int = 5) -> dict[str, object]:
     big_graph_s, big_graph = median_time(lambda: build_graph(big), 1)
     big_planner = Planner(big, big_graph, occupancy=hall)
     start, goal = (1.5, 1.5), (WAREHOUSE_M - 1.5, WAREHOUSE_M - 1.5)
-    prepare_s, _ = median_time(lambda: (big_planner.lookup, big_planner.abstraction, big_planner.reversed_graph), 1)
+    prepare_s, _ = median_time(
+        lambda: (big_planner.lookup, big_planner.abstraction, big_planner.reversed_graph, big_planner.row_group_tree), 1
+    )
     big_planner.path(start, goal)
     astar_s, path = median_time(lambda: big_planner.path(start, goal), repeat)
     euclid_s, euclid_path = median_time(lambda: big_planner.path(start, goal, "euclidean"), 1)

@@ -186,5 +186,8 @@ def _rows_equal(indptr: IntArray, indices: IntArray, length: IntArray, leader_of
     if not np.array_equal(length, length[leader_of]):
         return False
     total = int(indptr[-1])
-    partner = np.arange(total) + np.repeat(indptr[leader_of] - indptr[:-1], length)
+    index = np.int32 if total < 2**31 else np.int64  # half the memory traffic of int64 on a graph of 4 M edges
+    shift = (indptr[leader_of] - indptr[:-1]).astype(index)
+    partner = np.arange(total, dtype=index)
+    partner += np.repeat(shift, length)
     return bool(np.array_equal(indices[:total], indices[partner]))
