@@ -66,6 +66,9 @@ LATTICE_RTOL = 1e-6
 HEADING_ATOL = 1e-9
 """Largest distance (rad) of a heading from a multiple of 90°."""
 
+INFLATED_RADIUS_ATOL_M = 1e-9
+"""A library's stored inflated map serves a footprint radius this close to its own (m)."""
+
 
 @dataclasses.dataclass(frozen=True)
 class IterationReport:
@@ -228,6 +231,20 @@ class Library:
             out = self.scales.scale_of(self.policy)
         out.setflags(write=False)
         return out
+
+    def footprint_map(self, occupancy: OccupancyMap, radius_m: float) -> OccupancyMap:
+        """``occupancy`` inflated by a footprint radius: :attr:`inflated_map` when it is that map at that radius
+        (within :data:`INFLATED_RADIUS_ATOL_M`), else inflated now (a map that already carries some inflation is
+        grown by the rest only)."""
+        stored = self.inflated_map
+        if (
+            stored is not None
+            and stored.occupied.shape == occupancy.occupied.shape
+            and stored.sha256 == occupancy.sha256
+            and abs(stored.inflation_radius_m - float(radius_m)) <= INFLATED_RADIUS_ATOL_M
+        ):
+            return stored
+        return occupancy.inflated_to(float(radius_m))
 
     @property
     def smallest_outer_reach_m(self) -> float:

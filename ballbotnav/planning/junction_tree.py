@@ -108,13 +108,13 @@ class StateTree:
         indices = g.indices
         # per instance: its cheapest target (first on ties), in passes over the row slots (no E-sized temporaries)
         target_cost = lambda at: state_cost[indices[at] - k]  # noqa: E731
-        cost, first_edge = _row_minimum(g.indptr[:k], g.indptr[1 : k + 1], target_cost)
+        cost, first_edge = row_minimum(g.indptr[:k], g.indptr[1 : k + 1], target_cost)
         cost += self.node_cost  # w_j + its cheapest target's cost (in place: one K-sized array less)
         cost[sources] = 0.0
         # per member state: its cheapest member (lowest id on ties)
         v, s = self.junction.member_states, self.junction.states
         member_cost = lambda at: cost[indices[at]]  # noqa: E731
-        _, first_member = _row_minimum(g.indptr[k : k + v], g.indptr[k + 1 : k + v + 1], member_cost)
+        _, first_member = row_minimum(g.indptr[k : k + v], g.indptr[k + 1 : k + v + 1], member_cost)
         leader = np.full(s, -1, dtype=np.int64)
         leader[:v] = np.where(first_member >= 0, indices[np.maximum(first_member, 0)], -1)
         leader[v:] = leader[_resolve_chains(g, k, v, s, state_cost)]
@@ -152,10 +152,10 @@ def _resolve_chains(graph, k: int, v: int, s: int, state_cost: FloatArray) -> In
 
 
 ROW_CHUNK = 1 << 21
-"""Rows of a CSR block handled at once by :func:`_row_minimum` (bounds its temporaries)."""
+"""Rows of a CSR block handled at once by :func:`row_minimum` (bounds its temporaries)."""
 
 
-def _row_minimum(start: IntArray, stop: IntArray, value) -> tuple[FloatArray, IntArray]:  # noqa: ANN001
+def row_minimum(start: IntArray, stop: IntArray, value) -> tuple[FloatArray, IntArray]:  # noqa: ANN001
     """Per row ``start..stop`` of a CSR: the least ``value(position)`` (inf if empty) and its first position (-1).
 
     The rows are consecutive (``stop[i] == start[i + 1]``); they are done in

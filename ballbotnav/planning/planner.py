@@ -86,9 +86,6 @@ APPROACH_LEG_M = 0.75
 holds (m), the ``plan.approach_leg_m`` setting: past the diagonal (0.71 m) of the coarsest grid, so that a library
 of one 0.5 m grid has a lattice neighbour in reach."""
 
-RADIUS_ATOL_M = 1e-9
-"""A library's stored inflated map serves a footprint radius within this of its own (m)."""
-
 FOOTPRINT_TOL_M = 1e-9
 """A goal whose footprint touches an obstacle by less than this (m) is still clear."""
 
@@ -384,8 +381,8 @@ class Planner:
         cls, library: Library, graph: PolicyGraph, config: PlanConfig | None = None, occupancy: OccupancyMap | None = None,
         approach: ApproachConfig | None = None,
     ) -> Planner:
-        """A planner with the criterion, footprint radius, goal tolerance and start approach of a ``plan`` section
-        (and the supervisor's ``approach`` section, which prices approach legs)."""
+        """A planner with the criterion, footprint radius, goal tolerance and approach legs of a ``plan`` section
+        (and the supervisor's ``approach`` section, which says whether runs make approach moves and prices them)."""
         cfg = config or PlanConfig()
         return cls(
             library, graph, cfg.criterion, occupancy, cfg.footprint_radius_m, cfg.goal_tolerance_m,
@@ -458,17 +455,7 @@ class Planner:
     def footprint_occupancy(self) -> OccupancyMap | None:
         """The map inflated by the footprint radius (the library's own when it has it), for legs into and out of
         the library; None without a map."""
-        occupancy = self.occupancy
-        if occupancy is None:
-            return None
-        radius = float(self.footprint_radius_m)
-        stored = self.library.inflated_map
-        if (
-            stored is not None and stored.occupied.shape == occupancy.occupied.shape
-            and stored.sha256 == occupancy.sha256 and abs(stored.inflation_radius_m - radius) <= RADIUS_ATOL_M
-        ):
-            return stored
-        return occupancy.inflated_to(radius)
+        return None if self.occupancy is None else self.library.footprint_map(self.occupancy, self.footprint_radius_m)
 
     @cached_property
     def trim_nodes(self) -> IntArray:
@@ -580,8 +567,9 @@ class Planner:
         These serve a start or a goal at rest that no verified domain holds
         (next to an obstacle, or between lattice points): such a start is
         left by an approach move to one of them (:meth:`path`), and such a
-        goal is reached by an approach move from one (:meth:`goal_set`). The velocity must match within
-        :data:`GOAL_VELOCITY_TOL_M_S`. Without a map there are none.
+        goal is reached by an approach move from one (:meth:`goal_set`). The
+        velocity must match within :data:`GOAL_VELOCITY_TOL_M_S`. Without a
+        map there are none.
 
         Returns
         -------

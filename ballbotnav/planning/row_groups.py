@@ -37,7 +37,7 @@ from scipy.sparse.csgraph import dijkstra
 
 from ballbotnav.graph.policy_graph import PolicyGraph
 from ballbotnav.library.templates import IntArray
-from ballbotnav.planning.junction_tree import _row_minimum
+from ballbotnav.planning.junction_tree import row_minimum
 from ballbotnav.types import FloatArray
 
 HASH_SEED = 0x5EED
@@ -149,7 +149,7 @@ class RowGroupTree:
         cost[sources] = 0.0
         members = self.members
         member_cost = lambda at: cost[members[at]]  # noqa: E731
-        _, first = _row_minimum(self.member_ptr[:-1], self.member_ptr[1:], member_cost)
+        _, first = row_minimum(self.member_ptr[:-1], self.member_ptr[1:], member_cost)
         cheapest = np.where(first >= 0, members[np.maximum(first, 0)], -1)
         nxt = cheapest[self.group_of]
         unreachable = ~np.isfinite(cost)

@@ -18,10 +18,6 @@ if TYPE_CHECKING:
     from ballbotnav.stages.sections import PlanSettings
     from ballbotnav.stages.settings import Config
 
-RADIUS_ATOL_M = 1e-9
-"""A stored inflated map serves a configured footprint radius this close to its own."""
-
-
 def footprint_radius_m(config: Config | PlanSettings) -> float:
     """The footprint radius (m) the library is instantiated with: ``instantiate``'s, else the model's."""
     radius = config.instantiate.footprint_radius_m
@@ -49,12 +45,4 @@ def footprint_map(config: Config | PlanSettings, occupancy: OccupancyMap, librar
         (a map that already carries some inflation is grown by the rest only).
     """
     radius = footprint_radius_m(config)
-    stored = library.inflated_map if library is not None else None
-    if (
-        stored is not None
-        and stored.occupied.shape == occupancy.occupied.shape
-        and stored.sha256 == occupancy.sha256
-        and abs(stored.inflation_radius_m - radius) <= RADIUS_ATOL_M
-    ):
-        return stored
-    return occupancy.inflated_to(radius)
+    return library.footprint_map(occupancy, radius) if library is not None else occupancy.inflated_to(radius)

@@ -14,6 +14,8 @@ from ballbotnav.artifacts.tree_io import read_tree
 
 EXIT_USER_ERROR = 2
 COST_TOL = 1e-9
+FINAL_TOL_M = 0.03
+"""A run's last state after a final approach move: it arrives within 2 cm at rest and then balances."""
 
 
 @pytest.fixture(scope="module")
@@ -110,3 +112,24 @@ def test_a_start_and_a_goal_by_the_walls_get_legs(run_cli, small_library, tmp_pa
     tree = run_cli("plan", graph, "--goal", "2,2", "-o", tmp_path / "tree.h5", "--json")
     figures = json.loads(tree.stdout)
     assert figures["goal_in_domain"] is True and figures["final_approach_m"] == 0.0 and figures["approach_m"] is None
+
+
+def test_simulate_from_and_to_the_walls(run_cli, small_library, tmp_path: Path) -> None:
+    """The whole chain by the command line: plan to a goal next to a wall, simulate from a start next to another;
+    the run approaches, follows the tree, ends with the final approach at the goal, and checks."""
+    from ballbotnav.artifacts.run_io import read_events
+
+    _, graph = small_library
+    tree = tmp_path / "tree.h5"
+    assert run_cli("plan", graph, "--goal", "0.3,2", "-o", tree).code == 0
+    output = tmp_path / "run.h5"
+    result = run_cli("simulate", tree, "--start", "0.3,0.5", "-o", output, "--json")
+    assert result.code == 0, result.stderr
+    assert json.loads(result.stdout)["outcome"] == "reached_goal"
+    with open_artifact(output, "run") as artifact:
+        state = artifact.read("state")
+        reasons = [reason for _, kind, _, reason in read_events(artifact) if kind == "approach"]
+    assert reasons[0].startswith("initial state is in no reaching node's")
+    assert reasons[-1].startswith("final approach")
+    assert np.hypot(*(state[-1, :2] - [0.3, 2.0])) < FINAL_TOL_M
+    assert run_cli("check", output).code == 0

@@ -19,11 +19,11 @@ from ballbotnav.graph.build import PolicyGraph
 from ballbotnav.library.instances import Library
 from ballbotnav.maps.occupancy import OccupancyMap
 from ballbotnav.planning.planner import (
-    obstacle_distance,
     Planner,
     PlanTree,
     as_goal_state,
     footprint_clear,
+    obstacle_distance,
     plan_path,
     plan_tree,
 )

@@ -17,20 +17,20 @@ import pytest
 import scipy.sparse
 from scipy.sparse.csgraph import dijkstra
 
+from ballbotnav.drivers.settings import SimDriverConfig
+from ballbotnav.drivers.sim import SimDriver
 from ballbotnav.errors import GoalError
 from ballbotnav.graph.build import PolicyGraph
 from ballbotnav.library.instances import Library
 from ballbotnav.maps.occupancy import OccupancyMap
 from ballbotnav.model.params import BallbotParams
+from ballbotnav.planning.approach import Approach
 from ballbotnav.planning.astar import astar
 from ballbotnav.planning.planner import GOAL_VELOCITY_TOL_M_S, Planner, footprint_clear
-from ballbotnav.planning.approach import Approach
 from ballbotnav.planning.settings import ApproachConfig
 from ballbotnav.runtime.execution import RunResult, execute
 from ballbotnav.runtime.settings import ExecutionConfig, SupervisorConfig
 from ballbotnav.runtime.supervisor import ARRIVAL_SPEED_M_S, FINAL_ARRIVAL_M, Supervisor
-from ballbotnav.drivers.settings import SimDriverConfig
-from ballbotnav.drivers.sim import SimDriver
 
 COST_ATOL = 1e-9
 SEGMENT_SAMPLES = 400

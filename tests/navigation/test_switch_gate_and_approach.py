@@ -19,8 +19,8 @@ from ballbotnav.drivers.settings import PlantConfig, ScriptedForce, SimDriverCon
 from ballbotnav.drivers.sim import SimDriver
 from ballbotnav.library.instances import Library
 from ballbotnav.maps.occupancy import OccupancyMap
-from ballbotnav.model.params import BallbotParams
 from ballbotnav.maps.segments import segment_samples
+from ballbotnav.model.params import BallbotParams
 from ballbotnav.planning.approach import Approach, ApproachConfig, ApproachMove
 from ballbotnav.planning.planner import Planner, PlanTree
 from ballbotnav.policies.settings import VerificationConfig
