@@ -227,6 +227,342 @@ primitives:
     end_velocity: [0.0, 0.0]
     duration_s: 6.9
     divisor: 1
+  - name: move_x5
+    role: maneuver
+    steps: [5, 0]
+    start_velocity: [0.0, 0.0]
+    end_velocity: [0.0, 0.0]
+    duration_s: 4.48
+    divisor: 1
+  - name: move_x5_y1
+    role: maneuver
+    steps: [5, 1]
+    start_velocity: [0.0, 0.0]
+    end_velocity: [0.0, 0.0]
+    duration_s: 4.58
+    divisor: 1
+  - name: move_x1_y5
+    role: maneuver
+    steps: [1, 5]
+    start_velocity: [0.0, 0.0]
+    end_velocity: [0.0, 0.0]
+    duration_s: 4.58
+    divisor: 1
+  - name: move_x5_y2
+    role: maneuver
+    steps: [5, 2]
+    start_velocity: [0.0, 0.0]
+    end_velocity: [0.0, 0.0]
+    duration_s: 4.68
+    divisor: 1
+  - name: move_x2_y5
+    role: maneuver
+    steps: [2, 5]
+    start_velocity: [0.0, 0.0]
+    end_velocity: [0.0, 0.0]
+    duration_s: 4.68
+    divisor: 1
+  - name: move_x5_y3
+    role: maneuver
+    steps: [5, 3]
+    start_velocity: [0.0, 0.0]
+    end_velocity: [0.0, 0.0]
+    duration_s: 4.89
+    divisor: 1
+  - name: move_x3_y5
+    role: maneuver
+    steps: [3, 5]
+    start_velocity: [0.0, 0.0]
+    end_velocity: [0.0, 0.0]
+    duration_s: 4.89
+    divisor: 1
+  - name: move_x5_y4
+    role: maneuver
+    steps: [5, 4]
+    start_velocity: [0.0, 0.0]
+    end_velocity: [0.0, 0.0]
+    duration_s: 5.1
+    divisor: 1
+  - name: move_x4_y5
+    role: maneuver
+    steps: [4, 5]
+    start_velocity: [0.0, 0.0]
+    end_velocity: [0.0, 0.0]
+    duration_s: 5.1
+    divisor: 1
+  - name: move_diag5
+    role: maneuver
+    steps: [5, 5]
+    start_velocity: [0.0, 0.0]
+    end_velocity: [0.0, 0.0]
+    duration_s: 5.41
+    divisor: 1
+  - name: move_x6_y1
+    role: maneuver
+    steps: [6, 1]
+    start_velocity: [0.0, 0.0]
+    end_velocity: [0.0, 0.0]
+    duration_s: 4.99
+    divisor: 1
+  - name: move_x1_y6
+    role: maneuver
+    steps: [1, 6]
+    start_velocity: [0.0, 0.0]
+    end_velocity: [0.0, 0.0]
+    duration_s: 4.99
+    divisor: 1
+  - name: move_x6_y2
+    role: maneuver
+    steps: [6, 2]
+    start_velocity: [0.0, 0.0]
+    end_velocity: [0.0, 0.0]
+    duration_s: 5.1
+    divisor: 1
+  - name: move_x2_y6
+    role: maneuver
+    steps: [2, 6]
+    start_velocity: [0.0, 0.0]
+    end_velocity: [0.0, 0.0]
+    duration_s: 5.1
+    divisor: 1
+  - name: move_x6_y3
+    role: maneuver
+    steps: [6, 3]
+    start_velocity: [0.0, 0.0]
+    end_velocity: [0.0, 0.0]
+    duration_s: 5.3
+    divisor: 1
+  - name: move_x3_y6
+    role: maneuver
+    steps: [3, 6]
+    start_velocity: [0.0, 0.0]
+    end_velocity: [0.0, 0.0]
+    duration_s: 5.3
+    divisor: 1
+  - name: move_x6_y4
+    role: maneuver
+    steps: [6, 4]
+    start_velocity: [0.0, 0.0]
+    end_velocity: [0.0, 0.0]
+    duration_s: 5.51
+    divisor: 1
+  - name: move_x4_y6
+    role: maneuver
+    steps: [4, 6]
+    start_velocity: [0.0, 0.0]
+    end_velocity: [0.0, 0.0]
+    duration_s: 5.51
+    divisor: 1
+  - name: move_x6_y5
+    role: maneuver
+    steps: [6, 5]
+    start_velocity: [0.0, 0.0]
+    end_velocity: [0.0, 0.0]
+    duration_s: 5.71
+    divisor: 1
+  - name: move_x5_y6
+    role: maneuver
+    steps: [5, 6]
+    start_velocity: [0.0, 0.0]
+    end_velocity: [0.0, 0.0]
+    duration_s: 5.71
+    divisor: 1
+  - name: move_x7
+    role: maneuver
+    steps: [7, 0]
+    start_velocity: [0.0, 0.0]
+    end_velocity: [0.0, 0.0]
+    duration_s: 5.41
+    divisor: 1
+  - name: move_x7_y1
+    role: maneuver
+    steps: [7, 1]
+    start_velocity: [0.0, 0.0]
+    end_velocity: [0.0, 0.0]
+    duration_s: 5.41
+    divisor: 1
+  - name: move_x1_y7
+    role: maneuver
+    steps: [1, 7]
+    start_velocity: [0.0, 0.0]
+    end_velocity: [0.0, 0.0]
+    duration_s: 5.41
+    divisor: 1
+  - name: move_x7_y2
+    role: maneuver
+    steps: [7, 2]
+    start_velocity: [0.0, 0.0]
+    end_velocity: [0.0, 0.0]
+    duration_s: 5.51
+    divisor: 1
+  - name: move_x2_y7
+    role: maneuver
+    steps: [2, 7]
+    start_velocity: [0.0, 0.0]
+    end_velocity: [0.0, 0.0]
+    duration_s: 5.51
+    divisor: 1
+  - name: move_x7_y3
+    role: maneuver
+    steps: [7, 3]
+    start_velocity: [0.0, 0.0]
+    end_velocity: [0.0, 0.0]
+    duration_s: 5.61
+    divisor: 1
+  - name: move_x3_y7
+    role: maneuver
+    steps: [3, 7]
+    start_velocity: [0.0, 0.0]
+    end_velocity: [0.0, 0.0]
+    duration_s: 5.61
+    divisor: 1
+  - name: move_x7_y4
+    role: maneuver
+    steps: [7, 4]
+    start_velocity: [0.0, 0.0]
+    end_velocity: [0.0, 0.0]
+    duration_s: 5.82
+    divisor: 1
+  - name: move_x4_y7
+    role: maneuver
+    steps: [4, 7]
+    start_velocity: [0.0, 0.0]
+    end_velocity: [0.0, 0.0]
+    duration_s: 5.82
+    divisor: 1
+  - name: move_x7_y5
+    role: maneuver
+    steps: [7, 5]
+    start_velocity: [0.0, 0.0]
+    end_velocity: [0.0, 0.0]
+    duration_s: 6.02
+    divisor: 1
+  - name: move_x5_y7
+    role: maneuver
+    steps: [5, 7]
+    start_velocity: [0.0, 0.0]
+    end_velocity: [0.0, 0.0]
+    duration_s: 6.02
+    divisor: 1
+  - name: move_x7_y6
+    role: maneuver
+    steps: [7, 6]
+    start_velocity: [0.0, 0.0]
+    end_velocity: [0.0, 0.0]
+    duration_s: 6.23
+    divisor: 1
+  - name: move_x6_y7
+    role: maneuver
+    steps: [6, 7]
+    start_velocity: [0.0, 0.0]
+    end_velocity: [0.0, 0.0]
+    duration_s: 6.23
+    divisor: 1
+  - name: move_diag7
+    role: maneuver
+    steps: [7, 7]
+    start_velocity: [0.0, 0.0]
+    end_velocity: [0.0, 0.0]
+    duration_s: 6.44
+    divisor: 1
+  - name: move_x8_y1
+    role: maneuver
+    steps: [8, 1]
+    start_velocity: [0.0, 0.0]
+    end_velocity: [0.0, 0.0]
+    duration_s: 5.82
+    divisor: 1
+  - name: move_x1_y8
+    role: maneuver
+    steps: [1, 8]
+    start_velocity: [0.0, 0.0]
+    end_velocity: [0.0, 0.0]
+    duration_s: 5.82
+    divisor: 1
+  - name: move_x8_y2
+    role: maneuver
+    steps: [8, 2]
+    start_velocity: [0.0, 0.0]
+    end_velocity: [0.0, 0.0]
+    duration_s: 5.92
+    divisor: 1
+  - name: move_x2_y8
+    role: maneuver
+    steps: [2, 8]
+    start_velocity: [0.0, 0.0]
+    end_velocity: [0.0, 0.0]
+    duration_s: 5.92
+    divisor: 1
+  - name: move_x8_y3
+    role: maneuver
+    steps: [8, 3]
+    start_velocity: [0.0, 0.0]
+    end_velocity: [0.0, 0.0]
+    duration_s: 6.02
+    divisor: 1
+  - name: move_x3_y8
+    role: maneuver
+    steps: [3, 8]
+    start_velocity: [0.0, 0.0]
+    end_velocity: [0.0, 0.0]
+    duration_s: 6.02
+    divisor: 1
+  - name: move_x8_y4
+    role: maneuver
+    steps: [8, 4]
+    start_velocity: [0.0, 0.0]
+    end_velocity: [0.0, 0.0]
+    duration_s: 6.13
+    divisor: 1
+  - name: move_x4_y8
+    role: maneuver
+    steps: [4, 8]
+    start_velocity: [0.0, 0.0]
+    end_velocity: [0.0, 0.0]
+    duration_s: 6.13
+    divisor: 1
+  - name: move_x8_y5
+    role: maneuver
+    steps: [8, 5]
+    start_velocity: [0.0, 0.0]
+    end_velocity: [0.0, 0.0]
+    duration_s: 6.23
+    divisor: 1
+  - name: move_x5_y8
+    role: maneuver
+    steps: [5, 8]
+    start_velocity: [0.0, 0.0]
+    end_velocity: [0.0, 0.0]
+    duration_s: 6.23
+    divisor: 1
+  - name: move_x8_y6
+    role: maneuver
+    steps: [8, 6]
+    start_velocity: [0.0, 0.0]
+    end_velocity: [0.0, 0.0]
+    duration_s: 6.44
+    divisor: 1
+  - name: move_x6_y8
+    role: maneuver
+    steps: [6, 8]
+    start_velocity: [0.0, 0.0]
+    end_velocity: [0.0, 0.0]
+    duration_s: 6.44
+    divisor: 1
+  - name: move_x8_y7
+    role: maneuver
+    steps: [8, 7]
+    start_velocity: [0.0, 0.0]
+    end_velocity: [0.0, 0.0]
+    duration_s: 6.64
+    divisor: 1
+  - name: move_x7_y8
+    role: maneuver
+    steps: [7, 8]
+    start_velocity: [0.0, 0.0]
+    end_velocity: [0.0, 0.0]
+    duration_s: 6.64
+    divisor: 1
   - name: bridge_x_half
     role: maneuver
     steps: [1, 0]

@@ -20,11 +20,12 @@ are graceful too, see below), but
   1.5 m (x) and 1.41 m (diagonal) to 1.0 m/s, 2.83 m (diagonal) to 1.5 m/s;
 * speed changes between the two diagonal speeds and 45° bends at 1.0 m/s (over
   (4, 2) grid steps), so a route along an axis and a diagonal keeps its speed;
-* rest-to-rest moves for every displacement up to 4 grid steps along each
+* rest-to-rest moves for every displacement up to 8 grid steps along each
   axis (the first quadrant's; the quarter turns give the rest), each within
-  about 1.1-1.25 times its minimum time, so a route of up to 2 m along each
-  axis is a single move, and longer ones along the axis (3 and 4 m) and the
-  diagonal (4.24 and 5.66 m);
+  about 1.1-1.25 times its minimum time, so a route of up to 4 m along each
+  axis is a single move (:data:`LONG_MOVES_S` holds those of 5 to 8 steps:
+  with only the moves up to 4 steps, routes in a 6 m room that were longer
+  stopped half-way, up to 1.71 times the minimum time);
 * the default palette's four bridging moves.
 
 Every duration was chosen a few per cent above the shortest that the shape
@@ -58,6 +59,62 @@ FAST_DISTANCE_PARAMETER_M = 0.5
 
 _R2 = math.sqrt(0.5)
 
+LONG_MOVES_S: dict[tuple[int, int], float] = {
+    (5, 0): 4.48,
+    (5, 1): 4.58,
+    (1, 5): 4.58,
+    (5, 2): 4.68,
+    (2, 5): 4.68,
+    (5, 3): 4.89,
+    (3, 5): 4.89,
+    (5, 4): 5.1,
+    (4, 5): 5.1,
+    (5, 5): 5.41,
+    (6, 1): 4.99,
+    (1, 6): 4.99,
+    (6, 2): 5.1,
+    (2, 6): 5.1,
+    (6, 3): 5.3,
+    (3, 6): 5.3,
+    (6, 4): 5.51,
+    (4, 6): 5.51,
+    (6, 5): 5.71,
+    (5, 6): 5.71,
+    (7, 0): 5.41,
+    (7, 1): 5.41,
+    (1, 7): 5.41,
+    (7, 2): 5.51,
+    (2, 7): 5.51,
+    (7, 3): 5.61,
+    (3, 7): 5.61,
+    (7, 4): 5.82,
+    (4, 7): 5.82,
+    (7, 5): 6.02,
+    (5, 7): 6.02,
+    (7, 6): 6.23,
+    (6, 7): 6.23,
+    (7, 7): 6.44,
+    (8, 1): 5.82,
+    (1, 8): 5.82,
+    (8, 2): 5.92,
+    (2, 8): 5.92,
+    (8, 3): 6.02,
+    (3, 8): 6.02,
+    (8, 4): 6.13,
+    (4, 8): 6.13,
+    (8, 5): 6.23,
+    (5, 8): 6.23,
+    (8, 6): 6.44,
+    (6, 8): 6.44,
+    (8, 7): 6.64,
+    (7, 8): 6.64,
+}
+"""Durations (s) of the rest-to-rest moves of 5 to 8 grid steps along an axis (2.5-4 m), by displacement in grid
+steps (the first quadrant's, both orders): each 3 % and 0.05 s above a duration the shape planner solves within
+:data:`FAST_LEAN_BOUND_DEG`, found by lengthening in steps of 0.1 s from a first guess below the axis moves' trend,
+and (5, 1) and (1, 5) 0.1 s more, whose ends made a junction step of 0.0504° (0.039° at most now, tested). With
+them every displacement up to (8, 8) steps is a single move: the longest that fit a 6 m room's routes."""
+
 
 def _x(v: float) -> tuple[float, float]:
     return (v, 0.0)
@@ -69,6 +126,11 @@ def _y(v: float) -> tuple[float, float]:
 
 def _diag(v: float) -> tuple[float, float]:
     return (v * _R2, v * _R2)
+
+
+def _move_name(i: int, j: int) -> str:
+    """The name of the rest-to-rest move by (i, j) grid steps: ``move_x5``, ``move_diag7``, ``move_x6_y1``."""
+    return f"move_x{i}" if j == 0 else f"move_diag{i}" if i == j else f"move_x{i}_y{j}"
 
 
 def fast_primitive_specs() -> tuple[PrimitiveSpec, ...]:
@@ -115,6 +177,8 @@ def fast_primitive_specs() -> tuple[PrimitiveSpec, ...]:
         PrimitiveSpec("move_x8", m, (8, 0), zero, zero, 5.9),
         PrimitiveSpec("move_diag6", m, (6, 6), zero, zero, 6.0),
         PrimitiveSpec("move_diag8", m, (8, 8), zero, zero, 6.9),
+        # every other displacement up to (8, 8) grid steps
+        *(PrimitiveSpec(_move_name(i, j), m, (i, j), zero, zero, t) for (i, j), t in LONG_MOVES_S.items()),
         # bridging moves onto the refinement grids' sub-lattices (d/2, d/4), as in the default palette
         PrimitiveSpec("bridge_x_half", m, (1, 0), zero, zero, 2.0, divisor=2),
         PrimitiveSpec("bridge_x_quarter", m, (1, 0), zero, zero, 1.5, divisor=4),

@@ -74,7 +74,7 @@ def test_fast_trims_cruise_at_the_configured_speeds_along_x_and_the_diagonal_onl
     assert max(s.speed for s in fast_primitive_specs()) == pytest.approx(RAPID_SPEED_M_S, abs=SPEED_TOL_M_S)
 
 
-def test_fast_palette_has_every_family_and_rest_to_rest_moves_up_to_four_steps() -> None:
+def test_fast_palette_has_every_family_and_rest_to_rest_moves_up_to_eight_steps() -> None:
     specs = fast_primitive_specs()
     names = {s.name for s in specs}
     for family in ("start_x_", "stop_x_", "start_diag_", "stop_diag_", "speed_up_diag", "slow_down_diag", "bend_",
@@ -82,8 +82,8 @@ def test_fast_palette_has_every_family_and_rest_to_rest_moves_up_to_four_steps()
         assert any(n.startswith(family) for n in names), family
     rest_to_rest = {s.steps for s in specs if s.role == "maneuver" and s.divisor == 1
                     and not any(s.start_velocity) and not any(s.end_velocity)}
-    # (0, j) is (j, 0) turned by 90°; every other first-quadrant displacement up to (4, 4) is its own move
-    assert {(i, j) for i in range(1, 5) for j in range(5)} <= rest_to_rest
+    # (0, j) is (j, 0) turned by 90°; every other first-quadrant displacement up to (8, 8) is its own move
+    assert {(i, j) for i in range(1, 9) for j in range(9)} == rest_to_rest
 
 
 def test_default_trim_speed_limit_refuses_the_fast_palette() -> None:
