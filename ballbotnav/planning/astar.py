@@ -3,8 +3,10 @@
 The edge weight of ``i → j`` is the cost ``w_i`` of the from-node (its
 duration or path length), so the cost of a path is the sum of the costs of
 every node before its last. :func:`astar` searches from several start nodes
-at once (every node whose start domain contains the start state, at cost 0)
-to one goal node.
+at once (every node whose start domain contains the start state, at cost 0,
+or the targets of an approach leg at the leg's cost) to a goal node or a goal
+set (the cheapest member is reached first; a heuristic towards the set is the
+least of its members').
 
 Heuristics (both consistent, ``h(i) <= w_i + h(j)`` on every edge, so A*
 with a closed set returns an optimal path):
@@ -78,14 +80,18 @@ def heuristic_speed(
 
 
 def euclidean_heuristic(
-    library: Library, goal_node: int, speed: float, start_center: FloatArray | None = None
+    library: Library, goal_node: int | IntArray, speed: float, start_center: FloatArray | None = None
 ) -> FloatArray:
-    """(N,) ``|p_goal - p_i| / speed`` (zeros if the speed is not finite); ``start_center`` as in :func:`heuristic_speed`."""
+    """(N,) ``|p_goal - p_i| / speed``, the least over a goal set (zeros if the speed is not finite);
+    ``start_center`` as in :func:`heuristic_speed`."""
     centers = library.start_center if start_center is None else start_center
     if not math.isfinite(speed):
         return np.zeros(centers.shape[0])
     start = centers[:, :2]
-    return np.hypot(*(start - start[int(goal_node)]).T) / speed
+    out = np.full(centers.shape[0], np.inf)
+    for goal in np.unique(np.atleast_1d(np.asarray(goal_node, dtype=np.int64))).tolist():  # a handful of goal nodes
+        np.minimum(out, np.hypot(*(start - start[goal]).T) / speed, out=out)
+    return out
 
 
 @dataclasses.dataclass(frozen=True, eq=False)
@@ -137,9 +143,11 @@ class TrimStateAbstraction:
         """Number of abstract states S."""
         return int(self.reversed_graph.shape[0])
 
-    def heuristic(self, goal_node: int) -> FloatArray:
-        """(K,) abstract cost-to-go of each node's start state towards the goal node's start state."""
-        cost = dijkstra(self.reversed_graph, directed=True, indices=int(self.state[int(goal_node)]))
+    def heuristic(self, goal_node: int | IntArray) -> FloatArray:
+        """(K,) abstract cost-to-go of each node's start state towards the goal node's (or the nearest of a goal
+        set's) start state."""
+        states = np.unique(self.state[np.atleast_1d(np.asarray(goal_node, dtype=np.int64))])
+        cost = dijkstra(self.reversed_graph, directed=True, indices=states, min_only=True)
         return np.asarray(cost, dtype=float)[self.state]
 
 
@@ -167,7 +175,7 @@ def astar(
     graph: PolicyGraph,
     node_cost: FloatArray,
     starts: Sequence[int] | IntArray,
-    goal: int,
+    goal: int | Sequence[int] | IntArray,
     heuristic: FloatArray,
     *,
     workspace: AStarWorkspace | None = None,
@@ -185,10 +193,10 @@ def astar(
     starts
         Start nodes (each at cost 0).
     goal
-        The goal node.
+        The goal node, or a goal set: the search ends at the first member it closes, the cheapest.
     heuristic
         (K,) a consistent lower bound of the cost from each node to the goal
-        (inf where the goal cannot be reached: such nodes are never queued).
+        (set) (inf where it cannot be reached: such nodes are never queued).
     lookahead_below
         Nodes below this id (a junction graph's instances) are ranked by the
         one-step look-ahead of the heuristic instead (:func:`lookahead`).
@@ -222,7 +230,7 @@ def _search(
     graph: PolicyGraph,
     node_cost: FloatArray,
     starts: Sequence[int] | IntArray,
-    goal: int,
+    goal: int | Sequence[int] | IntArray,
     heuristic: FloatArray,
     workspace: AStarWorkspace,
     touched: list[IntArray],
@@ -243,7 +251,8 @@ def _search(
     single: list[int] = []  # nodes written one at a time, listed in touched at the end
     try:
         return _loop(
-            graph, node_cost, first, int(goal), heuristic, workspace, touched, single, lookahead_below, first_cost
+            graph, node_cost, first, np.unique(np.atleast_1d(np.asarray(goal, dtype=np.int64))), heuristic, workspace,
+            touched, single, lookahead_below, first_cost,
         )
     finally:
         touched.append(np.asarray(single, dtype=np.int64))
@@ -271,7 +280,7 @@ def _loop(
     graph: PolicyGraph,
     node_cost: FloatArray,
     first: IntArray,
-    goal: int,
+    goal: IntArray,
     heuristic: FloatArray,
     workspace: AStarWorkspace,
     touched: list[IntArray],
@@ -288,6 +297,7 @@ def _loop(
     indptr, indices = graph.indptr, graph.indices
     g, parent = workspace.g, workspace.parent
     indptr_at, indices_at, g_at, parent_at, cost_at = _scalars(indptr, indices, g, parent, node_cost)
+    goals = frozenset(goal.tolist())
     if first.size == 0:
         return None
     estimate = _estimate(graph, node_cost, heuristic, first, goal, lookahead_below) + first_cost
@@ -325,7 +335,7 @@ def _loop(
         cost = -negative
         if cost > g_at[node]:  # improved since it was queued, or closed (g = -inf)
             continue
-        if node == goal:
+        if node in goals:
             path = [node]
             while parent_at[path[-1]] >= 0:
                 path.append(parent_at[path[-1]])
@@ -344,7 +354,7 @@ def _loop(
                     continue
                 if succ >= lookahead_below:
                     estimate_one = h_cost[h_state[succ]] if lazy else h_node[succ]
-                elif succ == goal:
+                elif succ in goals:
                     estimate_one = 0.0
                 else:  # the look-ahead at one node (lookahead(), in scalars when it has one successor)
                     a, b = indptr_at[succ], indptr_at[succ + 1]
@@ -407,9 +417,10 @@ SCALAR_ROW = 64
 
 
 def lookahead(
-    graph: PolicyGraph, node_cost: FloatArray, heuristic: FloatArray, nodes: IntArray, goal: int
+    graph: PolicyGraph, node_cost: FloatArray, heuristic: FloatArray, nodes: IntArray, goal: int | IntArray
 ) -> FloatArray:
-    """The heuristic looked one step ahead: ``h1(i) = w_i + min over successors j of h(j)`` (0 at the goal).
+    """The heuristic looked one step ahead: ``h1(i) = w_i + min over successors j of h(j)`` (0 at the goal, or at
+    every node of a goal set).
 
     With ``h`` consistent, so is ``h1`` on the nodes it is used for (and
     ``h`` elsewhere): on an edge ``i → j``, ``h1(i) <= w_i + h(j) <= w_i +
@@ -430,7 +441,7 @@ def lookahead(
             one = counts == 1
             out[one] = heuristic[indices[first[one]]]
         out += node_cost[nodes]
-        out[nodes == goal] = 0.0
+        out[_at_goal(nodes, goal)] = 0.0
         return out
     out = np.full(nodes.size, np.inf)
     total = int(counts.sum())
@@ -442,12 +453,19 @@ def lookahead(
         some = counts > 0
         out[some] = np.minimum.reduceat(values, begin[some])
     out += node_cost[nodes]
-    out[nodes == goal] = 0.0
+    out[_at_goal(nodes, goal)] = 0.0
     return out
 
 
+def _at_goal(nodes: IntArray, goal: int | IntArray) -> np.ndarray:
+    """(n,) whether each node is the goal, or in the goal set (a comparison for one goal: the common case)."""
+    goal = np.asarray(goal, dtype=np.int64).reshape(-1)
+    return nodes == goal[0] if goal.size == 1 else np.isin(nodes, goal)
+
+
 def _estimate(
-    graph: PolicyGraph, node_cost: FloatArray, heuristic: FloatArray, nodes: IntArray, goal: int, below: int
+    graph: PolicyGraph, node_cost: FloatArray, heuristic: FloatArray, nodes: IntArray, goal: int | IntArray,
+    below: int,
 ) -> FloatArray:
     """The search's estimate at ``nodes``: :func:`lookahead` below node id ``below``, ``heuristic`` above."""
     if below <= 0:

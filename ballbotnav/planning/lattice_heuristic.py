@@ -131,9 +131,10 @@ class TemplateAbstraction:
         )
 
     def heuristic(
-        self, goal_node: int, start_xy: ArrayLike | None = None, start_nodes: ArrayLike | None = None
+        self, goal_node: int | IntArray, start_xy: ArrayLike | None = None, start_nodes: ArrayLike | None = None
     ) -> LazyHeuristic:
-        """The abstract cost-to-go towards ``goal_node``'s abstract state, read per node.
+        """The abstract cost-to-go towards ``goal_node``'s abstract state (or the nearest of a goal set's), read per
+        node.
 
         With ``start_xy`` (the start position, m) the Dijkstra runs on the
         abstract states inside an ellipse around the start and the goal only
@@ -142,15 +143,19 @@ class TemplateAbstraction:
         of the grid point nearest to ``start_xy``), whose cost-to-go sets the
         ellipse.
         """
-        goal_state = int(self.node_state[int(goal_node)])
+        goal_state = np.unique(self.node_state[np.atleast_1d(np.asarray(goal_node, dtype=np.int64))])
         if start_xy is None or not np.isfinite(self.speed) or self.point_xy.shape[0] == 0:
-            cost = np.asarray(dijkstra(self.reversed_graph, directed=True, indices=goal_state), dtype=float)
+            cost = np.asarray(
+                dijkstra(self.reversed_graph, directed=True, indices=goal_state, min_only=True), dtype=float
+            )
         else:
             states = None if start_nodes is None else np.unique(self.node_state[np.asarray(start_nodes, dtype=np.int64)])
             cost = self.bounded_cost(goal_state, np.asarray(start_xy, dtype=float).reshape(2), states)
         return LazyHeuristic(cost, self.node_state)
 
-    def bounded_cost(self, goal_state: int, start_xy: FloatArray, start_states: IntArray | None = None) -> FloatArray:
+    def bounded_cost(
+        self, goal_state: int | IntArray, start_xy: FloatArray, start_states: IntArray | None = None
+    ) -> FloatArray:
         """(A,) ``h(x) = min(D(x), L - q(x))``, a consistent heuristic that equals ``D`` where A* needs it.
 
         ``D`` is the abstract cost-to-go, ``q(x) = |x - start| / v`` with
@@ -176,19 +181,27 @@ class TemplateAbstraction:
         abstraction is looser than the margin there: a low ``L`` costs
         expansions, never optimality. The Dijkstra runs on the reversed
         graph with the rows outside the ellipse emptied (:meth:`_rows_within`).
+
+        For a goal set ``D`` is the cost to its nearest member and the
+        ellipse is taken about the first member's point, grown by the set's
+        radius ``r`` about it (``D(y) >= (|y - goal| - r) / v``).
         """
         kinds, xy, v = self.kinds, self.point_xy, self.speed
-        goal_xy = xy[goal_state // kinds]
+        goal_state = np.atleast_1d(np.asarray(goal_state, dtype=np.int64))
+        goal_xy = xy[goal_state[0] // kinds]
+        radius = float(np.max(np.hypot(*(xy[goal_state // kinds] - goal_xy).T)))
         to_start = np.hypot(*(xy - start_xy).T)
-        span = np.hypot(*(xy - goal_xy).T) + to_start
+        span = np.maximum(np.hypot(*(xy - goal_xy).T) - radius, 0.0) + to_start
         if start_states is None or start_states.size == 0:
             start_states = int(np.argmin(to_start)) * kinds + np.arange(kinds)
         start_q = to_start[start_states // kinds] / v
-        bound = ELLIPSE_START * max(float(np.hypot(*(goal_xy - start_xy))), self.spacing_m) / v
+        bound = ELLIPSE_START * max(float(np.hypot(*(goal_xy - start_xy))) - radius, self.spacing_m) / v
         largest = float(span.max(initial=0.0)) / v
         while bound < largest:
             cost = np.asarray(
-                dijkstra(self._rows_within(span <= v * bound), directed=True, indices=goal_state, limit=bound),
+                dijkstra(
+                    self._rows_within(span <= v * bound), directed=True, indices=goal_state, limit=bound, min_only=True
+                ),
                 dtype=float,
             )
             reached = float(np.min(cost[start_states] + start_q))
@@ -196,7 +209,7 @@ class TemplateAbstraction:
                 cap = bound - np.repeat(to_start, kinds) / v
                 return np.minimum(cost, cap, out=cost)
             bound = ELLIPSE_MARGIN * reached if np.isfinite(reached) else ELLIPSE_GROWTH * bound
-        return np.asarray(dijkstra(self.reversed_graph, directed=True, indices=goal_state), dtype=float)
+        return np.asarray(dijkstra(self.reversed_graph, directed=True, indices=goal_state, min_only=True), dtype=float)
 
     def _rows_within(self, points: np.ndarray) -> scipy.sparse.csr_matrix:
         """The reversed graph with the rows (out-edges of the search) of the states outside ``points`` emptied.

@@ -505,10 +505,11 @@ class Planner:
         reached by a *final approach move* instead: its goal set is the rest
         trims of :meth:`legs_to`, whose centres lie within ``approach_leg_m``
         in a straight footprint-clear line, and the supervisor, once the robot
-        is at rest in one's goal domain, moves it slowly to the goal. The tree
-        does not price that last leg (every goal node costs 0); :meth:`path`
-        does. With the supervisor's approach moves off there are no such
-        goal sets.
+        is at rest in one's goal domain, moves it slowly to the goal. Neither
+        the tree nor :meth:`path` chooses the goal node by that last leg
+        (every goal node costs 0); a path adds the leg of the node it ends at
+        to its cost. With the supervisor's approach moves off there are no
+        such goal sets.
 
         Raises
         ------
@@ -708,10 +709,10 @@ class Planner:
         return self.lookup.containing(as_goal_state(start, "start"))
 
     def heuristic(
-        self, goal_node: int, kind: Heuristic = "abstraction", start: ArrayLike | None = None,
+        self, goal_node: int | IntArray, kind: Heuristic = "abstraction", start: ArrayLike | None = None,
         start_nodes: ArrayLike | None = None,
     ) -> FloatArray:
-        """(K,) the A* heuristic ``kind`` towards a goal node (inf where the goal is unreachable).
+        """(K,) the A* heuristic ``kind`` towards a goal node or a goal set (inf where it is unreachable).
 
         ``start`` (a position, m) and optionally its ``start_nodes``: the
         query's start, which bounds a junction graph's abstract Dijkstra to
@@ -737,7 +738,8 @@ class Planner:
             ``[x, y]`` (at rest) or ``[x, y, x', y']``: the path may begin at
             any node whose start domain contains it.
         goal
-            As for :meth:`goal_node`.
+            As for :meth:`goal_node`: the path ends at the cheapest node of
+            the goal set (:meth:`goal_set`), so its cost is the tree's.
         heuristic
             ``"abstraction"`` or ``"euclidean"`` (see the module docstring).
 
@@ -761,26 +763,26 @@ class Planner:
         (:attr:`PlanPath.final_approach_m`).
         """
         start_state = as_goal_state(start, "start")
-        goal_node = self.goal_node(goal)
+        goal_state = as_goal_state(goal)
+        goal_node, goal_set = self._goals(goal_state)
         starts = self.lookup.containing(start_state)
         start_cost, legs = None, None
         if starts.size == 0:
             starts, legs = self._approach_starts(start_state)
             start_cost = self.approach.leg_s(legs) if self.criterion == "time" else legs
         found = astar(
-            self.search_graph, self.node_cost, starts, goal_node, self.heuristic(goal_node, heuristic, start_state, starts),
+            self.search_graph, self.node_cost, starts, goal_set, self.heuristic(goal_set, heuristic, start_state, starts),
             workspace=self.astar_workspace,
             lookahead_below=len(self.library) if isinstance(self.graph, JunctionGraph) else 0,
             start_cost=start_cost,
         )
         if found is None:
-            raise GoalError(
-                f"the goal node {goal_node} cannot be reached from the start {_format(start_state)}"
-            )
+            where = f"goal node {goal_node}" if goal_set.size == 1 else f"{goal_set.size} goal nodes (as node {goal_node})"
+            raise GoalError(f"the {where} cannot be reached from the start {_format(start_state)}")
         nodes, cost, expanded = found
         nodes = nodes[nodes < len(self.library)]  # junction states are not policies
         approach_m = 0.0 if legs is None else float(legs[np.flatnonzero(starts == nodes[0])[0]])
-        final_m = self.final_approach_m(goal_node, goal)
+        final_m = self.final_approach_m(int(nodes[-1]), goal_state)
         if final_m > 0.0:
             cost += float(self.approach.final_leg_s(final_m)) if self.criterion == "time" else final_m
         return PlanPath(

@@ -160,7 +160,41 @@ def test_astar_cost_equals_dijkstra(
         assert float(np.sum(weight)) == pytest.approx(path.cost, rel=COST_RTOL, abs=COST_ATOL)
         for a, b in zip(path.nodes[:-1], path.nodes[1:]):
             assert b in lab_graph.successors(a)
-        assert path.goal_node == tree.goal_node
+        assert tree.is_goal(path.goal_node)
+
+
+@pytest.mark.parametrize("heuristic", ["abstraction", "euclidean"])
+def test_astar_over_a_goal_set_costs_what_the_tree_does(wide_rung_planner: Planner, heuristic: str) -> None:
+    """A goal of several goal nodes (two rungs, between grid points): A* ends at the cheapest, as the tree does."""
+    planner = wide_rung_planner
+    goal = (2.25, 2.0)
+    tree = planner.tree(goal)
+    assert tree.goal_nodes.size > 1
+    rng = np.random.default_rng(3)
+    reachable = np.flatnonzero(tree.reachable & ~np.isin(np.arange(tree.nodes), tree.goal_nodes))
+    cheaper_elsewhere = 0
+    for k in rng.choice(reachable, 25, replace=False):
+        start = planner.library.start_center[k]
+        path = planner.path(start, goal, heuristic)  # type: ignore[arg-type]
+        best = tree.cost_to_go[planner.start_nodes(start)].min()
+        assert path.cost == pytest.approx(best, rel=COST_RTOL, abs=COST_ATOL)
+        assert tree.is_goal(path.goal_node)
+        cheaper_elsewhere += int(path.goal_node != tree.goal_node)
+    assert cheaper_elsewhere > 0, "the test needs starts whose cheapest goal node is not the nearest one"
+
+
+def test_goal_set_heuristics_are_admissible_and_consistent(wide_rung_planner: Planner) -> None:
+    planner = wide_rung_planner
+    graph, cost = planner.search_graph, planner.node_cost
+    goal_set = planner.goal_set((2.25, 2.0))
+    tree = planner.tree((2.25, 2.0))
+    source, target = graph.sources(), graph.indices
+    for kind in ("abstraction", "euclidean"):
+        h = np.asarray(planner.heuristic(goal_set, kind))  # type: ignore[arg-type]
+        assert np.all(h[goal_set] == 0.0)
+        finite = np.isfinite(h[target])
+        assert np.all(h[source][finite] <= cost[source][finite] + h[target][finite] + COST_ATOL)
+        assert np.all(h[tree.reachable] <= tree.cost_to_go[tree.reachable] + COST_ATOL)
 
 
 def test_heuristics_are_admissible_and_consistent(lab_planner: Planner, lab_tree: PlanTree) -> None:

@@ -49,9 +49,10 @@ def hall(request, lab_policies):  # noqa: ANN001, ANN201
     return occupancy, library, junction, build_graph(library)
 
 
-def _brute_force(explicit, goal: int) -> np.ndarray:  # noqa: ANN001
+def _brute_force(explicit, goal) -> np.ndarray:  # noqa: ANN001
+    """Cost-to-go towards a goal node or the nearest of a goal set, by scipy on the explicit graph."""
     reversed_graph = explicit.csr("duration").transpose().tocsr()
-    return np.asarray(dijkstra(reversed_graph, directed=True, indices=goal), dtype=float)
+    return np.asarray(dijkstra(reversed_graph, directed=True, indices=goal, min_only=True), dtype=float)
 
 
 def test_astar_equals_brute_force_on_random_halls(hall) -> None:  # noqa: ANN001
@@ -64,13 +65,13 @@ def test_astar_equals_brute_force_on_random_halls(hall) -> None:  # noqa: ANN001
     checked = found = 0
     for start, goal in list(zip(starts, goals)) + list(zip(sampled, np.roll(goals, 3, axis=0))):
         try:
-            goal_node = planner.goal_node(goal)
+            goal_set = planner.goal_set(goal)
         except GoalError:
             continue
         start_nodes = planner.start_nodes(start)
         if start_nodes.size == 0:
             continue
-        want = float(_brute_force(explicit, goal_node)[start_nodes].min())
+        want = float(_brute_force(explicit, goal_set)[start_nodes].min())
         checked += 1
         try:
             path = planner.path(start, goal)
@@ -81,7 +82,7 @@ def test_astar_equals_brute_force_on_random_halls(hall) -> None:  # noqa: ANN001
         # a goal no goal domain holds ends with a final approach move, which the path's cost includes
         leg = float(planner.approach.final_leg_s(path.final_approach_m)) if path.final_approach_m else 0.0
         assert path.cost == pytest.approx(want + leg, abs=COST_ATOL)
-        assert path.goal_node == goal_node and path.start_node in start_nodes
+        assert path.goal_node in goal_set and path.start_node in start_nodes
         assert all(int(b) in explicit.successors(int(a)) for a, b in zip(path.nodes[:-1], path.nodes[1:]))
         assert float(np.sum(library.duration_s[path.nodes[:-1]])) + leg == pytest.approx(path.cost, abs=COST_ATOL)
         # the workspace is clean for the next query
