@@ -12,11 +12,13 @@ of the command line is imported.
 
 from __future__ import annotations
 
+import _weakrefset
 import contextlib
 import os
 import signal
 import sys
 import threading
+import weakref
 from collections.abc import Iterator
 from types import FrameType
 
@@ -29,6 +31,10 @@ HANDLED_SIGNALS: tuple[signal.Signals, ...] = (signal.SIGINT, signal.SIGTERM, si
 RETRY_S = 0.05
 """Delay (s) before raising again a signal that arrived inside a finalizer."""
 
+_WEAKREF_FILES = frozenset({weakref.__file__, _weakrefset.__file__})
+"""Where weak-reference callbacks run (``WeakValueDictionary``'s ``remove``, ``finalize``): Python swallows their
+exceptions as it does a ``__del__``'s."""
+
 
 class InterruptFlag:
     """Remembers the first signal received, for errors that native code raised in its place."""
@@ -39,15 +45,20 @@ class InterruptFlag:
 
 
 def _in_finalizer(frame: FrameType | None) -> bool:
-    """Whether the interrupted code runs inside a ``__del__`` method.
+    """Whether the interrupted code runs inside a ``__del__`` method or a weak-reference callback.
 
     Python swallows an exception that leaves a finalizer (it prints "Exception
     ignored in ..." and carries on), so an :class:`Interrupted` raised there
     would be lost and the command would run on. CasADi's SWIG objects, among
-    others, run ``__del__`` all the time.
+    others, run ``__del__`` all the time, and the garbage collector runs the
+    callbacks of weak dictionaries (seen once in a full test run: a SIGTERM
+    in ``WeakValueDictionary``'s ``remove`` printed a traceback). Code of the
+    ``weakref`` modules that is not a callback is deferred too: the signal
+    is then raised :data:`RETRY_S` later, which costs nothing.
     """
     while frame is not None:
-        if frame.f_code.co_name == "__del__":
+        code = frame.f_code
+        if code.co_name == "__del__" or code.co_filename in _WEAKREF_FILES:
             return True
         frame = frame.f_back
     return False

@@ -86,6 +86,11 @@ APPROACH_LEG_M = 0.75
 holds (m), the ``plan.approach_leg_m`` setting: past the diagonal (0.71 m) of the coarsest grid, so that a library
 of one 0.5 m grid has a lattice neighbour in reach."""
 
+FINAL_LEG_SLACK_M = 0.25
+"""A goal reached by a final approach move has as goal set the rest nodes whose leg is at most this much longer than
+the shortest (m; half the coarsest lattice step). Trees do not price the leg, and a long one creeps: 0.7 m takes 20 s
+where 0.2 m takes 11 s, so a start inside a far goal node's domain would creep from there."""
+
 FOOTPRINT_TOL_M = 1e-9
 """A goal whose footprint touches an obstacle by less than this (m) is still clear."""
 
@@ -504,7 +509,8 @@ class Planner:
         the smallest verified domain can rest, or between lattice points) is
         reached by a *final approach move* instead: its goal set is the rest
         trims of :meth:`legs_to`, whose centres lie within ``approach_leg_m``
-        in a straight footprint-clear line, and the supervisor, once the robot
+        in a straight footprint-clear line (those of the shortest legs: at
+        most :data:`FINAL_LEG_SLACK_M` longer), and the supervisor, once the robot
         is at rest in one's goal domain, moves it slowly to the goal. Neither
         the tree nor :meth:`path` chooses the goal node by that last leg
         (every goal node costs 0); a path adds the leg of the node it ends at
@@ -533,9 +539,9 @@ class Planner:
             return int(candidates[np.flatnonzero(distance == distance.min()).min()]), candidates
         at_rest = float(np.hypot(state[2], state[3])) <= GOAL_VELOCITY_TOL_M_S
         final = at_rest and self.approach.enabled  # a run reaches the goal by a final approach move
-        near = self.legs_to(state, self.approach_leg_m)[0] if final else np.zeros(0, dtype=np.int64)
+        near, leg = self.legs_to(state, self.approach_leg_m) if final else (np.zeros(0, dtype=np.int64), np.zeros(0))
         if near.size:  # a goal at rest with no room for a domain: the rest nodes a final approach move leaves from
-            return int(near[0]), np.sort(near)
+            return int(near[0]), np.sort(near[leg <= leg[0] + FINAL_LEG_SLACK_M])
         # only when neither found one (the message names the nearest): a scan of every trim, in chunks
         inside_parts, distance_parts = [], []
         nearest, nearest_distance = -1, np.inf

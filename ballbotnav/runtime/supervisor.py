@@ -374,9 +374,12 @@ class Supervisor:
         reached = False
         if self._status is Status.AT_GOAL:
             node = self._node
-            if tree.is_goal(node):
+            if tree.is_goal(node) and self._holds_goal(node, s):
                 events.append(Event(t, "goal_reached", node, "the new goal node is the node just completed"))
                 reached = True
+            elif tree.is_goal(node):  # after a final approach the robot is not at the node; or the new goal needs one
+                self._holding = False
+                self._search(t, s, events, "state at the last goal")
             else:
                 self._holding = False
                 self._status = Status.RUNNING
@@ -517,6 +520,14 @@ class Supervisor:
             else:
                 reason = f"{what} is only in start domains of {enterable.size} node(s) that cannot reach the goal"
             events.append(Event(t, "balancing", NO_NODE, reason))
+
+    def _holds_goal(self, node: int, s: PositionState) -> bool:
+        """Whether goal node ``node`` has reached its tree's goal with the robot in state ``s``: its goal domain
+        holds the state and the goal (a goal that needs a final approach is not reached there)."""
+        policy = self.policy(node)
+        return float(policy.levels(policy.duration_s, s)[0]) <= 1.0 and (
+            final_approach_m(self.library, node, self._tree.goal_state) == 0.0
+        )
 
     def _final_from(self, node: int, s: PositionState) -> bool:
         """Whether ``node`` is a rest goal node whose goal domain holds the state at rest but not the goal."""

@@ -5,6 +5,7 @@ from __future__ import annotations
 import os
 import signal
 import time
+import weakref
 
 import pytest
 
@@ -41,3 +42,24 @@ def test_a_signal_elsewhere_interrupts_at_once() -> None:
         os.kill(os.getpid(), signal.SIGINT)
         time.sleep(WAIT_S)
     assert flag.signum == signal.SIGINT and not flag.deferred
+
+
+class _Collected:
+    """An object whose weak-reference callback receives SIGTERM (as the garbage collector may run one)."""
+
+
+def test_a_signal_inside_a_weakref_callback_still_interrupts() -> None:
+    """``weakref.finalize`` runs its callback from the ``weakref`` module, whose exceptions Python swallows too."""
+
+    def callback() -> None:
+        os.kill(os.getpid(), signal.SIGTERM)
+        time.sleep(FINALIZER_SLEEP_S)  # the handler runs here, inside the weakref machinery
+
+    started = time.monotonic()
+    with interrupt_policy() as flag, pytest.raises(Interrupted) as raised:
+        doomed = _Collected()
+        weakref.finalize(doomed, callback)
+        del doomed  # runs the callback now
+        time.sleep(WAIT_S)  # without the deferral the interrupt was swallowed and this runs to the end
+    assert raised.value.signum == signal.SIGTERM and flag.signum == signal.SIGTERM
+    assert time.monotonic() - started < FINALIZER_SLEEP_S + RETRY_S + WAIT_S / 2

@@ -19,6 +19,7 @@ from ballbotnav.graph.build import PolicyGraph
 from ballbotnav.library.instances import Library
 from ballbotnav.maps.occupancy import OccupancyMap
 from ballbotnav.planning.planner import (
+    FINAL_LEG_SLACK_M,
     Planner,
     PlanTree,
     as_goal_state,
@@ -328,7 +329,8 @@ def test_a_goal_at_rest_is_reached_by_rest_trims_only(wide_rung_planner: Planner
     if resting.size:
         np.testing.assert_array_equal(goal_set, resting)
     else:  # on this library only moving trims hold it: the rest nodes in line of sight within the tolerance
-        np.testing.assert_array_equal(np.sort(planner.legs_to(goal, planner.approach_leg_m)[0]), goal_set)
+        near, leg = planner.legs_to(goal, planner.approach_leg_m)
+        np.testing.assert_array_equal(np.sort(near[leg <= leg[0] + FINAL_LEG_SLACK_M]), goal_set)
 
 
 def test_goal_nodes_rest_within_the_goal_tolerance(wide_rung_planner: Planner) -> None:
@@ -344,7 +346,8 @@ def test_goal_nodes_rest_within_the_goal_tolerance(wide_rung_planner: Planner) -
         if np.any(offset <= tolerance):
             np.testing.assert_array_equal(tight.goal_set(goal), wide[offset <= tolerance])
         else:  # no goal domain's centre that near: a final approach move from the rest nodes in reach
-            np.testing.assert_array_equal(tight.goal_set(goal), np.sort(tight.legs_to(goal, tight.approach_leg_m)[0]))
+            near, leg = tight.legs_to(goal, tight.approach_leg_m)
+            np.testing.assert_array_equal(tight.goal_set(goal), np.sort(near[leg <= leg[0] + FINAL_LEG_SLACK_M]))
             with pytest.raises(GoalError):
                 dataclasses.replace(tight, approach_leg_m=0.0).goal_set(goal)
     with pytest.raises(ValueError, match="goal_tolerance_m"):

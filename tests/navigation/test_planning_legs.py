@@ -26,7 +26,7 @@ from ballbotnav.maps.occupancy import OccupancyMap
 from ballbotnav.model.params import BallbotParams
 from ballbotnav.planning.approach import Approach
 from ballbotnav.planning.astar import astar
-from ballbotnav.planning.planner import GOAL_VELOCITY_TOL_M_S, Planner, footprint_clear
+from ballbotnav.planning.planner import FINAL_LEG_SLACK_M, GOAL_VELOCITY_TOL_M_S, Planner, PlanTree, footprint_clear
 from ballbotnav.planning.settings import ApproachConfig
 from ballbotnav.runtime.execution import RunResult, execute
 from ballbotnav.runtime.settings import ExecutionConfig, SupervisorConfig
@@ -72,10 +72,11 @@ def test_a_goal_no_domain_holds_has_the_rest_nodes_in_line_of_sight_as_goal_set(
     state = np.array([*goal, 0.0, 0.0])
     assert not any(lab_library.goal_domain(k).level(state) <= 1.0 for k in range(len(lab_library)))
     tree = lab_planner.tree(goal)
-    expected = _brute_force_legs(lab_library, inflated, goal, lab_planner.approach_leg_m)
-    assert expected and set(tree.goal_nodes.tolist()) == expected
-    distance = {k: np.hypot(*(lab_library.goal_center[k, :2] - goal)) for k in expected}
+    legs = _brute_force_legs(lab_library, inflated, goal, lab_planner.approach_leg_m)
+    distance = {k: np.hypot(*(lab_library.goal_center[k, :2] - goal)) for k in legs}
     nearest = min(distance.values())
+    expected = {k for k in legs if distance[k] <= nearest + FINAL_LEG_SLACK_M}  # the shortest legs only
+    assert expected and set(tree.goal_nodes.tolist()) == expected
     assert tree.goal_node == min(k for k in expected if distance[k] == nearest)
     assert np.count_nonzero(np.isfinite(tree.cost_to_go)) > len(expected)
 
@@ -102,7 +103,7 @@ def test_a_goal_behind_a_wall_is_not_reached_through_it(lab_library: Library, la
     for k in tree.goal_nodes:
         line = np.linspace(NEAR_WALL, lab_library.goal_center[k, :2], SEGMENT_SAMPLES)
         assert np.all(inflated.is_free(line))
-    assert set(tree.goal_nodes.tolist()) == _brute_force_legs(lab_library, inflated, NEAR_WALL, 1.0)
+    assert set(tree.goal_nodes.tolist()) <= _brute_force_legs(lab_library, inflated, NEAR_WALL, 1.0)
 
 
 @pytest.mark.parametrize("criterion", ["time", "distance"])
@@ -233,3 +234,36 @@ def test_a_refused_final_approach_does_not_reach_the_goal(lab_planner: Planner, 
     assert result.outcome == "balancing" and result.goals_reached == 0
     refusals = [e for e in result.events.of_kind("balancing") if "final approach move is refused" in e.reason]
     assert len(refusals) == 1  # said once, not every tick
+
+
+@dataclasses.dataclass
+class _Goals:
+    """A mission through goals in order, each planned when the one before is reached."""
+
+    planner: Planner
+    goals: list[tuple[float, float]]
+
+    def first_tree(self) -> PlanTree:
+        return self.planner.tree(self.goals.pop(0))
+
+    def next_tree(self) -> PlanTree | None:
+        return self.planner.tree(self.goals.pop(0)) if self.goals else None
+
+
+def test_after_a_final_approach_the_next_goal_is_not_reached_in_place(
+    lab_planner: Planner, lab_library: Library
+) -> None:
+    """From the wall goal (0.3, 0.5), reached by a final approach from the rest node at (0.5, 0.5), to that node's
+    own goal (0.5, 0.5): the node is in the new goal set, but the robot stands 0.2 m from it and must go back."""
+    second = (0.5, 0.5)
+    assert lab_planner.tree(NEAR_WALL).goal_node in lab_planner.tree(second).goal_nodes
+    sup = Supervisor(lab_library, lab_planner.tree(NEAR_WALL), lookup=lab_planner.lookup,
+                     approach=Approach(lab_library, lab_planner.footprint_occupancy))
+    driver = SimDriver(config=SimDriverConfig(), initial_state=np.array([1.0, 0.5, 0, 0, 0, 0, 0, 0.0]))
+    result = execute(driver, sup, _Goals(lab_planner, [NEAR_WALL, second]),
+                     config=ExecutionConfig(timeout_s=60.0, balancing_timeout_s=5.0))
+    assert result.outcome == "reached_goal" and result.goals_reached == 2, result.message
+    first, last = result.arrival_time_s
+    assert last > first + 1.0  # it moved back; not "reached" on the tick of the first arrival
+    tick = int(np.searchsorted(result.t, last))
+    assert np.hypot(*(result.state[tick, :2] - second)) < 0.1
