@@ -26,7 +26,13 @@ from ballbotnav.maps.occupancy import OccupancyMap
 from ballbotnav.model.params import BallbotParams
 from ballbotnav.planning.approach import Approach
 from ballbotnav.planning.astar import astar
-from ballbotnav.planning.planner import FINAL_LEG_SLACK_M, GOAL_VELOCITY_TOL_M_S, Planner, PlanTree, footprint_clear
+from ballbotnav.planning.planner import (
+    FINAL_LEG_SLACK_M,
+    GOAL_VELOCITY_TOL_M_S,
+    Planner,
+    PlanTree,
+    footprint_clear,
+)
 from ballbotnav.planning.settings import ApproachConfig
 from ballbotnav.runtime.execution import RunResult, execute
 from ballbotnav.runtime.settings import ExecutionConfig, SupervisorConfig
