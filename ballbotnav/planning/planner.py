@@ -591,14 +591,14 @@ class Planner:
         if inflated is None or within_m <= 0.0 or self.trim_nodes.size == 0:
             return empty
         near = self.goal_lookup.candidates(state, within_m) if math.isfinite(within_m) else self.trim_nodes
-        error = goal_centers(self.library, near) - np.asarray(state, dtype=float)
+        centres = goal_centers(self.library, near)
+        error = centres - state
         distance = np.hypot(error[:, 0], error[:, 1])
         keep = (distance <= within_m) & (np.hypot(error[:, 2], error[:, 3]) <= GOAL_VELOCITY_TOL_M_S)
-        near, distance = near[keep], distance[keep]
+        near, distance, centres = near[keep], distance[keep], centres[keep]
         order = np.lexsort((near, distance))
-        near, distance = near[order], distance[order]
-        centres = goal_centers(self.library, near)[:, :2]
-        clear = segments_free(inflated, state[:2], centres)
+        near, distance, centres = near[order], distance[order], centres[order]
+        clear = segments_free(inflated, state[:2], centres[:, :2])
         return near[clear], distance[clear]
 
     def _room_note(self, state: PositionState) -> str:
@@ -788,17 +788,13 @@ class Planner:
         nodes, cost, expanded = found
         nodes = nodes[nodes < len(self.library)]  # junction states are not policies
         approach_m = 0.0 if legs is None else float(legs[np.flatnonzero(starts == nodes[0])[0]])
-        final_m = self.final_approach_m(int(nodes[-1]), goal_state)
+        final_m = final_approach_m(self.library, int(nodes[-1]), goal_state)
         if final_m > 0.0:
             cost += float(self.approach.final_leg_s(final_m)) if self.criterion == "time" else final_m
         return PlanPath(
             nodes=nodes, cost=cost, criterion=self.criterion, expanded=expanded, approach_m=approach_m,
             final_approach_m=final_m,
         )
-
-    def final_approach_m(self, goal_node: int, goal: ArrayLike) -> float:
-        """Length (m) of the final approach move from ``goal_node`` to ``goal``: 0 if its goal domain holds the goal."""
-        return final_approach_m(self.library, int(goal_node), as_goal_state(goal))
 
     def _approach_starts(self, start: PositionState) -> tuple[IntArray, FloatArray]:
         """The rest nodes an approach move from ``start`` may go to, and the legs' lengths (m); GoalError if none."""

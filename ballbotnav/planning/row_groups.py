@@ -122,12 +122,11 @@ class RowGroupTree:
         reversed_graph = scipy.sparse.csr_matrix(
             (weight, owner.astype(index), row_ptr.astype(index)), shape=(groups, groups)
         )
+        member_ptr = np.concatenate([[0], np.cumsum(sizes)]).astype(np.int64)
         incidence = scipy.sparse.csr_matrix(
-            (np.ones(members.size, dtype=np.int8), members.astype(index),
-             np.concatenate([[0], np.cumsum(sizes)]).astype(index)), shape=(groups, k),
+            (np.ones(members.size, dtype=np.int8), members.astype(index), member_ptr.astype(index)), shape=(groups, k)
         )
         member_groups = incidence.T.tocsr()  # row = instance, columns = the sets holding it
-        member_ptr = np.concatenate([[0], np.cumsum(sizes)]).astype(np.int64)
         for array in (group_of, leader, members, member_ptr):
             array.setflags(write=False)
         return cls(

@@ -470,7 +470,7 @@ class Supervisor:
         best = -1 if self._blocked_all else self._tree.best(enterable)
         previous = self._status
         if best >= 0 and self._final_from(best, s):  # at rest where the final approach starts: move on at once
-            self._final_approach(t, s, events, best, final_approach_m(self.library, best, self._tree.goal_state))
+            self._final_approach(t, s, events, best, self._final_m(best))
             return
         if best >= 0:
             kind: EventKind = {Status.IDLE: "start", Status.BALANCING: "resume", Status.APPROACHING: "resume"}.get(
@@ -521,22 +521,29 @@ class Supervisor:
                 reason = f"{what} is only in start domains of {enterable.size} node(s) that cannot reach the goal"
             events.append(Event(t, "balancing", NO_NODE, reason))
 
+    def _in_goal_domain(self, node: int, s: PositionState) -> bool:
+        """Whether ``node``'s goal domain holds the state."""
+        policy = self.policy(node)
+        return float(policy.levels(policy.duration_s, s)[0]) <= 1.0
+
+    def _at_rest_in_goal_domain(self, node: int, s: PositionState) -> bool:
+        """Whether ``node`` is a rest goal node and the state is at rest in its goal domain."""
+        if not self.at_rest_goal(node) or float(np.hypot(s[2], s[3])) >= ARRIVAL_SPEED_M_S:
+            return False
+        return self._in_goal_domain(node, s)
+
+    def _final_m(self, node: int) -> float:
+        """Length (m) of the final approach move from goal node ``node`` to the tree's goal (0: none needed)."""
+        return final_approach_m(self.library, node, self._tree.goal_state)
+
     def _holds_goal(self, node: int, s: PositionState) -> bool:
         """Whether goal node ``node`` has reached its tree's goal with the robot in state ``s``: its goal domain
         holds the state and the goal (a goal that needs a final approach is not reached there)."""
-        policy = self.policy(node)
-        return float(policy.levels(policy.duration_s, s)[0]) <= 1.0 and (
-            final_approach_m(self.library, node, self._tree.goal_state) == 0.0
-        )
+        return self._in_goal_domain(node, s) and self._final_m(node) == 0.0
 
     def _final_from(self, node: int, s: PositionState) -> bool:
         """Whether ``node`` is a rest goal node whose goal domain holds the state at rest but not the goal."""
-        if not self.at_rest_goal(node) or float(np.hypot(s[2], s[3])) >= ARRIVAL_SPEED_M_S:
-            return False
-        policy = self.policy(node)
-        if float(policy.levels(policy.duration_s, s)[0]) > 1.0:
-            return False
-        return final_approach_m(self.library, node, self._tree.goal_state) > 0.0
+        return self._at_rest_in_goal_domain(node, s) and self._final_m(node) > 0.0
 
     def _enterable(self, candidates: np.ndarray, s: PositionState) -> np.ndarray:
         """The candidates whose switch region holds the state (all of them without a verified region)."""
@@ -589,17 +596,13 @@ class Supervisor:
 
     def _arrived(self, s: PositionState) -> bool:
         """The active node is a rest goal node and the state is at rest in its goal domain."""
-        node = self._node
-        if not self.at_rest_goal(node) or float(np.hypot(s[2], s[3])) >= ARRIVAL_SPEED_M_S:
-            return False
-        policy = self.policy(node)
-        return float(policy.levels(policy.duration_s, s)[0]) <= 1.0
+        return self._at_rest_in_goal_domain(self._node, s)
 
     def _arrive(self, t: float, s: PositionState, events: list[Event]) -> bool:
         """The state arrived at rest in the active rest goal node's goal domain: the goal is reached, or, if that
         domain does not hold the goal, the final approach move starts."""
         node = self._node
-        final_m = final_approach_m(self.library, node, self._tree.goal_state)
+        final_m = self._final_m(node)
         if final_m > 0.0:
             self._final_approach(t, s, events, node, final_m)
             return False
@@ -667,7 +670,7 @@ class Supervisor:
         if self._arrived(s):
             return self._arrive(t, s, events)
         ended = tau >= policy.duration_s - TIME_EPS_S
-        if ended and float(policy.levels(policy.duration_s, s)[0]) <= 1.0:
+        if ended and self._in_goal_domain(node, s):
             return self._complete(t, s, events, self._t0 + policy.duration_s)
         level = float(policy.levels(min(max(tau, 0.0), policy.duration_s), s, outer=True)[0])
         if level > 1.0:
@@ -684,7 +687,7 @@ class Supervisor:
         """The active node ended in its goal domain: goal, handover or search."""
         node = self._node
         tree = self._tree
-        final_m = final_approach_m(self.library, node, tree.goal_state) if tree.is_goal(node) else 0.0
+        final_m = self._final_m(node) if tree.is_goal(node) else 0.0
         if final_m > 0.0:
             self._final_approach(t, s, events, node, final_m)
             return False
